@@ -1,0 +1,75 @@
+//! Finite groups, and the symmetry groups of the square grid.
+//!
+//! A [`Group`] is a finite set of small `Copy` elements with an identity, a composition and
+//! inverses. The groups of the square grid are all subgroups of the dihedral group [`D4`]
+//! (the eight rotations and reflections of a square); each of them implements
+//! [`GridSymmetry`], which embeds its elements into `D4` so that one implementation of an
+//! action on grids, positions and directions serves every grid group.
+//!
+//! # Conventions
+//!
+//! - `g.compose(h)` is `g ∘ h`: the transformation that applies `h` first, then `g`.
+//! - Grids use image coordinates: `x` is the column (east is `+x`), `y` is the row and grows
+//!   downwards (south is `+y`).
+//! - The generator rotation `r` turns the picture a quarter turn **counter-clockwise** as it
+//!   is displayed: east becomes north, south becomes east (as `numpy.rot90` does).
+//! - The generator reflection `f` mirrors left and right: east and west swap.
+
+mod dihedral;
+mod subgroups;
+
+pub use dihedral::D4;
+pub use subgroups::{FlipDiagonal, FlipX, FlipY, Klein4, Trivial, C2, C4};
+
+use std::fmt::Debug;
+use std::hash::Hash;
+
+/// A finite group whose elements are small `Copy` values.
+///
+/// The laws (checked for any implementation by [`crate::laws::check_group`]):
+/// closure, associativity of [`compose`](Group::compose), [`identity`](Group::identity) as
+/// neutral element, [`inverse`](Group::inverse) as two-sided inverse, and
+/// [`ELEMENTS`](Group::ELEMENTS) listing every element exactly once, identity first.
+pub trait Group: Copy + Eq + Hash + Debug + Send + Sync + 'static {
+    /// Every element of the group, each exactly once, the identity first.
+    const ELEMENTS: &'static [Self];
+
+    /// The neutral element.
+    fn identity() -> Self;
+
+    /// `self ∘ other`: the element that acts like `other` first and `self` second.
+    fn compose(self, other: Self) -> Self;
+
+    /// The element `g⁻¹` with `g ∘ g⁻¹ = g⁻¹ ∘ g = identity`.
+    fn inverse(self) -> Self;
+
+    /// Number of elements, `|G|`.
+    fn order() -> usize {
+        Self::ELEMENTS.len()
+    }
+
+    /// Position of `self` in [`ELEMENTS`](Group::ELEMENTS).
+    fn element_index(self) -> usize {
+        Self::ELEMENTS
+            .iter()
+            .position(|&e| e == self)
+            .expect("Group::ELEMENTS must list every element")
+    }
+}
+
+/// A subgroup of the symmetries of the square grid, embedded into [`D4`].
+///
+/// Every grid type ([`crate::grid::Grid`], positions, directions, and everything the
+/// `GroupAction` derive produces) acts through [`to_d4`](GridSymmetry::to_d4), so one
+/// implementation covers every grid group. `to_d4` must be an injective homomorphism:
+/// `to_d4(g ∘ h) == to_d4(g) ∘ to_d4(h)` (checked by [`crate::laws::check_grid_symmetry`]).
+pub trait GridSymmetry: Group {
+    /// The element of `D4` this element stands for.
+    fn to_d4(self) -> D4;
+
+    /// Whether every element keeps the grid's shape (no quarter turns or diagonal flips),
+    /// so that the group acts on non-square grids without swapping rows and columns.
+    fn preserves_shape() -> bool {
+        Self::ELEMENTS.iter().all(|g| !g.to_d4().swaps_axes())
+    }
+}

@@ -1,0 +1,69 @@
+//! # symrl: reinforcement learning that exploits symmetry
+//!
+//! A finite group `G` acts on observations (`L_g`) and actions (`K_g`). symrl turns any
+//! policy and value network into an equivariant ensemble over `G`, adds equivariance
+//! regularizers, and trains with PPO. The symmetry of a new environment is declared with
+//! `#[derive(GroupAction)]` on its observation and action types:
+//!
+//! ```
+//! use symrl::prelude::*;
+//!
+//! #[derive(Clone, Debug, PartialEq, GroupAction)]
+//! struct Obs {
+//!     #[rotate(grid)]
+//!     map: Grid<f32>,
+//!     #[rotate(point(in = map))]
+//!     agent: Pos,
+//!     battery: f32, // invariant: left untouched
+//! }
+//!
+//! #[derive(Clone, Copy, Debug, PartialEq, Eq, GroupAction, DiscreteAction)]
+//! #[permute(actions)]
+//! enum Move {
+//!     #[dir(east)]
+//!     East,
+//!     #[dir(south)]
+//!     South,
+//!     #[dir(west)]
+//!     West,
+//!     #[dir(north)]
+//!     North,
+//!     Stay,
+//! }
+//!
+//! let obs = Obs {
+//!     map: Grid::filled(GridShape::new(3, 5), 2, 0.0),
+//!     agent: Pos::new(4, 0),
+//!     battery: 0.5,
+//! };
+//! let turned = obs.act(C4::new(1)); // a quarter turn counter-clockwise
+//! assert_eq!(turned.map.shape(), GridShape::new(5, 3));
+//! assert_eq!(turned.agent, Pos::new(0, 0));
+//! assert_eq!(Move::East.act(C4::new(1)), Move::North);
+//! assert_eq!(Permutation::of_actions::<D4, Move>(D4::FLIP_X).images(), &[2, 1, 0, 3, 4]);
+//! // The laws hold for every element of every grid group:
+//! symrl::laws::check_action::<D4, _>(&obs).unwrap();
+//! symrl::laws::check_discrete_action::<D4, Move>().unwrap();
+//! ```
+
+// Lets the derive macros, which name `::symrl`, be used inside this crate too.
+extern crate self as symrl;
+
+pub mod action;
+pub mod env;
+pub mod grid;
+pub mod group;
+pub mod laws;
+
+pub use action::{ActionMask, DiscreteAction, GroupAction, Permutation};
+pub use symrl_derive::{DiscreteAction, GroupAction};
+
+/// The traits, groups and spatial types most programs need.
+pub mod prelude {
+    pub use crate::action::{ActionMask, DiscreteAction, GroupAction, Permutation};
+    pub use crate::grid::{Dir, Framed, Grid, GridLike, GridPoint, GridShape, GridVector, Pos, Vec2};
+    pub use crate::group::{
+        FlipDiagonal, FlipX, FlipY, GridSymmetry, Group, Klein4, Trivial, C2, C4, D4,
+    };
+    pub use symrl_derive::{DiscreteAction, GroupAction};
+}
