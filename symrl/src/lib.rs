@@ -51,6 +51,7 @@ extern crate self as symrl;
 
 pub mod action;
 pub mod env;
+pub mod envs;
 pub mod grid;
 pub mod group;
 pub mod laws;

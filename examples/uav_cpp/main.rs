@@ -1,0 +1,56 @@
+//! The UAV coverage path planning program: replay reference traces, benchmark the
+//! environment, render episodes.
+//!
+//! ```text
+//! cargo run --release --example uav_cpp -- replay --trace ../shared/reference/uavsim/traces/manhattan32.jsonl
+//! cargo run --release --example uav_cpp -- bench env
+//! cargo run --release --example uav_cpp -- render heuristic --map maps/small12.txt --out episode.png
+//! ```
+
+mod bench_env;
+mod render;
+mod replay;
+
+use clap::{Parser, Subcommand};
+use std::process::ExitCode;
+
+#[derive(Parser)]
+#[command(name = "uav_cpp", about = "UAV coverage path planning with symrl")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Replay recorded uavSim traces and check every field.
+    Replay(replay::Args),
+    /// Benchmarks.
+    #[command(subcommand)]
+    Bench(Bench),
+    /// Render episodes as PNG images.
+    #[command(subcommand)]
+    Render(render::Render),
+}
+
+#[derive(Subcommand)]
+enum Bench {
+    /// Environment steps per second with random valid actions.
+    Env(bench_env::Args),
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Replay(args) => replay::run(args),
+        Command::Bench(Bench::Env(args)) => bench_env::run(args),
+        Command::Render(r) => render::run(r),
+    };
+    match result {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}

@@ -1,0 +1,3 @@
+//! Environments built on symrl.
+
+pub mod uav_cpp;
