@@ -15,6 +15,11 @@ use std::marker::PhantomData;
 /// - identity: `x.act(G::identity()) == x`;
 /// - compatibility: `x.act(h).act(g) == x.act(g.compose(h))` (act by `h`, then by `g`, is
 ///   acting by `g ∘ h`).
+#[diagnostic::on_unimplemented(
+    message = "`{Self}` does not implement `GroupAction`",
+    label = "`#[rotate(nested)]` needs a field whose type implements `GroupAction`",
+    note = "derive it with `#[derive(GroupAction)]`, or leave the field unannotated if the group leaves it unchanged"
+)]
 pub trait GroupAction<G: Group>: Sized {
     /// The image of `self` under `g`.
     fn act(&self, g: G) -> Self;
@@ -163,7 +168,11 @@ impl Permutation {
     /// Moves the entries of `values` along the permutation: entry `i` goes to position
     /// `self.apply(i)`.
     pub fn permute<T: Clone>(&self, values: &[T]) -> Vec<T> {
-        assert_eq!(values.len(), self.len(), "slice length differs from permutation");
+        assert_eq!(
+            values.len(),
+            self.len(),
+            "slice length differs from permutation"
+        );
         let mut out = values.to_vec();
         for (i, v) in values.iter().enumerate() {
             out[self.image[i]] = v.clone();
@@ -269,9 +278,7 @@ macro_rules! invariant_action {
     )*};
 }
 
-invariant_action!(
-    bool, u8, u16, u32, u64, usize, i8, i16, i32, i64, isize, f32, f64, String
-);
+invariant_action!(bool, u8, u16, u32, u64, usize, i8, i16, i32, i64, isize, f32, f64, String);
 
 impl<G: Group, T: GroupAction<G>> GroupAction<G> for Vec<T> {
     fn act(&self, g: G) -> Self {

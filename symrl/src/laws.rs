@@ -44,7 +44,10 @@ pub fn check_group<G: Group>() -> Result<(), LawViolation> {
     let elements = G::ELEMENTS;
     let e = G::identity();
     if elements.first() != Some(&e) {
-        return violation("identity first", format!("ELEMENTS starts with {:?}, not {e:?}", elements.first()));
+        return violation(
+            "identity first",
+            format!("ELEMENTS starts with {:?}, not {e:?}", elements.first()),
+        );
     }
     for (i, a) in elements.iter().enumerate() {
         if elements[..i].contains(a) {
@@ -53,11 +56,17 @@ pub fn check_group<G: Group>() -> Result<(), LawViolation> {
     }
     for &a in elements {
         if a.compose(e) != a || e.compose(a) != a {
-            return violation("identity", format!("{a:?} ∘ id or id ∘ {a:?} differs from {a:?}"));
+            return violation(
+                "identity",
+                format!("{a:?} ∘ id or id ∘ {a:?} differs from {a:?}"),
+            );
         }
         let inv = a.inverse();
         if !elements.contains(&inv) {
-            return violation("closure", format!("the inverse {inv:?} of {a:?} is not in ELEMENTS"));
+            return violation(
+                "closure",
+                format!("the inverse {inv:?} of {a:?} is not in ELEMENTS"),
+            );
         }
         if a.compose(inv) != e || inv.compose(a) != e {
             return violation("inverse", format!("{a:?} ∘ {inv:?} is not the identity"));
@@ -65,11 +74,17 @@ pub fn check_group<G: Group>() -> Result<(), LawViolation> {
         for &b in elements {
             let ab = a.compose(b);
             if !elements.contains(&ab) {
-                return violation("closure", format!("{a:?} ∘ {b:?} = {ab:?} is not in ELEMENTS"));
+                return violation(
+                    "closure",
+                    format!("{a:?} ∘ {b:?} = {ab:?} is not in ELEMENTS"),
+                );
             }
             for &c in elements {
                 if ab.compose(c) != a.compose(b.compose(c)) {
-                    return violation("associativity", format!("({a:?} ∘ {b:?}) ∘ {c:?} ≠ {a:?} ∘ ({b:?} ∘ {c:?})"));
+                    return violation(
+                        "associativity",
+                        format!("({a:?} ∘ {b:?}) ∘ {c:?} ≠ {a:?} ∘ ({b:?} ∘ {c:?})"),
+                    );
                 }
             }
         }
@@ -84,14 +99,22 @@ pub fn check_grid_symmetry<G: GridSymmetry>() -> Result<(), LawViolation> {
     for (i, &a) in G::ELEMENTS.iter().enumerate() {
         for &b in &G::ELEMENTS[..i] {
             if a.to_d4() == b.to_d4() {
-                return violation("injective embedding", format!("{a:?} and {b:?} both embed as {:?}", a.to_d4()));
+                return violation(
+                    "injective embedding",
+                    format!("{a:?} and {b:?} both embed as {:?}", a.to_d4()),
+                );
             }
         }
         for &b in G::ELEMENTS {
             let lhs = a.compose(b).to_d4();
             let rhs = crate::group::D4::compose(a.to_d4(), b.to_d4());
             if lhs != rhs {
-                return violation("homomorphism", format!("to_d4({a:?} ∘ {b:?}) = {lhs:?}, but to_d4({a:?}) ∘ to_d4({b:?}) = {rhs:?}"));
+                return violation(
+                    "homomorphism",
+                    format!(
+                        "to_d4({a:?} ∘ {b:?}) = {lhs:?}, but to_d4({a:?}) ∘ to_d4({b:?}) = {rhs:?}"
+                    ),
+                );
             }
         }
     }
@@ -100,10 +123,15 @@ pub fn check_grid_symmetry<G: GridSymmetry>() -> Result<(), LawViolation> {
 
 /// Checks the action laws on one value: the identity acts as the identity, and acting by
 /// `h` then by `g` equals acting by `g ∘ h`, for every pair of elements.
-pub fn check_action<G: Group, T: GroupAction<G> + PartialEq + Debug>(x: &T) -> Result<(), LawViolation> {
+pub fn check_action<G: Group, T: GroupAction<G> + PartialEq + Debug>(
+    x: &T,
+) -> Result<(), LawViolation> {
     let fixed = x.act(G::identity());
     if &fixed != x {
-        return violation("identity action", format!("acting by the identity changed {x:?} into {fixed:?}"));
+        return violation(
+            "identity action",
+            format!("acting by the identity changed {x:?} into {fixed:?}"),
+        );
     }
     for &h in G::ELEMENTS {
         let xh = x.act(h);
@@ -123,9 +151,13 @@ pub fn check_action<G: Group, T: GroupAction<G> + PartialEq + Debug>(x: &T) -> R
 
 /// Checks a discrete action type: indices round-trip, the names match `COUNT`, every `K_g`
 /// is a permutation, and `K_{g∘h} = K_g ∘ K_h` (the action laws on every action).
-pub fn check_discrete_action<G: Group, A: DiscreteAction + GroupAction<G>>() -> Result<(), LawViolation> {
+pub fn check_discrete_action<G: Group, A: DiscreteAction + GroupAction<G>>(
+) -> Result<(), LawViolation> {
     if A::names().len() != A::COUNT {
-        return violation("names", format!("{} names for {} actions", A::names().len(), A::COUNT));
+        return violation(
+            "names",
+            format!("{} names for {} actions", A::names().len(), A::COUNT),
+        );
     }
     for i in 0..A::COUNT {
         match A::from_index(i) {
@@ -134,7 +166,10 @@ pub fn check_discrete_action<G: Group, A: DiscreteAction + GroupAction<G>>() -> 
         }
     }
     if A::from_index(A::COUNT).is_some() {
-        return violation("index range", format!("from_index({}) is not None", A::COUNT));
+        return violation(
+            "index range",
+            format!("from_index({}) is not None", A::COUNT),
+        );
     }
     for &g in G::ELEMENTS {
         let images = A::all().map(|a| a.act(g).index()).collect();

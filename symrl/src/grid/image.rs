@@ -34,7 +34,11 @@ impl<T: Clone> Grid<T> {
             .flat_map(|p| (0..channels).map(move |c| (p, c)))
             .map(|(p, c)| f(p, c))
             .collect();
-        Grid { shape, channels, data }
+        Grid {
+            shape,
+            channels,
+            data,
+        }
     }
 }
 
@@ -51,7 +55,11 @@ impl<T> Grid<T> {
                 data.len()
             ));
         }
-        Ok(Grid { shape, channels, data })
+        Ok(Grid {
+            shape,
+            channels,
+            data,
+        })
     }
 
     /// Rows and columns.

@@ -1,6 +1,6 @@
 //! The dihedral group of the square.
 
-use super::{Group, GridSymmetry};
+use super::{GridSymmetry, Group};
 use std::fmt;
 
 /// An element of the dihedral group of the square, `r^rot ∘ f^flip`.
@@ -9,7 +9,9 @@ use std::fmt;
 /// left-right mirror (east ↔ west); see the [module conventions](super). Composition is
 /// the arithmetic `r^a f^s ∘ r^b f^t = r^(a + (-1)^s b) f^(s xor t)`, which follows from
 /// `f r = r⁻¹ f`.
-#[derive(Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, serde::Serialize, serde::Deserialize)]
+#[derive(
+    Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, serde::Serialize, serde::Deserialize,
+)]
 pub struct D4 {
     rot: u8,
     flip: bool,
@@ -17,11 +19,17 @@ pub struct D4 {
 
 impl D4 {
     /// The identity.
-    pub const IDENTITY: D4 = D4 { rot: 0, flip: false };
+    pub const IDENTITY: D4 = D4 {
+        rot: 0,
+        flip: false,
+    };
 
     /// `r^quarter_turns ∘ f^flip`; `quarter_turns` is taken modulo 4.
     pub const fn new(quarter_turns: u8, flip: bool) -> Self {
-        D4 { rot: quarter_turns % 4, flip }
+        D4 {
+            rot: quarter_turns % 4,
+            flip,
+        }
     }
 
     /// The counter-clockwise rotation by `quarter_turns` quarter turns.

@@ -2,7 +2,7 @@
 //!
 //! Each is a tiny `Copy` type with its own arithmetic and an embedding into `D4`.
 
-use super::{Group, GridSymmetry, D4};
+use super::{GridSymmetry, Group, D4};
 
 /// The group with one element: no symmetry. Wrapping a network in an ensemble over
 /// `Trivial` gives back the plain network.
@@ -141,10 +141,22 @@ pub struct Klein4 {
 
 impl Group for Klein4 {
     const ELEMENTS: &'static [Self] = &[
-        Klein4 { flip_x: false, flip_y: false },
-        Klein4 { flip_x: true, flip_y: false },
-        Klein4 { flip_x: false, flip_y: true },
-        Klein4 { flip_x: true, flip_y: true },
+        Klein4 {
+            flip_x: false,
+            flip_y: false,
+        },
+        Klein4 {
+            flip_x: true,
+            flip_y: false,
+        },
+        Klein4 {
+            flip_x: false,
+            flip_y: true,
+        },
+        Klein4 {
+            flip_x: true,
+            flip_y: true,
+        },
     ];
     fn identity() -> Self {
         Klein4::default()
