@@ -218,13 +218,10 @@ fn derived_action_enums_satisfy_the_laws_for_every_group() {
 
 #[test]
 fn derived_action_permutations_follow_the_directions() {
-    let dir_of = |a: Lift| match a {
-        Lift::East => Some(Dir::East),
-        Lift::North => Some(Dir::North),
-        Lift::West => Some(Dir::West),
-        Lift::South => Some(Dir::South),
-        Lift::PickUp | Lift::Drop => None,
-    };
+    let dir_of = |a: Lift| a.direction();
+    assert_eq!(Lift::North.direction(), Some(Dir::North));
+    assert_eq!(Lift::PickUp.direction(), None);
+    assert_eq!(King::Sw.direction(), Some(Dir::SouthWest));
     for &g in D4::ELEMENTS {
         let k = Permutation::of_actions::<D4, Lift>(g);
         for a in Lift::all() {

@@ -208,7 +208,8 @@ fn action_impls(input: &Input, permute: &Permute, variants: &[Variant]) -> Token
             #(#arms)*
         }
     };
-    match &permute.groups {
+    let directional = directional_impl(input, variants);
+    let group_action = match &permute.groups {
         None => generic_impl(input, Vec::new(), body),
         Some(groups) => {
             let ident = input.ident;
@@ -226,6 +227,33 @@ fn action_impls(input: &Input, permute: &Permute, variants: &[Variant]) -> Token
                 }
             });
             quote!(#(#impls)*)
+        }
+    };
+    quote!(#group_action #directional)
+}
+
+/// `impl Directional for ..`: the direction each variant carries.
+fn directional_impl(input: &Input, variants: &[Variant]) -> TokenStream {
+    let ident = input.ident;
+    let (impl_generics, ty_generics, where_clause) = input.generics.split_for_impl();
+    let arms = variants.iter().map(|v| {
+        let variant = v.ident;
+        match &v.dir {
+            Some((name, _)) => {
+                let dir = Ident::new(dirs::variant_of(name), Span::call_site());
+                quote!(Self::#variant => ::core::option::Option::Some(::symrl::grid::Dir::#dir),)
+            }
+            None => quote!(Self::#variant => ::core::option::Option::None,),
+        }
+    });
+    quote! {
+        #[automatically_derived]
+        impl #impl_generics ::symrl::grid::Directional for #ident #ty_generics #where_clause {
+            fn direction(&self) -> ::core::option::Option<::symrl::grid::Dir> {
+                match self {
+                    #(#arms)*
+                }
+            }
         }
     }
 }

@@ -22,7 +22,8 @@
 //! directions must be distinct and closed under the group. The impl is generic over every
 //! `G: symrl::group::GridSymmetry` (closure is checked under `D4`), unless
 //! `#[permute(actions, groups(C4, FlipX))]` lists the groups to implement (closure is then
-//! checked under each of them).
+//! checked under each of them). Such enums also get `symrl::grid::Directional`, which
+//! tells the direction each variant carries.
 //!
 //! # `#[derive(DiscreteAction)]`
 //!

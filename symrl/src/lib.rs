@@ -62,7 +62,7 @@ pub use symrl_derive::{DiscreteAction, GroupAction};
 pub mod prelude {
     pub use crate::action::{ActionMask, DiscreteAction, GroupAction, Permutation};
     pub use crate::grid::{
-        Dir, Framed, Grid, GridLike, GridPoint, GridShape, GridVector, Pos, Vec2,
+        Dir, Directional, Framed, Grid, GridLike, GridPoint, GridShape, GridVector, Pos, Vec2,
     };
     pub use crate::group::{
         FlipDiagonal, FlipX, FlipY, GridSymmetry, Group, Klein4, Trivial, C2, C4, D4,

@@ -28,6 +28,16 @@ impl GridVector for Vec2 {
     }
 }
 
+/// An action that may carry a direction, such as a move.
+///
+/// `#[derive(GroupAction)]` with `#[permute(actions)]` implements it from the variants'
+/// `#[dir(..)]` attributes; the group then moves an action exactly as it moves its
+/// direction.
+pub trait Directional {
+    /// The direction this action moves in, or `None` for an action without one.
+    fn direction(&self) -> Option<Dir>;
+}
+
 /// The eight compass directions, in counter-clockwise order from east as displayed.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
 pub enum Dir {

@@ -15,7 +15,7 @@ mod framed;
 mod image;
 mod position;
 
-pub use direction::{Dir, Vec2};
+pub use direction::{Dir, Directional, Vec2};
 pub use framed::Framed;
 pub use image::Grid;
 pub use position::{GridShape, Pos};
