@@ -1,0 +1,230 @@
+//! Every hyperparameter of PPO in one place, with the reference's values.
+
+use super::schedule::{DiscountSchedule, LrSchedule};
+use serde::{Deserialize, Serialize};
+
+/// The loss of the critic against its return targets.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case", deny_unknown_fields)]
+pub enum CriticLoss {
+    /// Huber loss with threshold `delta` (the reference: Keras `Huber()`, delta 1).
+    Huber {
+        /// Where the loss turns from quadratic to linear.
+        delta: f32,
+    },
+    /// Mean squared error.
+    Mse,
+}
+
+/// The divergence the actor regularizer measures between a member and the ensemble.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Divergence {
+    /// `KL(member || ensemble)`.
+    KlMemberToEnsemble,
+    /// `KL(ensemble || member)`.
+    KlEnsembleToMember,
+    /// The sum of both directions (the reference).
+    SymmetricKl,
+}
+
+/// Hyperparameters of PPO and of the equivariance regularizers.
+///
+/// The defaults are a laptop-scale version of the reference (uavSim `config/baseline.json`,
+/// whose values are given next to each field); [`PpoConfig::paper`] returns the
+/// reference's values exactly.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct PpoConfig {
+    /// Environment steps to train for (reference: 100M).
+    pub total_steps: u64,
+    /// Environments stepped in lockstep (reference: 20).
+    pub num_envs: usize,
+    /// Environment steps per rollout, over all environments (reference: 40 000).
+    pub rollout_steps: usize,
+    /// Passes over each rollout (reference: 4).
+    pub epochs: usize,
+    /// Samples per optimiser step (reference: 128).
+    pub batch_size: usize,
+    /// GAE lambda (reference: 0.8).
+    pub gae_lambda: f32,
+    /// PPO clip range epsilon (reference: 0.2).
+    pub clip_epsilon: f32,
+    /// Entropy bonus weight beta (reference: 0.01).
+    pub entropy_coef: f32,
+    /// Normalise advantages over the rollout (reference: true).
+    pub normalize_advantages: bool,
+    /// Actor learning rate (reference: 3e-5, decayed by 0.1 every 50M steps).
+    pub actor_lr: LrSchedule,
+    /// Critic learning rate (reference: 1e-4, decayed by 0.1 every 50M steps).
+    pub critic_lr: LrSchedule,
+    /// The discount schedule driven by solved episodes (reference: base 0.95, rate 0.1,
+    /// 5000 solved episodes).
+    pub discount: DiscountSchedule,
+    /// Critic loss (reference: Huber, delta 1).
+    pub critic_loss: CriticLoss,
+    /// Every gradient element is clipped to `[-clip, clip]` (reference: 1).
+    pub grad_clip: f32,
+    /// Weight of the actor regularizer (reference: 1).
+    pub actor_reg_weight: f32,
+    /// Weight of the critic regularizer (reference: 1).
+    pub critic_reg_weight: f32,
+    /// Divergence of the actor regularizer (reference: symmetric KL).
+    pub divergence: Divergence,
+    /// Average the ensemble over this many random group elements per batch instead of all
+    /// of them (`None`: the full group, as the paper). Equivariant in expectation.
+    pub ensemble_subset: Option<usize>,
+}
+
+impl Default for PpoConfig {
+    fn default() -> Self {
+        let lr = |base| LrSchedule {
+            base,
+            decay_rate: 0.1,
+            decay_steps: 5e6,
+        };
+        PpoConfig {
+            total_steps: 1_000_000,
+            num_envs: 16,
+            rollout_steps: 4096,
+            epochs: 4,
+            batch_size: 128,
+            gae_lambda: 0.8,
+            clip_epsilon: 0.2,
+            entropy_coef: 0.01,
+            normalize_advantages: true,
+            actor_lr: lr(3e-4),
+            critic_lr: lr(1e-3),
+            discount: DiscountSchedule::default(),
+            critic_loss: CriticLoss::Huber { delta: 1.0 },
+            grad_clip: 1.0,
+            actor_reg_weight: 1.0,
+            critic_reg_weight: 1.0,
+            divergence: Divergence::SymmetricKl,
+            ensemble_subset: None,
+        }
+    }
+}
+
+impl PpoConfig {
+    /// The reference's hyperparameters (uavSim `config/baseline.json`).
+    pub fn paper() -> Self {
+        let lr = |base| LrSchedule {
+            base,
+            decay_rate: 0.1,
+            decay_steps: 5e7,
+        };
+        PpoConfig {
+            total_steps: 100_000_000,
+            num_envs: 20,
+            rollout_steps: 40_000,
+            epochs: 4,
+            batch_size: 128,
+            actor_lr: lr(3e-5),
+            critic_lr: lr(1e-4),
+            ..PpoConfig::default()
+        }
+    }
+
+    /// Checks that the values fit together, naming the offending field.
+    pub fn validate(&self) -> Result<(), String> {
+        let positive = [
+            ("num_envs", self.num_envs),
+            ("rollout_steps", self.rollout_steps),
+            ("epochs", self.epochs),
+            ("batch_size", self.batch_size),
+        ];
+        if let Some((name, _)) = positive.iter().find(|(_, v)| *v == 0) {
+            return Err(format!("`{name}` must be at least 1"));
+        }
+        if self.rollout_steps % self.num_envs != 0 {
+            return Err(format!(
+                "`rollout_steps` ({}) must be a multiple of `num_envs` ({})",
+                self.rollout_steps, self.num_envs
+            ));
+        }
+        if self.batch_size > self.rollout_steps {
+            return Err(format!(
+                "`batch_size` ({}) exceeds `rollout_steps` ({})",
+                self.batch_size, self.rollout_steps
+            ));
+        }
+        if !(0.0..=1.0).contains(&self.gae_lambda) {
+            return Err(format!(
+                "`gae_lambda` ({}) must lie in [0, 1]",
+                self.gae_lambda
+            ));
+        }
+        if !positive_finite(self.clip_epsilon) {
+            return Err(format!(
+                "`clip_epsilon` ({}) must be positive",
+                self.clip_epsilon
+            ));
+        }
+        if !positive_finite(self.grad_clip) {
+            return Err(format!("`grad_clip` ({}) must be positive", self.grad_clip));
+        }
+        if self.ensemble_subset == Some(0) {
+            return Err("`ensemble_subset` must be at least 1".into());
+        }
+        for (name, lr) in [("actor_lr", &self.actor_lr), ("critic_lr", &self.critic_lr)] {
+            if !(lr.base > 0.0 && lr.decay_steps > 0.0 && lr.decay_rate > 0.0) {
+                return Err(format!(
+                    "`{name}` needs a positive base, decay_rate and decay_steps"
+                ));
+            }
+        }
+        let d = &self.discount;
+        if !(d.base > 0.0 && d.base < 1.0 && d.decay_rate > 0.0 && d.decay_solved > 0.0) {
+            return Err(
+                "`discount` needs 0 < base < 1 and positive decay_rate and decay_solved".into(),
+            );
+        }
+        Ok(())
+    }
+}
+
+/// `x > 0` and finite (NaN is not).
+fn positive_finite(x: f32) -> bool {
+    x.is_finite() && x > 0.0
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_and_paper_values_validate() {
+        PpoConfig::default().validate().unwrap();
+        let paper = PpoConfig::paper();
+        paper.validate().unwrap();
+        assert_eq!(paper.rollout_steps, 40_000);
+        assert_eq!(paper.num_envs, 20);
+        assert_eq!(paper.actor_lr.base, 3e-5);
+        assert_eq!(paper.critic_lr.base, 1e-4);
+    }
+
+    #[test]
+    fn bad_values_name_the_field() {
+        let bad = PpoConfig {
+            rollout_steps: 1000,
+            num_envs: 3,
+            ..PpoConfig::default()
+        };
+        assert!(bad.validate().unwrap_err().contains("rollout_steps"));
+        let bad = PpoConfig {
+            gae_lambda: 1.5,
+            ..PpoConfig::default()
+        };
+        assert!(bad.validate().unwrap_err().contains("gae_lambda"));
+    }
+
+    #[test]
+    fn unknown_fields_are_rejected_when_reading_a_config() {
+        let err = serde_json::from_str::<PpoConfig>(r#"{"epochz": 3}"#).unwrap_err();
+        assert!(err.to_string().contains("epochz"), "{err}");
+        let partial: PpoConfig = serde_json::from_str(r#"{"epochs": 3}"#).unwrap();
+        assert_eq!(partial.epochs, 3);
+        assert_eq!(partial.batch_size, PpoConfig::default().batch_size);
+    }
+}
