@@ -50,11 +50,14 @@
 extern crate self as symrl;
 
 pub mod action;
+pub mod ensemble;
 pub mod env;
 pub mod grid;
 pub mod group;
 pub mod laws;
 pub mod ppo;
+pub mod regularize;
+pub mod tensor;
 
 pub use action::{ActionMask, DiscreteAction, GroupAction, Permutation};
 pub use symrl_derive::{DiscreteAction, GroupAction};

@@ -1,6 +1,7 @@
 //! Every hyperparameter of PPO in one place, with the reference's values.
 
 use super::schedule::{DiscountSchedule, LrSchedule};
+use crate::regularize::Divergence;
 use serde::{Deserialize, Serialize};
 
 /// The loss of the critic against its return targets.
@@ -14,18 +15,6 @@ pub enum CriticLoss {
     },
     /// Mean squared error.
     Mse,
-}
-
-/// The divergence the actor regularizer measures between a member and the ensemble.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum Divergence {
-    /// `KL(member || ensemble)`.
-    KlMemberToEnsemble,
-    /// `KL(ensemble || member)`.
-    KlEnsembleToMember,
-    /// The sum of both directions (the reference).
-    SymmetricKl,
 }
 
 /// Hyperparameters of PPO and of the equivariance regularizers.

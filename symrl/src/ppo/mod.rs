@@ -9,6 +9,6 @@ mod rollout;
 mod schedule;
 
 pub use agent::{AgentKind, UnknownAgent};
-pub use config::{CriticLoss, Divergence, PpoConfig};
+pub use config::{CriticLoss, PpoConfig};
 pub use rollout::{gae, Rollout, StepEnd};
 pub use schedule::{DiscountSchedule, LrSchedule};
