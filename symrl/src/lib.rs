@@ -55,6 +55,7 @@ pub mod env;
 pub mod grid;
 pub mod group;
 pub mod laws;
+pub mod optim;
 pub mod ppo;
 pub mod regularize;
 pub mod tensor;
