@@ -50,11 +50,16 @@
 extern crate self as symrl;
 
 pub mod action;
+pub mod ensemble;
 pub mod env;
 pub mod envs;
 pub mod grid;
 pub mod group;
 pub mod laws;
+pub mod optim;
+pub mod ppo;
+pub mod regularize;
+pub mod tensor;
 
 pub use action::{ActionMask, DiscreteAction, GroupAction, Permutation};
 pub use symrl_derive::{DiscreteAction, GroupAction};
@@ -62,7 +67,9 @@ pub use symrl_derive::{DiscreteAction, GroupAction};
 /// The traits, groups and spatial types most programs need.
 pub mod prelude {
     pub use crate::action::{ActionMask, DiscreteAction, GroupAction, Permutation};
-    pub use crate::grid::{Dir, Framed, Grid, GridLike, GridPoint, GridShape, GridVector, Pos, Vec2};
+    pub use crate::grid::{
+        Dir, Directional, Framed, Grid, GridLike, GridPoint, GridShape, GridVector, Pos, Vec2,
+    };
     pub use crate::group::{
         FlipDiagonal, FlipX, FlipY, GridSymmetry, Group, Klein4, Trivial, C2, C4, D4,
     };
