@@ -6,7 +6,7 @@ use super::layers::bfs_distances;
 use super::scene::Scene;
 use super::state::{CppState, Scenario};
 use super::CppConfig;
-use crate::grid::Pos;
+use crate::grid::{Directional, Pos};
 use std::collections::VecDeque;
 use std::sync::Arc;
 

@@ -98,14 +98,3 @@ impl CppState {
         }
     }
 }
-
-// TEMPORARY: replaced by `#[derive(GroupAction)]` once the derive macros land.
-impl<G: crate::group::GridSymmetry> GroupAction<G> for CppObservation {
-    fn act(&self, g: G) -> Self {
-        CppObservation {
-            map: self.map.act(g),
-            scalars: self.scalars.clone(),
-            mask: self.mask.act(g),
-        }
-    }
-}

@@ -263,16 +263,3 @@ fn bounding_rectangle(cells: &BitGrid) -> Option<(Pos, GridShape)> {
     let shape = GridShape::new((hi.y - lo.y + 1) as usize, (hi.x - lo.x + 1) as usize);
     (cells.count_ones() == shape.cells()).then_some((lo, shape))
 }
-
-
-// TEMPORARY: replaced by `#[derive(GroupAction)]` once the derive macros land.
-impl<G: GridSymmetry> GroupAction<G> for SceneLayers {
-    fn act(&self, g: G) -> Self {
-        SceneLayers {
-            landing: self.landing.act(g),
-            nfz: self.nfz.act(g),
-            obstacle: self.obstacle.act(g),
-            inside: self.inside.act(g),
-        }
-    }
-}

@@ -271,39 +271,3 @@ impl CppState {
         })
     }
 }
-
-// TEMPORARY: replaced by `#[derive(GroupAction)]` once the derive macros land.
-mod temporary {
-    use super::*;
-    use crate::grid::GridPoint;
-    use crate::group::GridSymmetry;
-
-    impl<G: GridSymmetry> GroupAction<G> for Scenario {
-        fn act(&self, g: G) -> Self {
-            let frame = self.target.shape();
-            Scenario {
-                scene: self.scene.act(g),
-                position: self.position.act_in(g.to_d4(), frame),
-                budget: self.budget,
-                target: self.target.act(g),
-            }
-        }
-    }
-
-    impl<G: GridSymmetry> GroupAction<G> for CppState {
-        fn act(&self, g: G) -> Self {
-            let frame = self.remaining.shape();
-            CppState {
-                config: self.config.clone(),
-                history_powers: self.history_powers.clone(),
-                scene: self.scene.act(g),
-                target: self.target.act(g),
-                remaining: self.remaining.act(g),
-                last_visit: self.last_visit.act(g),
-                visited: self.visited.act_in(g.to_d4(), frame),
-                position: self.position.act_in(g.to_d4(), frame),
-                ..self.clone()
-            }
-        }
-    }
-}
