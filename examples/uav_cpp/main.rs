@@ -5,9 +5,11 @@
 //! cargo run --release --example uav_cpp -- replay --trace ../shared/reference/uavsim/traces/manhattan32.jsonl
 //! cargo run --release --example uav_cpp -- bench env
 //! cargo run --release --example uav_cpp -- render heuristic --map maps/small12.txt --out episode.png
+//! cargo run --release --example uav_cpp -- maps generate --side 32 --seed 1 --out city32.png
 //! ```
 
 mod bench_env;
+mod maps;
 mod render;
 mod replay;
 
@@ -28,6 +30,9 @@ enum Command {
     /// Benchmarks.
     #[command(subcommand)]
     Bench(Bench),
+    /// Generate and check maps.
+    #[command(subcommand)]
+    Maps(maps::Maps),
     /// Render episodes as PNG images.
     #[command(subcommand)]
     Render(render::Render),
@@ -44,6 +49,7 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Replay(args) => replay::run(args),
         Command::Bench(Bench::Env(args)) => bench_env::run(args),
+        Command::Maps(m) => maps::run(m),
         Command::Render(r) => render::run(r),
     };
     match result {

@@ -1,0 +1,75 @@
+//! `maps`: generate and check maps.
+
+use std::error::Error;
+use std::path::PathBuf;
+use std::process::ExitCode;
+use symrl::envs::uav_cpp::generator::{generate, GeneratorConfig};
+use symrl::envs::uav_cpp::{MapLayers, MapRules};
+
+/// Map tools.
+#[derive(clap::Subcommand)]
+pub enum Maps {
+    /// Draw a map with the procedural generator and write it as `.png` or `.txt`.
+    Generate(GenerateArgs),
+    /// Load and validate maps, reporting each one's size and start cells.
+    Check {
+        /// Map files.
+        #[arg(required = true)]
+        files: Vec<PathBuf>,
+    },
+}
+
+/// Arguments of `maps generate`.
+#[derive(clap::Args)]
+pub struct GenerateArgs {
+    /// Map side in cells.
+    #[arg(long, default_value_t = 32)]
+    side: usize,
+    /// Seed.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Buildings per 1000 cells.
+    #[arg(long)]
+    buildings: Option<f64>,
+    /// No-fly zones per 1000 cells.
+    #[arg(long)]
+    nfz: Option<f64>,
+    /// Landing zones per 1000 cells.
+    #[arg(long)]
+    landing: Option<f64>,
+    /// Output file (`.png` or `.txt`).
+    #[arg(long)]
+    out: PathBuf,
+}
+
+pub fn run(maps: Maps) -> Result<ExitCode, Box<dyn Error>> {
+    let rules = MapRules::default();
+    match maps {
+        Maps::Generate(args) => {
+            let defaults = GeneratorConfig::default();
+            let config = GeneratorConfig {
+                side: args.side,
+                building_density: args.buildings.unwrap_or(defaults.building_density),
+                nfz_density: args.nfz.unwrap_or(defaults.nfz_density),
+                landing_density: args.landing.unwrap_or(defaults.landing_density),
+                ..defaults
+            };
+            let name = args.out.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+            let map = generate(&name, &config, args.seed, &rules);
+            let bytes = match args.out.extension().and_then(|e| e.to_str()) {
+                Some("txt") => map.to_text().into_bytes(),
+                _ => map.to_png(),
+            };
+            std::fs::write(&args.out, bytes)?;
+            println!("wrote {} ({}x{})", args.out.display(), args.side, args.side);
+        }
+        Maps::Check { files } => {
+            for file in files {
+                let map = MapLayers::load(&file, &rules)?;
+                let shape = map.shape();
+                println!("{}: {}x{}, {} start cells", file.display(), shape.cols, shape.rows, map.start_cells().count());
+            }
+        }
+    }
+    Ok(ExitCode::SUCCESS)
+}
