@@ -48,8 +48,14 @@ fn random_shapes(shape: GridShape, config: &TargetConfig, rng: &mut impl Rng) ->
             2 => Shape::triangle(shape, rng),
             _ => Shape::ellipse(shape, rng),
         };
-        for p in shape.positions().filter(|&p| kind.contains(p)) {
-            out.set(p, true);
+        let (lo, hi) = kind.bounds(shape);
+        for y in lo.y..=hi.y {
+            for x in lo.x..=hi.x {
+                let p = Pos::new(x, y);
+                if kind.contains(p) {
+                    out.set(p, true);
+                }
+            }
         }
     }
     out
@@ -103,6 +109,23 @@ impl Shape {
             left: (x0, y0 + height),
             right: (x0 + side, y0 + height),
         }
+    }
+
+    /// The corners of a box of cells that holds the shape, clipped to the grid.
+    fn bounds(&self, shape: GridShape) -> (Pos, Pos) {
+        let (x0, y0, x1, y1) = match *self {
+            Shape::Rectangle { x0, y0, x1, y1 } => (x0 as f64, y0 as f64, x1 as f64, y1 as f64),
+            Shape::Ellipse { cx, cy, a, b, .. } => {
+                let r = a.max(b);
+                (cx - r, cy - r, cx + r, cy + r)
+            }
+            Shape::Triangle { apex, left, right } => (left.0, apex.1, right.0, left.1),
+        };
+        let clip = |v: f64, len: usize| (v.clamp(0.0, len as f64 - 1.0)) as i32;
+        (
+            Pos::new(clip(x0.floor(), shape.cols), clip(y0.floor(), shape.rows)),
+            Pos::new(clip(x1.ceil(), shape.cols), clip(y1.ceil(), shape.rows)),
+        )
     }
 
     fn contains(&self, p: Pos) -> bool {
