@@ -9,4 +9,4 @@ mod visibility;
 
 pub use distance::{bfs_distances, landing_distances};
 pub use solvable::unsolvable_cells;
-pub use visibility::{reference_view_masks, symmetric_view_masks, view_masks, ViewWindow};
+pub use visibility::{asymmetry, reference_view_masks, symmetric_view_masks, view_masks, Asymmetry, ViewWindow};

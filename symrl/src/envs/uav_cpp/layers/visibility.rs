@@ -165,3 +165,43 @@ mod tests {
         assert_eq!(open[0].count_ones(), 9);
     }
 }
+
+/// How far the reference occlusion of a map is from commuting with a transform `g`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Asymmetry {
+    /// Cells compared: the cells that are not obstacles (they have a view).
+    pub cells: usize,
+    /// Cells whose view in the transformed map differs from their transformed view.
+    pub differing: usize,
+}
+
+impl Asymmetry {
+    /// `differing / cells`, in percent.
+    pub fn percent(self) -> f64 {
+        100.0 * self.differing as f64 / self.cells.max(1) as f64
+    }
+}
+
+/// Compares, for every non-obstacle cell `s`, the view from `g s` in the map transformed by `g`
+/// with the transformed view from `s` under `occlusion` (zero differing cells for
+/// [`Occlusion::Symmetric`]).
+pub fn asymmetry(obstacle: &BitGrid, window: ViewWindow, occlusion: Occlusion, g: D4) -> Asymmetry {
+    let shape = obstacle.shape();
+    let views = view_masks(obstacle, window, occlusion);
+    let turned: BitGrid = obstacle.act(g);
+    let turned_views = view_masks(&turned, window, occlusion);
+    let mut result = Asymmetry { cells: 0, differing: 0 };
+    for (s, &view) in shape.positions().zip(&views) {
+        if obstacle.get(s) {
+            continue;
+        }
+        let image = s.act_in(g, shape);
+        let expected = turned_views[turned.shape().index_of(image).expect("images stay in the map")];
+        let moved = BitIter(view).fold(0u64, |m, b| {
+            m | 1 << window.bit(window.offset(b).act_vector(g)).expect("D4 keeps the footprint")
+        });
+        result.cells += 1;
+        result.differing += usize::from(moved != expected);
+    }
+    result
+}
