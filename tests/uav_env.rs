@@ -9,8 +9,8 @@ use std::sync::Arc;
 use symrl::env::{Env, MapObservation};
 use symrl::envs::uav_cpp::render::{render_episode, render_state};
 use symrl::envs::uav_cpp::{
-    channel, CppAction, CppConfig, CppEnv, CppObservation, CppState, GreedyHeuristic, MapLayers, MapRules, MapSet,
-    Scenario,
+    channel, CppAction, CppConfig, CppEnv, CppObservation, CppState, GreedyHeuristic, MapLayers,
+    MapRules, MapSet, Scenario,
 };
 use symrl::grid::Pos;
 use symrl::GroupAction;
@@ -24,7 +24,10 @@ fn small_maps() -> Vec<MapLayers> {
 }
 
 fn small_env() -> CppEnv {
-    let config = CppConfig { min_size: 16, ..CppConfig::default() };
+    let config = CppConfig {
+        min_size: 16,
+        ..CppConfig::default()
+    };
     let maps = Arc::new(MapSet::new(&small_maps(), &config));
     CppEnv::new(config, maps).unwrap()
 }
@@ -44,11 +47,17 @@ fn resets_draw_valid_scenarios_on_every_map() {
         let (origin, shape) = s.scene().region();
         let layers = s.scene().layers();
         for p in s.target().ones() {
-            assert!(!layers.obstacle.get(p) && layers.inside.get(p), "target at {p:?}");
+            assert!(
+                !layers.obstacle.get(p) && layers.inside.get(p),
+                "target at {p:?}"
+            );
             assert!(shape.contains(Pos::new(p.x - origin.x, p.y - origin.y)));
         }
         assert!(s.target_count() > 0);
-        assert_eq!(env.action_mask().flags(), &[false, false, false, false, false, true, true]);
+        assert_eq!(
+            env.action_mask().flags(),
+            &[false, false, false, false, false, true, true]
+        );
     }
     assert_eq!(seen.len(), 3, "every map is drawn: {seen:?}");
 }
@@ -76,17 +85,31 @@ fn observations_follow_the_reference_layout_and_reuse_buffers() {
     }
     let buffer = obs.map().as_slice().as_ptr();
     env.observe_into(&mut obs);
-    assert_eq!(obs.map().as_slice().as_ptr(), buffer, "the buffer is reused");
+    assert_eq!(
+        obs.map().as_slice().as_ptr(),
+        buffer,
+        "the buffer is reused"
+    );
     assert_eq!(obs, env.observe());
     let history = *obs.map().get(start, channel::HISTORY).unwrap();
     let visited_again = env.state().visits().any(|(p, age)| p == start && age < 3);
     if !visited_again {
         assert_eq!(history, (0.99f64 * 0.99 * 0.99) as f32);
     }
-    let remaining = obs.map().as_slice().chunks(channel::COUNT).filter(|c| c[channel::TARGET] == 1.0).count();
+    let remaining = obs
+        .map()
+        .as_slice()
+        .chunks(channel::COUNT)
+        .filter(|c| c[channel::TARGET] == 1.0)
+        .count();
     assert_eq!(remaining as u32, env.state().remaining_count());
     // Padding reads as landing + obstacle; small10 is padded from 10 to 16.
-    let padded = env.state().scene().frame().positions().find(|p| !env.state().scene().layers().inside.get(*p));
+    let padded = env
+        .state()
+        .scene()
+        .frame()
+        .positions()
+        .find(|p| !env.state().scene().layers().inside.get(*p));
     if let Some(p) = padded {
         let cell = obs.map().cell(p).unwrap();
         assert_eq!(&cell[..3], &[1.0, 0.0, 1.0]);
@@ -95,15 +118,29 @@ fn observations_follow_the_reference_layout_and_reuse_buffers() {
 
 #[test]
 fn rotated_map_sets_hold_every_rotation_with_recomputed_static_data() {
-    let config = CppConfig { min_size: 16, ..CppConfig::default() };
+    let config = CppConfig {
+        min_size: 16,
+        ..CppConfig::default()
+    };
     let maps = MapSet::new(&small_maps(), &config);
     let rotated = maps.with_rotations();
     assert_eq!(rotated.len(), 12);
     let names: Vec<&str> = rotated.names().collect();
-    assert_eq!(&names[..4], &["small10", "small10@rot90", "small10@rot180", "small10@rot270"]);
+    assert_eq!(
+        &names[..4],
+        &[
+            "small10",
+            "small10@rot90",
+            "small10@rot180",
+            "small10@rot270"
+        ]
+    );
     let quarter = rotated.get("small10@rot90").unwrap();
     let original = maps.get("small10").unwrap();
-    assert_eq!(quarter.layers(), &original.layers().act(symrl::group::C4::new(1)));
+    assert_eq!(
+        quarter.layers(),
+        &original.layers().act(symrl::group::C4::new(1))
+    );
     assert_eq!(quarter.start_cells().len(), original.start_cells().len());
     // The padding turns with the map: small10 now sits in the bottom-left corner.
     let (origin, shape) = quarter.region();
@@ -112,7 +149,10 @@ fn rotated_map_sets_hold_every_rotation_with_recomputed_static_data() {
 
 #[test]
 fn the_heuristic_solves_scenarios_on_the_shipped_small_maps() {
-    let config = Arc::new(CppConfig { min_size: 16, ..CppConfig::default() });
+    let config = Arc::new(CppConfig {
+        min_size: 16,
+        ..CppConfig::default()
+    });
     let maps = MapSet::new(&small_maps(), &config);
     let mut rng = SmallRng::seed_from_u64(2);
     for scene in maps.scenes() {
@@ -129,17 +169,28 @@ fn the_heuristic_solves_scenarios_on_the_shipped_small_maps() {
 
 #[test]
 fn renders_have_one_block_of_pixels_per_cell_and_a_battery_plot() {
-    let config = Arc::new(CppConfig { min_size: 16, ..CppConfig::default() });
+    let config = Arc::new(CppConfig {
+        min_size: 16,
+        ..CppConfig::default()
+    });
     let maps = MapSet::new(&small_maps()[..1], &config);
     let scenario = Scenario::random(&maps.scenes()[0], &config, &mut SmallRng::seed_from_u64(4));
     let start = CppState::new(config.clone(), &scenario);
     let picture = render_state(&start, 8);
-    assert_eq!((picture.width(), picture.height()), (80, 80), "the padding is cropped");
+    assert_eq!(
+        (picture.width(), picture.height()),
+        (80, 80),
+        "the padding is cropped"
+    );
     let episode = GreedyHeuristic::new(maps.scenes()[0].clone()).run(config, &scenario);
     let full = render_episode(&start, &episode.actions, 8);
     assert_eq!(full.width(), 80);
     assert!(full.height() > 80, "a battery plot below the map");
     let png = full.to_png();
     assert_eq!(&png[1..4], b"PNG");
-    assert_ne!(full.pixel(0, 85), full.pixel(40, full.height() - 3), "the plot draws something");
+    assert_ne!(
+        full.pixel(0, 85),
+        full.pixel(40, full.height() - 3),
+        "the plot draws something"
+    );
 }

@@ -16,12 +16,22 @@ const RULES: MapRules = MapRules {
     camera_half_length: 2,
 };
 
-fn png_bytes(width: u32, height: u32, colour: png::ColorType, depth: png::BitDepth, data: &[u8]) -> Vec<u8> {
+fn png_bytes(
+    width: u32,
+    height: u32,
+    colour: png::ColorType,
+    depth: png::BitDepth,
+    data: &[u8],
+) -> Vec<u8> {
     let mut out = Vec::new();
     let mut encoder = png::Encoder::new(&mut out, width, height);
     encoder.set_color(colour);
     encoder.set_depth(depth);
-    encoder.write_header().unwrap().write_image_data(data).unwrap();
+    encoder
+        .write_header()
+        .unwrap()
+        .write_image_data(data)
+        .unwrap();
     out
 }
 
@@ -40,12 +50,26 @@ fn text_and_png_round_trip() {
     let text = "; comment\n.LN.\n.o#B\n.MX.\n";
     let map = MapLayers::from_text("m", text, &RULES).unwrap();
     assert!(map.landing().get(Pos::new(1, 0)) && map.nfz().get(Pos::new(2, 0)));
-    assert!(map.obstacle().get(Pos::new(1, 1)) && map.nfz().get(Pos::new(2, 1)) && map.obstacle().get(Pos::new(2, 1)));
+    assert!(
+        map.obstacle().get(Pos::new(1, 1))
+            && map.nfz().get(Pos::new(2, 1))
+            && map.obstacle().get(Pos::new(2, 1))
+    );
     assert!(map.landing().get(Pos::new(3, 1)) && map.obstacle().get(Pos::new(3, 1)));
-    assert!(map.landing().get(Pos::new(2, 2)) && map.nfz().get(Pos::new(2, 2)) && map.obstacle().get(Pos::new(2, 2)));
+    assert!(
+        map.landing().get(Pos::new(2, 2))
+            && map.nfz().get(Pos::new(2, 2))
+            && map.obstacle().get(Pos::new(2, 2))
+    );
     assert_eq!(map.to_text(), ".LN.\n.o#B\n.MX.\n");
-    assert_eq!(MapLayers::from_png("m", &map.to_png(), &RULES).unwrap(), map);
-    assert_eq!(MapLayers::from_text("m", &map.to_text(), &RULES).unwrap(), map);
+    assert_eq!(
+        MapLayers::from_png("m", &map.to_png(), &RULES).unwrap(),
+        map
+    );
+    assert_eq!(
+        MapLayers::from_text("m", &map.to_text(), &RULES).unwrap(),
+        map
+    );
 }
 
 #[test]
@@ -60,21 +84,52 @@ fn png_channels_count_when_non_zero_and_alpha_is_ignored() {
 
 #[test]
 fn bad_pngs_are_errors_naming_the_problem() {
-    let corrupt = MapLayers::from_png("corrupt.png", b"\x89PNG\r\n\x1a\nnot really", &RULES).unwrap_err();
+    let corrupt =
+        MapLayers::from_png("corrupt.png", b"\x89PNG\r\n\x1a\nnot really", &RULES).unwrap_err();
     assert!(matches!(corrupt.kind, MapErrorKind::Png(_)), "{corrupt}");
-    assert!(corrupt.to_string().starts_with("corrupt.png: "), "{corrupt}");
+    assert!(
+        corrupt.to_string().starts_with("corrupt.png: "),
+        "{corrupt}"
+    );
 
-    let grey = png_bytes(2, 2, png::ColorType::Grayscale, png::BitDepth::Eight, &[0, 255, 0, 255]);
+    let grey = png_bytes(
+        2,
+        2,
+        png::ColorType::Grayscale,
+        png::BitDepth::Eight,
+        &[0, 255, 0, 255],
+    );
     let err = MapLayers::from_png("grey.png", &grey, &RULES).unwrap_err();
-    assert!(matches!(err.kind, MapErrorKind::UnsupportedColour { .. }), "{err}");
+    assert!(
+        matches!(err.kind, MapErrorKind::UnsupportedColour { .. }),
+        "{err}"
+    );
     assert!(err.to_string().contains("RGB"), "{err}");
 
-    let deep = png_bytes(1, 1, png::ColorType::Rgb, png::BitDepth::Sixteen, &[0, 0, 0, 0, 255, 255]);
+    let deep = png_bytes(
+        1,
+        1,
+        png::ColorType::Rgb,
+        png::BitDepth::Sixteen,
+        &[0, 0, 0, 0, 255, 255],
+    );
     let err = MapLayers::from_png("deep.png", &deep, &RULES).unwrap_err();
-    assert!(matches!(err.kind, MapErrorKind::UnsupportedColour { bit_depth: 16, .. }), "{err}");
+    assert!(
+        matches!(
+            err.kind,
+            MapErrorKind::UnsupportedColour { bit_depth: 16, .. }
+        ),
+        "{err}"
+    );
 
     // All red: no start cell.
-    let red = png_bytes(2, 2, png::ColorType::Rgb, png::BitDepth::Eight, &[255, 0, 0].repeat(4));
+    let red = png_bytes(
+        2,
+        2,
+        png::ColorType::Rgb,
+        png::BitDepth::Eight,
+        &[255, 0, 0].repeat(4),
+    );
     let err = MapLayers::from_png("red.png", &red, &RULES).unwrap_err();
     assert!(matches!(err.kind, MapErrorKind::NoStartCell), "{err}");
 }
@@ -82,17 +137,49 @@ fn bad_pngs_are_errors_naming_the_problem() {
 #[test]
 fn bad_text_maps_are_errors_naming_line_and_column() {
     assert!(matches!(text_error("").kind, MapErrorKind::Empty));
-    assert!(matches!(text_error("; only a comment\n\n").kind, MapErrorKind::Empty));
+    assert!(matches!(
+        text_error("; only a comment\n\n").kind,
+        MapErrorKind::Empty
+    ));
     let err = text_error("L..\n..\n");
-    assert!(matches!(err.kind, MapErrorKind::RaggedRow { line: 2, expected: 3, found: 2 }), "{err}");
+    assert!(
+        matches!(
+            err.kind,
+            MapErrorKind::RaggedRow {
+                line: 2,
+                expected: 3,
+                found: 2
+            }
+        ),
+        "{err}"
+    );
     let err = text_error("L..\n.?.\n");
-    assert!(matches!(err.kind, MapErrorKind::UnknownCell { line: 2, column: 2, found: '?' }), "{err}");
+    assert!(
+        matches!(
+            err.kind,
+            MapErrorKind::UnknownCell {
+                line: 2,
+                column: 2,
+                found: '?'
+            }
+        ),
+        "{err}"
+    );
     assert!(err.to_string().contains("line 2, column 2"), "{err}");
-    assert!(matches!(text_error("...\n.#.\n").kind, MapErrorKind::NoStartCell));
+    assert!(matches!(
+        text_error("...\n.#.\n").kind,
+        MapErrorKind::NoStartCell
+    ));
     // A landing cell under an obstacle is no start cell either.
-    assert!(matches!(text_error("B..\n...\n").kind, MapErrorKind::NoStartCell));
+    assert!(matches!(
+        text_error("B..\n...\n").kind,
+        MapErrorKind::NoStartCell
+    ));
     let too_large = ".".repeat(300) + "\n";
-    assert!(matches!(text_error(&too_large).kind, MapErrorKind::TooLarge { .. }));
+    assert!(matches!(
+        text_error(&too_large).kind,
+        MapErrorKind::TooLarge { .. }
+    ));
 }
 
 #[test]
@@ -110,9 +197,15 @@ fn unsolvable_maps_name_the_offending_cells() {
         other => panic!("expected unsolvable, got {other:?}"),
     }
     let message = err.to_string();
-    assert!(message.starts_with("far.txt: not solvable: ") && message.contains("(51, 0)"), "{message}");
+    assert!(
+        message.starts_with("far.txt: not solvable: ") && message.contains("(51, 0)"),
+        "{message}"
+    );
     // The same map with a bigger battery is fine.
-    let rules = MapRules { max_budget: 200, ..RULES };
+    let rules = MapRules {
+        max_budget: 200,
+        ..RULES
+    };
     MapLayers::from_text("far.txt", &rows.join("\n"), &rules).unwrap();
 }
 
@@ -146,7 +239,10 @@ fn a_trace_naming_an_unknown_map_is_a_clear_error() {
     assert!(matches!(err, ReplayError::Map { line: 1, .. }), "{err}");
     assert!(err.to_string().contains("atlantis"), "{err}");
     std::fs::write(&trace, "{not json").unwrap();
-    assert!(matches!(replay_file(&trace, &dir.join("maps")).unwrap_err(), ReplayError::Format { line: 1, .. }));
+    assert!(matches!(
+        replay_file(&trace, &dir.join("maps")).unwrap_err(),
+        ReplayError::Format { line: 1, .. }
+    ));
     std::fs::remove_dir_all(dir).unwrap();
 }
 
@@ -155,7 +251,10 @@ fn shipped_maps_load_in_several_sizes() {
     let maps = MapLayers::load_dir(uav_support::shipped_maps_dir(), &RULES).unwrap();
     let sides: Vec<usize> = maps.iter().map(|m| m.shape().cols).collect();
     assert!(sides.iter().any(|&s| s <= 16), "small maps: {sides:?}");
-    assert!(sides.iter().any(|&s| (24..=40).contains(&s)), "medium maps: {sides:?}");
+    assert!(
+        sides.iter().any(|&s| (24..=40).contains(&s)),
+        "medium maps: {sides:?}"
+    );
     assert!(sides.iter().any(|&s| s >= 50), "large maps: {sides:?}");
 }
 

@@ -22,7 +22,9 @@ fn jsonl_files(dir: &Path) -> Vec<PathBuf> {
 
 #[test]
 fn every_trace_and_heuristic_run_replays_exactly() {
-    let Some(reference) = uav_support::reference_dir("every_trace_and_heuristic_run_replays_exactly") else {
+    let Some(reference) =
+        uav_support::reference_dir("every_trace_and_heuristic_run_replays_exactly")
+    else {
         return;
     };
     let mut files = jsonl_files(&reference.join("traces"));
@@ -33,7 +35,12 @@ fn every_trace_and_heuristic_run_replays_exactly() {
         let summary = replay_file(file, &default_maps_dir(file)).unwrap_or_else(|e| panic!("{e}"));
         total.absorb(summary);
     }
-    let shown: Vec<String> = total.mismatches.iter().take(10).map(|m| m.to_string()).collect();
+    let shown: Vec<String> = total
+        .mismatches
+        .iter()
+        .take(10)
+        .map(|m| m.to_string())
+        .collect();
     assert!(total.mismatches.is_empty(), "{total}\n{}", shown.join("\n"));
     // 10 maps x 6 traced episodes, 200 heuristic scenarios, 20 edge cases.
     assert_eq!(total.episodes, 280, "{total}");
@@ -43,21 +50,35 @@ fn every_trace_and_heuristic_run_replays_exactly() {
 fn rows(layer: &symrl::envs::uav_cpp::BitGrid) -> Vec<String> {
     let shape = layer.shape();
     (0..shape.rows as i32)
-        .map(|y| (0..shape.cols as i32).map(|x| if layer.get(Pos::new(x, y)) { '1' } else { '0' }).collect())
+        .map(|y| {
+            (0..shape.cols as i32)
+                .map(|x| if layer.get(Pos::new(x, y)) { '1' } else { '0' })
+                .collect()
+        })
         .collect()
 }
 
 fn as_rows(v: &Value) -> Vec<String> {
-    v.as_array().unwrap().iter().map(|r| r.as_str().unwrap().to_owned()).collect()
+    v.as_array()
+        .unwrap()
+        .iter()
+        .map(|r| r.as_str().unwrap().to_owned())
+        .collect()
 }
 
 fn as_grid(v: &Value) -> Vec<i64> {
-    v.as_array().unwrap().iter().flat_map(|r| r.as_array().unwrap().iter().map(|x| x.as_i64().unwrap())).collect()
+    v.as_array()
+        .unwrap()
+        .iter()
+        .flat_map(|r| r.as_array().unwrap().iter().map(|x| x.as_i64().unwrap()))
+        .collect()
 }
 
 #[test]
 fn static_layers_view_masks_and_solvability_match() {
-    let Some(reference) = uav_support::reference_dir("static_layers_view_masks_and_solvability_match") else {
+    let Some(reference) =
+        uav_support::reference_dir("static_layers_view_masks_and_solvability_match")
+    else {
         return;
     };
     let files = std::fs::read_dir(reference.join("static")).unwrap();
@@ -73,14 +94,37 @@ fn static_layers_view_masks_and_solvability_match() {
         };
         let map = MapLayers::load(reference.join("maps").join(format!("{name}.png")), &rules)
             .unwrap_or_else(|e| panic!("{e}"));
-        assert_eq!(map.shape().cols as u64, data["width"].as_u64().unwrap(), "{name}");
-        assert_eq!(map.shape().rows as u64, data["height"].as_u64().unwrap(), "{name}");
+        assert_eq!(
+            map.shape().cols as u64,
+            data["width"].as_u64().unwrap(),
+            "{name}"
+        );
+        assert_eq!(
+            map.shape().rows as u64,
+            data["height"].as_u64().unwrap(),
+            "{name}"
+        );
         assert_eq!(rows(map.nfz()), as_rows(&data["nfz"]), "{name}: nfz");
-        assert_eq!(rows(map.obstacle()), as_rows(&data["obstacle"]), "{name}: obstacle");
-        assert_eq!(rows(map.landing()), as_rows(&data["landing"]), "{name}: landing");
-        assert_eq!(map.start_cells().count() as u64, data["start_candidates"].as_u64().unwrap(), "{name}");
+        assert_eq!(
+            rows(map.obstacle()),
+            as_rows(&data["obstacle"]),
+            "{name}: obstacle"
+        );
+        assert_eq!(
+            rows(map.landing()),
+            as_rows(&data["landing"]),
+            "{name}: landing"
+        );
+        assert_eq!(
+            map.start_cells().count() as u64,
+            data["start_candidates"].as_u64().unwrap(),
+            "{name}"
+        );
 
-        let landing: Vec<i64> = landing_distances(map.landing(), map.nfz()).into_iter().map(i64::from).collect();
+        let landing: Vec<i64> = landing_distances(map.landing(), map.nfz())
+            .into_iter()
+            .map(i64::from)
+            .collect();
         assert_eq!(landing, as_grid(&data["landing_distance"]), "{name}: L map");
 
         let window = ViewWindow::new(rules.camera_half_length);
@@ -91,8 +135,13 @@ fn static_layers_view_masks_and_solvability_match() {
             let p = sample["pos"].as_array().unwrap();
             let pos = Pos::new(p[0].as_i64().unwrap() as i32, p[1].as_i64().unwrap() as i32);
             let mask = views[map.shape().index_of(pos).unwrap()];
-            assert_eq!(mask, sample["view_mask"].as_u64().unwrap(), "{name}: sample at {pos:?}");
-            let mut visible: Vec<(i32, i32)> = window.cells(pos, mask).map(|c| (c.x, c.y)).collect();
+            assert_eq!(
+                mask,
+                sample["view_mask"].as_u64().unwrap(),
+                "{name}: sample at {pos:?}"
+            );
+            let mut visible: Vec<(i32, i32)> =
+                window.cells(pos, mask).map(|c| (c.x, c.y)).collect();
             visible.sort();
             let expected: Vec<(i32, i32)> = sample["visible"]
                 .as_array()

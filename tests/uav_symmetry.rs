@@ -8,7 +8,9 @@ use rand::rngs::SmallRng;
 use rand::{Rng, SeedableRng};
 use std::sync::Arc;
 use symrl::envs::uav_cpp::generator::{generate, GeneratorConfig};
-use symrl::envs::uav_cpp::{random_allowed, CppAction, CppConfig, CppState, MapRules, MapSet, Occlusion, Scenario};
+use symrl::envs::uav_cpp::{
+    random_allowed, CppAction, CppConfig, CppState, MapRules, MapSet, Occlusion, Scenario,
+};
 use symrl::prelude::*;
 
 /// A random state: a generated map (padded or not), a random scenario, random valid steps.
@@ -40,7 +42,10 @@ fn random_state(seed: u64) -> (CppState, SmallRng) {
 }
 
 /// Steps `state` and its image under `g` side by side and compares them after every step.
-fn check_commutes<G: GridSymmetry>(state: &CppState, rng: &mut SmallRng) -> Result<(), TestCaseError> {
+fn check_commutes<G: GridSymmetry>(
+    state: &CppState,
+    rng: &mut SmallRng,
+) -> Result<(), TestCaseError> {
     let steps = rng.gen_range(1..30);
     let actions: Vec<CppAction> = {
         let mut probe = state.clone();
@@ -65,7 +70,12 @@ fn check_commutes<G: GridSymmetry>(state: &CppState, rng: &mut SmallRng) -> Resu
             let (ka, ks) = (a.act(g), s.step(a));
             let kt = t.step(ka);
             prop_assert_eq!(kt, ks, "step outcome of {:?} under {:?}", a, g);
-            prop_assert_eq!(t.action_mask(), s.action_mask().act(g), "mask under {:?}", g);
+            prop_assert_eq!(
+                t.action_mask(),
+                s.action_mask().act(g),
+                "mask under {:?}",
+                g
+            );
             prop_assert_eq!(t.observe(), s.observe().act(g), "observation under {:?}", g);
         }
         prop_assert!(t == s.act(g), "state after the steps under {:?}", g);

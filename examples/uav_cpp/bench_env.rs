@@ -21,7 +21,15 @@ pub struct Args {
 /// Steps per second on one map, with or without building the observation.
 fn measure(side: usize, observe: bool, seconds: f64) -> f64 {
     let rules = MapRules::default();
-    let map = generate(&format!("bench{side}"), &GeneratorConfig { side, ..GeneratorConfig::default() }, 7, &rules);
+    let map = generate(
+        &format!("bench{side}"),
+        &GeneratorConfig {
+            side,
+            ..GeneratorConfig::default()
+        },
+        7,
+        &rules,
+    );
     let config = CppConfig::default();
     let maps = Arc::new(MapSet::new(&[map], &config));
     let mut env = CppEnv::new(config, maps).expect("the default config is valid");
@@ -57,7 +65,9 @@ pub fn run(args: Args) -> Result<ExitCode, Box<dyn Error>> {
     for side in [32, 50] {
         let plain = measure(side, false, args.seconds);
         let observed = measure(side, true, args.seconds);
-        println!("{side}x{side}: {plain:>12.0} steps/s, {observed:>12.0} steps/s with observations");
+        println!(
+            "{side}x{side}: {plain:>12.0} steps/s, {observed:>12.0} steps/s with observations"
+        );
         last = (plain, observed);
     }
     println!("env_steps_per_s: {:.0}", last.0);

@@ -54,7 +54,11 @@ pub fn run(maps: Maps) -> Result<ExitCode, Box<dyn Error>> {
                 landing_density: args.landing.unwrap_or(defaults.landing_density),
                 ..defaults
             };
-            let name = args.out.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+            let name = args
+                .out
+                .file_stem()
+                .map(|s| s.to_string_lossy().into_owned())
+                .unwrap_or_default();
             let map = generate(&name, &config, args.seed, &rules);
             let bytes = match args.out.extension().and_then(|e| e.to_str()) {
                 Some("txt") => map.to_text().into_bytes(),
@@ -67,7 +71,13 @@ pub fn run(maps: Maps) -> Result<ExitCode, Box<dyn Error>> {
             for file in files {
                 let map = MapLayers::load(&file, &rules)?;
                 let shape = map.shape();
-                println!("{}: {}x{}, {} start cells", file.display(), shape.cols, shape.rows, map.start_cells().count());
+                println!(
+                    "{}: {}x{}, {} start cells",
+                    file.display(),
+                    shape.cols,
+                    shape.rows,
+                    map.start_cells().count()
+                );
             }
         }
     }

@@ -7,7 +7,9 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 use std::sync::Arc;
 use symrl::envs::uav_cpp::render::{render_episode, DEFAULT_CELL_PIXELS};
-use symrl::envs::uav_cpp::{CppConfig, CppState, GreedyHeuristic, MapLayers, MapRules, MapSet, Scenario};
+use symrl::envs::uav_cpp::{
+    CppConfig, CppState, GreedyHeuristic, MapLayers, MapRules, MapSet, Scenario,
+};
 
 /// What to render.
 #[derive(clap::Subcommand)]
@@ -42,7 +44,13 @@ pub fn run(render: Render) -> Result<ExitCode, Box<dyn Error>> {
 fn heuristic(args: HeuristicArgs) -> Result<ExitCode, Box<dyn Error>> {
     let config = Arc::new(CppConfig::default());
     let map = MapLayers::load(&args.map, &MapRules::default())?;
-    let maps = MapSet::new(std::slice::from_ref(&map), &CppConfig { min_size: 0, ..CppConfig::default() });
+    let maps = MapSet::new(
+        std::slice::from_ref(&map),
+        &CppConfig {
+            min_size: 0,
+            ..CppConfig::default()
+        },
+    );
     let scene = maps.scenes()[0].clone();
     let scenario = Scenario::random(&scene, &config, &mut SmallRng::seed_from_u64(args.seed));
     let episode = GreedyHeuristic::new(scene).run(config.clone(), &scenario);

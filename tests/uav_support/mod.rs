@@ -1,5 +1,8 @@
 //! Helpers shared by the UAV CPP integration tests.
 
+// Each test crate includes this module and uses only some of it.
+#![allow(dead_code)]
+
 use std::path::PathBuf;
 
 /// The uavSim reference data: `$SYMRL_UAVSIM_REFERENCE`, else
@@ -8,7 +11,9 @@ use std::path::PathBuf;
 pub fn reference_dir(test: &str) -> Option<PathBuf> {
     let dir = std::env::var_os("SYMRL_UAVSIM_REFERENCE")
         .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/reference/uavsim"));
+        .unwrap_or_else(|| {
+            PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/reference/uavsim")
+        });
     if dir.join("maps").is_dir() {
         Some(dir)
     } else {
@@ -21,7 +26,6 @@ pub fn reference_dir(test: &str) -> Option<PathBuf> {
 }
 
 /// The project's own maps folder.
-#[allow(dead_code)]
 pub fn shipped_maps_dir() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("maps")
 }

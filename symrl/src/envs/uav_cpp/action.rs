@@ -30,7 +30,12 @@ pub enum CppAction {
 
 impl CppAction {
     /// The four moves, in index order.
-    pub const MOVES: [CppAction; 4] = [CppAction::East, CppAction::South, CppAction::West, CppAction::North];
+    pub const MOVES: [CppAction; 4] = [
+        CppAction::East,
+        CppAction::South,
+        CppAction::West,
+        CppAction::North,
+    ];
 
     /// The action with uavSim's index, `None` above 6.
     pub fn from_u8(index: u8) -> Option<Self> {

@@ -69,7 +69,11 @@ impl BitGrid {
     /// When `pos` lies outside the grid.
     #[inline]
     pub fn set(&mut self, pos: Pos, value: bool) {
-        assert!(self.shape.contains(pos), "{pos:?} is outside the {} grid", self.shape);
+        assert!(
+            self.shape.contains(pos),
+            "{pos:?} is outside the {} grid",
+            self.shape
+        );
         let (w, b) = self.locate(pos.x as usize, pos.y as usize);
         if value {
             self.words[w] |= 1 << b;
@@ -119,22 +123,16 @@ impl BitGrid {
             .filter(|&p| self.get(p))
     }
 
-    /// The bits of `other` set here too (`self &= other`).
-    ///
-    /// # Panics
-    /// When the shapes differ.
-    pub fn and_assign(&mut self, other: &BitGrid) {
-        assert_eq!(self.shape, other.shape, "bit grids of different shapes");
-        self.words.iter_mut().zip(&other.words).for_each(|(a, b)| *a &= b);
-    }
-
     /// Clears the bits set in `other` (`self &= !other`).
     ///
     /// # Panics
     /// When the shapes differ.
     pub fn and_not_assign(&mut self, other: &BitGrid) {
         assert_eq!(self.shape, other.shape, "bit grids of different shapes");
-        self.words.iter_mut().zip(&other.words).for_each(|(a, b)| *a &= !b);
+        self.words
+            .iter_mut()
+            .zip(&other.words)
+            .for_each(|(a, b)| *a &= !b);
     }
 
     /// The bits at `x0 .. x0 + len` of row `y` as the low `len` bits of a word (bit `i` is
@@ -157,7 +155,11 @@ impl BitGrid {
         let (w, b) = (x0.div_euclid(64), x0.rem_euclid(64) as u32);
         let pair = (word_at(w) as u128) | ((word_at(w + 1) as u128) << 64);
         let bits = (pair >> b) as u64;
-        let mask = if len == 64 { u64::MAX } else { (1u64 << len) - 1 };
+        let mask = if len == 64 {
+            u64::MAX
+        } else {
+            (1u64 << len) - 1
+        };
         // Cells beyond the last column are zero in storage, so only the mask is needed.
         bits & mask
     }
@@ -248,7 +250,7 @@ mod tests {
         assert!(g.get(Pos::new(60, 1)) && g.get(Pos::new(69, 1)));
         // Windows hanging over the left or right edge read zeros there.
         assert_eq!(g.row_bits(1, -2, 5), 0b00100);
-        assert_eq!(g.row_bits(1, 127, 5), 0b00010);
+        assert_eq!(g.row_bits(1, 127, 5), 0b00100); // cell 129
         assert_eq!(g.row_bits(5, 0, 5), 0);
     }
 
@@ -256,9 +258,11 @@ mod tests {
     fn counts_and_orders() {
         let g = BitGrid::from_fn(GridShape::new(2, 3), |p| p.x != 1);
         assert_eq!(g.count_ones(), 4);
-        let rows: Vec<_> = g.ones().collect();
-        let cols: Vec<_> = g.ones_x_major().collect();
-        assert_eq!(rows, [Pos::new(0, 0), Pos::new(2, 0), Pos::new(0, 1), Pos::new(2, 1)]);
-        assert_eq!(cols, [Pos::new(0, 0), Pos::new(0, 1), Pos::new(2, 0), Pos::new(2, 1)]);
+        let xy = |ps: Vec<Pos>| ps.into_iter().map(|p| (p.x, p.y)).collect::<Vec<_>>();
+        assert_eq!(xy(g.ones().collect()), [(0, 0), (2, 0), (0, 1), (2, 1)]);
+        assert_eq!(
+            xy(g.ones_x_major().collect()),
+            [(0, 0), (0, 1), (2, 0), (2, 1)]
+        );
     }
 }

@@ -152,7 +152,9 @@ impl CppConfig {
         }
         let (c0, c1) = self.targets.coverage_range;
         if !(0.0..=1.0).contains(&c0) || !(0.0..=1.0).contains(&c1) || c0 > c1 {
-            return fail(format!("coverage_range [{c0}, {c1}] is not a sub-range of [0, 1]"));
+            return fail(format!(
+                "coverage_range [{c0}, {c1}] is not a sub-range of [0, 1]"
+            ));
         }
         let (s0, s1) = self.targets.shape_range;
         if s0 > s1 || s1 == 0 {

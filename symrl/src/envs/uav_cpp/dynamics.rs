@@ -79,7 +79,9 @@ impl CppState {
         let frame = self.scene.frame();
         match action {
             CppAction::Land => {
-                let index = frame.index_of(self.position).expect("the drone is in the frame");
+                let index = frame
+                    .index_of(self.position)
+                    .expect("the drone is in the frame");
                 let ok = !self.landed && self.scene.cell(index).landing;
                 self.landed |= ok;
                 ok
@@ -114,7 +116,9 @@ impl CppState {
     #[inline]
     fn cover(&mut self) -> u32 {
         let frame = self.scene.frame();
-        let index = frame.index_of(self.position).expect("the drone is in the frame");
+        let index = frame
+            .index_of(self.position)
+            .expect("the drone is in the frame");
         let view = self.scene.cell(index).view;
         let window = self.scene.window();
         let (h, side) = (window.half(), window.side());
@@ -162,7 +166,9 @@ impl CppState {
             return take_off << CppAction::TakeOff.index() | charge << CppAction::Charge.index();
         }
         let frame = self.scene.frame();
-        let index = frame.index_of(self.position).expect("the drone is in the frame");
+        let index = frame
+            .index_of(self.position)
+            .expect("the drone is in the frame");
         let mut bits = (self.scene.cell(index).landing as u8) << CppAction::Land.index();
         for (a, (dx, dy)) in MOVE_OFFSETS.iter().enumerate() {
             if let Some(i) = frame.index_of(self.position.offset(*dx, *dy)) {

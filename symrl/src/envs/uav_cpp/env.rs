@@ -30,7 +30,11 @@ impl MapSet {
     /// When `maps` is empty.
     pub fn new(maps: &[MapLayers], config: &CppConfig) -> Self {
         assert!(!maps.is_empty(), "a map set needs at least one map");
-        let largest = maps.iter().map(|m| m.shape().rows.max(m.shape().cols)).max().unwrap_or(0);
+        let largest = maps
+            .iter()
+            .map(|m| m.shape().rows.max(m.shape().cols))
+            .max()
+            .unwrap_or(0);
         Self::with_side(maps, largest.max(config.min_size), config)
     }
 
@@ -40,7 +44,10 @@ impl MapSet {
     /// When `maps` is empty or a map does not fit.
     pub fn with_side(maps: &[MapLayers], side: usize, config: &CppConfig) -> Self {
         assert!(!maps.is_empty(), "a map set needs at least one map");
-        let scenes = maps.iter().map(|m| Arc::new(Scene::new(m, side, config))).collect();
+        let scenes = maps
+            .iter()
+            .map(|m| Arc::new(Scene::new(m, side, config)))
+            .collect();
         MapSet { side, scenes }
     }
 
@@ -53,7 +60,10 @@ impl MapSet {
             .iter()
             .flat_map(|s| G::ELEMENTS.iter().map(move |&g| transform_scene(s, g)))
             .collect();
-        MapSet { side: self.side, scenes }
+        MapSet {
+            side: self.side,
+            scenes,
+        }
     }
 
     /// Every scene and its three rotations: [`with_transforms`](Self::with_transforms) over
@@ -64,12 +74,11 @@ impl MapSet {
 
     /// Every scene transformed by `g` (named `name@g` unless `g` is the identity).
     pub fn transformed<G: GridSymmetry>(&self, g: G) -> Self {
-        let scenes = self
-            .scenes
-            .iter()
-            .map(|s| transform_scene(s, g))
-            .collect();
-        MapSet { side: self.side, scenes }
+        let scenes = self.scenes.iter().map(|s| transform_scene(s, g)).collect();
+        MapSet {
+            side: self.side,
+            scenes,
+        }
     }
 
     /// The side of the common frame.

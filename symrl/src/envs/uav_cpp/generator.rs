@@ -68,7 +68,10 @@ pub fn generate(name: &str, config: &GeneratorConfig, seed: u64, rules: &MapRule
     );
     let shape = GridShape::square(config.side);
     for attempt in 0..ATTEMPTS {
-        let mut rng = SmallRng::seed_from_u64(seed.wrapping_mul(0x9e37_79b9_7f4a_7c15).wrapping_add(attempt));
+        let mut rng = SmallRng::seed_from_u64(
+            seed.wrapping_mul(0x9e37_79b9_7f4a_7c15)
+                .wrapping_add(attempt),
+        );
         if let Some(map) = draw(shape, config, &mut rng).validate(name, rules) {
             return map;
         }
@@ -115,7 +118,10 @@ fn rectangle(shape: GridShape, size: (usize, usize), rng: &mut impl Rng) -> Vec<
     let (w, h) = (length(shape.cols, size, rng), length(shape.rows, size, rng));
     let x = rng.gen_range(0..=shape.cols - w) as i32;
     let y = rng.gen_range(0..=shape.rows - h) as i32;
-    GridShape::new(h, w).positions().map(|p| p.offset(x, y)).collect()
+    GridShape::new(h, w)
+        .positions()
+        .map(|p| p.offset(x, y))
+        .collect()
 }
 
 /// Landing zones first (with a free margin), then buildings and no-fly zones where they
@@ -126,7 +132,17 @@ fn draw(shape: GridShape, config: &GeneratorConfig, rng: &mut impl Rng) -> Layer
     for _ in 0..count(shape, config.landing_density, 1, rng) {
         for p in rectangle(shape, config.landing_size, rng) {
             layers.landing.set(p, true);
-            for (dx, dy) in [(0, 0), (1, 0), (0, 1), (-1, 0), (0, -1), (1, 1), (-1, 1), (1, -1), (-1, -1)] {
+            for (dx, dy) in [
+                (0, 0),
+                (1, 0),
+                (0, 1),
+                (-1, 0),
+                (0, -1),
+                (1, 1),
+                (-1, 1),
+                (1, -1),
+                (-1, -1),
+            ] {
                 let q = p.offset(dx, dy);
                 if shape.contains(q) {
                     keep_free.set(q, true);
@@ -159,7 +175,10 @@ fn draw(shape: GridShape, config: &GeneratorConfig, rng: &mut impl Rng) -> Layer
 fn fallback(name: &str, shape: GridShape, rules: &MapRules) -> MapLayers {
     let spacing = ((rules.max_budget / 2) as i32 - 2).clamp(1, 24);
     let mut lattice = Layers::new(shape);
-    for p in shape.positions().filter(|p| p.x % spacing == 0 && p.y % spacing == 0) {
+    for p in shape
+        .positions()
+        .filter(|p| p.x % spacing == 0 && p.y % spacing == 0)
+    {
         lattice.landing.set(p, true);
     }
     if let Some(map) = lattice.validate(name, rules) {

@@ -174,7 +174,11 @@ impl GreedyHeuristic {
 
     /// `D(source, ·)`, cached.
     fn distances_from(&mut self, source: Pos) -> &[i32] {
-        let i = self.scene.frame().index_of(source).expect("map cells are in the frame");
+        let i = self
+            .scene
+            .frame()
+            .index_of(source)
+            .expect("map cells are in the frame");
         let walls = self.scene.walls();
         self.from[i].get_or_insert_with(|| bfs_distances(walls, source).into_boxed_slice())
     }
@@ -210,7 +214,10 @@ impl GreedyHeuristic {
 /// The landing cells of the map, in x-major order.
 fn landing_cells(scene: &Scene) -> impl Iterator<Item = Pos> + '_ {
     let layers = scene.layers();
-    layers.landing.ones_x_major().filter(|&c| layers.inside.get(c))
+    layers
+        .landing
+        .ones_x_major()
+        .filter(|&c| layers.inside.get(c))
 }
 
 /// The move from `p` to the neighbour with the smallest value of `map` (east, south, west,

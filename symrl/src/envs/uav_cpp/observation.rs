@@ -81,7 +81,12 @@ impl CppState {
         }
         let data = obs.map.as_mut_slice();
         data.copy_from_slice(self.scene.obs_template());
-        let at = |p| frame.index_of(p).expect("cells of the state are in the frame") * channel::COUNT;
+        let at = |p| {
+            frame
+                .index_of(p)
+                .expect("cells of the state are in the frame")
+                * channel::COUNT
+        };
         for p in self.remaining.ones() {
             data[at(p) + channel::TARGET] = 1.0;
         }
@@ -90,7 +95,8 @@ impl CppState {
             data[at(p) + channel::HISTORY] = self.history_value(age);
         }
         obs.scalars.clear();
-        obs.scalars.push((self.budget as f64 / self.config.max_budget() as f64) as f32);
+        obs.scalars
+            .push((self.budget as f64 / self.config.max_budget() as f64) as f32);
         obs.scalars.push(if self.landed { 1.0 } else { 0.0 });
         let bits = self.mask_bits();
         for a in CppAction::all() {

@@ -62,7 +62,10 @@ impl Image {
 
     /// The picture as a PNG file.
     pub fn to_png(&self) -> Vec<u8> {
-        encode_rgb(GridShape::new(self.height as usize, self.width as usize), &self.pixels)
+        encode_rgb(
+            GridShape::new(self.height as usize, self.width as usize),
+            &self.pixels,
+        )
     }
 
     /// Writes the PNG file.
@@ -115,7 +118,8 @@ impl Image {
         for dy in -reach..=reach {
             for dx in -reach..=reach {
                 let (x, y) = (centre.0.floor() as i64 + dx, centre.1.floor() as i64 + dy);
-                let d = ((x as f64 + 0.5 - centre.0).powi(2) + (y as f64 + 0.5 - centre.1).powi(2)).sqrt();
+                let d = ((x as f64 + 0.5 - centre.0).powi(2) + (y as f64 + 0.5 - centre.1).powi(2))
+                    .sqrt();
                 if (d - r).abs() <= width / 2.0 {
                     self.put(x, y, c);
                 }
@@ -136,7 +140,11 @@ fn draw_map(state: &CppState, cell: u32) -> Image {
     let scene = state.scene();
     let (origin, shape) = scene.region();
     let layers = scene.layers();
-    let mut img = Image::new(shape.cols as u32 * cell, shape.rows as u32 * cell, GRID_LINE);
+    let mut img = Image::new(
+        shape.cols as u32 * cell,
+        shape.rows as u32 * cell,
+        GRID_LINE,
+    );
     for local in shape.positions() {
         let p = local.offset(origin.x, origin.y);
         let (nfz, obstacle) = (layers.nfz.get(p), layers.obstacle.get(p));
@@ -148,12 +156,26 @@ fn draw_map(state: &CppState, cell: u32) -> Image {
             _ => FREE,
         };
         if state.target().get(p) {
-            let seen = if state.remaining().get(p) { TARGET } else { SEEN };
-            colour = if colour == FREE { seen } else { mix(colour, seen, 0.6) };
+            let seen = if state.remaining().get(p) {
+                TARGET
+            } else {
+                SEEN
+            };
+            colour = if colour == FREE {
+                seen
+            } else {
+                mix(colour, seen, 0.6)
+            };
         }
         let inset = (cell > 4) as i64;
         let (x, y) = (local.x as i64 * cell as i64, local.y as i64 * cell as i64);
-        img.rect(x + inset, y + inset, cell as i64 - inset, cell as i64 - inset, colour);
+        img.rect(
+            x + inset,
+            y + inset,
+            cell as i64 - inset,
+            cell as i64 - inset,
+            colour,
+        );
     }
     img
 }
@@ -217,7 +239,10 @@ pub fn render_episode(start: &CppState, actions: &[CppAction], cell_pixels: u32)
     // Trajectory: pale to dark as time goes on; rings where the drone landed.
     let n = frames.len().max(2) as f64 - 1.0;
     for (i, pair) in frames.windows(2).enumerate() {
-        let (a, b) = (centre(&state, pair[0].position, cell), centre(&state, pair[1].position, cell));
+        let (a, b) = (
+            centre(&state, pair[0].position, cell),
+            centre(&state, pair[1].position, cell),
+        );
         let colour = mix([150, 190, 255], [10, 20, 120], i as f64 / n);
         if a != b {
             img.line(a, b, (cell as f64 / 5.0).max(1.0), colour);
@@ -239,11 +264,27 @@ pub fn render_episode(start: &CppState, actions: &[CppAction], cell_pixels: u32)
     for (i, _) in frames.iter().enumerate().filter(|(_, f)| f.landed) {
         let x0 = x_of(i).floor() as i64;
         let x1 = x_of(i + 1).ceil() as i64;
-        img.rect(x0, top as i64, (x1 - x0).max(1), height as i64 + 1, [205, 220, 250]);
+        img.rect(
+            x0,
+            top as i64,
+            (x1 - x0).max(1),
+            height as i64 + 1,
+            [205, 220, 250],
+        );
     }
-    img.line((0.0, top + height), (width, top + height), 1.0, [160, 160, 160]);
+    img.line(
+        (0.0, top + height),
+        (width, top + height),
+        1.0,
+        [160, 160, 160],
+    );
     for (i, pair) in frames.windows(2).enumerate() {
-        img.line((x_of(i), y_of(pair[0].budget)), (x_of(i + 1), y_of(pair[1].budget)), 1.5, [0, 0, 0]);
+        img.line(
+            (x_of(i), y_of(pair[0].budget)),
+            (x_of(i + 1), y_of(pair[1].budget)),
+            1.5,
+            [0, 0, 0],
+        );
     }
     if let Some(i) = frames.iter().position(|f| f.crashed) {
         let x = x_of(i).round() as i64;

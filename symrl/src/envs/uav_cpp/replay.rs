@@ -118,11 +118,19 @@ impl fmt::Display for ReplayError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
             ReplayError::Io(p, e) => write!(f, "{}: cannot read the trace: {e}", p.display()),
-            ReplayError::Format { file, line, message } => {
+            ReplayError::Format {
+                file,
+                line,
+                message,
+            } => {
                 write!(f, "{}:{line}: {message}", file.display())
             }
             ReplayError::Map { file, line, error } => {
-                write!(f, "{}:{line}: the episode's map cannot be loaded: {error}", file.display())
+                write!(
+                    f,
+                    "{}:{line}: the episode's map cannot be loaded: {error}",
+                    file.display()
+                )
             }
         }
     }
@@ -151,7 +159,11 @@ pub fn replay_file(trace: &Path, maps_dir: &Path) -> Result<ReplaySummary, Repla
     let text = std::fs::read_to_string(trace).map_err(|e| ReplayError::Io(trace.to_owned(), e))?;
     let mut maps = MapCache::new(maps_dir);
     let mut summary = ReplaySummary::default();
-    for (i, line) in text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty()) {
+    for (i, line) in text
+        .lines()
+        .enumerate()
+        .filter(|(_, l)| !l.trim().is_empty())
+    {
         let line_no = i + 1;
         let format_error = |message: String| ReplayError::Format {
             file: trace.to_owned(),
@@ -234,7 +246,11 @@ fn pos(v: &Value, key: &str) -> Result<Pos, String> {
         .as_array()
         .filter(|a| a.len() == 2)
         .ok_or_else(|| format!("field {key:?} is not [x, y]"))?;
-    let c = |i: usize| xy[i].as_i64().ok_or_else(|| format!("field {key:?} is not [x, y]"));
+    let c = |i: usize| {
+        xy[i]
+            .as_i64()
+            .ok_or_else(|| format!("field {key:?} is not [x, y]"))
+    };
     Ok(Pos::new(c(0)? as i32, c(1)? as i32))
 }
 
@@ -259,7 +275,10 @@ impl<'a> Episode<'a> {
         Ok(Episode {
             value,
             map,
-            shape: (uint(value, "width")? as usize, uint(value, "height")? as usize),
+            shape: (
+                uint(value, "width")? as usize,
+                uint(value, "height")? as usize,
+            ),
             side,
             position: pos(init, "position")?,
             budget: uint(init, "budget")? as u32,
@@ -273,10 +292,16 @@ impl<'a> Episode<'a> {
         check.eq(None, "width", json!(w), json!(map.shape().cols));
         check.eq(None, "height", json!(h), json!(map.shape().rows));
         if map.shape().rows > self.side || map.shape().cols > self.side {
-            return Err(format!("map {} does not fit the gym of side {}", self.map, self.side));
+            return Err(format!(
+                "map {} does not fit the gym of side {}",
+                self.map, self.side
+            ));
         }
         if let Some(m) = check.first {
-            return Ok(EpisodeResult { steps: 0, mismatch: Some(m) });
+            return Ok(EpisodeResult {
+                steps: 0,
+                mismatch: Some(m),
+            });
         }
         let config = Arc::new(CppConfig::default());
         let set = MapSet::with_side(std::slice::from_ref(map), self.side, &config);
@@ -289,18 +314,46 @@ impl<'a> Episode<'a> {
             target,
         };
         let mut state = CppState::new(config, &scenario);
-        check.eq(None, "init_remaining", self.value["init_remaining"].clone(), json!(state.remaining_count()));
+        check.eq(
+            None,
+            "init_remaining",
+            self.value["init_remaining"].clone(),
+            json!(state.remaining_count()),
+        );
         let mut heuristic = GreedyHeuristic::new(scene);
         let steps = if let Some(steps) = self.value.get("steps") {
             let steps = steps.as_array().ok_or("field \"steps\" is not a list")?;
-            let by_heuristic = self.value.get("policy").and_then(Value::as_str) == Some("greedy_heuristic");
-            check.eq(None, "num_steps", self.value["num_steps"].clone(), json!(steps.len()));
-            replay_steps(&mut state, steps, by_heuristic.then_some(&mut heuristic), &mut check)?
+            let by_heuristic =
+                self.value.get("policy").and_then(Value::as_str) == Some("greedy_heuristic");
+            check.eq(
+                None,
+                "num_steps",
+                self.value["num_steps"].clone(),
+                json!(steps.len()),
+            );
+            replay_steps(
+                &mut state,
+                steps,
+                by_heuristic.then_some(&mut heuristic),
+                &mut check,
+            )?
         } else {
-            let actions = field(self.value, "actions")?.as_array().ok_or("field \"actions\" is not a list")?;
+            let actions = field(self.value, "actions")?
+                .as_array()
+                .ok_or("field \"actions\" is not a list")?;
             let n = replay_heuristic(&mut state, actions, &mut heuristic, &mut check)?;
-            check.eq(None, "total_steps", self.value["total_steps"].clone(), json!(state.steps()));
-            check.eq(None, "task_solved", self.value["task_solved"].clone(), json!(state.task_solved()));
+            check.eq(
+                None,
+                "total_steps",
+                self.value["total_steps"].clone(),
+                json!(state.steps()),
+            );
+            check.eq(
+                None,
+                "task_solved",
+                self.value["task_solved"].clone(),
+                json!(state.task_solved()),
+            );
             n
         };
         if let Some(capped) = self.value.get("capped") {
@@ -308,7 +361,10 @@ impl<'a> Episode<'a> {
             check.eq(None, "capped", capped.clone(), json!(!done));
         }
         check_final(&state, field(self.value, "final")?, &mut check)?;
-        Ok(EpisodeResult { steps, mismatch: check.first })
+        Ok(EpisodeResult {
+            steps,
+            mismatch: check.first,
+        })
     }
 }
 
@@ -357,7 +413,9 @@ impl Checker {
 fn same(a: &Value, b: &Value) -> bool {
     match (a, b) {
         (Value::Number(x), Value::Number(y)) => x.as_f64() == y.as_f64(),
-        (Value::Array(x), Value::Array(y)) => x.len() == y.len() && x.iter().zip(y).all(|(p, q)| same(p, q)),
+        (Value::Array(x), Value::Array(y)) => {
+            x.len() == y.len() && x.iter().zip(y).all(|(p, q)| same(p, q))
+        }
         _ => a == b,
     }
 }
@@ -367,7 +425,9 @@ fn xy(p: Pos) -> Value {
 }
 
 fn mask_json(bits: u8) -> Value {
-    json!((0..CppAction::COUNT).map(|i| (bits >> i) & 1).collect::<Vec<_>>())
+    json!((0..CppAction::COUNT)
+        .map(|i| (bits >> i) & 1)
+        .collect::<Vec<_>>())
 }
 
 /// Our record of one step, keyed like the trace's.
@@ -409,19 +469,37 @@ fn replay_steps(
     check: &mut Checker,
 ) -> Result<usize, String> {
     for (i, recorded) in steps.iter().enumerate() {
-        let recorded = recorded.as_object().ok_or_else(|| format!("steps[{i}] is not an object"))?;
-        let action = action_of(recorded.get("action").unwrap_or(&Value::Null), &format!("steps[{i}].action"))?;
+        let recorded = recorded
+            .as_object()
+            .ok_or_else(|| format!("steps[{i}] is not an object"))?;
+        let action = action_of(
+            recorded.get("action").unwrap_or(&Value::Null),
+            &format!("steps[{i}].action"),
+        )?;
         if let Some(h) = heuristic.as_deref_mut() {
             let chosen = h.action(state);
-            check.eq(Some(i), "action (heuristic)", json!(action.index()), json!(chosen.index()));
+            check.eq(
+                Some(i),
+                "action (heuristic)",
+                json!(action.index()),
+                json!(chosen.index()),
+            );
         }
         let ours = step_record(state, action);
         for (key, expected) in recorded {
-            let got = ours.get(key).cloned().unwrap_or(Value::String("<not produced>".into()));
+            let got = ours
+                .get(key)
+                .cloned()
+                .unwrap_or(Value::String("<not produced>".into()));
             check.eq(Some(i), key, expected.clone(), got);
         }
         if !recorded.contains_key("post_terminal") {
-            check.eq(Some(i), "post_terminal", json!(false), ours["post_terminal"].clone());
+            check.eq(
+                Some(i),
+                "post_terminal",
+                json!(false),
+                ours["post_terminal"].clone(),
+            );
         }
         if check.failed() {
             return Ok(i + 1);
@@ -443,19 +521,31 @@ fn replay_heuristic(
             return Ok(i);
         }
         let chosen = heuristic.action(state);
-        check.eq(Some(i), "action", json!(recorded.index()), json!(chosen.index()));
+        check.eq(
+            Some(i),
+            "action",
+            json!(recorded.index()),
+            json!(chosen.index()),
+        );
         if check.failed() {
             return Ok(i);
         }
         state.step(chosen);
     }
     let done = state.terminated() || state.truncated();
-    check.eq(Some(actions.len()), "episode over", json!(true), json!(done));
+    check.eq(
+        Some(actions.len()),
+        "episode over",
+        json!(true),
+        json!(done),
+    );
     Ok(actions.len())
 }
 
 fn check_final(state: &CppState, recorded: &Value, check: &mut Checker) -> Result<(), String> {
-    let recorded = recorded.as_object().ok_or("field \"final\" is not an object")?;
+    let recorded = recorded
+        .as_object()
+        .ok_or("field \"final\" is not an object")?;
     let mut ours = Map::new();
     ours.insert("total_steps".into(), json!(state.steps()));
     ours.insert("episodic_reward".into(), json!(state.episodic_reward()));
@@ -475,11 +565,19 @@ fn check_final(state: &CppState, recorded: &Value, check: &mut Checker) -> Resul
         ours.insert("completion_battery".into(), json!(state.budget()));
     }
     for (key, expected) in recorded {
-        let got = ours.get(key).cloned().unwrap_or(Value::String("<not produced>".into()));
+        let got = ours
+            .get(key)
+            .cloned()
+            .unwrap_or(Value::String("<not produced>".into()));
         check.eq(None, &format!("final.{key}"), expected.clone(), got);
     }
     for key in ours.keys().filter(|k| !recorded.contains_key(*k)) {
-        check.eq(None, &format!("final.{key}"), Value::String("<not recorded>".into()), ours[key].clone());
+        check.eq(
+            None,
+            &format!("final.{key}"),
+            Value::String("<not recorded>".into()),
+            ours[key].clone(),
+        );
     }
     Ok(())
 }

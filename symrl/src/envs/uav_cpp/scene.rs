@@ -40,7 +40,6 @@ pub(crate) struct CellInfo {
     pub blocked: bool,
 }
 
-
 /// A map in the frame of an environment: its layers and everything the dynamics, the
 /// observation and the heuristic precompute from them (landing distances, view masks,
 /// start cells).
@@ -88,14 +87,21 @@ impl Scene {
         );
         let frame = GridShape::square(side);
         let inside = BitGrid::from_fn(frame, |p| shape.contains(p));
-        let layer = |l: &BitGrid, pad: bool| BitGrid::from_fn(frame, |p| if shape.contains(p) { l.get(p) } else { pad });
+        let layer = |l: &BitGrid, pad: bool| {
+            BitGrid::from_fn(frame, |p| if shape.contains(p) { l.get(p) } else { pad })
+        };
         let layers = SceneLayers {
             landing: layer(map.landing(), true),
             nfz: layer(map.nfz(), false),
             obstacle: layer(map.obstacle(), true),
             inside,
         };
-        Self::from_layers(map.name().to_owned(), layers, config.camera_half_length, config.occlusion)
+        Self::from_layers(
+            map.name().to_owned(),
+            layers,
+            config.camera_half_length,
+            config.occlusion,
+        )
     }
 
     /// A scene from placed layers, computing the static data.
@@ -103,10 +109,19 @@ impl Scene {
     /// # Panics
     /// When the layers' shapes differ, the `inside` cells are not a non-empty rectangle,
     /// or `camera_half_length > 3`.
-    pub fn from_layers(name: String, layers: SceneLayers, camera_half_length: u32, occlusion: Occlusion) -> Self {
+    pub fn from_layers(
+        name: String,
+        layers: SceneLayers,
+        camera_half_length: u32,
+        occlusion: Occlusion,
+    ) -> Self {
         let frame = layers.inside.shape();
         for l in [&layers.landing, &layers.nfz, &layers.obstacle] {
-            assert_eq!(l.shape(), frame, "the layers of scene {name} have different shapes");
+            assert_eq!(
+                l.shape(),
+                frame,
+                "the layers of scene {name} have different shapes"
+            );
         }
         let region = bounding_rectangle(&layers.inside)
             .unwrap_or_else(|| panic!("the inside cells of scene {name} are not a rectangle"));
@@ -118,7 +133,8 @@ impl Scene {
         let local_views = view_masks(&local, window, occlusion);
 
         let walls = BitGrid::from_fn(frame, |p| layers.nfz.get(p) || !layers.inside.get(p));
-        let landing_inside = BitGrid::from_fn(frame, |p| layers.landing.get(p) && layers.inside.get(p));
+        let landing_inside =
+            BitGrid::from_fn(frame, |p| layers.landing.get(p) && layers.inside.get(p));
         let landing_distance = landing_distances(&landing_inside, &walls);
 
         let cells = frame
@@ -133,7 +149,11 @@ impl Scene {
                 let flyable = layers.inside.get(p) && !blocked;
                 CellInfo {
                     view,
-                    move_limit: if flyable { landing_distance[i] } else { i32::MAX },
+                    move_limit: if flyable {
+                        landing_distance[i]
+                    } else {
+                        i32::MAX
+                    },
                     landing,
                     blocked,
                 }
@@ -147,7 +167,14 @@ impl Scene {
             .positions()
             .flat_map(|p| {
                 let bit = |l: &BitGrid| if l.get(p) { 1.0 } else { 0.0 };
-                [bit(&layers.landing), bit(&layers.nfz), bit(&layers.obstacle), 0.0, 0.0, 0.0]
+                [
+                    bit(&layers.landing),
+                    bit(&layers.nfz),
+                    bit(&layers.obstacle),
+                    0.0,
+                    0.0,
+                    0.0,
+                ]
             })
             .collect();
         Scene {
@@ -218,7 +245,9 @@ impl Scene {
 
     /// The L value at `pos` (`-1` outside the map).
     pub fn landing_distance_at(&self, pos: Pos) -> i32 {
-        self.frame().index_of(pos).map_or(-1, |i| self.landing_distance[i])
+        self.frame()
+            .index_of(pos)
+            .map_or(-1, |i| self.landing_distance[i])
     }
 
     /// The cells breadth-first distances may not cross: no-fly zone and everything outside
@@ -246,7 +275,12 @@ impl Scene {
 impl<G: GridSymmetry> GroupAction<G> for Scene {
     /// The scene of the transformed map: the layers move, the static data is recomputed.
     fn act(&self, g: G) -> Self {
-        Scene::from_layers(self.name.clone(), self.layers.act(g), self.window.half() as u32, self.occlusion)
+        Scene::from_layers(
+            self.name.clone(),
+            self.layers.act(g),
+            self.window.half() as u32,
+            self.occlusion,
+        )
     }
 }
 

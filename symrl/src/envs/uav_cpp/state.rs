@@ -120,8 +120,15 @@ impl CppState {
     /// As [`new`](Self::new).
     pub fn reset(&mut self, scenario: &Scenario) {
         let frame: GridShape = scenario.scene.frame();
-        assert_eq!(scenario.target.shape(), frame, "the target does not match the scene's frame");
-        assert!(frame.contains(scenario.position), "the start cell lies outside the frame");
+        assert_eq!(
+            scenario.target.shape(),
+            frame,
+            "the target does not match the scene's frame"
+        );
+        assert!(
+            frame.contains(scenario.position),
+            "the start cell lies outside the frame"
+        );
         if self.target.shape() != frame {
             self.target = BitGrid::new(frame);
             self.remaining = BitGrid::new(frame);
@@ -131,7 +138,10 @@ impl CppState {
         self.target.copy_from(&scenario.target);
         self.remaining.copy_from(&scenario.target);
         for p in self.visited.drain(..) {
-            *self.last_visit.get_mut(p, 0).expect("visited cells are in the frame") = NEVER;
+            *self
+                .last_visit
+                .get_mut(p, 0)
+                .expect("visited cells are in the frame") = NEVER;
         }
         self.position = scenario.position;
         self.steps = 0;
@@ -266,7 +276,10 @@ impl CppState {
     /// The steps since the last visit of each visited cell, with the cell.
     pub fn visits(&self) -> impl Iterator<Item = (Pos, u32)> + '_ {
         self.visited.iter().map(|&p| {
-            let last = *self.last_visit.get(p, 0).expect("visited cells are in the frame");
+            let last = *self
+                .last_visit
+                .get(p, 0)
+                .expect("visited cells are in the frame");
             (p, self.steps - last)
         })
     }

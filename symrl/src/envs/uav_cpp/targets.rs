@@ -20,7 +20,10 @@ const RETRIES: usize = 100;
 pub fn random_target(scene: &Scene, config: &TargetConfig, rng: &mut impl Rng) -> BitGrid {
     let (origin, shape) = scene.region();
     let area = shape.cells() as f64;
-    let (lo, hi) = (config.coverage_range.0 * area, config.coverage_range.1 * area);
+    let (lo, hi) = (
+        config.coverage_range.0 * area,
+        config.coverage_range.1 * area,
+    );
     let mut shapes = random_shapes(shape, config, rng);
     for _ in 0..RETRIES {
         let covered = shapes.count_ones() as f64;
@@ -63,17 +66,41 @@ fn random_shapes(shape: GridShape, config: &TargetConfig, rng: &mut impl Rng) ->
 
 /// One shape, in cell coordinates (cell centres at integer points).
 enum Shape {
-    Rectangle { x0: i32, y0: i32, x1: i32, y1: i32 },
-    Ellipse { cx: f64, cy: f64, a: f64, b: f64, cos: f64, sin: f64 },
-    Triangle { apex: (f64, f64), left: (f64, f64), right: (f64, f64) },
+    Rectangle {
+        x0: i32,
+        y0: i32,
+        x1: i32,
+        y1: i32,
+    },
+    Ellipse {
+        cx: f64,
+        cy: f64,
+        a: f64,
+        b: f64,
+        cos: f64,
+        sin: f64,
+    },
+    Triangle {
+        apex: (f64, f64),
+        left: (f64, f64),
+        right: (f64, f64),
+    },
 }
 
 impl Shape {
     fn rectangle(shape: GridShape, rng: &mut impl Rng) -> Self {
-        let (w, h) = (rng.gen_range(2..=shape.cols.max(2)), rng.gen_range(2..=shape.rows.max(2)));
+        let (w, h) = (
+            rng.gen_range(2..=shape.cols.max(2)),
+            rng.gen_range(2..=shape.rows.max(2)),
+        );
         let x0 = rng.gen_range(0..=shape.cols.saturating_sub(w)) as i32;
         let y0 = rng.gen_range(0..=shape.rows.saturating_sub(h)) as i32;
-        Shape::Rectangle { x0, y0, x1: x0 + w as i32 - 1, y1: y0 + h as i32 - 1 }
+        Shape::Rectangle {
+            x0,
+            y0,
+            x1: x0 + w as i32 - 1,
+            y1: y0 + h as i32 - 1,
+        }
     }
 
     fn circle(shape: GridShape, rng: &mut impl Rng) -> Self {
@@ -83,7 +110,10 @@ impl Shape {
 
     fn ellipse(shape: GridShape, rng: &mut impl Rng) -> Self {
         let half = (shape.rows.min(shape.cols) / 2).max(1);
-        let (a, b) = (rng.gen_range(1..=half) as f64, rng.gen_range(1..=half) as f64);
+        let (a, b) = (
+            rng.gen_range(1..=half) as f64,
+            rng.gen_range(1..=half) as f64,
+        );
         let angle = rng.gen_range(0.0..std::f64::consts::PI);
         Self::placed_ellipse(shape, a, b, angle, rng)
     }
@@ -96,7 +126,14 @@ impl Shape {
         let ey = (a * a * sin * sin + b * b * cos * cos).sqrt();
         let cx = centre(ex, shape.cols, rng);
         let cy = centre(ey, shape.rows, rng);
-        Shape::Ellipse { cx, cy, a, b, cos, sin }
+        Shape::Ellipse {
+            cx,
+            cy,
+            a,
+            b,
+            cos,
+            sin,
+        }
     }
 
     fn triangle(shape: GridShape, rng: &mut impl Rng) -> Self {
@@ -131,14 +168,25 @@ impl Shape {
     fn contains(&self, p: Pos) -> bool {
         let (x, y) = (p.x as f64, p.y as f64);
         match *self {
-            Shape::Rectangle { x0, y0, x1, y1 } => (x0..=x1).contains(&p.x) && (y0..=y1).contains(&p.y),
-            Shape::Ellipse { cx, cy, a, b, cos, sin } => {
+            Shape::Rectangle { x0, y0, x1, y1 } => {
+                (x0..=x1).contains(&p.x) && (y0..=y1).contains(&p.y)
+            }
+            Shape::Ellipse {
+                cx,
+                cy,
+                a,
+                b,
+                cos,
+                sin,
+            } => {
                 let (u, v) = (x - cx, y - cy);
                 let (s, t) = (u * cos + v * sin, -u * sin + v * cos);
                 (s / a).powi(2) + (t / b).powi(2) <= 1.0
             }
             Shape::Triangle { apex, left, right } => {
-                let edge = |(ax, ay): (f64, f64), (bx, by): (f64, f64)| (bx - ax) * (y - ay) - (by - ay) * (x - ax);
+                let edge = |(ax, ay): (f64, f64), (bx, by): (f64, f64)| {
+                    (bx - ax) * (y - ay) - (by - ay) * (x - ax)
+                };
                 let (d0, d1, d2) = (edge(apex, right), edge(right, left), edge(left, apex));
                 (d0 >= 0.0 && d1 >= 0.0 && d2 >= 0.0) || (d0 <= 0.0 && d1 <= 0.0 && d2 <= 0.0)
             }

@@ -9,4 +9,6 @@ mod visibility;
 
 pub use distance::{bfs_distances, landing_distances};
 pub use solvable::unsolvable_cells;
-pub use visibility::{asymmetry, reference_view_masks, symmetric_view_masks, view_masks, Asymmetry, ViewWindow};
+pub use visibility::{
+    asymmetry, reference_view_masks, symmetric_view_masks, view_masks, Asymmetry, ViewWindow,
+};

@@ -21,7 +21,10 @@ impl ViewWindow {
     /// # Panics
     /// When `half > 3`.
     pub fn new(half: u32) -> Self {
-        assert!(half <= 3, "camera half length {half} does not fit a 64-bit view mask");
+        assert!(
+            half <= 3,
+            "camera half length {half} does not fit a 64-bit view mask"
+        );
         ViewWindow { half: half as i32 }
     }
 
@@ -45,7 +48,10 @@ impl ViewWindow {
     /// The offset of a bit.
     pub fn offset(self, bit: u32) -> Vec2 {
         let side = self.side();
-        Vec2::new((bit % side) as i32 - self.half, (bit / side) as i32 - self.half)
+        Vec2::new(
+            (bit % side) as i32 - self.half,
+            (bit / side) as i32 - self.half,
+        )
     }
 
     /// The cells of a view mask seen from `from`.
@@ -86,8 +92,12 @@ pub fn reference_view_masks(obstacle: &BitGrid, window: ViewWindow) -> Vec<u64> 
             if obstacle.get(s) {
                 return 0;
             }
-            let center = window.bit(Vec2::new(0, 0)).expect("the centre is in the footprint");
-            border.iter().fold(1u64 << center, |mask, &e| mask | walk(obstacle, window, s, e))
+            let center = window
+                .bit(Vec2::new(0, 0))
+                .expect("the centre is in the footprint");
+            border.iter().fold(1u64 << center, |mask, &e| {
+                mask | walk(obstacle, window, s, e)
+            })
         })
         .collect()
 }
@@ -130,7 +140,9 @@ pub fn symmetric_view_masks(obstacle: &BitGrid, window: ViewWindow) -> Vec<u64> 
         let masks = reference_view_masks(&turned, window);
         for (s, mask) in shape.positions().zip(out.iter_mut()) {
             let image = s.act_in(g, shape);
-            let seen = masks[turned_shape.index_of(image).expect("images stay in the map")];
+            let seen = masks[turned_shape
+                .index_of(image)
+                .expect("images stay in the map")];
             for b in 0..window.side().pow(2) {
                 let d = window.offset(b).act_vector(g);
                 let bit = window.bit(d).expect("D4 keeps the square footprint");
@@ -156,7 +168,10 @@ mod tests {
         let masks = reference_view_masks(&obstacle, window);
         let from_centre = masks[shape.index_of(Pos::new(2, 2)).unwrap()];
         let sees = |x, y| from_centre >> window.bit(Vec2::new(x - 2, y - 2)).unwrap() & 1 == 1;
-        assert!(!sees(3, 2) && !sees(4, 2), "the obstacle and the cell behind it");
+        assert!(
+            !sees(3, 2) && !sees(4, 2),
+            "the obstacle and the cell behind it"
+        );
         assert!(sees(2, 2) && sees(1, 2) && sees(4, 0));
         assert_eq!(masks[shape.index_of(Pos::new(3, 2)).unwrap()], 0);
         // Without obstacles every in-map footprint cell is visible.
@@ -190,15 +205,24 @@ pub fn asymmetry(obstacle: &BitGrid, window: ViewWindow, occlusion: Occlusion, g
     let views = view_masks(obstacle, window, occlusion);
     let turned: BitGrid = obstacle.act(g);
     let turned_views = view_masks(&turned, window, occlusion);
-    let mut result = Asymmetry { cells: 0, differing: 0 };
+    let mut result = Asymmetry {
+        cells: 0,
+        differing: 0,
+    };
     for (s, &view) in shape.positions().zip(&views) {
         if obstacle.get(s) {
             continue;
         }
         let image = s.act_in(g, shape);
-        let expected = turned_views[turned.shape().index_of(image).expect("images stay in the map")];
+        let expected = turned_views[turned
+            .shape()
+            .index_of(image)
+            .expect("images stay in the map")];
         let moved = BitIter(view).fold(0u64, |m, b| {
-            m | 1 << window.bit(window.offset(b).act_vector(g)).expect("D4 keeps the footprint")
+            m | 1
+                << window
+                    .bit(window.offset(b).act_vector(g))
+                    .expect("D4 keeps the footprint")
         });
         result.cells += 1;
         result.differing += usize::from(moved != expected);

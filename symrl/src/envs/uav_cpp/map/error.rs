@@ -77,7 +77,11 @@ impl MapError {
 /// Lists at most a few cells, then how many more there are.
 fn list_cells(cells: &[Pos]) -> String {
     const SHOWN: usize = 8;
-    let mut text: Vec<String> = cells.iter().take(SHOWN).map(|p| format!("({}, {})", p.x, p.y)).collect();
+    let mut text: Vec<String> = cells
+        .iter()
+        .take(SHOWN)
+        .map(|p| format!("({}, {})", p.x, p.y))
+        .collect();
     if cells.len() > SHOWN {
         text.push(format!("and {} more", cells.len() - SHOWN));
     }

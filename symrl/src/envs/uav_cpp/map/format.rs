@@ -86,7 +86,12 @@ pub(crate) fn parse_png(bytes: &[u8]) -> Result<RawLayers, MapErrorKind> {
     let mut layers = RawLayers::new(shape);
     for (y, row) in buffer.chunks(frame.line_size).take(shape.rows).enumerate() {
         for (x, px) in row.chunks(channels).take(shape.cols).enumerate() {
-            layers.set(Pos::new(x as i32, y as i32), px[2] != 0, px[0] != 0, px[1] != 0);
+            layers.set(
+                Pos::new(x as i32, y as i32),
+                px[2] != 0,
+                px[0] != 0,
+                px[1] != 0,
+            );
         }
     }
     Ok(layers)
@@ -106,14 +111,21 @@ pub(crate) fn parse_text(text: &str) -> Result<RawLayers, MapErrorKind> {
     for (y, &(line, row)) in rows.iter().enumerate() {
         let found = row.chars().count();
         if found != cols {
-            return Err(MapErrorKind::RaggedRow { line, expected: cols, found });
+            return Err(MapErrorKind::RaggedRow {
+                line,
+                expected: cols,
+                found,
+            });
         }
         for (x, ch) in row.chars().enumerate() {
-            let code = CHARS.iter().position(|&c| c == ch).ok_or(MapErrorKind::UnknownCell {
-                line,
-                column: x + 1,
-                found: ch,
-            })?;
+            let code = CHARS
+                .iter()
+                .position(|&c| c == ch)
+                .ok_or(MapErrorKind::UnknownCell {
+                    line,
+                    column: x + 1,
+                    found: ch,
+                })?;
             let p = Pos::new(x as i32, y as i32);
             layers.set(p, code & 1 != 0, code & 2 != 0, code & 4 != 0);
         }
@@ -128,7 +140,9 @@ pub(crate) fn to_text(landing: &BitGrid, nfz: &BitGrid, obstacle: &BitGrid) -> S
     for y in 0..shape.rows as i32 {
         for x in 0..shape.cols as i32 {
             let p = Pos::new(x, y);
-            let code = landing.get(p) as usize | (nfz.get(p) as usize) << 1 | (obstacle.get(p) as usize) << 2;
+            let code = landing.get(p) as usize
+                | (nfz.get(p) as usize) << 1
+                | (obstacle.get(p) as usize) << 2;
             out.push(CHARS[code]);
         }
         out.push('\n');
@@ -141,7 +155,9 @@ pub(crate) fn to_png(landing: &BitGrid, nfz: &BitGrid, obstacle: &BitGrid) -> Ve
     let shape = landing.shape();
     let pixels: Vec<u8> = shape
         .positions()
-        .flat_map(|p| [nfz.get(p), obstacle.get(p), landing.get(p)].map(|b| if b { 255 } else { 0 }))
+        .flat_map(|p| {
+            [nfz.get(p), obstacle.get(p), landing.get(p)].map(|b| if b { 255 } else { 0 })
+        })
         .collect();
     encode_rgb(shape, &pixels)
 }
@@ -153,8 +169,12 @@ pub(crate) fn encode_rgb(shape: GridShape, pixels: &[u8]) -> Vec<u8> {
         let mut encoder = png::Encoder::new(&mut out, shape.cols as u32, shape.rows as u32);
         encoder.set_color(png::ColorType::Rgb);
         encoder.set_depth(png::BitDepth::Eight);
-        let mut writer = encoder.write_header().expect("writing to memory cannot fail");
-        writer.write_image_data(pixels).expect("the pixel buffer matches the header");
+        let mut writer = encoder
+            .write_header()
+            .expect("writing to memory cannot fail");
+        writer
+            .write_image_data(pixels)
+            .expect("the pixel buffer matches the header");
     }
     out
 }

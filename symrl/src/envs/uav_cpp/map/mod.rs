@@ -89,7 +89,9 @@ impl MapLayers {
             .unwrap_or_default();
         let extension = path.extension().map(|e| e.to_ascii_lowercase());
         let raw = match extension.as_ref().and_then(|e| e.to_str()) {
-            Some("png") => format::parse_png(&std::fs::read(path).map_err(|e| err(MapErrorKind::Io(e)))?),
+            Some("png") => {
+                format::parse_png(&std::fs::read(path).map_err(|e| err(MapErrorKind::Io(e)))?)
+            }
             Some("txt") => format::parse_text(
                 &std::fs::read_to_string(path).map_err(|e| err(MapErrorKind::Io(e)))?,
             ),
@@ -117,7 +119,12 @@ impl MapLayers {
         Self::from_raw(name.into(), raw, name, rules)
     }
 
-    fn from_raw(name: String, raw: format::RawLayers, source: &str, rules: &MapRules) -> Result<Self, MapError> {
+    fn from_raw(
+        name: String,
+        raw: format::RawLayers,
+        source: &str,
+        rules: &MapRules,
+    ) -> Result<Self, MapError> {
         let map = MapLayers {
             name,
             landing: raw.landing,
@@ -231,7 +238,10 @@ impl MapLayers {
             dir.join(format!("{name}.png")).display().to_string(),
             MapErrorKind::Io(std::io::Error::new(
                 std::io::ErrorKind::NotFound,
-                format!("no map named {name:?} in {} (looked for {name}.png and {name}.txt)", dir.display()),
+                format!(
+                    "no map named {name:?} in {} (looked for {name}.png and {name}.txt)",
+                    dir.display()
+                ),
             )),
         ))
     }
