@@ -183,8 +183,8 @@ impl GreedyHeuristic {
         self.from[i].get_or_insert_with(|| bfs_distances(walls, source).into_boxed_slice())
     }
 
-    /// For every cell, the distance to the nearest cell of `targets` that is not a wall
-    /// (`-1` if none is reachable): `min_t D(·, t)`.
+    /// Fills `to_targets` with, for every cell, the distance to the nearest cell of
+    /// `targets` that is not a wall (`-1` if none is reachable): `min_t D(·, t)`.
     fn distances_to(&mut self, targets: &BitGrid) {
         let frame = self.scene.frame();
         let walls = self.scene.walls();

@@ -2,7 +2,7 @@
 //! files and validated.
 
 mod error;
-pub(crate) mod format;
+pub mod format;
 
 pub use error::{MapError, MapErrorKind};
 
@@ -50,8 +50,10 @@ impl MapLayers {
     /// errors.
     ///
     /// # Errors
-    /// When the layers' shapes differ or are out of range, there is no start cell, or the
-    /// map is not solvable.
+    /// When the shape is out of range, there is no start cell, or the map is not solvable.
+    ///
+    /// # Panics
+    /// When the layers' shapes differ.
     pub fn new(
         name: impl Into<String>,
         landing: BitGrid,
@@ -61,9 +63,10 @@ impl MapLayers {
     ) -> Result<Self, MapError> {
         let name = name.into();
         let shape = landing.shape();
-        if nfz.shape() != shape || obstacle.shape() != shape {
-            panic!("the layers of map {name} have different shapes");
-        }
+        assert!(
+            nfz.shape() == shape && obstacle.shape() == shape,
+            "the layers of map {name} have different shapes"
+        );
         let map = MapLayers {
             name,
             landing,
@@ -110,7 +113,7 @@ impl MapLayers {
         Self::from_raw(name.into(), raw, name, rules)
     }
 
-    /// Parses a text map held in memory (format in [`format`](self::format)).
+    /// Parses a text map held in memory (the format is described in [`mod@format`]).
     ///
     /// # Errors
     /// As [`load`](Self::load), naming the map by `name`.
