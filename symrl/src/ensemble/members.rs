@@ -54,13 +54,30 @@ impl<T: Tape<f32, Cpu>> MemberPolicies<T> {
         self.log_probs
     }
 
-    /// The members' log-probabilities twice: the first carries the tape, the second an
-    /// empty one that joins it when both enter the same loss (as the PPO objective on the
-    /// ensemble and the regularizer on the members do).
-    pub fn into_shared(self) -> (Tensor3<T>, Tensor3<T>) {
-        let twin = self.log_probs.with_empty_tape();
-        (self.log_probs, twin)
+    /// The policy read out as `readout` says, `[B, A]`, carrying the tape.
+    pub fn into_readout(self, readout: Readout) -> Tensor2<T> {
+        match readout {
+            Readout::Ensemble => self.into_ensemble(),
+            Readout::Member(m) => self.into_member(m),
+        }
     }
+
+    /// The policy read out as `readout` says and the members' log-probabilities, for a
+    /// loss that uses both (the PPO objective and the regularizer). The members carry the
+    /// tape and the policy an empty one that joins it: **both must enter the loss**.
+    pub fn into_readout_and_members(self, readout: Readout) -> (Tensor2<T>, Tensor3<T>) {
+        let twin = MemberPolicies::new(self.log_probs.with_empty_tape());
+        (twin.into_readout(readout), self.log_probs)
+    }
+}
+
+/// Which policy or value a forward pass over the members stands for.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Readout {
+    /// The ensemble of all members.
+    Ensemble,
+    /// Member `m` alone (member 0 is the identity in full ensembles).
+    Member(usize),
 }
 
 /// `logsumexp_m log p_m - ln M` over axis 1 of `[B, M, A]`.
@@ -118,9 +135,18 @@ impl<T: Tape<f32, Cpu>> MemberValues<T> {
         self.values
     }
 
-    /// The members' values twice; see [`MemberPolicies::into_shared`].
-    pub fn into_shared(self) -> (Tensor2<T>, Tensor2<T>) {
-        let twin = self.values.with_empty_tape();
-        (self.values, twin)
+    /// The value read out as `readout` says, `[B]`, carrying the tape.
+    pub fn into_readout(self, readout: Readout) -> Tensor1<T> {
+        match readout {
+            Readout::Ensemble => self.into_ensemble(),
+            Readout::Member(m) => self.into_member(m),
+        }
+    }
+
+    /// The value read out as `readout` says and the members' values; see
+    /// [`MemberPolicies::into_readout_and_members`]: **both must enter the loss**.
+    pub fn into_readout_and_members(self, readout: Readout) -> (Tensor1<T>, Tensor2<T>) {
+        let twin = MemberValues::new(self.values.with_empty_tape());
+        (twin.into_readout(readout), self.values)
     }
 }

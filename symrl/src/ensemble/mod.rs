@@ -18,7 +18,7 @@
 
 mod members;
 
-pub use members::{MemberPolicies, MemberValues};
+pub use members::{MemberPolicies, MemberValues, Readout};
 
 use crate::action::{DiscreteAction, GroupAction, Permutation};
 use crate::group::Group;
@@ -84,8 +84,11 @@ impl<G: Group> Ensemble<G> {
     }
 
     /// The transformed observations, member-minor: `out[b * M + m] = obs[b].act(g_m)`.
-    pub fn transform<O: GroupAction<G>>(&self, obs: &[O]) -> Vec<O> {
-        obs.iter()
+    pub fn transform<'a, O: GroupAction<G> + 'a>(
+        &self,
+        obs: impl IntoIterator<Item = &'a O>,
+    ) -> Vec<O> {
+        obs.into_iter()
             .flat_map(|o| self.elements.iter().map(move |&g| o.act(g)))
             .collect()
     }

@@ -1,0 +1,156 @@
+//! Actor and critic together, and inference with or without the ensemble.
+
+use super::agent::AgentKind;
+use crate::action::{DiscreteAction, GroupAction};
+use crate::ensemble::{Ensemble, Readout};
+use crate::env::MapObservation;
+use crate::group::Group;
+use crate::model::{self, MapNetwork};
+use dfdx::prelude::*;
+use rand::Rng;
+
+/// The actor and critic networks of an agent, with its configuration.
+#[derive(Clone, Debug)]
+pub struct ActorCritic<N> {
+    /// The policy network (one logit per action).
+    pub actor: N,
+    /// The value network (one output).
+    pub critic: N,
+    /// The agent configuration (whether the ensemble is the policy).
+    pub kind: AgentKind,
+}
+
+/// Outputs of one forward pass, without tapes, in the original frame.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Inference {
+    /// Number of observations `B`.
+    pub batch: usize,
+    /// Number of ensemble members `M`.
+    pub members: usize,
+    /// Number of actions `A`.
+    pub actions: usize,
+    /// The policy's log-probabilities, `B x A`, row-major.
+    pub log_probs: Vec<f32>,
+    /// The critic's values, `B`.
+    pub values: Vec<f32>,
+    /// Every member's log-probabilities, `B x M x A`.
+    pub member_log_probs: Vec<f32>,
+    /// Every member's values, `B x M`.
+    pub member_values: Vec<f32>,
+}
+
+impl Inference {
+    /// The policy's log-probabilities for observation `b`.
+    pub fn row(&self, b: usize) -> &[f32] {
+        &self.log_probs[b * self.actions..(b + 1) * self.actions]
+    }
+
+    /// Member `m`'s log-probabilities for observation `b`, in the original frame.
+    pub fn member_row(&self, b: usize, m: usize) -> &[f32] {
+        let start = (b * self.members + m) * self.actions;
+        &self.member_log_probs[start..start + self.actions]
+    }
+}
+
+impl<N: MapNetwork> ActorCritic<N> {
+    /// The behaviour policy and value: the full ensemble over `G` when the agent uses it,
+    /// the plain networks otherwise. `masks` holds `A::COUNT` flags per observation.
+    pub fn infer<G, O, A>(&self, dev: &Cpu, obs: &[O], masks: &[bool]) -> Inference
+    where
+        G: Group,
+        O: MapObservation + GroupAction<G>,
+        A: DiscreteAction + GroupAction<G>,
+    {
+        let ensemble = if self.kind.uses_ensemble() {
+            Ensemble::full()
+        } else {
+            Ensemble::identity()
+        };
+        self.infer_with::<G, O, A>(dev, &ensemble, Readout::Ensemble, obs, masks)
+    }
+
+    /// One forward pass of the actor and critic over `ensemble`'s members, with the policy
+    /// and value read out as `readout` says (for diagnostics: every member of any agent).
+    pub fn infer_with<G, O, A>(
+        &self,
+        dev: &Cpu,
+        ensemble: &Ensemble<G>,
+        readout: Readout,
+        obs: &[O],
+        masks: &[bool],
+    ) -> Inference
+    where
+        G: Group,
+        O: MapObservation + GroupAction<G>,
+        A: DiscreteAction + GroupAction<G>,
+    {
+        let transformed = ensemble.transform(obs);
+        let batch = model::batch(dev, &transformed);
+        let logits = self
+            .actor
+            .forward(batch.maps.clone(), batch.scalars.clone());
+        let values = self.critic.forward(batch.maps, batch.scalars);
+        let policies = ensemble.policies::<A, _>(logits, masks);
+        let values = ensemble.values(values);
+        Inference {
+            batch: obs.len(),
+            members: ensemble.size(),
+            actions: A::COUNT,
+            member_log_probs: policies.detached().as_vec(),
+            member_values: values.detached().as_vec(),
+            log_probs: policies.into_readout(readout).as_vec(),
+            values: values.into_readout(readout).as_vec(),
+        }
+    }
+}
+
+/// Draws an action index from log-probabilities (masked actions have probability 0).
+pub fn sample_action(log_probs: &[f32], rng: &mut impl Rng) -> usize {
+    let u: f32 = rng.gen();
+    let mut acc = 0.0;
+    let mut last_allowed = 0;
+    for (i, lp) in log_probs.iter().enumerate() {
+        let p = lp.exp();
+        if p > 0.0 {
+            last_allowed = i;
+        }
+        acc += p;
+        if u < acc {
+            return i;
+        }
+    }
+    last_allowed
+}
+
+/// The most probable action index (the first one on ties).
+pub fn greedy_action(log_probs: &[f32]) -> usize {
+    let mut best = 0;
+    for (i, &lp) in log_probs.iter().enumerate() {
+        if lp > log_probs[best] {
+            best = i;
+        }
+    }
+    best
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+
+    #[test]
+    fn sampling_follows_the_probabilities_and_never_picks_masked_actions() {
+        let lp = [0.7f32.ln(), crate::tensor::MASKED_LOGIT, 0.3f32.ln()];
+        let mut rng = rand::rngs::StdRng::seed_from_u64(1);
+        let mut counts = [0usize; 3];
+        for _ in 0..10_000 {
+            counts[sample_action(&lp, &mut rng)] += 1;
+        }
+        assert_eq!(counts[1], 0);
+        assert!(
+            (counts[0] as f32 / 10_000.0 - 0.7).abs() < 0.02,
+            "{counts:?}"
+        );
+        assert_eq!(greedy_action(&lp), 0);
+    }
+}

@@ -1,0 +1,601 @@
+//! The PPO training loop: vectorised rollouts, GAE, minibatch updates.
+
+use super::config::PpoConfig;
+use super::loss::{actor_loss, critic_loss, Targets};
+use super::policy::{sample_action, ActorCritic};
+use super::rollout::{Rollout, StepEnd};
+use crate::action::{DiscreteAction, GroupAction};
+use crate::ensemble::{Ensemble, Readout};
+use crate::env::{Env, EpisodeStats};
+use crate::group::Group;
+use crate::model::{self, MapNetwork};
+use crate::optim::{Adam, AdamState, StepError};
+use crate::regularize;
+use dfdx::prelude::*;
+use rand::rngs::StdRng;
+use rand::seq::SliceRandom;
+use rand::{Rng, SeedableRng};
+use serde::{Deserialize, Serialize};
+use std::fmt;
+use std::marker::PhantomData;
+use std::time::Instant;
+
+/// Counters of a training run.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Progress {
+    /// Rollout-and-update iterations done.
+    pub iteration: u64,
+    /// Environment steps taken.
+    pub env_steps: u64,
+    /// Episodes finished.
+    pub episodes: u64,
+    /// Episodes solved (drives the discount schedule).
+    pub solved: u64,
+}
+
+/// Means over the minibatches of one update.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct UpdateStats {
+    /// The actor's loss including its regularizer.
+    pub actor_loss: f32,
+    /// The critic's loss including its regularizer.
+    pub critic_loss: f32,
+    /// The actor regularizer (before its weight; 0 when off).
+    pub actor_reg: f32,
+    /// The critic regularizer (before its weight; 0 when off).
+    pub critic_reg: f32,
+    /// Mean entropy of the policy.
+    pub entropy: f32,
+    /// Share of clipped ratios.
+    pub clip_fraction: f32,
+    /// Estimated KL to the behaviour policy.
+    pub approx_kl: f32,
+}
+
+/// What one iteration did.
+#[derive(Clone, Debug)]
+pub struct IterationReport {
+    /// Counters after the iteration.
+    pub progress: Progress,
+    /// Episodes that finished during the rollout.
+    pub episodes: Vec<EpisodeStats>,
+    /// Losses of the update.
+    pub update: UpdateStats,
+    /// Discount used for the advantages.
+    pub gamma: f64,
+    /// Seconds spent collecting the rollout.
+    pub collect_seconds: f64,
+    /// Seconds spent updating the networks.
+    pub update_seconds: f64,
+}
+
+/// Why training stopped.
+#[derive(Debug, Clone, PartialEq)]
+pub enum TrainError {
+    /// The configuration is inconsistent.
+    Config(String),
+    /// A loss was NaN or infinite: the update stopped before touching the weights with it.
+    NonFiniteLoss {
+        /// `actor` or `critic`.
+        network: &'static str,
+        /// The iteration it happened in.
+        iteration: u64,
+        /// The loss value.
+        value: f32,
+    },
+    /// The optimiser refused a step.
+    Optimizer {
+        /// `actor` or `critic`.
+        network: &'static str,
+        /// The iteration it happened in.
+        iteration: u64,
+        /// Why.
+        error: StepError,
+    },
+}
+
+impl fmt::Display for TrainError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            TrainError::Config(why) => write!(f, "invalid configuration: {why}"),
+            TrainError::NonFiniteLoss { network, iteration, value } => write!(
+                f,
+                "the {network} loss is {value} in iteration {iteration}; the update stopped and the weights were left as they were (try a lower learning rate)"
+            ),
+            TrainError::Optimizer { network, iteration, error } => {
+                write!(f, "{network} update in iteration {iteration}: {error}")
+            }
+        }
+    }
+}
+
+impl std::error::Error for TrainError {}
+
+/// How to re-create an environment's running episode: the seed of its reset and the
+/// actions since. Checkpoints store these so that a resumed run continues exactly.
+#[derive(Clone, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct EpisodeRecord {
+    /// The seed the episode was reset with.
+    pub seed: u64,
+    /// Action indices taken since the reset.
+    pub actions: Vec<u32>,
+}
+
+/// Everything besides the networks and the environments that a resumed run needs.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TrainerState {
+    /// The counters.
+    pub progress: Progress,
+    /// The run's seed.
+    pub seed: u64,
+    /// The actor's optimiser.
+    pub actor_optimizer: AdamState,
+    /// The critic's optimiser.
+    pub critic_optimizer: AdamState,
+    /// The running episode of every environment.
+    pub episodes: Vec<EpisodeRecord>,
+}
+
+/// PPO over a vector of environments with a symmetry group `G`.
+pub struct Trainer<E: Env, G, N: MapNetwork> {
+    config: PpoConfig,
+    nets: ActorCritic<N>,
+    actor_opt: Adam,
+    critic_opt: Adam,
+    actor_grads: Gradients<f32, Cpu>,
+    critic_grads: Gradients<f32, Cpu>,
+    envs: Vec<E>,
+    episodes: Vec<EpisodeRecord>,
+    obs: Vec<E::Obs>,
+    progress: Progress,
+    seed: u64,
+    dev: Cpu,
+    group: PhantomData<fn() -> G>,
+}
+
+/// A mask as flags.
+fn flags<A: DiscreteAction>(env: &impl Env<Action = A>) -> Vec<bool> {
+    env.action_mask().flags().to_vec()
+}
+
+/// The RNG of one iteration: resuming at an iteration draws the same numbers.
+fn iteration_rng(seed: u64, iteration: u64) -> StdRng {
+    StdRng::seed_from_u64(seed ^ iteration.wrapping_mul(0x9E37_79B9_7F4A_7C15))
+}
+
+impl<E, G, N> Trainer<E, G, N>
+where
+    E: Env,
+    G: Group,
+    E::Obs: GroupAction<G>,
+    E::Action: GroupAction<G>,
+    N: MapNetwork,
+{
+    /// A new run: resets every environment from seeds drawn from `seed`.
+    ///
+    /// For the `augment` agent, give environments whose maps include the rotations.
+    ///
+    /// # Errors
+    /// When the configuration is invalid or the number of environments differs from
+    /// `config.num_envs`.
+    pub fn new(
+        config: PpoConfig,
+        nets: ActorCritic<N>,
+        envs: Vec<E>,
+        seed: u64,
+    ) -> Result<Self, TrainError> {
+        let mut rng = StdRng::seed_from_u64(seed);
+        let episodes = envs
+            .iter()
+            .map(|_| EpisodeRecord {
+                seed: rng.gen(),
+                actions: Vec::new(),
+            })
+            .collect();
+        let state = TrainerState {
+            progress: Progress::default(),
+            seed,
+            actor_optimizer: AdamState::default(),
+            critic_optimizer: AdamState::default(),
+            episodes,
+        };
+        Self::restore(config, nets, envs, state)
+    }
+
+    /// Continues a run from its saved state: replays every environment's running episode.
+    ///
+    /// # Errors
+    /// As [`Trainer::new`], and when the state holds another number of environments.
+    pub fn restore(
+        config: PpoConfig,
+        nets: ActorCritic<N>,
+        mut envs: Vec<E>,
+        state: TrainerState,
+    ) -> Result<Self, TrainError> {
+        config.validate().map_err(TrainError::Config)?;
+        if envs.len() != config.num_envs || state.episodes.len() != envs.len() {
+            return Err(TrainError::Config(format!(
+                "num_envs is {}, but there are {} environments and {} saved episodes",
+                config.num_envs,
+                envs.len(),
+                state.episodes.len()
+            )));
+        }
+        for (env, record) in envs.iter_mut().zip(&state.episodes) {
+            env.reset(&mut StdRng::seed_from_u64(record.seed));
+            for &a in &record.actions {
+                let action = E::Action::from_index(a as usize).ok_or_else(|| {
+                    TrainError::Config(format!("saved action {a} is out of range"))
+                })?;
+                env.step(action);
+            }
+        }
+        let obs = envs.iter().map(Env::observe).collect();
+        let mut actor_opt = Adam::new(config.actor_lr.base, Some(config.grad_clip));
+        actor_opt.set_state(state.actor_optimizer);
+        let mut critic_opt = Adam::new(config.critic_lr.base, Some(config.grad_clip));
+        critic_opt.set_state(state.critic_optimizer);
+        Ok(Trainer {
+            actor_grads: nets.actor.alloc_grads(),
+            critic_grads: nets.critic.alloc_grads(),
+            config,
+            nets,
+            actor_opt,
+            critic_opt,
+            envs,
+            episodes: state.episodes,
+            obs,
+            progress: state.progress,
+            seed: state.seed,
+            dev: Cpu::default(),
+            group: PhantomData,
+        })
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &PpoConfig {
+        &self.config
+    }
+
+    /// The networks.
+    pub fn nets(&self) -> &ActorCritic<N> {
+        &self.nets
+    }
+
+    /// The counters.
+    pub fn progress(&self) -> Progress {
+        self.progress
+    }
+
+    /// Whether `total_steps` environment steps were taken.
+    pub fn is_done(&self) -> bool {
+        self.progress.env_steps >= self.config.total_steps
+    }
+
+    /// The state to save for resuming (with the networks).
+    pub fn state(&self) -> TrainerState {
+        TrainerState {
+            progress: self.progress,
+            seed: self.seed,
+            actor_optimizer: self.actor_opt.state().clone(),
+            critic_optimizer: self.critic_opt.state().clone(),
+            episodes: self.episodes.clone(),
+        }
+    }
+
+    /// One rollout and one update.
+    ///
+    /// # Errors
+    /// When a loss or gradient is not finite; the networks keep their last good weights.
+    pub fn iterate(&mut self) -> Result<IterationReport, TrainError> {
+        let mut rng = iteration_rng(self.seed, self.progress.iteration);
+        let started = Instant::now();
+        let (rollout, last_values, episodes) = self.collect(&mut rng);
+        let collect_seconds = started.elapsed().as_secs_f64();
+        let gamma = self.config.discount.gamma(self.progress.solved);
+        let started = Instant::now();
+        let update = self.update(&rollout, &last_values, gamma as f32, &mut rng)?;
+        self.progress.iteration += 1;
+        Ok(IterationReport {
+            progress: self.progress,
+            episodes,
+            update,
+            gamma,
+            collect_seconds,
+            update_seconds: started.elapsed().as_secs_f64(),
+        })
+    }
+
+    /// Steps every environment `rollout_steps / num_envs` times with the behaviour policy.
+    fn collect(&mut self, rng: &mut StdRng) -> (Rollout<E::Obs>, Vec<f32>, Vec<EpisodeStats>) {
+        let n = self.envs.len();
+        let count = E::Action::COUNT;
+        let mut rollout = Rollout::new(n, count);
+        let mut finished = Vec::new();
+        for _ in 0..self.config.rollout_steps / n {
+            let masks: Vec<bool> = self.envs.iter().flat_map(flags).collect();
+            let inference = self
+                .nets
+                .infer::<G, E::Obs, E::Action>(&self.dev, &self.obs, &masks);
+            let mut truncated = Vec::new();
+            for e in 0..n {
+                let action = sample_action(inference.row(e), rng);
+                let t = self.envs[e].step(E::Action::from_index(action).expect("sampled in range"));
+                self.episodes[e].actions.push(action as u32);
+                let end = if t.terminated {
+                    StepEnd::Terminated
+                } else if t.truncated {
+                    truncated.push((rollout.len(), self.envs[e].observe()));
+                    StepEnd::Truncated { bootstrap: 0.0 }
+                } else {
+                    StepEnd::Continues
+                };
+                let obs = std::mem::replace(&mut self.obs[e], self.envs[e].observe());
+                rollout.push(
+                    obs,
+                    &masks[e * count..(e + 1) * count],
+                    action,
+                    inference.row(e)[action],
+                    inference.values[e],
+                    t.reward as f32,
+                    end,
+                );
+                if t.done() {
+                    let stats = self.envs[e].stats();
+                    self.progress.episodes += 1;
+                    self.progress.solved += u64::from(stats.solved);
+                    finished.push(stats);
+                    let seed = rng.gen();
+                    self.envs[e].reset(&mut StdRng::seed_from_u64(seed));
+                    self.episodes[e] = EpisodeRecord {
+                        seed,
+                        actions: Vec::new(),
+                    };
+                    self.envs[e].observe_into(&mut self.obs[e]);
+                }
+            }
+            if !truncated.is_empty() {
+                let (index, final_obs): (Vec<usize>, Vec<E::Obs>) = truncated.into_iter().unzip();
+                let final_masks: Vec<bool> = index
+                    .iter()
+                    .flat_map(|&i| rollout.mask(i).to_vec())
+                    .collect();
+                let values = self
+                    .nets
+                    .infer::<G, E::Obs, E::Action>(&self.dev, &final_obs, &final_masks)
+                    .values;
+                for (i, v) in index.into_iter().zip(values) {
+                    rollout.ends[i] = StepEnd::Truncated { bootstrap: v };
+                }
+            }
+            self.progress.env_steps += n as u64;
+        }
+        let masks: Vec<bool> = self.envs.iter().flat_map(flags).collect();
+        let last_values = self
+            .nets
+            .infer::<G, E::Obs, E::Action>(&self.dev, &self.obs, &masks)
+            .values;
+        (rollout, last_values, finished)
+    }
+
+    /// The members a training minibatch is evaluated on.
+    fn train_ensemble(&self, rng: &mut StdRng) -> Ensemble<G> {
+        let kind = self.nets.kind;
+        match (kind.needs_all_members(), self.config.ensemble_subset) {
+            (false, _) => Ensemble::identity(),
+            (true, None) => Ensemble::full(),
+            (true, Some(k)) if kind.uses_ensemble() => Ensemble::random_subset(k, rng),
+            // The regularized agent's policy is the identity member: keep it first.
+            (true, Some(k)) => {
+                let others: Vec<G> = G::ELEMENTS[1..]
+                    .choose_multiple(rng, k.saturating_sub(1))
+                    .copied()
+                    .collect();
+                Ensemble::over(std::iter::once(G::identity()).chain(others).collect())
+            }
+        }
+    }
+
+    /// `epochs` passes of minibatch updates over the rollout.
+    fn update(
+        &mut self,
+        rollout: &Rollout<E::Obs>,
+        last_values: &[f32],
+        gamma: f32,
+        rng: &mut StdRng,
+    ) -> Result<UpdateStats, TrainError> {
+        let (mut advantages, returns) =
+            rollout.advantages(last_values, gamma, self.config.gae_lambda);
+        if self.config.normalize_advantages {
+            normalize(&mut advantages);
+        }
+        let weights: Vec<f32> = (0..rollout.len())
+            .map(|i| f32::from(u8::from(rollout.mask(i).iter().filter(|&&b| b).count() > 1)))
+            .collect();
+        self.actor_opt
+            .set_lr(self.config.actor_lr.at(self.progress.env_steps));
+        self.critic_opt
+            .set_lr(self.config.critic_lr.at(self.progress.env_steps));
+        let mut total = UpdateStats::default();
+        let mut batches = 0;
+        let mut order: Vec<usize> = (0..rollout.len()).collect();
+        for _ in 0..self.config.epochs {
+            order.shuffle(rng);
+            for idx in order.chunks_exact(self.config.batch_size) {
+                let pick = |v: &[f32]| idx.iter().map(|&i| v[i]).collect::<Vec<f32>>();
+                let actions: Vec<usize> = idx.iter().map(|&i| rollout.actions[i]).collect();
+                let (old, adv, ret, w) = (
+                    pick(&rollout.log_probs),
+                    pick(&advantages),
+                    pick(&returns),
+                    pick(&weights),
+                );
+                let targets = Targets {
+                    actions: &actions,
+                    old_log_probs: &old,
+                    advantages: &adv,
+                    returns: &ret,
+                    actor_weights: &w,
+                };
+                let masks: Vec<bool> = idx.iter().flat_map(|&i| rollout.mask(i).to_vec()).collect();
+                let ensemble = self.train_ensemble(rng);
+                let stats = self.minibatch(
+                    &ensemble,
+                    idx.iter().map(|&i| &rollout.observations[i]),
+                    &masks,
+                    &targets,
+                )?;
+                accumulate(&mut total, &stats);
+                batches += 1;
+            }
+        }
+        Ok(scale(total, 1.0 / batches.max(1) as f32))
+    }
+
+    /// One optimiser step of the actor and of the critic.
+    fn minibatch<'a>(
+        &mut self,
+        ensemble: &Ensemble<G>,
+        obs: impl IntoIterator<Item = &'a E::Obs>,
+        masks: &[bool],
+        targets: &Targets,
+    ) -> Result<UpdateStats, TrainError>
+    where
+        E::Obs: 'a,
+    {
+        let kind = self.nets.kind;
+        let cfg = &self.config;
+        let readout = if kind.uses_ensemble() {
+            Readout::Ensemble
+        } else {
+            Readout::Member(0)
+        };
+        let iteration = self.progress.iteration;
+        let transformed = ensemble.transform(obs);
+        let batch = model::batch(&self.dev, &transformed);
+        let mut stats = UpdateStats::default();
+
+        let grads = std::mem::replace(&mut self.actor_grads, Gradients::leaky());
+        let logits = self
+            .nets
+            .actor
+            .forward(batch.maps.clone().traced(grads), batch.scalars.clone());
+        let members = ensemble.policies::<E::Action, _>(logits, masks);
+        let loss = if kind.uses_regularizer() {
+            let target = members.ensemble_detached();
+            let (policy, members) = members.into_readout_and_members(readout);
+            let reg = regularize::actor(members, &target, cfg.divergence);
+            stats.actor_reg = reg.array();
+            let (loss, s) = actor_loss(policy, targets, cfg.clip_epsilon, cfg.entropy_coef);
+            (stats.entropy, stats.clip_fraction, stats.approx_kl) =
+                (s.entropy, s.clip_fraction, s.approx_kl);
+            loss + reg * cfg.actor_reg_weight
+        } else {
+            let (loss, s) = actor_loss(
+                members.into_readout(readout),
+                targets,
+                cfg.clip_epsilon,
+                cfg.entropy_coef,
+            );
+            (stats.entropy, stats.clip_fraction, stats.approx_kl) =
+                (s.entropy, s.clip_fraction, s.approx_kl);
+            loss
+        };
+        stats.actor_loss = loss.array();
+        self.actor_grads = step(
+            &mut self.nets.actor,
+            &mut self.actor_opt,
+            loss,
+            "actor",
+            iteration,
+        )?;
+
+        let grads = std::mem::replace(&mut self.critic_grads, Gradients::leaky());
+        let values = ensemble.values(
+            self.nets
+                .critic
+                .forward(batch.maps.traced(grads), batch.scalars),
+        );
+        let loss = if kind.uses_regularizer() {
+            let target = values.ensemble_detached();
+            let (value, members) = values.into_readout_and_members(readout);
+            let reg = regularize::critic(members, &target);
+            stats.critic_reg = reg.array();
+            critic_loss(value, targets.returns, cfg.critic_loss) + reg * cfg.critic_reg_weight
+        } else {
+            critic_loss(
+                values.into_readout(readout),
+                targets.returns,
+                cfg.critic_loss,
+            )
+        };
+        stats.critic_loss = loss.array();
+        self.critic_grads = step(
+            &mut self.nets.critic,
+            &mut self.critic_opt,
+            loss,
+            "critic",
+            iteration,
+        )?;
+        Ok(stats)
+    }
+}
+
+/// Backpropagates `loss` and steps the optimiser; returns the zeroed gradients for reuse.
+fn step<N: MapNetwork>(
+    net: &mut N,
+    opt: &mut Adam,
+    loss: crate::tensor::Tensor0<OwnedTape<f32, Cpu>>,
+    network: &'static str,
+    iteration: u64,
+) -> Result<Gradients<f32, Cpu>, TrainError> {
+    let value = loss.array();
+    if !value.is_finite() {
+        return Err(TrainError::NonFiniteLoss {
+            network,
+            iteration,
+            value,
+        });
+    }
+    let mut grads = loss.backward();
+    opt.step(net, &mut grads)
+        .map_err(|error| TrainError::Optimizer {
+            network,
+            iteration,
+            error,
+        })?;
+    net.zero_grads(&mut grads);
+    Ok(grads)
+}
+
+/// Shifts and scales to mean 0 and standard deviation 1.
+fn normalize(values: &mut [f32]) {
+    let n = values.len().max(1) as f32;
+    let mean = values.iter().sum::<f32>() / n;
+    let std = (values.iter().map(|v| (v - mean).powi(2)).sum::<f32>() / n).sqrt();
+    for v in values.iter_mut() {
+        *v = (*v - mean) / (std + 1e-8);
+    }
+}
+
+fn accumulate(total: &mut UpdateStats, s: &UpdateStats) {
+    total.actor_loss += s.actor_loss;
+    total.critic_loss += s.critic_loss;
+    total.actor_reg += s.actor_reg;
+    total.critic_reg += s.critic_reg;
+    total.entropy += s.entropy;
+    total.clip_fraction += s.clip_fraction;
+    total.approx_kl += s.approx_kl;
+}
+
+fn scale(s: UpdateStats, k: f32) -> UpdateStats {
+    UpdateStats {
+        actor_loss: s.actor_loss * k,
+        critic_loss: s.critic_loss * k,
+        actor_reg: s.actor_reg * k,
+        critic_reg: s.critic_reg * k,
+        entropy: s.entropy * k,
+        clip_fraction: s.clip_fraction * k,
+        approx_kl: s.approx_kl * k,
+    }
+}
