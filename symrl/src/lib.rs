@@ -54,6 +54,7 @@ pub mod env;
 pub mod grid;
 pub mod group;
 pub mod laws;
+pub mod nn;
 
 pub use action::{ActionMask, DiscreteAction, GroupAction, Permutation};
 pub use symrl_derive::{DiscreteAction, GroupAction};

@@ -1,0 +1,500 @@
+//! 2-D convolution of NHWC maps: the shape arithmetic, the im2col + GEMM kernels and the op
+//! that records its backward pass on the dfdx tape.
+//!
+//! With the channels of a cell contiguous, the patch of an output pixel is a few runs of
+//! contiguous input values (one per kernel row), and the convolution of a batch is the GEMM
+//! `[B*Ho*Wo, Kh*Kw*Cin] x [Kh*Kw*Cin, Cout] -> [B*Ho*Wo, Cout]`, whose result is the NHWC
+//! output itself. The kernel is stored as `[Kh, Kw, Cin, Cout]` (the Keras layout), which is
+//! that `[Kh*Kw*Cin, Cout]` matrix. The patches are built a cache-sized tile of rows at a
+//! time, and the batch is split into one group of images per thread.
+
+use super::matmul::{matmul, MatMut, MatRef};
+use super::tape::{grad_values, put_grad, take_grad, to_vec};
+use super::{Float, MapShape};
+use dfdx::prelude::*;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+use std::ops::Range;
+
+/// How a convolution treats the border of its input.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub enum Padding {
+    /// Zero padding as Keras' `padding="same"`: the output has `ceil(input / stride)` rows
+    /// and columns (the input's size for stride 1); when the padding of an axis is odd, the
+    /// extra row or column goes to the bottom or right.
+    #[default]
+    Same,
+    /// No padding, as Keras' `padding="valid"`: `(input - kernel) / stride + 1` rows and
+    /// columns, rounded down.
+    Valid,
+}
+
+/// The stride and padding of a convolution.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub struct ConvSpec {
+    /// Step between two output pixels, in input pixels, along both axes (at least 1).
+    pub stride: usize,
+    /// Border handling.
+    pub padding: Padding,
+}
+
+impl ConvSpec {
+    /// Stride 1 with "same" padding: the output has the size of the input.
+    pub const SAME: ConvSpec = ConvSpec {
+        stride: 1,
+        padding: Padding::Same,
+    };
+}
+
+/// Every size of one convolution of a batch, resolved from the input and kernel shapes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub struct ConvGeometry {
+    /// Images in the batch.
+    pub batch: usize,
+    /// Input rows.
+    pub in_rows: usize,
+    /// Input columns.
+    pub in_cols: usize,
+    /// Input channels.
+    pub in_channels: usize,
+    /// Kernel rows.
+    pub kernel_rows: usize,
+    /// Kernel columns.
+    pub kernel_cols: usize,
+    /// Output channels (number of kernels).
+    pub out_channels: usize,
+    /// Stride along both axes.
+    pub stride: usize,
+    /// Zero rows added above the input.
+    pub pad_top: usize,
+    /// Zero columns added left of the input.
+    pub pad_left: usize,
+    /// Output rows.
+    pub out_rows: usize,
+    /// Output columns.
+    pub out_cols: usize,
+}
+
+/// Output size and padding before the input along one axis.
+fn resolve_axis(input: usize, kernel: usize, spec: ConvSpec) -> (usize, usize) {
+    match spec.padding {
+        Padding::Same => {
+            let out = input.div_ceil(spec.stride);
+            let total = ((out.max(1) - 1) * spec.stride + kernel).saturating_sub(input);
+            (out, total / 2)
+        }
+        Padding::Valid => {
+            assert!(
+                input >= kernel,
+                "conv2d with valid padding: a kernel of size {kernel} does not fit an input \
+                 of size {input}"
+            );
+            ((input - kernel) / spec.stride + 1, 0)
+        }
+    }
+}
+
+impl ConvGeometry {
+    /// The geometry of convolving an NHWC `input` of shape `[batch, rows, cols, channels]`
+    /// with a kernel of shape `[kernel_rows, kernel_cols, in_channels, out_channels]`.
+    ///
+    /// # Panics
+    /// When the channels disagree, the stride is 0, the kernel is empty, or (valid padding)
+    /// the kernel is larger than the input.
+    pub fn new(input: [usize; 4], kernel: [usize; 4], spec: ConvSpec) -> Self {
+        let [batch, in_rows, in_cols, in_channels] = input;
+        let [kernel_rows, kernel_cols, kernel_in, out_channels] = kernel;
+        assert!(spec.stride > 0, "conv2d: the stride must be at least 1");
+        assert!(
+            kernel_rows > 0 && kernel_cols > 0,
+            "conv2d: the kernel must have at least one row and column, got {kernel_rows}x{kernel_cols}"
+        );
+        assert_eq!(
+            in_channels, kernel_in,
+            "conv2d: the input has {in_channels} channels, the kernel expects {kernel_in}"
+        );
+        let (out_rows, pad_top) = resolve_axis(in_rows, kernel_rows, spec);
+        let (out_cols, pad_left) = resolve_axis(in_cols, kernel_cols, spec);
+        ConvGeometry {
+            batch,
+            in_rows,
+            in_cols,
+            in_channels,
+            kernel_rows,
+            kernel_cols,
+            out_channels,
+            stride: spec.stride,
+            pad_top,
+            pad_left,
+            out_rows,
+            out_cols,
+        }
+    }
+
+    /// Shape of the NHWC output, `[batch, out_rows, out_cols, out_channels]`.
+    pub fn output_shape(&self) -> MapShape {
+        (self.batch, self.out_rows, self.out_cols, self.out_channels)
+    }
+
+    /// Values in one patch, `kernel_rows * kernel_cols * in_channels`: the inner dimension of
+    /// the GEMM.
+    pub fn patch_len(&self) -> usize {
+        self.kernel_rows * self.kernel_cols * self.in_channels
+    }
+
+    /// Rows of the GEMM: output pixels of the whole batch.
+    pub fn gemm_rows(&self) -> usize {
+        self.batch * self.out_pixels()
+    }
+
+    /// Output pixels of one image.
+    fn out_pixels(&self) -> usize {
+        self.out_rows * self.out_cols
+    }
+
+    /// Values of one input image.
+    fn image_len(&self) -> usize {
+        self.in_rows * self.in_cols * self.in_channels
+    }
+
+    /// Whether the patches are the input pixels themselves (a 1x1 kernel, stride 1, no
+    /// padding), so that the input is the GEMM's left matrix without copying.
+    fn is_pointwise(&self) -> bool {
+        self.patch_len() == self.in_channels
+            && self.stride == 1
+            && (self.out_rows, self.out_cols) == (self.in_rows, self.in_cols)
+    }
+
+    /// GEMM rows per tile: enough to amortise the GEMM's setup, few enough that a tile of
+    /// patches stays in the L2 cache.
+    fn tile_rows<E>(&self) -> usize {
+        const TILE_BYTES: usize = 256 * 1024;
+        (TILE_BYTES / (self.patch_len() * std::mem::size_of::<E>())).max(64)
+    }
+
+    /// Calls `run(col, pixel, len)` for each run of values that the patch of GEMM row `row`
+    /// copies from the input: patch values `col..col + len` are the input values
+    /// `pixel..pixel + len` (offsets into the batch's NHWC data). Patch values outside every
+    /// run are padding.
+    fn patch_runs(&self, row: usize, mut run: impl FnMut(usize, usize, usize)) {
+        let image = row / self.out_pixels();
+        let pixel = row % self.out_pixels();
+        let (out_y, out_x) = (pixel / self.out_cols, pixel % self.out_cols);
+        let top = (out_y * self.stride) as isize - self.pad_top as isize;
+        let left = (out_x * self.stride) as isize - self.pad_left as isize;
+        let (kx_lo, kx_hi) = (
+            (-left).clamp(0, self.kernel_cols as isize) as usize,
+            (self.in_cols as isize - left).clamp(0, self.kernel_cols as isize) as usize,
+        );
+        if kx_lo >= kx_hi {
+            return;
+        }
+        let c = self.in_channels;
+        for ky in 0..self.kernel_rows {
+            let y = top + ky as isize;
+            if y < 0 || y >= self.in_rows as isize {
+                continue;
+            }
+            let x = (left + kx_lo as isize) as usize;
+            run(
+                (ky * self.kernel_cols + kx_lo) * c,
+                ((image * self.in_rows + y as usize) * self.in_cols + x) * c,
+                (kx_hi - kx_lo) * c,
+            );
+        }
+    }
+
+    /// Whether the patch of GEMM row `row` reaches into the padding.
+    fn touches_padding(&self, row: usize) -> bool {
+        let pixel = row % self.out_pixels();
+        let (out_y, out_x) = (pixel / self.out_cols, pixel % self.out_cols);
+        let top = out_y * self.stride;
+        let left = out_x * self.stride;
+        top < self.pad_top
+            || left < self.pad_left
+            || top + self.kernel_rows > self.in_rows + self.pad_top
+            || left + self.kernel_cols > self.in_cols + self.pad_left
+    }
+
+    /// The patches of GEMM rows `rows`, one row of `patch_len` values each: for a pointwise
+    /// convolution the input itself, otherwise built into `scratch` (im2col).
+    fn patches<'a, E: Float>(
+        &self,
+        input: &'a [E],
+        rows: Range<usize>,
+        scratch: &'a mut Vec<E>,
+    ) -> &'a [E] {
+        let len = self.patch_len();
+        if self.is_pointwise() {
+            return &input[rows.start * len..rows.end * len];
+        }
+        scratch.resize(rows.len() * len, E::zero());
+        for (row, patch) in rows.zip(scratch.chunks_exact_mut(len)) {
+            if self.touches_padding(row) {
+                patch.fill(E::zero());
+            }
+            self.patch_runs(row, |col, pixel, n| {
+                patch[col..col + n].copy_from_slice(&input[pixel..pixel + n]);
+            });
+        }
+        scratch
+    }
+
+    /// Adds the gradients of the patches of GEMM rows `rows` to the gradient of the input
+    /// images from `first_image` on (col2im).
+    fn add_patch_grads<E: Float>(
+        &self,
+        patch_grads: &[E],
+        rows: Range<usize>,
+        first_image: usize,
+        input_grad: &mut [E],
+    ) {
+        let len = self.patch_len();
+        let offset = first_image * self.image_len();
+        for (row, patch) in rows.zip(patch_grads.chunks_exact(len)) {
+            self.patch_runs(row, |col, pixel, n| {
+                let dst = &mut input_grad[pixel - offset..pixel - offset + n];
+                for (d, s) in dst.iter_mut().zip(&patch[col..col + n]) {
+                    *d += *s;
+                }
+            });
+        }
+    }
+}
+
+/// How a batch is spread over threads: groups of whole images (so that the input gradients
+/// of two groups never overlap), and the threads each group's GEMMs may use.
+struct WorkSplit {
+    groups: Vec<Range<usize>>,
+    gemm_threads: usize,
+}
+
+impl WorkSplit {
+    fn new(batch: usize, threads: usize) -> Self {
+        let n = threads.clamp(1, batch.max(1));
+        let groups = (0..n).map(|i| batch * i / n..batch * (i + 1) / n).collect();
+        // One group cannot be split by images: let its GEMMs use every thread instead.
+        let gemm_threads = if n == 1 { threads } else { 1 };
+        WorkSplit {
+            groups,
+            gemm_threads,
+        }
+    }
+}
+
+/// Splits `data` into the consecutive chunks of `per_image` values per image of `groups`.
+fn split_by_groups<'a, E>(
+    mut data: &'a mut [E],
+    groups: &[Range<usize>],
+    per_image: usize,
+) -> Vec<&'a mut [E]> {
+    groups
+        .iter()
+        .map(|g| {
+            let (head, tail) = std::mem::take(&mut data).split_at_mut(g.len() * per_image);
+            data = tail;
+            head
+        })
+        .collect()
+}
+
+/// `out = conv(input, kernel) + bias` (NHWC), on up to `threads` threads.
+fn forward_kernel<E: Float>(
+    g: &ConvGeometry,
+    input: &[E],
+    kernel: &[E],
+    bias: &[E],
+    out: &mut [E],
+    threads: usize,
+) {
+    let split = WorkSplit::new(g.batch, threads);
+    let (n, len) = (g.out_channels, g.patch_len());
+    let chunks = split_by_groups(out, &split.groups, g.out_pixels() * n);
+    split
+        .groups
+        .par_iter()
+        .zip(chunks)
+        .for_each(|(images, out)| {
+            let rows = images.start * g.out_pixels()..images.end * g.out_pixels();
+            let mut scratch = Vec::new();
+            for start in rows.clone().step_by(g.tile_rows::<E>()) {
+                let tile = start..(start + g.tile_rows::<E>()).min(rows.end);
+                let r = tile.len();
+                let local = start - rows.start;
+                let out_tile = &mut out[local * n..(local + r) * n];
+                for row in out_tile.chunks_exact_mut(n) {
+                    row.copy_from_slice(bias);
+                }
+                let patches = g.patches(input, tile, &mut scratch);
+                matmul(
+                    MatMut::row_major(out_tile, r, n),
+                    true,
+                    MatRef::row_major(patches, r, len),
+                    MatRef::row_major(kernel, len, n),
+                    split.gemm_threads,
+                );
+            }
+        });
+}
+
+/// The gradients of one group of images, accumulated into its own buffers.
+struct GroupGrads<'a, E> {
+    images: Range<usize>,
+    input: &'a mut [E],
+    kernel: Vec<E>,
+    bias: Vec<E>,
+}
+
+/// Adds the gradients of the input, kernel and bias of `forward_kernel` for the output
+/// gradient `grad_out`.
+#[allow(clippy::too_many_arguments)]
+fn backward_kernel<E: Float>(
+    g: &ConvGeometry,
+    input: &[E],
+    kernel: &[E],
+    grad_out: &[E],
+    grad_input: &mut [E],
+    grad_kernel: &mut [E],
+    grad_bias: &mut [E],
+    threads: usize,
+) {
+    let split = WorkSplit::new(g.batch, threads);
+    let (n, len) = (g.out_channels, g.patch_len());
+    let mut groups: Vec<GroupGrads<E>> = split_by_groups(grad_input, &split.groups, g.image_len())
+        .into_iter()
+        .zip(&split.groups)
+        .map(|(input, images)| GroupGrads {
+            images: images.clone(),
+            input,
+            kernel: vec![E::zero(); len * n],
+            bias: vec![E::zero(); n],
+        })
+        .collect();
+    groups.par_iter_mut().for_each(|grads| {
+        let rows = grads.images.start * g.out_pixels()..grads.images.end * g.out_pixels();
+        let (mut scratch, mut patch_grads) = (Vec::new(), Vec::new());
+        for start in rows.clone().step_by(g.tile_rows::<E>()) {
+            let tile = start..(start + g.tile_rows::<E>()).min(rows.end);
+            let r = tile.len();
+            let grad_out_tile = &grad_out[start * n..(start + r) * n];
+            for row in grad_out_tile.chunks_exact(n) {
+                for (b, x) in grads.bias.iter_mut().zip(row) {
+                    *b += *x;
+                }
+            }
+            let grad_out = MatRef::row_major(grad_out_tile, r, n);
+            let patches = g.patches(input, tile.clone(), &mut scratch);
+            matmul(
+                MatMut::row_major(&mut grads.kernel, len, n),
+                true,
+                MatRef::row_major(patches, r, len).t(),
+                grad_out,
+                split.gemm_threads,
+            );
+            let kernel_t = MatRef::row_major(kernel, len, n).t();
+            if g.is_pointwise() {
+                let local = start - rows.start;
+                let dst = &mut grads.input[local * len..(local + r) * len];
+                matmul(
+                    MatMut::row_major(dst, r, len),
+                    true,
+                    grad_out,
+                    kernel_t,
+                    split.gemm_threads,
+                );
+            } else {
+                patch_grads.resize(r * len, E::zero());
+                matmul(
+                    MatMut::row_major(&mut patch_grads, r, len),
+                    false,
+                    grad_out,
+                    kernel_t,
+                    split.gemm_threads,
+                );
+                g.add_patch_grads(&patch_grads, tile, grads.images.start, grads.input);
+            }
+        }
+    });
+    for grads in &groups {
+        for (d, s) in grad_kernel.iter_mut().zip(&grads.kernel) {
+            *d += *s;
+        }
+        for (d, s) in grad_bias.iter_mut().zip(&grads.bias) {
+            *d += *s;
+        }
+    }
+}
+
+/// The sizes of a tensor of rank 4.
+fn dims4<S: Shape>(shape: &S, what: &str) -> [usize; 4] {
+    let concrete = shape.concrete();
+    <[usize; 4]>::try_from(concrete.as_ref()).unwrap_or_else(|_| {
+        panic!("conv2d: the {what} must have 4 dimensions, its shape is {shape:?}")
+    })
+}
+
+/// 2-D convolution of an NHWC batch `x`, plus a bias, recorded on the tape of `x`.
+///
+/// `kernel` has the sizes `[kernel_rows, kernel_cols, in_channels, out_channels]` and `bias`
+/// `out_channels` values; any shape types with those sizes do (the layers use
+/// [`ParamDim`](super::ParamDim)s). The output is `[batch, out_rows, out_cols, out_channels]`
+/// as [`ConvGeometry`] computes it. Gradients flow to `x`, `kernel` and `bias`. The work runs
+/// on the threads of the current rayon pool.
+///
+/// # Panics
+/// When the shapes do not fit together (see [`ConvGeometry::new`]).
+pub fn conv2d<E: Float, K: Shape, B: Shape, T: Tape<E, Cpu>>(
+    x: Tensor<MapShape, E, Cpu, T>,
+    kernel: &Tensor<K, E, Cpu>,
+    bias: &Tensor<B, E, Cpu>,
+    spec: ConvSpec,
+) -> Tensor<MapShape, E, Cpu, T>
+where
+    Cpu: Device<E>,
+{
+    let x = x.contiguous();
+    let g = ConvGeometry::new(x.shape().concrete(), dims4(kernel.shape(), "kernel"), spec);
+    assert_eq!(
+        bias.shape().num_elements(),
+        g.out_channels,
+        "conv2d: {} kernels need as many biases, got {}",
+        g.out_channels,
+        bias.shape().num_elements()
+    );
+    let (x, mut tape) = x.split_tape();
+    let input = to_vec(&x);
+    let kernel_data = to_vec(kernel);
+    let mut out = vec![E::zero(); g.output_shape().num_elements()];
+    forward_kernel(
+        &g,
+        &input,
+        &kernel_data,
+        &to_vec(bias),
+        &mut out,
+        rayon::current_num_threads(),
+    );
+    let out = x.device().tensor_from_vec(out, g.output_shape());
+    if T::OWNS_TAPE {
+        let (x, kernel, bias, out) = (x.ghost(), kernel.ghost(), bias.ghost(), out.ghost());
+        tape.add_backward_op(move |grads| {
+            let grad_out = take_grad::<E>(grads.get_or_alloc_mut(&out)?);
+            let mut grad_x = take_grad::<E>(grads.get_or_alloc_mut(&x)?);
+            let mut grad_kernel = take_grad::<E>(grads.get_or_alloc_mut(&kernel)?);
+            backward_kernel(
+                &g,
+                &input,
+                &kernel_data,
+                &grad_out,
+                &mut grad_x,
+                &mut grad_kernel,
+                grad_values::<E>(grads.get_or_alloc_mut(&bias)?),
+                rayon::current_num_threads(),
+            );
+            put_grad::<E>(grads.get_or_alloc_mut(&kernel)?, grad_kernel);
+            put_grad::<E>(grads.get_or_alloc_mut(&x)?, grad_x);
+            put_grad::<E>(grads.get_or_alloc_mut(&out)?, grad_out);
+            Ok(())
+        });
+    }
+    out.put_tape(tape)
+}

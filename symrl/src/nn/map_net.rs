@@ -1,0 +1,268 @@
+//! The reference network for map observations: uavSim's actor and critic (`MapModel`).
+
+use super::collection::{probe, Layers, BUILT_BY_CONSTRUCTORS};
+use super::conv::ConvSpec;
+use super::layers::{Conv2d, Dense, GlobalPool};
+use super::pool::max_pool_2x2;
+use super::{Float, MapShape};
+use crate::env::MapObservation;
+use dfdx::prelude::*;
+use serde::{Deserialize, Serialize};
+
+/// The width and depth of a [`MapNet`]. The field comments name the reference's parameters.
+///
+/// The network: a 1x1 convolution to `kernels` channels without activation (a pixel-wise
+/// embedding); `blocks` times [a `kernel_size` convolution with relu; double the kernels;
+/// another with relu; 2x2 max pooling if `block_pooling`]; global pooling over rows and
+/// columns; concatenation with the scalar features; `hidden_layers` dense layers of
+/// `hidden_size` units with relu; a linear head. All convolutions use "same" padding.
+#[derive(Clone, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub struct MapNetConfig {
+    /// Kernels of the embedding and of the first convolution (`conv_kernels`).
+    pub kernels: usize,
+    /// Convolution blocks (`conv_layers`).
+    pub blocks: usize,
+    /// Rows and columns of the convolution kernels (`conv_kernel_size`).
+    pub kernel_size: usize,
+    /// 2x2 max pooling after each block (`use_pooling`).
+    pub block_pooling: bool,
+    /// From feature maps to a feature vector (`conversion: "reduce"` is [`GlobalPool::Max`]).
+    pub global_pool: GlobalPool,
+    /// Units of each hidden dense layer (`hidden_layer_size`).
+    pub hidden_size: usize,
+    /// Hidden dense layers (`hidden_layer_num`).
+    pub hidden_layers: usize,
+}
+
+impl MapNetConfig {
+    /// The paper's network (uavSim's `config/equiv/*.json`): 24 kernels, 5 blocks of 3x3
+    /// convolutions with pooling, global max pooling, 3 hidden layers of 256 units.
+    pub fn paper() -> Self {
+        MapNetConfig {
+            kernels: 24,
+            blocks: 5,
+            kernel_size: 3,
+            block_pooling: true,
+            global_pool: GlobalPool::Max,
+            hidden_size: 256,
+            hidden_layers: 3,
+        }
+    }
+
+    /// The smallest map side the network accepts: each pooled block halves the map
+    /// (rounding down), and the global pooling needs at least one cell.
+    pub fn min_map_side(&self) -> usize {
+        if self.block_pooling {
+            1 << self.blocks
+        } else {
+            1
+        }
+    }
+}
+
+/// The CPU-sized network, the same architecture narrower and shallower than the paper's:
+/// 8 kernels, 2 blocks of 3x3 convolutions with pooling, global max pooling, 2 hidden layers
+/// of 64 units.
+impl Default for MapNetConfig {
+    fn default() -> Self {
+        MapNetConfig {
+            kernels: 8,
+            blocks: 2,
+            kernel_size: 3,
+            block_pooling: true,
+            global_pool: GlobalPool::Max,
+            hidden_size: 64,
+            hidden_layers: 2,
+        }
+    }
+}
+
+/// What a [`MapNet`] reads and writes: the channels of its maps, the number of scalar
+/// features, and the number of outputs (actions for an actor, 1 for a critic).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub struct MapNetIo {
+    /// Channels of the input maps.
+    pub map_channels: usize,
+    /// Scalar features per observation.
+    pub scalars: usize,
+    /// Outputs per observation.
+    pub outputs: usize,
+}
+
+impl MapNetIo {
+    /// The inputs of `observation`, with `outputs` outputs.
+    pub fn of(observation: &impl MapObservation, outputs: usize) -> Self {
+        MapNetIo {
+            map_channels: observation.map().channels(),
+            scalars: observation.scalars().len(),
+            outputs,
+        }
+    }
+}
+
+/// Two convolutions with relu, the second doubling the channels.
+#[derive(Clone, Debug)]
+struct ConvBlock<E: Dtype, D: Storage<E>> {
+    conv1: Conv2d<E, D>,
+    conv2: Conv2d<E, D>,
+}
+
+impl<E: Float, D: Device<E>> TensorCollection<E, D> for ConvBlock<E, D> {
+    type To<E2: Dtype, D2: Device<E2>> = ConvBlock<E2, D2>;
+
+    fn iter_tensors<V: ModuleVisitor<Self, E, D>>(
+        visitor: &mut V,
+    ) -> Result<Option<Self::To<V::E2, V::D2>>, V::Err> {
+        visitor.visit_fields(
+            (
+                Self::module("conv1", |b| &b.conv1, |b| &mut b.conv1),
+                Self::module("conv2", |b| &b.conv2, |b| &mut b.conv2),
+            ),
+            |(conv1, conv2)| ConvBlock { conv1, conv2 },
+        )
+    }
+}
+
+/// The reference actor or critic network (see [`MapNetConfig`]) as a dfdx module: it maps
+/// `(maps, scalars)`, an NHWC batch `[B, H, W, C]` and `[B, S]`, to `[B, outputs]`, and
+/// records on the tape of `maps` when it has one.
+///
+/// Its parameters, as dfdx visits them (the names in safetensors files): `embed`,
+/// `blocks.{i}.conv1`, `blocks.{i}.conv2` (each `.kernel` and `.bias`), `hidden.{i}` and `head`
+/// (each `.weight` and `.bias`).
+#[derive(Clone, Debug)]
+pub struct MapNet<E: Dtype = f32, D: Storage<E> = Cpu> {
+    config: MapNetConfig,
+    io: MapNetIo,
+    embed: Conv2d<E, D>,
+    blocks: Layers<ConvBlock<E, D>>,
+    hidden: Layers<Dense<E, D>>,
+    head: Dense<E, D>,
+}
+
+impl<E: Float> MapNet<E, Cpu>
+where
+    Cpu: Device<E>,
+{
+    /// A freshly initialised network (Glorot uniform kernels and weights, zero biases, drawn
+    /// from the device's RNG).
+    pub fn new(dev: &Cpu, config: &MapNetConfig, io: MapNetIo) -> Self {
+        let k = config.kernel_size;
+        let embed = Conv2d::new(dev, io.map_channels, config.kernels, 1, ConvSpec::SAME);
+        let blocks = (0..config.blocks)
+            .map(|i| {
+                let width = config.kernels << i;
+                ConvBlock {
+                    conv1: Conv2d::new(dev, width, width, k, ConvSpec::SAME),
+                    conv2: Conv2d::new(dev, width, 2 * width, k, ConvSpec::SAME),
+                }
+            })
+            .collect::<Vec<_>>();
+        let mut inputs = (config.kernels << config.blocks) + io.scalars;
+        let hidden = (0..config.hidden_layers)
+            .map(|_| {
+                let layer = Dense::new(dev, inputs, config.hidden_size);
+                inputs = config.hidden_size;
+                layer
+            })
+            .collect::<Vec<_>>();
+        MapNet {
+            config: config.clone(),
+            io,
+            embed,
+            blocks: blocks.into(),
+            hidden: hidden.into(),
+            head: Dense::new(dev, inputs, io.outputs),
+        }
+    }
+}
+
+impl<E: Dtype, D: Storage<E>> MapNet<E, D> {
+    /// The configuration it was built with.
+    pub fn config(&self) -> &MapNetConfig {
+        &self.config
+    }
+
+    /// Its inputs and outputs.
+    pub fn io(&self) -> MapNetIo {
+        self.io
+    }
+}
+
+impl<E: Float, D: Device<E>> TensorCollection<E, D> for MapNet<E, D> {
+    type To<E2: Dtype, D2: Device<E2>> = MapNet<E2, D2>;
+
+    fn iter_tensors<V: ModuleVisitor<Self, E, D>>(
+        visitor: &mut V,
+    ) -> Result<Option<Self::To<V::E2, V::D2>>, V::Err> {
+        let layout = probe(visitor, |n: &Self| (n.config.clone(), n.io))?;
+        visitor.visit_fields(
+            (
+                Self::module("embed", |n| &n.embed, |n| &mut n.embed),
+                Self::module("blocks", |n| &n.blocks, |n| &mut n.blocks),
+                Self::module("hidden", |n| &n.hidden, |n| &mut n.hidden),
+                Self::module("head", |n| &n.head, |n| &mut n.head),
+            ),
+            move |(embed, blocks, hidden, head)| {
+                let (config, io) = layout.expect(BUILT_BY_CONSTRUCTORS);
+                MapNet {
+                    config,
+                    io,
+                    embed,
+                    blocks,
+                    hidden,
+                    head,
+                }
+            },
+        )
+    }
+}
+
+impl<E: Float, T: Tape<E, Cpu>>
+    Module<(Tensor<MapShape, E, Cpu, T>, Tensor<(usize, usize), E, Cpu>)> for MapNet<E, Cpu>
+where
+    Cpu: Device<E>,
+{
+    type Output = Tensor<(usize, usize), E, Cpu, T>;
+    type Error = CpuError;
+
+    /// # Panics
+    /// When the inputs do not fit the network: other channel or scalar counts, batches of
+    /// different sizes, or maps smaller than [`MapNetConfig::min_map_side`].
+    fn try_forward(
+        &self,
+        (maps, scalars): (Tensor<MapShape, E, Cpu, T>, Tensor<(usize, usize), E, Cpu>),
+    ) -> Result<Self::Output, CpuError> {
+        let (batch, rows, cols, channels) = *maps.shape();
+        let min_side = self.config.min_map_side();
+        assert_eq!(
+            (channels, *scalars.shape()),
+            (self.io.map_channels, (batch, self.io.scalars)),
+            "MapNet: expected maps of {} channels and [batch, {}] scalars, got {:?} and {:?}",
+            self.io.map_channels,
+            self.io.scalars,
+            maps.shape(),
+            scalars.shape()
+        );
+        assert!(
+            rows >= min_side && cols >= min_side,
+            "MapNet: {rows}x{cols} maps are too small for {} pooled blocks (at least \
+             {min_side}x{min_side})",
+            self.config.blocks
+        );
+        let mut x = self.embed.try_forward(maps)?;
+        for block in self.blocks.iter() {
+            x = block.conv1.try_forward(x)?.try_relu()?;
+            x = block.conv2.try_forward(x)?.try_relu()?;
+            if self.config.block_pooling {
+                x = max_pool_2x2(x);
+            }
+        }
+        let features = self.config.global_pool.try_forward(x)?;
+        let mut h = (features, scalars).try_concat_along(Axis::<1>)?;
+        for layer in self.hidden.iter() {
+            h = layer.try_forward(h)?.try_relu()?;
+        }
+        self.head.try_forward(h)
+    }
+}

@@ -1,0 +1,80 @@
+//! Neural-network building blocks on dfdx 0.13 for map observations.
+//!
+//! dfdx 0.13 keeps its convolutions and pooling behind its `nightly` feature, which no longer
+//! builds; this module provides them as custom ops that record their own backward pass on the
+//! dfdx tape, with im2col + GEMM CPU kernels, and the layers and networks built from them.
+//!
+//! - Maps are **NHWC** tensors, `[batch, rows, cols, channels]` ([`MapShape`], all sizes
+//!   chosen at run time), laid out like [`crate::grid::Grid`]: observations need no transpose.
+//! - Ops: [`conv2d`], [`max_pool_2x2`], [`global_max_pool`], [`global_mean_pool`].
+//! - Layers (dfdx modules): [`Conv2d`], [`Dense`], [`MaxPool2x2`], [`GlobalPool`], and
+//!   [`Layers`] for a list of them whose length is chosen at run time. Their parameters are
+//!   visited by dfdx's `TensorCollection`, so that dfdx's optimizers, `alloc_grads` /
+//!   `zero_grads`, `num_trainable_params`, `save_safetensors` / `load_safetensors` and
+//!   `to_dtype` work on whole models.
+//!
+//! - Networks: [`MapNet`], the reference actor / critic for map observations, sized by
+//!   [`MapNetConfig`] ([`MapNetConfig::paper`] or the CPU-sized default); inputs from
+//!   observations with [`MapBatch`]; policies with [`masked_log_softmax`].
+//! - Checkpoints: dfdx's `save_safetensors`, and [`load_checked`], which refuses the weights
+//!   of another architecture.
+//!
+//! The CPU kernels run on the threads of the current rayon pool, like dfdx's own `matmul`:
+//! set `RAYON_NUM_THREADS` for the whole program, or run code under [`with_threads`].
+
+mod checkpoint;
+mod collection;
+mod conv;
+mod inputs;
+mod layers;
+mod map_net;
+mod matmul;
+mod param;
+mod policy;
+mod pool;
+mod tape;
+
+pub use checkpoint::{load_checked, param_infos, CheckpointError, ParamInfo};
+pub use collection::Layers;
+pub use conv::{conv2d, ConvGeometry, ConvSpec, Padding};
+pub use inputs::{mask_tensor, BatchError, MapBatch};
+pub use layers::{Conv2d, Dense, GlobalPool, MaxPool2x2};
+pub use map_net::{MapNet, MapNetConfig, MapNetIo};
+pub use param::{ParamDim, Shape1, Shape2, Shape4};
+pub use policy::{masked_log_softmax, MASKED_LOGIT};
+pub use pool::{global_max_pool, global_mean_pool, max_pool_2x2};
+
+use dfdx::prelude::*;
+use rand::distributions::uniform::SampleUniform;
+
+/// The shape of a batch of NHWC maps: `(batch, rows, cols, channels)`.
+pub type MapShape = (usize, usize, usize, usize);
+
+/// Runs `f` with the kernels of this module and dfdx's `matmul` on `threads` threads (a new
+/// rayon pool; 0 means one per core).
+///
+/// # Panics
+/// When the operating system refuses to start the threads.
+pub fn with_threads<R: Send>(threads: usize, f: impl FnOnce() -> R + Send) -> R {
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .expect("starting a thread pool")
+        .install(f)
+}
+
+/// The floating-point types the ops of this module run on: `f32` (training) and `f64` (exact
+/// gradient checks).
+pub trait Float:
+    Dtype + num_traits::Float + SampleUniform + dfdx::tensor::safetensors::SafeDtype + sealed::Sealed
+{
+}
+
+impl Float for f32 {}
+impl Float for f64 {}
+
+mod sealed {
+    pub trait Sealed {}
+    impl Sealed for f32 {}
+    impl Sealed for f64 {}
+}
