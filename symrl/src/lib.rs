@@ -57,6 +57,7 @@ pub mod group;
 pub mod io;
 pub mod laws;
 pub mod model;
+pub mod nn;
 pub mod optim;
 pub mod ppo;
 pub mod regularize;
