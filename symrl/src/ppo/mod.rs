@@ -10,6 +10,7 @@
 mod agent;
 pub mod checkpoint;
 mod config;
+mod evaluate;
 mod loss;
 mod policy;
 mod rollout;
@@ -18,6 +19,7 @@ mod trainer;
 
 pub use agent::{AgentKind, UnknownAgent};
 pub use config::{CriticLoss, PpoConfig};
+pub use evaluate::{evaluate, ActionChoice};
 pub use loss::{actor_loss, critic_loss, ActorStats, Targets};
 pub use policy::{greedy_action, sample_action, ActorCritic, Inference};
 pub use rollout::{gae, Rollout, StepEnd};

@@ -1,0 +1,103 @@
+//! Trains PPO on a small D4-symmetric grid world, with and without the equivariant
+//! ensemble, and reports how often each solves unseen rooms.
+//!
+//! ```sh
+//! cargo run --release --example grid_world -- --steps 24000
+//! ```
+//!
+//! `env.rs` is the file to copy when adding symmetries to your own environment.
+
+#[allow(dead_code)] // the state accessors serve the tests of the MDP's symmetry
+mod env;
+
+use clap::Parser;
+use dfdx::prelude::*;
+use env::{GridWorld, Move};
+use std::time::Instant;
+use symrl::env::Env;
+use symrl::nn::{MapNet, MapNetConfig, MapNetIo};
+use symrl::ppo::{self, ActionChoice, ActorCritic, AgentKind, PpoConfig, Trainer};
+use symrl::prelude::*;
+
+/// Command-line options.
+#[derive(Parser, Debug)]
+#[command(about = "PPO with and without equivariant ensembles on a D4-symmetric grid world")]
+struct Args {
+    /// Environment steps per agent.
+    #[arg(long, default_value_t = 24_000)]
+    steps: u64,
+    /// Side of the square room.
+    #[arg(long, default_value_t = 5)]
+    size: usize,
+    /// Wall cells per room.
+    #[arg(long, default_value_t = 2)]
+    walls: usize,
+    /// Agents to train, by name.
+    #[arg(
+        long,
+        value_delimiter = ',',
+        default_value = "baseline,ensemble,ens-reg"
+    )]
+    agents: Vec<AgentKind>,
+    /// Seed of the run.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+}
+
+fn main() {
+    let args = Args::parse();
+    let time_limit = 4 * args.size as u32;
+    let room = || GridWorld::new(args.size, args.walls, time_limit);
+    let probe = room().observe();
+    let net = MapNetConfig {
+        kernels: 8,
+        blocks: 1,
+        hidden_size: 32,
+        hidden_layers: 1,
+        ..MapNetConfig::default()
+    };
+    println!("| agent | solved (greedy, 200 rooms) | mean steps | train seconds |");
+    println!("|---|---|---|---|");
+    for kind in args.agents {
+        let dev = Cpu::seed_from_u64(args.seed);
+        let nets = ActorCritic {
+            actor: MapNet::new(&dev, &net, MapNetIo::of(&probe, Move::COUNT)),
+            critic: MapNet::new(&dev, &net, MapNetIo::of(&probe, 1)),
+            kind,
+        };
+        let config = PpoConfig {
+            total_steps: args.steps,
+            num_envs: 8,
+            rollout_steps: 512,
+            batch_size: 64,
+            ..PpoConfig::default()
+        };
+        let envs = (0..config.num_envs).map(|_| room()).collect();
+        let started = Instant::now();
+        let mut trainer =
+            Trainer::<_, D4, _>::new(config, nets, envs, args.seed).unwrap_or_else(|e| {
+                eprintln!("error: {e}");
+                std::process::exit(2)
+            });
+        while !trainer.is_done() {
+            if let Err(e) = trainer.iterate() {
+                eprintln!("error: {e}");
+                std::process::exit(1);
+            }
+        }
+        let seconds = started.elapsed().as_secs_f64();
+        let mut eval: Vec<GridWorld> = (0..200).map(|_| room()).collect();
+        let seeds: Vec<u64> = (0..200).map(|i| 1_000_000 + i).collect();
+        let stats = ppo::evaluate::<_, D4, _>(
+            trainer.nets(),
+            &mut eval,
+            &seeds,
+            ActionChoice::Greedy,
+            0,
+            |_, _| {},
+        );
+        let solved = stats.iter().filter(|s| s.solved).count() as f64 / stats.len() as f64;
+        let steps = stats.iter().map(|s| f64::from(s.steps)).sum::<f64>() / stats.len() as f64;
+        println!("| {kind} | {solved:.2} | {steps:.1} | {seconds:.1} |");
+    }
+}
