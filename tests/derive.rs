@@ -137,7 +137,7 @@ fn warehouse() -> impl Strategy<Value = WarehouseObs> {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig::with_cases(300))]
+    #![proptest_config(common::config("derive", 300))]
 
     #[test]
     fn derived_struct_satisfies_the_action_laws(obs in warehouse()) {

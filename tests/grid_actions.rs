@@ -8,7 +8,7 @@ use symrl::laws;
 use symrl::prelude::*;
 
 proptest! {
-    #![proptest_config(ProptestConfig::with_cases(300))]
+    #![proptest_config(common::config("grid_actions", 300))]
 
     #[test]
     fn grids_satisfy_the_action_laws(grid in common::grid()) {

@@ -1,6 +1,8 @@
 //! The grid world of `examples/grid_world` is a D4-symmetric MDP: stepping, masks and
 //! observations commute with every group element.
 
+mod common;
+
 #[path = "../examples/grid_world/env.rs"]
 mod grid_world;
 
@@ -11,7 +13,7 @@ use symrl::env::Env;
 use symrl::prelude::*;
 
 proptest! {
-    #![proptest_config(ProptestConfig::with_cases(200))]
+    #![proptest_config(common::config("grid_world_symmetry", 200))]
 
     #[test]
     fn stepping_commutes_with_d4(seed in any::<u64>(), walk in proptest::collection::vec(0..Move::COUNT, 0..12), action in 0..Move::COUNT) {

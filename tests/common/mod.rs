@@ -2,7 +2,21 @@
 #![allow(dead_code)] // each test binary uses a different subset
 
 use proptest::prelude::*;
+use proptest::test_runner::FileFailurePersistence;
 use symrl::prelude::*;
+
+/// A proptest configuration with `cases` cases that records failing cases in
+/// `tests/proptest-regressions/<test>.txt` (the workspace's root package has no `lib.rs`
+/// for proptest's default location).
+pub fn config(test: &'static str, cases: u32) -> ProptestConfig {
+    let path: &'static str =
+        Box::leak(format!("tests/proptest-regressions/{test}.txt").into_boxed_str());
+    ProptestConfig {
+        cases,
+        failure_persistence: Some(Box::new(FileFailurePersistence::Direct(path))),
+        ..ProptestConfig::default()
+    }
+}
 
 /// Shapes from 1x1 to 7x9, square and not.
 pub fn shape() -> impl Strategy<Value = GridShape> {
