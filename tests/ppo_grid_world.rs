@@ -7,6 +7,8 @@ mod grid_world;
 
 use dfdx::prelude::*;
 use grid_world::{GridWorld, Move};
+use rand::rngs::StdRng;
+use rand::SeedableRng;
 use symrl::env::Env;
 use symrl::nn::{MapNet, MapNetConfig, MapNetIo};
 use symrl::ppo::{self, ActionChoice, ActorCritic, AgentKind, PpoConfig, Trainer};
@@ -59,8 +61,14 @@ fn weights(nets: &ActorCritic<MapNet>, dir: &std::path::Path) -> Vec<u8> {
 fn solved_ratio(nets: &ActorCritic<MapNet>) -> f64 {
     let mut eval = envs(100);
     let seeds: Vec<u64> = (0..100).map(|i| 1_000_000 + i).collect();
-    let stats =
-        ppo::evaluate::<_, D4, _>(nets, &mut eval, &seeds, ActionChoice::Greedy, 0, |_, _| {});
+    let stats = ppo::evaluate::<_, D4, _>(
+        nets,
+        &mut eval,
+        |i, env| env.reset(&mut StdRng::seed_from_u64(seeds[i])),
+        ActionChoice::Greedy,
+        0,
+        |_, _, _| {},
+    );
     stats.iter().filter(|s| s.solved).count() as f64 / stats.len() as f64
 }
 

@@ -13,6 +13,8 @@ mod env;
 use clap::Parser;
 use dfdx::prelude::*;
 use env::{GridWorld, Move};
+use rand::rngs::StdRng;
+use rand::SeedableRng;
 use std::time::Instant;
 use symrl::env::Env;
 use symrl::nn::{MapNet, MapNetConfig, MapNetIo};
@@ -91,10 +93,10 @@ fn main() {
         let stats = ppo::evaluate::<_, D4, _>(
             trainer.nets(),
             &mut eval,
-            &seeds,
+            |i, env| env.reset(&mut StdRng::seed_from_u64(seeds[i])),
             ActionChoice::Greedy,
             0,
-            |_, _| {},
+            |_, _, _| {},
         );
         let solved = stats.iter().filter(|s| s.solved).count() as f64 / stats.len() as f64;
         let steps = stats.iter().map(|s| f64::from(s.steps)).sum::<f64>() / stats.len() as f64;

@@ -9,9 +9,12 @@
 //! ```
 
 mod bench_env;
+mod eval;
 mod maps;
 mod render;
 mod replay;
+mod run_config;
+mod train;
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
@@ -25,6 +28,10 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
+    /// Train an agent with PPO.
+    Train(train::Args),
+    /// Evaluate a trained agent on in-distribution, rotated and out-of-distribution maps.
+    Eval(eval::Args),
     /// Replay recorded uavSim traces and check every field.
     Replay(replay::Args),
     /// Benchmarks.
@@ -47,6 +54,8 @@ enum Bench {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
+        Command::Train(args) => train::run(args),
+        Command::Eval(args) => eval::run(args),
         Command::Replay(args) => replay::run(args),
         Command::Bench(Bench::Env(args)) => bench_env::run(args),
         Command::Maps(m) => maps::run(m),

@@ -18,19 +18,16 @@ pub enum ActionChoice {
     Sample,
 }
 
-/// Runs one episode in each environment, reset with the matching seed, in lockstep with
-/// batched inference; returns each episode's statistics. `on_step(i, env)` sees every
-/// environment after each of its steps (for recording trajectories).
-///
-/// # Panics
-/// When `envs` and `seeds` differ in length.
+/// Runs one episode in each environment, after `reset(i, env)` set up its scenario, in
+/// lockstep with batched inference; returns each episode's statistics. `on_step(i, env,
+/// action)` sees every environment after each of its steps (for recording trajectories).
 pub fn evaluate<E, G, N>(
     nets: &ActorCritic<N>,
     envs: &mut [E],
-    seeds: &[u64],
+    mut reset: impl FnMut(usize, &mut E),
     choice: ActionChoice,
     sampling_seed: u64,
-    mut on_step: impl FnMut(usize, &E),
+    mut on_step: impl FnMut(usize, &E, E::Action),
 ) -> Vec<EpisodeStats>
 where
     E: Env,
@@ -39,11 +36,10 @@ where
     E::Action: GroupAction<G>,
     N: MapNetwork,
 {
-    assert_eq!(envs.len(), seeds.len(), "one seed per environment");
     let dev = Cpu::default();
     let mut rng = StdRng::seed_from_u64(sampling_seed);
-    for (env, &seed) in envs.iter_mut().zip(seeds) {
-        env.reset(&mut StdRng::seed_from_u64(seed));
+    for (i, env) in envs.iter_mut().enumerate() {
+        reset(i, env);
     }
     let mut results: Vec<Option<EpisodeStats>> = vec![None; envs.len()];
     loop {
@@ -63,8 +59,9 @@ where
                 ActionChoice::Greedy => greedy_action(row),
                 ActionChoice::Sample => sample_action(row, &mut rng),
             };
-            let t = envs[i].step(E::Action::from_index(action).expect("in range"));
-            on_step(i, &envs[i]);
+            let action = E::Action::from_index(action).expect("in range");
+            let t = envs[i].step(action);
+            on_step(i, &envs[i], action);
             if t.done() {
                 results[i] = Some(envs[i].stats());
             }

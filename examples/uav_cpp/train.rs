@@ -1,0 +1,310 @@
+//! `train`: PPO on the UAV CPP environment, with a progress bar, metrics, checkpoints and
+//! resume.
+
+use crate::run_config::{GroupChoice, Preset, RunConfig};
+use indicatif::{ProgressBar, ProgressStyle};
+use serde::Serialize;
+use std::collections::VecDeque;
+use std::error::Error;
+use std::fs;
+use std::io::{IsTerminal, Write};
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+use symrl::envs::uav_cpp::CppEnv;
+use symrl::nn::MapNet;
+use symrl::ppo::{checkpoint, ActorCritic, AgentKind, IterationReport, Trainer};
+use symrl::prelude::*;
+
+/// Arguments of `train`.
+#[derive(clap::Args, Clone, Debug)]
+pub struct Args {
+    /// A run configuration (JSON or TOML, the format of `config.json` in a run directory);
+    /// replaces the preset.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Preset to start from.
+    #[arg(long, value_enum, default_value_t = Preset::Small)]
+    pub preset: Preset,
+    /// Agent configuration: baseline, augment, ensemble, regularized or ens-reg.
+    #[arg(long, default_value = "ens-reg")]
+    pub agent: AgentKind,
+    /// Symmetry group of the ensemble and regularizers.
+    #[arg(long, value_enum)]
+    pub group: Option<GroupChoice>,
+    /// Training maps (PNG or text files), replacing the preset's.
+    #[arg(long, num_args = 1..)]
+    pub maps: Vec<PathBuf>,
+    /// Seed of the run.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Environment steps to train for.
+    #[arg(long)]
+    pub steps: Option<u64>,
+    /// Directory for the configuration, metrics, checkpoints and results.
+    #[arg(long, default_value = "runs/uav_cpp")]
+    pub out: PathBuf,
+    /// Continue the run in `--out` from its last checkpoint.
+    #[arg(long)]
+    pub resume: bool,
+    /// Draw no progress bar.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+impl Args {
+    /// The run configuration these arguments ask for.
+    pub fn run_config(&self) -> Result<RunConfig, Box<dyn Error>> {
+        let mut config = match &self.config {
+            Some(path) => RunConfig::read(path)?,
+            None => RunConfig::preset(self.preset, self.agent, self.seed),
+        };
+        if self.config.is_none() || self.agent != AgentKind::EnsReg {
+            config.agent = self.agent;
+        }
+        if let Some(group) = self.group {
+            config.group = group;
+        }
+        if !self.maps.is_empty() {
+            config.maps = self.maps.clone();
+        }
+        if let Some(steps) = self.steps {
+            config.ppo.total_steps = steps;
+        }
+        config.validate()?;
+        Ok(config)
+    }
+}
+
+/// A finished training run.
+pub struct Trained {
+    /// Its configuration.
+    pub config: RunConfig,
+    /// The trained networks.
+    pub nets: ActorCritic<MapNet>,
+    /// Seconds of training in this process.
+    pub seconds: f64,
+    /// Environment steps per second in this process.
+    pub steps_per_second: f64,
+}
+
+/// Runs `train`.
+pub fn run(args: Args) -> Result<std::process::ExitCode, Box<dyn Error>> {
+    let trained = train(&args)?;
+    println!(
+        "trained {} for {} steps in {:.0} s; results in {}",
+        trained.config.agent,
+        trained.config.ppo.total_steps,
+        trained.seconds,
+        args.out.display()
+    );
+    Ok(std::process::ExitCode::SUCCESS)
+}
+
+/// Trains as `args` say (a new run, or the continuation of the one in `args.out`).
+pub fn train(args: &Args) -> Result<Trained, Box<dyn Error>> {
+    let latest = checkpoint::latest(&args.out)?;
+    let config = match (&latest, args.resume) {
+        (Some(ckpt), true) => {
+            let mut config: RunConfig = checkpoint::read_sidecar(ckpt)?;
+            if let Some(steps) = args.steps {
+                config.ppo.total_steps = steps;
+            }
+            config
+        }
+        (None, true) => {
+            return Err(format!("--resume: {} holds no checkpoint", args.out.display()).into())
+        }
+        (Some(_), false) => {
+            return Err(format!(
+                "{} already holds a run; pass --resume to continue it, or choose another --out",
+                args.out.display()
+            )
+            .into())
+        }
+        (None, false) => args.run_config()?,
+    };
+    fs::create_dir_all(&args.out).map_err(|e| format!("creating {}: {e}", args.out.display()))?;
+    symrl::io::write_atomic(
+        &args.out.join("config.json"),
+        &serde_json::to_vec_pretty(&config)?,
+    )?;
+    let resume_from = if args.resume { latest } else { None };
+    match config.group {
+        GroupChoice::C4 => train_with::<C4>(config, &args.out, resume_from.as_deref(), args.quiet),
+        GroupChoice::D4 => train_with::<D4>(config, &args.out, resume_from.as_deref(), args.quiet),
+    }
+}
+
+/// One line of `metrics.jsonl`.
+#[derive(Serialize)]
+struct MetricsLine {
+    iteration: u64,
+    env_steps: u64,
+    episodes: u64,
+    /// Episodes finished in this iteration.
+    rollout_episodes: usize,
+    /// Share of them solved.
+    solved_ratio: f64,
+    /// Their mean coverage ratio.
+    coverage_ratio: f64,
+    /// Mean length of the solved ones.
+    steps_to_solve: Option<f64>,
+    gamma: f64,
+    actor_loss: f32,
+    critic_loss: f32,
+    actor_reg: f32,
+    critic_reg: f32,
+    entropy: f32,
+    approx_kl: f32,
+    clip_fraction: f32,
+    steps_per_second: f64,
+    collect_seconds: f64,
+    update_seconds: f64,
+    wall_seconds: f64,
+}
+
+fn mean(values: impl Iterator<Item = f64>) -> Option<f64> {
+    let (sum, n) = values.fold((0.0, 0usize), |(s, n), v| (s + v, n + 1));
+    (n > 0).then(|| sum / n as f64)
+}
+
+fn metrics_line(report: &IterationReport, sps: f64, wall: f64) -> MetricsLine {
+    let eps = &report.episodes;
+    let u = &report.update;
+    MetricsLine {
+        iteration: report.progress.iteration,
+        env_steps: report.progress.env_steps,
+        episodes: report.progress.episodes,
+        rollout_episodes: eps.len(),
+        solved_ratio: mean(eps.iter().map(|e| f64::from(u8::from(e.solved)))).unwrap_or(0.0),
+        coverage_ratio: mean(eps.iter().map(|e| e.progress)).unwrap_or(0.0),
+        steps_to_solve: mean(eps.iter().filter(|e| e.solved).map(|e| f64::from(e.steps))),
+        gamma: report.gamma,
+        actor_loss: u.actor_loss,
+        critic_loss: u.critic_loss,
+        actor_reg: u.actor_reg,
+        critic_reg: u.critic_reg,
+        entropy: u.entropy,
+        approx_kl: u.approx_kl,
+        clip_fraction: u.clip_fraction,
+        steps_per_second: sps,
+        collect_seconds: report.collect_seconds,
+        update_seconds: report.update_seconds,
+        wall_seconds: wall,
+    }
+}
+
+/// Keeps the metrics of iterations up to `iteration` (the checkpoint a run resumes from).
+fn truncate_metrics(path: &Path, iteration: u64) -> Result<(), Box<dyn Error>> {
+    if !path.exists() {
+        return Ok(());
+    }
+    let text = fs::read_to_string(path)?;
+    let kept: String = text
+        .lines()
+        .filter(|line| {
+            serde_json::from_str::<serde_json::Value>(line)
+                .ok()
+                .and_then(|v| v["iteration"].as_u64())
+                .is_some_and(|i| i <= iteration)
+        })
+        .map(|line| format!("{line}\n"))
+        .collect();
+    symrl::io::write_atomic(path, kept.as_bytes())?;
+    Ok(())
+}
+
+fn progress_bar(total: u64, quiet: bool) -> ProgressBar {
+    if quiet || !std::io::stderr().is_terminal() {
+        return ProgressBar::hidden();
+    }
+    let bar = ProgressBar::new(total);
+    bar.set_style(
+        ProgressStyle::with_template(
+            "{spinner} [{elapsed_precise}] {bar:30.cyan/blue} {human_pos}/{human_len} steps, {per_sec}, ETA {eta} | {msg}",
+        )
+        .expect("a valid template")
+        .progress_chars("=> "),
+    );
+    bar
+}
+
+fn train_with<G: GridSymmetry>(
+    config: RunConfig,
+    out: &Path,
+    resume_from: Option<&Path>,
+    quiet: bool,
+) -> Result<Trained, Box<dyn Error>> {
+    let maps = config.load_maps()?;
+    let set = config.train_set(&maps);
+    let envs: Vec<CppEnv> = config.envs(&set)?;
+    let mut nets = config.nets(&envs[0]);
+    let mut trainer = match resume_from {
+        Some(ckpt) => {
+            checkpoint::load_nets(ckpt, &mut nets)?;
+            let state = checkpoint::read_state(ckpt)?;
+            truncate_metrics(&out.join("metrics.jsonl"), state.progress.iteration)?;
+            Trainer::<CppEnv, G, MapNet>::restore(config.ppo.clone(), nets, envs, state)?
+        }
+        None => {
+            let _ = fs::remove_file(out.join("metrics.jsonl"));
+            Trainer::<CppEnv, G, MapNet>::new(config.ppo.clone(), nets, envs, config.seed)?
+        }
+    };
+    let mut metrics = fs::OpenOptions::new()
+        .create(true)
+        .append(true)
+        .open(out.join("metrics.jsonl"))
+        .map_err(|e| format!("opening {}: {e}", out.join("metrics.jsonl").display()))?;
+    let total = config.ppo.total_steps;
+    let bar = progress_bar(total, quiet);
+    let start_steps = trainer.progress().env_steps;
+    bar.set_position(start_steps);
+    let started = Instant::now();
+    let mut recent: VecDeque<(bool, f64)> = VecDeque::new();
+    let mut last_print = 0u64;
+    while !trainer.is_done() {
+        let report = trainer.iterate()?;
+        let wall = started.elapsed().as_secs_f64();
+        let done_steps = report.progress.env_steps - start_steps;
+        let sps = done_steps as f64 / wall.max(1e-9);
+        for e in &report.episodes {
+            recent.push_back((e.solved, e.progress));
+            if recent.len() > 200 {
+                recent.pop_front();
+            }
+        }
+        let solved = mean(recent.iter().map(|(s, _)| f64::from(u8::from(*s)))).unwrap_or(0.0);
+        let coverage = mean(recent.iter().map(|(_, c)| *c)).unwrap_or(0.0);
+        writeln!(
+            metrics,
+            "{}",
+            serde_json::to_string(&metrics_line(&report, sps, wall))?
+        )?;
+        metrics.flush()?;
+        bar.set_position(report.progress.env_steps.min(total));
+        bar.set_message(format!(
+            "solved {solved:.2} | coverage {coverage:.2} | {} episodes",
+            report.progress.episodes
+        ));
+        if bar.is_hidden() && !quiet && report.progress.env_steps >= last_print + total / 10 {
+            last_print = report.progress.env_steps;
+            eprintln!(
+                "{:>10} / {total} steps, {sps:.0} steps/s, solved {solved:.2}, coverage {coverage:.2}",
+                report.progress.env_steps
+            );
+        }
+        if report.progress.iteration % config.checkpoint_every == 0 || trainer.is_done() {
+            checkpoint::save(out, trainer.nets(), &trainer.state(), &config, 2)?;
+        }
+    }
+    bar.finish_and_clear();
+    let seconds = started.elapsed().as_secs_f64();
+    let steps = trainer.progress().env_steps - start_steps;
+    Ok(Trained {
+        nets: trainer.nets().clone(),
+        config,
+        seconds,
+        steps_per_second: steps as f64 / seconds.max(1e-9),
+    })
+}
