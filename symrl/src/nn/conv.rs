@@ -172,48 +172,81 @@ impl ConvGeometry {
         (TILE_BYTES / (self.patch_len() * std::mem::size_of::<E>())).max(64)
     }
 
-    /// Calls `run(col, pixel, len)` for each run of values that the patch of GEMM row `row`
-    /// copies from the input: patch values `col..col + len` are the input values
-    /// `pixel..pixel + len` (offsets into the batch's NHWC data). Patch values outside every
-    /// run are padding.
-    fn patch_runs(&self, row: usize, mut run: impl FnMut(usize, usize, usize)) {
-        let image = row / self.out_pixels();
-        let pixel = row % self.out_pixels();
-        let (out_y, out_x) = (pixel / self.out_cols, pixel % self.out_cols);
-        let top = (out_y * self.stride) as isize - self.pad_top as isize;
-        let left = (out_x * self.stride) as isize - self.pad_left as isize;
-        let (kx_lo, kx_hi) = (
-            (-left).clamp(0, self.kernel_cols as isize) as usize,
-            (self.in_cols as isize - left).clamp(0, self.kernel_cols as isize) as usize,
-        );
-        if kx_lo >= kx_hi {
-            return;
-        }
-        let c = self.in_channels;
-        for ky in 0..self.kernel_rows {
-            let y = top + ky as isize;
-            if y < 0 || y >= self.in_rows as isize {
-                continue;
-            }
-            let x = (left + kx_lo as isize) as usize;
-            run(
-                (ky * self.kernel_cols + kx_lo) * c,
-                ((image * self.in_rows + y as usize) * self.in_cols + x) * c,
-                (kx_hi - kx_lo) * c,
-            );
+    /// The output pixel of GEMM row `row`.
+    fn out_pixel(&self, row: usize) -> OutPixel {
+        let (image, pixel) = (row / self.out_pixels(), row % self.out_pixels());
+        OutPixel {
+            image,
+            y: pixel / self.out_cols,
+            x: pixel % self.out_cols,
         }
     }
 
-    /// Whether the patch of GEMM row `row` reaches into the padding.
-    fn touches_padding(&self, row: usize) -> bool {
-        let pixel = row % self.out_pixels();
-        let (out_y, out_x) = (pixel / self.out_cols, pixel % self.out_cols);
-        let top = out_y * self.stride;
-        let left = out_x * self.stride;
-        top < self.pad_top
-            || left < self.pad_left
-            || top + self.kernel_rows > self.in_rows + self.pad_top
-            || left + self.kernel_cols > self.in_cols + self.pad_left
+    /// The output pixel of the GEMM row after that of `p`.
+    fn next_pixel(&self, p: OutPixel) -> OutPixel {
+        if p.x + 1 < self.out_cols {
+            OutPixel { x: p.x + 1, ..p }
+        } else if p.y + 1 < self.out_rows {
+            OutPixel {
+                y: p.y + 1,
+                x: 0,
+                ..p
+            }
+        } else {
+            OutPixel {
+                image: p.image + 1,
+                y: 0,
+                x: 0,
+            }
+        }
+    }
+
+    /// The input row and column of the top left value of the patch of `p` (negative in the
+    /// padding), and whether the whole patch lies inside the input.
+    fn patch_corner(&self, p: OutPixel) -> (isize, isize, bool) {
+        let top = (p.y * self.stride) as isize - self.pad_top as isize;
+        let left = (p.x * self.stride) as isize - self.pad_left as isize;
+        let inside = top >= 0
+            && left >= 0
+            && top as usize + self.kernel_rows <= self.in_rows
+            && left as usize + self.kernel_cols <= self.in_cols;
+        (top, left, inside)
+    }
+
+    /// Calls `run(col, pixel, len)` for each run of values that the patch of `p` copies
+    /// from the input: patch values `col..col + len` are the input values
+    /// `pixel..pixel + len` (offsets into the batch's NHWC data), one run per kernel row that
+    /// meets the input. Patch values outside every run are padding.
+    fn patch_runs(&self, p: OutPixel, mut run: impl FnMut(usize, usize, usize)) {
+        let c = self.in_channels;
+        let (kh, kw) = (self.kernel_rows, self.kernel_cols);
+        let (top, left, inside) = self.patch_corner(p);
+        let row_len = self.in_cols * c;
+        if inside {
+            let mut pixel =
+                ((p.image * self.in_rows + top as usize) * self.in_cols + left as usize) * c;
+            for ky in 0..kh {
+                run(ky * kw * c, pixel, kw * c);
+                pixel += row_len;
+            }
+            return;
+        }
+        let kx_lo = (-left).clamp(0, kw as isize) as usize;
+        let kx_hi = (self.in_cols as isize - left).clamp(0, kw as isize) as usize;
+        if kx_lo >= kx_hi {
+            return;
+        }
+        let x = (left + kx_lo as isize) as usize;
+        for ky in 0..kh {
+            let y = top + ky as isize;
+            if (0..self.in_rows as isize).contains(&y) {
+                run(
+                    (ky * kw + kx_lo) * c,
+                    ((p.image * self.in_rows + y as usize) * self.in_cols + x) * c,
+                    (kx_hi - kx_lo) * c,
+                );
+            }
+        }
     }
 
     /// The patches of GEMM rows `rows`, one row of `patch_len` values each: for a pointwise
@@ -229,13 +262,15 @@ impl ConvGeometry {
             return &input[rows.start * len..rows.end * len];
         }
         scratch.resize(rows.len() * len, E::zero());
-        for (row, patch) in rows.zip(scratch.chunks_exact_mut(len)) {
-            if self.touches_padding(row) {
+        let mut p = self.out_pixel(rows.start);
+        for patch in scratch.chunks_exact_mut(len) {
+            if !self.patch_corner(p).2 {
                 patch.fill(E::zero());
             }
-            self.patch_runs(row, |col, pixel, n| {
+            self.patch_runs(p, |col, pixel, n| {
                 patch[col..col + n].copy_from_slice(&input[pixel..pixel + n]);
             });
+            p = self.next_pixel(p);
         }
         scratch
     }
@@ -251,15 +286,25 @@ impl ConvGeometry {
     ) {
         let len = self.patch_len();
         let offset = first_image * self.image_len();
-        for (row, patch) in rows.zip(patch_grads.chunks_exact(len)) {
-            self.patch_runs(row, |col, pixel, n| {
+        let mut p = self.out_pixel(rows.start);
+        for patch in patch_grads.chunks_exact(len) {
+            self.patch_runs(p, |col, pixel, n| {
                 let dst = &mut input_grad[pixel - offset..pixel - offset + n];
                 for (d, s) in dst.iter_mut().zip(&patch[col..col + n]) {
                     *d += *s;
                 }
             });
+            p = self.next_pixel(p);
         }
     }
+}
+
+/// An output pixel: the image and the row and column in it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+struct OutPixel {
+    image: usize,
+    y: usize,
+    x: usize,
 }
 
 /// How a batch is spread over threads: groups of whole images (so that the input gradients
@@ -322,17 +367,19 @@ fn forward_kernel<E: Float>(
                 let r = tile.len();
                 let local = start - rows.start;
                 let out_tile = &mut out[local * n..(local + r) * n];
-                for row in out_tile.chunks_exact_mut(n) {
-                    row.copy_from_slice(bias);
-                }
                 let patches = g.patches(input, tile, &mut scratch);
                 matmul(
                     MatMut::row_major(out_tile, r, n),
-                    true,
+                    false,
                     MatRef::row_major(patches, r, len),
                     MatRef::row_major(kernel, len, n),
                     split.gemm_threads,
                 );
+                for row in out_tile.chunks_exact_mut(n) {
+                    for (o, b) in row.iter_mut().zip(bias) {
+                        *o += *b;
+                    }
+                }
             }
         });
 }
@@ -471,7 +518,7 @@ where
         &kernel_data,
         &to_vec(bias),
         &mut out,
-        rayon::current_num_threads(),
+        super::threads(),
     );
     let out = x.device().tensor_from_vec(out, g.output_shape());
     if T::OWNS_TAPE {
@@ -488,7 +535,7 @@ where
                 &mut grad_x,
                 &mut grad_kernel,
                 grad_values::<E>(grads.get_or_alloc_mut(&bias)?),
-                rayon::current_num_threads(),
+                super::threads(),
             );
             put_grad::<E>(grads.get_or_alloc_mut(&kernel)?, grad_kernel);
             put_grad::<E>(grads.get_or_alloc_mut(&x)?, grad_x);

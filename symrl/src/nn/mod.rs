@@ -50,6 +50,12 @@ use rand::distributions::uniform::SampleUniform;
 /// The shape of a batch of NHWC maps: `(batch, rows, cols, channels)`.
 pub type MapShape = (usize, usize, usize, usize);
 
+/// The threads the kernels of this module (and dfdx's `matmul`) use when called here: those
+/// of the current rayon pool.
+pub fn threads() -> usize {
+    rayon::current_num_threads()
+}
+
 /// Runs `f` with the kernels of this module and dfdx's `matmul` on `threads` threads (a new
 /// rayon pool; 0 means one per core).
 ///

@@ -56,14 +56,26 @@ where
         for image in 0..b {
             for y in 0..oh {
                 for x in 0..ow {
-                    let corner = ((image * h + 2 * y) * w + 2 * x) * c;
-                    let window = [corner, corner + c, corner + w * c, corner + (w + 1) * c];
+                    let top_left = ((image * h + 2 * y) * w + 2 * x) * c;
+                    let corners = [
+                        top_left,
+                        top_left + c,
+                        top_left + w * c,
+                        top_left + (w + 1) * c,
+                    ];
+                    let [p0, p1, p2, p3] = corners.map(|at| &input[at..at + c]);
                     picks.extend((0..c).map(|ch| {
-                        window
-                            .iter()
-                            .map(|&at| at + ch)
-                            .reduce(|best, at| if input[at] > input[best] { at } else { best })
-                            .expect("a window has four values")
+                        let (mut best, mut value) = (corners[0] + ch, p0[ch]);
+                        for (at, v) in [
+                            (corners[1], p1[ch]),
+                            (corners[2], p2[ch]),
+                            (corners[3], p3[ch]),
+                        ] {
+                            if v > value {
+                                (best, value) = (at + ch, v);
+                            }
+                        }
+                        best
                     }));
                 }
             }

@@ -1,0 +1,266 @@
+//! `bench nn`: the cost of the convolution layers and of whole networks on this machine.
+//!
+//! - [`conv_vs_gemm`]: forward + backward of each convolution layer of the default network
+//!   against forward + backward of the plain matrix product of its GEMM's size through
+//!   dfdx's `matmul` (the same `gemm` kernels, no im2col: the practical limit), on one thread
+//!   and on all of them.
+//! - [`network_costs`]: single-thread against multi-thread GEMM and network passes, and the
+//!   forward + backward time per sample of the default and the paper networks.
+//!
+//! Times are medians of repeated runs, each run including dfdx's tape (the output is
+//! summed and `backward` called), so the two sides of a comparison carry the same overhead.
+
+use dfdx::prelude::*;
+use std::hint::black_box;
+use std::time::{Duration, Instant};
+use symrl::nn::{
+    conv2d, threads, with_threads, ConvGeometry, ConvSpec, MapNet, MapNetConfig, MapNetIo,
+};
+
+/// Map side of the CPU-sized runs (16x16 maps, as the CPU-scale UAV environment).
+const DEFAULT_SIDE: usize = 16;
+/// Map side of the paper's runs (maps padded to 50x50).
+const PAPER_SIDE: usize = 50;
+/// The reference's PPO minibatch.
+const BATCH: usize = 128;
+/// The UAV observation: 6 map channels, 2 scalars, 7 actions.
+const ACTOR: MapNetIo = MapNetIo {
+    map_channels: 6,
+    scalars: 2,
+    outputs: 7,
+};
+
+/// The median time of `f`, run until `budget` is spent (at least 3 times, after a warm-up).
+fn median_time<R>(budget: Duration, mut f: impl FnMut() -> R) -> Duration {
+    black_box(f());
+    let start = Instant::now();
+    let mut times = Vec::new();
+    while times.len() < 3 || (start.elapsed() < budget && times.len() < 200) {
+        let t = Instant::now();
+        black_box(f());
+        times.push(t.elapsed());
+    }
+    times.sort();
+    times[times.len() / 2]
+}
+
+/// A tensor of the given shape filled with values in `[-1, 1)`.
+fn random<S: Shape>(dev: &Cpu, shape: S) -> Tensor<S, f32, Cpu> {
+    dev.sample_uniform_like(&shape) * 2.0 - 1.0
+}
+
+/// One convolution layer: its input and kernel shapes.
+#[derive(Clone, Copy, Debug)]
+struct ConvLayer {
+    input: [usize; 4],
+    kernel: [usize; 4],
+}
+
+/// The convolution layers of `config` on `side x side` maps with `batch` images, in order.
+fn conv_layers(config: &MapNetConfig, io: MapNetIo, side: usize, batch: usize) -> Vec<ConvLayer> {
+    let (k, mut width, mut side) = (config.kernel_size, config.kernels, side);
+    let mut layers = vec![ConvLayer {
+        input: [batch, side, side, io.map_channels],
+        kernel: [1, 1, io.map_channels, width],
+    }];
+    for _ in 0..config.blocks {
+        layers.push(ConvLayer {
+            input: [batch, side, side, width],
+            kernel: [k, k, width, width],
+        });
+        layers.push(ConvLayer {
+            input: [batch, side, side, width],
+            kernel: [k, k, width, 2 * width],
+        });
+        width *= 2;
+        if config.block_pooling {
+            side /= 2;
+        }
+    }
+    layers
+}
+
+/// Forward + backward time of a convolution layer.
+fn conv_time(dev: &Cpu, layer: ConvLayer, budget: Duration) -> Duration {
+    let [b, h, w, c] = layer.input;
+    let x = random(dev, (b, h, w, c));
+    let [kh, kw, ci, co] = layer.kernel;
+    let kernel = random(dev, (kh, kw, ci, co));
+    let bias = random(dev, (co,));
+    median_time(budget, || {
+        conv2d(x.leaky_trace(), &kernel, &bias, ConvSpec::SAME)
+            .sum()
+            .backward()
+    })
+}
+
+/// Forward + backward time of the product `[m, k] x [k, n]` through dfdx's `matmul`.
+fn gemm_time(dev: &Cpu, (m, k, n): (usize, usize, usize), budget: Duration) -> Duration {
+    let a = random(dev, (m, k));
+    let b = random(dev, (k, n));
+    median_time(budget, || {
+        a.leaky_trace().matmul(b.clone()).sum().backward()
+    })
+}
+
+/// Forward + backward time of a whole network on a batch of `side x side` maps.
+fn network_time(
+    dev: &Cpu,
+    config: &MapNetConfig,
+    side: usize,
+    batch: usize,
+    budget: Duration,
+) -> Duration {
+    let net = MapNet::<f32>::new(dev, config, ACTOR);
+    let maps = random(dev, (batch, side, side, ACTOR.map_channels));
+    let scalars = random(dev, (batch, ACTOR.scalars));
+    let mut grads = Some(net.alloc_grads());
+    median_time(budget, || {
+        let g = grads
+            .take()
+            .expect("the gradients are put back after each run");
+        let out = net.forward((maps.clone().traced(g), scalars.clone()));
+        let mut g = out.sum().backward();
+        net.zero_grads(&mut g);
+        grads = Some(g);
+    })
+}
+
+fn gflops(flops: f64, time: Duration) -> f64 {
+    flops / time.as_secs_f64() / 1e9
+}
+
+/// The geometric mean.
+fn geomean(values: &[f64]) -> f64 {
+    (values.iter().map(|v| v.ln()).sum::<f64>() / values.len() as f64).exp()
+}
+
+/// Prints, for each convolution layer of the default network (16x16 maps, batch 128), the
+/// forward + backward time of the layer and of the plain GEMM of its size, on one thread and
+/// on every thread of the current pool, then the machine-readable line
+/// `conv_vs_gemm: R`, where `R` is the conv layers' throughput relative to their GEMMs' on
+/// every thread: total GEMM time over total conv time, i.e. the whole network's conv stack
+/// (the geometric mean of the per-layer ratios is printed too). Returns `R`.
+pub fn conv_vs_gemm() -> f64 {
+    let dev = Cpu::seed_from_u64(0);
+    let budget = Duration::from_millis(300);
+    let all = threads();
+    let layers = conv_layers(&MapNetConfig::default(), ACTOR, DEFAULT_SIDE, BATCH);
+    println!(
+        "conv layers of the default network ({DEFAULT_SIDE}x{DEFAULT_SIDE} maps, batch {BATCH}), \
+         forward + backward; GEMM = dfdx matmul [M,K]x[K,N] forward + backward"
+    );
+    println!(
+        "{:>22} {:>20} {:>9} | {:>24} | {:>24}",
+        "input",
+        "kernel",
+        "GEMM MxKxN",
+        "1 thread: conv / GEMM",
+        format!("{all} threads: conv / GEMM")
+    );
+    let (mut conv_total, mut gemm_total, mut ratios) = (0.0, 0.0, Vec::new());
+    for layer in layers {
+        let g = ConvGeometry::new(layer.input, layer.kernel, ConvSpec::SAME);
+        let mkn = (g.gemm_rows(), g.patch_len(), g.out_channels);
+        let flops = 6.0 * (mkn.0 * mkn.1 * mkn.2) as f64;
+        let mut cells = Vec::new();
+        for threads in [1, all] {
+            let (conv, gemm) = with_threads(threads, || {
+                (conv_time(&dev, layer, budget), gemm_time(&dev, mkn, budget))
+            });
+            cells.push(format!(
+                "{:6.2} / {:6.2} ms {:4.2}x",
+                conv.as_secs_f64() * 1e3,
+                gemm.as_secs_f64() * 1e3,
+                gemm.as_secs_f64() / conv.as_secs_f64()
+            ));
+            if threads == all {
+                conv_total += conv.as_secs_f64();
+                gemm_total += gemm.as_secs_f64();
+                ratios.push(gemm.as_secs_f64() / conv.as_secs_f64());
+                cells.push(format!("({:.1} GFLOP/s conv)", gflops(flops, conv)));
+            }
+        }
+        println!(
+            "{:>22} {:>20} {:>9} | {} | {} {}",
+            format!("{:?}", layer.input),
+            format!("{:?}", layer.kernel),
+            format!("{}x{}x{}", mkn.0, mkn.1, mkn.2),
+            cells[0],
+            cells[1],
+            cells[2]
+        );
+    }
+    let ratio = gemm_total / conv_total;
+    println!(
+        "conv stack: {:.2} ms, its GEMMs: {:.2} ms; geometric mean of the layer ratios {:.2}",
+        conv_total * 1e3,
+        gemm_total * 1e3,
+        geomean(&ratios)
+    );
+    println!("conv_vs_gemm: {ratio:.3}");
+    ratio
+}
+
+/// Prints single- against multi-thread times of the dominant GEMM and of the default network,
+/// the parameter counts, and the forward + backward time per sample of the default
+/// (16x16 maps) and the paper (50x50 maps) networks at batches 128 and 512.
+pub fn network_costs() {
+    let dev = Cpu::seed_from_u64(1);
+    let budget = Duration::from_millis(500);
+    let all = threads();
+    let default = MapNetConfig::default();
+    let paper = MapNetConfig::paper();
+
+    let dominant = conv_layers(&default, ACTOR, DEFAULT_SIDE, BATCH)
+        .into_iter()
+        .map(|l| ConvGeometry::new(l.input, l.kernel, ConvSpec::SAME))
+        .max_by_key(|g| g.gemm_rows() * g.patch_len() * g.out_channels)
+        .expect("the network has conv layers");
+    let mkn = (
+        dominant.gemm_rows(),
+        dominant.patch_len(),
+        dominant.out_channels,
+    );
+    println!("threads (forward + backward, medians):");
+    for threads in [1, all] {
+        let (gemm, net) = with_threads(threads, || {
+            (
+                gemm_time(&dev, mkn, budget),
+                network_time(&dev, &default, DEFAULT_SIDE, BATCH, budget),
+            )
+        });
+        println!(
+            "  {threads} thread(s): GEMM {}x{}x{} {:.2} ms; default network, batch {BATCH}: {:.2} ms",
+            mkn.0,
+            mkn.1,
+            mkn.2,
+            gemm.as_secs_f64() * 1e3,
+            net.as_secs_f64() * 1e3
+        );
+    }
+
+    let critic = MapNetIo {
+        outputs: 1,
+        ..ACTOR
+    };
+    for (name, config, side) in [
+        ("default", &default, DEFAULT_SIDE),
+        ("paper", &paper, PAPER_SIDE),
+    ] {
+        let params = MapNet::<f32>::new(&dev, config, ACTOR).num_trainable_params();
+        let critic_params = MapNet::<f32>::new(&dev, config, critic).num_trainable_params();
+        println!(
+            "{name} network: actor {params} + critic {critic_params} = {} parameters",
+            params + critic_params
+        );
+        for batch in [128, 512] {
+            let time = network_time(&dev, config, side, batch, budget);
+            println!(
+                "  actor forward + backward, {side}x{side} maps, batch {batch}: {:.1} ms, {:.3} ms per sample ({all} threads)",
+                time.as_secs_f64() * 1e3,
+                time.as_secs_f64() * 1e3 / batch as f64
+            );
+        }
+    }
+}
