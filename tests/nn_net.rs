@@ -151,6 +151,13 @@ fn maps_too_small_for_the_pooling_are_refused() {
     net.forward((inputs.maps, inputs.scalars));
 }
 
+/// The inputs and outputs of the tiny f64 networks of the gradient checks.
+const TINY_IO: MapNetIo = MapNetIo {
+    map_channels: 3,
+    scalars: 2,
+    outputs: 4,
+};
+
 fn tiny_config(global_pool: GlobalPool) -> MapNetConfig {
     MapNetConfig {
         kernels: 3,
@@ -166,13 +173,8 @@ fn tiny_config(global_pool: GlobalPool) -> MapNetConfig {
 #[test]
 fn the_input_gradient_of_the_whole_network_matches_finite_differences() {
     let dev = Cpu::seed_from_u64(5);
-    let io = MapNetIo {
-        map_channels: 3,
-        scalars: 2,
-        outputs: 4,
-    };
     for pool in [GlobalPool::Max, GlobalPool::Mean] {
-        let net = MapNet::<f64>::new(&dev, &tiny_config(pool), io);
+        let net = MapNet::<f64>::new(&dev, &tiny_config(pool), TINY_IO);
         let inputs = batch::<f64>(&dev, 2, (5, 4, 3));
         let shape: MapShape = *inputs.maps.shape();
         let weights = random_values(8, 9);
@@ -219,12 +221,7 @@ impl TensorVisitor<f64, Cpu> for GradSquares<'_> {
 #[test]
 fn parameter_gradients_predict_the_effect_of_a_gradient_step() {
     let dev = Cpu::seed_from_u64(6);
-    let io = MapNetIo {
-        map_channels: 3,
-        scalars: 2,
-        outputs: 4,
-    };
-    let mut net = MapNet::<f64>::new(&dev, &tiny_config(GlobalPool::Max), io);
+    let mut net = MapNet::<f64>::new(&dev, &tiny_config(GlobalPool::Max), TINY_IO);
     let inputs = batch::<f64>(&dev, 3, (6, 7, 3));
     let target = dev.tensor_from_vec(random_values(12, 11), (3, 4));
     let loss_of = |net: &MapNet<f64>, grads: Gradients<f64, Cpu>| {

@@ -169,7 +169,21 @@ impl ConvGeometry {
     /// patches stays in the L2 cache.
     fn tile_rows<E>(&self) -> usize {
         const TILE_BYTES: usize = 256 * 1024;
-        (TILE_BYTES / (self.patch_len() * std::mem::size_of::<E>())).max(64)
+        (TILE_BYTES / (self.patch_len() * std::mem::size_of::<E>())).max(256)
+    }
+
+    /// The GEMM rows of `images`, and the tiles they are worked through in.
+    fn tiles<E>(
+        &self,
+        images: &Range<usize>,
+    ) -> (Range<usize>, impl Iterator<Item = Range<usize>>) {
+        let rows = images.start * self.out_pixels()..images.end * self.out_pixels();
+        let (end, step) = (rows.end, self.tile_rows::<E>());
+        let tiles = rows
+            .clone()
+            .step_by(step)
+            .map(move |start| start..(start + step).min(end));
+        (rows, tiles)
     }
 
     /// The output pixel of GEMM row `row`.
@@ -360,12 +374,10 @@ fn forward_kernel<E: Float>(
         .par_iter()
         .zip(chunks)
         .for_each(|(images, out)| {
-            let rows = images.start * g.out_pixels()..images.end * g.out_pixels();
+            let (rows, tiles) = g.tiles::<E>(images);
             let mut scratch = Vec::new();
-            for start in rows.clone().step_by(g.tile_rows::<E>()) {
-                let tile = start..(start + g.tile_rows::<E>()).min(rows.end);
-                let r = tile.len();
-                let local = start - rows.start;
+            for tile in tiles {
+                let (r, local) = (tile.len(), tile.start - rows.start);
                 let out_tile = &mut out[local * n..(local + r) * n];
                 let patches = g.patches(input, tile, &mut scratch);
                 matmul(
@@ -418,12 +430,11 @@ fn backward_kernel<E: Float>(
         })
         .collect();
     groups.par_iter_mut().for_each(|grads| {
-        let rows = grads.images.start * g.out_pixels()..grads.images.end * g.out_pixels();
+        let (rows, tiles) = g.tiles::<E>(&grads.images);
         let (mut scratch, mut patch_grads) = (Vec::new(), Vec::new());
-        for start in rows.clone().step_by(g.tile_rows::<E>()) {
-            let tile = start..(start + g.tile_rows::<E>()).min(rows.end);
-            let r = tile.len();
-            let grad_out_tile = &grad_out[start * n..(start + r) * n];
+        for tile in tiles {
+            let (r, local) = (tile.len(), tile.start - rows.start);
+            let grad_out_tile = &grad_out[tile.start * n..tile.end * n];
             for row in grad_out_tile.chunks_exact(n) {
                 for (b, x) in grads.bias.iter_mut().zip(row) {
                     *b += *x;
@@ -440,7 +451,6 @@ fn backward_kernel<E: Float>(
             );
             let kernel_t = MatRef::row_major(kernel, len, n).t();
             if g.is_pointwise() {
-                let local = start - rows.start;
                 let dst = &mut grads.input[local * len..(local + r) * len];
                 matmul(
                     MatMut::row_major(dst, r, len),

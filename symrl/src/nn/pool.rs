@@ -84,6 +84,16 @@ where
     })
 }
 
+/// Images, cells per image and channels of the input of a global pooling.
+///
+/// # Panics
+/// When the maps have no cells.
+fn global_dims<E: Dtype, T>(x: &Tensor<MapShape, E, Cpu, T>) -> (usize, usize, usize) {
+    let (b, h, w, c) = *x.shape();
+    assert!(h * w > 0, "global pooling of maps without cells");
+    (b, h * w, c)
+}
+
 /// The largest value of each channel over all rows and columns: `[B, H, W, C] -> [B, C]`.
 ///
 /// # Panics
@@ -94,14 +104,13 @@ pub fn global_max_pool<E: Float, T: Tape<E, Cpu>>(
 where
     Cpu: Device<E>,
 {
-    let (b, h, w, c) = *x.shape();
-    assert!(h * w > 0, "global pooling of maps without cells");
+    let (b, cells, c) = global_dims(&x);
     gather(x, (b, c), |input| {
         let mut picks = Vec::with_capacity(b * c);
         for image in 0..b {
-            let first = image * h * w * c;
+            let first = image * cells * c;
             let mut best: Vec<usize> = (first..first + c).collect();
-            for cell in 1..h * w {
+            for cell in 1..cells {
                 let at = first + cell * c;
                 for (ch, best) in best.iter_mut().enumerate() {
                     if input[at + ch] > input[*best] {
@@ -125,9 +134,7 @@ pub fn global_mean_pool<E: Float, T: Tape<E, Cpu>>(
 where
     Cpu: Device<E>,
 {
-    let (b, h, w, c) = *x.shape();
-    let cells = h * w;
-    assert!(cells > 0, "global pooling of maps without cells");
+    let (b, cells, c) = global_dims(&x);
     let scale = E::one() / E::from_usize(cells).expect("a cell count is a float");
     let (x, mut tape) = x.contiguous().split_tape();
     let input = to_vec(&x);
