@@ -7,8 +7,9 @@
 //! - [`network_costs`]: single-thread against multi-thread GEMM and network passes, and the
 //!   forward + backward time per sample of the default and the paper networks.
 //!
-//! Times are medians of repeated runs, each run including dfdx's tape (the output is
-//! summed and `backward` called), so the two sides of a comparison carry the same overhead.
+//! Times are the best of repeated runs (see `best_times`), each run including dfdx's tape
+//! (the output is summed and `backward` called), so that the two sides of a comparison carry
+//! the same overhead.
 
 use dfdx::prelude::*;
 use std::hint::black_box;
@@ -30,18 +31,22 @@ const ACTOR: MapNetIo = MapNetIo {
     outputs: 7,
 };
 
-/// The median time of `f`, run until `budget` is spent (at least 3 times, after a warm-up).
-fn median_time<R>(budget: Duration, mut f: impl FnMut() -> R) -> Duration {
-    black_box(f());
-    let start = Instant::now();
-    let mut times = Vec::new();
-    while times.len() < 3 || (start.elapsed() < budget && times.len() < 200) {
-        let t = Instant::now();
-        black_box(f());
-        times.push(t.elapsed());
+/// The best time of each of `runs`, run in turns until `budget` is spent (each at least 5
+/// times, after a warm-up). On a shared machine the best time is the one least disturbed by
+/// other work, and taking turns exposes every run to the same disturbances.
+fn best_times(budget: Duration, runs: &mut [&mut dyn FnMut()]) -> Vec<Duration> {
+    runs.iter_mut().for_each(|run| run());
+    let mut best = vec![Duration::MAX; runs.len()];
+    let (start, mut rounds) = (Instant::now(), 0);
+    while rounds < 5 || (start.elapsed() < budget && rounds < 200) {
+        for (run, best) in runs.iter_mut().zip(&mut best) {
+            let t = Instant::now();
+            run();
+            *best = (*best).min(t.elapsed());
+        }
+        rounds += 1;
     }
-    times.sort();
-    times[times.len() / 2]
+    best
 }
 
 /// A tensor of the given shape filled with values in `[-1, 1)`.
@@ -80,42 +85,38 @@ fn conv_layers(config: &MapNetConfig, io: MapNetIo, side: usize, batch: usize) -
     layers
 }
 
-/// Forward + backward time of a convolution layer.
-fn conv_time(dev: &Cpu, layer: ConvLayer, budget: Duration) -> Duration {
+/// Forward + backward of a convolution layer.
+fn conv_run(dev: &Cpu, layer: ConvLayer) -> impl FnMut() {
     let [b, h, w, c] = layer.input;
     let x = random(dev, (b, h, w, c));
     let [kh, kw, ci, co] = layer.kernel;
     let kernel = random(dev, (kh, kw, ci, co));
     let bias = random(dev, (co,));
-    median_time(budget, || {
-        conv2d(x.leaky_trace(), &kernel, &bias, ConvSpec::SAME)
-            .sum()
-            .backward()
-    })
+    move || {
+        black_box(
+            conv2d(x.leaky_trace(), &kernel, &bias, ConvSpec::SAME)
+                .sum()
+                .backward(),
+        );
+    }
 }
 
-/// Forward + backward time of the product `[m, k] x [k, n]` through dfdx's `matmul`.
-fn gemm_time(dev: &Cpu, (m, k, n): (usize, usize, usize), budget: Duration) -> Duration {
+/// Forward + backward of the product `[m, k] x [k, n]` through dfdx's `matmul`.
+fn gemm_run(dev: &Cpu, (m, k, n): (usize, usize, usize)) -> impl FnMut() {
     let a = random(dev, (m, k));
     let b = random(dev, (k, n));
-    median_time(budget, || {
-        a.leaky_trace().matmul(b.clone()).sum().backward()
-    })
+    move || {
+        black_box(a.leaky_trace().matmul(b.clone()).sum().backward());
+    }
 }
 
-/// Forward + backward time of a whole network on a batch of `side x side` maps.
-fn network_time(
-    dev: &Cpu,
-    config: &MapNetConfig,
-    side: usize,
-    batch: usize,
-    budget: Duration,
-) -> Duration {
+/// Forward + backward of a whole network on a batch of `side x side` maps.
+fn network_run(dev: &Cpu, config: &MapNetConfig, side: usize, batch: usize) -> impl FnMut() {
     let net = MapNet::<f32>::new(dev, config, ACTOR);
     let maps = random(dev, (batch, side, side, ACTOR.map_channels));
     let scalars = random(dev, (batch, ACTOR.scalars));
     let mut grads = Some(net.alloc_grads());
-    median_time(budget, || {
+    move || {
         let g = grads
             .take()
             .expect("the gradients are put back after each run");
@@ -123,7 +124,7 @@ fn network_time(
         let mut g = out.sum().backward();
         net.zero_grads(&mut g);
         grads = Some(g);
-    })
+    }
 }
 
 fn gflops(flops: f64, time: Duration) -> f64 {
@@ -166,7 +167,9 @@ pub fn conv_vs_gemm() -> f64 {
         let mut cells = Vec::new();
         for threads in [1, all] {
             let (conv, gemm) = with_threads(threads, || {
-                (conv_time(&dev, layer, budget), gemm_time(&dev, mkn, budget))
+                let (mut conv, mut gemm) = (conv_run(&dev, layer), gemm_run(&dev, mkn));
+                let best = best_times(budget, &mut [&mut conv, &mut gemm]);
+                (best[0], best[1])
             });
             cells.push(format!(
                 "{:6.2} / {:6.2} ms {:4.2}x",
@@ -222,13 +225,13 @@ pub fn network_costs() {
         dominant.patch_len(),
         dominant.out_channels,
     );
-    println!("threads (forward + backward, medians):");
+    println!("threads (forward + backward, best times):");
     for threads in [1, all] {
         let (gemm, net) = with_threads(threads, || {
-            (
-                gemm_time(&dev, mkn, budget),
-                network_time(&dev, &default, DEFAULT_SIDE, BATCH, budget),
-            )
+            let mut gemm = gemm_run(&dev, mkn);
+            let mut net = network_run(&dev, &default, DEFAULT_SIDE, BATCH);
+            let best = best_times(budget, &mut [&mut gemm, &mut net]);
+            (best[0], best[1])
         });
         println!(
             "  {threads} thread(s): GEMM {}x{}x{} {:.2} ms; default network, batch {BATCH}: {:.2} ms",
@@ -255,7 +258,7 @@ pub fn network_costs() {
             params + critic_params
         );
         for batch in [128, 512] {
-            let time = network_time(&dev, config, side, batch, budget);
+            let time = best_times(budget, &mut [&mut network_run(&dev, config, side, batch)])[0];
             println!(
                 "  actor forward + backward, {side}x{side} maps, batch {batch}: {:.1} ms, {:.3} ms per sample ({all} threads)",
                 time.as_secs_f64() * 1e3,

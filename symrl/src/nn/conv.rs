@@ -99,8 +99,8 @@ impl ConvGeometry {
     /// with a kernel of shape `[kernel_rows, kernel_cols, in_channels, out_channels]`.
     ///
     /// # Panics
-    /// When the channels disagree, the stride is 0, the kernel is empty, or (valid padding)
-    /// the kernel is larger than the input.
+    /// When the channels disagree or are 0, the stride is 0, the kernel is empty, or (valid
+    /// padding) the kernel is larger than the input.
     pub fn new(input: [usize; 4], kernel: [usize; 4], spec: ConvSpec) -> Self {
         let [batch, in_rows, in_cols, in_channels] = input;
         let [kernel_rows, kernel_cols, kernel_in, out_channels] = kernel;
@@ -112,6 +112,10 @@ impl ConvGeometry {
         assert_eq!(
             in_channels, kernel_in,
             "conv2d: the input has {in_channels} channels, the kernel expects {kernel_in}"
+        );
+        assert!(
+            in_channels > 0,
+            "conv2d: the input needs at least one channel"
         );
         let (out_rows, pad_top) = resolve_axis(in_rows, kernel_rows, spec);
         let (out_cols, pad_left) = resolve_axis(in_cols, kernel_cols, spec);
@@ -172,12 +176,25 @@ impl ConvGeometry {
         (TILE_BYTES / (self.patch_len() * std::mem::size_of::<E>())).max(256)
     }
 
-    /// The GEMM rows of `images`, and the tiles they are worked through in.
+    /// How a batch is spread over `threads` threads: tasks of this many whole images (enough
+    /// output rows to fill a tile of patches; whole images, so that the input gradients of two
+    /// tasks never overlap), and the threads the GEMMs of a task may use (all of them when
+    /// the batch makes a single task, otherwise one: the tasks run in parallel).
+    fn tasks<E>(&self, threads: usize) -> (usize, usize) {
+        let per_task = (self.tile_rows::<E>() / self.out_pixels().max(1)).max(1);
+        let gemm_threads = if self.batch > per_task { 1 } else { threads };
+        (per_task, gemm_threads)
+    }
+
+    /// The GEMM rows of the `rows` output rows from image `first_image` on, and the tiles
+    /// they are worked through in.
     fn tiles<E>(
         &self,
-        images: &Range<usize>,
+        first_image: usize,
+        rows: usize,
     ) -> (Range<usize>, impl Iterator<Item = Range<usize>>) {
-        let rows = images.start * self.out_pixels()..images.end * self.out_pixels();
+        let start = first_image * self.out_pixels();
+        let rows = start..start + rows;
         let (end, step) = (rows.end, self.tile_rows::<E>());
         let tiles = rows
             .clone()
@@ -321,42 +338,6 @@ struct OutPixel {
     x: usize,
 }
 
-/// How a batch is spread over threads: groups of whole images (so that the input gradients
-/// of two groups never overlap), and the threads each group's GEMMs may use.
-struct WorkSplit {
-    groups: Vec<Range<usize>>,
-    gemm_threads: usize,
-}
-
-impl WorkSplit {
-    fn new(batch: usize, threads: usize) -> Self {
-        let n = threads.clamp(1, batch.max(1));
-        let groups = (0..n).map(|i| batch * i / n..batch * (i + 1) / n).collect();
-        // One group cannot be split by images: let its GEMMs use every thread instead.
-        let gemm_threads = if n == 1 { threads } else { 1 };
-        WorkSplit {
-            groups,
-            gemm_threads,
-        }
-    }
-}
-
-/// Splits `data` into the consecutive chunks of `per_image` values per image of `groups`.
-fn split_by_groups<'a, E>(
-    mut data: &'a mut [E],
-    groups: &[Range<usize>],
-    per_image: usize,
-) -> Vec<&'a mut [E]> {
-    groups
-        .iter()
-        .map(|g| {
-            let (head, tail) = std::mem::take(&mut data).split_at_mut(g.len() * per_image);
-            data = tail;
-            head
-        })
-        .collect()
-}
-
 /// `out = conv(input, kernel) + bias` (NHWC), on up to `threads` threads.
 fn forward_kernel<E: Float>(
     g: &ConvGeometry,
@@ -366,26 +347,25 @@ fn forward_kernel<E: Float>(
     out: &mut [E],
     threads: usize,
 ) {
-    let split = WorkSplit::new(g.batch, threads);
     let (n, len) = (g.out_channels, g.patch_len());
-    let chunks = split_by_groups(out, &split.groups, g.out_pixels() * n);
-    split
-        .groups
-        .par_iter()
-        .zip(chunks)
-        .for_each(|(images, out)| {
-            let (rows, tiles) = g.tiles::<E>(images);
-            let mut scratch = Vec::new();
+    let (per_task, gemm_threads) = g.tasks::<E>(threads);
+    if out.is_empty() {
+        return;
+    }
+    out.par_chunks_mut(per_task * g.out_pixels() * n)
+        .enumerate()
+        .for_each_init(Vec::new, |scratch, (task, out)| {
+            let (rows, tiles) = g.tiles::<E>(task * per_task, out.len() / n);
             for tile in tiles {
                 let (r, local) = (tile.len(), tile.start - rows.start);
                 let out_tile = &mut out[local * n..(local + r) * n];
-                let patches = g.patches(input, tile, &mut scratch);
+                let patches = g.patches(input, tile, scratch);
                 matmul(
                     MatMut::row_major(out_tile, r, n),
                     false,
                     MatRef::row_major(patches, r, len),
                     MatRef::row_major(kernel, len, n),
-                    split.gemm_threads,
+                    gemm_threads,
                 );
                 for row in out_tile.chunks_exact_mut(n) {
                     for (o, b) in row.iter_mut().zip(bias) {
@@ -396,12 +376,13 @@ fn forward_kernel<E: Float>(
         });
 }
 
-/// The gradients of one group of images, accumulated into its own buffers.
-struct GroupGrads<'a, E> {
-    images: Range<usize>,
-    input: &'a mut [E],
-    kernel: Vec<E>,
-    bias: Vec<E>,
+/// What the tasks of one thread of `backward_kernel` accumulate (kernel and bias
+/// gradients) and reuse (buffers for patches and their gradients).
+struct TaskState<E> {
+    kernel_grad: Vec<E>,
+    bias_grad: Vec<E>,
+    patches: Vec<E>,
+    patch_grads: Vec<E>,
 }
 
 /// Adds the gradients of the input, kernel and bias of `forward_kernel` for the output
@@ -417,68 +398,80 @@ fn backward_kernel<E: Float>(
     grad_bias: &mut [E],
     threads: usize,
 ) {
-    let split = WorkSplit::new(g.batch, threads);
     let (n, len) = (g.out_channels, g.patch_len());
-    let mut groups: Vec<GroupGrads<E>> = split_by_groups(grad_input, &split.groups, g.image_len())
-        .into_iter()
-        .zip(&split.groups)
-        .map(|(input, images)| GroupGrads {
-            images: images.clone(),
-            input,
-            kernel: vec![E::zero(); len * n],
-            bias: vec![E::zero(); n],
-        })
-        .collect();
-    groups.par_iter_mut().for_each(|grads| {
-        let (rows, tiles) = g.tiles::<E>(&grads.images);
-        let (mut scratch, mut patch_grads) = (Vec::new(), Vec::new());
+    let (per_task, gemm_threads) = g.tasks::<E>(threads);
+    if grad_input.is_empty() || grad_out.is_empty() {
+        return;
+    }
+    let new_state = || TaskState {
+        kernel_grad: vec![E::zero(); len * n],
+        bias_grad: vec![E::zero(); n],
+        patches: Vec::new(),
+        patch_grads: Vec::new(),
+    };
+    let task = |mut state: TaskState<E>, (task, input_grad): (usize, &mut [E])| {
+        let first = task * per_task;
+        let images = input_grad.len() / g.image_len();
+        let (rows, tiles) = g.tiles::<E>(first, images * g.out_pixels());
         for tile in tiles {
             let (r, local) = (tile.len(), tile.start - rows.start);
             let grad_out_tile = &grad_out[tile.start * n..tile.end * n];
             for row in grad_out_tile.chunks_exact(n) {
-                for (b, x) in grads.bias.iter_mut().zip(row) {
-                    *b += *x;
-                }
+                add_assign(&mut state.bias_grad, row);
             }
             let grad_out = MatRef::row_major(grad_out_tile, r, n);
-            let patches = g.patches(input, tile.clone(), &mut scratch);
+            let patches = g.patches(input, tile.clone(), &mut state.patches);
             matmul(
-                MatMut::row_major(&mut grads.kernel, len, n),
+                MatMut::row_major(&mut state.kernel_grad, len, n),
                 true,
                 MatRef::row_major(patches, r, len).t(),
                 grad_out,
-                split.gemm_threads,
+                gemm_threads,
             );
             let kernel_t = MatRef::row_major(kernel, len, n).t();
             if g.is_pointwise() {
-                let dst = &mut grads.input[local * len..(local + r) * len];
+                let dst = &mut input_grad[local * len..(local + r) * len];
                 matmul(
                     MatMut::row_major(dst, r, len),
                     true,
                     grad_out,
                     kernel_t,
-                    split.gemm_threads,
+                    gemm_threads,
                 );
             } else {
-                patch_grads.resize(r * len, E::zero());
+                state.patch_grads.resize(r * len, E::zero());
                 matmul(
-                    MatMut::row_major(&mut patch_grads, r, len),
+                    MatMut::row_major(&mut state.patch_grads, r, len),
                     false,
                     grad_out,
                     kernel_t,
-                    split.gemm_threads,
+                    gemm_threads,
                 );
-                g.add_patch_grads(&patch_grads, tile, grads.images.start, grads.input);
+                g.add_patch_grads(&state.patch_grads[..r * len], tile, first, input_grad);
             }
         }
-    });
-    for grads in &groups {
-        for (d, s) in grad_kernel.iter_mut().zip(&grads.kernel) {
-            *d += *s;
-        }
-        for (d, s) in grad_bias.iter_mut().zip(&grads.bias) {
-            *d += *s;
-        }
+        state
+    };
+    let sum = |(mut kernel, mut bias): (Vec<E>, Vec<E>), (k, b): (Vec<E>, Vec<E>)| {
+        add_assign(&mut kernel, &k);
+        add_assign(&mut bias, &b);
+        (kernel, bias)
+    };
+    let (kernel_grad, bias_grad) = grad_input
+        .par_chunks_mut(per_task * g.image_len())
+        .enumerate()
+        .fold(new_state, task)
+        .map(|state| (state.kernel_grad, state.bias_grad))
+        .reduce_with(sum)
+        .expect("a batch with values has a task");
+    add_assign(grad_kernel, &kernel_grad);
+    add_assign(grad_bias, &bias_grad);
+}
+
+/// `dst += src`, element-wise.
+fn add_assign<E: Float>(dst: &mut [E], src: &[E]) {
+    for (d, s) in dst.iter_mut().zip(src) {
+        *d += *s;
     }
 }
 
