@@ -187,12 +187,14 @@ fn conv_gradients_match_finite_differences() {
     }
 }
 
-/// Shapes large enough for several tiles of patches per thread, on one and two threads.
+/// Shapes that make several parallel tasks (batches of whole images), several tiles of
+/// patches per image, or one task whose GEMMs use every thread; on one and two threads.
 #[test]
 fn conv_on_large_shapes_matches_the_reference_loops_on_any_thread_count() {
     let dev = Cpu::default();
     let cases = [
         case(5, (24, 20), (4, 6), (3, 3), 1, true),
+        case(2, (45, 40), (4, 3), (3, 3), 1, true),
         case(1, (40, 33), (3, 5), (3, 3), 2, true),
         case(3, (30, 30), (8, 4), (1, 1), 1, true),
     ];
