@@ -107,6 +107,20 @@ fn paper_networks_have_the_reference_sizes() {
 }
 
 #[test]
+fn configs_round_trip_through_json() {
+    let paper = MapNetConfig::paper();
+    let json = serde_json::to_string(&paper).unwrap();
+    assert_eq!(
+        json,
+        r#"{"kernels":24,"blocks":5,"kernel_size":3,"block_pooling":true,"global_pool":"max","hidden_size":256,"hidden_layers":3}"#
+    );
+    assert_eq!(serde_json::from_str::<MapNetConfig>(&json).unwrap(), paper);
+    let mean: MapNetConfig = serde_json::from_str(&json.replace("max", "mean")).unwrap();
+    assert_eq!(mean.global_pool, GlobalPool::Mean);
+    assert_ne!(MapNetConfig::default(), paper);
+}
+
+#[test]
 fn parameter_names_and_shapes_follow_the_layers() {
     let dev = Cpu::seed_from_u64(0);
     let net = MapNet::<f32>::new(&dev, &MapNetConfig::default(), ACTOR);

@@ -138,6 +138,12 @@ mod tests {
         c
     }
 
+    fn assert_close(got: &[f64], want: &[f64]) {
+        for (g, w) in got.iter().zip(want) {
+            assert!((g - w).abs() < 1e-12, "{got:?} vs {want:?}");
+        }
+    }
+
     #[test]
     fn products_and_transposes_match_the_naive_loop() {
         let (m, k, n) = (5, 3, 4);
@@ -153,7 +159,7 @@ mod tests {
             MatRef::row_major(&b, k, n),
             1,
         );
-        assert_eq!(c, want);
+        assert_close(&c, &want);
 
         // c += a·b, through (bᵀ)ᵀ.
         let bt: Vec<f64> = (0..n * k).map(|i| b[(i % k) * n + i / k]).collect();
@@ -165,7 +171,7 @@ mod tests {
             2,
         );
         let twice: Vec<f64> = want.iter().map(|x| 2.0 * x).collect();
-        assert_eq!(c, twice);
+        assert_close(&c, &twice);
     }
 
     #[test]

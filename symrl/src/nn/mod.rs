@@ -12,7 +12,6 @@
 //!   visited by dfdx's `TensorCollection`, so that dfdx's optimizers, `alloc_grads` /
 //!   `zero_grads`, `num_trainable_params`, `save_safetensors` / `load_safetensors` and
 //!   `to_dtype` work on whole models.
-//!
 //! - Networks: [`MapNet`], the reference actor / critic for map observations, sized by
 //!   [`MapNetConfig`] ([`MapNetConfig::paper`] or the CPU-sized default); inputs from
 //!   observations with [`MapBatch`]; policies with [`masked_log_softmax`].
@@ -21,6 +20,60 @@
 //!
 //! The CPU kernels run on the threads of the current rayon pool, like dfdx's own `matmul`:
 //! set `RAYON_NUM_THREADS` for the whole program, or run code under [`with_threads`].
+//!
+//! A training step of an actor, inference, and a checkpoint:
+//!
+//! ```
+//! use dfdx::optim::{Adam, AdamConfig};
+//! use dfdx::prelude::*;
+//! use symrl::env::MapObservation;
+//! use symrl::nn::{load_checked, masked_log_softmax, MapBatch, MapNet, MapNetConfig, MapNetIo};
+//! use symrl::prelude::*;
+//!
+//! #[derive(Clone)]
+//! struct Obs {
+//!     map: Grid<f32>,
+//!     scalars: Vec<f32>,
+//! }
+//!
+//! impl MapObservation for Obs {
+//!     fn map(&self) -> &Grid<f32> {
+//!         &self.map
+//!     }
+//!     fn scalars(&self) -> &[f32] {
+//!         &self.scalars
+//!     }
+//! }
+//!
+//! let dev = Cpu::seed_from_u64(0);
+//! let map = Grid::from_fn(GridShape::new(8, 8), 3, |p, c| (p.x as usize * c) as f32 * 0.1);
+//! let obs = vec![Obs { map, scalars: vec![0.5, 1.0] }; 4];
+//! let batch = MapBatch::<f32>::from_observations(&dev, &obs)?;
+//! let mut actor = MapNet::<f32>::new(&dev, &MapNetConfig::default(), MapNetIo::of(&obs[0], 5));
+//! let mut adam = Adam::new(&actor, AdamConfig { lr: 3e-4, ..Default::default() });
+//! let mut grads = actor.alloc_grads();
+//!
+//! // Training: the log-probabilities of the taken actions under the action masks.
+//! let mask = dev.tensor_from_vec(vec![true, true, false, true, true].repeat(4), (4, 5));
+//! let taken = dev.tensor_from_vec(vec![0, 1, 3, 4], (4,));
+//! let logits = actor.forward((batch.maps.clone().traced(grads), batch.scalars.clone()));
+//! let loss = -masked_log_softmax(logits, &mask).select(taken).mean();
+//! grads = loss.backward();
+//! adam.update(&mut actor, &grads)?;
+//! actor.zero_grads(&mut grads);
+//!
+//! // Inference: without a tape.
+//! let logits = actor.forward((batch.maps, batch.scalars));
+//! assert_eq!(*logits.shape(), (4, 5));
+//!
+//! // Checkpoints: dfdx saves, `load_checked` loads after comparing the architectures.
+//! let path = std::env::temp_dir().join(format!("symrl-nn-doc-{}.safetensors", std::process::id()));
+//! actor.save_safetensors(&path)?;
+//! let mut restored = MapNet::<f32>::new(&dev, actor.config(), actor.io());
+//! load_checked(&mut restored, &path)?;
+//! # std::fs::remove_file(&path)?;
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
 
 mod checkpoint;
 mod collection;
