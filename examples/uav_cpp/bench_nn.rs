@@ -31,14 +31,14 @@ const ACTOR: MapNetIo = MapNetIo {
     outputs: 7,
 };
 
-/// The best time of each of `runs`, run in turns until `budget` is spent (each at least 5
-/// times, after a warm-up). On a shared machine the best time is the one least disturbed by
+/// The best time of each of `runs`, run in turns until `budget` is spent (each at least
+/// twice, after a warm-up). On a shared machine the best time is the one least disturbed by
 /// other work, and taking turns exposes every run to the same disturbances.
 fn best_times(budget: Duration, runs: &mut [&mut dyn FnMut()]) -> Vec<Duration> {
     runs.iter_mut().for_each(|run| run());
     let mut best = vec![Duration::MAX; runs.len()];
     let (start, mut rounds) = (Instant::now(), 0);
-    while rounds < 5 || (start.elapsed() < budget && rounds < 200) {
+    while rounds < 2 || (start.elapsed() < budget && rounds < 200) {
         for (run, best) in runs.iter_mut().zip(&mut best) {
             let t = Instant::now();
             run();
