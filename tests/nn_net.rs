@@ -187,8 +187,16 @@ fn tiny_config(global_pool: GlobalPool) -> MapNetConfig {
 #[test]
 fn the_input_gradient_of_the_whole_network_matches_finite_differences() {
     let dev = Cpu::seed_from_u64(5);
-    for pool in [GlobalPool::Max, GlobalPool::Mean] {
-        let net = MapNet::<f64>::new(&dev, &tiny_config(pool), TINY_IO);
+    let unpooled = MapNetConfig {
+        block_pooling: false,
+        ..tiny_config(GlobalPool::Max)
+    };
+    for config in [
+        tiny_config(GlobalPool::Max),
+        tiny_config(GlobalPool::Mean),
+        unpooled,
+    ] {
+        let net = MapNet::<f64>::new(&dev, &config, TINY_IO);
         let inputs = batch::<f64>(&dev, 2, (5, 4, 3));
         let shape: MapShape = *inputs.maps.shape();
         let weights = random_values(8, 9);
@@ -203,7 +211,7 @@ fn the_input_gradient_of_the_whole_network_matches_finite_differences() {
         let analytic = grads.get(&inputs.maps).as_vec();
         assert!(analytic.iter().any(|&g| g != 0.0));
         assert_close(
-            &format!("{pool:?}"),
+            &format!("{config:?}"),
             &analytic,
             &numeric_grad(&inputs.maps.as_vec(), loss),
             1e-6,
