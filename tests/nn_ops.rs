@@ -6,14 +6,22 @@ mod nn_support;
 use dfdx::prelude::*;
 use nn_support::{assert_close, numeric_grad, random_values, ConvCase};
 use symrl::nn::{
-    conv2d, global_max_pool, global_mean_pool, max_pool_2x2, with_threads, ConvGeometry, ConvSpec,
-    MapShape, Padding,
+    conv2d, global_max_pool, global_mean_pool, max_pool_2x2, with_threads, Activation,
+    ConvGeometry, ConvSpec, MapShape, Padding,
 };
 
 type Map = Tensor<MapShape, f64, Cpu>;
 
 fn map(dev: &Cpu, data: &[f64], shape: MapShape) -> Map {
     dev.tensor_from_vec(data.to_vec(), shape)
+}
+
+fn activation(case: &ConvCase) -> Activation {
+    if case.relu {
+        Activation::Relu
+    } else {
+        Activation::Linear
+    }
 }
 
 fn spec(case: &ConvCase) -> ConvSpec {
@@ -35,7 +43,7 @@ fn conv(dev: &Cpu, case: &ConvCase, x: &[f64], k: &[f64], b: &[f64]) -> Vec<f64>
         (case.kernel.0, case.kernel.1, case.cin, case.cout),
     );
     let bias = dev.tensor_from_vec(b.to_vec(), (case.cout,));
-    conv2d(input, &kernel, &bias, spec(case)).as_vec()
+    conv2d(input, &kernel, &bias, spec(case), activation(case)).as_vec()
 }
 
 /// Gradients `(input, kernel, bias)` of `sum(conv(x) * weights)` through the op's backward.
@@ -53,7 +61,13 @@ fn conv_grads(
         (case.kernel.0, case.kernel.1, case.cin, case.cout),
     );
     let bias = dev.tensor_from_vec(b.to_vec(), (case.cout,));
-    let out = conv2d(input.leaky_trace(), &kernel, &bias, spec(case));
+    let out = conv2d(
+        input.leaky_trace(),
+        &kernel,
+        &bias,
+        spec(case),
+        activation(case),
+    );
     let weights = dev.tensor_from_vec(weights.to_vec(), *out.shape());
     let grads = (out * weights).sum().backward();
     [
@@ -80,13 +94,22 @@ fn case(
         kernel,
         stride,
         same,
+        relu: false,
     }
 }
 
+/// Each case, without and with a relu.
+fn with_and_without_relu(cases: Vec<ConvCase>) -> Vec<ConvCase> {
+    cases
+        .into_iter()
+        .flat_map(|c| [c, ConvCase { relu: true, ..c }])
+        .collect()
+}
+
 /// Small cases: odd and even sizes, batch 1 and more, strides 1 and 2, both paddings, odd,
-/// even, 1x1 and rectangular kernels.
+/// even, 1x1 and rectangular kernels, with and without a relu.
 fn small_cases() -> Vec<ConvCase> {
-    vec![
+    with_and_without_relu(vec![
         case(1, (5, 5), (2, 3), (3, 3), 1, true),
         case(2, (4, 6), (3, 2), (3, 3), 1, true),
         case(3, (5, 4), (2, 2), (3, 3), 2, true),
@@ -97,7 +120,7 @@ fn small_cases() -> Vec<ConvCase> {
         case(1, (5, 5), (2, 2), (1, 1), 2, true),
         case(2, (5, 4), (2, 3), (2, 2), 1, true),
         case(1, (6, 5), (2, 2), (3, 2), 2, true),
-    ]
+    ])
 }
 
 #[test]
@@ -192,12 +215,12 @@ fn conv_gradients_match_finite_differences() {
 #[test]
 fn conv_on_large_shapes_matches_the_reference_loops_on_any_thread_count() {
     let dev = Cpu::default();
-    let cases = [
+    let cases = with_and_without_relu(vec![
         case(5, (24, 20), (4, 6), (3, 3), 1, true),
         case(2, (45, 40), (4, 3), (3, 3), 1, true),
         case(1, (40, 33), (3, 5), (3, 3), 2, true),
         case(3, (30, 30), (8, 4), (1, 1), 1, true),
-    ];
+    ]);
     for threads in [1, 2] {
         for (i, c) in cases.iter().enumerate() {
             let seed = 1000 + 10 * i as u64;
@@ -213,7 +236,7 @@ fn conv_on_large_shapes_matches_the_reference_loops_on_any_thread_count() {
             });
             let what = format!("{c:?} on {threads} threads");
             assert_close(&what, &out, &c.naive_forward(&x, &k, &b), 1e-12);
-            let want = c.naive_backward(&x, &k, &w);
+            let want = c.naive_backward(&x, &k, &b, &w);
             for (name, (got, want)) in ["input", "kernel", "bias"]
                 .iter()
                 .zip(grads.iter().zip(&want))
@@ -239,7 +262,7 @@ fn conv_of_a_permuted_tensor_reads_it_in_logical_order() {
     let kernel = dev.tensor_from_vec(k.clone(), (3, 3, 3, 2));
     let bias = dev.tensor_from_vec(b.clone(), (2,));
     let view = nchw.leaky_trace().permute::<_, Axes4<0, 2, 3, 1>>();
-    let out = conv2d(view, &kernel, &bias, ConvSpec::SAME);
+    let out = conv2d(view, &kernel, &bias, ConvSpec::SAME, Activation::Linear);
     assert_close(
         "forward",
         &out.as_vec(),
@@ -253,7 +276,7 @@ fn conv_of_a_permuted_tensor_reads_it_in_logical_order() {
     assert_close(
         "input grad",
         &grad_nhwc,
-        &c.naive_backward(&x, &k, &w)[0],
+        &c.naive_backward(&x, &k, &b, &w)[0],
         1e-12,
     );
 }

@@ -7,15 +7,16 @@
 //! - [`network_costs`]: single-thread against multi-thread GEMM and network passes, and the
 //!   forward + backward time per sample of the default and the paper networks.
 //!
-//! Times are the best of repeated runs (see `best_times`), each run including dfdx's tape
-//! (the output is summed and `backward` called), so that the two sides of a comparison carry
-//! the same overhead.
+//! Times are the best of repeated runs (see `best_times`). A layer's run sums its output and
+//! calls `backward`; the time of that sum and its backward pass alone is measured alongside
+//! and subtracted.
 
 use dfdx::prelude::*;
 use std::hint::black_box;
 use std::time::{Duration, Instant};
 use symrl::nn::{
-    conv2d, threads, with_threads, ConvGeometry, ConvSpec, MapNet, MapNetConfig, MapNetIo,
+    conv2d, threads, with_threads, Activation, ConvGeometry, ConvSpec, MapNet, MapNetConfig,
+    MapNetIo,
 };
 
 /// Map side of the CPU-sized runs (16x16 maps, as the CPU-scale UAV environment).
@@ -54,11 +55,12 @@ fn random<S: Shape>(dev: &Cpu, shape: S) -> Tensor<S, f32, Cpu> {
     dev.sample_uniform_like(&shape) * 2.0 - 1.0
 }
 
-/// One convolution layer: its input and kernel shapes.
+/// One convolution layer: its input and kernel shapes and its activation.
 #[derive(Clone, Copy, Debug)]
 struct ConvLayer {
     input: [usize; 4],
     kernel: [usize; 4],
+    activation: Activation,
 }
 
 /// The convolution layers of `config` on `side x side` maps with `batch` images, in order.
@@ -67,15 +69,18 @@ fn conv_layers(config: &MapNetConfig, io: MapNetIo, side: usize, batch: usize) -
     let mut layers = vec![ConvLayer {
         input: [batch, side, side, io.map_channels],
         kernel: [1, 1, io.map_channels, width],
+        activation: Activation::Linear,
     }];
     for _ in 0..config.blocks {
         layers.push(ConvLayer {
             input: [batch, side, side, width],
             kernel: [k, k, width, width],
+            activation: Activation::Relu,
         });
         layers.push(ConvLayer {
             input: [batch, side, side, width],
             kernel: [k, k, width, 2 * width],
+            activation: Activation::Relu,
         });
         width *= 2;
         if config.block_pooling {
@@ -94,9 +99,15 @@ fn conv_run(dev: &Cpu, layer: ConvLayer) -> impl FnMut() {
     let bias = random(dev, (co,));
     move || {
         black_box(
-            conv2d(x.leaky_trace(), &kernel, &bias, ConvSpec::SAME)
-                .sum()
-                .backward(),
+            conv2d(
+                x.leaky_trace(),
+                &kernel,
+                &bias,
+                ConvSpec::SAME,
+                layer.activation,
+            )
+            .sum()
+            .backward(),
         );
     }
 }
@@ -107,6 +118,15 @@ fn gemm_run(dev: &Cpu, (m, k, n): (usize, usize, usize)) -> impl FnMut() {
     let b = random(dev, (k, n));
     move || {
         black_box(a.leaky_trace().matmul(b.clone()).sum().backward());
+    }
+}
+
+/// What timing a layer adds to it: summing an output of `shape` and the backward pass of
+/// the sum.
+fn overhead_run<S: Shape>(dev: &Cpu, shape: S) -> impl FnMut() {
+    let y = random(dev, shape);
+    move || {
+        black_box(y.leaky_trace().sum().backward());
     }
 }
 
@@ -168,8 +188,16 @@ pub fn conv_vs_gemm() -> f64 {
         for threads in [1, all] {
             let (conv, gemm) = with_threads(threads, || {
                 let (mut conv, mut gemm) = (conv_run(&dev, layer), gemm_run(&dev, mkn));
-                let best = best_times(budget, &mut [&mut conv, &mut gemm]);
-                (best[0], best[1])
+                let mut conv_sum = overhead_run(&dev, g.output_shape());
+                let mut gemm_sum = overhead_run(&dev, (mkn.0, mkn.2));
+                let best = best_times(
+                    budget,
+                    &mut [&mut conv, &mut gemm, &mut conv_sum, &mut gemm_sum],
+                );
+                (
+                    best[0].saturating_sub(best[2]),
+                    best[1].saturating_sub(best[3]),
+                )
             });
             cells.push(format!(
                 "{:6.2} / {:6.2} ms {:4.2}x",

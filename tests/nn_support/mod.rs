@@ -38,7 +38,8 @@ pub fn assert_close(what: &str, got: &[f64], want: &[f64], tol: f64) {
     }
 }
 
-/// A convolution case: input `[batch, rows, cols, cin]`, kernel `[kr, kc, cin, cout]`.
+/// A convolution case: input `[batch, rows, cols, cin]`, kernel `[kr, kc, cin, cout]`,
+/// "same" or "valid" padding, a relu on the output or none.
 #[derive(Clone, Copy, Debug)]
 pub struct ConvCase {
     pub batch: usize,
@@ -49,6 +50,7 @@ pub struct ConvCase {
     pub kernel: (usize, usize),
     pub stride: usize,
     pub same: bool,
+    pub relu: bool,
 }
 
 impl ConvCase {
@@ -127,11 +129,26 @@ impl ConvCase {
             .map(|o| bias[o % self.cout])
             .collect();
         self.for_each_tap(|i, kk, o| out[o] += x[i] * k[kk]);
+        if self.relu {
+            out.iter_mut().for_each(|v| *v = v.max(0.0));
+        }
         out
     }
 
     /// Gradients `(input, kernel, bias)` of `sum(out * grad_out)` by the textbook loop.
-    pub fn naive_backward(&self, x: &[f64], k: &[f64], grad_out: &[f64]) -> [Vec<f64>; 3] {
+    pub fn naive_backward(
+        &self,
+        x: &[f64],
+        k: &[f64],
+        b: &[f64],
+        grad_out: &[f64],
+    ) -> [Vec<f64>; 3] {
+        let out = self.naive_forward(x, k, b);
+        let grad_out: Vec<f64> = grad_out
+            .iter()
+            .zip(&out)
+            .map(|(&g, &o)| if self.relu && o <= 0.0 { 0.0 } else { g })
+            .collect();
         let mut gx = vec![0.0; x.len()];
         let mut gk = vec![0.0; k.len()];
         let mut gb = vec![0.0; self.cout];

@@ -4,14 +4,14 @@
 //! biases. [`dfdx::nn::ResetParams`] re-draws them the same way from the device's RNG.
 
 use super::collection::{probe, BUILT_BY_CONSTRUCTORS};
-use super::conv::{conv2d, ConvSpec};
+use super::conv::{conv2d, Activation, ConvSpec};
 use super::param::{glorot_uniform, new_param, zeros, ParamDim, Shape1, Shape2, Shape4};
 use super::pool::{global_max_pool, global_mean_pool, max_pool_2x2};
 use super::{Float, MapShape};
 use dfdx::prelude::*;
 use serde::{Deserialize, Serialize};
 
-/// A 2-D convolution with bias over NHWC maps: see [`conv2d`].
+/// A 2-D convolution with bias and activation over NHWC maps: see [`conv2d`].
 #[derive(Clone, Debug)]
 pub struct Conv2d<E: Dtype = f32, D: Storage<E> = Cpu> {
     /// `[kernel_rows, kernel_cols, in_channels, out_channels]`, the Keras layout.
@@ -20,6 +20,8 @@ pub struct Conv2d<E: Dtype = f32, D: Storage<E> = Cpu> {
     pub bias: Tensor<Shape1, E, D>,
     /// Stride and padding.
     pub spec: ConvSpec,
+    /// Applied to the output.
+    pub activation: Activation,
 }
 
 impl<E: Float> Conv2d<E, Cpu>
@@ -33,12 +35,14 @@ where
         out_channels: usize,
         kernel_size: usize,
         spec: ConvSpec,
+        activation: Activation,
     ) -> Self {
         let [k, i, o] = [kernel_size, in_channels, out_channels].map(ParamDim);
         Conv2d {
             kernel: new_param(dev, (k, k, i, o), glorot_uniform),
             bias: new_param(dev, (o,), zeros),
             spec,
+            activation,
         }
     }
 
@@ -63,7 +67,7 @@ where
     fn iter_tensors<V: ModuleVisitor<Self, E, D>>(
         visitor: &mut V,
     ) -> Result<Option<Self::To<V::E2, V::D2>>, V::Err> {
-        let spec = probe(visitor, |c: &Self| c.spec)?;
+        let layout = probe(visitor, |c: &Self| (c.spec, c.activation))?;
         visitor.visit_fields(
             (
                 Self::tensor(
@@ -79,10 +83,14 @@ where
                     TensorOptions::reset_with(zeros),
                 ),
             ),
-            move |(kernel, bias)| Conv2d {
-                kernel,
-                bias,
-                spec: spec.expect(BUILT_BY_CONSTRUCTORS),
+            move |(kernel, bias)| {
+                let (spec, activation) = layout.expect(BUILT_BY_CONSTRUCTORS);
+                Conv2d {
+                    kernel,
+                    bias,
+                    spec,
+                    activation,
+                }
             },
         )
     }
@@ -96,7 +104,13 @@ where
     type Error = CpuError;
 
     fn try_forward(&self, x: Tensor<MapShape, E, Cpu, T>) -> Result<Self::Output, CpuError> {
-        Ok(conv2d(x, &self.kernel, &self.bias, self.spec))
+        Ok(conv2d(
+            x,
+            &self.kernel,
+            &self.bias,
+            self.spec,
+            self.activation,
+        ))
     }
 }
 

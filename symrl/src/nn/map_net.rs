@@ -1,7 +1,7 @@
 //! The reference network for map observations: uavSim's actor and critic (`MapModel`).
 
 use super::collection::{probe, Layers, BUILT_BY_CONSTRUCTORS};
-use super::conv::ConvSpec;
+use super::conv::{Activation, ConvSpec};
 use super::layers::{Conv2d, Dense, GlobalPool};
 use super::pool::max_pool_2x2;
 use super::{Float, MapShape};
@@ -148,13 +148,14 @@ where
     /// from the device's RNG).
     pub fn new(dev: &Cpu, config: &MapNetConfig, io: MapNetIo) -> Self {
         let k = config.kernel_size;
-        let embed = Conv2d::new(dev, io.map_channels, config.kernels, 1, ConvSpec::SAME);
+        let (same, linear, relu) = (ConvSpec::SAME, Activation::Linear, Activation::Relu);
+        let embed = Conv2d::new(dev, io.map_channels, config.kernels, 1, same, linear);
         let blocks = (0..config.blocks)
             .map(|i| {
                 let width = config.kernels << i;
                 ConvBlock {
-                    conv1: Conv2d::new(dev, width, width, k, ConvSpec::SAME),
-                    conv2: Conv2d::new(dev, width, 2 * width, k, ConvSpec::SAME),
+                    conv1: Conv2d::new(dev, width, width, k, same, relu),
+                    conv2: Conv2d::new(dev, width, 2 * width, k, same, relu),
                 }
             })
             .collect::<Vec<_>>();
@@ -252,8 +253,8 @@ where
         );
         let mut x = self.embed.try_forward(maps)?;
         for block in self.blocks.iter() {
-            x = block.conv1.try_forward(x)?.try_relu()?;
-            x = block.conv2.try_forward(x)?.try_relu()?;
+            x = block.conv1.try_forward(x)?;
+            x = block.conv2.try_forward(x)?;
             if self.config.block_pooling {
                 x = max_pool_2x2(x);
             }

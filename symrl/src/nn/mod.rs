@@ -89,7 +89,7 @@ mod tape;
 
 pub use checkpoint::{load_checked, param_infos, CheckpointError, ParamInfo};
 pub use collection::Layers;
-pub use conv::{conv2d, ConvGeometry, ConvSpec, Padding};
+pub use conv::{conv2d, Activation, ConvGeometry, ConvSpec, Padding};
 pub use inputs::{mask_tensor, BatchError, MapBatch};
 pub use layers::{Conv2d, Dense, GlobalPool, MaxPool2x2};
 pub use map_net::{MapNet, MapNetConfig, MapNetIo};

@@ -1,16 +1,17 @@
 //! The CPU kernels of the convolution: forward and backward passes over plain slices.
 
-use super::ConvGeometry;
+use super::{Activation, ConvGeometry};
 use crate::nn::matmul::{matmul, MatMut, MatRef};
 use crate::nn::Float;
 use rayon::prelude::*;
 
-/// `out = conv(input, kernel) + bias` (NHWC), on up to `threads` threads.
+/// `out = activation(conv(input, kernel) + bias)` (NHWC), on up to `threads` threads.
 pub(super) fn forward_kernel<E: Float>(
     g: &ConvGeometry,
     input: &[E],
     kernel: &[E],
     bias: &[E],
+    activation: Activation,
     out: &mut [E],
     threads: usize,
 ) {
@@ -36,7 +37,7 @@ pub(super) fn forward_kernel<E: Float>(
                 );
                 for row in out_tile.chunks_exact_mut(n) {
                     for (o, b) in row.iter_mut().zip(bias) {
-                        *o += *b;
+                        *o = activation.apply(*o + *b);
                     }
                 }
             }
@@ -52,8 +53,8 @@ struct TaskState<E> {
     patch_grads: Vec<E>,
 }
 
-/// Adds the gradients of the input, kernel and bias of `forward_kernel` for the output
-/// gradient `grad_out`.
+/// Adds the gradients of the input, kernel and bias of `forward_kernel` without its
+/// activation, for the gradient `grad_out` of its output before the activation.
 #[allow(clippy::too_many_arguments)]
 pub(super) fn backward_kernel<E: Float>(
     g: &ConvGeometry,

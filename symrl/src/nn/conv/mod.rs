@@ -49,6 +49,34 @@ impl ConvSpec {
     };
 }
 
+/// The function a convolution applies to its output (after the bias).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub enum Activation {
+    /// None: the identity.
+    #[default]
+    Linear,
+    /// `max(0, x)`, with derivative 0 at 0 (as dfdx's `relu`).
+    Relu,
+}
+
+impl Activation {
+    /// The activation of `x`.
+    pub(super) fn apply<E: Float>(self, x: E) -> E {
+        match self {
+            Activation::Linear => x,
+            Activation::Relu => x.max(E::zero()),
+        }
+    }
+}
+
+/// The gradient before a relu, from the gradient after it and the relu's output.
+fn relu_backward<E: Float>(grad: &[E], out: &[E]) -> Vec<E> {
+    grad.iter()
+        .zip(out)
+        .map(|(&g, &o)| if o > E::zero() { g } else { E::zero() })
+        .collect()
+}
+
 /// The sizes of a tensor of rank 4.
 fn dims4<S: Shape>(shape: &S, what: &str) -> [usize; 4] {
     let concrete = shape.concrete();
@@ -57,13 +85,15 @@ fn dims4<S: Shape>(shape: &S, what: &str) -> [usize; 4] {
     })
 }
 
-/// 2-D convolution of an NHWC batch `x`, plus a bias, recorded on the tape of `x`.
+/// 2-D convolution of an NHWC batch `x`, plus a bias, then `activation`, recorded on the tape
+/// of `x`.
 ///
 /// `kernel` has the sizes `[kernel_rows, kernel_cols, in_channels, out_channels]` and `bias`
 /// `out_channels` values; any shape types with those sizes do (the layers use
 /// [`ParamDim`](super::ParamDim)s). The output is `[batch, out_rows, out_cols, out_channels]`
 /// as [`ConvGeometry`] computes it. Gradients flow to `x`, `kernel` and `bias`. The work runs
-/// on the threads of the current rayon pool.
+/// on the threads of the current rayon pool. A fused [`Activation::Relu`] costs a fraction of
+/// a separate `relu` op.
 ///
 /// # Panics
 /// When the shapes do not fit together (see [`ConvGeometry::new`]).
@@ -72,6 +102,7 @@ pub fn conv2d<E: Float, K: Shape, B: Shape, T: Tape<E, Cpu>>(
     kernel: &Tensor<K, E, Cpu>,
     bias: &Tensor<B, E, Cpu>,
     spec: ConvSpec,
+    activation: Activation,
 ) -> Tensor<MapShape, E, Cpu, T>
 where
     Cpu: Device<E>,
@@ -89,14 +120,19 @@ where
     let input = to_vec(&x);
     let kernel_data = to_vec(kernel);
     let mut out = vec![E::zero(); g.output_shape().num_elements()];
+    let bias_data = to_vec(bias);
+    let threads = super::threads();
     forward_kernel(
         &g,
         &input,
         &kernel_data,
-        &to_vec(bias),
+        &bias_data,
+        activation,
         &mut out,
-        super::threads(),
+        threads,
     );
+    // The gradient of a relu reads its output.
+    let relu_out = (T::OWNS_TAPE && activation == Activation::Relu).then(|| out.clone());
     let out = x.device().tensor_from_vec(out, g.output_shape());
     if T::OWNS_TAPE {
         let (x, kernel, bias, out) = (x.ghost(), kernel.ghost(), bias.ghost(), out.ghost());
@@ -104,11 +140,12 @@ where
             let grad_out = take_grad::<E>(grads.get_or_alloc_mut(&out)?);
             let mut grad_x = take_grad::<E>(grads.get_or_alloc_mut(&x)?);
             let mut grad_kernel = take_grad::<E>(grads.get_or_alloc_mut(&kernel)?);
+            let before_relu = relu_out.map(|out| relu_backward(&grad_out, &out));
             backward_kernel(
                 &g,
                 &input,
                 &kernel_data,
-                &grad_out,
+                before_relu.as_deref().unwrap_or(&grad_out),
                 &mut grad_x,
                 &mut grad_kernel,
                 grad_values::<E>(grads.get_or_alloc_mut(&bias)?),
