@@ -130,6 +130,17 @@ fn overhead_run<S: Shape>(dev: &Cpu, shape: S) -> impl FnMut() {
     }
 }
 
+/// Forward pass of a whole network without a tape (inference) on a batch of `side x side`
+/// maps.
+fn inference_run(dev: &Cpu, config: &MapNetConfig, side: usize, batch: usize) -> impl FnMut() {
+    let net = MapNet::<f32>::new(dev, config, ACTOR);
+    let maps = random(dev, (batch, side, side, ACTOR.map_channels));
+    let scalars = random(dev, (batch, ACTOR.scalars));
+    move || {
+        black_box(net.forward((maps.clone(), scalars.clone())));
+    }
+}
+
 /// Forward + backward of a whole network on a batch of `side x side` maps.
 fn network_run(dev: &Cpu, config: &MapNetConfig, side: usize, batch: usize) -> impl FnMut() {
     let net = MapNet::<f32>::new(dev, config, ACTOR);
@@ -234,8 +245,8 @@ pub fn conv_vs_gemm() -> f64 {
 }
 
 /// Prints single- against multi-thread times of the dominant GEMM and of the default network,
-/// the parameter counts, and the forward + backward time per sample of the default
-/// (16x16 maps) and the paper (50x50 maps) networks at batches 128 and 512.
+/// the parameter counts, and the forward + backward and forward-only times per sample of the
+/// default (16x16 maps) and the paper (50x50 maps) networks at batches 128 and 512.
 pub fn network_costs() {
     let dev = Cpu::seed_from_u64(1);
     let budget = Duration::from_millis(500);
@@ -286,11 +297,16 @@ pub fn network_costs() {
             params + critic_params
         );
         for batch in [128, 512] {
-            let time = best_times(budget, &mut [&mut network_run(&dev, config, side, batch)])[0];
+            let mut training = network_run(&dev, config, side, batch);
+            let mut inference = inference_run(&dev, config, side, batch);
+            let best = best_times(budget, &mut [&mut training, &mut inference]);
+            let per_sample = |t: Duration| t.as_secs_f64() * 1e3 / batch as f64;
             println!(
-                "  actor forward + backward, {side}x{side} maps, batch {batch}: {:.1} ms, {:.3} ms per sample ({all} threads)",
-                time.as_secs_f64() * 1e3,
-                time.as_secs_f64() * 1e3 / batch as f64
+                "  actor, {side}x{side} maps, batch {batch} ({all} threads): forward + backward \
+                 {:.1} ms, {:.3} ms per sample; forward alone {:.3} ms per sample",
+                best[0].as_secs_f64() * 1e3,
+                per_sample(best[0]),
+                per_sample(best[1])
             );
         }
     }
