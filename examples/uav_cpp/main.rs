@@ -1,7 +1,13 @@
-//! The UAV coverage path planning program: replay reference traces, benchmark the
-//! environment, render episodes.
+//! The UAV coverage path planning program. Without a subcommand it trains an `ens-reg`
+//! agent on the shipped small maps, evaluates it and prints a summary; the subcommands
+//! train and evaluate other configurations, render episodes, replay reference traces and
+//! run the benchmarks.
 //!
 //! ```text
+//! cargo run --release --example uav_cpp
+//! cargo run --release --example uav_cpp -- train --agent baseline --out runs/baseline
+//! cargo run --release --example uav_cpp -- eval --run runs/baseline
+//! cargo run --release --example uav_cpp -- render agent --run runs/baseline --out episode.png
 //! cargo run --release --example uav_cpp -- replay --trace ../shared/reference/uavsim/traces/manhattan32.jsonl
 //! cargo run --release --example uav_cpp -- bench env
 //! cargo run --release --example uav_cpp -- render heuristic --map maps/small12.txt --out episode.png
@@ -9,6 +15,7 @@
 //! ```
 
 mod bench_env;
+mod default_run;
 mod eval;
 mod maps;
 mod render;
@@ -23,7 +30,10 @@ use std::process::ExitCode;
 #[command(name = "uav_cpp", about = "UAV coverage path planning with symrl")]
 struct Cli {
     #[command(subcommand)]
-    command: Command,
+    command: Option<Command>,
+    /// Without a subcommand: where the run writes its results.
+    #[arg(long)]
+    out: Option<std::path::PathBuf>,
 }
 
 #[derive(Subcommand)]
@@ -53,7 +63,10 @@ enum Bench {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
-    let result = match cli.command {
+    let Some(command) = cli.command else {
+        return report(default_run::run(cli.out));
+    };
+    let result = match command {
         Command::Train(args) => train::run(args),
         Command::Eval(args) => eval::run(args),
         Command::Replay(args) => replay::run(args),
@@ -61,6 +74,11 @@ fn main() -> ExitCode {
         Command::Maps(m) => maps::run(m),
         Command::Render(r) => render::run(r),
     };
+    report(result)
+}
+
+/// The exit code of a command, printing its error.
+fn report(result: Result<ExitCode, Box<dyn std::error::Error>>) -> ExitCode {
     match result {
         Ok(code) => code,
         Err(e) => {

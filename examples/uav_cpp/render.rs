@@ -1,5 +1,6 @@
 //! `render`: pictures of episodes.
 
+use crate::run_config::GroupChoice;
 use rand::rngs::SmallRng;
 use rand::SeedableRng;
 use std::error::Error;
@@ -8,14 +9,41 @@ use std::process::ExitCode;
 use std::sync::Arc;
 use symrl::envs::uav_cpp::render::{render_episode, DEFAULT_CELL_PIXELS};
 use symrl::envs::uav_cpp::{
-    CppConfig, CppState, GreedyHeuristic, MapLayers, MapRules, MapSet, Scenario,
+    CppConfig, CppEnv, CppState, GreedyHeuristic, MapLayers, MapRules, MapSet, Scenario,
 };
+use symrl::ppo::{self, ActionChoice};
+use symrl::prelude::*;
 
 /// What to render.
 #[derive(clap::Subcommand)]
 pub enum Render {
     /// An episode of the greedy heuristic on a random scenario of a map.
     Heuristic(HeuristicArgs),
+    /// An episode of a trained agent on a random scenario of a map.
+    Agent(AgentArgs),
+}
+
+/// Arguments of `render agent`.
+#[derive(clap::Args)]
+pub struct AgentArgs {
+    /// The run directory of the agent (its latest checkpoint).
+    #[arg(long, default_value = "runs/uav_cpp")]
+    run: PathBuf,
+    /// The map (`.png` or `.txt`); by default the run's first training map.
+    #[arg(long)]
+    map: Option<PathBuf>,
+    /// Seed of the scenario (start cell, battery, targets).
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Quarter turns (counter-clockwise) applied to the scenario.
+    #[arg(long, default_value_t = 0)]
+    rotate: u8,
+    /// Output PNG.
+    #[arg(long, default_value = "agent_episode.png")]
+    out: PathBuf,
+    /// Pixels per cell.
+    #[arg(long, default_value_t = DEFAULT_CELL_PIXELS)]
+    cell_pixels: u32,
 }
 
 /// Arguments of `render heuristic`.
@@ -38,7 +66,43 @@ pub struct HeuristicArgs {
 pub fn run(render: Render) -> Result<ExitCode, Box<dyn Error>> {
     match render {
         Render::Heuristic(args) => heuristic(args),
+        Render::Agent(args) => agent(args),
     }
+}
+
+fn agent(args: AgentArgs) -> Result<ExitCode, Box<dyn Error>> {
+    let (config, nets) = crate::eval::load_run(&args.run)?;
+    let path = args.map.clone().unwrap_or_else(|| config.maps[0].clone());
+    let map = MapLayers::load(&path, &config.rules())?;
+    let maps = Arc::new(MapSet::new(std::slice::from_ref(&map), &config.env));
+    let scenario = Scenario::random(
+        &maps.scenes()[0],
+        &config.env,
+        &mut SmallRng::seed_from_u64(args.seed),
+    )
+    .act(C4::new(args.rotate));
+    let mut actions = Vec::new();
+    let mut envs = vec![CppEnv::new(config.env.clone(), maps)?];
+    let (choice, reset) = (ActionChoice::Greedy, |_: usize, e: &mut CppEnv| {
+        e.reset_to(&scenario)
+    });
+    let record = |_: usize, _: &CppEnv, a| actions.push(a);
+    let stats = match config.group {
+        GroupChoice::C4 => ppo::evaluate::<_, C4, _>(&nets, &mut envs, reset, choice, 0, record),
+        GroupChoice::D4 => ppo::evaluate::<_, D4, _>(&nets, &mut envs, reset, choice, 0, record),
+    }[0];
+    let start = CppState::new(Arc::new(config.env.clone()), &scenario);
+    render_episode(&start, &actions, args.cell_pixels).save(&args.out)?;
+    println!(
+        "{} ({}): {} steps, solved: {}, coverage {:.3}; wrote {}",
+        map.name(),
+        config.agent,
+        stats.steps,
+        stats.solved,
+        stats.progress,
+        args.out.display()
+    );
+    Ok(ExitCode::SUCCESS)
 }
 
 fn heuristic(args: HeuristicArgs) -> Result<ExitCode, Box<dyn Error>> {

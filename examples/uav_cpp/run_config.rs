@@ -91,7 +91,9 @@ impl RunConfig {
     }
 
     /// The laptop-scale run: the shipped small maps padded to 16x16, symmetric occlusion
-    /// (so that the MDP is exactly C4-symmetric), a CPU-sized network.
+    /// (so that the MDP is exactly C4-symmetric), a time limit of 400 steps (the greedy
+    /// heuristic needs 40 to 100 on these maps; uavSim's 1500 fit 50x50 maps), a CPU-sized
+    /// network.
     pub fn small(agent: AgentKind, seed: u64) -> Self {
         let maps = shipped_maps_dir();
         let lr = |base| LrSchedule {
@@ -110,6 +112,7 @@ impl RunConfig {
             env: CppConfig {
                 min_size: 16,
                 occlusion: Occlusion::Symmetric,
+                timeout_steps: 400,
                 ..CppConfig::default()
             },
             net: MapNetConfig::default(),

@@ -1,5 +1,5 @@
 //! `train`: PPO on the UAV CPP environment, with a progress bar, metrics, checkpoints and
-//! resume.
+//! automatic resume.
 
 use crate::run_config::{GroupChoice, Preset, RunConfig};
 use indicatif::{ProgressBar, ProgressStyle};
@@ -40,12 +40,13 @@ pub struct Args {
     /// Environment steps to train for.
     #[arg(long)]
     pub steps: Option<u64>,
-    /// Directory for the configuration, metrics, checkpoints and results.
+    /// Directory for the configuration, metrics, checkpoints and results. A run of the
+    /// same configuration found there is continued from its last checkpoint.
     #[arg(long, default_value = "runs/uav_cpp")]
     pub out: PathBuf,
-    /// Continue the run in `--out` from its last checkpoint.
+    /// Discard a run found in `--out` and start over.
     #[arg(long)]
-    pub resume: bool,
+    pub fresh: bool,
     /// Draw no progress bar.
     #[arg(long)]
     pub quiet: bool,
@@ -100,35 +101,40 @@ pub fn run(args: Args) -> Result<std::process::ExitCode, Box<dyn Error>> {
     Ok(std::process::ExitCode::SUCCESS)
 }
 
-/// Trains as `args` say (a new run, or the continuation of the one in `args.out`).
+/// Whether two configurations describe the same run, up to its length.
+fn same_run(a: &RunConfig, b: &RunConfig) -> bool {
+    let mut b = b.clone();
+    b.ppo.total_steps = a.ppo.total_steps;
+    *a == b
+}
+
+/// Trains as `args` say: a new run, or the continuation of the run of the same
+/// configuration in `args.out` (nothing is lost when a run is interrupted).
 pub fn train(args: &Args) -> Result<Trained, Box<dyn Error>> {
-    let latest = checkpoint::latest(&args.out)?;
-    let config = match (&latest, args.resume) {
-        (Some(ckpt), true) => {
-            let mut config: RunConfig = checkpoint::read_sidecar(ckpt)?;
-            if let Some(steps) = args.steps {
-                config.ppo.total_steps = steps;
-            }
-            config
-        }
-        (None, true) => {
-            return Err(format!("--resume: {} holds no checkpoint", args.out.display()).into())
-        }
-        (Some(_), false) => {
+    let config = args.run_config()?;
+    if args.fresh && args.out.exists() {
+        fs::remove_dir_all(&args.out)
+            .map_err(|e| format!("removing {}: {e}", args.out.display()))?;
+    }
+    let resume_from = checkpoint::latest(&args.out)?;
+    if let Some(ckpt) = &resume_from {
+        let found: RunConfig = checkpoint::read_sidecar(ckpt)?;
+        if !same_run(&config, &found) {
             return Err(format!(
-                "{} already holds a run; pass --resume to continue it, or choose another --out",
-                args.out.display()
+                "{} holds a run of another configuration ({} on {} maps); choose another --out, \
+                 or pass --fresh to discard it",
+                args.out.display(),
+                found.agent,
+                found.maps.len()
             )
-            .into())
+            .into());
         }
-        (None, false) => args.run_config()?,
-    };
+    }
     fs::create_dir_all(&args.out).map_err(|e| format!("creating {}: {e}", args.out.display()))?;
     symrl::io::write_atomic(
         &args.out.join("config.json"),
         &serde_json::to_vec_pretty(&config)?,
     )?;
-    let resume_from = if args.resume { latest } else { None };
     match config.group {
         GroupChoice::C4 => train_with::<C4>(config, &args.out, resume_from.as_deref(), args.quiet),
         GroupChoice::D4 => train_with::<D4>(config, &args.out, resume_from.as_deref(), args.quiet),
