@@ -127,8 +127,9 @@ impl ConvGeometry {
             && (self.out_rows, self.out_cols) == (self.in_rows, self.in_cols)
     }
 
-    /// GEMM rows per tile: enough to amortise the GEMM's setup, few enough that a tile of
-    /// patches stays in the L2 cache.
+    /// GEMM rows per tile: as many as make a tile of patches of about 256 KiB, which stays in
+    /// the L2 cache, but at least 256 so that wide layers amortise the GEMM's packing of the
+    /// kernel.
     fn tile_rows<E>(&self) -> usize {
         const TILE_BYTES: usize = 256 * 1024;
         (TILE_BYTES / (self.patch_len() * std::mem::size_of::<E>())).max(256)
