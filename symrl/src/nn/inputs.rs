@@ -1,6 +1,6 @@
 //! Network inputs built from observations and action masks.
 
-use super::{Float, MapShape};
+use super::{from_f32, Float, MapShape};
 use crate::action::{ActionMask, DiscreteAction};
 use crate::env::MapObservation;
 use dfdx::prelude::*;
@@ -87,7 +87,10 @@ impl<E: Float> MapBatch<E> {
         let mut observations = observations.into_iter().peekable();
         let first = observations.peek().ok_or(BatchError::Empty)?;
         let (dims, n_scalars) = (map_dims(*first), first.scalars().len());
-        let (mut maps, mut scalars, mut batch) = (Vec::new(), Vec::new(), 0);
+        let (map_len, expected) = (dims.0 * dims.1 * dims.2, observations.size_hint().0);
+        let mut maps = Vec::with_capacity(expected * map_len);
+        let mut scalars = Vec::with_capacity(expected * n_scalars);
+        let mut batch = 0;
         for (index, observation) in observations.enumerate() {
             let found = map_dims(observation);
             if found != dims {
@@ -105,8 +108,14 @@ impl<E: Float> MapBatch<E> {
                     found,
                 });
             }
-            maps.extend(observation.map().as_slice().iter().map(|&v| cast::<E>(v)));
-            scalars.extend(observation.scalars().iter().map(|&v| cast::<E>(v)));
+            maps.extend(
+                observation
+                    .map()
+                    .as_slice()
+                    .iter()
+                    .map(|&v| from_f32::<E>(v)),
+            );
+            scalars.extend(observation.scalars().iter().map(|&v| from_f32::<E>(v)));
             batch += 1;
         }
         Ok(MapBatch {
@@ -126,10 +135,6 @@ impl<E: Dtype> MapBatch<E> {
     pub fn is_empty(&self) -> bool {
         self.len() == 0
     }
-}
-
-fn cast<E: Float>(v: f32) -> E {
-    E::from_f32(v).expect("an f32 converts to every Float")
 }
 
 /// Action masks as a `[batch, A::COUNT]` tensor of flags (`true`: allowed), for

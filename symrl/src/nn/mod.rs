@@ -132,6 +132,11 @@ pub trait Float:
 impl Float for f32 {}
 impl Float for f64 {}
 
+/// `v` as a value of `E` (exact: every `Float` holds every `f32`).
+pub(crate) fn from_f32<E: Float>(v: f32) -> E {
+    E::from_f32(v).expect("an f32 converts to every Float")
+}
+
 mod sealed {
     pub trait Sealed {}
     impl Sealed for f32 {}

@@ -1,6 +1,6 @@
 //! Discrete policies from logits.
 
-use super::Float;
+use super::{from_f32, Float};
 use dfdx::prelude::*;
 
 /// The logit masked actions get before the softmax: large and negative but finite, as the
@@ -29,7 +29,6 @@ where
         logits.shape(),
         "masked_log_softmax: the mask's shape differs from the logits'"
     );
-    let masked = E::from_f32(MASKED_LOGIT).expect("an f32 converts to every Float");
-    let fill = logits.device().ones_like(logits.shape()) * masked;
+    let fill = logits.device().ones_like(logits.shape()) * from_f32::<E>(MASKED_LOGIT);
     mask.clone().choose(logits, fill).log_softmax::<Axis<1>>()
 }
