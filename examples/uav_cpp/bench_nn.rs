@@ -158,88 +158,91 @@ fn network_run(dev: &Cpu, config: &MapNetConfig, side: usize, batch: usize) -> i
     }
 }
 
-fn gflops(flops: f64, time: Duration) -> f64 {
-    flops / time.as_secs_f64() / 1e9
-}
-
 /// The geometric mean.
 fn geomean(values: &[f64]) -> f64 {
     (values.iter().map(|v| v.ln()).sum::<f64>() / values.len() as f64).exp()
 }
 
+/// The forward + backward times of a convolution layer and of the plain GEMM of its size, on
+/// `threads` threads, less the cost of the loss each run is timed with.
+fn conv_and_gemm_times(dev: &Cpu, layer: ConvLayer, threads: usize) -> (f64, f64) {
+    let g = ConvGeometry::new(layer.input, layer.kernel, ConvSpec::SAME);
+    let mkn = (g.gemm_rows(), g.patch_len(), g.out_channels);
+    with_threads(threads, || {
+        let (mut conv, mut gemm) = (conv_run(dev, layer), gemm_run(dev, mkn));
+        let mut conv_loss = overhead_run(dev, g.output_shape());
+        let mut gemm_loss = overhead_run(dev, (mkn.0, mkn.2));
+        let best = best_times(
+            Duration::from_millis(300),
+            &mut [&mut conv, &mut gemm, &mut conv_loss, &mut gemm_loss],
+        );
+        let secs = |run: Duration, loss: Duration| run.saturating_sub(loss).as_secs_f64();
+        (secs(best[0], best[2]), secs(best[1], best[3]))
+    })
+}
+
 /// Prints, for each convolution layer of the default network (16x16 maps, batch 128), the
 /// forward + backward time of the layer and of the plain GEMM of its size, on one thread and
-/// on every thread of the current pool, then the machine-readable line
-/// `conv_vs_gemm: R`, where `R` is the conv layers' throughput relative to their GEMMs' on
-/// every thread: total GEMM time over total conv time, i.e. the whole network's conv stack
-/// (the geometric mean of the per-layer ratios is printed too). Returns `R`.
+/// on every thread of the current pool, then the machine-readable line `conv_vs_gemm: R`:
+/// the conv layers' throughput relative to their GEMMs' on one thread, as total GEMM time
+/// over total conv time (the whole conv stack of the network). One thread, because that
+/// figure measures the kernels alone and is steady on a shared machine; the all-thread
+/// figure and the geometric means of the per-layer ratios are printed too. Returns `R`.
 pub fn conv_vs_gemm() -> f64 {
     let dev = Cpu::seed_from_u64(0);
-    let budget = Duration::from_millis(300);
     let all = threads();
-    let layers = conv_layers(&MapNetConfig::default(), ACTOR, DEFAULT_SIDE, BATCH);
     println!(
         "conv layers of the default network ({DEFAULT_SIDE}x{DEFAULT_SIDE} maps, batch {BATCH}), \
          forward + backward; GEMM = dfdx matmul [M,K]x[K,N] forward + backward"
     );
     println!(
-        "{:>22} {:>20} {:>9} | {:>24} | {:>24}",
+        "{:>22} {:>20} {:>11} | {:>24} | {:>24}",
         "input",
         "kernel",
         "GEMM MxKxN",
         "1 thread: conv / GEMM",
         format!("{all} threads: conv / GEMM")
     );
-    let (mut conv_total, mut gemm_total, mut ratios) = (0.0, 0.0, Vec::new());
-    for layer in layers {
+    let counts = [1, all];
+    // Per thread count: total conv time, total GEMM time, per-layer ratios.
+    let mut totals = [(0.0, 0.0, Vec::new()), (0.0, 0.0, Vec::new())];
+    for layer in conv_layers(&MapNetConfig::default(), ACTOR, DEFAULT_SIDE, BATCH) {
         let g = ConvGeometry::new(layer.input, layer.kernel, ConvSpec::SAME);
-        let mkn = (g.gemm_rows(), g.patch_len(), g.out_channels);
-        let flops = 6.0 * (mkn.0 * mkn.1 * mkn.2) as f64;
         let mut cells = Vec::new();
-        for threads in [1, all] {
-            let (conv, gemm) = with_threads(threads, || {
-                let (mut conv, mut gemm) = (conv_run(&dev, layer), gemm_run(&dev, mkn));
-                let mut conv_sum = overhead_run(&dev, g.output_shape());
-                let mut gemm_sum = overhead_run(&dev, (mkn.0, mkn.2));
-                let best = best_times(
-                    budget,
-                    &mut [&mut conv, &mut gemm, &mut conv_sum, &mut gemm_sum],
-                );
-                (
-                    best[0].saturating_sub(best[2]),
-                    best[1].saturating_sub(best[3]),
-                )
-            });
+        for (threads, total) in counts.into_iter().zip(&mut totals) {
+            let (conv, gemm) = conv_and_gemm_times(&dev, layer, threads);
+            let flops = 6.0 * (g.gemm_rows() * g.patch_len() * g.out_channels) as f64;
             cells.push(format!(
-                "{:6.2} / {:6.2} ms {:4.2}x",
-                conv.as_secs_f64() * 1e3,
-                gemm.as_secs_f64() * 1e3,
-                gemm.as_secs_f64() / conv.as_secs_f64()
+                "{:6.2} / {:6.2} ms {:4.2}x ({:5.1} GFLOP/s)",
+                conv * 1e3,
+                gemm * 1e3,
+                gemm / conv,
+                flops / conv / 1e9
             ));
-            if threads == all {
-                conv_total += conv.as_secs_f64();
-                gemm_total += gemm.as_secs_f64();
-                ratios.push(gemm.as_secs_f64() / conv.as_secs_f64());
-                cells.push(format!("({:.1} GFLOP/s conv)", gflops(flops, conv)));
-            }
+            total.0 += conv;
+            total.1 += gemm;
+            total.2.push(gemm / conv);
         }
         println!(
-            "{:>22} {:>20} {:>9} | {} | {} {}",
+            "{:>22} {:>20} {:>11} | {} | {}",
             format!("{:?}", layer.input),
             format!("{:?}", layer.kernel),
-            format!("{}x{}x{}", mkn.0, mkn.1, mkn.2),
+            format!("{}x{}x{}", g.gemm_rows(), g.patch_len(), g.out_channels),
             cells[0],
-            cells[1],
-            cells[2]
+            cells[1]
         );
     }
-    let ratio = gemm_total / conv_total;
-    println!(
-        "conv stack: {:.2} ms, its GEMMs: {:.2} ms; geometric mean of the layer ratios {:.2}",
-        conv_total * 1e3,
-        gemm_total * 1e3,
-        geomean(&ratios)
-    );
+    for (threads, (conv, gemm, ratios)) in counts.iter().zip(&totals) {
+        println!(
+            "{threads} thread(s): conv stack {:.2} ms, its GEMMs {:.2} ms: {:.3}x; geometric \
+             mean of the layer ratios {:.3}",
+            conv * 1e3,
+            gemm * 1e3,
+            gemm / conv,
+            geomean(ratios)
+        );
+    }
+    let ratio = totals[0].1 / totals[0].0;
     println!("conv_vs_gemm: {ratio:.3}");
     ratio
 }
