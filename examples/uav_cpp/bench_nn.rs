@@ -10,6 +10,29 @@
 //! Times are the best of repeated runs (see `best_times`). A layer's run sums its output and
 //! calls `backward`; the time of that sum and its backward pass alone is measured alongside
 //! and subtracted.
+//!
+//! # Figures
+//!
+//! `cargo run --release --example bench_nn` (this file's runner until
+//! `cargo run --release --example uav_cpp -- bench nn` exists), on the 2-core Xeon
+//! (Sapphire Rapids, AVX2 kernels of `gemm` on stable Rust) with the other core idle:
+//!
+//! - `conv_vs_gemm: 0.804` (one thread): the default network's conv stack takes 14.9 ms
+//!   forward + backward at batch 128, its GEMMs 12.0 ms; per layer 0.66x (the 1x1 embedding,
+//!   where the op's copies weigh most) to 0.92x. On two threads 9.5 ms against 8.6 ms (0.91x).
+//!   The paper network's layers (50x50 maps, batch 16) reach 0.82x to 1.25x on one thread,
+//!   62 to 82 GFLOP/s (dfdx's `matmul` is slower than the conv on the first layers, whose
+//!   `[40000, 216]` left matrix it allocates).
+//! - Threads: two are faster than one whenever the other core is free: the default network
+//!   at batch 128 takes 11.6 ms forward + backward on two threads, 17.2 ms on one (1.5x); the
+//!   dominant GEMM 2.35 ms against 3.59 ms. On a machine whose other core is busy, two
+//!   threads take as long as one (the work is split into many small tasks, so a stalled
+//!   thread does not hold the other back).
+//! - Per sample, forward + backward (forward alone), two threads: default network (16x16
+//!   maps) 0.092 ms (0.037 ms) at batch 128, 0.133 ms (0.048 ms) at batch 512; paper network
+//!   (50x50 maps) 10.8 ms (3.3 ms) at batch 128, 11.3 ms (3.2 ms) at batch 512.
+//! - Parameters: default actor 15,623 + critic 15,233 = 30,856; paper actor 5,636,391 + critic
+//!   5,634,849 = 11,271,240.
 
 use dfdx::prelude::*;
 use std::hint::black_box;
@@ -25,6 +48,9 @@ const DEFAULT_SIDE: usize = 16;
 const PAPER_SIDE: usize = 50;
 /// The reference's PPO minibatch.
 const BATCH: usize = 128;
+/// The batch of the paper network's conv layers in [`conv_vs_gemm`], small enough that their
+/// table takes seconds.
+const PAPER_CONV_BATCH: usize = 16;
 /// The UAV observation: 6 map channels, 2 scalars, 7 actions.
 const ACTOR: MapNetIo = MapNetIo {
     map_channels: 6,
@@ -181,39 +207,34 @@ fn conv_and_gemm_times(dev: &Cpu, layer: ConvLayer, threads: usize) -> (f64, f64
     })
 }
 
-/// Prints, for each convolution layer of the default network (16x16 maps, batch 128), the
-/// forward + backward time of the layer and of the plain GEMM of its size, on one thread and
-/// on every thread of the current pool, then the machine-readable line `conv_vs_gemm: R`:
-/// the conv layers' throughput relative to their GEMMs' on one thread, as total GEMM time
-/// over total conv time (the whole conv stack of the network). One thread, because that
-/// figure measures the kernels alone and is steady on a shared machine; the all-thread
-/// figure and the geometric means of the per-layer ratios are printed too. Returns `R`.
-pub fn conv_vs_gemm() -> f64 {
+/// Per thread count (1, then all), of a table of layers: total conv time, total GEMM time,
+/// per-layer ratios.
+type Totals = [(f64, f64, Vec<f64>); 2];
+
+/// Prints the forward + backward times of `layers` and of their GEMMs on one thread and on
+/// every thread, a line per layer and a line of totals per thread count, and returns the
+/// totals.
+fn conv_table(title: &str, layers: &[ConvLayer]) -> Totals {
     let dev = Cpu::seed_from_u64(0);
-    let all = threads();
+    let counts = [1, threads()];
+    println!("{title}, forward + backward; GEMM = dfdx matmul [M,K]x[K,N] forward + backward");
     println!(
-        "conv layers of the default network ({DEFAULT_SIDE}x{DEFAULT_SIDE} maps, batch {BATCH}), \
-         forward + backward; GEMM = dfdx matmul [M,K]x[K,N] forward + backward"
-    );
-    println!(
-        "{:>22} {:>20} {:>11} | {:>24} | {:>24}",
+        "{:>22} {:>22} {:>13} | {:>38} | {:>38}",
         "input",
         "kernel",
         "GEMM MxKxN",
         "1 thread: conv / GEMM",
-        format!("{all} threads: conv / GEMM")
+        format!("{} threads: conv / GEMM", counts[1])
     );
-    let counts = [1, all];
-    // Per thread count: total conv time, total GEMM time, per-layer ratios.
-    let mut totals = [(0.0, 0.0, Vec::new()), (0.0, 0.0, Vec::new())];
-    for layer in conv_layers(&MapNetConfig::default(), ACTOR, DEFAULT_SIDE, BATCH) {
+    let mut totals: Totals = Default::default();
+    for &layer in layers {
         let g = ConvGeometry::new(layer.input, layer.kernel, ConvSpec::SAME);
         let mut cells = Vec::new();
         for (threads, total) in counts.into_iter().zip(&mut totals) {
             let (conv, gemm) = conv_and_gemm_times(&dev, layer, threads);
             let flops = 6.0 * (g.gemm_rows() * g.patch_len() * g.out_channels) as f64;
             cells.push(format!(
-                "{:6.2} / {:6.2} ms {:4.2}x ({:5.1} GFLOP/s)",
+                "{:7.2} / {:7.2} ms {:4.2}x ({:5.1} GFLOP/s)",
                 conv * 1e3,
                 gemm * 1e3,
                 gemm / conv,
@@ -224,7 +245,7 @@ pub fn conv_vs_gemm() -> f64 {
             total.2.push(gemm / conv);
         }
         println!(
-            "{:>22} {:>20} {:>11} | {} | {}",
+            "{:>22} {:>22} {:>13} | {} | {}",
             format!("{:?}", layer.input),
             format!("{:?}", layer.kernel),
             format!("{}x{}x{}", g.gemm_rows(), g.patch_len(), g.out_channels),
@@ -234,7 +255,7 @@ pub fn conv_vs_gemm() -> f64 {
     }
     for (threads, (conv, gemm, ratios)) in counts.iter().zip(&totals) {
         println!(
-            "{threads} thread(s): conv stack {:.2} ms, its GEMMs {:.2} ms: {:.3}x; geometric \
+            "  {threads} thread(s): conv stack {:.2} ms, its GEMMs {:.2} ms: {:.3}x; geometric \
              mean of the layer ratios {:.3}",
             conv * 1e3,
             gemm * 1e3,
@@ -242,6 +263,31 @@ pub fn conv_vs_gemm() -> f64 {
             geomean(ratios)
         );
     }
+    totals
+}
+
+/// Prints, for each convolution layer of the default network (16x16 maps, batch 128) and of
+/// the paper network (50x50 maps, batch 16), the forward + backward time of the layer and of
+/// the plain GEMM of its size, on one thread and on every thread of the current pool, then
+/// the machine-readable line `conv_vs_gemm: R`: the default network's conv layers'
+/// throughput relative to their GEMMs' on one thread, as total GEMM time over total conv
+/// time (its whole conv stack). One thread, because that figure measures the kernels alone
+/// and is steady on a shared machine; the all-thread figures and the geometric means of the
+/// per-layer ratios are printed too. Returns `R`.
+pub fn conv_vs_gemm() -> f64 {
+    let default = conv_layers(&MapNetConfig::default(), ACTOR, DEFAULT_SIDE, BATCH);
+    let totals = conv_table(
+        &format!("conv layers of the default network ({DEFAULT_SIDE}x{DEFAULT_SIDE} maps, batch {BATCH})"),
+        &default,
+    );
+    let paper = conv_layers(&MapNetConfig::paper(), ACTOR, PAPER_SIDE, PAPER_CONV_BATCH);
+    conv_table(
+        &format!(
+            "conv layers of the paper network ({PAPER_SIDE}x{PAPER_SIDE} maps, batch \
+             {PAPER_CONV_BATCH})"
+        ),
+        &paper,
+    );
     let ratio = totals[0].1 / totals[0].0;
     println!("conv_vs_gemm: {ratio:.3}");
     ratio
