@@ -20,9 +20,10 @@
 //! - `conv_vs_gemm: 0.804` (one thread): the default network's conv stack takes 14.9 ms
 //!   forward + backward at batch 128, its GEMMs 12.0 ms; per layer 0.66x (the 1x1 embedding,
 //!   where the op's copies weigh most) to 0.92x. On two threads 9.5 ms against 8.6 ms (0.91x).
-//!   The paper network's layers (50x50 maps, batch 16) reach 0.82x to 1.25x on one thread,
-//!   62 to 82 GFLOP/s (dfdx's `matmul` is slower than the conv on the first layers, whose
-//!   `[40000, 216]` left matrix it allocates).
+//!   The paper network's 3x3 layers (50x50 maps, batch 16) run at 62 to 82 GFLOP/s on one
+//!   thread, 0.82x to 1.25x their GEMMs, except the two on 50x50 maps, at 2.5x and 1.6x:
+//!   there dfdx's `matmul` is the slower one (it allocates the `[40000, 216]` gradient of its
+//!   left matrix, which the conv never builds); its 1x1 embedding 0.74x.
 //! - Threads: two are faster than one whenever the other core is free: the default network
 //!   at batch 128 takes 11.6 ms forward + backward on two threads, 17.2 ms on one (1.5x); the
 //!   dominant GEMM 2.35 ms against 3.59 ms. On a machine whose other core is busy, two
