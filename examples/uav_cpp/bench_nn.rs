@@ -10,6 +10,30 @@
 //! Times are the best of repeated runs (see `best_times`). A layer's run sums its output and
 //! calls `backward`; the time of that sum and its backward pass alone is measured alongside
 //! and subtracted.
+//!
+//! # Figures
+//!
+//! `cargo run --release --example bench_nn` (this file's runner until
+//! `cargo run --release --example uav_cpp -- bench nn` exists), on the 2-core Xeon
+//! (Sapphire Rapids, AVX2 kernels of `gemm` on stable Rust) with the other core idle:
+//!
+//! - `conv_vs_gemm: 0.804` (one thread): the default network's conv stack takes 14.9 ms
+//!   forward + backward at batch 128, its GEMMs 12.0 ms; per layer 0.66x (the 1x1 embedding,
+//!   where the op's copies weigh most) to 0.92x. On two threads 9.5 ms against 8.6 ms (0.91x).
+//!   The paper network's 3x3 layers (50x50 maps, batch 16) run at 62 to 82 GFLOP/s on one
+//!   thread, 0.82x to 1.25x their GEMMs, except the two on 50x50 maps, at 2.5x and 1.6x:
+//!   there dfdx's `matmul` is the slower one (it allocates the `[40000, 216]` gradient of its
+//!   left matrix, which the conv never builds); its 1x1 embedding 0.74x.
+//! - Threads: two are faster than one whenever the other core is free: the default network
+//!   at batch 128 takes 11.6 ms forward + backward on two threads, 17.2 ms on one (1.5x); the
+//!   dominant GEMM 2.35 ms against 3.59 ms. On a machine whose other core is busy, two
+//!   threads take as long as one (the work is split into many small tasks, so a stalled
+//!   thread does not hold the other back).
+//! - Per sample, forward + backward (forward alone), two threads: default network (16x16
+//!   maps) 0.092 ms (0.037 ms) at batch 128, 0.133 ms (0.048 ms) at batch 512; paper network
+//!   (50x50 maps) 10.8 ms (3.3 ms) at batch 128, 11.3 ms (3.2 ms) at batch 512.
+//! - Parameters: default actor 15,623 + critic 15,233 = 30,856; paper actor 5,636,391 + critic
+//!   5,634,849 = 11,271,240.
 
 use dfdx::prelude::*;
 use std::hint::black_box;
@@ -25,6 +49,9 @@ const DEFAULT_SIDE: usize = 16;
 const PAPER_SIDE: usize = 50;
 /// The reference's PPO minibatch.
 const BATCH: usize = 128;
+/// The batch of the paper network's conv layers in [`conv_vs_gemm`], small enough that their
+/// table takes seconds.
+const PAPER_CONV_BATCH: usize = 16;
 /// The UAV observation: 6 map channels, 2 scalars, 7 actions.
 const ACTOR: MapNetIo = MapNetIo {
     map_channels: 6,
@@ -158,88 +185,111 @@ fn network_run(dev: &Cpu, config: &MapNetConfig, side: usize, batch: usize) -> i
     }
 }
 
-fn gflops(flops: f64, time: Duration) -> f64 {
-    flops / time.as_secs_f64() / 1e9
-}
-
 /// The geometric mean.
 fn geomean(values: &[f64]) -> f64 {
     (values.iter().map(|v| v.ln()).sum::<f64>() / values.len() as f64).exp()
 }
 
-/// Prints, for each convolution layer of the default network (16x16 maps, batch 128), the
-/// forward + backward time of the layer and of the plain GEMM of its size, on one thread and
-/// on every thread of the current pool, then the machine-readable line
-/// `conv_vs_gemm: R`, where `R` is the conv layers' throughput relative to their GEMMs' on
-/// every thread: total GEMM time over total conv time, i.e. the whole network's conv stack
-/// (the geometric mean of the per-layer ratios is printed too). Returns `R`.
-pub fn conv_vs_gemm() -> f64 {
+/// The forward + backward times of a convolution layer and of the plain GEMM of its size, on
+/// `threads` threads, less the cost of the loss each run is timed with.
+fn conv_and_gemm_times(dev: &Cpu, layer: ConvLayer, threads: usize) -> (f64, f64) {
+    let g = ConvGeometry::new(layer.input, layer.kernel, ConvSpec::SAME);
+    let mkn = (g.gemm_rows(), g.patch_len(), g.out_channels);
+    with_threads(threads, || {
+        let (mut conv, mut gemm) = (conv_run(dev, layer), gemm_run(dev, mkn));
+        let mut conv_loss = overhead_run(dev, g.output_shape());
+        let mut gemm_loss = overhead_run(dev, (mkn.0, mkn.2));
+        let best = best_times(
+            Duration::from_millis(300),
+            &mut [&mut conv, &mut gemm, &mut conv_loss, &mut gemm_loss],
+        );
+        let secs = |run: Duration, loss: Duration| run.saturating_sub(loss).as_secs_f64();
+        (secs(best[0], best[2]), secs(best[1], best[3]))
+    })
+}
+
+/// Per thread count (1, then all), of a table of layers: total conv time, total GEMM time,
+/// per-layer ratios.
+type Totals = [(f64, f64, Vec<f64>); 2];
+
+/// Prints the forward + backward times of `layers` and of their GEMMs on one thread and on
+/// every thread, a line per layer and a line of totals per thread count, and returns the
+/// totals.
+fn conv_table(title: &str, layers: &[ConvLayer]) -> Totals {
     let dev = Cpu::seed_from_u64(0);
-    let budget = Duration::from_millis(300);
-    let all = threads();
-    let layers = conv_layers(&MapNetConfig::default(), ACTOR, DEFAULT_SIDE, BATCH);
+    let counts = [1, threads()];
+    println!("{title}, forward + backward; GEMM = dfdx matmul [M,K]x[K,N] forward + backward");
     println!(
-        "conv layers of the default network ({DEFAULT_SIDE}x{DEFAULT_SIDE} maps, batch {BATCH}), \
-         forward + backward; GEMM = dfdx matmul [M,K]x[K,N] forward + backward"
-    );
-    println!(
-        "{:>22} {:>20} {:>9} | {:>24} | {:>24}",
+        "{:>22} {:>22} {:>13} | {:>38} | {:>38}",
         "input",
         "kernel",
         "GEMM MxKxN",
         "1 thread: conv / GEMM",
-        format!("{all} threads: conv / GEMM")
+        format!("{} threads: conv / GEMM", counts[1])
     );
-    let (mut conv_total, mut gemm_total, mut ratios) = (0.0, 0.0, Vec::new());
-    for layer in layers {
+    let mut totals: Totals = Default::default();
+    for &layer in layers {
         let g = ConvGeometry::new(layer.input, layer.kernel, ConvSpec::SAME);
-        let mkn = (g.gemm_rows(), g.patch_len(), g.out_channels);
-        let flops = 6.0 * (mkn.0 * mkn.1 * mkn.2) as f64;
         let mut cells = Vec::new();
-        for threads in [1, all] {
-            let (conv, gemm) = with_threads(threads, || {
-                let (mut conv, mut gemm) = (conv_run(&dev, layer), gemm_run(&dev, mkn));
-                let mut conv_sum = overhead_run(&dev, g.output_shape());
-                let mut gemm_sum = overhead_run(&dev, (mkn.0, mkn.2));
-                let best = best_times(
-                    budget,
-                    &mut [&mut conv, &mut gemm, &mut conv_sum, &mut gemm_sum],
-                );
-                (
-                    best[0].saturating_sub(best[2]),
-                    best[1].saturating_sub(best[3]),
-                )
-            });
+        for (threads, total) in counts.into_iter().zip(&mut totals) {
+            let (conv, gemm) = conv_and_gemm_times(&dev, layer, threads);
+            let flops = 6.0 * (g.gemm_rows() * g.patch_len() * g.out_channels) as f64;
             cells.push(format!(
-                "{:6.2} / {:6.2} ms {:4.2}x",
-                conv.as_secs_f64() * 1e3,
-                gemm.as_secs_f64() * 1e3,
-                gemm.as_secs_f64() / conv.as_secs_f64()
+                "{:7.2} / {:7.2} ms {:4.2}x ({:5.1} GFLOP/s)",
+                conv * 1e3,
+                gemm * 1e3,
+                gemm / conv,
+                flops / conv / 1e9
             ));
-            if threads == all {
-                conv_total += conv.as_secs_f64();
-                gemm_total += gemm.as_secs_f64();
-                ratios.push(gemm.as_secs_f64() / conv.as_secs_f64());
-                cells.push(format!("({:.1} GFLOP/s conv)", gflops(flops, conv)));
-            }
+            total.0 += conv;
+            total.1 += gemm;
+            total.2.push(gemm / conv);
         }
         println!(
-            "{:>22} {:>20} {:>9} | {} | {} {}",
+            "{:>22} {:>22} {:>13} | {} | {}",
             format!("{:?}", layer.input),
             format!("{:?}", layer.kernel),
-            format!("{}x{}x{}", mkn.0, mkn.1, mkn.2),
+            format!("{}x{}x{}", g.gemm_rows(), g.patch_len(), g.out_channels),
             cells[0],
-            cells[1],
-            cells[2]
+            cells[1]
         );
     }
-    let ratio = gemm_total / conv_total;
-    println!(
-        "conv stack: {:.2} ms, its GEMMs: {:.2} ms; geometric mean of the layer ratios {:.2}",
-        conv_total * 1e3,
-        gemm_total * 1e3,
-        geomean(&ratios)
+    for (threads, (conv, gemm, ratios)) in counts.iter().zip(&totals) {
+        println!(
+            "  {threads} thread(s): conv stack {:.2} ms, its GEMMs {:.2} ms: {:.3}x; geometric \
+             mean of the layer ratios {:.3}",
+            conv * 1e3,
+            gemm * 1e3,
+            gemm / conv,
+            geomean(ratios)
+        );
+    }
+    totals
+}
+
+/// Prints, for each convolution layer of the default network (16x16 maps, batch 128) and of
+/// the paper network (50x50 maps, batch 16), the forward + backward time of the layer and of
+/// the plain GEMM of its size, on one thread and on every thread of the current pool, then
+/// the machine-readable line `conv_vs_gemm: R`: the default network's conv layers'
+/// throughput relative to their GEMMs' on one thread, as total GEMM time over total conv
+/// time (its whole conv stack). One thread, because that figure measures the kernels alone
+/// and is steady on a shared machine; the all-thread figures and the geometric means of the
+/// per-layer ratios are printed too. Returns `R`.
+pub fn conv_vs_gemm() -> f64 {
+    let default = conv_layers(&MapNetConfig::default(), ACTOR, DEFAULT_SIDE, BATCH);
+    let totals = conv_table(
+        &format!("conv layers of the default network ({DEFAULT_SIDE}x{DEFAULT_SIDE} maps, batch {BATCH})"),
+        &default,
     );
+    let paper = conv_layers(&MapNetConfig::paper(), ACTOR, PAPER_SIDE, PAPER_CONV_BATCH);
+    conv_table(
+        &format!(
+            "conv layers of the paper network ({PAPER_SIDE}x{PAPER_SIDE} maps, batch \
+             {PAPER_CONV_BATCH})"
+        ),
+        &paper,
+    );
+    let ratio = totals[0].1 / totals[0].0;
     println!("conv_vs_gemm: {ratio:.3}");
     ratio
 }
