@@ -13,8 +13,3 @@ pub type Tensor2<T = NoneTape> = Tensor<(usize, usize), f32, Cpu, T>;
 pub type Tensor3<T = NoneTape> = Tensor<(usize, usize, usize), f32, Cpu, T>;
 /// A rank-4 tensor; batches of maps are `[batch, rows, cols, channels]` (NHWC).
 pub type Tensor4<T = NoneTape> = Tensor<(usize, usize, usize, usize), f32, Cpu, T>;
-
-/// The logit given to masked-out actions: large and negative but finite, so that every
-/// softmax, logarithm and gradient stays finite (`-inf` would give `0 * inf = NaN` in the
-/// gradients of divergences).
-pub const MASKED_LOGIT: f32 = -1.0e9;

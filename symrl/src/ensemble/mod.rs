@@ -22,7 +22,8 @@ pub use members::{MemberPolicies, MemberValues, Readout};
 
 use crate::action::{DiscreteAction, GroupAction, Permutation};
 use crate::group::Group;
-use crate::tensor::{Tensor2, MASKED_LOGIT};
+use crate::nn::masked_log_softmax;
+use crate::tensor::Tensor2;
 use dfdx::prelude::*;
 use rand::seq::index::sample;
 use rand::Rng;
@@ -150,12 +151,8 @@ impl<G: Group> Ensemble<G> {
             })
             .collect();
         let allowed = dev.tensor_from_vec(allowed, (rows, actions));
-        let masked_value = dev.tensor_from_vec(vec![MASKED_LOGIT; rows * actions], (rows, actions));
-        let original = logits.gather(index);
-        let masked = allowed.choose(original, masked_value);
-        let log_probs = masked
-            .log_softmax::<Axis<1>>()
-            .reshape_like(&(batch, m, actions));
+        let log_probs =
+            masked_log_softmax(logits.gather(index), &allowed).reshape_like(&(batch, m, actions));
         MemberPolicies::new(log_probs)
     }
 

@@ -140,7 +140,7 @@ mod tests {
 
     #[test]
     fn sampling_follows_the_probabilities_and_never_picks_masked_actions() {
-        let lp = [0.7f32.ln(), crate::tensor::MASKED_LOGIT, 0.3f32.ln()];
+        let lp = [0.7f32.ln(), crate::nn::MASKED_LOGIT, 0.3f32.ln()];
         let mut rng = rand::rngs::StdRng::seed_from_u64(1);
         let mut counts = [0usize; 3];
         for _ in 0..10_000 {
