@@ -3,10 +3,11 @@
 //! Parameters are initialised as Keras does: Glorot uniform kernels and weights, zero
 //! biases. [`dfdx::nn::ResetParams`] re-draws them the same way from the device's RNG.
 
+use super::chain::Stage;
 use super::collection::{probe, BUILT_BY_CONSTRUCTORS};
-use super::conv::{conv2d, Activation, ConvSpec};
+use super::conv::{conv2d, Activation, ConvSpec, ConvStage};
 use super::param::{glorot_uniform, new_param, zeros, ParamDim, Shape1, Shape2, Shape4};
-use super::pool::{global_max_pool, global_mean_pool, max_pool_2x2};
+use super::pool::{global_pool, max_pool_2x2};
 use super::{Float, MapShape};
 use dfdx::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -54,6 +55,16 @@ where
     /// Output channels.
     pub fn out_channels(&self) -> usize {
         self.kernel.shape().3 .0
+    }
+
+    /// This convolution as a stage of a chain.
+    pub(crate) fn stage(&self) -> Stage<E> {
+        Stage::Conv(ConvStage::new(
+            &self.kernel,
+            &self.bias,
+            self.spec,
+            self.activation,
+        ))
     }
 }
 
@@ -236,9 +247,6 @@ where
     type Error = CpuError;
 
     fn try_forward(&self, x: Tensor<MapShape, E, Cpu, T>) -> Result<Self::Output, CpuError> {
-        Ok(match self {
-            GlobalPool::Max => global_max_pool(x),
-            GlobalPool::Mean => global_mean_pool(x),
-        })
+        Ok(global_pool(x, *self))
     }
 }

@@ -1,9 +1,10 @@
 //! The reference network for map observations: uavSim's actor and critic (`MapModel`).
 
+use super::chain::{chain, Stage};
 use super::collection::{probe, Layers, BUILT_BY_CONSTRUCTORS};
 use super::conv::{Activation, ConvSpec};
 use super::layers::{Conv2d, Dense, GlobalPool};
-use super::pool::max_pool_2x2;
+use super::pool::Pooling;
 use super::{Float, MapShape};
 use crate::env::MapObservation;
 use dfdx::prelude::*;
@@ -251,15 +252,16 @@ where
              {min_side}x{min_side})",
             self.config.blocks
         );
-        let mut x = self.embed.try_forward(maps)?;
+        // The trunk, from the maps to the pooled features, as one op.
+        let mut stages = vec![self.embed.stage()];
         for block in self.blocks.iter() {
-            x = block.conv1.try_forward(x)?;
-            x = block.conv2.try_forward(x)?;
+            stages.extend([block.conv1.stage(), block.conv2.stage()]);
             if self.config.block_pooling {
-                x = max_pool_2x2(x);
+                stages.push(Stage::Pool(Pooling::Max2x2));
             }
         }
-        let features = self.config.global_pool.try_forward(x)?;
+        stages.push(Stage::Pool(Pooling::Global(self.config.global_pool)));
+        let features = chain(maps, stages, |[b, _, _, c]| (b, c));
         let mut h = (features, scalars).try_concat_along(Axis::<1>)?;
         for layer in self.hidden.iter() {
             h = layer.try_forward(h)?.try_relu()?;

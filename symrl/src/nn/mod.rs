@@ -75,6 +75,8 @@
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 
+mod buffer;
+mod chain;
 mod checkpoint;
 mod collection;
 mod conv;
@@ -85,6 +87,7 @@ mod matmul;
 mod param;
 mod policy;
 mod pool;
+mod simd;
 mod tape;
 
 pub use checkpoint::{load_checked, param_infos, CheckpointError, ParamInfo};
@@ -138,7 +141,25 @@ pub(crate) fn from_f32<E: Float>(v: f32) -> E {
 }
 
 mod sealed {
-    pub trait Sealed {}
-    impl Sealed for f32 {}
-    impl Sealed for f64 {}
+    use super::buffer::Pool;
+
+    /// What the kernels need of their element type, out of reach of other crates.
+    pub trait Sealed: Sized + 'static {
+        /// The pool of free buffers of this type.
+        fn pool() -> &'static Pool<Self>;
+    }
+
+    impl Sealed for f32 {
+        fn pool() -> &'static Pool<f32> {
+            static POOL: Pool<f32> = Pool::new();
+            &POOL
+        }
+    }
+
+    impl Sealed for f64 {
+        fn pool() -> &'static Pool<f64> {
+            static POOL: Pool<f64> = Pool::new();
+            &POOL
+        }
+    }
 }

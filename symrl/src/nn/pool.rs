@@ -1,44 +1,216 @@
 //! Pooling of NHWC maps on the dfdx tape: 2x2 max pooling, and global max and mean pooling
-//! over rows and columns.
+//! over rows and columns; the ops, and their kernels as stages of a chain.
 //!
 //! Max pooling picks one input value per output value; its backward pass routes each output
-//! gradient to that value. On ties the first maximum in row-major order wins (a valid
-//! subgradient; TensorFlow splits the gradient among ties instead, which only differs on
-//! exactly equal inputs).
+//! gradient to that value, picked again from the input by the same comparisons. On ties the
+//! first maximum in row-major order wins (a valid subgradient; TensorFlow splits the gradient
+//! among ties instead, which only differs on exactly equal inputs).
 
-use super::tape::{grad_values, put_grad, take_grad, to_vec};
+use super::chain::{chain, Stage};
+use super::layers::GlobalPool;
+use super::simd::vectorized;
 use super::{Float, MapShape};
 use dfdx::prelude::*;
 
-/// A pooling that copies, to each output value `i`, the input value `picks[i]` where
-/// `picks = pick(input)`, with the backward pass that adds each output gradient to the
-/// gradient of its pick.
-fn gather<S: Shape, E: Float, T: Tape<E, Cpu>>(
-    x: Tensor<MapShape, E, Cpu, T>,
-    out_shape: S,
-    pick: impl FnOnce(&[E]) -> Vec<usize>,
-) -> Tensor<S, E, Cpu, T>
-where
-    Cpu: Device<E>,
-{
-    let (x, mut tape) = x.contiguous().split_tape();
-    let input = to_vec(&x);
-    let picks = pick(&input);
-    let out = picks.iter().map(|&i| input[i]).collect();
-    let out = x.device().tensor_from_vec(out, out_shape);
-    if T::OWNS_TAPE {
-        let (x, out) = (x.ghost(), out.ghost());
-        tape.add_backward_op(move |grads| {
-            let grad_out = take_grad::<E>(grads.get_or_alloc_mut(&out)?);
-            let grad_x = grad_values::<E>(grads.get_or_alloc_mut(&x)?);
-            for (&i, g) in picks.iter().zip(&grad_out) {
-                grad_x[i] += *g;
+/// A pooling of NHWC maps: a stage of a chain.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) enum Pooling {
+    /// 2x2 max pooling with stride 2.
+    Max2x2,
+    /// Over all rows and columns.
+    Global(GlobalPool),
+}
+
+impl Pooling {
+    /// The sizes of the output for an input of sizes `[b, h, w, c]`.
+    ///
+    /// # Panics
+    /// For global pooling of maps without cells.
+    pub(crate) fn output_dims(self, [b, h, w, c]: [usize; 4]) -> [usize; 4] {
+        match self {
+            Pooling::Max2x2 => [b, h / 2, w / 2, c],
+            Pooling::Global(_) => {
+                assert!(h * w > 0, "global pooling of maps without cells");
+                [b, 1, 1, c]
             }
-            put_grad::<E>(grads.get_or_alloc_mut(&out)?, grad_out);
-            Ok(())
-        });
+        }
     }
-    out.put_tape(tape)
+
+    /// Writes the pooling of `input` (sizes `dims`) into `out`.
+    pub(crate) fn forward<E: Float>(self, dims: [usize; 4], input: &[E], out: &mut [E]) {
+        let (in_len, out_len) = image_lens(self, dims);
+        let c = dims[3];
+        per_image(
+            (out, out_len),
+            [(input, in_len)],
+            #[inline(always)]
+            |out, [input]| match self {
+                Pooling::Max2x2 => max_2x2(dims, input, out),
+                Pooling::Global(GlobalPool::Max) => {
+                    global_max_picks(c, input, |ch, i| out[ch] = input[i]);
+                }
+                Pooling::Global(GlobalPool::Mean) => {
+                    out.fill(E::zero());
+                    for cell in input.chunks_exact(c) {
+                        add_scaled(out, cell, mean_scale(dims));
+                    }
+                }
+            },
+        );
+    }
+
+    /// Adds the gradient of `input` (sizes `dims`) to `grad_input`, for the gradient
+    /// `grad_out` of the output.
+    pub(crate) fn backward<E: Float>(
+        self,
+        dims: [usize; 4],
+        input: &[E],
+        grad_out: &[E],
+        grad_input: &mut [E],
+    ) {
+        let (in_len, out_len) = image_lens(self, dims);
+        let c = dims[3];
+        per_image(
+            (grad_input, in_len),
+            [(input, in_len), (grad_out, out_len)],
+            #[inline(always)]
+            |grad_input, [input, grad_out]| match self {
+                Pooling::Max2x2 => max_2x2_backward(dims, input, grad_out, grad_input),
+                Pooling::Global(GlobalPool::Max) => {
+                    global_max_picks(c, input, |ch, i| grad_input[i] += grad_out[ch]);
+                }
+                Pooling::Global(GlobalPool::Mean) => {
+                    for cell in grad_input.chunks_exact_mut(c) {
+                        add_scaled(cell, grad_out, mean_scale(dims));
+                    }
+                }
+            },
+        );
+    }
+}
+
+/// The values of one input image and of one output image of `pooling` on maps of sizes
+/// `dims`.
+fn image_lens(pooling: Pooling, dims: [usize; 4]) -> (usize, usize) {
+    let [_, h, w, c] = dims;
+    let [_, oh, ow, _] = pooling.output_dims(dims);
+    (h * w * c, oh * ow * c)
+}
+
+/// Runs `f` on each image of `dst` and the same image of each source, [`vectorized`]. `dst`
+/// and the sources are given with their values per image. `f`, and the functions it calls,
+/// are inlined (`#[inline(always)]`) so that they are compiled as part of the vectorized
+/// loop.
+fn per_image<E: Float, const N: usize>(
+    (dst, dst_len): (&mut [E], usize),
+    sources: [(&[E], usize); N],
+    f: impl Fn(&mut [E], [&[E]; N]),
+) {
+    if dst_len == 0 {
+        return;
+    }
+    vectorized(
+        #[inline(always)]
+        || {
+            for (image, dst) in dst.chunks_exact_mut(dst_len).enumerate() {
+                f(dst, sources.map(|(src, len)| &src[image * len..][..len]));
+            }
+        },
+    );
+}
+
+/// `1 / cells` of maps of sizes `dims`.
+#[inline(always)]
+fn mean_scale<E: Float>([_, h, w, _]: [usize; 4]) -> E {
+    E::one() / E::from_usize(h * w).expect("a cell count is a float")
+}
+
+/// `dst += scale * src`, element-wise.
+#[inline(always)]
+fn add_scaled<E: Float>(dst: &mut [E], src: &[E], scale: E) {
+    for (d, s) in dst.iter_mut().zip(src) {
+        *d += *s * scale;
+    }
+}
+
+/// The input offsets of the four cells (in row-major order) of each output pixel of the 2x2
+/// max pooling of one image of maps of sizes `dims`, with the output offset of the pixel.
+#[inline(always)]
+fn windows(dims: [usize; 4]) -> impl Iterator<Item = ([usize; 4], usize)> {
+    let [_, h, w, c] = dims;
+    let (oh, ow) = (h / 2, w / 2);
+    (0..oh * ow).map(move |pixel| {
+        let (y, x) = (pixel / ow, pixel % ow);
+        let top_left = (2 * y * w + 2 * x) * c;
+        let below = top_left + w * c;
+        ([top_left, top_left + c, below, below + c], pixel * c)
+    })
+}
+
+/// The largest of four values and which of them it is, as a float (0 to 3): the first of
+/// the largest on ties. Selects rather than branches, so that loops over it vectorise.
+#[inline(always)]
+fn first_max<E: Float>(v: [E; 4]) -> (E, E) {
+    let (mut max, mut which, mut index) = (v[0], E::zero(), E::zero());
+    for &value in &v[1..] {
+        index += E::one();
+        let larger = value > max;
+        max = if larger { value } else { max };
+        which = if larger { index } else { which };
+    }
+    (max, which)
+}
+
+/// The 2x2 max pooling of one image of maps of sizes `dims`.
+#[inline(always)]
+fn max_2x2<E: Float>(dims: [usize; 4], input: &[E], out: &mut [E]) {
+    let c = dims[3];
+    for (window, at) in windows(dims) {
+        // Slices of exactly `c` values, so that the loop needs no bounds checks.
+        let [a, b, d, e] = window.map(|corner| &input[corner..][..c]);
+        let out = &mut out[at..][..c];
+        for i in 0..c {
+            out[i] = first_max([a[i], b[i], d[i], e[i]]).0;
+        }
+    }
+}
+
+/// Adds the gradient of the input of [`max_2x2`] to `grad_input`.
+#[inline(always)]
+fn max_2x2_backward<E: Float>(dims: [usize; 4], input: &[E], grad_out: &[E], grad_input: &mut [E]) {
+    let c = dims[3];
+    // Which cell of the window holds each channel's maximum, as a float.
+    let mut which = vec![E::zero(); c];
+    for (window, at) in windows(dims) {
+        let [a, b, d, e] = window.map(|corner| &input[corner..][..c]);
+        for (i, which) in which.iter_mut().enumerate() {
+            *which = first_max([a[i], b[i], d[i], e[i]]).1;
+        }
+        // One cell at a time: a loop that writes one slice vectorises.
+        let grad = &grad_out[at..][..c];
+        let mut cell = E::zero();
+        for corner in window {
+            let cell_grad = &mut grad_input[corner..][..c];
+            for ((d, &w), &g) in cell_grad.iter_mut().zip(&which).zip(grad) {
+                *d += if w == cell { g } else { E::zero() };
+            }
+            cell += E::one();
+        }
+    }
+}
+
+/// Calls `pick(ch, i)` for each of the `c` channels of one image (`input`), with `i` the
+/// index in `input` of the channel's largest value (the first in row-major order on ties).
+fn global_max_picks<E: Float>(c: usize, input: &[E], mut pick: impl FnMut(usize, usize)) {
+    for ch in 0..c {
+        let (mut best, mut value) = (ch, input[ch]);
+        for at in (ch + c..input.len()).step_by(c) {
+            if input[at] > value {
+                (best, value) = (at, input[at]);
+            }
+        }
+        pick(ch, best);
+    }
 }
 
 /// 2x2 max pooling with stride 2, as Keras' `MaxPool2D(2)`: `[B, H, W, C] -> [B, H/2, W/2, C]`
@@ -49,49 +221,9 @@ pub fn max_pool_2x2<E: Float, T: Tape<E, Cpu>>(
 where
     Cpu: Device<E>,
 {
-    let (b, h, w, c) = *x.shape();
-    let (oh, ow) = (h / 2, w / 2);
-    gather(x, (b, oh, ow, c), |input| {
-        let mut picks = Vec::with_capacity(b * oh * ow * c);
-        for image in 0..b {
-            for y in 0..oh {
-                for x in 0..ow {
-                    let top_left = ((image * h + 2 * y) * w + 2 * x) * c;
-                    let corners = [
-                        top_left,
-                        top_left + c,
-                        top_left + w * c,
-                        top_left + (w + 1) * c,
-                    ];
-                    let [p0, p1, p2, p3] = corners.map(|at| &input[at..at + c]);
-                    picks.extend((0..c).map(|ch| {
-                        let (mut best, mut value) = (corners[0] + ch, p0[ch]);
-                        for (at, v) in [
-                            (corners[1], p1[ch]),
-                            (corners[2], p2[ch]),
-                            (corners[3], p3[ch]),
-                        ] {
-                            if v > value {
-                                (best, value) = (at + ch, v);
-                            }
-                        }
-                        best
-                    }));
-                }
-            }
-        }
-        picks
+    chain(x, vec![Stage::Pool(Pooling::Max2x2)], |[b, h, w, c]| {
+        (b, h, w, c)
     })
-}
-
-/// Images, cells per image and channels of the input of a global pooling.
-///
-/// # Panics
-/// When the maps have no cells.
-fn global_dims<E: Dtype, T>(x: &Tensor<MapShape, E, Cpu, T>) -> (usize, usize, usize) {
-    let (b, h, w, c) = *x.shape();
-    assert!(h * w > 0, "global pooling of maps without cells");
-    (b, h * w, c)
 }
 
 /// The largest value of each channel over all rows and columns: `[B, H, W, C] -> [B, C]`.
@@ -104,24 +236,7 @@ pub fn global_max_pool<E: Float, T: Tape<E, Cpu>>(
 where
     Cpu: Device<E>,
 {
-    let (b, cells, c) = global_dims(&x);
-    gather(x, (b, c), |input| {
-        let mut picks = Vec::with_capacity(b * c);
-        for image in 0..b {
-            let first = image * cells * c;
-            let mut best: Vec<usize> = (first..first + c).collect();
-            for cell in 1..cells {
-                let at = first + cell * c;
-                for (ch, best) in best.iter_mut().enumerate() {
-                    if input[at + ch] > input[*best] {
-                        *best = at + ch;
-                    }
-                }
-            }
-            picks.extend(best);
-        }
-        picks
-    })
+    global_pool(x, GlobalPool::Max)
 }
 
 /// The mean of each channel over all rows and columns: `[B, H, W, C] -> [B, C]`.
@@ -134,40 +249,20 @@ pub fn global_mean_pool<E: Float, T: Tape<E, Cpu>>(
 where
     Cpu: Device<E>,
 {
-    let (b, cells, c) = global_dims(&x);
-    let scale = E::one() / E::from_usize(cells).expect("a cell count is a float");
-    let (x, mut tape) = x.contiguous().split_tape();
-    let input = to_vec(&x);
-    let mut out = vec![E::zero(); b * c];
-    for (image, out) in input.chunks_exact(cells * c).zip(out.chunks_exact_mut(c)) {
-        for cell in image.chunks_exact(c) {
-            for (o, v) in out.iter_mut().zip(cell) {
-                *o += *v;
-            }
-        }
-        for o in out.iter_mut() {
-            *o *= scale;
-        }
-    }
-    let out = x.device().tensor_from_vec(out, (b, c));
-    if T::OWNS_TAPE {
-        let (x, out) = (x.ghost(), out.ghost());
-        tape.add_backward_op(move |grads| {
-            let grad_out = take_grad::<E>(grads.get_or_alloc_mut(&out)?);
-            let grad_x = grad_values::<E>(grads.get_or_alloc_mut(&x)?);
-            for (image, g) in grad_x
-                .chunks_exact_mut(cells * c)
-                .zip(grad_out.chunks_exact(c))
-            {
-                for cell in image.chunks_exact_mut(c) {
-                    for (d, g) in cell.iter_mut().zip(g) {
-                        *d += *g * scale;
-                    }
-                }
-            }
-            put_grad::<E>(grads.get_or_alloc_mut(&out)?, grad_out);
-            Ok(())
-        });
-    }
-    out.put_tape(tape)
+    global_pool(x, GlobalPool::Mean)
+}
+
+/// The global pooling `kind` of `x`: `[B, H, W, C] -> [B, C]`.
+pub(crate) fn global_pool<E: Float, T: Tape<E, Cpu>>(
+    x: Tensor<MapShape, E, Cpu, T>,
+    kind: GlobalPool,
+) -> Tensor<(usize, usize), E, Cpu, T>
+where
+    Cpu: Device<E>,
+{
+    chain(
+        x,
+        vec![Stage::Pool(Pooling::Global(kind))],
+        |[b, _, _, c]| (b, c),
+    )
 }

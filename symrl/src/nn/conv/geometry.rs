@@ -110,12 +110,12 @@ impl ConvGeometry {
     }
 
     /// Output pixels of one image.
-    pub(super) fn out_pixels(&self) -> usize {
+    pub(crate) fn out_pixels(&self) -> usize {
         self.out_rows * self.out_cols
     }
 
     /// Values of one input image.
-    pub(super) fn image_len(&self) -> usize {
+    pub(crate) fn image_len(&self) -> usize {
         self.in_rows * self.in_cols * self.in_channels
     }
 
@@ -127,39 +127,31 @@ impl ConvGeometry {
             && (self.out_rows, self.out_cols) == (self.in_rows, self.in_cols)
     }
 
-    /// GEMM rows per tile: as many as make a tile of patches of about 256 KiB, which stays in
-    /// the L2 cache, but at least 256 so that wide layers amortise the GEMM's packing of the
-    /// kernel.
-    fn tile_rows<E>(&self) -> usize {
+    /// The default GEMM rows per tile: as many as make about 256 KiB of patches, which stay
+    /// in the L2 cache, but at least 256 so that wide layers amortise the GEMM's packing of
+    /// the kernel.
+    pub(crate) fn tile_rows<E>(&self) -> usize {
         const TILE_BYTES: usize = 256 * 1024;
         (TILE_BYTES / (self.patch_len() * std::mem::size_of::<E>())).max(256)
     }
 
-    /// How a batch is spread over `threads` threads: tasks of this many whole images (enough
-    /// output rows to fill a tile of patches; whole images, so that the input gradients of two
-    /// tasks never overlap), and the threads the GEMMs of a task may use (all of them when
-    /// the batch makes a single task, otherwise one: the tasks run in parallel).
-    pub(super) fn tasks<E>(&self, threads: usize) -> (usize, usize) {
-        let per_task = (self.tile_rows::<E>() / self.out_pixels().max(1)).max(1);
-        let gemm_threads = if self.batch > per_task { 1 } else { threads };
-        (per_task, gemm_threads)
+    /// The GEMM rows of the batch in tiles of `rows` rows (at least 1).
+    pub(super) fn tiles(&self, rows: usize) -> impl Iterator<Item = Range<usize>> {
+        let (end, step) = (self.gemm_rows(), rows.max(1));
+        (0..end)
+            .step_by(step)
+            .map(move |first| first..(first + step).min(end))
     }
 
-    /// The GEMM rows of the `rows` output rows from image `first_image` on, and the tiles
-    /// they are worked through in.
-    pub(super) fn tiles<E>(
-        &self,
-        first_image: usize,
-        rows: usize,
-    ) -> (Range<usize>, impl Iterator<Item = Range<usize>>) {
-        let start = first_image * self.out_pixels();
-        let rows = start..start + rows;
-        let (end, step) = (rows.end, self.tile_rows::<E>());
-        let tiles = rows
-            .clone()
-            .step_by(step)
-            .map(move |start| start..(start + step).min(end));
-        (rows, tiles)
+    /// Values an image needs in the forward pass: input, output and patches (its share of
+    /// a tile's).
+    pub(crate) fn values_per_image(&self) -> usize {
+        let patches = if self.is_pointwise() {
+            0
+        } else {
+            self.out_pixels() * self.patch_len()
+        };
+        self.image_len() + self.out_pixels() * self.out_channels + patches
     }
 
     /// The output pixel of GEMM row `row`.
@@ -240,18 +232,19 @@ impl ConvGeometry {
     }
 
     /// The patches of GEMM rows `rows`, one row of `patch_len` values each: for a pointwise
-    /// convolution the input itself, otherwise built into `scratch` (im2col).
+    /// convolution the input itself, otherwise built at the start of `scratch` (im2col),
+    /// which holds at least that many values.
     pub(super) fn patches<'a, E: Float>(
         &self,
         input: &'a [E],
         rows: Range<usize>,
-        scratch: &'a mut Vec<E>,
+        scratch: &'a mut [E],
     ) -> &'a [E] {
         let len = self.patch_len();
         if self.is_pointwise() {
             return &input[rows.start * len..rows.end * len];
         }
-        scratch.resize(rows.len() * len, E::zero());
+        let scratch = &mut scratch[..rows.len() * len];
         let mut p = self.out_pixel(rows.start);
         for patch in scratch.chunks_exact_mut(len) {
             if !self.patch_corner(p).2 {
@@ -266,20 +259,18 @@ impl ConvGeometry {
     }
 
     /// Adds the gradients of the patches of GEMM rows `rows` to the gradient of the input
-    /// images from `first_image` on (col2im).
+    /// (col2im).
     pub(super) fn add_patch_grads<E: Float>(
         &self,
         patch_grads: &[E],
         rows: Range<usize>,
-        first_image: usize,
         input_grad: &mut [E],
     ) {
         let len = self.patch_len();
-        let offset = first_image * self.image_len();
         let mut p = self.out_pixel(rows.start);
         for patch in patch_grads.chunks_exact(len) {
             self.patch_runs(p, |col, pixel, n| {
-                let dst = &mut input_grad[pixel - offset..pixel - offset + n];
+                let dst = &mut input_grad[pixel..pixel + n];
                 for (d, s) in dst.iter_mut().zip(&patch[col..col + n]) {
                     *d += *s;
                 }

@@ -6,17 +6,21 @@
 //! `[B*Ho*Wo, Kh*Kw*Cin] x [Kh*Kw*Cin, Cout] -> [B*Ho*Wo, Cout]`, whose result is the NHWC
 //! output itself. The kernel is stored as `[Kh, Kw, Cin, Cout]` (the Keras layout), which is
 //! that `[Kh*Kw*Cin, Cout]` matrix. The patches are built a cache-sized tile of rows at a
-//! time, in tasks of whole images that rayon spreads over its threads.
+//! time. A convolution runs as a stage of a chain ([`ConvStage`]), which spreads the images
+//! of a batch over the threads and passes the output to the next stage without a dfdx
+//! tensor in between.
 
 mod geometry;
 mod kernels;
 
 pub use geometry::ConvGeometry;
 
-use super::tape::{grad_values, put_grad, take_grad, to_vec};
+use super::chain::{chain, Stage};
+use super::tape::{grad_slot, grad_values, to_vec, GradSlot};
 use super::{Float, MapShape};
 use dfdx::prelude::*;
-use kernels::{backward_kernel, forward_kernel};
+pub(crate) use kernels::ConvGrads;
+use kernels::{ConvData, Tiling};
 use serde::{Deserialize, Serialize};
 
 /// How a convolution treats the border of its input.
@@ -69,20 +73,133 @@ impl Activation {
     }
 }
 
-/// The gradient before a relu, from the gradient after it and the relu's output.
-fn relu_backward<E: Float>(grad: &[E], out: &[E]) -> Vec<E> {
-    grad.iter()
-        .zip(out)
-        .map(|(&g, &o)| if o > E::zero() { g } else { E::zero() })
-        .collect()
-}
-
 /// The sizes of a tensor of rank 4.
 fn dims4<S: Shape>(shape: &S, what: &str) -> [usize; 4] {
     let concrete = shape.concrete();
     <[usize; 4]>::try_from(concrete.as_ref()).unwrap_or_else(|_| {
         panic!("conv2d: the {what} must have 4 dimensions, its shape is {shape:?}")
     })
+}
+
+/// A convolution with its parameters, as a stage of a [`chain`]: the kernel and bias values,
+/// and where their gradients go.
+pub(crate) struct ConvStage<E: Float> {
+    kernel_dims: [usize; 4],
+    spec: ConvSpec,
+    activation: Activation,
+    kernel: Vec<E>,
+    bias: Vec<E>,
+    kernel_grad: GradSlot<E>,
+    bias_grad: GradSlot<E>,
+}
+
+impl<E: Float> ConvStage<E>
+where
+    Cpu: Device<E>,
+{
+    /// The convolution by `kernel` (sizes `[kernel_rows, kernel_cols, in_channels,
+    /// out_channels]`) plus `bias` (`out_channels` values), then `activation`.
+    ///
+    /// # Panics
+    /// When the kernel does not have 4 dimensions or the bias has another size.
+    pub(crate) fn new<K: Shape, B: Shape>(
+        kernel: &Tensor<K, E, Cpu>,
+        bias: &Tensor<B, E, Cpu>,
+        spec: ConvSpec,
+        activation: Activation,
+    ) -> Self {
+        let kernel_dims = dims4(kernel.shape(), "kernel");
+        assert_eq!(
+            bias.shape().num_elements(),
+            kernel_dims[3],
+            "conv2d: {} kernels need as many biases, got {}",
+            kernel_dims[3],
+            bias.shape().num_elements()
+        );
+        ConvStage {
+            kernel_dims,
+            spec,
+            activation,
+            kernel: to_vec(kernel),
+            bias: to_vec(bias),
+            kernel_grad: grad_slot(kernel),
+            bias_grad: grad_slot(bias),
+        }
+    }
+}
+
+impl<E: Float> ConvStage<E> {
+    /// The geometry of this convolution of an input of sizes `input`.
+    ///
+    /// # Panics
+    /// When the shapes do not fit together (see [`ConvGeometry::new`]).
+    pub(crate) fn geometry(&self, input: [usize; 4]) -> ConvGeometry {
+        ConvGeometry::new(input, self.kernel_dims, self.spec)
+    }
+
+    /// Whether the backward pass reads the output (that of a relu).
+    pub(crate) fn reads_output(&self) -> bool {
+        self.activation == Activation::Relu
+    }
+
+    /// The number of kernel and of bias values.
+    pub(crate) fn param_lens(&self) -> (usize, usize) {
+        (self.kernel.len(), self.bias.len())
+    }
+
+    /// The parameters and `input` as the kernels take them.
+    fn data<'a>(&'a self, input: &'a [E]) -> ConvData<'a, E> {
+        ConvData {
+            input,
+            kernel: &self.kernel,
+            bias: &self.bias,
+        }
+    }
+
+    /// The tiling of the kernels for `g`, with GEMMs on `threads` threads.
+    fn tiling(g: &ConvGeometry, threads: usize) -> Tiling {
+        Tiling {
+            rows: g.tile_rows::<E>(),
+            threads,
+        }
+    }
+
+    /// Writes the output of geometry `g` for `input` into `out`, with GEMMs on `threads`
+    /// threads.
+    pub(crate) fn forward(&self, g: &ConvGeometry, input: &[E], out: &mut [E], threads: usize) {
+        let tiling = Self::tiling(g, threads);
+        kernels::forward(g, tiling, self.data(input), self.activation, out);
+    }
+
+    /// Adds the gradients of `input` and of the parameters to `grads`, for the gradient
+    /// `grad_out` of the output `out` (read when [`Self::reads_output`]), with GEMMs on
+    /// `threads` threads.
+    pub(crate) fn backward(
+        &self,
+        g: &ConvGeometry,
+        (input, out): (&[E], &[E]),
+        grad_out: &[E],
+        grads: ConvGrads<'_, E>,
+        threads: usize,
+    ) {
+        let relu_out = self.reads_output().then_some(out);
+        let tiling = Self::tiling(g, threads);
+        kernels::backward(g, tiling, self.data(input), relu_out, grad_out, grads);
+    }
+
+    /// Adds `kernel` and `bias` to the gradients of the parameters in `grads`.
+    pub(crate) fn add_param_grads(
+        &self,
+        grads: &mut Gradients<E, Cpu>,
+        (kernel, bias): (&[E], &[E]),
+    ) -> Result<(), CpuError> {
+        for (slot, values) in [(&self.kernel_grad, kernel), (&self.bias_grad, bias)] {
+            for (g, v) in grad_values::<E>(slot(grads)?).iter_mut().zip(values) {
+                *g += *v;
+            }
+        }
+        Ok(())
+    }
 }
 
 /// 2-D convolution of an NHWC batch `x`, plus a bias, then `activation`, recorded on the tape
@@ -107,55 +224,6 @@ pub fn conv2d<E: Float, K: Shape, B: Shape, T: Tape<E, Cpu>>(
 where
     Cpu: Device<E>,
 {
-    let x = x.contiguous();
-    let g = ConvGeometry::new(x.shape().concrete(), dims4(kernel.shape(), "kernel"), spec);
-    assert_eq!(
-        bias.shape().num_elements(),
-        g.out_channels,
-        "conv2d: {} kernels need as many biases, got {}",
-        g.out_channels,
-        bias.shape().num_elements()
-    );
-    let (x, mut tape) = x.split_tape();
-    let input = to_vec(&x);
-    let kernel_data = to_vec(kernel);
-    let mut out = vec![E::zero(); g.output_shape().num_elements()];
-    let bias_data = to_vec(bias);
-    let threads = super::threads();
-    forward_kernel(
-        &g,
-        &input,
-        &kernel_data,
-        &bias_data,
-        activation,
-        &mut out,
-        threads,
-    );
-    // The gradient of a relu reads its output.
-    let relu_out = (T::OWNS_TAPE && activation == Activation::Relu).then(|| out.clone());
-    let out = x.device().tensor_from_vec(out, g.output_shape());
-    if T::OWNS_TAPE {
-        let (x, kernel, bias, out) = (x.ghost(), kernel.ghost(), bias.ghost(), out.ghost());
-        tape.add_backward_op(move |grads| {
-            let grad_out = take_grad::<E>(grads.get_or_alloc_mut(&out)?);
-            let mut grad_x = take_grad::<E>(grads.get_or_alloc_mut(&x)?);
-            let mut grad_kernel = take_grad::<E>(grads.get_or_alloc_mut(&kernel)?);
-            let before_relu = relu_out.map(|out| relu_backward(&grad_out, &out));
-            backward_kernel(
-                &g,
-                &input,
-                &kernel_data,
-                before_relu.as_deref().unwrap_or(&grad_out),
-                &mut grad_x,
-                &mut grad_kernel,
-                grad_values::<E>(grads.get_or_alloc_mut(&bias)?),
-                super::threads(),
-            );
-            put_grad::<E>(grads.get_or_alloc_mut(&kernel)?, grad_kernel);
-            put_grad::<E>(grads.get_or_alloc_mut(&x)?, grad_x);
-            put_grad::<E>(grads.get_or_alloc_mut(&out)?, grad_out);
-            Ok(())
-        });
-    }
-    out.put_tape(tape)
+    let stage = Stage::Conv(ConvStage::new(kernel, bias, spec, activation));
+    chain(x, vec![stage], |[b, h, w, c]| (b, h, w, c))
 }

@@ -1,0 +1,174 @@
+//! Buffers of the CPU kernels, recycled through a process-wide pool.
+//!
+//! A training step needs the same large buffers again and again: activations saved for the
+//! backward pass, the gradients between two layers, tiles of patches. Fresh memory of that
+//! size comes from the operating system a page at a time, each page zeroed on its first
+//! touch (a page fault every 4 KiB), and the allocator hands it back once the step frees it:
+//! at large batches that costs more than the arithmetic. A [`Buffer`] takes its memory from a
+//! pool of earlier buffers of about its size and returns it there when dropped.
+
+use super::Float;
+use std::ops::{Deref, DerefMut};
+use std::sync::Mutex;
+
+/// Buffers smaller than this many bytes bypass the pool: the allocator reuses small blocks
+/// well by itself.
+const MIN_POOLED_BYTES: usize = 64 << 10;
+
+/// The most free buffers a pool keeps; beyond, the smallest is released.
+const MAX_FREE: usize = 32;
+
+/// Free buffers of one element type, for reuse.
+#[derive(Debug)]
+pub struct Pool<E> {
+    free: Mutex<Vec<Vec<E>>>,
+}
+
+impl<E: Float> Pool<E> {
+    /// An empty pool.
+    pub(crate) const fn new() -> Self {
+        Pool {
+            free: Mutex::new(Vec::new()),
+        }
+    }
+
+    /// A vector of `len` values: the free one of the smallest capacity that holds them (and
+    /// at most twice as many, so that a large buffer is not spent on a small need) with its
+    /// old contents, or a new one of zeros.
+    fn take(&self, len: usize) -> Vec<E> {
+        let pooled = len * std::mem::size_of::<E>() >= MIN_POOLED_BYTES;
+        let reused = pooled.then(|| {
+            let mut free = self.free.lock().unwrap_or_else(|e| e.into_inner());
+            let best = (0..free.len())
+                .filter(|&i| (len..=2 * len).contains(&free[i].capacity()))
+                .min_by_key(|&i| free[i].capacity())?;
+            Some(free.swap_remove(best))
+        });
+        match reused.flatten() {
+            Some(mut data) => {
+                data.resize(len, E::zero());
+                data
+            }
+            None => vec![E::zero(); len],
+        }
+    }
+
+    /// Keeps `data` for reuse (or releases it, when small or when the pool is full).
+    fn give(&self, data: Vec<E>) {
+        if data.capacity() * std::mem::size_of::<E>() < MIN_POOLED_BYTES {
+            return;
+        }
+        let mut free = self.free.lock().unwrap_or_else(|e| e.into_inner());
+        free.push(data);
+        if free.len() > MAX_FREE {
+            let smallest = (0..free.len())
+                .min_by_key(|&i| free[i].capacity())
+                .expect("the pool is not empty");
+            free.swap_remove(smallest);
+        }
+    }
+}
+
+/// A slice of values whose memory comes from, and goes back to, the pool of its element
+/// type (see the module documentation).
+#[derive(Debug)]
+pub(crate) struct Buffer<E: Float> {
+    data: Vec<E>,
+}
+
+impl<E: Float> Buffer<E> {
+    /// `len` values left from an earlier use of the memory: for a buffer that the caller
+    /// overwrites before reading.
+    pub(crate) fn reused(len: usize) -> Self {
+        Buffer {
+            data: E::pool().take(len),
+        }
+    }
+
+    /// `len` zeros.
+    pub(crate) fn zeros(len: usize) -> Self {
+        let mut buffer = Self::reused(len);
+        buffer.fill(E::zero());
+        buffer
+    }
+
+    /// A copy of `values`.
+    pub(crate) fn copy_of(values: &[E]) -> Self {
+        let mut buffer = Self::reused(values.len());
+        buffer.copy_from_slice(values);
+        buffer
+    }
+}
+
+impl<E: Float> Deref for Buffer<E> {
+    type Target = [E];
+
+    fn deref(&self) -> &[E] {
+        &self.data
+    }
+}
+
+impl<E: Float> DerefMut for Buffer<E> {
+    fn deref_mut(&mut self) -> &mut [E] {
+        &mut self.data
+    }
+}
+
+impl<E: Float> Drop for Buffer<E> {
+    fn drop(&mut self) {
+        E::pool().give(std::mem::take(&mut self.data));
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Values per buffer above the pooling threshold.
+    const LEN: usize = MIN_POOLED_BYTES / 8 + 1;
+
+    #[test]
+    fn a_dropped_buffer_is_reused_with_its_contents() {
+        let pool = Pool::<f64>::new();
+        let mut data = pool.take(LEN);
+        data.fill(3.0);
+        let address = data.as_ptr();
+        pool.give(data);
+        let again = pool.take(LEN - 1);
+        assert_eq!(again.as_ptr(), address);
+        assert!(again.iter().all(|&v| v == 3.0));
+        // Growing within the capacity keeps the memory and zero-fills the new part.
+        pool.give(again);
+        let grown = pool.take(LEN);
+        assert_eq!((grown.as_ptr(), grown[LEN - 1]), (address, 0.0));
+    }
+
+    #[test]
+    fn buffers_far_larger_than_needed_or_small_are_not_reused() {
+        let pool = Pool::<f64>::new();
+        let big = pool.take(4 * LEN);
+        let address = big.as_ptr();
+        pool.give(big);
+        let small_need = pool.take(LEN);
+        assert_ne!(small_need.as_ptr(), address);
+        pool.give(vec![1.0; 4]);
+        assert_eq!(pool.free.lock().unwrap().len(), 1);
+    }
+
+    #[test]
+    fn a_full_pool_releases_its_smallest_buffer() {
+        let pool = Pool::<f64>::new();
+        for i in 0..=MAX_FREE {
+            pool.give(vec![0.0; LEN + i]);
+        }
+        let free = pool.free.lock().unwrap();
+        assert_eq!(free.len(), MAX_FREE);
+        assert!(free.iter().all(|v| v.capacity() > LEN));
+    }
+
+    #[test]
+    fn zeros_are_zeros_after_any_earlier_use() {
+        drop(Buffer::<f32>::copy_of(&vec![5.0; 2 * LEN]));
+        assert!(Buffer::<f32>::zeros(2 * LEN).iter().all(|&v| v == 0.0));
+    }
+}
