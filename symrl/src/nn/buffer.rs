@@ -12,11 +12,11 @@ use std::ops::{Deref, DerefMut};
 use std::sync::Mutex;
 
 /// Buffers smaller than this many bytes bypass the pool: the allocator reuses small blocks
-/// well by itself.
-const MIN_POOLED_BYTES: usize = 64 << 10;
+/// well by itself (and zeroing them costs little).
+const MIN_POOLED_BYTES: usize = 4 << 10;
 
 /// The most free buffers a pool keeps; beyond, the smallest is released.
-const MAX_FREE: usize = 32;
+const MAX_FREE: usize = 64;
 
 /// Free buffers of one element type, for reuse.
 #[derive(Debug)]

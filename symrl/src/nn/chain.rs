@@ -109,9 +109,10 @@ fn per_image([_, h, w, c]: [usize; 4]) -> usize {
 }
 
 /// The bytes of values a chunk works on in the forward pass of its largest stage, at most
-/// (unless it has one image): small enough to stay in the L2 cache with the backward pass's
-/// values (about twice as many).
-const CHUNK_BYTES: usize = 512 << 10;
+/// (unless it has one image): small enough to stay in the L1 and L2 caches with the
+/// backward pass's values (about twice as many). Measured on the default network: 128 KiB
+/// (3 images) is up to 10% faster than 512 KiB, and than 64 KiB.
+const CHUNK_BYTES: usize = 128 << 10;
 
 /// The chunks a batch is cut into at least (when it has as many images), so that a small
 /// batch keeps the threads busy.
@@ -423,10 +424,10 @@ mod tests {
     #[test]
     fn plans_depend_on_the_sizes_alone() {
         // Chunks of the cache budget, at least four of them, grouped by at most 16.
-        let plan = Plan::new::<f32>(1000, 1000, 100);
+        let plan = Plan::new::<f32>(1000, 250, 100);
         assert_eq!((plan.images, plan.chunks()), (131, 8));
         assert_eq!(plan.per_group, 1);
-        let plan = Plan::new::<f32>(10_000, 1000, 100);
+        let plan = Plan::new::<f32>(10_000, 250, 100);
         assert_eq!((plan.images, plan.chunks(), plan.per_group), (131, 77, 5));
         // Small batches: four chunks; one image: one chunk of one group.
         assert_eq!(Plan::new::<f32>(10, 1, 1).images, 3);

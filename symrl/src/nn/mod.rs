@@ -147,6 +147,12 @@ mod sealed {
     pub trait Sealed: Sized + 'static {
         /// The pool of free buffers of this type.
         fn pool() -> &'static Pool<Self>;
+
+        /// `values` as f32 values, when this type is f32 (for kernels of that type alone).
+        fn as_f32(values: &[Self]) -> Option<&[f32]>;
+
+        /// `values` as f32 values, when this type is f32.
+        fn as_f32_mut(values: &mut [Self]) -> Option<&mut [f32]>;
     }
 
     impl Sealed for f32 {
@@ -154,12 +160,28 @@ mod sealed {
             static POOL: Pool<f32> = Pool::new();
             &POOL
         }
+
+        fn as_f32(values: &[f32]) -> Option<&[f32]> {
+            Some(values)
+        }
+
+        fn as_f32_mut(values: &mut [f32]) -> Option<&mut [f32]> {
+            Some(values)
+        }
     }
 
     impl Sealed for f64 {
         fn pool() -> &'static Pool<f64> {
             static POOL: Pool<f64> = Pool::new();
             &POOL
+        }
+
+        fn as_f32(_: &[f64]) -> Option<&[f32]> {
+            None
+        }
+
+        fn as_f32_mut(_: &mut [f64]) -> Option<&mut [f32]> {
+            None
         }
     }
 }

@@ -1,8 +1,10 @@
-//! The sizes of a convolution, and the walk over its patches (im2col and its adjoint).
+//! The sizes of a convolution, and where its patches lie: in the padded input (a copy
+//! with the zeros of the padding around each map), from which the products read them in
+//! place through tables of offsets, and in the dilated output gradient, from which the input
+//! gradient is a correlation like the forward pass.
 
 use super::{ConvSpec, Padding};
 use crate::nn::{Float, MapShape};
-use std::ops::Range;
 
 /// Every size of one convolution of a batch, resolved from the input and kernel shapes.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -120,170 +122,168 @@ impl ConvGeometry {
     }
 
     /// Whether the patches are the input pixels themselves (a 1x1 kernel, stride 1, no
-    /// padding), so that the input is the GEMM's left matrix without copying.
+    /// padding): then the dilated output gradient is the gradient itself.
     pub(super) fn is_pointwise(&self) -> bool {
         self.patch_len() == self.in_channels
             && self.stride == 1
             && (self.out_rows, self.out_cols) == (self.in_rows, self.in_cols)
     }
 
-    /// The default GEMM rows per tile: as many as make about 256 KiB of patches, which stay
-    /// in the L2 cache, but at least 256 so that wide layers amortise the GEMM's packing of
-    /// the kernel.
-    pub(crate) fn tile_rows<E>(&self) -> usize {
-        const TILE_BYTES: usize = 256 * 1024;
-        (TILE_BYTES / (self.patch_len() * std::mem::size_of::<E>())).max(256)
-    }
-
-    /// The GEMM rows of the batch in tiles of `rows` rows (at least 1).
-    pub(super) fn tiles(&self, rows: usize) -> impl Iterator<Item = Range<usize>> {
-        let (end, step) = (self.gemm_rows(), rows.max(1));
-        (0..end)
-            .step_by(step)
-            .map(move |first| first..(first + step).min(end))
-    }
-
-    /// Values an image needs in the forward pass: input, output and patches (its share of
-    /// a tile's).
+    /// Values an image needs in the forward pass: input, padded input and output.
     pub(crate) fn values_per_image(&self) -> usize {
-        let patches = if self.is_pointwise() {
-            0
-        } else {
-            self.out_pixels() * self.patch_len()
-        };
-        self.image_len() + self.out_pixels() * self.out_channels + patches
+        let padded = self.padded();
+        self.image_len() + padded.rows * padded.cols * padded.channels + self.out_len()
     }
 
-    /// The output pixel of GEMM row `row`.
-    fn out_pixel(&self, row: usize) -> OutPixel {
-        let (image, pixel) = (row / self.out_pixels(), row % self.out_pixels());
-        OutPixel {
-            image,
-            y: pixel / self.out_cols,
-            x: pixel % self.out_cols,
+    /// Values of one output image.
+    fn out_len(&self) -> usize {
+        self.out_pixels() * self.out_channels
+    }
+
+    /// The layout of the input with its padding: the rows and columns the kernel reads
+    /// (zeros outside the input; input rows and columns it never reads are left out).
+    pub(super) fn padded(&self) -> Layout {
+        let extent =
+            |out: usize, kernel: usize| out.checked_sub(1).map_or(0, |o| o * self.stride + kernel);
+        Layout {
+            rows: extent(self.out_rows, self.kernel_rows),
+            cols: extent(self.out_cols, self.kernel_cols),
+            channels: self.in_channels,
         }
     }
 
-    /// The output pixel of the GEMM row after that of `p`.
-    fn next_pixel(&self, p: OutPixel) -> OutPixel {
-        if p.x + 1 < self.out_cols {
-            OutPixel { x: p.x + 1, ..p }
-        } else if p.y + 1 < self.out_rows {
-            OutPixel {
-                y: p.y + 1,
-                x: 0,
-                ..p
-            }
-        } else {
-            OutPixel {
-                image: p.image + 1,
-                y: 0,
-                x: 0,
-            }
-        }
+    /// Whether the padded input is the input itself.
+    pub(super) fn is_unpadded(&self) -> bool {
+        let padded = self.padded();
+        (padded.rows, padded.cols, self.pad_top, self.pad_left)
+            == (self.in_rows, self.in_cols, 0, 0)
     }
 
-    /// The input row and column of the top left value of the patch of `p` (negative in the
-    /// padding), and whether the whole patch lies inside the input.
-    fn patch_corner(&self, p: OutPixel) -> (isize, isize, bool) {
-        let top = (p.y * self.stride) as isize - self.pad_top as isize;
-        let left = (p.x * self.stride) as isize - self.pad_left as isize;
-        let inside = top >= 0
-            && left >= 0
-            && top as usize + self.kernel_rows <= self.in_rows
-            && left as usize + self.kernel_cols <= self.in_cols;
-        (top, left, inside)
-    }
-
-    /// Calls `run(col, pixel, len)` for each run of values that the patch of `p` copies
-    /// from the input: patch values `col..col + len` are the input values
-    /// `pixel..pixel + len` (offsets into the batch's NHWC data), one run per kernel row that
-    /// meets the input. Patch values outside every run are padding.
-    fn patch_runs(&self, p: OutPixel, mut run: impl FnMut(usize, usize, usize)) {
-        let c = self.in_channels;
-        let (kh, kw) = (self.kernel_rows, self.kernel_cols);
-        let (top, left, inside) = self.patch_corner(p);
-        let row_len = self.in_cols * c;
-        if inside {
-            let mut pixel =
-                ((p.image * self.in_rows + top as usize) * self.in_cols + left as usize) * c;
-            for ky in 0..kh {
-                run(ky * kw * c, pixel, kw * c);
-                pixel += row_len;
-            }
-            return;
-        }
-        let kx_lo = (-left).clamp(0, kw as isize) as usize;
-        let kx_hi = (self.in_cols as isize - left).clamp(0, kw as isize) as usize;
-        if kx_lo >= kx_hi {
-            return;
-        }
-        let x = (left + kx_lo as isize) as usize;
-        for ky in 0..kh {
-            let y = top + ky as isize;
-            if (0..self.in_rows as isize).contains(&y) {
-                run(
-                    (ky * kw + kx_lo) * c,
-                    ((p.image * self.in_rows + y as usize) * self.in_cols + x) * c,
-                    (kx_hi - kx_lo) * c,
-                );
+    /// Writes the padded batch of `input` into `padded` (see [`Self::padded`]).
+    pub(super) fn pad<E: Float>(&self, input: &[E], padded: &mut [E]) {
+        let (layout, c) = (self.padded(), self.in_channels);
+        let input_rows = input.chunks_exact(self.in_cols * c);
+        padded.fill(E::zero());
+        for (i, input_row) in input_rows.enumerate() {
+            let (image, y) = (i / self.in_rows, i % self.in_rows + self.pad_top);
+            if y < layout.rows {
+                let cols = (layout.cols - self.pad_left).min(self.in_cols);
+                let at = layout.offset(image, y, self.pad_left);
+                padded[at..at + cols * c].copy_from_slice(&input_row[..cols * c]);
             }
         }
     }
 
-    /// The patches of GEMM rows `rows`, one row of `patch_len` values each: for a pointwise
-    /// convolution the input itself, otherwise built at the start of `scratch` (im2col),
-    /// which holds at least that many values.
-    pub(super) fn patches<'a, E: Float>(
-        &self,
-        input: &'a [E],
-        rows: Range<usize>,
-        scratch: &'a mut [E],
-    ) -> &'a [E] {
-        let len = self.patch_len();
-        if self.is_pointwise() {
-            return &input[rows.start * len..rows.end * len];
+    /// The layout of the dilated gradient of the output (see [`Self::dilate`]).
+    pub(super) fn dilated(&self) -> Layout {
+        Layout {
+            rows: self.pad_top + self.in_rows + self.kernel_rows - 1,
+            cols: self.pad_left + self.in_cols + self.kernel_cols - 1,
+            channels: self.out_channels,
         }
-        let scratch = &mut scratch[..rows.len() * len];
-        let mut p = self.out_pixel(rows.start);
-        for patch in scratch.chunks_exact_mut(len) {
-            if !self.patch_corner(p).2 {
-                patch.fill(E::zero());
-            }
-            self.patch_runs(p, |col, pixel, n| {
-                patch[col..col + n].copy_from_slice(&input[pixel..pixel + n]);
-            });
-            p = self.next_pixel(p);
-        }
-        scratch
     }
 
-    /// Adds the gradients of the patches of GEMM rows `rows` to the gradient of the input
-    /// (col2im).
-    pub(super) fn add_patch_grads<E: Float>(
-        &self,
-        patch_grads: &[E],
-        rows: Range<usize>,
-        input_grad: &mut [E],
-    ) {
-        let len = self.patch_len();
-        let mut p = self.out_pixel(rows.start);
-        for patch in patch_grads.chunks_exact(len) {
-            self.patch_runs(p, |col, pixel, n| {
-                let dst = &mut input_grad[pixel..pixel + n];
-                for (d, s) in dst.iter_mut().zip(&patch[col..col + n]) {
-                    *d += *s;
+    /// Writes the gradient `grad_out` of the output into `dilated`, each output pixel
+    /// `(y, x)` at `(y * stride + kernel_rows - 1, x * stride + kernel_cols - 1)` and zeros
+    /// between: the input gradient is the correlation of that map with the flipped kernel
+    /// (see [`flip`]).
+    pub(super) fn dilate<E: Float>(&self, grad_out: &[E], dilated: &mut [E]) {
+        let (layout, n) = (self.dilated(), self.out_channels);
+        let (top, left) = (self.kernel_rows - 1, self.kernel_cols - 1);
+        dilated.fill(E::zero());
+        let rows = grad_out.chunks_exact(self.out_cols * n);
+        for (i, row) in rows.enumerate() {
+            let (image, y) = (i / self.out_rows, i % self.out_rows * self.stride + top);
+            let at = layout.offset(image, y, left);
+            if self.stride == 1 {
+                dilated[at..at + row.len()].copy_from_slice(row);
+            } else {
+                let cells = dilated[at..].chunks_mut(self.stride * n);
+                for (cell, grad) in cells.zip(row.chunks_exact(n)) {
+                    cell[..n].copy_from_slice(grad);
                 }
-            });
-            p = self.next_pixel(p);
+            }
         }
+    }
+
+    /// The offsets, in the padded input, of the top left corner of the patch of each output
+    /// pixel.
+    pub(super) fn patch_corners(&self) -> Vec<usize> {
+        let cells = [self.out_rows, self.out_cols];
+        corners(self.padded(), self.batch, cells, self.stride, [0, 0])
+    }
+
+    /// The offsets, in the dilated gradient, of the top left corner of the window of each
+    /// input pixel.
+    pub(super) fn window_corners(&self) -> Vec<usize> {
+        let cells = [self.in_rows, self.in_cols];
+        corners(
+            self.dilated(),
+            self.batch,
+            cells,
+            1,
+            [self.pad_top, self.pad_left],
+        )
     }
 }
 
-/// An output pixel: the image and the row and column in it.
+/// The layout of a batch of NHWC maps in memory.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
-struct OutPixel {
-    image: usize,
-    y: usize,
-    x: usize,
+pub(super) struct Layout {
+    /// Rows of a map.
+    pub rows: usize,
+    /// Columns of a map.
+    pub cols: usize,
+    /// Channels of a cell.
+    pub channels: usize,
+}
+
+impl Layout {
+    /// The offset of the first value of cell `(y, x)` of image `image`.
+    fn offset(&self, image: usize, y: usize, x: usize) -> usize {
+        ((image * self.rows + y) * self.cols + x) * self.channels
+    }
+
+    /// Values of a batch of `batch` maps.
+    pub(super) fn len(&self, batch: usize) -> usize {
+        batch * self.rows * self.cols * self.channels
+    }
+
+    /// The offsets of the values of a `rows x cols` window from its top left corner, in
+    /// row-major order (the rows of a kernel in the Keras layout).
+    pub(super) fn taps(&self, rows: usize, cols: usize) -> Vec<usize> {
+        let row = |y| (0..cols * self.channels).map(move |i| y * self.cols * self.channels + i);
+        (0..rows).flat_map(row).collect()
+    }
+}
+
+/// The offsets in maps of `layout` of the cells `(origin + stride * (y, x))` for each of
+/// the `cells` rows and columns `(y, x)` of each of `batch` images, in row-major order.
+fn corners(
+    layout: Layout,
+    batch: usize,
+    [rows, cols]: [usize; 2],
+    stride: usize,
+    [top, left]: [usize; 2],
+) -> Vec<usize> {
+    let mut corners = Vec::with_capacity(batch * rows * cols);
+    for image in 0..batch {
+        for y in 0..rows {
+            let first = layout.offset(image, top + y * stride, left);
+            let step = stride * layout.channels;
+            corners.extend((0..cols).map(|x| first + x * step));
+        }
+    }
+    corners
+}
+
+/// The kernel of the input gradient's correlation: `[kh, kw, c, n]` (Keras layout, `len`
+/// values) flipped along rows and columns and with its channels swapped, `[kh, kw, n, c]`.
+pub(super) fn flip<E: Float>(kernel: &[E], [kh, kw, c, n]: [usize; 4]) -> Vec<E> {
+    let mut flipped = vec![E::zero(); kernel.len()];
+    for (i, &k) in kernel.iter().enumerate() {
+        let (ky, kx, ci, ni) = (i / (kw * c * n), i / (c * n) % kw, i / n % c, i % n);
+        flipped[(((kh - 1 - ky) * kw + kw - 1 - kx) * n + ni) * c + ci] = k;
+    }
+    flipped
 }

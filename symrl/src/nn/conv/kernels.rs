@@ -1,10 +1,19 @@
 //! The CPU kernels of the convolution: forward and backward passes of a batch (in a chain,
-//! one chunk of images) over plain slices, a tile of GEMM rows at a time. The tiles run in
-//! order; the GEMMs of a tile may use several threads.
+//! one chunk of images) over plain slices, as products whose left operand is gathered in
+//! place from the padded input or the dilated output gradient ([`gathered_matmul`]).
+//!
+//! - Forward: `out = activation(patches · kernel + bias)`, the patches read from the padded
+//!   input through the offsets of their corners (one per output pixel) and of their taps.
+//! - Kernel gradient: `patchesᵀ · grad`, the same gathered matrix transposed.
+//! - Input gradient: the correlation of the dilated output gradient with the flipped kernel
+//!   (see [`ConvGeometry::dilate`]), another gathered product, written straight into the
+//!   input gradient (no scatter of patch gradients).
 
+use super::geometry::Layout;
 use super::{Activation, ConvGeometry};
 use crate::nn::buffer::Buffer;
-use crate::nn::matmul::{matmul, MatMut, MatRef};
+use crate::nn::matmul::{gathered_matmul, Gathered, MatMut, MatRef};
+use crate::nn::simd::vectorized;
 use crate::nn::Float;
 
 /// The parameters of a convolution and the input it reads.
@@ -14,6 +23,8 @@ pub(crate) struct ConvData<'a, E> {
     pub input: &'a [E],
     /// The kernel as the `[patch_len, out_channels]` matrix.
     pub kernel: &'a [E],
+    /// The kernel of the input gradient's correlation (see [`super::geometry::flip`]).
+    pub flipped: &'a [E],
     /// One bias per output channel.
     pub bias: &'a [E],
 }
@@ -29,114 +40,160 @@ pub(crate) struct ConvGrads<'a, E> {
     pub bias: &'a mut [E],
 }
 
-/// How the kernels work through a batch: tiles of this many GEMM rows (output pixels),
-/// whose patches are built into one buffer, and the threads each GEMM may use.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub(crate) struct Tiling {
-    /// GEMM rows per tile (at least 1).
-    pub rows: usize,
-    /// Threads of a GEMM (1: the caller runs other work in parallel).
-    pub threads: usize,
-}
-
-/// The patch buffer of a tile of `tiling` for `g`: none when the input is the patches.
-fn patch_buffer<E: Float>(g: &ConvGeometry, tiling: Tiling) -> Buffer<E> {
-    let rows = tiling.rows.min(g.gemm_rows());
-    Buffer::reused(if g.is_pointwise() {
-        0
-    } else {
-        rows * g.patch_len()
-    })
-}
-
-/// `out = activation(conv(input, kernel) + bias)`, NHWC.
-pub(crate) fn forward<E: Float>(
+/// The input with its padding (see [`ConvGeometry::padded`]): the input itself, or a copy.
+fn padded<'a, E: Float>(
     g: &ConvGeometry,
-    tiling: Tiling,
-    data: ConvData<'_, E>,
-    activation: Activation,
-    out: &mut [E],
-) {
-    let (n, len) = (g.out_channels, g.patch_len());
-    let mut patches = patch_buffer(g, tiling);
-    for tile in g.tiles(tiling.rows) {
-        let r = tile.len();
-        let out = &mut out[tile.start * n..tile.end * n];
-        let tile_patches = g.patches(data.input, tile, &mut patches);
-        matmul(
-            MatMut::row_major(out, r, n),
-            false,
-            MatRef::row_major(tile_patches, r, len),
-            MatRef::row_major(data.kernel, len, n),
-            tiling.threads,
-        );
-        for row in out.chunks_exact_mut(n) {
-            for (o, b) in row.iter_mut().zip(data.bias) {
-                *o = activation.apply(*o + *b);
-            }
+    input: &'a [E],
+    copy: &'a mut Option<Buffer<E>>,
+) -> &'a [E] {
+    if g.is_unpadded() {
+        return input;
+    }
+    let padded = copy.insert(Buffer::reused(g.padded().len(g.batch)));
+    g.pad(input, padded);
+    padded
+}
+
+/// The patches of the convolution as a gathered matrix `[out pixels, patch_len]` over the
+/// padded input, with its offset tables.
+struct Patches {
+    corners: Vec<usize>,
+    taps: Vec<usize>,
+}
+
+impl Patches {
+    fn of(g: &ConvGeometry) -> Self {
+        Patches {
+            corners: g.patch_corners(),
+            taps: g.padded().taps(g.kernel_rows, g.kernel_cols),
         }
+    }
+
+    fn matrix<'a, E>(&'a self, padded: &'a [E]) -> Gathered<'a, E> {
+        Gathered::new(padded, &self.corners, &self.taps)
     }
 }
 
+/// `out = activation(conv(input, kernel) + bias)`, NHWC, with the products on `threads`
+/// threads.
+pub(crate) fn forward<E: Float>(
+    g: &ConvGeometry,
+    data: ConvData<'_, E>,
+    activation: Activation,
+    out: &mut [E],
+    threads: usize,
+) {
+    let (m, n, len) = (g.gemm_rows(), g.out_channels, g.patch_len());
+    let mut copy = None;
+    let input = padded(g, data.input, &mut copy);
+    let patches = Patches::of(g);
+    gathered_matmul(
+        MatMut::row_major(out, m, n),
+        false,
+        patches.matrix(input),
+        MatRef::row_major(data.kernel, len, n),
+        threads,
+    );
+    vectorized(
+        #[inline(always)]
+        || {
+            for row in out.chunks_exact_mut(n) {
+                for (o, b) in row.iter_mut().zip(data.bias) {
+                    *o = activation.apply(*o + *b);
+                }
+            }
+        },
+    );
+}
+
 /// Adds the gradients of the input, kernel and bias of [`forward`] for the gradient
-/// `grad_out` of its output; `relu_out` is the output when the activation is a relu.
+/// `grad_out` of its output, with the products on `threads` threads; `relu_out` is the
+/// output when the activation is a relu.
 pub(crate) fn backward<E: Float>(
     g: &ConvGeometry,
-    tiling: Tiling,
     data: ConvData<'_, E>,
     relu_out: Option<&[E]>,
     grad_out: &[E],
     grads: ConvGrads<'_, E>,
+    threads: usize,
 ) {
-    let (n, len) = (g.out_channels, g.patch_len());
-    let mut patches = patch_buffer(g, tiling);
-    let mut patch_grads = patch_buffer(g, tiling);
-    let rows = tiling.rows.min(g.gemm_rows());
-    let mut masked = Buffer::reused(if relu_out.is_some() { rows * n } else { 0 });
-    let kernel_t = MatRef::row_major(data.kernel, len, n).t();
-    for tile in g.tiles(tiling.rows) {
-        let r = tile.len();
-        let tile_grad = &grad_out[tile.start * n..tile.end * n];
-        let tile_grad = match relu_out {
-            Some(out) => {
-                let masked = &mut masked[..r * n];
-                let out = &out[tile.start * n..tile.end * n];
-                for ((m, &g), &o) in masked.iter_mut().zip(tile_grad).zip(out) {
-                    *m = if o > E::zero() { g } else { E::zero() };
-                }
-                &*masked
-            }
-            None => tile_grad,
-        };
-        for row in tile_grad.chunks_exact(n) {
-            for (b, g) in grads.bias.iter_mut().zip(row) {
-                *b += *g;
-            }
-        }
-        let tile_grad = MatRef::row_major(tile_grad, r, n);
-        let tile_patches = g.patches(data.input, tile.clone(), &mut patches);
-        matmul(
-            MatMut::row_major(grads.kernel, len, n),
-            true,
-            MatRef::row_major(tile_patches, r, len).t(),
-            tile_grad,
-            tiling.threads,
-        );
-        if g.is_pointwise() {
-            let dst = &mut grads.input[tile.start * len..tile.end * len];
-            let dst = MatMut::row_major(dst, r, len);
-            matmul(dst, true, tile_grad, kernel_t, tiling.threads);
-        } else {
-            let tile_patch_grads = &mut patch_grads[..r * len];
-            let dst = MatMut::row_major(tile_patch_grads, r, len);
-            matmul(dst, false, tile_grad, kernel_t, tiling.threads);
-            g.add_patch_grads(tile_patch_grads, tile, grads.input);
-        }
+    let (m, n, len) = (g.gemm_rows(), g.out_channels, g.patch_len());
+    if m == 0 || n == 0 {
+        return;
     }
+    let mut masked = None;
+    let grad_out = match relu_out {
+        Some(out) => {
+            let masked = masked.insert(Buffer::reused(grad_out.len()));
+            vectorized(
+                #[inline(always)]
+                || {
+                    for ((m, &g), &o) in masked.iter_mut().zip(grad_out).zip(out) {
+                        *m = if o > E::zero() { g } else { E::zero() };
+                    }
+                },
+            );
+            &masked[..]
+        }
+        None => grad_out,
+    };
+    vectorized(
+        #[inline(always)]
+        || {
+            // Four rows at a time, so that the sums wait less on one another.
+            let rows = grad_out.chunks_exact(4 * n);
+            let rest = rows.remainder();
+            for rows in rows {
+                let (r0, rest) = rows.split_at(n);
+                let (r1, rest) = rest.split_at(n);
+                let (r2, r3) = rest.split_at(n);
+                for (j, b) in grads.bias.iter_mut().enumerate() {
+                    *b += (r0[j] + r1[j]) + (r2[j] + r3[j]);
+                }
+            }
+            for row in rest.chunks_exact(n) {
+                for (b, g) in grads.bias.iter_mut().zip(row) {
+                    *b += *g;
+                }
+            }
+        },
+    );
+    let mut copy = None;
+    let input = padded(g, data.input, &mut copy);
+    let grad = MatRef::row_major(grad_out, m, n);
+    gathered_matmul(
+        MatMut::row_major(grads.kernel, len, n),
+        true,
+        Patches::of(g).matrix(input).t(),
+        grad,
+        threads,
+    );
+    let mut dilated = None;
+    let dilated: &[E] = if g.is_pointwise() {
+        grad_out
+    } else {
+        let dilated = dilated.insert(Buffer::reused(g.dilated().len(g.batch)));
+        g.dilate(grad_out, dilated);
+        dilated
+    };
+    let layout: Layout = g.dilated();
+    let (corners, taps) = (
+        g.window_corners(),
+        layout.taps(g.kernel_rows, g.kernel_cols),
+    );
+    let c = g.in_channels;
+    gathered_matmul(
+        MatMut::row_major(grads.input, g.batch * g.in_rows * g.in_cols, c),
+        true,
+        Gathered::new(dilated, &corners, &taps),
+        MatRef::row_major(data.flipped, taps.len(), c),
+        threads,
+    );
 }
 
 #[cfg(test)]
 mod tests {
+    use super::super::geometry::flip;
     use super::*;
     use crate::nn::{ConvSpec, Padding};
 
@@ -147,71 +204,152 @@ mod tests {
             .collect()
     }
 
-    /// Output and gradients (input, kernel, bias) of a convolution in tiles of `rows` rows.
-    fn run(g: &ConvGeometry, rows: usize, relu: bool) -> [Vec<f64>; 4] {
-        let (n, len) = (g.out_channels, g.patch_len());
-        let (input, kernel, bias) = (
-            values(g.batch * g.image_len(), 1),
-            values(len * n, 2),
-            values(n, 3),
-        );
+    /// The reference loops: output, and gradients of input, kernel and bias for `grad_out`
+    /// (of the output before the activation).
+    fn naive(g: &ConvGeometry, x: &[f64], k: &[f64], grad_out: &[f64]) -> [Vec<f64>; 4] {
+        let (c, n) = (g.in_channels, g.out_channels);
+        let mut out = vec![0.0; g.gemm_rows() * n];
+        let (mut gi, mut gk, mut gb) = (vec![0.0; x.len()], vec![0.0; k.len()], vec![0.0; n]);
+        for p in 0..g.gemm_rows() {
+            let (image, y, xx) = (
+                p / g.out_pixels(),
+                p / g.out_cols % g.out_rows,
+                p % g.out_cols,
+            );
+            for o in 0..n {
+                gb[o] += grad_out[p * n + o];
+            }
+            for ky in 0..g.kernel_rows {
+                for kx in 0..g.kernel_cols {
+                    let iy = (y * g.stride + ky) as isize - g.pad_top as isize;
+                    let ix = (xx * g.stride + kx) as isize - g.pad_left as isize;
+                    if iy < 0 || ix < 0 || iy as usize >= g.in_rows || ix as usize >= g.in_cols {
+                        continue;
+                    }
+                    let at = ((image * g.in_rows + iy as usize) * g.in_cols + ix as usize) * c;
+                    for ci in 0..c {
+                        for o in 0..n {
+                            let ki = ((ky * g.kernel_cols + kx) * c + ci) * n + o;
+                            out[p * n + o] += x[at + ci] * k[ki];
+                            gk[ki] += x[at + ci] * grad_out[p * n + o];
+                            gi[at + ci] += k[ki] * grad_out[p * n + o];
+                        }
+                    }
+                }
+            }
+        }
+        [out, gi, gk, gb]
+    }
+
+    /// Strides 1 to 3, both paddings, odd and even, square and rectangular, 1x1 kernels.
+    fn geometries() -> Vec<ConvGeometry> {
+        let spec = |stride, padding| ConvSpec { stride, padding };
+        vec![
+            ConvGeometry::new([3, 6, 7, 3], [3, 3, 3, 4], ConvSpec::SAME),
+            ConvGeometry::new([2, 5, 5, 2], [1, 1, 2, 3], ConvSpec::SAME),
+            ConvGeometry::new([2, 5, 5, 2], [1, 1, 2, 3], spec(2, Padding::Same)),
+            ConvGeometry::new([3, 7, 6, 2], [3, 2, 2, 9], spec(2, Padding::Valid)),
+            ConvGeometry::new([2, 6, 5, 3], [2, 2, 3, 17], spec(1, Padding::Same)),
+            ConvGeometry::new([1, 8, 9, 5], [3, 3, 5, 2], spec(3, Padding::Same)),
+            ConvGeometry::new([2, 4, 6, 1], [4, 3, 1, 3], spec(1, Padding::Valid)),
+        ]
+    }
+
+    /// Output and gradients `[out, input, kernel, bias]` through the kernels, in `E`.
+    fn run<E: Float>(g: &ConvGeometry, relu: bool, threads: usize) -> [Vec<f64>; 4] {
+        let dims = [g.kernel_rows, g.kernel_cols, g.in_channels, g.out_channels];
+        let cast = |v: Vec<f64>| {
+            v.into_iter()
+                .map(|x| E::from_f64(x).unwrap())
+                .collect::<Vec<E>>()
+        };
+        let x = cast(values(g.batch * g.image_len(), 1));
+        let k = cast(values(g.patch_len() * g.out_channels, 2));
+        let b = cast(values(g.out_channels, 3));
+        let flipped = flip(&k, dims);
         let data = ConvData {
-            input: &input,
-            kernel: &kernel,
-            bias: &bias,
+            input: &x,
+            kernel: &k,
+            flipped: &flipped,
+            bias: &b,
         };
         let activation = if relu {
             Activation::Relu
         } else {
             Activation::Linear
         };
-        let tiling = Tiling { rows, threads: 1 };
-        let mut out = vec![0.0; g.gemm_rows() * n];
-        forward(g, tiling, data, activation, &mut out);
-        let grad_out = values(out.len(), 4);
-        let (mut gi, mut gk, mut gb) = (vec![0.5; input.len()], vec![0.5; len * n], vec![0.5; n]);
+        let mut out = vec![E::zero(); g.gemm_rows() * g.out_channels];
+        forward(g, data, activation, &mut out, threads);
+        let grad_out = cast(values(out.len(), 4));
+        let half = E::from_f64(0.5).unwrap();
+        let (mut gi, mut gk, mut gb) = (
+            vec![half; x.len()],
+            vec![half; k.len()],
+            vec![half; b.len()],
+        );
         let grads = ConvGrads {
             input: &mut gi,
             kernel: &mut gk,
             bias: &mut gb,
         };
-        let relu_out = relu.then_some(&out[..]);
-        backward(g, tiling, data, relu_out, &grad_out, grads);
-        [out, gi, gk, gb]
+        backward(g, data, relu.then_some(&out[..]), &grad_out, grads, threads);
+        [out, gi, gk, gb].map(|v| v.iter().map(|x| x.to_f64().unwrap()).collect())
     }
 
-    /// Tiles of one row, of sizes that divide neither an image nor the batch, of one image,
-    /// and of the whole batch give the results of the default tiles.
+    /// The kernels against the reference loops, in f64 (through `gemm`) and in f32 (through
+    /// the AVX2 kernel where the CPU has it), on one and two threads, with and without relu.
     #[test]
-    fn every_tiling_gives_the_default_results() {
-        let strided = ConvSpec {
-            stride: 2,
-            padding: Padding::Valid,
-        };
-        let geometries = [
-            ConvGeometry::new([5, 6, 7, 3], [3, 3, 3, 4], ConvSpec::SAME),
-            ConvGeometry::new([4, 5, 5, 2], [1, 1, 2, 3], ConvSpec::SAME),
-            ConvGeometry::new([5, 7, 6, 2], [3, 2, 2, 3], strided),
-        ];
-        for g in &geometries {
+    fn the_kernels_match_the_reference_loops() {
+        for g in &geometries() {
             for relu in [false, true] {
-                let want = run(g, g.tile_rows::<f64>(), relu);
-                let pixels = g.out_pixels();
-                for rows in [1, 7, pixels, pixels + 3, g.gemm_rows()] {
-                    let got = run(g, rows, relu);
-                    for (what, (got, want)) in ["output", "input", "kernel", "bias"]
-                        .iter()
-                        .zip(got.iter().zip(&want))
-                    {
-                        for (a, b) in got.iter().zip(want) {
-                            assert!(
-                                (a - b).abs() < 1e-12,
-                                "{g:?}, tiles of {rows}, relu {relu}: {what} {a} vs {b}"
-                            );
+                let x = values(g.batch * g.image_len(), 1);
+                let k = values(g.patch_len() * g.out_channels, 2);
+                let b = values(g.out_channels, 3);
+                let [mut out, ..] = naive(g, &x, &k, &vec![0.0; g.gemm_rows() * g.out_channels]);
+                for (o, b) in out.iter_mut().zip(b.iter().cycle()) {
+                    *o += b;
+                }
+                let relu_mask: Vec<f64> = out
+                    .iter()
+                    .map(|&o| if relu && o <= 0.0 { 0.0 } else { 1.0 })
+                    .collect();
+                let grad_out: Vec<f64> = values(out.len(), 4)
+                    .iter()
+                    .zip(&relu_mask)
+                    .map(|(g, m)| g * m)
+                    .collect();
+                let [_, gi, gk, gb] = naive(g, &x, &k, &grad_out);
+                let out: Vec<f64> = out.iter().zip(&relu_mask).map(|(o, m)| o * m).collect();
+                let want = [out, gi, gk, gb].map(|v| v.iter().map(|x| x + 0.0).collect::<Vec<_>>());
+                for threads in [1, 2] {
+                    for (tolerance, got) in [
+                        (1e-12, run::<f64>(g, relu, threads)),
+                        (1e-4, run::<f32>(g, relu, threads)),
+                    ] {
+                        for (what, (got, want)) in ["output", "input", "kernel", "bias"]
+                            .iter()
+                            .zip(got.iter().zip(&want))
+                        {
+                            let offset = if *what == "output" { 0.0 } else { 0.5 };
+                            for (i, (a, w)) in got.iter().zip(want).enumerate() {
+                                assert!(
+                                    (a - w - offset).abs() < tolerance * w.abs().max(1.0),
+                                    "{g:?}, relu {relu}, {threads} threads: {what}[{i}] {a} vs {}",
+                                    w + offset
+                                );
+                            }
                         }
                     }
                 }
             }
+        }
+    }
+
+    #[test]
+    fn results_do_not_depend_on_the_threads() {
+        for g in &geometries() {
+            assert_eq!(run::<f32>(g, true, 1), run::<f32>(g, true, 2), "{g:?}");
+            assert_eq!(run::<f64>(g, true, 1), run::<f64>(g, true, 3), "{g:?}");
         }
     }
 }

@@ -1,14 +1,14 @@
-//! 2-D convolution of NHWC maps: the shape arithmetic ([`ConvGeometry`]), the im2col + GEMM
-//! kernels and the op that records its backward pass on the dfdx tape ([`conv2d`]).
+//! 2-D convolution of NHWC maps: the shape arithmetic ([`ConvGeometry`]), the kernels and
+//! the op that records its backward pass on the dfdx tape ([`conv2d`]).
 //!
 //! With the channels of a cell contiguous, the patch of an output pixel is a few runs of
 //! contiguous input values (one per kernel row), and the convolution of a batch is the GEMM
 //! `[B*Ho*Wo, Kh*Kw*Cin] x [Kh*Kw*Cin, Cout] -> [B*Ho*Wo, Cout]`, whose result is the NHWC
 //! output itself. The kernel is stored as `[Kh, Kw, Cin, Cout]` (the Keras layout), which is
-//! that `[Kh*Kw*Cin, Cout]` matrix. The patches are built a cache-sized tile of rows at a
-//! time. A convolution runs as a stage of a chain ([`ConvStage`]), which spreads the images
-//! of a batch over the threads and passes the output to the next stage without a dfdx
-//! tensor in between.
+//! that `[Kh*Kw*Cin, Cout]` matrix. The patches are never copied out: the products read
+//! them in place from the padded input (see [`kernels`]). A convolution runs as a stage of a
+//! chain ([`ConvStage`]), which spreads the images of a batch over the threads and passes
+//! the output to the next stage without a dfdx tensor in between.
 
 mod geometry;
 mod kernels;
@@ -19,8 +19,8 @@ use super::chain::{chain, Stage};
 use super::tape::{grad_slot, grad_values, to_vec, GradSlot};
 use super::{Float, MapShape};
 use dfdx::prelude::*;
+use kernels::ConvData;
 pub(crate) use kernels::ConvGrads;
-use kernels::{ConvData, Tiling};
 use serde::{Deserialize, Serialize};
 
 /// How a convolution treats the border of its input.
@@ -88,6 +88,7 @@ pub(crate) struct ConvStage<E: Float> {
     spec: ConvSpec,
     activation: Activation,
     kernel: Vec<E>,
+    flipped: Vec<E>,
     bias: Vec<E>,
     kernel_grad: GradSlot<E>,
     bias_grad: GradSlot<E>,
@@ -116,11 +117,13 @@ where
             kernel_dims[3],
             bias.shape().num_elements()
         );
+        let values = to_vec(kernel);
         ConvStage {
             kernel_dims,
             spec,
             activation,
-            kernel: to_vec(kernel),
+            flipped: geometry::flip(&values, kernel_dims),
+            kernel: values,
             bias: to_vec(bias),
             kernel_grad: grad_slot(kernel),
             bias_grad: grad_slot(bias),
@@ -152,28 +155,20 @@ impl<E: Float> ConvStage<E> {
         ConvData {
             input,
             kernel: &self.kernel,
+            flipped: &self.flipped,
             bias: &self.bias,
         }
     }
 
-    /// The tiling of the kernels for `g`, with GEMMs on `threads` threads.
-    fn tiling(g: &ConvGeometry, threads: usize) -> Tiling {
-        Tiling {
-            rows: g.tile_rows::<E>(),
-            threads,
-        }
-    }
-
-    /// Writes the output of geometry `g` for `input` into `out`, with GEMMs on `threads`
-    /// threads.
+    /// Writes the output of geometry `g` for `input` into `out`, with the products on
+    /// `threads` threads.
     pub(crate) fn forward(&self, g: &ConvGeometry, input: &[E], out: &mut [E], threads: usize) {
-        let tiling = Self::tiling(g, threads);
-        kernels::forward(g, tiling, self.data(input), self.activation, out);
+        kernels::forward(g, self.data(input), self.activation, out, threads);
     }
 
     /// Adds the gradients of `input` and of the parameters to `grads`, for the gradient
-    /// `grad_out` of the output `out` (read when [`Self::reads_output`]), with GEMMs on
-    /// `threads` threads.
+    /// `grad_out` of the output `out` (read when [`Self::reads_output`]), with the products
+    /// on `threads` threads.
     pub(crate) fn backward(
         &self,
         g: &ConvGeometry,
@@ -183,8 +178,7 @@ impl<E: Float> ConvStage<E> {
         threads: usize,
     ) {
         let relu_out = self.reads_output().then_some(out);
-        let tiling = Self::tiling(g, threads);
-        kernels::backward(g, tiling, self.data(input), relu_out, grad_out, grads);
+        kernels::backward(g, self.data(input), relu_out, grad_out, grads, threads);
     }
 
     /// Adds `kernel` and `bias` to the gradients of the parameters in `grads`.

@@ -1,0 +1,159 @@
+//! The f32 kernel of [`gathered_matmul`](super::gathered_matmul) for CPUs with AVX2 and FMA.
+//!
+//! The products of a convolution have few columns (8 to 32 output channels) or few terms,
+//! where `gemm`'s kernels, which vectorise along the rows and keep 4 columns of
+//! accumulators, wait on their additions, and they need the patches copied out (im2col).
+//! This kernel vectorises along the rows of `b` and `dst` (their columns, 8 floats at a
+//! time), keeps a block of up to 12 vectors of `dst` in registers, and broadcasts the values
+//! of the left operand from wherever its offset tables put them: nothing is copied or packed.
+
+use super::{Gathered, MatMut, MatRef};
+use std::arch::x86_64::*;
+
+/// One block of rows and columns of a product and where to find its operands.
+struct Block {
+    /// The values of the left operand.
+    a: *const f32,
+    /// The offsets in `a` of the block's rows (one per row of the kernel).
+    rows: *const usize,
+    /// The offsets in `a` of the terms of a row, and their number.
+    terms: *const usize,
+    k: usize,
+    /// `b`'s first value in the block's columns, and the step from a row of `b` to the next.
+    b: *const f32,
+    b_row: usize,
+    /// The block's first value of `dst`, and the step from a row to the next.
+    dst: *mut f32,
+    dst_row: usize,
+    /// The lanes of the block's last vector of columns inside the matrix.
+    mask: __m256i,
+    /// Whether to add to `dst` rather than overwrite it.
+    accumulate: bool,
+}
+
+/// A kernel for blocks of one shape.
+type Kernel = unsafe fn(&Block);
+
+/// `dst` for `R` rows and `V` vectors of 8 columns, the last vector under `block.mask`
+/// when `MASKED`.
+///
+/// # Safety
+/// The CPU has AVX2 and FMA; the block's rows, terms and columns (its masked lanes excepted)
+/// lie inside `a`, `b` and `dst`.
+#[target_feature(enable = "avx2,fma")]
+unsafe fn kernel<const R: usize, const V: usize, const MASKED: bool>(block: &Block) {
+    let masked = |v: usize| MASKED && v == V - 1;
+    let load = |at: *const f32, v: usize| {
+        if masked(v) {
+            _mm256_maskload_ps(at, block.mask)
+        } else {
+            _mm256_loadu_ps(at)
+        }
+    };
+    let rows: [*const f32; R] = std::array::from_fn(|r| block.a.add(*block.rows.add(r)));
+    let mut acc = [[_mm256_setzero_ps(); V]; R];
+    let mut b = block.b;
+    for t in 0..block.k {
+        let offset = *block.terms.add(t);
+        let mut bv = [_mm256_setzero_ps(); V];
+        for (v, bv) in bv.iter_mut().enumerate() {
+            *bv = load(b.add(8 * v), v);
+        }
+        for (row, acc) in rows.iter().zip(&mut acc) {
+            let x = _mm256_broadcast_ss(&*row.add(offset));
+            for (acc, &bv) in acc.iter_mut().zip(&bv) {
+                *acc = _mm256_fmadd_ps(x, bv, *acc);
+            }
+        }
+        b = b.add(block.b_row);
+    }
+    for (r, acc) in acc.iter().enumerate() {
+        for (v, &sum) in acc.iter().enumerate() {
+            let at = block.dst.add(r * block.dst_row + 8 * v);
+            let sum = if block.accumulate {
+                _mm256_add_ps(sum, load(at, v))
+            } else {
+                sum
+            };
+            if masked(v) {
+                _mm256_maskstore_ps(at, block.mask, sum);
+            } else {
+                _mm256_storeu_ps(at, sum);
+            }
+        }
+    }
+}
+
+/// The kernels of `R` rows, for `R` from 1 on.
+macro_rules! kernels {
+    ($v:literal, $masked:literal; $($r:literal),*) => {
+        [$(kernel::<$r, $v, $masked> as Kernel),*]
+    };
+}
+
+/// Kernels of one vector of columns by 1 to 8 rows, unmasked and masked (8 rows: as many
+/// independent sums as keep both FMA units busy).
+const ONE_VECTOR: [[Kernel; 8]; 2] = [
+    kernels!(1, false; 1, 2, 3, 4, 5, 6, 7, 8),
+    kernels!(1, true; 1, 2, 3, 4, 5, 6, 7, 8),
+];
+
+/// Kernels of two vectors of columns by 1 to 6 rows, unmasked and masked.
+const TWO_VECTORS: [[Kernel; 6]; 2] = [
+    kernels!(2, false; 1, 2, 3, 4, 5, 6),
+    kernels!(2, true; 1, 2, 3, 4, 5, 6),
+];
+
+/// `dst = a · b`, or `dst += a · b` when `accumulate`; the shapes match.
+///
+/// # Safety
+/// The CPU has AVX2 and FMA.
+#[target_feature(enable = "avx2,fma")]
+pub(super) unsafe fn matmul(
+    dst: MatMut<'_, f32>,
+    accumulate: bool,
+    a: Gathered<'_, f32>,
+    b: MatRef<'_, f32>,
+) {
+    debug_assert_eq!(
+        (dst.rows, dst.cols, a.cols.len()),
+        (a.rows.len(), b.cols, b.rows)
+    );
+    let (m, n) = (dst.rows, dst.cols);
+    // Panels of 16 columns (two vectors), the last of 8 or fewer in one vector.
+    for first_col in (0..n).step_by(16) {
+        let cols = (n - first_col).min(16);
+        let (kernels, vectors): (&[Kernel], usize) = match cols {
+            16 => (&TWO_VECTORS[0], 2),
+            9..=15 => (&TWO_VECTORS[1], 2),
+            8 => (&ONE_VECTOR[0], 1),
+            _ => (&ONE_VECTOR[1], 1),
+        };
+        let lanes = (cols - 8 * (vectors - 1)) as i32;
+        let mask = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
+        let mask = _mm256_cmpgt_epi32(_mm256_set1_epi32(lanes), mask);
+        // Blocks of nearly equal sizes, as large as the kernels take.
+        let blocks = m.div_ceil(kernels.len());
+        let mut first_row = 0;
+        for block in 0..blocks {
+            let rows = (m - first_row) / (blocks - block);
+            let block = Block {
+                a: a.data.as_ptr(),
+                rows: a.rows.as_ptr().add(first_row),
+                terms: a.cols.as_ptr(),
+                k: a.cols.len(),
+                b: b.data.as_ptr().add(first_col),
+                b_row: n,
+                dst: dst.data.as_mut_ptr().add(first_row * n + first_col),
+                dst_row: n,
+                mask,
+                accumulate,
+            };
+            // SAFETY: the block's rows and columns lie inside the matrices, whose views
+            // checked that their elements lie inside their slices; the lanes beyond the
+            // last column are masked.
+            kernels[rows - 1](&block);
+            first_row += rows;
+        }
+    }
+}

@@ -1,0 +1,376 @@
+//! Matrix products on the CPU, behind bounds-checked matrix views: [`matmul`] of dense
+//! matrices through the `gemm` crate (the kernels dfdx's own `matmul` uses), and
+//! [`gathered_matmul`], whose left operand is gathered from a slice through tables of
+//! offsets (the patches of a convolution, read in place): for f32 where the CPU has AVX2
+//! and FMA by [`avx2`]'s kernel, otherwise a tile at a time copied out for [`matmul`].
+
+#[cfg(target_arch = "x86_64")]
+mod avx2;
+
+use super::buffer::Buffer;
+use super::Float;
+use gemm::Parallelism;
+use rayon::prelude::*;
+
+/// A read-only row-major `rows x cols` matrix stored at the start of a slice.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct MatRef<'a, E> {
+    data: &'a [E],
+    rows: usize,
+    cols: usize,
+}
+
+impl<'a, E> MatRef<'a, E> {
+    /// The row-major `rows x cols` matrix stored at the start of `data`.
+    pub(crate) fn row_major(data: &'a [E], rows: usize, cols: usize) -> Self {
+        assert!(
+            data.len() >= rows * cols,
+            "a {rows}x{cols} matrix needs {} values, the slice has {}",
+            rows * cols,
+            data.len()
+        );
+        MatRef { data, rows, cols }
+    }
+
+    /// This matrix of f32 values, when `E` is f32.
+    #[cfg(target_arch = "x86_64")]
+    fn as_f32(self) -> Option<MatRef<'a, f32>>
+    where
+        E: Float,
+    {
+        let (rows, cols) = (self.rows, self.cols);
+        Some(MatRef {
+            data: E::as_f32(self.data)?,
+            rows,
+            cols,
+        })
+    }
+
+    /// Rows `rows` of this matrix.
+    fn row_range(self, rows: std::ops::Range<usize>) -> Self {
+        assert!(
+            rows.end <= self.rows,
+            "rows {rows:?} of a {}-row matrix",
+            self.rows
+        );
+        MatRef::row_major(&self.data[rows.start * self.cols..], rows.len(), self.cols)
+    }
+}
+
+/// A writable row-major `rows x cols` matrix stored at the start of a slice.
+#[derive(Debug)]
+pub(crate) struct MatMut<'a, E> {
+    data: &'a mut [E],
+    rows: usize,
+    cols: usize,
+}
+
+impl<'a, E> MatMut<'a, E> {
+    /// The row-major `rows x cols` matrix stored at the start of `data`.
+    pub(crate) fn row_major(data: &'a mut [E], rows: usize, cols: usize) -> Self {
+        assert!(
+            data.len() >= rows * cols,
+            "a {rows}x{cols} matrix needs {} values, the slice has {}",
+            rows * cols,
+            data.len()
+        );
+        MatMut { data, rows, cols }
+    }
+}
+
+/// `dst = a · b`, or `dst += a · b` when `accumulate`, on up to `threads` threads.
+///
+/// # Panics
+/// When the shapes do not match.
+fn matmul<E: Float>(
+    dst: MatMut<'_, E>,
+    accumulate: bool,
+    a: MatRef<'_, E>,
+    b: MatRef<'_, E>,
+    threads: usize,
+) {
+    assert_eq!(
+        (dst.rows, dst.cols, a.cols),
+        (a.rows, b.cols, b.rows),
+        "matmul of a {}x{} by a {}x{} matrix into a {}x{} one",
+        a.rows,
+        a.cols,
+        b.rows,
+        b.cols,
+        dst.rows,
+        dst.cols
+    );
+    if dst.rows == 0 || dst.cols == 0 {
+        return;
+    }
+    let parallelism = if threads > 1 {
+        Parallelism::Rayon(threads)
+    } else {
+        Parallelism::None
+    };
+    // SAFETY: the constructors checked that every element of the row-major `dst`, `a` and
+    // `b` lies inside its slice, `dst` is borrowed mutably so it aliases neither input, and
+    // gemm reads and writes only the elements of the matrices it is given.
+    unsafe {
+        gemm::gemm(
+            dst.rows,
+            dst.cols,
+            a.cols,
+            dst.data.as_mut_ptr(),
+            1,
+            dst.cols as isize,
+            accumulate,
+            a.data.as_ptr(),
+            1,
+            a.cols as isize,
+            b.data.as_ptr(),
+            1,
+            b.cols as isize,
+            E::one(),
+            E::one(),
+            false,
+            false,
+            false,
+            parallelism,
+        );
+    }
+}
+
+/// A read-only matrix gathered from a slice: element `(i, j)` is `data[rows[i] + cols[j]]`
+/// (for the patches of a convolution: the offsets of their corners and of their taps).
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Gathered<'a, E> {
+    data: &'a [E],
+    rows: &'a [usize],
+    cols: &'a [usize],
+}
+
+impl<'a, E> Gathered<'a, E> {
+    /// The matrix of `data` with the offsets `rows` of its rows and `cols` of its columns.
+    ///
+    /// # Panics
+    /// When an element lies outside `data`.
+    pub(crate) fn new(data: &'a [E], rows: &'a [usize], cols: &'a [usize]) -> Self {
+        if let (Some(r), Some(c)) = (rows.iter().max(), cols.iter().max()) {
+            assert!(
+                r + c < data.len(),
+                "a gathered matrix reads offset {}, the slice has {} values",
+                r + c,
+                data.len()
+            );
+        }
+        Gathered { data, rows, cols }
+    }
+
+    /// The transpose, gathered from the same data.
+    pub(crate) fn t(self) -> Self {
+        Gathered {
+            rows: self.cols,
+            cols: self.rows,
+            ..self
+        }
+    }
+
+    /// This matrix of f32 values, when `E` is f32.
+    #[cfg(target_arch = "x86_64")]
+    fn as_f32(self) -> Option<Gathered<'a, f32>>
+    where
+        E: Float,
+    {
+        Some(Gathered {
+            data: E::as_f32(self.data)?,
+            rows: self.rows,
+            cols: self.cols,
+        })
+    }
+}
+
+/// Values of the tiles of a gathered matrix that [`gathered_matmul`] copies out for
+/// [`matmul`] (256 KiB of f32), at most.
+const GATHER_TILE: usize = 1 << 16;
+
+/// `dst = a · b`, or `dst += a · b` when `accumulate`, on up to `threads` threads. Every
+/// element of `dst` is the same sum in the same order on any number of threads.
+///
+/// # Panics
+/// When the shapes do not match.
+pub(crate) fn gathered_matmul<E: Float>(
+    dst: MatMut<'_, E>,
+    accumulate: bool,
+    a: Gathered<'_, E>,
+    b: MatRef<'_, E>,
+    threads: usize,
+) {
+    let (m, k, n) = (a.rows.len(), a.cols.len(), b.cols);
+    assert_eq!(
+        (dst.rows, dst.cols, k),
+        (m, n, b.rows),
+        "matmul of a {m}x{k} by a {}x{n} matrix into a {}x{} one",
+        b.rows,
+        dst.rows,
+        dst.cols
+    );
+    if m == 0 || n == 0 {
+        return;
+    }
+    #[cfg(target_arch = "x86_64")]
+    if super::simd::has_avx2_fma() {
+        if let (Some(a), Some(b)) = (a.as_f32(), b.as_f32()) {
+            if let Some(data) = E::as_f32_mut(dst.data) {
+                // Parts of whole rows on the threads: each element is computed alike.
+                let part = m.div_ceil(threads.max(1)).max(1);
+                let parts = data[..m * n]
+                    .par_chunks_mut(part * n)
+                    .zip(a.rows.par_chunks(part));
+                parts.for_each(|(data, rows)| {
+                    let dst = MatMut::row_major(data, rows.len(), n);
+                    let a = Gathered { rows, ..a };
+                    // SAFETY: the CPU has AVX2 and FMA (checked above).
+                    unsafe { avx2::matmul(dst, accumulate, a, b) };
+                });
+                return;
+            }
+        }
+    }
+    // Tiles of the gathered matrix, copied out: whole rows when they fit, else runs of
+    // columns (terms), whose products add up.
+    let tile_cols = k.clamp(1, GATHER_TILE);
+    let tile_rows = (GATHER_TILE / tile_cols).clamp(1, m);
+    let mut tile = Buffer::reused(tile_rows * tile_cols);
+    for first_row in (0..m).step_by(tile_rows) {
+        let rows = &a.rows[first_row..(first_row + tile_rows).min(m)];
+        let dst_rows = &mut dst.data[first_row * n..(first_row + rows.len()) * n];
+        for first_col in (0..k.max(1)).step_by(tile_cols) {
+            let cols = &a.cols[first_col.min(k)..(first_col + tile_cols).min(k)];
+            let tile = &mut tile[..rows.len() * cols.len()];
+            for (tile_row, &row) in tile.chunks_exact_mut(cols.len().max(1)).zip(rows) {
+                for (t, &col) in tile_row.iter_mut().zip(cols) {
+                    *t = a.data[row + col];
+                }
+            }
+            matmul(
+                MatMut::row_major(dst_rows, rows.len(), n),
+                accumulate || first_col > 0,
+                MatRef::row_major(tile, rows.len(), cols.len()),
+                b.row_range(first_col.min(k)..first_col.min(k) + cols.len()),
+                threads,
+            );
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `a · b` for row-major `a` (`m x k`) and `b` (`k x n`).
+    fn naive(a: &[f64], b: &[f64], m: usize, k: usize, n: usize) -> Vec<f64> {
+        let mut c = vec![0.0; m * n];
+        for i in 0..m {
+            for j in 0..n {
+                c[i * n + j] = (0..k).map(|l| a[i * k + l] * b[l * n + j]).sum();
+            }
+        }
+        c
+    }
+
+    /// Values in `[-1, 1)` from a fixed sequence.
+    fn value(i: usize) -> f64 {
+        ((i * 7919) % 2001) as f64 / 1000.0 - 1.0
+    }
+
+    /// `dst (+)= a · b` for `a` gathered from `data`, in `E`, on `threads` threads, from a
+    /// `dst` of ones (accumulating) or NaNs (overwriting).
+    fn gathered<E: Float>(
+        data: &[f64],
+        (rows, cols): (&[usize], &[usize]),
+        b: &[f64],
+        accumulate: bool,
+        threads: usize,
+    ) -> Vec<f64> {
+        let cast = |v: &[f64]| {
+            v.iter()
+                .map(|&x| E::from_f64(x).unwrap())
+                .collect::<Vec<E>>()
+        };
+        let (m, k) = (rows.len(), cols.len());
+        let n = b.len() / k.max(1);
+        let start = if accumulate { E::one() } else { E::nan() };
+        let (data, b) = (cast(data), cast(b));
+        let mut c = vec![start; m * n];
+        let a = Gathered::new(&data, rows, cols);
+        let dst = MatMut::row_major(&mut c, m, n);
+        gathered_matmul(dst, accumulate, a, MatRef::row_major(&b, k, n), threads);
+        c.iter().map(|x| x.to_f64().unwrap()).collect()
+    }
+
+    /// Every shape of the f32 kernel's blocks and tails (rows not a multiple of the block's,
+    /// columns not of 8 or 16, no terms) and of the copied tiles, with the gathered matrix as
+    /// given and transposed, overwriting and accumulating, in f32 and f64, against the naive
+    /// loop; and the same values on one and on several threads.
+    #[test]
+    fn gathered_products_of_every_shape_match_the_naive_loop() {
+        for m in [1, 5, 6, 7, 9, 13, 25] {
+            for n in [1, 3, 7, 8, 9, 15, 16, 17, 24, 33] {
+                for k in [0, 1, 7, 40] {
+                    // `a` is the transpose of a `k x m` row-major matrix, with padding.
+                    let stride = m + 3;
+                    let data: Vec<f64> = (0..k * stride).map(value).collect();
+                    let rows: Vec<usize> = (0..m).collect();
+                    let cols: Vec<usize> = (0..k).map(|l| l * stride).collect();
+                    let a: Vec<f64> = (0..m * k).map(|i| data[(i % k) * stride + i / k]).collect();
+                    let b: Vec<f64> = (0..k * n).map(|i| value(i + 5)).collect();
+                    let want = naive(&a, &b, m, k, n);
+                    for accumulate in [false, true] {
+                        let offset = if accumulate { 1.0 } else { 0.0 };
+                        let tables = (&rows[..], &cols[..]);
+                        let f32s = gathered::<f32>(&data, tables, &b, accumulate, 1);
+                        let f64s = gathered::<f64>(&data, tables, &b, accumulate, 1);
+                        for (tolerance, got) in [(1e-5, &f32s), (1e-12, &f64s)] {
+                            for (i, (&got, &want)) in got.iter().zip(&want).enumerate() {
+                                let want = want + offset;
+                                assert!(
+                                    (got - want).abs() < tolerance * want.abs().max(1.0),
+                                    "{m}x{k}x{n}: [{i}] {got} vs {want}"
+                                );
+                            }
+                        }
+                        assert_eq!(f32s, gathered::<f32>(&data, tables, &b, accumulate, 3));
+                        assert_eq!(f64s, gathered::<f64>(&data, tables, &b, accumulate, 2));
+                    }
+                    // The transpose: `k x m` gathered by swapped tables.
+                    let b: Vec<f64> = (0..m * n).map(|i| value(i + 9)).collect();
+                    let a_t: Vec<f64> = (0..k * m).map(|i| data[i / m * stride + i % m]).collect();
+                    let want = naive(&a_t, &b, k, m, n);
+                    let got = gathered::<f64>(&data, (&cols, &rows), &b, false, 1);
+                    for (&got, &want) in got.iter().zip(&want) {
+                        assert!((got - want).abs() < 1e-12, "{k}x{m}x{n} transposed");
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn gathered_matrices_check_their_offsets() {
+        let data = [0.0f64; 10];
+        let a = Gathered::new(&data, &[0, 4], &[0, 5]);
+        assert_eq!((a.t().rows, a.t().cols), (&[0, 5][..], &[0, 4][..]));
+        let outside = std::panic::catch_unwind(|| Gathered::new(&data, &[0, 5], &[0, 5]));
+        assert!(outside.is_err());
+    }
+
+    #[test]
+    #[should_panic(expected = "matmul of a 2x3 by a 2x3 matrix")]
+    fn mismatched_shapes_panic() {
+        let x = [0.0f32; 6];
+        let mut out = [0.0f32; 4];
+        gathered_matmul(
+            MatMut::row_major(&mut out, 2, 2),
+            false,
+            Gathered::new(&x, &[0, 3], &[0, 1, 2]),
+            MatRef::row_major(&x, 2, 3),
+            1,
+        );
+    }
+}
