@@ -277,13 +277,18 @@ fn corners(
     corners
 }
 
-/// The kernel of the input gradient's correlation: `[kh, kw, c, n]` (Keras layout, `len`
-/// values) flipped along rows and columns and with its channels swapped, `[kh, kw, n, c]`.
+/// The kernel of the input gradient's correlation: `[kh, kw, c, n]` (Keras layout) flipped
+/// along rows and columns and with its channels swapped, `[kh, kw, n, c]`.
 pub(super) fn flip<E: Float>(kernel: &[E], [kh, kw, c, n]: [usize; 4]) -> Vec<E> {
     let mut flipped = vec![E::zero(); kernel.len()];
-    for (i, &k) in kernel.iter().enumerate() {
-        let (ky, kx, ci, ni) = (i / (kw * c * n), i / (c * n) % kw, i / n % c, i % n);
-        flipped[(((kh - 1 - ky) * kw + kw - 1 - kx) * n + ni) * c + ci] = k;
+    for (tap, block) in kernel.chunks_exact(c * n).enumerate() {
+        let mirror = kh * kw - 1 - tap;
+        let flipped = &mut flipped[mirror * c * n..(mirror + 1) * c * n];
+        for (ci, row) in block.chunks_exact(n).enumerate() {
+            for (ni, &k) in row.iter().enumerate() {
+                flipped[ni * c + ci] = k;
+            }
+        }
     }
     flipped
 }

@@ -23,8 +23,6 @@ pub(crate) struct ConvData<'a, E> {
     pub input: &'a [E],
     /// The kernel as the `[patch_len, out_channels]` matrix.
     pub kernel: &'a [E],
-    /// The kernel of the input gradient's correlation (see [`super::geometry::flip`]).
-    pub flipped: &'a [E],
     /// One bias per output channel.
     pub bias: &'a [E],
 }
@@ -107,11 +105,13 @@ pub(crate) fn forward<E: Float>(
 }
 
 /// Adds the gradients of the input, kernel and bias of [`forward`] for the gradient
-/// `grad_out` of its output, with the products on `threads` threads; `relu_out` is the
-/// output when the activation is a relu.
+/// `grad_out` of its output, with the products on `threads` threads; `flipped` is the
+/// kernel of the input gradient's correlation (see [`super::geometry::flip`]), `relu_out`
+/// the output when the activation is a relu.
 pub(crate) fn backward<E: Float>(
     g: &ConvGeometry,
     data: ConvData<'_, E>,
+    flipped: &[E],
     relu_out: Option<&[E]>,
     grad_out: &[E],
     grads: ConvGrads<'_, E>,
@@ -186,7 +186,7 @@ pub(crate) fn backward<E: Float>(
         MatMut::row_major(grads.input, g.batch * g.in_rows * g.in_cols, c),
         true,
         Gathered::new(dilated, &corners, &taps),
-        MatRef::row_major(data.flipped, taps.len(), c),
+        MatRef::row_major(flipped, taps.len(), c),
         threads,
     );
 }
@@ -270,7 +270,6 @@ mod tests {
         let data = ConvData {
             input: &x,
             kernel: &k,
-            flipped: &flipped,
             bias: &b,
         };
         let activation = if relu {
@@ -292,7 +291,15 @@ mod tests {
             kernel: &mut gk,
             bias: &mut gb,
         };
-        backward(g, data, relu.then_some(&out[..]), &grad_out, grads, threads);
+        backward(
+            g,
+            data,
+            &flipped,
+            relu.then_some(&out[..]),
+            &grad_out,
+            grads,
+            threads,
+        );
         [out, gi, gk, gb].map(|v| v.iter().map(|x| x.to_f64().unwrap()).collect())
     }
 

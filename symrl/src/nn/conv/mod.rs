@@ -22,6 +22,7 @@ use dfdx::prelude::*;
 use kernels::ConvData;
 pub(crate) use kernels::ConvGrads;
 use serde::{Deserialize, Serialize};
+use std::sync::OnceLock;
 
 /// How a convolution treats the border of its input.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
@@ -88,7 +89,8 @@ pub(crate) struct ConvStage<E: Float> {
     spec: ConvSpec,
     activation: Activation,
     kernel: Vec<E>,
-    flipped: Vec<E>,
+    /// The kernel of the input gradient, made by the first backward pass that needs it.
+    flipped: OnceLock<Vec<E>>,
     bias: Vec<E>,
     kernel_grad: GradSlot<E>,
     bias_grad: GradSlot<E>,
@@ -117,13 +119,12 @@ where
             kernel_dims[3],
             bias.shape().num_elements()
         );
-        let values = to_vec(kernel);
         ConvStage {
             kernel_dims,
             spec,
             activation,
-            flipped: geometry::flip(&values, kernel_dims),
-            kernel: values,
+            kernel: to_vec(kernel),
+            flipped: OnceLock::new(),
             bias: to_vec(bias),
             kernel_grad: grad_slot(kernel),
             bias_grad: grad_slot(bias),
@@ -155,7 +156,6 @@ impl<E: Float> ConvStage<E> {
         ConvData {
             input,
             kernel: &self.kernel,
-            flipped: &self.flipped,
             bias: &self.bias,
         }
     }
@@ -178,7 +178,11 @@ impl<E: Float> ConvStage<E> {
         threads: usize,
     ) {
         let relu_out = self.reads_output().then_some(out);
-        kernels::backward(g, self.data(input), relu_out, grad_out, grads, threads);
+        let flipped = self
+            .flipped
+            .get_or_init(|| geometry::flip(&self.kernel, self.kernel_dims));
+        let data = self.data(input);
+        kernels::backward(g, data, flipped, relu_out, grad_out, grads, threads);
     }
 
     /// Adds `kernel` and `bias` to the gradients of the parameters in `grads`.

@@ -7,8 +7,10 @@
 //! time), keeps a block of up to 12 vectors of `dst` in registers, and broadcasts the values
 //! of the left operand from wherever its offset tables put them: nothing is copied or packed.
 
-use super::{Gathered, MatMut, MatRef};
+use super::{Gathered, MatRef};
+use crate::nn::buffer::Buffer;
 use std::arch::x86_64::*;
+use std::ops::Range;
 
 /// One block of rows and columns of a product and where to find its operands.
 struct Block {
@@ -104,34 +106,49 @@ const TWO_VECTORS: [[Kernel; 6]; 2] = [
     kernels!(2, true; 1, 2, 3, 4, 5, 6),
 ];
 
-/// `dst = a · b`, or `dst += a · b` when `accumulate`; the shapes match.
+/// Terms from which [`matmul`] copies each panel of `b` out (its rows are read once per
+/// block of rows: a long panel read in place, a row of `b` apart, overflows the cache sets
+/// that its addresses map to).
+const PACK_TERMS: usize = 256;
+
+/// Columns `cols` of `dst = a · b`, or of `dst += a · b` when `accumulate`, where `dst` is
+/// the row-major matrix of `a.rows.len()` rows and `b.cols` columns at `dst`.
 ///
 /// # Safety
-/// The CPU has AVX2 and FMA.
+/// The CPU has AVX2 and FMA; `dst` points to that many values, of which no other thread
+/// accesses columns `cols`; the shapes match and `cols` lies inside `b`'s columns.
 #[target_feature(enable = "avx2,fma")]
 pub(super) unsafe fn matmul(
-    dst: MatMut<'_, f32>,
+    dst: *mut f32,
+    cols: Range<usize>,
     accumulate: bool,
     a: Gathered<'_, f32>,
     b: MatRef<'_, f32>,
 ) {
-    debug_assert_eq!(
-        (dst.rows, dst.cols, a.cols.len()),
-        (a.rows.len(), b.cols, b.rows)
-    );
-    let (m, n) = (dst.rows, dst.cols);
+    debug_assert!(a.cols.len() == b.rows && cols.end <= b.cols);
+    let (m, n, k) = (a.rows.len(), b.cols, b.rows);
+    let mut packed = (k > PACK_TERMS && n > 16).then(|| Buffer::<f32>::reused(k * 16));
     // Panels of 16 columns (two vectors), the last of 8 or fewer in one vector.
-    for first_col in (0..n).step_by(16) {
-        let cols = (n - first_col).min(16);
-        let (kernels, vectors): (&[Kernel], usize) = match cols {
+    for first_col in cols.clone().step_by(16) {
+        let width = (cols.end - first_col).min(16);
+        let (kernels, vectors): (&[Kernel], usize) = match width {
             16 => (&TWO_VECTORS[0], 2),
             9..=15 => (&TWO_VECTORS[1], 2),
             8 => (&ONE_VECTOR[0], 1),
             _ => (&ONE_VECTOR[1], 1),
         };
-        let lanes = (cols - 8 * (vectors - 1)) as i32;
+        let lanes = (width - 8 * (vectors - 1)) as i32;
         let mask = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
         let mask = _mm256_cmpgt_epi32(_mm256_set1_epi32(lanes), mask);
+        let (panel, panel_row) = match &mut packed {
+            Some(packed) => {
+                for (row, packed) in b.data.chunks_exact(n).zip(packed.chunks_exact_mut(16)) {
+                    packed[..width].copy_from_slice(&row[first_col..first_col + width]);
+                }
+                (packed.as_ptr(), 16)
+            }
+            None => (b.data.as_ptr().add(first_col), n),
+        };
         // Blocks of nearly equal sizes, as large as the kernels take.
         let blocks = m.div_ceil(kernels.len());
         let mut first_row = 0;
@@ -141,17 +158,17 @@ pub(super) unsafe fn matmul(
                 a: a.data.as_ptr(),
                 rows: a.rows.as_ptr().add(first_row),
                 terms: a.cols.as_ptr(),
-                k: a.cols.len(),
-                b: b.data.as_ptr().add(first_col),
-                b_row: n,
-                dst: dst.data.as_mut_ptr().add(first_row * n + first_col),
+                k,
+                b: panel,
+                b_row: panel_row,
+                dst: dst.add(first_row * n + first_col),
                 dst_row: n,
                 mask,
                 accumulate,
             };
-            // SAFETY: the block's rows and columns lie inside the matrices, whose views
-            // checked that their elements lie inside their slices; the lanes beyond the
-            // last column are masked.
+            // SAFETY: the block's rows, terms and columns lie inside the matrices, whose
+            // views checked that their elements lie inside their slices; the lanes beyond
+            // the last column are masked.
             kernels[rows - 1](&block);
             first_row += rows;
         }

@@ -185,6 +185,25 @@ impl<'a, E> Gathered<'a, E> {
     }
 }
 
+/// The values of a product's destination, shared by threads that write disjoint columns.
+#[cfg(target_arch = "x86_64")]
+#[derive(Clone, Copy)]
+struct SharedDst(*mut f32);
+
+// SAFETY: the threads it is shared with access disjoint elements (see its use).
+#[cfg(target_arch = "x86_64")]
+unsafe impl Send for SharedDst {}
+#[cfg(target_arch = "x86_64")]
+unsafe impl Sync for SharedDst {}
+
+#[cfg(target_arch = "x86_64")]
+impl SharedDst {
+    /// The pointer (a method, so that closures capture the whole, shareable value).
+    fn ptr(self) -> *mut f32 {
+        self.0
+    }
+}
+
 /// Values of the tiles of a gathered matrix that [`gathered_matmul`] copies out for
 /// [`matmul`] (256 KiB of f32), at most.
 const GATHER_TILE: usize = 1 << 16;
@@ -217,17 +236,31 @@ pub(crate) fn gathered_matmul<E: Float>(
     if super::simd::has_avx2_fma() {
         if let (Some(a), Some(b)) = (a.as_f32(), b.as_f32()) {
             if let Some(data) = E::as_f32_mut(dst.data) {
-                // Parts of whole rows on the threads: each element is computed alike.
-                let part = m.div_ceil(threads.max(1)).max(1);
-                let parts = data[..m * n]
-                    .par_chunks_mut(part * n)
-                    .zip(a.rows.par_chunks(part));
-                parts.for_each(|(data, rows)| {
-                    let dst = MatMut::row_major(data, rows.len(), n);
-                    let a = Gathered { rows, ..a };
-                    // SAFETY: the CPU has AVX2 and FMA (checked above).
-                    unsafe { avx2::matmul(dst, accumulate, a, b) };
-                });
+                // Parts for the threads, each element computed alike in any: runs of whole
+                // panels of 16 columns for wide products (each thread then reads its share
+                // of `b`), otherwise runs of whole rows.
+                let parts = threads.max(1);
+                if parts > 1 && n >= 32 * parts {
+                    let per_part = n.div_ceil(16).div_ceil(parts) * 16;
+                    let dst = SharedDst(data.as_mut_ptr());
+                    (0..n.div_ceil(per_part)).into_par_iter().for_each(|part| {
+                        let cols = part * per_part..((part + 1) * per_part).min(n);
+                        // SAFETY: the CPU has AVX2 and FMA (checked above); `dst` holds the
+                        // `m x n` values, and each part writes its own columns.
+                        unsafe { avx2::matmul(dst.ptr(), cols, accumulate, a, b) };
+                    });
+                } else {
+                    let rows_per_part = m.div_ceil(parts);
+                    let row_parts = data[..m * n].par_chunks_mut(rows_per_part * n);
+                    row_parts
+                        .zip(a.rows.par_chunks(rows_per_part))
+                        .for_each(|(data, rows)| {
+                            let a = Gathered { rows, ..a };
+                            // SAFETY: the CPU has AVX2 and FMA (checked above); `data` holds the
+                            // values of these rows.
+                            unsafe { avx2::matmul(data.as_mut_ptr(), 0..n, accumulate, a, b) };
+                        });
+                }
                 return;
             }
         }
@@ -347,6 +380,30 @@ mod tests {
                         assert!((got - want).abs() < 1e-12, "{k}x{m}x{n} transposed");
                     }
                 }
+            }
+        }
+    }
+
+    /// Long and wide products: `b`'s panels copied out (many terms), the columns split among
+    /// the threads (many columns).
+    #[test]
+    fn long_and_wide_gathered_products_match_the_naive_loop() {
+        for (m, k, n) in [(7, 300, 40), (13, 3, 100), (5, 270, 70)] {
+            let data: Vec<f64> = (0..m * k).map(value).collect();
+            let rows: Vec<usize> = (0..m).map(|i| i * k).collect();
+            let cols: Vec<usize> = (0..k).collect();
+            let b: Vec<f64> = (0..k * n).map(|i| value(i + 3)).collect();
+            let want = naive(&data, &b, m, k, n);
+            let tables = (&rows[..], &cols[..]);
+            let one = gathered::<f32>(&data, tables, &b, false, 1);
+            for (&got, &want) in one.iter().zip(&want) {
+                assert!(
+                    (got - want).abs() < 1e-4 * want.abs().max(1.0),
+                    "{m}x{k}x{n}"
+                );
+            }
+            for threads in [2, 3] {
+                assert_eq!(one, gathered::<f32>(&data, tables, &b, false, threads));
             }
         }
     }

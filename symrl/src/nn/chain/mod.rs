@@ -1,0 +1,165 @@
+//! Chains of map operations (convolutions and poolings) run as one op on the dfdx tape.
+//!
+//! Between two stages of a chain the values stay in this module's [`Buffer`]s rather than in
+//! dfdx tensors: nothing is copied into and out of a tensor, dfdx allocates no gradient for
+//! them, and the memory of one call is reused by the next. Each op of [`crate::nn`] is a
+//! chain of one stage; [`MapNet`](super::MapNet) runs its whole trunk, from the maps to the
+//! pooled features, as one chain.
+//!
+//! A chain cuts its stages into segments and its batch into chunks of whole images ([`plan`]):
+//! each chunk goes through all stages of a segment before the next chunk, so that the values
+//! passed between stages stay in the cache whatever the batch, and the chunks run in
+//! parallel on the threads of the current rayon pool ([`run`]). Stages with large kernels
+//! go through the whole batch at once, their products sharing the threads. A stage's
+//! backward pass reads the input saved in the forward pass (and, for a relu, its output: the
+//! next stage's input).
+//!
+//! The results do not depend on the threads: every value is computed by the same arithmetic
+//! in the same order, the parameter gradients included (each group of chunks of a plan sums
+//! its own, and the groups' sums are added in order).
+
+mod plan;
+mod run;
+
+use super::buffer::Buffer;
+use super::conv::{ConvGrads, ConvStage};
+use super::pool::Pooling;
+use super::tape::{put_grad, take_grad, to_buffer};
+use super::{Float, MapShape};
+use dfdx::prelude::*;
+use run::{len, per_image, Chain, Values};
+
+/// One stage of a chain.
+pub(crate) enum Stage<E: Float> {
+    /// A convolution with its parameters.
+    Conv(ConvStage<E>),
+    /// A pooling.
+    Pool(Pooling),
+}
+
+impl<E: Float> Stage<E> {
+    /// The sizes of the output for an input of sizes `input`.
+    ///
+    /// # Panics
+    /// When the stage does not accept such an input.
+    fn output_dims(&self, input: [usize; 4]) -> [usize; 4] {
+        match self {
+            Stage::Conv(conv) => {
+                let (b, h, w, c) = conv.geometry(input).output_shape();
+                [b, h, w, c]
+            }
+            Stage::Pool(pool) => pool.output_dims(input),
+        }
+    }
+
+    /// The values the forward pass works on per image of an input of sizes `input`.
+    fn values_per_image(&self, input: [usize; 4]) -> usize {
+        match self {
+            Stage::Conv(conv) => conv.geometry(input).values_per_image(),
+            Stage::Pool(pool) => per_image(input) + per_image(pool.output_dims(input)),
+        }
+    }
+
+    /// The number of kernel and of bias values.
+    fn param_lens(&self) -> (usize, usize) {
+        match self {
+            Stage::Conv(conv) => conv.param_lens(),
+            Stage::Pool(_) => (0, 0),
+        }
+    }
+
+    /// The number of parameter values.
+    fn param_len(&self) -> usize {
+        let (kernel, bias) = self.param_lens();
+        kernel + bias
+    }
+
+    /// Whether the backward pass reads the output.
+    fn reads_output(&self) -> bool {
+        matches!(self, Stage::Conv(conv) if conv.reads_output())
+    }
+
+    /// Writes the output for `input` (sizes `dims`) into `out`, with GEMMs on `threads`
+    /// threads.
+    fn forward(&self, dims: [usize; 4], input: &[E], out: &mut [E], threads: usize) {
+        match self {
+            Stage::Conv(conv) => conv.forward(&conv.geometry(dims), input, out, threads),
+            Stage::Pool(pool) => pool.forward(dims, input, out),
+        }
+    }
+
+    /// Adds the gradients of the input `values.0` (sizes `dims`) and of the parameters to
+    /// `grads`, for the gradient `grad_out` of the output `values.1` (read when
+    /// [`Self::reads_output`]), with GEMMs on `threads` threads.
+    fn backward(
+        &self,
+        dims: [usize; 4],
+        values: (&[E], &[E]),
+        grad_out: &[E],
+        grads: ConvGrads<'_, E>,
+        threads: usize,
+    ) {
+        match self {
+            Stage::Conv(conv) => {
+                conv.backward(&conv.geometry(dims), values, grad_out, grads, threads);
+            }
+            Stage::Pool(pool) => pool.backward(dims, values.0, grad_out, grads.input),
+        }
+    }
+}
+
+/// Runs `stages` in order on the NHWC batch `x`, recorded on the tape of `x` as one op. The
+/// output has the shape that `shape` makes of the last stage's output sizes.
+///
+/// # Panics
+/// When a stage does not accept the output of the one before.
+pub(crate) fn chain<E: Float, T: Tape<E, Cpu>, S: Shape>(
+    x: Tensor<MapShape, E, Cpu, T>,
+    stages: Vec<Stage<E>>,
+    shape: impl FnOnce([usize; 4]) -> S,
+) -> Tensor<S, E, Cpu, T>
+where
+    Cpu: Device<E>,
+{
+    let (x, mut tape) = x.contiguous().split_tape();
+    let (b, h, w, c) = *x.shape();
+    let chain = Chain::new(stages, [b, h, w, c]);
+    let input = to_buffer(&x);
+    let output = chain.dims[chain.dims.len() - 1];
+    let mut out = vec![E::zero(); len(output)];
+    let mut slots = chain.output_slots(T::OWNS_TAPE);
+    chain.forward(&input, &mut slots, &mut out);
+    let last = &chain.stages[chain.stages.len() - 1];
+    let kept = (T::OWNS_TAPE && last.reads_output()).then(|| Buffer::copy_of(&out));
+    let out = x.device().tensor_from_vec(out, shape(output));
+    if T::OWNS_TAPE {
+        let (x, out) = (x.ghost(), out.ghost());
+        tape.add_backward_op(move |grads| {
+            let grad_out = take_grad::<E>(grads.get_or_alloc_mut(&out)?);
+            let mut grad_x = take_grad::<E>(grads.get_or_alloc_mut(&x)?);
+            let mut inputs: Vec<&[E]> = vec![&input];
+            inputs.extend(
+                slots
+                    .iter()
+                    .map(|slot| slot.as_deref().expect("kept for the tape")),
+            );
+            let values = Values {
+                inputs,
+                output: kept.as_deref().unwrap_or(&[]),
+            };
+            chain.backward(&values, &grad_out, &mut grad_x, |i, params| {
+                match &chain.stages[i] {
+                    Stage::Conv(conv) => {
+                        let (kernel, _) = conv.param_lens();
+                        conv.add_param_grads(grads, params.split_at(kernel))
+                    }
+                    Stage::Pool(_) => Ok(()),
+                }
+            })?;
+            put_grad::<E>(grads.get_or_alloc_mut(&x)?, grad_x);
+            put_grad::<E>(grads.get_or_alloc_mut(&out)?, grad_out);
+            Ok(())
+        });
+    }
+    out.put_tape(tape)
+}

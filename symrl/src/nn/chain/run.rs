@@ -1,0 +1,275 @@
+//! The forward and backward passes of a chain: segment after segment, each in chunks of
+//! images that go through all of the segment's stages before the next chunk, the chunks (or
+//! groups of chunks) in parallel.
+
+use super::plan::{segments, Plan, Segment, StageSize};
+use super::Stage;
+use crate::nn::buffer::Buffer;
+use crate::nn::conv::ConvGrads;
+use crate::nn::Float;
+use dfdx::prelude::*;
+use rayon::prelude::*;
+
+/// The number of values of a batch of sizes `dims`.
+pub(super) fn len([b, h, w, c]: [usize; 4]) -> usize {
+    b * h * w * c
+}
+
+/// The number of values of one image of a batch of sizes `dims`.
+pub(super) fn per_image([_, h, w, c]: [usize; 4]) -> usize {
+    h * w * c
+}
+
+/// The stages of a chain, the sizes of their inputs and outputs, and its segments.
+pub(super) struct Chain<E: Float> {
+    pub stages: Vec<Stage<E>>,
+    /// `dims[i]` are the sizes of the input of stage `i`, the last those of the output.
+    pub dims: Vec<[usize; 4]>,
+    segments: Vec<Segment>,
+}
+
+/// The values a backward pass reads: the input of each stage, and the output of the last
+/// when it reads it (empty otherwise).
+pub(super) struct Values<'a, E> {
+    pub inputs: Vec<&'a [E]>,
+    pub output: &'a [E],
+}
+
+impl<'a, E> Values<'a, E> {
+    /// The output of stage `i` (empty for the last when it does not read it).
+    fn output_of(&self, i: usize) -> &'a [E] {
+        self.inputs.get(i + 1).copied().unwrap_or(self.output)
+    }
+}
+
+impl<E: Float> Chain<E> {
+    /// The chain of `stages` on an input of sizes `input`.
+    ///
+    /// # Panics
+    /// When a stage does not accept the output of the one before.
+    pub(super) fn new(stages: Vec<Stage<E>>, input: [usize; 4]) -> Self {
+        let mut dims = vec![input];
+        for stage in &stages {
+            dims.push(stage.output_dims(dims[dims.len() - 1]));
+        }
+        let sizes: Vec<StageSize> = stages
+            .iter()
+            .zip(&dims)
+            .map(|(stage, &d)| StageSize {
+                values: stage.values_per_image(d),
+                params: stage.param_len(),
+            })
+            .collect();
+        Chain {
+            segments: segments::<E>(input[0], &sizes),
+            stages,
+            dims,
+        }
+    }
+
+    /// Slots for the outputs of all stages but the last: a buffer for each when they are
+    /// `kept` for a backward pass, otherwise for those that end a segment (the inputs of the
+    /// next).
+    pub(super) fn output_slots(&self, kept: bool) -> Vec<Option<Buffer<E>>> {
+        let last = self.stages.len() - 1;
+        (0..last)
+            .map(|i| {
+                let ends = self.segments.iter().any(|s| s.stages.end == i + 1);
+                (kept || ends).then(|| Buffer::reused(len(self.dims[i + 1])))
+            })
+            .collect()
+    }
+
+    /// The sizes of the inputs and outputs of the stages of a chunk of `images` images.
+    fn chunk_dims(&self, images: usize) -> Vec<[usize; 4]> {
+        self.dims
+            .iter()
+            .map(|&[_, h, w, c]| [images, h, w, c])
+            .collect()
+    }
+
+    /// Runs the chain on `input`: the output of stage `i` goes to `slots[i]` (of
+    /// [`Self::output_slots`]) when it has a buffer, that of the last stage to `out`.
+    pub(super) fn forward(&self, input: &[E], slots: &mut [Option<Buffer<E>>], out: &mut [E]) {
+        let last = self.stages.len() - 1;
+        let mut out = Some(out);
+        for segment in &self.segments {
+            let (first, plan) = (segment.stages.start, segment.plan);
+            let (before, after) = slots.split_at_mut(first);
+            let input = match first {
+                0 => input,
+                _ => before[first - 1]
+                    .as_deref()
+                    .expect("a segment's input is kept"),
+            };
+            // For each chunk, the part of each stage's output slot (`None`: no slot).
+            let mut parts: Vec<Vec<Option<&mut [E]>>> =
+                (0..plan.chunks()).map(|_| Vec::new()).collect();
+            let mut targets = after.iter_mut().map(|slot| slot.as_deref_mut());
+            for i in segment.stages.clone() {
+                let target = match i == last {
+                    true => out.take(),
+                    false => targets.next().expect("a slot per stage"),
+                };
+                let width = per_image(self.dims[i + 1]);
+                match target {
+                    Some(data) => parts
+                        .iter_mut()
+                        .zip(plan.cut(data, width))
+                        .for_each(|(p, part)| p.push(Some(part))),
+                    None => parts.iter_mut().for_each(|p| p.push(None)),
+                }
+            }
+            let threads = Plan::product_threads(plan.chunks());
+            parts
+                .into_par_iter()
+                .enumerate()
+                .for_each(|(chunk, parts)| {
+                    let images = plan.images_of(chunk).len();
+                    let dims = self.chunk_dims(images);
+                    // The values between stages that no slot keeps live as long as their chunk.
+                    let mut scratch: Vec<Buffer<E>> = (segment.stages.clone())
+                        .zip(&parts)
+                        .filter(|(_, part)| part.is_none())
+                        .map(|(i, _)| Buffer::reused(len(dims[i + 1])))
+                        .collect();
+                    let mut scratch = scratch.iter_mut();
+                    let mut outputs: Vec<&mut [E]> = parts
+                        .into_iter()
+                        .map(|part| {
+                            part.unwrap_or_else(|| scratch.next().expect("a buffer per stage"))
+                        })
+                        .collect();
+                    let chunk_input = plan.part(input, per_image(dims[first]), chunk);
+                    for (j, i) in segment.stages.clone().enumerate() {
+                        let (done, rest) = outputs.split_at_mut(j);
+                        let input = done.last().map_or(chunk_input, |previous| &**previous);
+                        self.stages[i].forward(dims[i], input, rest[0], threads);
+                    }
+                });
+        }
+    }
+
+    /// The offsets of the parameter gradients of each stage of `segment` in a flat buffer,
+    /// and its length.
+    fn param_offsets(&self, segment: &Segment) -> (Vec<usize>, usize) {
+        let mut total = 0;
+        let offsets = self.stages[segment.stages.clone()]
+            .iter()
+            .map(|stage| {
+                total += stage.param_len();
+                total - stage.param_len()
+            })
+            .collect();
+        (offsets, total)
+    }
+
+    /// Adds the gradient of the chain's input to `grad_x` for the gradient `grad_out` of
+    /// its output, and calls `add_params(i, grads)` with the gradients of the parameters of
+    /// each stage `i` that has some (kernel then bias).
+    pub(super) fn backward(
+        &self,
+        values: &Values<'_, E>,
+        grad_out: &[E],
+        grad_x: &mut [E],
+        mut add_params: impl FnMut(usize, &[E]) -> Result<(), CpuError>,
+    ) -> Result<(), CpuError> {
+        // The gradient of the output of the segment at hand, from the last one down.
+        let mut grad: Option<Buffer<E>> = None;
+        for segment in self.segments.iter().rev() {
+            let first = segment.stages.start;
+            let mut grad_input = (first > 0).then(|| Buffer::zeros(len(self.dims[first])));
+            let sums = SegmentBackward {
+                chain: self,
+                segment,
+                values,
+                grad_out: grad.as_deref().unwrap_or(grad_out),
+            }
+            .run(grad_input.as_deref_mut().unwrap_or(&mut *grad_x));
+            let (offsets, _) = self.param_offsets(segment);
+            for (i, offset) in segment.stages.clone().zip(offsets) {
+                let params = self.stages[i].param_len();
+                if params > 0 {
+                    add_params(i, &sums[offset..offset + params])?;
+                }
+            }
+            grad = grad_input;
+        }
+        Ok(())
+    }
+}
+
+/// The backward pass of one segment.
+struct SegmentBackward<'a, E: Float> {
+    chain: &'a Chain<E>,
+    segment: &'a Segment,
+    values: &'a Values<'a, E>,
+    /// The gradient of the segment's output.
+    grad_out: &'a [E],
+}
+
+impl<E: Float> SegmentBackward<'_, E> {
+    /// Adds the gradient of the segment's input to `grad_input` and returns the parameter
+    /// gradients of its stages (flat, at [`Chain::param_offsets`]).
+    fn run(&self, grad_input: &mut [E]) -> Buffer<E> {
+        let plan = self.segment.plan;
+        let (_, params) = self.chain.param_offsets(self.segment);
+        let width = per_image(self.chain.dims[self.segment.stages.start]);
+        let mut grad_input = plan.cut(grad_input, width);
+        let threads = Plan::product_threads(plan.groups());
+        let partials: Vec<Buffer<E>> = grad_input
+            .par_chunks_mut(plan.per_group())
+            .enumerate()
+            .map(|(group, grad_input)| {
+                let mut partial = Buffer::zeros(params);
+                for (i, grad_input) in grad_input.iter_mut().enumerate() {
+                    let chunk = group * plan.per_group() + i;
+                    self.chunk(chunk, grad_input, &mut partial, threads);
+                }
+                partial
+            })
+            .collect();
+        let mut partials = partials.into_iter();
+        let mut sum = partials.next().unwrap_or_else(|| Buffer::zeros(params));
+        for partial in partials {
+            for (s, p) in sum.iter_mut().zip(partial.iter()) {
+                *s += *p;
+            }
+        }
+        sum
+    }
+
+    /// The backward pass of chunk `chunk`: adds to its input gradient `grad_input` and to the
+    /// parameter gradients `params`, with the products on `threads` threads.
+    fn chunk(&self, chunk: usize, grad_input: &mut [E], params: &mut [E], threads: usize) {
+        let (chain, segment, plan) = (self.chain, self.segment, self.segment.plan);
+        let images = plan.images_of(chunk).len();
+        let dims = chain.chunk_dims(images);
+        let (offsets, _) = chain.param_offsets(segment);
+        // The gradient of the output of the stage at hand, from the last one down.
+        let mut grad: Option<Buffer<E>> = None;
+        for (j, i) in segment.stages.clone().enumerate().rev() {
+            let stage = &chain.stages[i];
+            let input = plan.part(self.values.inputs[i], per_image(dims[i]), chunk);
+            let output = self.values.output_of(i);
+            let output = match output.is_empty() {
+                true => output,
+                false => plan.part(output, per_image(dims[i + 1]), chunk),
+            };
+            let grad_out = match &grad {
+                Some(grad) => &grad[..],
+                None => plan.part(self.grad_out, per_image(dims[i + 1]), chunk),
+            };
+            let (kernel, bias) = stage.param_lens();
+            let (kernel_grad, rest) = params[offsets[j]..].split_at_mut(kernel);
+            let mut stage_grad = (i > segment.stages.start).then(|| Buffer::zeros(len(dims[i])));
+            let grads = ConvGrads {
+                input: stage_grad.as_deref_mut().unwrap_or(&mut *grad_input),
+                kernel: kernel_grad,
+                bias: &mut rest[..bias],
+            };
+            stage.backward(dims[i], (input, output), grad_out, grads, threads);
+            grad = stage_grad;
+        }
+    }
+}
