@@ -66,6 +66,18 @@ impl Plan {
         }
     }
 
+    /// The plan of chunks of `images` images in groups of `per_group` chunks (tests choose
+    /// their chunks with it).
+    #[cfg(test)]
+    pub(super) fn of_chunks(batch: usize, images: usize, per_group: usize) -> Self {
+        assert!(images > 0 && per_group > 0);
+        Plan {
+            batch,
+            images,
+            per_group,
+        }
+    }
+
     /// The number of chunks.
     pub(super) fn chunks(&self) -> usize {
         self.batch.div_ceil(self.images)

@@ -67,6 +67,12 @@ impl<E: Float> Chain<E> {
         }
     }
 
+    /// This chain cut into `segments` instead (tests choose their chunks with it).
+    #[cfg(test)]
+    fn with_segments(self, segments: Vec<Segment>) -> Self {
+        Chain { segments, ..self }
+    }
+
     /// Slots for the outputs of all stages but the last: a buffer for each when they are
     /// `kept` for a backward pass, otherwise for those that end a segment (the inputs of the
     /// next).
@@ -270,6 +276,111 @@ impl<E: Float> SegmentBackward<'_, E> {
             };
             stage.backward(dims[i], (input, output), grad_out, grads, threads);
             grad = stage_grad;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::plan::{Plan, Segment};
+    use super::*;
+    use crate::nn::conv::ConvStage;
+    use crate::nn::layers::GlobalPool;
+    use crate::nn::pool::Pooling;
+    use crate::nn::{Activation, ConvSpec, Padding};
+
+    /// Values in `[-1, 1)` from a fixed sequence.
+    fn values(n: usize, seed: usize) -> Vec<f64> {
+        (0..n)
+            .map(|i| ((i * 7919 + seed * 104_729) % 2001) as f64 / 1000.0 - 1.0)
+            .collect()
+    }
+
+    /// A chain of every kind of stage (convolutions with and without relu, strided and with
+    /// a 1x1 kernel, 2x2 max pooling, global max pooling) on batches of 7x6 maps.
+    fn stages(dev: &Cpu) -> Vec<Stage<f64>> {
+        let conv = |[kh, kw, c, n]: [usize; 4], spec, activation, seed| {
+            let kernel = dev.tensor_from_vec(values(kh * kw * c * n, seed), (kh, kw, c, n));
+            let bias = dev.tensor_from_vec(values(n, seed + 1), (n,));
+            Stage::Conv(ConvStage::new(&kernel, &bias, spec, activation))
+        };
+        let strided = ConvSpec {
+            stride: 2,
+            padding: Padding::Same,
+        };
+        vec![
+            conv([1, 1, 3, 4], ConvSpec::SAME, Activation::Linear, 10),
+            conv([3, 3, 4, 5], ConvSpec::SAME, Activation::Relu, 20),
+            Stage::Pool(Pooling::Max2x2),
+            conv([3, 2, 5, 6], strided, Activation::Relu, 30),
+            Stage::Pool(Pooling::Global(GlobalPool::Max)),
+        ]
+    }
+
+    /// Output, input gradient and parameter gradients (by stage) of the chain of [`stages`]
+    /// on a batch of `batch` images, cut into `segments` (`None`: the chain's own).
+    fn run(batch: usize, segments: Option<Vec<Segment>>) -> Vec<Vec<f64>> {
+        let dev = Cpu::default();
+        let mut chain = Chain::new(stages(&dev), [batch, 7, 6, 3]);
+        if let Some(segments) = segments {
+            chain = chain.with_segments(segments);
+        }
+        let input = values(batch * 7 * 6 * 3, 1);
+        let mut out = vec![0.0; len(chain.dims[chain.dims.len() - 1])];
+        // Without keeping the values for a backward pass: the same output.
+        let mut slots = chain.output_slots(false);
+        chain.forward(&input, &mut slots, &mut out);
+        let inference = out.clone();
+        let mut slots = chain.output_slots(true);
+        chain.forward(&input, &mut slots, &mut out);
+        assert_eq!(inference, out);
+        let mut inputs: Vec<&[f64]> = vec![&input];
+        inputs.extend(slots.iter().map(|slot| slot.as_deref().expect("kept")));
+        let values_ = Values {
+            inputs,
+            output: &[],
+        };
+        let mut grad_x = vec![0.0; input.len()];
+        let mut params = vec![Vec::new(); chain.stages.len()];
+        let grad_out = values(out.len(), 2);
+        chain
+            .backward(&values_, &grad_out, &mut grad_x, |i, grads| {
+                params[i] = grads.to_vec();
+                Ok(())
+            })
+            .expect("no tape errors");
+        [vec![out, grad_x], params].concat()
+    }
+
+    /// The chain gives the results of one chunk of the whole batch when cut into chunks of
+    /// one image, into chunks that do not divide the batch, and into several segments.
+    #[test]
+    fn every_cut_gives_the_results_of_the_whole_batch() {
+        let batch = 7;
+        let whole = |stages| Segment {
+            stages,
+            plan: Plan::whole(batch),
+        };
+        let chunks = |stages, images, per_group| Segment {
+            stages,
+            plan: Plan::of_chunks(batch, images, per_group),
+        };
+        let want = run(batch, Some(vec![whole(0..5)]));
+        let cuts = [
+            None,
+            Some(vec![chunks(0..5, 1, 1)]),
+            Some(vec![chunks(0..5, 3, 2)]),
+            Some(vec![chunks(0..2, 2, 3), whole(2..4), chunks(4..5, 4, 1)]),
+            Some(vec![chunks(0..3, 5, 1), chunks(3..5, 1, 7)]),
+        ];
+        for cut in cuts {
+            let what = format!("{cut:?}");
+            for (got, want) in run(batch, cut).iter().zip(&want) {
+                assert_eq!(got.len(), want.len(), "{what}");
+                for (g, w) in got.iter().zip(want) {
+                    assert!((g - w).abs() < 1e-12, "{what}: {g} vs {w}");
+                }
+            }
         }
     }
 }

@@ -106,10 +106,15 @@ const TWO_VECTORS: [[Kernel; 6]; 2] = [
     kernels!(2, true; 1, 2, 3, 4, 5, 6),
 ];
 
-/// Terms from which [`matmul`] copies each panel of `b` out (its rows are read once per
-/// block of rows: a long panel read in place, a row of `b` apart, overflows the cache sets
-/// that its addresses map to).
+/// Terms from which [`matmul`] copies the panels of `b` out (a panel's rows are read once
+/// per block of rows: a long panel read in place, a row of `b` apart, overflows the cache
+/// sets that its addresses map to).
 const PACK_TERMS: usize = 256;
+
+/// Rows of `a` that [`matmul`] takes through all its panels of columns before the next
+/// rows, so that their values stay in the cache (a large gathered matrix would otherwise be
+/// read from memory once per panel).
+const TILE_ROWS: usize = 192;
 
 /// Columns `cols` of `dst = a · b`, or of `dst += a · b` when `accumulate`, where `dst` is
 /// the row-major matrix of `a.rows.len()` rows and `b.cols` columns at `dst`.
@@ -127,50 +132,63 @@ pub(super) unsafe fn matmul(
 ) {
     debug_assert!(a.cols.len() == b.rows && cols.end <= b.cols);
     let (m, n, k) = (a.rows.len(), b.cols, b.rows);
-    let mut packed = (k > PACK_TERMS && n > 16).then(|| Buffer::<f32>::reused(k * 16));
-    // Panels of 16 columns (two vectors), the last of 8 or fewer in one vector.
-    for first_col in cols.clone().step_by(16) {
-        let width = (cols.end - first_col).min(16);
-        let (kernels, vectors): (&[Kernel], usize) = match width {
-            16 => (&TWO_VECTORS[0], 2),
-            9..=15 => (&TWO_VECTORS[1], 2),
-            8 => (&ONE_VECTOR[0], 1),
-            _ => (&ONE_VECTOR[1], 1),
-        };
-        let lanes = (width - 8 * (vectors - 1)) as i32;
-        let mask = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
-        let mask = _mm256_cmpgt_epi32(_mm256_set1_epi32(lanes), mask);
-        let (panel, panel_row) = match &mut packed {
-            Some(packed) => {
-                for (row, packed) in b.data.chunks_exact(n).zip(packed.chunks_exact_mut(16)) {
-                    packed[..width].copy_from_slice(&row[first_col..first_col + width]);
-                }
-                (packed.as_ptr(), 16)
+    // The panels of 16 columns (two vectors; the last of 8 or fewer in one vector), each
+    // with its values: in place, or copied out (16 values per row).
+    let panels: Vec<Range<usize>> = cols
+        .clone()
+        .step_by(16)
+        .map(|first| first..(first + 16).min(cols.end))
+        .collect();
+    let packed = (k > PACK_TERMS && n > 16).then(|| {
+        let mut packed = Buffer::<f32>::reused(panels.len() * k * 16);
+        for (panel, packed) in panels.iter().zip(packed.chunks_exact_mut(k * 16)) {
+            for (row, packed) in b.data.chunks_exact(n).zip(packed.chunks_exact_mut(16)) {
+                packed[..panel.len()].copy_from_slice(&row[panel.clone()]);
             }
-            None => (b.data.as_ptr().add(first_col), n),
-        };
-        // Blocks of nearly equal sizes, as large as the kernels take.
-        let blocks = m.div_ceil(kernels.len());
-        let mut first_row = 0;
-        for block in 0..blocks {
-            let rows = (m - first_row) / (blocks - block);
-            let block = Block {
-                a: a.data.as_ptr(),
-                rows: a.rows.as_ptr().add(first_row),
-                terms: a.cols.as_ptr(),
-                k,
-                b: panel,
-                b_row: panel_row,
-                dst: dst.add(first_row * n + first_col),
-                dst_row: n,
-                mask,
-                accumulate,
+        }
+        packed
+    });
+    let panel_values = |p: usize, panel: &Range<usize>| match &packed {
+        Some(packed) => (packed[p * k * 16..].as_ptr(), 16),
+        None => (b.data.as_ptr().add(panel.start), n),
+    };
+    for first_row in (0..m).step_by(TILE_ROWS) {
+        let tile_rows = (m - first_row).min(TILE_ROWS);
+        for (p, panel) in panels.iter().enumerate() {
+            let width = panel.len();
+            let (kernels, vectors): (&[Kernel], usize) = match width {
+                16 => (&TWO_VECTORS[0], 2),
+                9..=15 => (&TWO_VECTORS[1], 2),
+                8 => (&ONE_VECTOR[0], 1),
+                _ => (&ONE_VECTOR[1], 1),
             };
-            // SAFETY: the block's rows, terms and columns lie inside the matrices, whose
-            // views checked that their elements lie inside their slices; the lanes beyond
-            // the last column are masked.
-            kernels[rows - 1](&block);
-            first_row += rows;
+            let lanes = (width - 8 * (vectors - 1)) as i32;
+            let mask = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
+            let mask = _mm256_cmpgt_epi32(_mm256_set1_epi32(lanes), mask);
+            let (values, row_step) = panel_values(p, panel);
+            // Blocks of nearly equal sizes, as large as the kernels take.
+            let blocks = tile_rows.div_ceil(kernels.len());
+            let mut row = first_row;
+            for block in 0..blocks {
+                let rows = (first_row + tile_rows - row) / (blocks - block);
+                let block = Block {
+                    a: a.data.as_ptr(),
+                    rows: a.rows.as_ptr().add(row),
+                    terms: a.cols.as_ptr(),
+                    k,
+                    b: values,
+                    b_row: row_step,
+                    dst: dst.add(row * n + panel.start),
+                    dst_row: n,
+                    mask,
+                    accumulate,
+                };
+                // SAFETY: the block's rows, terms and columns lie inside the matrices, whose
+                // views checked that their elements lie inside their slices; the lanes
+                // beyond the last column are masked.
+                kernels[rows - 1](&block);
+                row += rows;
+            }
         }
     }
 }

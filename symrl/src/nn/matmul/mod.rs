@@ -384,11 +384,11 @@ mod tests {
         }
     }
 
-    /// Long and wide products: `b`'s panels copied out (many terms), the columns split among
-    /// the threads (many columns).
+    /// Long, wide and tall products: `b`'s panels copied out (many terms), the columns split
+    /// among the threads (many columns), rows in several tiles.
     #[test]
     fn long_and_wide_gathered_products_match_the_naive_loop() {
-        for (m, k, n) in [(7, 300, 40), (13, 3, 100), (5, 270, 70)] {
+        for (m, k, n) in [(7, 300, 40), (13, 3, 100), (5, 270, 70), (200, 300, 24)] {
             let data: Vec<f64> = (0..m * k).map(value).collect();
             let rows: Vec<usize> = (0..m).map(|i| i * k).collect();
             let cols: Vec<usize> = (0..k).collect();
