@@ -1,7 +1,7 @@
 //! Buffers of the CPU kernels, recycled through a process-wide pool.
 //!
 //! A training step needs the same large buffers again and again: activations saved for the
-//! backward pass, the gradients between two layers, tiles of patches. Fresh memory of that
+//! backward pass, the gradients between two layers, padded inputs. Fresh memory of that
 //! size comes from the operating system a page at a time, each page zeroed on its first
 //! touch (a page fault every 4 KiB), and the allocator hands it back once the step frees it:
 //! at large batches that costs more than the arithmetic. A [`Buffer`] takes its memory from a

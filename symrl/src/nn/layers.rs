@@ -232,10 +232,11 @@ where
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum GlobalPool {
-    /// The largest value ([`global_max_pool`]), as the reference's `reduce_max`.
+    /// The largest value ([`global_max_pool`](super::global_max_pool)), as the reference's
+    /// `reduce_max`.
     #[default]
     Max,
-    /// The mean ([`global_mean_pool`]).
+    /// The mean ([`global_mean_pool`](super::global_mean_pool)).
     Mean,
 }
 

@@ -2,7 +2,8 @@
 //!
 //! dfdx 0.13 keeps its convolutions and pooling behind its `nightly` feature, which no longer
 //! builds; this module provides them as custom ops that record their own backward pass on the
-//! dfdx tape, with im2col + GEMM CPU kernels, and the layers and networks built from them.
+//! dfdx tape, with CPU kernels (products that read the patches of a convolution in place),
+//! and the layers and networks built from them.
 //!
 //! - Maps are **NHWC** tensors, `[batch, rows, cols, channels]` ([`MapShape`], all sizes
 //!   chosen at run time), laid out like [`crate::grid::Grid`]: observations need no transpose.
@@ -89,6 +90,8 @@ mod policy;
 mod pool;
 mod simd;
 mod tape;
+#[cfg(test)]
+mod test_values;
 
 pub use checkpoint::{load_checked, param_infos, CheckpointError, ParamInfo};
 pub use collection::Layers;

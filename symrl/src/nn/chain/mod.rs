@@ -79,8 +79,8 @@ impl<E: Float> Stage<E> {
         matches!(self, Stage::Conv(conv) if conv.reads_output())
     }
 
-    /// Writes the output for `input` (sizes `dims`) into `out`, with GEMMs on `threads`
-    /// threads.
+    /// Writes the output for `input` (sizes `dims`) into `out`, with the products on
+    /// `threads` threads.
     fn forward(&self, dims: [usize; 4], input: &[E], out: &mut [E], threads: usize) {
         match self {
             Stage::Conv(conv) => conv.forward(&conv.geometry(dims), input, out, threads),
@@ -89,8 +89,9 @@ impl<E: Float> Stage<E> {
     }
 
     /// Adds the gradients of the input `values.0` (sizes `dims`) and of the parameters to
-    /// `grads`, for the gradient `grad_out` of the output `values.1` (read when
-    /// [`Self::reads_output`]), with GEMMs on `threads` threads.
+    /// `grads` (a pooling has none: only `grads.input`), for the gradient `grad_out` of the
+    /// output `values.1` (read when [`Self::reads_output`]), with the products on `threads`
+    /// threads.
     fn backward(
         &self,
         dims: [usize; 4],

@@ -46,8 +46,9 @@ impl<E: Float> Chain<E> {
     /// The chain of `stages` on an input of sizes `input`.
     ///
     /// # Panics
-    /// When a stage does not accept the output of the one before.
+    /// When there are no stages, or a stage does not accept the output of the one before.
     pub(super) fn new(stages: Vec<Stage<E>>, input: [usize; 4]) -> Self {
+        assert!(!stages.is_empty(), "a chain needs a stage");
         let mut dims = vec![input];
         for stage in &stages {
             dims.push(stage.output_dims(dims[dims.len() - 1]));
@@ -287,14 +288,8 @@ mod tests {
     use crate::nn::conv::ConvStage;
     use crate::nn::layers::GlobalPool;
     use crate::nn::pool::Pooling;
+    use crate::nn::test_values::values;
     use crate::nn::{Activation, ConvSpec, Padding};
-
-    /// Values in `[-1, 1)` from a fixed sequence.
-    fn values(n: usize, seed: usize) -> Vec<f64> {
-        (0..n)
-            .map(|i| ((i * 7919 + seed * 104_729) % 2001) as f64 / 1000.0 - 1.0)
-            .collect()
-    }
 
     /// A chain of every kind of stage (convolutions with and without relu, strided and with
     /// a 1x1 kernel, 2x2 max pooling, global max pooling) on batches of 7x6 maps.

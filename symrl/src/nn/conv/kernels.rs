@@ -195,14 +195,8 @@ pub(crate) fn backward<E: Float>(
 mod tests {
     use super::super::geometry::flip;
     use super::*;
+    use crate::nn::test_values::values;
     use crate::nn::{ConvSpec, Padding};
-
-    /// Values in `[-1, 1)` from a fixed sequence.
-    fn values(n: usize, seed: usize) -> Vec<f64> {
-        (0..n)
-            .map(|i| ((i * 7919 + seed * 104_729) % 2001) as f64 / 1000.0 - 1.0)
-            .collect()
-    }
 
     /// The reference loops: output, and gradients of input, kernel and bias for `grad_out`
     /// (of the output before the activation).

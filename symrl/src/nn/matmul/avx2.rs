@@ -5,7 +5,8 @@
 //! accumulators, wait on their additions, and they need the patches copied out (im2col).
 //! This kernel vectorises along the rows of `b` and `dst` (their columns, 8 floats at a
 //! time), keeps a block of up to 12 vectors of `dst` in registers, and broadcasts the values
-//! of the left operand from wherever its offset tables put them: nothing is copied or packed.
+//! of the left operand from wherever its offset tables put them: the left operand is never
+//! copied (`b` only for long products, see [`PACK_TERMS`]).
 
 use super::{Gathered, MatRef};
 use crate::nn::buffer::Buffer;

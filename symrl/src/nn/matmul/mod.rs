@@ -1,8 +1,8 @@
-//! Matrix products on the CPU, behind bounds-checked matrix views: [`matmul`] of dense
-//! matrices through the `gemm` crate (the kernels dfdx's own `matmul` uses), and
-//! [`gathered_matmul`], whose left operand is gathered from a slice through tables of
-//! offsets (the patches of a convolution, read in place): for f32 where the CPU has AVX2
-//! and FMA by [`avx2`]'s kernel, otherwise a tile at a time copied out for [`matmul`].
+//! Matrix products on the CPU behind bounds-checked matrix views: [`gathered_matmul`],
+//! whose left operand is gathered from a slice through tables of offsets (the patches of a
+//! convolution, read in place), for f32 where the CPU has AVX2 and FMA by [`avx2`]'s kernel,
+//! otherwise a tile at a time copied out for [`matmul`], the dense product of the `gemm`
+//! crate (the kernels dfdx's own `matmul` uses).
 
 #[cfg(target_arch = "x86_64")]
 mod avx2;
@@ -11,6 +11,18 @@ use super::buffer::Buffer;
 use super::Float;
 use gemm::Parallelism;
 use rayon::prelude::*;
+
+/// Checks that a slice of `len` values holds a `rows x cols` matrix.
+///
+/// # Panics
+/// When it does not.
+fn check_len(len: usize, rows: usize, cols: usize) {
+    assert!(
+        len >= rows * cols,
+        "a {rows}x{cols} matrix needs {} values, the slice has {len}",
+        rows * cols
+    );
+}
 
 /// A read-only row-major `rows x cols` matrix stored at the start of a slice.
 #[derive(Clone, Copy, Debug)]
@@ -23,12 +35,7 @@ pub(crate) struct MatRef<'a, E> {
 impl<'a, E> MatRef<'a, E> {
     /// The row-major `rows x cols` matrix stored at the start of `data`.
     pub(crate) fn row_major(data: &'a [E], rows: usize, cols: usize) -> Self {
-        assert!(
-            data.len() >= rows * cols,
-            "a {rows}x{cols} matrix needs {} values, the slice has {}",
-            rows * cols,
-            data.len()
-        );
+        check_len(data.len(), rows, cols);
         MatRef { data, rows, cols }
     }
 
@@ -68,12 +75,7 @@ pub(crate) struct MatMut<'a, E> {
 impl<'a, E> MatMut<'a, E> {
     /// The row-major `rows x cols` matrix stored at the start of `data`.
     pub(crate) fn row_major(data: &'a mut [E], rows: usize, cols: usize) -> Self {
-        assert!(
-            data.len() >= rows * cols,
-            "a {rows}x{cols} matrix needs {} values, the slice has {}",
-            rows * cols,
-            data.len()
-        );
+        check_len(data.len(), rows, cols);
         MatMut { data, rows, cols }
     }
 }
@@ -295,6 +297,7 @@ pub(crate) fn gathered_matmul<E: Float>(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::nn::test_values::values;
 
     /// `a · b` for row-major `a` (`m x k`) and `b` (`k x n`).
     fn naive(a: &[f64], b: &[f64], m: usize, k: usize, n: usize) -> Vec<f64> {
@@ -305,11 +308,6 @@ mod tests {
             }
         }
         c
-    }
-
-    /// Values in `[-1, 1)` from a fixed sequence.
-    fn value(i: usize) -> f64 {
-        ((i * 7919) % 2001) as f64 / 1000.0 - 1.0
     }
 
     /// `dst (+)= a · b` for `a` gathered from `data`, in `E`, on `threads` threads, from a
@@ -348,11 +346,11 @@ mod tests {
                 for k in [0, 1, 7, 40] {
                     // `a` is the transpose of a `k x m` row-major matrix, with padding.
                     let stride = m + 3;
-                    let data: Vec<f64> = (0..k * stride).map(value).collect();
+                    let data = values(k * stride, 1);
                     let rows: Vec<usize> = (0..m).collect();
                     let cols: Vec<usize> = (0..k).map(|l| l * stride).collect();
                     let a: Vec<f64> = (0..m * k).map(|i| data[(i % k) * stride + i / k]).collect();
-                    let b: Vec<f64> = (0..k * n).map(|i| value(i + 5)).collect();
+                    let b = values(k * n, 2);
                     let want = naive(&a, &b, m, k, n);
                     for accumulate in [false, true] {
                         let offset = if accumulate { 1.0 } else { 0.0 };
@@ -372,7 +370,7 @@ mod tests {
                         assert_eq!(f64s, gathered::<f64>(&data, tables, &b, accumulate, 2));
                     }
                     // The transpose: `k x m` gathered by swapped tables.
-                    let b: Vec<f64> = (0..m * n).map(|i| value(i + 9)).collect();
+                    let b = values(m * n, 3);
                     let a_t: Vec<f64> = (0..k * m).map(|i| data[i / m * stride + i % m]).collect();
                     let want = naive(&a_t, &b, k, m, n);
                     let got = gathered::<f64>(&data, (&cols, &rows), &b, false, 1);
@@ -389,10 +387,10 @@ mod tests {
     #[test]
     fn long_and_wide_gathered_products_match_the_naive_loop() {
         for (m, k, n) in [(7, 300, 40), (13, 3, 100), (5, 270, 70), (200, 300, 24)] {
-            let data: Vec<f64> = (0..m * k).map(value).collect();
+            let data = values(m * k, 4);
             let rows: Vec<usize> = (0..m).map(|i| i * k).collect();
             let cols: Vec<usize> = (0..k).collect();
-            let b: Vec<f64> = (0..k * n).map(|i| value(i + 3)).collect();
+            let b = values(k * n, 5);
             let want = naive(&data, &b, m, k, n);
             let tables = (&rows[..], &cols[..]);
             let one = gathered::<f32>(&data, tables, &b, false, 1);
