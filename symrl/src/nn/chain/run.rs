@@ -157,6 +157,17 @@ impl<E: Float> Chain<E> {
         }
     }
 
+    /// A buffer for the gradient of the input of stage `i` for `images` images, and whether
+    /// it is fresh: the stages that write every value of their input gradient (convolutions)
+    /// get it as it comes, the others zeros to add to.
+    fn input_grad(&self, i: usize, images: usize) -> (Buffer<E>, bool) {
+        let [_, h, w, c] = self.dims[i];
+        match self.stages[i] {
+            Stage::Conv(_) => (Buffer::reused(images * h * w * c), true),
+            Stage::Pool(_) => (Buffer::zeros(images * h * w * c), false),
+        }
+    }
+
     /// The offsets of the parameter gradients of each stage of `segment` in a flat buffer,
     /// and its length.
     fn param_offsets(&self, segment: &Segment) -> (Vec<usize>, usize) {
@@ -185,14 +196,20 @@ impl<E: Float> Chain<E> {
         let mut grad: Option<Buffer<E>> = None;
         for segment in self.segments.iter().rev() {
             let first = segment.stages.start;
-            let mut grad_input = (first > 0).then(|| Buffer::zeros(len(self.dims[first])));
+            let (mut grad_input, fresh) = match first {
+                0 => (None, false),
+                _ => {
+                    let (buffer, fresh) = self.input_grad(first, self.dims[0][0]);
+                    (Some(buffer), fresh)
+                }
+            };
             let sums = SegmentBackward {
                 chain: self,
                 segment,
                 values,
                 grad_out: grad.as_deref().unwrap_or(grad_out),
             }
-            .run(grad_input.as_deref_mut().unwrap_or(&mut *grad_x));
+            .run(grad_input.as_deref_mut().unwrap_or(&mut *grad_x), fresh);
             let (offsets, _) = self.param_offsets(segment);
             for (i, offset) in segment.stages.clone().zip(offsets) {
                 let params = self.stages[i].param_len();
@@ -216,9 +233,9 @@ struct SegmentBackward<'a, E: Float> {
 }
 
 impl<E: Float> SegmentBackward<'_, E> {
-    /// Adds the gradient of the segment's input to `grad_input` and returns the parameter
-    /// gradients of its stages (flat, at [`Chain::param_offsets`]).
-    fn run(&self, grad_input: &mut [E]) -> Buffer<E> {
+    /// Adds the gradient of the segment's input to `grad_input` (writes it, when `fresh`)
+    /// and returns the parameter gradients of its stages (flat, at [`Chain::param_offsets`]).
+    fn run(&self, grad_input: &mut [E], fresh: bool) -> Buffer<E> {
         let plan = self.segment.plan;
         let (_, params) = self.chain.param_offsets(self.segment);
         let width = per_image(self.chain.dims[self.segment.stages.start]);
@@ -231,7 +248,7 @@ impl<E: Float> SegmentBackward<'_, E> {
                 let mut partial = Buffer::zeros(params);
                 for (i, grad_input) in grad_input.iter_mut().enumerate() {
                     let chunk = group * plan.per_group() + i;
-                    self.chunk(chunk, grad_input, &mut partial, threads);
+                    self.chunk(chunk, (grad_input, fresh), &mut partial, threads);
                 }
                 partial
             })
@@ -246,9 +263,16 @@ impl<E: Float> SegmentBackward<'_, E> {
         sum
     }
 
-    /// The backward pass of chunk `chunk`: adds to its input gradient `grad_input` and to the
-    /// parameter gradients `params`, with the products on `threads` threads.
-    fn chunk(&self, chunk: usize, grad_input: &mut [E], params: &mut [E], threads: usize) {
+    /// The backward pass of chunk `chunk`: adds to its input gradient `grad_input` (writes
+    /// it, when fresh) and to the parameter gradients `params`, with the products on
+    /// `threads` threads.
+    fn chunk(
+        &self,
+        chunk: usize,
+        (grad_input, fresh): (&mut [E], bool),
+        params: &mut [E],
+        threads: usize,
+    ) {
         let (chain, segment, plan) = (self.chain, self.segment, self.segment.plan);
         let images = plan.images_of(chunk).len();
         let dims = chain.chunk_dims(images);
@@ -269,9 +293,16 @@ impl<E: Float> SegmentBackward<'_, E> {
             };
             let (kernel, bias) = stage.param_lens();
             let (kernel_grad, rest) = params[offsets[j]..].split_at_mut(kernel);
-            let mut stage_grad = (i > segment.stages.start).then(|| Buffer::zeros(len(dims[i])));
+            let (mut stage_grad, fresh_input) = match i > segment.stages.start {
+                true => {
+                    let (buffer, fresh) = chain.input_grad(i, images);
+                    (Some(buffer), fresh)
+                }
+                false => (None, fresh),
+            };
             let grads = ConvGrads {
                 input: stage_grad.as_deref_mut().unwrap_or(&mut *grad_input),
+                fresh_input,
                 kernel: kernel_grad,
                 bias: &mut rest[..bias],
             };

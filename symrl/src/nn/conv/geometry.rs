@@ -161,17 +161,9 @@ impl ConvGeometry {
 
     /// Writes the padded batch of `input` into `padded` (see [`Self::padded`]).
     pub(super) fn pad<E: Float>(&self, input: &[E], padded: &mut [E]) {
-        let (layout, c) = (self.padded(), self.in_channels);
-        let input_rows = input.chunks_exact(self.in_cols * c);
-        padded.fill(E::zero());
-        for (i, input_row) in input_rows.enumerate() {
-            let (image, y) = (i / self.in_rows, i % self.in_rows + self.pad_top);
-            if y < layout.rows {
-                let cols = (layout.cols - self.pad_left).min(self.in_cols);
-                let at = layout.offset(image, y, self.pad_left);
-                padded[at..at + cols * c].copy_from_slice(&input_row[..cols * c]);
-            }
-        }
+        let cells = [self.in_rows, self.in_cols];
+        let corner = [self.pad_top, self.pad_left];
+        place(input, cells, (padded, self.padded()), corner, 1);
     }
 
     /// The layout of the dilated gradient of the output (see [`Self::dilate`]).
@@ -188,22 +180,15 @@ impl ConvGeometry {
     /// between: the input gradient is the correlation of that map with the flipped kernel
     /// (see [`flip`]).
     pub(super) fn dilate<E: Float>(&self, grad_out: &[E], dilated: &mut [E]) {
-        let (layout, n) = (self.dilated(), self.out_channels);
-        let (top, left) = (self.kernel_rows - 1, self.kernel_cols - 1);
-        dilated.fill(E::zero());
-        let rows = grad_out.chunks_exact(self.out_cols * n);
-        for (i, row) in rows.enumerate() {
-            let (image, y) = (i / self.out_rows, i % self.out_rows * self.stride + top);
-            let at = layout.offset(image, y, left);
-            if self.stride == 1 {
-                dilated[at..at + row.len()].copy_from_slice(row);
-            } else {
-                let cells = dilated[at..].chunks_mut(self.stride * n);
-                for (cell, grad) in cells.zip(row.chunks_exact(n)) {
-                    cell[..n].copy_from_slice(grad);
-                }
-            }
-        }
+        let cells = [self.out_rows, self.out_cols];
+        let corner = [self.kernel_rows - 1, self.kernel_cols - 1];
+        place(
+            grad_out,
+            cells,
+            (dilated, self.dilated()),
+            corner,
+            self.stride,
+        );
     }
 
     /// The offsets, in the padded input, of the top left corner of the patch of each output
@@ -254,6 +239,51 @@ impl Layout {
     pub(super) fn taps(&self, rows: usize, cols: usize) -> Vec<usize> {
         let row = |y| (0..cols * self.channels).map(move |i| y * self.cols * self.channels + i);
         (0..rows).flat_map(row).collect()
+    }
+}
+
+/// Writes the maps `src` (`cells` rows and columns, `layout.channels` values per cell) into
+/// `dst` (maps of `layout`), cell `(y, x)` of an image at `corner + stride * (y, x)` of the
+/// same image, zeros everywhere else; cells that fall outside `dst` are left out.
+fn place<E: Float>(
+    src: &[E],
+    [rows, cols]: [usize; 2],
+    (dst, layout): (&mut [E], Layout),
+    [top, left]: [usize; 2],
+    stride: usize,
+) {
+    let c = layout.channels;
+    if layout.cols * c == 0 || cols * c == 0 {
+        dst.fill(E::zero());
+        return;
+    }
+    // The source columns that fall inside `dst`.
+    let inside = (0..cols)
+        .take_while(|&x| left + x * stride < layout.cols)
+        .count();
+    for (i, dst_row) in dst.chunks_exact_mut(layout.cols * c).enumerate() {
+        let (image, y) = (i / layout.rows, i % layout.rows);
+        let source = y
+            .checked_sub(top)
+            .filter(|d| d % stride == 0 && d / stride < rows);
+        let Some(d) = source else {
+            dst_row.fill(E::zero());
+            continue;
+        };
+        let src_row = &src[(image * rows + d / stride) * cols * c..][..inside * c];
+        if stride == 1 {
+            let (before, rest) = dst_row.split_at_mut(left * c);
+            let (cells, after) = rest.split_at_mut(inside * c);
+            before.fill(E::zero());
+            cells.copy_from_slice(src_row);
+            after.fill(E::zero());
+        } else {
+            dst_row.fill(E::zero());
+            let cells = dst_row[left * c..].chunks_mut(stride * c);
+            for (cell, value) in cells.zip(src_row.chunks_exact(c)) {
+                cell[..c].copy_from_slice(value);
+            }
+        }
     }
 }
 

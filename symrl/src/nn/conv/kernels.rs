@@ -32,6 +32,8 @@ pub(crate) struct ConvData<'a, E> {
 pub(crate) struct ConvGrads<'a, E> {
     /// Of the input batch.
     pub input: &'a mut [E],
+    /// Whether `input` holds no gradient yet: its values are overwritten, not added to.
+    pub fresh_input: bool,
     /// Of the kernel.
     pub kernel: &'a mut [E],
     /// Of the bias.
@@ -184,7 +186,7 @@ pub(crate) fn backward<E: Float>(
     let c = g.in_channels;
     gathered_matmul(
         MatMut::row_major(grads.input, g.batch * g.in_rows * g.in_cols, c),
-        true,
+        !grads.fresh_input,
         Gathered::new(dilated, &corners, &taps),
         MatRef::row_major(flipped, taps.len(), c),
         threads,
@@ -246,11 +248,14 @@ mod tests {
             ConvGeometry::new([2, 6, 5, 3], [2, 2, 3, 17], spec(1, Padding::Same)),
             ConvGeometry::new([1, 8, 9, 5], [3, 3, 5, 2], spec(3, Padding::Same)),
             ConvGeometry::new([2, 4, 6, 1], [4, 3, 1, 3], spec(1, Padding::Valid)),
+            // A last input row that the kernel never reads.
+            ConvGeometry::new([2, 6, 7, 2], [3, 3, 2, 3], spec(2, Padding::Valid)),
         ]
     }
 
-    /// Output and gradients `[out, input, kernel, bias]` through the kernels, in `E`.
-    fn run<E: Float>(g: &ConvGeometry, relu: bool, threads: usize) -> [Vec<f64>; 4] {
+    /// Output and gradients `[out, input, kernel, bias]` through the kernels, in `E`, the
+    /// gradients added to halves (the input gradient written over NaNs when `fresh`).
+    fn run<E: Float>(g: &ConvGeometry, relu: bool, threads: usize, fresh: bool) -> [Vec<f64>; 4] {
         let dims = [g.kernel_rows, g.kernel_cols, g.in_channels, g.out_channels];
         let cast = |v: Vec<f64>| {
             v.into_iter()
@@ -276,12 +281,13 @@ mod tests {
         let grad_out = cast(values(out.len(), 4));
         let half = E::from_f64(0.5).unwrap();
         let (mut gi, mut gk, mut gb) = (
-            vec![half; x.len()],
+            vec![if fresh { E::nan() } else { half }; x.len()],
             vec![half; k.len()],
             vec![half; b.len()],
         );
         let grads = ConvGrads {
             input: &mut gi,
+            fresh_input: fresh,
             kernel: &mut gk,
             bias: &mut gb,
         };
@@ -322,16 +328,20 @@ mod tests {
                 let [_, gi, gk, gb] = naive(g, &x, &k, &grad_out);
                 let out: Vec<f64> = out.iter().zip(&relu_mask).map(|(o, m)| o * m).collect();
                 let want = [out, gi, gk, gb].map(|v| v.iter().map(|x| x + 0.0).collect::<Vec<_>>());
-                for threads in [1, 2] {
+                for (threads, fresh) in [(1, false), (2, true)] {
                     for (tolerance, got) in [
-                        (1e-12, run::<f64>(g, relu, threads)),
-                        (1e-4, run::<f32>(g, relu, threads)),
+                        (1e-12, run::<f64>(g, relu, threads, fresh)),
+                        (1e-4, run::<f32>(g, relu, threads, fresh)),
                     ] {
                         for (what, (got, want)) in ["output", "input", "kernel", "bias"]
                             .iter()
                             .zip(got.iter().zip(&want))
                         {
-                            let offset = if *what == "output" { 0.0 } else { 0.5 };
+                            let offset = match *what {
+                                "output" => 0.0,
+                                "input" if fresh => 0.0,
+                                _ => 0.5,
+                            };
                             for (i, (a, w)) in got.iter().zip(want).enumerate() {
                                 assert!(
                                     (a - w - offset).abs() < tolerance * w.abs().max(1.0),
@@ -349,8 +359,13 @@ mod tests {
     #[test]
     fn results_do_not_depend_on_the_threads() {
         for g in &geometries() {
-            assert_eq!(run::<f32>(g, true, 1), run::<f32>(g, true, 2), "{g:?}");
-            assert_eq!(run::<f64>(g, true, 1), run::<f64>(g, true, 3), "{g:?}");
+            let f32s = run::<f32>(g, true, 1, false);
+            assert_eq!(f32s, run::<f32>(g, true, 2, false), "{g:?}");
+            assert_eq!(
+                run::<f64>(g, true, 1, false),
+                run::<f64>(g, true, 3, false),
+                "{g:?}"
+            );
         }
     }
 }
