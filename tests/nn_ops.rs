@@ -210,8 +210,8 @@ fn conv_gradients_match_finite_differences() {
     }
 }
 
-/// Shapes that make several parallel tasks (batches of whole images), several tiles of
-/// patches per image, or one task whose GEMMs use every thread; on one and two threads.
+/// Shapes that cut the batch into several chunks (of one image each for the larger maps), or
+/// leave it one chunk whose products use every thread; on one and two threads.
 #[test]
 fn conv_on_large_shapes_matches_the_reference_loops_on_any_thread_count() {
     let dev = Cpu::default();
@@ -242,6 +242,69 @@ fn conv_on_large_shapes_matches_the_reference_loops_on_any_thread_count() {
                 .zip(grads.iter().zip(&want))
             {
                 assert_close(&format!("{what} {name}"), got, want, 1e-11);
+            }
+        }
+    }
+}
+
+/// The output and gradients `(input, kernel, bias)` of `sum(conv(x) * weights)` in f32.
+fn conv_f32(case: &ConvCase, x: &[f64], k: &[f64], b: &[f64], w: &[f64]) -> [Vec<f64>; 4] {
+    let dev = Cpu::default();
+    let f32s = |v: &[f64]| v.iter().map(|&x| x as f32).collect::<Vec<f32>>();
+    let input = dev.tensor_from_vec(f32s(x), (case.batch, case.rows, case.cols, case.cin));
+    let (kr, kc) = case.kernel;
+    let kernel = dev.tensor_from_vec(f32s(k), (kr, kc, case.cin, case.cout));
+    let bias = dev.tensor_from_vec(f32s(b), (case.cout,));
+    let out = conv2d(
+        input.leaky_trace(),
+        &kernel,
+        &bias,
+        spec(case),
+        activation(case),
+    );
+    let values = out.as_vec();
+    let weights = dev.tensor_from_vec(f32s(w), *out.shape());
+    let grads = (out * weights).sum().backward();
+    [
+        values,
+        grads.get(&input).as_vec(),
+        grads.get(&kernel).as_vec(),
+        grads.get(&bias).as_vec(),
+    ]
+    .map(|v| v.iter().map(|&x| f64::from(x)).collect())
+}
+
+/// The f32 kernels (AVX2 and FMA where the CPU has them) against the reference loops in f64,
+/// on batches cut into chunks that do not divide them, into chunks of one image, and of one
+/// image in all; on one and two threads.
+#[test]
+fn f32_convolutions_match_the_reference_loops_on_chunked_batches() {
+    let cases = with_and_without_relu(vec![
+        case(7, (6, 5), (3, 8), (3, 3), 1, true),
+        case(5, (40, 36), (4, 8), (3, 3), 1, true),
+        case(9, (7, 6), (5, 16), (3, 2), 2, false),
+        case(1, (9, 9), (6, 8), (1, 1), 1, true),
+    ]);
+    for threads in [1, 2] {
+        for (i, c) in cases.iter().enumerate() {
+            let seed = 2000 + 10 * i as u64;
+            let x = random_values(c.input_len(), seed);
+            let k = random_values(c.kernel_len(), seed + 1);
+            let b = random_values(c.cout, seed + 2);
+            let w = random_values(c.output_len(), seed + 3);
+            let got = with_threads(threads, || conv_f32(c, &x, &k, &b, &w));
+            let [gx, gk, gb] = c.naive_backward(&x, &k, &b, &w);
+            let want = [c.naive_forward(&x, &k, &b), gx, gk, gb];
+            for (name, (got, want)) in ["output", "input", "kernel", "bias"]
+                .iter()
+                .zip(got.iter().zip(&want))
+            {
+                assert_close(
+                    &format!("{c:?} on {threads} threads: {name}"),
+                    got,
+                    want,
+                    1e-4,
+                );
             }
         }
     }
