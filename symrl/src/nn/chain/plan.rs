@@ -28,15 +28,15 @@ const MAX_GROUPS: usize = 16;
 pub(super) const LARGE_PARAMS: usize = 256 << 10;
 
 /// How a segment of a chain cuts its batch: chunks of whole images, and groups of
-/// consecutive chunks.
+/// consecutive chunks (as many in each as can be, give or take one).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub(super) struct Plan {
     /// Images of the batch.
     batch: usize,
     /// Images per chunk (the last may have fewer), at least 1.
     images: usize,
-    /// Chunks per group (the last may have fewer), at least 1.
-    per_group: usize,
+    /// Groups of chunks (at most the chunks; 0 for no chunks).
+    groups: usize,
 }
 
 impl Plan {
@@ -49,11 +49,10 @@ impl Plan {
             .max(1);
         let chunks = batch.div_ceil(images);
         let fit = (PARTIAL_BYTES / (params * size).max(1)).max(2);
-        let groups = chunks.min(fit).clamp(1, MAX_GROUPS);
         Plan {
             batch,
             images,
-            per_group: chunks.div_ceil(groups).max(1),
+            groups: chunks.min(fit).min(MAX_GROUPS),
         }
     }
 
@@ -62,20 +61,21 @@ impl Plan {
         Plan {
             batch,
             images: batch.max(1),
-            per_group: 1,
+            groups: batch.min(1),
         }
     }
 
-    /// The plan of chunks of `images` images in groups of `per_group` chunks (tests choose
-    /// their chunks with it).
+    /// The plan of chunks of `images` images in `groups` groups (tests choose their chunks
+    /// with it).
     #[cfg(test)]
-    pub(super) fn of_chunks(batch: usize, images: usize, per_group: usize) -> Self {
-        assert!(images > 0 && per_group > 0);
-        Plan {
+    pub(super) fn of_chunks(batch: usize, images: usize, groups: usize) -> Self {
+        let plan = Plan {
             batch,
             images,
-            per_group,
-        }
+            groups,
+        };
+        assert!(images > 0 && groups <= plan.chunks() && (groups > 0) == (batch > 0));
+        plan
     }
 
     /// The number of chunks.
@@ -85,12 +85,13 @@ impl Plan {
 
     /// The number of groups.
     pub(super) fn groups(&self) -> usize {
-        self.chunks().div_ceil(self.per_group)
+        self.groups
     }
 
-    /// Chunks per group.
-    pub(super) fn per_group(&self) -> usize {
-        self.per_group
+    /// The chunks of group `group`.
+    pub(super) fn chunks_of(&self, group: usize) -> Range<usize> {
+        let share = |g: usize| g * self.chunks() / self.groups.max(1);
+        share(group)..share(group + 1)
     }
 
     /// The images of chunk `chunk`.
@@ -184,7 +185,12 @@ mod tests {
         let plan = Plan::chunked::<f32>(1000, 250, 100);
         assert_eq!((plan.images, plan.chunks(), plan.groups()), (131, 8, 8));
         let plan = Plan::chunked::<f32>(10_000, 250, 100);
-        assert_eq!((plan.images, plan.chunks(), plan.per_group), (131, 77, 5));
+        assert_eq!((plan.images, plan.chunks(), plan.groups()), (131, 77, 16));
+        // Groups of 4 or 5 chunks, in order.
+        let sizes: Vec<usize> = (0..16).map(|g| plan.chunks_of(g).len()).collect();
+        assert_eq!(sizes.iter().sum::<usize>(), 77);
+        assert!(sizes.iter().all(|&n| n == 4 || n == 5));
+        assert_eq!((plan.chunks_of(0).start, plan.chunks_of(15).end), (0, 77));
         // Small batches: four chunks; one image: one chunk of one group.
         assert_eq!(Plan::chunked::<f32>(10, 1, 1).images, 3);
         assert_eq!(Plan::chunked::<f32>(1, 1, 1).chunks(), 1);

@@ -9,6 +9,7 @@ use crate::nn::conv::ConvGrads;
 use crate::nn::Float;
 use dfdx::prelude::*;
 use rayon::prelude::*;
+use std::ops::Range;
 
 /// The number of values of a batch of sizes `dims`.
 pub(super) fn len([b, h, w, c]: [usize; 4]) -> usize {
@@ -239,15 +240,20 @@ impl<E: Float> SegmentBackward<'_, E> {
         let plan = self.segment.plan;
         let (_, params) = self.chain.param_offsets(self.segment);
         let width = per_image(self.chain.dims[self.segment.stages.start]);
-        let mut grad_input = plan.cut(grad_input, width);
+        let mut grad_input = plan.cut(grad_input, width).into_iter();
+        let groups: Vec<(Range<usize>, Vec<&mut [E]>)> = (0..plan.groups())
+            .map(|group| {
+                let chunks = plan.chunks_of(group);
+                let grads = grad_input.by_ref().take(chunks.len()).collect();
+                (chunks, grads)
+            })
+            .collect();
         let threads = Plan::product_threads(plan.groups());
-        let partials: Vec<Buffer<E>> = grad_input
-            .par_chunks_mut(plan.per_group())
-            .enumerate()
-            .map(|(group, grad_input)| {
+        let partials: Vec<Buffer<E>> = groups
+            .into_par_iter()
+            .map(|(chunks, grad_input)| {
                 let mut partial = Buffer::zeros(params);
-                for (i, grad_input) in grad_input.iter_mut().enumerate() {
-                    let chunk = group * plan.per_group() + i;
+                for (chunk, grad_input) in chunks.zip(grad_input) {
                     self.chunk(chunk, (grad_input, fresh), &mut partial, threads);
                 }
                 partial
@@ -387,9 +393,9 @@ mod tests {
             stages,
             plan: Plan::whole(batch),
         };
-        let chunks = |stages, images, per_group| Segment {
+        let chunks = |stages, images, groups| Segment {
             stages,
-            plan: Plan::of_chunks(batch, images, per_group),
+            plan: Plan::of_chunks(batch, images, groups),
         };
         let want = run(batch, Some(vec![whole(0..5)]));
         let cuts = [
