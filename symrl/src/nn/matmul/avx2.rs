@@ -117,6 +117,11 @@ const PACK_TERMS: usize = 256;
 /// read from memory once per panel).
 const TILE_ROWS: usize = 192;
 
+/// Terms that [`matmul`] sums over all its rows before the next terms (in long products:
+/// the kernel gradient's sums over every pixel of a batch), so that the part of a panel of
+/// `b` that they read (32 KiB) stays in the L1 cache across the blocks of rows.
+const TILE_TERMS: usize = 512;
+
 /// Columns `cols` of `dst = a · b`, or of `dst += a · b` when `accumulate`, where `dst` is
 /// the row-major matrix of `a.rows.len()` rows and `b.cols` columns at `dst`.
 ///
@@ -153,42 +158,48 @@ pub(super) unsafe fn matmul(
         Some(packed) => (packed[p * k * 16..].as_ptr(), 16),
         None => (b.data.as_ptr().add(panel.start), n),
     };
-    for first_row in (0..m).step_by(TILE_ROWS) {
-        let tile_rows = (m - first_row).min(TILE_ROWS);
-        for (p, panel) in panels.iter().enumerate() {
-            let width = panel.len();
-            let (kernels, vectors): (&[Kernel], usize) = match width {
-                16 => (&TWO_VECTORS[0], 2),
-                9..=15 => (&TWO_VECTORS[1], 2),
-                8 => (&ONE_VECTOR[0], 1),
-                _ => (&ONE_VECTOR[1], 1),
-            };
-            let lanes = (width - 8 * (vectors - 1)) as i32;
-            let mask = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
-            let mask = _mm256_cmpgt_epi32(_mm256_set1_epi32(lanes), mask);
-            let (values, row_step) = panel_values(p, panel);
-            // Blocks of nearly equal sizes, as large as the kernels take.
-            let blocks = tile_rows.div_ceil(kernels.len());
-            let mut row = first_row;
-            for block in 0..blocks {
-                let rows = (first_row + tile_rows - row) / (blocks - block);
-                let block = Block {
-                    a: a.data.as_ptr(),
-                    rows: a.rows.as_ptr().add(row),
-                    terms: a.cols.as_ptr(),
-                    k,
-                    b: values,
-                    b_row: row_step,
-                    dst: dst.add(row * n + panel.start),
-                    dst_row: n,
-                    mask,
-                    accumulate,
+    // Runs of terms of nearly equal sizes, at most `TILE_TERMS` long (one when `k` is 0).
+    let runs = k.div_ceil(TILE_TERMS).max(1);
+    for run in 0..runs {
+        let terms = run * k / runs..(run + 1) * k / runs;
+        let accumulate = accumulate || run > 0;
+        for first_row in (0..m).step_by(TILE_ROWS) {
+            let tile_rows = (m - first_row).min(TILE_ROWS);
+            for (p, panel) in panels.iter().enumerate() {
+                let width = panel.len();
+                let (kernels, vectors): (&[Kernel], usize) = match width {
+                    16 => (&TWO_VECTORS[0], 2),
+                    9..=15 => (&TWO_VECTORS[1], 2),
+                    8 => (&ONE_VECTOR[0], 1),
+                    _ => (&ONE_VECTOR[1], 1),
                 };
-                // SAFETY: the block's rows, terms and columns lie inside the matrices, whose
-                // views checked that their elements lie inside their slices; the lanes
-                // beyond the last column are masked.
-                kernels[rows - 1](&block);
-                row += rows;
+                let lanes = (width - 8 * (vectors - 1)) as i32;
+                let mask = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
+                let mask = _mm256_cmpgt_epi32(_mm256_set1_epi32(lanes), mask);
+                let (values, row_step) = panel_values(p, panel);
+                // Blocks of nearly equal sizes, as large as the kernels take.
+                let blocks = tile_rows.div_ceil(kernels.len());
+                let mut row = first_row;
+                for block in 0..blocks {
+                    let rows = (first_row + tile_rows - row) / (blocks - block);
+                    let block = Block {
+                        a: a.data.as_ptr(),
+                        rows: a.rows.as_ptr().add(row),
+                        terms: a.cols.as_ptr().add(terms.start),
+                        k: terms.len(),
+                        b: values.add(terms.start * row_step),
+                        b_row: row_step,
+                        dst: dst.add(row * n + panel.start),
+                        dst_row: n,
+                        mask,
+                        accumulate,
+                    };
+                    // SAFETY: the block's rows, terms and columns lie inside the matrices,
+                    // whose views checked that their elements lie inside their slices; the
+                    // lanes beyond the last column are masked.
+                    kernels[rows - 1](&block);
+                    row += rows;
+                }
             }
         }
     }

@@ -383,10 +383,16 @@ mod tests {
     }
 
     /// Long, wide and tall products: `b`'s panels copied out (many terms), the columns split
-    /// among the threads (many columns), rows in several tiles.
+    /// among the threads (many columns), rows in several tiles, terms in several runs.
     #[test]
     fn long_and_wide_gathered_products_match_the_naive_loop() {
-        for (m, k, n) in [(7, 300, 40), (13, 3, 100), (5, 270, 70), (200, 300, 24)] {
+        for (m, k, n) in [
+            (7, 300, 40),
+            (13, 3, 100),
+            (5, 270, 70),
+            (200, 300, 24),
+            (9, 1100, 20),
+        ] {
             let data = values(m * k, 4);
             let rows: Vec<usize> = (0..m).map(|i| i * k).collect();
             let cols: Vec<usize> = (0..k).collect();
