@@ -4,6 +4,7 @@
 //! gradient is a correlation like the forward pass.
 
 use super::{ConvSpec, Padding};
+use crate::nn::buffer::Buffer;
 use crate::nn::{Float, MapShape};
 
 /// Every size of one convolution of a batch, resolved from the input and kernel shapes.
@@ -309,8 +310,8 @@ fn corners(
 
 /// The kernel of the input gradient's correlation: `[kh, kw, c, n]` (Keras layout) flipped
 /// along rows and columns and with its channels swapped, `[kh, kw, n, c]`.
-pub(super) fn flip<E: Float>(kernel: &[E], [kh, kw, c, n]: [usize; 4]) -> Vec<E> {
-    let mut flipped = vec![E::zero(); kernel.len()];
+pub(super) fn flip<E: Float>(kernel: &[E], [kh, kw, c, n]: [usize; 4]) -> Buffer<E> {
+    let mut flipped = Buffer::reused(kernel.len());
     for (tap, block) in kernel.chunks_exact(c * n).enumerate() {
         let mirror = kh * kw - 1 - tap;
         let flipped = &mut flipped[mirror * c * n..(mirror + 1) * c * n];

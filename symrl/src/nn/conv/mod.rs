@@ -15,8 +15,9 @@ mod kernels;
 
 pub use geometry::ConvGeometry;
 
+use super::buffer::Buffer;
 use super::chain::{chain, Stage};
-use super::tape::{grad_slot, grad_values, to_vec, GradSlot};
+use super::tape::{grad_slot, grad_values, to_buffer, to_vec, GradSlot};
 use super::{Float, MapShape};
 use dfdx::prelude::*;
 use kernels::ConvData;
@@ -88,9 +89,9 @@ pub(crate) struct ConvStage<E: Float> {
     kernel_dims: [usize; 4],
     spec: ConvSpec,
     activation: Activation,
-    kernel: Vec<E>,
+    kernel: Buffer<E>,
     /// The kernel of the input gradient, made by the first backward pass that needs it.
-    flipped: OnceLock<Vec<E>>,
+    flipped: OnceLock<Buffer<E>>,
     bias: Vec<E>,
     kernel_grad: GradSlot<E>,
     bias_grad: GradSlot<E>,
@@ -123,7 +124,7 @@ where
             kernel_dims,
             spec,
             activation,
-            kernel: to_vec(kernel),
+            kernel: to_buffer(kernel),
             flipped: OnceLock::new(),
             bias: to_vec(bias),
             kernel_grad: grad_slot(kernel),
