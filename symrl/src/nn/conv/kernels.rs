@@ -9,12 +9,12 @@
 //!   (see [`ConvGeometry::dilate`]), another gathered product, written straight into the
 //!   input gradient (no scatter of patch gradients).
 
-use super::geometry::Layout;
 use super::{Activation, ConvGeometry};
 use crate::nn::buffer::Buffer;
 use crate::nn::matmul::{gathered_matmul, Gathered, MatMut, MatRef};
 use crate::nn::simd::vectorized;
 use crate::nn::Float;
+use std::sync::OnceLock;
 
 /// The parameters of a convolution and the input it reads.
 #[derive(Clone, Copy, Debug)]
@@ -25,6 +25,8 @@ pub(crate) struct ConvData<'a, E> {
     pub kernel: &'a [E],
     /// One bias per output channel.
     pub bias: &'a [E],
+    /// The offset tables of the convolution's geometry.
+    pub tables: &'a Tables,
 }
 
 /// Where the backward pass adds the gradients of a convolution's input, kernel and bias.
@@ -54,23 +56,48 @@ fn padded<'a, E: Float>(
     padded
 }
 
-/// The patches of the convolution as a gathered matrix `[out pixels, patch_len]` over the
-/// padded input, with its offset tables.
-struct Patches {
+/// Where the values of a gathered matrix lie: the offsets of its rows (corners) and of its
+/// columns (taps from a corner).
+#[derive(Debug)]
+struct Offsets {
     corners: Vec<usize>,
     taps: Vec<usize>,
 }
 
-impl Patches {
-    fn of(g: &ConvGeometry) -> Self {
-        Patches {
-            corners: g.patch_corners(),
-            taps: g.padded().taps(g.kernel_rows, g.kernel_cols),
+impl Offsets {
+    /// The matrix of these offsets in `data`.
+    fn matrix<'a, E>(&'a self, data: &'a [E]) -> Gathered<'a, E> {
+        Gathered::new(data, &self.corners, &self.taps)
+    }
+}
+
+/// The offset tables of the gathered matrices of a convolution of one geometry: of its
+/// patches in the padded input, and of its windows in the dilated output gradient (made by
+/// the first backward pass).
+#[derive(Debug)]
+pub(crate) struct Tables {
+    patches: Offsets,
+    windows: OnceLock<Offsets>,
+}
+
+impl Tables {
+    /// The tables of `g`.
+    pub(crate) fn of(g: &ConvGeometry) -> Self {
+        Tables {
+            patches: Offsets {
+                corners: g.patch_corners(),
+                taps: g.padded().taps(g.kernel_rows, g.kernel_cols),
+            },
+            windows: OnceLock::new(),
         }
     }
 
-    fn matrix<'a, E>(&'a self, padded: &'a [E]) -> Gathered<'a, E> {
-        Gathered::new(padded, &self.corners, &self.taps)
+    /// The tables of the windows of `g` (the geometry of these tables).
+    fn windows(&self, g: &ConvGeometry) -> &Offsets {
+        self.windows.get_or_init(|| Offsets {
+            corners: g.window_corners(),
+            taps: g.dilated().taps(g.kernel_rows, g.kernel_cols),
+        })
     }
 }
 
@@ -86,11 +113,10 @@ pub(crate) fn forward<E: Float>(
     let (m, n, len) = (g.gemm_rows(), g.out_channels, g.patch_len());
     let mut copy = None;
     let input = padded(g, data.input, &mut copy);
-    let patches = Patches::of(g);
     gathered_matmul(
         MatMut::row_major(out, m, n),
         false,
-        patches.matrix(input),
+        data.tables.patches.matrix(input),
         MatRef::row_major(data.kernel, len, n),
         threads,
     );
@@ -166,7 +192,7 @@ pub(crate) fn backward<E: Float>(
     gathered_matmul(
         MatMut::row_major(grads.kernel, len, n),
         true,
-        Patches::of(g).matrix(input).t(),
+        data.tables.patches.matrix(input).t(),
         grad,
         threads,
     );
@@ -178,17 +204,13 @@ pub(crate) fn backward<E: Float>(
         g.dilate(grad_out, dilated);
         dilated
     };
-    let layout: Layout = g.dilated();
-    let (corners, taps) = (
-        g.window_corners(),
-        layout.taps(g.kernel_rows, g.kernel_cols),
-    );
+    let windows = data.tables.windows(g);
     let c = g.in_channels;
     gathered_matmul(
         MatMut::row_major(grads.input, g.batch * g.in_rows * g.in_cols, c),
         !grads.fresh_input,
-        Gathered::new(dilated, &corners, &taps),
-        MatRef::row_major(flipped, taps.len(), c),
+        windows.matrix(dilated),
+        MatRef::row_major(flipped, windows.taps.len(), c),
         threads,
     );
 }
@@ -266,10 +288,12 @@ mod tests {
         let k = cast(values(g.patch_len() * g.out_channels, 2));
         let b = cast(values(g.out_channels, 3));
         let flipped = flip(&k, dims);
+        let tables = Tables::of(g);
         let data = ConvData {
             input: &x,
             kernel: &k,
             bias: &b,
+            tables: &tables,
         };
         let activation = if relu {
             Activation::Relu

@@ -20,10 +20,10 @@ use super::chain::{chain, Stage};
 use super::tape::{grad_slot, grad_values, to_buffer, to_vec, GradSlot};
 use super::{Float, MapShape};
 use dfdx::prelude::*;
-use kernels::ConvData;
 pub(crate) use kernels::ConvGrads;
+use kernels::{ConvData, Tables};
 use serde::{Deserialize, Serialize};
-use std::sync::OnceLock;
+use std::sync::{Arc, Mutex, OnceLock};
 
 /// How a convolution treats the border of its input.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
@@ -92,6 +92,8 @@ pub(crate) struct ConvStage<E: Float> {
     kernel: Buffer<E>,
     /// The kernel of the input gradient, made by the first backward pass that needs it.
     flipped: OnceLock<Buffer<E>>,
+    /// The offset tables of each size of chunk seen (by images), made as needed.
+    tables: Mutex<Vec<(usize, Arc<Tables>)>>,
     bias: Vec<E>,
     kernel_grad: GradSlot<E>,
     bias_grad: GradSlot<E>,
@@ -126,6 +128,7 @@ where
             activation,
             kernel: to_buffer(kernel),
             flipped: OnceLock::new(),
+            tables: Mutex::new(Vec::new()),
             bias: to_vec(bias),
             kernel_grad: grad_slot(kernel),
             bias_grad: grad_slot(bias),
@@ -152,19 +155,32 @@ impl<E: Float> ConvStage<E> {
         (self.kernel.len(), self.bias.len())
     }
 
-    /// The parameters and `input` as the kernels take them.
-    fn data<'a>(&'a self, input: &'a [E]) -> ConvData<'a, E> {
+    /// The offset tables of geometry `g` (a batch of this stage's input).
+    fn tables(&self, g: &ConvGeometry) -> Arc<Tables> {
+        let mut tables = self.tables.lock().unwrap_or_else(|e| e.into_inner());
+        if let Some((_, t)) = tables.iter().find(|(images, _)| *images == g.batch) {
+            return t.clone();
+        }
+        let made = Arc::new(Tables::of(g));
+        tables.push((g.batch, made.clone()));
+        made
+    }
+
+    /// The parameters, `input` and the `tables` of its geometry as the kernels take them.
+    fn data<'a>(&'a self, input: &'a [E], tables: &'a Tables) -> ConvData<'a, E> {
         ConvData {
             input,
             kernel: &self.kernel,
             bias: &self.bias,
+            tables,
         }
     }
 
     /// Writes the output of geometry `g` for `input` into `out`, with the products on
     /// `threads` threads.
     pub(crate) fn forward(&self, g: &ConvGeometry, input: &[E], out: &mut [E], threads: usize) {
-        kernels::forward(g, self.data(input), self.activation, out, threads);
+        let tables = self.tables(g);
+        kernels::forward(g, self.data(input, &tables), self.activation, out, threads);
     }
 
     /// Adds the gradients of `input` and of the parameters to `grads`, for the gradient
@@ -182,7 +198,8 @@ impl<E: Float> ConvStage<E> {
         let flipped = self
             .flipped
             .get_or_init(|| geometry::flip(&self.kernel, self.kernel_dims));
-        let data = self.data(input);
+        let tables = self.tables(g);
+        let data = self.data(input, &tables);
         kernels::backward(g, data, flipped, relu_out, grad_out, grads, threads);
     }
 
