@@ -315,9 +315,14 @@ pub(super) fn flip<E: Float>(kernel: &[E], [kh, kw, c, n]: [usize; 4]) -> Buffer
     for (tap, block) in kernel.chunks_exact(c * n).enumerate() {
         let mirror = kh * kw - 1 - tap;
         let flipped = &mut flipped[mirror * c * n..(mirror + 1) * c * n];
-        for (ci, row) in block.chunks_exact(n).enumerate() {
-            for (ni, &k) in row.iter().enumerate() {
-                flipped[ni * c + ci] = k;
+        // The `c x n` block transposed in squares of 16, which stay in the cache.
+        for first_ci in (0..c).step_by(16) {
+            for first_ni in (0..n).step_by(16) {
+                for ci in first_ci..(first_ci + 16).min(c) {
+                    for ni in first_ni..(first_ni + 16).min(n) {
+                        flipped[ni * c + ci] = block[ci * n + ni];
+                    }
+                }
             }
         }
     }
