@@ -74,6 +74,12 @@ impl<E: Float> Stage<E> {
         kernel + bias
     }
 
+    /// Whether the backward pass writes every value of the input gradient (a convolution),
+    /// so that it can take a buffer with any values and [`ConvGrads::fresh_input`].
+    fn writes_input_grad(&self) -> bool {
+        matches!(self, Stage::Conv(_))
+    }
+
     /// Whether the backward pass reads the output.
     fn reads_output(&self) -> bool {
         matches!(self, Stage::Conv(conv) if conv.reads_output())

@@ -115,9 +115,10 @@ impl<E: Float> Chain<E> {
                 (0..plan.chunks()).map(|_| Vec::new()).collect();
             let mut targets = after.iter_mut().map(|slot| slot.as_deref_mut());
             for i in segment.stages.clone() {
-                let target = match i == last {
-                    true => out.take(),
-                    false => targets.next().expect("a slot per stage"),
+                let target = if i == last {
+                    out.take()
+                } else {
+                    targets.next().expect("a slot per stage")
                 };
                 let width = per_image(self.dims[i + 1]);
                 match target {
@@ -159,13 +160,15 @@ impl<E: Float> Chain<E> {
     }
 
     /// A buffer for the gradient of the input of stage `i` for `images` images, and whether
-    /// it is fresh: the stages that write every value of their input gradient (convolutions)
-    /// get it as it comes, the others zeros to add to.
+    /// it is fresh: a stage that writes every value of its input gradient gets it as it
+    /// comes, the others zeros to add to.
     fn input_grad(&self, i: usize, images: usize) -> (Buffer<E>, bool) {
         let [_, h, w, c] = self.dims[i];
-        match self.stages[i] {
-            Stage::Conv(_) => (Buffer::reused(images * h * w * c), true),
-            Stage::Pool(_) => (Buffer::zeros(images * h * w * c), false),
+        let len = images * h * w * c;
+        if self.stages[i].writes_input_grad() {
+            (Buffer::reused(len), true)
+        } else {
+            (Buffer::zeros(len), false)
         }
     }
 
@@ -289,9 +292,10 @@ impl<E: Float> SegmentBackward<'_, E> {
             let stage = &chain.stages[i];
             let input = plan.part(self.values.inputs[i], per_image(dims[i]), chunk);
             let output = self.values.output_of(i);
-            let output = match output.is_empty() {
-                true => output,
-                false => plan.part(output, per_image(dims[i + 1]), chunk),
+            let output = if output.is_empty() {
+                output
+            } else {
+                plan.part(output, per_image(dims[i + 1]), chunk)
             };
             let grad_out = match &grad {
                 Some(grad) => &grad[..],
@@ -299,12 +303,11 @@ impl<E: Float> SegmentBackward<'_, E> {
             };
             let (kernel, bias) = stage.param_lens();
             let (kernel_grad, rest) = params[offsets[j]..].split_at_mut(kernel);
-            let (mut stage_grad, fresh_input) = match i > segment.stages.start {
-                true => {
-                    let (buffer, fresh) = chain.input_grad(i, images);
-                    (Some(buffer), fresh)
-                }
-                false => (None, fresh),
+            let (mut stage_grad, fresh_input) = if i > segment.stages.start {
+                let (buffer, fresh) = chain.input_grad(i, images);
+                (Some(buffer), fresh)
+            } else {
+                (None, fresh)
             };
             let grads = ConvGrads {
                 input: stage_grad.as_deref_mut().unwrap_or(&mut *grad_input),
