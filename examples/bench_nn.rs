@@ -7,4 +7,5 @@ mod bench_nn;
 fn main() {
     bench_nn::conv_vs_gemm();
     bench_nn::network_costs();
+    bench_nn::batch_scaling();
 }

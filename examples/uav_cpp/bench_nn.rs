@@ -2,10 +2,12 @@
 //!
 //! - [`conv_vs_gemm`]: forward + backward of each convolution layer of the default network
 //!   against forward + backward of the plain matrix product of its GEMM's size through
-//!   dfdx's `matmul` (the same `gemm` kernels, no im2col: the practical limit), on one thread
-//!   and on all of them.
-//! - [`network_costs`]: single-thread against multi-thread GEMM and network passes, and the
-//!   forward + backward time per sample of the default and the paper networks.
+//!   dfdx's `matmul` (the `gemm` crate's kernels, no patches to gather), on one thread and on
+//!   all of them.
+//! - [`network_costs`]: single-thread against multi-thread GEMM and network passes, the
+//!   parameter counts, and the time per sample of inference and of the paper network.
+//! - [`batch_scaling`]: the forward + backward time per sample of the default network from
+//!   batch 32 to 1024, on one thread and on all of them.
 //!
 //! Times are the best of repeated runs (see `best_times`). A layer's run sums its output and
 //! calls `backward`; the time of that sum and its backward pass alone is measured alongside
@@ -15,23 +17,26 @@
 //!
 //! `cargo run --release --example bench_nn` (this file's runner until
 //! `cargo run --release --example uav_cpp -- bench nn` exists), on the 2-core Xeon
-//! (Sapphire Rapids, AVX2 kernels of `gemm` on stable Rust) with the other core idle:
+//! (Sapphire Rapids; the kernels use AVX2 and FMA, chosen at run time), medians of three
+//! runs while another program kept the other core busy (so that two threads ran about as
+//! fast as one):
 //!
-//! - `conv_vs_gemm: 0.804` (one thread): the default network's conv stack takes 14.9 ms
-//!   forward + backward at batch 128, its GEMMs 12.0 ms; per layer 0.66x (the 1x1 embedding,
-//!   where the op's copies weigh most) to 0.92x. On two threads 9.5 ms against 8.6 ms (0.91x).
-//!   The paper network's 3x3 layers (50x50 maps, batch 16) run at 62 to 82 GFLOP/s on one
-//!   thread, 0.82x to 1.25x their GEMMs, except the two on 50x50 maps, at 2.5x and 1.6x:
-//!   there dfdx's `matmul` is the slower one (it allocates the `[40000, 216]` gradient of its
-//!   left matrix, which the conv never builds); its 1x1 embedding 0.74x.
-//! - Threads: two are faster than one whenever the other core is free: the default network
-//!   at batch 128 takes 11.6 ms forward + backward on two threads, 17.2 ms on one (1.5x); the
-//!   dominant GEMM 2.35 ms against 3.59 ms. On a machine whose other core is busy, two
-//!   threads take as long as one (the work is split into many small tasks, so a stalled
-//!   thread does not hold the other back).
-//! - Per sample, forward + backward (forward alone), two threads: default network (16x16
-//!   maps) 0.092 ms (0.037 ms) at batch 128, 0.133 ms (0.048 ms) at batch 512; paper network
-//!   (50x50 maps) 10.8 ms (3.3 ms) at batch 128, 11.3 ms (3.2 ms) at batch 512.
+//! - `conv_vs_gemm: 1.27` (one thread): the default network's conv stack takes 10.0 ms
+//!   forward + backward at batch 128, its GEMMs 12.7 ms; per layer 0.72x (the 1x1
+//!   embedding: 6 input channels, too few terms for the kernel's blocks) to 1.40x. The paper
+//!   network's layers (50x50 maps, batch 16) run at 47 to 88 GFLOP/s, 0.63x (its widest
+//!   kernel, 384 to 768 channels on 3x3 maps, which is copied, flipped and packed on every
+//!   call) to 3.1x their GEMMs (the 50x50 layers, where dfdx's `matmul` builds the gradient
+//!   of its large left matrix).
+//! - Per sample, forward + backward, one thread, default network (16x16 maps): 0.092, 0.089,
+//!   0.088 and 0.088 ms at batches 32, 128, 512 and 1024 (`batch_scaling: 0.99`); the work is
+//!   proportional to the batch, with nothing left to amortise. Forward alone 0.025 ms per
+//!   sample at any batch. Paper network (50x50 maps): 16.4 ms per sample at batch 16, 14.2 ms
+//!   at batch 128 (forward alone 4.2 ms).
+//! - Threads: a batch is cut into chunks of a few images that the threads share, so two
+//!   threads are faster than one whenever the other core is free (1.8x for the default
+//!   network at batch 128 on an idle machine: 0.057 ms per sample), and take as long as one
+//!   when it is busy.
 //! - Parameters: default actor 15,623 + critic 15,233 = 30,856; paper actor 5,636,391 + critic
 //!   5,634,849 = 11,271,240.
 
@@ -294,9 +299,14 @@ pub fn conv_vs_gemm() -> f64 {
     ratio
 }
 
+/// The batches of the paper network's figures in [`network_costs`].
+const PAPER_BATCHES: [usize; 2] = [16, 128];
+
 /// Prints single- against multi-thread times of the dominant GEMM and of the default network,
-/// the parameter counts, and the forward + backward and forward-only times per sample of the
-/// default (16x16 maps) and the paper (50x50 maps) networks at batches 128 and 512.
+/// the parameter counts, the forward-only time per sample of the default network (16x16
+/// maps) at batches 128 and 512, and the forward + backward and forward-only times per
+/// sample of the paper network (50x50 maps) at the batches of [`PAPER_BATCHES`] (all
+/// threads). [`batch_scaling`] gives the default network's forward + backward figures.
 pub fn network_costs() {
     let dev = Cpu::seed_from_u64(1);
     let budget = Duration::from_millis(500);
@@ -336,28 +346,80 @@ pub fn network_costs() {
         outputs: 1,
         ..ACTOR
     };
-    for (name, config, side) in [
-        ("default", &default, DEFAULT_SIDE),
-        ("paper", &paper, PAPER_SIDE),
-    ] {
+    for (name, config) in [("default", &default), ("paper", &paper)] {
         let params = MapNet::<f32>::new(&dev, config, ACTOR).num_trainable_params();
         let critic_params = MapNet::<f32>::new(&dev, config, critic).num_trainable_params();
         println!(
             "{name} network: actor {params} + critic {critic_params} = {} parameters",
             params + critic_params
         );
-        for batch in [128, 512] {
-            let mut training = network_run(&dev, config, side, batch);
-            let mut inference = inference_run(&dev, config, side, batch);
-            let best = best_times(budget, &mut [&mut training, &mut inference]);
-            let per_sample = |t: Duration| t.as_secs_f64() * 1e3 / batch as f64;
-            println!(
-                "  actor, {side}x{side} maps, batch {batch} ({all} threads): forward + backward \
-                 {:.1} ms, {:.3} ms per sample; forward alone {:.3} ms per sample",
-                best[0].as_secs_f64() * 1e3,
-                per_sample(best[0]),
-                per_sample(best[1])
-            );
-        }
     }
+    let per_sample = |t: Duration, batch: usize| t.as_secs_f64() * 1e3 / batch as f64;
+    for batch in [128, 512] {
+        let mut inference = inference_run(&dev, &default, DEFAULT_SIDE, batch);
+        let best = best_times(budget, &mut [&mut inference]);
+        println!(
+            "  default actor, {DEFAULT_SIDE}x{DEFAULT_SIDE} maps, batch {batch} ({all} threads): \
+             forward alone {:.4} ms per sample",
+            per_sample(best[0], batch)
+        );
+    }
+    for batch in PAPER_BATCHES {
+        let mut training = network_run(&dev, &paper, PAPER_SIDE, batch);
+        let mut inference = inference_run(&dev, &paper, PAPER_SIDE, batch);
+        let best = best_times(budget, &mut [&mut training, &mut inference]);
+        println!(
+            "  paper actor, {PAPER_SIDE}x{PAPER_SIDE} maps, batch {batch} ({all} threads): forward \
+             + backward {:.2} ms per sample; forward alone {:.2} ms per sample",
+            per_sample(best[0], batch),
+            per_sample(best[1], batch)
+        );
+    }
+}
+
+/// The batches of [`batch_scaling`].
+const SCALING_BATCHES: [usize; 4] = [32, 128, 512, 1024];
+
+/// Prints the forward + backward time per sample of the default network (16x16 maps) at the
+/// batches of [`SCALING_BATCHES`], on one thread and on all of them, then the
+/// machine-readable line `batch_scaling: R`: the time per sample at batch 512 over that at
+/// batch 128 on all threads (at most 1 when a C4 ensemble's `4 * B` observations in one pass
+/// cost at most four times `B` plain ones). Returns `R`.
+pub fn batch_scaling() -> f64 {
+    let dev = Cpu::seed_from_u64(2);
+    let default = MapNetConfig::default();
+    println!(
+        "default network ({DEFAULT_SIDE}x{DEFAULT_SIDE} maps), forward + backward per sample \
+         (best times):"
+    );
+    let mut per_sample = Vec::new();
+    for threads in [1, threads()] {
+        let times = with_threads(threads, || {
+            let mut runs: Vec<_> = SCALING_BATCHES
+                .iter()
+                .map(|&batch| network_run(&dev, &default, DEFAULT_SIDE, batch))
+                .collect();
+            let mut runs: Vec<&mut dyn FnMut()> =
+                runs.iter_mut().map(|r| r as &mut dyn FnMut()).collect();
+            best_times(Duration::from_secs(3), &mut runs)
+        });
+        per_sample = SCALING_BATCHES
+            .iter()
+            .zip(times)
+            .map(|(&batch, t)| t.as_secs_f64() * 1e3 / batch as f64)
+            .collect();
+        let cells: Vec<String> = SCALING_BATCHES
+            .iter()
+            .zip(&per_sample)
+            .map(|(batch, ms)| format!("batch {batch:>4} {ms:.4} ms"))
+            .collect();
+        println!("  {threads} thread(s): {}", cells.join(", "));
+    }
+    let at = |batch| {
+        let i = SCALING_BATCHES.iter().position(|&b| b == batch);
+        per_sample[i.expect("a batch of SCALING_BATCHES")]
+    };
+    let ratio = at(512) / at(128);
+    println!("batch_scaling: {ratio:.3}");
+    ratio
 }
