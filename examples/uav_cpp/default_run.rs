@@ -3,7 +3,6 @@
 
 use crate::eval::{self, markdown, standard_sets, write_tables};
 use crate::train::{self, Args as TrainArgs};
-use clap::Parser;
 use std::error::Error;
 use std::process::ExitCode;
 use std::time::Instant;
@@ -16,13 +15,7 @@ const EPISODES_PER_MAP: usize = 20;
 /// `coverage_ratio:` and `wall_s:` lines.
 pub fn run(out: Option<std::path::PathBuf>) -> Result<ExitCode, Box<dyn Error>> {
     let started = Instant::now();
-    /// The defaults of `train`.
-    #[derive(Parser)]
-    struct Defaults {
-        #[command(flatten)]
-        train: TrainArgs,
-    }
-    let mut args = Defaults::parse_from(["train"]).train;
+    let mut args = TrainArgs::defaults();
     if let Some(out) = out {
         args.out = out;
     }

@@ -15,12 +15,17 @@
 //! ```
 
 mod bench_env;
+mod bench_nn;
+mod bench_train;
 mod default_run;
 mod eval;
 mod maps;
+mod plots;
 mod render;
 mod replay;
 mod run_config;
+mod study;
+mod study_report;
 mod train;
 
 use clap::{Parser, Subcommand};
@@ -42,6 +47,9 @@ enum Command {
     Train(train::Args),
     /// Evaluate a trained agent on in-distribution, rotated and out-of-distribution maps.
     Eval(eval::Args),
+    /// The paper's experiments at laptop scale: every agent, several seeds, Tables I and II,
+    /// training curves.
+    Study(study::Args),
     /// Replay recorded uavSim traces and check every field.
     Replay(replay::Args),
     /// Benchmarks.
@@ -59,6 +67,10 @@ enum Command {
 enum Bench {
     /// Environment steps per second with random valid actions.
     Env(bench_env::Args),
+    /// Convolutions against their GEMMs, network costs, ensemble against plain updates.
+    Nn,
+    /// Training throughput (environment steps per second, learning included) per agent.
+    Train(bench_train::Args),
 }
 
 fn main() -> ExitCode {
@@ -69,12 +81,24 @@ fn main() -> ExitCode {
     let result = match command {
         Command::Train(args) => train::run(args),
         Command::Eval(args) => eval::run(args),
+        Command::Study(args) => study::run(args),
         Command::Replay(args) => replay::run(args),
         Command::Bench(Bench::Env(args)) => bench_env::run(args),
+        Command::Bench(Bench::Nn) => bench_nn(),
+        Command::Bench(Bench::Train(args)) => bench_train::run(args),
         Command::Maps(m) => maps::run(m),
         Command::Render(r) => render::run(r),
     };
     report(result)
+}
+
+/// `bench nn`: the convolution and network figures, then the ensemble's update cost.
+fn bench_nn() -> Result<ExitCode, Box<dyn std::error::Error>> {
+    bench_nn::network_costs();
+    let ratio = bench_nn::conv_vs_gemm();
+    bench_train::ensemble_step_ratio(2)?;
+    println!("conv_vs_gemm: {ratio:.3}");
+    Ok(ExitCode::SUCCESS)
 }
 
 /// The exit code of a command, printing its error.

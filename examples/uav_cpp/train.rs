@@ -53,6 +53,17 @@ pub struct Args {
 }
 
 impl Args {
+    /// The arguments of a plain `train`, every option at its default.
+    pub fn defaults() -> Self {
+        /// `train`'s arguments as a whole command line.
+        #[derive(clap::Parser)]
+        struct Line {
+            #[command(flatten)]
+            train: Args,
+        }
+        <Line as clap::Parser>::parse_from(["train"]).train
+    }
+
     /// The run configuration these arguments ask for.
     pub fn run_config(&self) -> Result<RunConfig, Box<dyn Error>> {
         let mut config = match &self.config {

@@ -1,0 +1,395 @@
+//! The study's tables and figures: Table I (performance over map sets, median over seeds
+//! with the largest deviation), Table II (action distributions and value deviations over
+//! the rotations of chosen states), training curves.
+
+use crate::eval::SetResult;
+use crate::plots::{self, BarPanel, Curve};
+use crate::run_config::RunConfig;
+use crate::study::Plan;
+use std::error::Error;
+use std::fmt::Write as _;
+use std::path::PathBuf;
+use std::sync::Arc;
+use symrl::env::MapObservation;
+use symrl::envs::uav_cpp::render::render_state;
+use symrl::envs::uav_cpp::{
+    CppAction, CppObservation, CppState, GreedyHeuristic, MapSet, Scenario,
+};
+use symrl::nn::MapNet;
+use symrl::ppo::{ActorCritic, AgentKind};
+use symrl::prelude::*;
+
+/// One trained and evaluated run.
+pub struct RunResult {
+    /// Agent configuration.
+    pub agent: AgentKind,
+    /// Seed.
+    pub seed: u64,
+    /// Run directory (with `metrics.jsonl`).
+    pub dir: PathBuf,
+    /// Its evaluation.
+    pub rows: Vec<SetResult>,
+    /// The trained networks.
+    pub nets: ActorCritic<MapNet>,
+    /// Its configuration.
+    pub config: RunConfig,
+}
+
+/// Median and largest deviation from it.
+fn median_spread(mut values: Vec<f64>) -> Option<(f64, f64)> {
+    if values.is_empty() {
+        return None;
+    }
+    values.sort_by(f64::total_cmp);
+    let n = values.len();
+    let median = if n % 2 == 1 {
+        values[n / 2]
+    } else {
+        (values[n / 2 - 1] + values[n / 2]) / 2.0
+    };
+    let spread = values
+        .iter()
+        .map(|v| (v - median).abs())
+        .fold(0.0, f64::max);
+    Some((median, spread))
+}
+
+fn cell(values: Vec<f64>, signed: bool) -> String {
+    match median_spread(values) {
+        Some((m, s)) if signed => format!("{m:+.2} ± {s:.2}"),
+        Some((m, s)) => format!("{m:.2} ± {s:.2}"),
+        None => "-".into(),
+    }
+}
+
+/// The rows of `run` whose set name starts with `prefix`, averaged (the three rotations
+/// pool into one figure).
+fn pooled(
+    run: &RunResult,
+    prefix: &str,
+    metric: impl Fn(&SetResult) -> Option<f64>,
+) -> Option<f64> {
+    let values: Vec<f64> = run
+        .rows
+        .iter()
+        .filter(|r| r.set.starts_with(prefix))
+        .filter_map(metric)
+        .collect();
+    (!values.is_empty()).then(|| values.iter().sum::<f64>() / values.len() as f64)
+}
+
+/// Table I as Markdown and CSV.
+fn table_one(agents: &[AgentKind], runs: &[RunResult]) -> (String, String) {
+    type Metric = (
+        &'static str,
+        &'static str,
+        fn(&SetResult) -> Option<f64>,
+        bool,
+    );
+    let columns: [Metric; 6] = [
+        ("in-distribution", "ID solved", |r| Some(r.solved), false),
+        ("in-distribution", "ID RD", |r| r.rd, true),
+        ("rotated", "rotated solved", |r| Some(r.solved), false),
+        ("rotated", "rotated RD", |r| r.rd, true),
+        (
+            "out-of-distribution (generated)",
+            "OOD CR (generated)",
+            |r| Some(r.coverage),
+            false,
+        ),
+        (
+            "out-of-distribution (uavSim)",
+            "OOD CR (uavSim maps)",
+            |r| Some(r.coverage),
+            false,
+        ),
+    ];
+    let mut md = String::from("| agent |");
+    let mut csv = String::from("agent");
+    for (_, name, ..) in &columns {
+        let _ = write!(md, " {name} |");
+        let _ = write!(csv, ",{name} median,{name} spread");
+    }
+    md.push_str("\n|---|");
+    md.push_str(&"---|".repeat(columns.len()));
+    md.push('\n');
+    csv.push('\n');
+    for &agent in agents {
+        let mine: Vec<&RunResult> = runs.iter().filter(|r| r.agent == agent).collect();
+        let _ = write!(md, "| {agent} |");
+        let _ = write!(csv, "{agent}");
+        for (set, _, metric, signed) in &columns {
+            let prefix = set.trim_end_matches(" (generated)");
+            let values: Vec<f64> = mine
+                .iter()
+                .filter_map(|r| {
+                    if *set == "out-of-distribution (generated)" {
+                        r.rows
+                            .iter()
+                            .find(|row| row.set == "out-of-distribution")
+                            .and_then(metric)
+                    } else {
+                        pooled(r, prefix, metric)
+                    }
+                })
+                .collect();
+            let _ = write!(md, " {} |", cell(values.clone(), *signed));
+            match median_spread(values) {
+                Some((m, s)) => {
+                    let _ = write!(csv, ",{m:.6},{s:.6}");
+                }
+                None => csv.push_str(",,"),
+            }
+        }
+        md.push('\n');
+        csv.push('\n');
+    }
+    (md, csv)
+}
+
+/// A state for Table II: a scenario on the map of `maps` stepped along the heuristic for at
+/// least `steps` steps, until the drone flies with at least two moves allowed.
+fn chosen_state(config: &RunConfig, maps: &MapSet, seed: u64, steps: usize) -> CppState {
+    use rand::SeedableRng;
+    let scene = maps.scenes()[0].clone();
+    let env = Arc::new(config.env.clone());
+    let scenario = Scenario::random(
+        &scene,
+        &config.env,
+        &mut rand::rngs::StdRng::seed_from_u64(seed),
+    );
+    let episode = GreedyHeuristic::new(scene).run(env.clone(), &scenario);
+    let mut state = CppState::new(env, &scenario);
+    let moves = [
+        CppAction::East,
+        CppAction::South,
+        CppAction::West,
+        CppAction::North,
+    ];
+    for (i, &a) in episode.actions.iter().enumerate() {
+        let mask = state.action_mask();
+        if i >= steps && !state.landed() && moves.iter().filter(|&&m| mask.allows(m)).count() >= 2 {
+            break;
+        }
+        state.step(a);
+    }
+    state
+}
+
+/// The agent's move probabilities on each rotation of `obs`, read back into the original
+/// frame, and its values' deviations from their mean over the rotations.
+fn rotations(nets: &ActorCritic<MapNet>, obs: &CppObservation) -> (Vec<Vec<f64>>, Vec<f64>) {
+    let dev = dfdx::prelude::Cpu::default();
+    let moves = [
+        CppAction::East,
+        CppAction::South,
+        CppAction::West,
+        CppAction::North,
+    ];
+    let mut probs = Vec::new();
+    let mut values = Vec::new();
+    for &g in C4::ELEMENTS {
+        let turned = obs.act(g);
+        let inference = nets.infer::<C4, _, CppAction>(
+            &dev,
+            std::slice::from_ref(&turned),
+            turned.mask.flags(),
+        );
+        probs.push(
+            moves
+                .iter()
+                .map(|a| f64::from(inference.row(0)[a.act(g).index()].exp()))
+                .collect(),
+        );
+        values.push(f64::from(inference.values[0]));
+        debug_assert_eq!(turned.scalars(), obs.scalars());
+    }
+    let mean = values.iter().sum::<f64>() / values.len() as f64;
+    (probs, values.iter().map(|v| (v - mean).abs()).collect())
+}
+
+/// Table II for the first seed of each agent: Markdown, and an SVG and a PNG per state.
+fn table_two(
+    plan: &Plan,
+    agents: &[AgentKind],
+    runs: &[RunResult],
+) -> Result<String, Box<dyn Error>> {
+    let first = &runs[0].config;
+    let id = MapSet::new(&first.load_maps()?[2..3], &first.env);
+    let ood = MapSet::new(&crate::eval::generated_maps(first, &[16]), &first.env);
+    let mut md = String::new();
+    for (k, (label, maps, seed)) in [
+        ("in-distribution", &id, 5u64),
+        ("out-of-distribution", &ood, 7),
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        let state = chosen_state(first, maps, seed, 12);
+        let picture = plan.out.join(format!("table2_state{k}.png"));
+        render_state(&state, 16).save(&picture)?;
+        let obs = state.observe();
+        let _ = writeln!(
+            md,
+            "\n**State {k}** ({label}, map `{}`, {}; ![state {k}](table2_state{k}.png)): probabilities of east, south, west, north on each rotation of the state (0°, 90°, 180°, 270°) read back into the original frame, and `|V - mean V|` over the rotations.\n",
+            maps.scenes()[0].name(),
+            if state.landed() { "landed" } else { "flying" }
+        );
+        md.push_str("| agent | 0° | 90° | 180° | 270° | abs(ΔV) |\n|---|---|---|---|---|---|\n");
+        let mut panels = Vec::new();
+        for &agent in agents {
+            let Some(run) = runs.iter().find(|r| r.agent == agent) else {
+                continue;
+            };
+            let (probs, dv) = rotations(&run.nets, &obs);
+            let fmt = |p: &Vec<f64>| {
+                p.iter()
+                    .map(|x| format!("{x:.2}"))
+                    .collect::<Vec<_>>()
+                    .join(" ")
+            };
+            let _ = writeln!(
+                md,
+                "| {agent} | {} | {} | {} | {} | {} |",
+                fmt(&probs[0]),
+                fmt(&probs[1]),
+                fmt(&probs[2]),
+                fmt(&probs[3]),
+                dv.iter()
+                    .map(|v| format!("{v:.3}"))
+                    .collect::<Vec<_>>()
+                    .join(" ")
+            );
+            panels.push(BarPanel {
+                title: agent.to_string(),
+                groups: probs,
+            });
+        }
+        let svg = plan.out.join(format!("table2_state{k}.svg"));
+        let names: Vec<String> = ["0°", "90°", "180°", "270°"]
+            .iter()
+            .map(|s| s.to_string())
+            .collect();
+        plots::bars(&svg, &panels, &names, &["east", "south", "west", "north"])?;
+        let _ = writeln!(md, "\n![Table II, state {k}](table2_state{k}.svg)");
+    }
+    Ok(md)
+}
+
+/// What the training curves read from one line of `metrics.jsonl`.
+struct Point {
+    env_steps: f64,
+    solved_ratio: f64,
+    steps_to_solve: Option<f64>,
+    episodes: f64,
+}
+
+/// The points of a run's metrics.
+fn metrics(run: &RunResult) -> Vec<Point> {
+    let text = std::fs::read_to_string(run.dir.join("metrics.jsonl")).unwrap_or_default();
+    text.lines()
+        .filter_map(|l| serde_json::from_str::<serde_json::Value>(l).ok())
+        .map(|v| Point {
+            env_steps: v["env_steps"].as_f64().unwrap_or(0.0),
+            solved_ratio: v["solved_ratio"].as_f64().unwrap_or(0.0),
+            steps_to_solve: v["steps_to_solve"].as_f64(),
+            episodes: v["rollout_episodes"].as_f64().unwrap_or(0.0),
+        })
+        .collect()
+}
+
+/// Training curves of one metric: median over seeds with the min-max band, in bins.
+fn curves(
+    plan: &Plan,
+    agents: &[AgentKind],
+    runs: &[RunResult],
+    pick: fn(&Point) -> Option<(f64, f64)>,
+) -> Vec<Curve> {
+    const BINS: usize = 25;
+    let width = plan.steps as f64 / BINS as f64;
+    agents
+        .iter()
+        .map(|&agent| {
+            let per_seed: Vec<Vec<Option<f64>>> = runs
+                .iter()
+                .filter(|r| r.agent == agent)
+                .map(|r| {
+                    let mut sums = vec![(0.0, 0.0); BINS];
+                    for m in metrics(r) {
+                        if let Some((value, weight)) = pick(&m) {
+                            let bin = ((m.env_steps / width) as usize).min(BINS - 1);
+                            sums[bin].0 += value * weight;
+                            sums[bin].1 += weight;
+                        }
+                    }
+                    sums.iter()
+                        .map(|&(s, w)| (w > 0.0).then(|| s / w))
+                        .collect()
+                })
+                .collect();
+            let points = (0..BINS)
+                .filter_map(|b| {
+                    let values: Vec<f64> = per_seed.iter().filter_map(|s| s[b]).collect();
+                    let (median, _) = median_spread(values.clone())?;
+                    let lo = values.iter().cloned().fold(f64::INFINITY, f64::min);
+                    let hi = values.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+                    Some(((b as f64 + 0.5) * width, median, lo, hi))
+                })
+                .collect();
+            Curve {
+                name: agent.to_string(),
+                points,
+            }
+        })
+        .collect()
+}
+
+/// Writes every table and figure and `results.md`; returns its Markdown.
+pub fn write(plan: &Plan, runs: &[RunResult], seconds: f64) -> Result<String, Box<dyn Error>> {
+    let agents = &plan.agents;
+    let (t1, t1_csv) = table_one(agents, runs);
+    symrl::io::write_atomic(&plan.out.join("table1.csv"), t1_csv.as_bytes())?;
+    symrl::io::write_atomic(&plan.out.join("table1.md"), t1.as_bytes())?;
+    let t2 = table_two(plan, agents, runs)?;
+    symrl::io::write_atomic(&plan.out.join("table2.md"), t2.as_bytes())?;
+    let solved = curves(plan, agents, runs, |m| Some((m.solved_ratio, m.episodes)));
+    plots::curves(
+        &plan.out.join("curve_solved.svg"),
+        "Task solved ratio during training",
+        "solved ratio",
+        Some((0.0, 1.0)),
+        &solved,
+    )?;
+    let to_solve = curves(plan, agents, runs, |m| {
+        m.steps_to_solve.map(|s| (s, m.solved_ratio * m.episodes))
+    });
+    plots::curves(
+        &plan.out.join("curve_steps.svg"),
+        "Steps to solve during training",
+        "episode steps (solved)",
+        None,
+        &to_solve,
+    )?;
+    let mut md = format!(
+        "# Study results\n\nCommand: `{}`\n\n{} agents x {} seeds x {} environment steps, {} scenarios per map; {:.0} s ({:.1} h) in all.\n\n## Table I\n\nMedian over seeds ± the largest deviation from it. Solved ratio and RD (relative deviation of the episode length from the greedy heuristic, solved episodes only) on the training maps and on the same scenarios turned by 90°, 180° and 270° (pooled); coverage ratio (CR) on maps no agent trained on.\n\n{t1}\n## Table II\n{t2}\n## Training curves\n\nMedian over seeds, band from the lowest to the highest seed; per rollout, as the agents trained (sampled actions).\n\n![solved](curve_solved.svg)\n\n![steps](curve_steps.svg)\n",
+        plan.command,
+        agents.len(),
+        plan.seeds,
+        plan.steps,
+        plan.episodes,
+        seconds,
+        seconds / 3600.0
+    );
+    md.push_str("\n## Per run\n\n");
+    for run in runs {
+        let _ = writeln!(
+            md,
+            "### {} (seed {})\n\n{}",
+            run.agent,
+            run.seed,
+            crate::eval::markdown(&run.rows)
+        );
+    }
+    symrl::io::write_atomic(&plan.out.join("results.md"), md.as_bytes())?;
+    Ok(md)
+}
