@@ -49,6 +49,11 @@
 // Lets the derive macros, which name `::symrl`, be used inside this crate too.
 extern crate self as symrl;
 
+/// The README's examples, compiled and run as doc tests.
+#[cfg(doctest)]
+#[doc = include_str!("../../README.md")]
+pub struct ReadmeDoctests;
+
 pub mod action;
 pub mod ensemble;
 pub mod env;
