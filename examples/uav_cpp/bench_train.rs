@@ -1,7 +1,7 @@
 //! `bench train` and the training half of `bench nn`: environment steps per second
 //! including learning, and the cost of an ensemble update against a plain one.
 
-use crate::run_config::{GroupChoice, RunConfig};
+use crate::run_config::{with_group, RunConfig};
 use std::error::Error;
 use symrl::envs::uav_cpp::CppEnv;
 use symrl::nn::MapNet;
@@ -49,10 +49,7 @@ pub fn measure(agent: AgentKind, iterations: u64) -> Result<Cost, Box<dyn Error>
     let nets = config.nets(&envs[0]);
     let mut ppo = config.ppo.clone();
     ppo.total_steps = u64::MAX;
-    match config.group {
-        GroupChoice::C4 => time::<C4>(Trainer::new(ppo, nets, envs, 0)?, iterations),
-        GroupChoice::D4 => time::<D4>(Trainer::new(ppo, nets, envs, 0)?, iterations),
-    }
+    with_group!(config.group, G => time::<G>(Trainer::new(ppo, nets, envs, 0)?, iterations))
 }
 
 fn time<G: GridSymmetry>(

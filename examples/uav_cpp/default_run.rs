@@ -30,7 +30,7 @@ pub fn run(out: Option<std::path::PathBuf>) -> Result<ExitCode, Box<dyn Error>> 
     let config = &trained.config;
     let ood = eval::generated_maps(config, &[12, 14, 16, 16]);
     let sets = standard_sets(config.load_maps()?, ood, true);
-    let rows = eval::evaluate_run(
+    let rows = eval::evaluate(
         &trained.nets,
         config,
         &sets,

@@ -2,7 +2,7 @@
 //! reporting the coverage ratio (CR), the solved ratio, episode steps and the relative
 //! deviation (RD) from the greedy heuristic, as CSV and Markdown.
 
-use crate::run_config::{GroupChoice, RunConfig};
+use crate::run_config::{with_group, RunConfig};
 use rand::rngs::StdRng;
 use rand::SeedableRng;
 use serde::Serialize;
@@ -124,8 +124,19 @@ pub fn generated_maps(config: &RunConfig, sides: &[usize]) -> Vec<MapLayers> {
 }
 
 /// Evaluates `nets` on every set: `episodes` scenarios per map, the same scenarios (turned)
-/// on the rotated sets.
-pub fn evaluate_sets<G: GridSymmetry>(
+/// on the rotated sets; the ensemble, if the agent uses it, over the run's group.
+pub fn evaluate(
+    nets: &ActorCritic<MapNet>,
+    config: &RunConfig,
+    sets: &[EvalSet],
+    episodes: usize,
+    seed: u64,
+    choice: ActionChoice,
+) -> Result<Vec<SetResult>, Box<dyn Error>> {
+    with_group!(config.group, G => evaluate_sets::<G>(nets, config, sets, episodes, seed, choice))
+}
+
+fn evaluate_sets<G: GridSymmetry>(
     nets: &ActorCritic<MapNet>,
     config: &RunConfig,
     sets: &[EvalSet],
@@ -261,21 +272,6 @@ pub fn load_maps(config: &RunConfig, paths: &[PathBuf]) -> Result<Vec<MapLayers>
         .collect()
 }
 
-/// Evaluates with the run's group.
-pub fn evaluate_run(
-    nets: &ActorCritic<MapNet>,
-    config: &RunConfig,
-    sets: &[EvalSet],
-    episodes: usize,
-    seed: u64,
-    choice: ActionChoice,
-) -> Result<Vec<SetResult>, Box<dyn Error>> {
-    match config.group {
-        GroupChoice::C4 => evaluate_sets::<C4>(nets, config, sets, episodes, seed, choice),
-        GroupChoice::D4 => evaluate_sets::<D4>(nets, config, sets, episodes, seed, choice),
-    }
-}
-
 /// Runs `eval`.
 pub fn run(args: Args) -> Result<std::process::ExitCode, Box<dyn Error>> {
     let (config, nets) = load_run(&args.run)?;
@@ -295,7 +291,7 @@ pub fn run(args: Args) -> Result<std::process::ExitCode, Box<dyn Error>> {
     } else {
         ActionChoice::Greedy
     };
-    let rows = evaluate_run(&nets, &config, &sets, args.episodes, args.seed, choice)?;
+    let rows = evaluate(&nets, &config, &sets, args.episodes, args.seed, choice)?;
     print!("{}", markdown(&rows));
     let out = args.out.unwrap_or(args.run);
     write_tables(&out, &rows)?;

@@ -1,6 +1,6 @@
 //! `render`: pictures of episodes.
 
-use crate::run_config::GroupChoice;
+use crate::run_config::with_group;
 use rand::rngs::SmallRng;
 use rand::SeedableRng;
 use std::error::Error;
@@ -87,10 +87,8 @@ fn agent(args: AgentArgs) -> Result<ExitCode, Box<dyn Error>> {
         e.reset_to(&scenario)
     });
     let record = |_: usize, _: &CppEnv, a| actions.push(a);
-    let stats = match config.group {
-        GroupChoice::C4 => ppo::evaluate::<_, C4, _>(&nets, &mut envs, reset, choice, 0, record),
-        GroupChoice::D4 => ppo::evaluate::<_, D4, _>(&nets, &mut envs, reset, choice, 0, record),
-    }[0];
+    let stats = with_group!(config.group, G => ppo::evaluate::<_, G, _>(&nets, &mut envs, reset, choice, 0, record))
+        [0];
     let start = CppState::new(Arc::new(config.env.clone()), &scenario);
     render_episode(&start, &actions, args.cell_pixels).save(&args.out)?;
     println!(

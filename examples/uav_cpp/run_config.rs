@@ -20,6 +20,24 @@ pub enum GroupChoice {
     D4,
 }
 
+/// Evaluates `$body` with the type `$g` standing for the group that `$choice` (a
+/// [`GroupChoice`]) names.
+macro_rules! with_group {
+    ($choice:expr, $g:ident => $body:expr) => {
+        match $choice {
+            $crate::run_config::GroupChoice::C4 => {
+                type $g = symrl::group::C4;
+                $body
+            }
+            $crate::run_config::GroupChoice::D4 => {
+                type $g = symrl::group::D4;
+                $body
+            }
+        }
+    };
+}
+pub(crate) use with_group;
+
 /// A training run: agent, maps, environment, network and PPO settings.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -96,11 +114,7 @@ impl RunConfig {
     /// network.
     pub fn small(agent: AgentKind, seed: u64) -> Self {
         let maps = shipped_maps_dir();
-        let lr = |base| LrSchedule {
-            base,
-            decay_rate: 0.1,
-            decay_steps: 5e6,
-        };
+        let lr = |base| LrSchedule::tenfold_decay(base, 5e6);
         RunConfig {
             agent,
             group: GroupChoice::C4,

@@ -151,7 +151,7 @@ pub fn run(args: Args) -> Result<ExitCode, Box<dyn Error>> {
             trained.config.agent,
             trained.config.seed
         );
-        let rows: Vec<SetResult> = eval::evaluate_run(
+        let rows: Vec<SetResult> = eval::evaluate(
             &trained.nets,
             &trained.config,
             &sets,

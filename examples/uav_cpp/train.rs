@@ -1,7 +1,7 @@
 //! `train`: PPO on the UAV CPP environment, with a progress bar, metrics, checkpoints and
 //! automatic resume.
 
-use crate::run_config::{GroupChoice, Preset, RunConfig};
+use crate::run_config::{with_group, GroupChoice, Preset, RunConfig};
 use indicatif::{ProgressBar, ProgressStyle};
 use serde::Serialize;
 use std::collections::VecDeque;
@@ -146,10 +146,7 @@ pub fn train(args: &Args) -> Result<Trained, Box<dyn Error>> {
         &args.out.join("config.json"),
         &serde_json::to_vec_pretty(&config)?,
     )?;
-    match config.group {
-        GroupChoice::C4 => train_with::<C4>(config, &args.out, resume_from.as_deref(), args.quiet),
-        GroupChoice::D4 => train_with::<D4>(config, &args.out, resume_from.as_deref(), args.quiet),
-    }
+    with_group!(config.group, G => train_with::<G>(config, &args.out, resume_from.as_deref(), args.quiet))
 }
 
 /// One line of `metrics.jsonl`.

@@ -57,38 +57,13 @@ pub fn vec2() -> impl Strategy<Value = Vec2> {
 /// Runs `$body` with the type alias `$g` bound to every grid symmetry group in turn.
 #[macro_export]
 macro_rules! for_each_group {
-    ($g:ident => $body:block) => {{
-        {
-            type $g = symrl::group::Trivial;
+    ($g:ident => $body:block) => {
+        for_each_group!(@each $g $body; Trivial C2 C4 FlipX FlipY FlipDiagonal Klein4 D4)
+    };
+    (@each $g:ident $body:block; $($group:ident)*) => {{
+        $({
+            type $g = symrl::group::$group;
             $body
-        }
-        {
-            type $g = symrl::group::C2;
-            $body
-        }
-        {
-            type $g = symrl::group::C4;
-            $body
-        }
-        {
-            type $g = symrl::group::FlipX;
-            $body
-        }
-        {
-            type $g = symrl::group::FlipY;
-            $body
-        }
-        {
-            type $g = symrl::group::FlipDiagonal;
-            $body
-        }
-        {
-            type $g = symrl::group::Klein4;
-            $body
-        }
-        {
-            type $g = symrl::group::D4;
-            $body
-        }
+        })*
     }};
 }

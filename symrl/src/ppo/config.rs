@@ -67,11 +67,7 @@ pub struct PpoConfig {
 
 impl Default for PpoConfig {
     fn default() -> Self {
-        let lr = |base| LrSchedule {
-            base,
-            decay_rate: 0.1,
-            decay_steps: 5e6,
-        };
+        let lr = |base| LrSchedule::tenfold_decay(base, 5e6);
         PpoConfig {
             total_steps: 1_000_000,
             num_envs: 16,
@@ -98,11 +94,7 @@ impl Default for PpoConfig {
 impl PpoConfig {
     /// The reference's hyperparameters (uavSim `config/baseline.json`).
     pub fn paper() -> Self {
-        let lr = |base| LrSchedule {
-            base,
-            decay_rate: 0.1,
-            decay_steps: 5e7,
-        };
+        let lr = |base| LrSchedule::tenfold_decay(base, 5e7);
         PpoConfig {
             total_steps: 100_000_000,
             num_envs: 20,

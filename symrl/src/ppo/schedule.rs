@@ -50,6 +50,15 @@ pub struct LrSchedule {
 }
 
 impl LrSchedule {
+    /// `base`, divided by ten every `decay_steps` environment steps (the reference's decay).
+    pub fn tenfold_decay(base: f64, decay_steps: f64) -> Self {
+        LrSchedule {
+            base,
+            decay_rate: 0.1,
+            decay_steps,
+        }
+    }
+
     /// The learning rate after `env_steps` environment steps.
     pub fn at(&self, env_steps: u64) -> f64 {
         self.base * self.decay_rate.powf(env_steps as f64 / self.decay_steps)
