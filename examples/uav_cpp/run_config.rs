@@ -38,9 +38,10 @@ macro_rules! with_group {
 }
 pub(crate) use with_group;
 
-/// A training run: agent, maps, environment, network and PPO settings.
+/// A training run: agent, maps, environment, network and PPO settings. Fields left out of
+/// a configuration file take the small preset's values.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(default, deny_unknown_fields)]
 pub struct RunConfig {
     /// Agent configuration.
     pub agent: AgentKind,
@@ -97,6 +98,12 @@ pub fn reference_maps_dir() -> PathBuf {
         .map(PathBuf::from)
         .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/reference/uavsim"))
         .join("maps")
+}
+
+impl Default for RunConfig {
+    fn default() -> Self {
+        RunConfig::small(AgentKind::EnsReg, 0)
+    }
 }
 
 impl RunConfig {

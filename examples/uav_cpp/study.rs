@@ -114,13 +114,13 @@ pub fn run(args: Args) -> Result<ExitCode, Box<dyn Error>> {
             plan.steps,
             dir.display()
         );
-        let mut train_args = TrainArgs::defaults();
-        (
-            train_args.agent,
-            train_args.seed,
-            train_args.steps,
-            train_args.out,
-        ) = (agent, seed, Some(plan.steps), dir.clone());
+        let train_args = TrainArgs {
+            agent: Some(agent),
+            seed: Some(seed),
+            steps: Some(plan.steps),
+            out: dir.clone(),
+            ..TrainArgs::defaults()
+        };
         let trained = train::train(&train_args)?;
         results.push((trained, dir));
     }

@@ -25,18 +25,19 @@ pub struct Args {
     /// Preset to start from.
     #[arg(long, value_enum, default_value_t = Preset::Small)]
     pub preset: Preset,
-    /// Agent configuration: baseline, augment, ensemble, regularized or ens-reg.
-    #[arg(long, default_value = "ens-reg")]
-    pub agent: AgentKind,
+    /// Agent configuration: baseline, augment, ensemble, regularized or ens-reg (default:
+    /// the configuration file's, or ens-reg).
+    #[arg(long)]
+    pub agent: Option<AgentKind>,
     /// Symmetry group of the ensemble and regularizers.
     #[arg(long, value_enum)]
     pub group: Option<GroupChoice>,
     /// Training maps (PNG or text files), replacing the preset's.
     #[arg(long, num_args = 1..)]
     pub maps: Vec<PathBuf>,
-    /// Seed of the run.
-    #[arg(long, default_value_t = 0)]
-    pub seed: u64,
+    /// Seed of the run (default: the configuration file's, or 0).
+    #[arg(long)]
+    pub seed: Option<u64>,
     /// Environment steps to train for.
     #[arg(long)]
     pub steps: Option<u64>,
@@ -68,10 +69,13 @@ impl Args {
     pub fn run_config(&self) -> Result<RunConfig, Box<dyn Error>> {
         let mut config = match &self.config {
             Some(path) => RunConfig::read(path)?,
-            None => RunConfig::preset(self.preset, self.agent, self.seed),
+            None => RunConfig::preset(self.preset, AgentKind::EnsReg, 0),
         };
-        if self.config.is_none() || self.agent != AgentKind::EnsReg {
-            config.agent = self.agent;
+        if let Some(agent) = self.agent {
+            config.agent = agent;
+        }
+        if let Some(seed) = self.seed {
+            config.seed = seed;
         }
         if let Some(group) = self.group {
             config.group = group;
