@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use symrl::envs::uav_cpp::{CppConfig, CppEnv, MapLayers, MapRules, MapSet, Occlusion};
 use symrl::nn::{MapNet, MapNetConfig, MapNetIo};
-use symrl::ppo::{ActorCritic, AgentKind, LrSchedule, PpoConfig};
+use symrl::ppo::{ActorCritic, AgentKind, DiscountSchedule, PpoConfig};
 use symrl::prelude::*;
 
 /// The symmetry group the ensemble and the regularizers use.
@@ -64,13 +64,16 @@ pub struct RunConfig {
 /// The presets of `train --preset`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
 pub enum Preset {
-    /// The shipped small maps (10x10 to 16x16), a small network, a million steps: minutes
-    /// on a laptop.
+    /// The shipped small maps (10x10 to 16x16), a small network, 330k steps: about ten
+    /// minutes on a 2-core laptop for the ensemble agents.
     Small,
     /// The paper: uavSim's ten training maps, the 5.6M-parameter network and the
     /// reference's hyperparameters (100M steps; needs a GPU-sized budget on CPU).
     Paper,
 }
+
+/// Environment steps of the small preset.
+pub const SMALL_STEPS: u64 = 330_000;
 
 /// The maps the project ships, relative to the workspace root.
 pub fn shipped_maps_dir() -> PathBuf {
@@ -117,11 +120,11 @@ impl RunConfig {
 
     /// The laptop-scale run: the shipped small maps padded to 16x16, symmetric occlusion
     /// (so that the MDP is exactly C4-symmetric), a time limit of 400 steps (the greedy
-    /// heuristic needs 40 to 100 on these maps; uavSim's 1500 fit 50x50 maps), a CPU-sized
-    /// network.
+    /// heuristic needs 40 to 100 on these maps; uavSim's 1500 fit 50x50 maps), a network
+    /// of 4 base kernels, 2 epochs per rollout, and a discount that rises after 1000 solved
+    /// episodes instead of 5000 (see `docs/training.md` for the runs behind these choices).
     pub fn small(agent: AgentKind, seed: u64) -> Self {
         let maps = shipped_maps_dir();
-        let lr = |base| LrSchedule::tenfold_decay(base, 5e6);
         RunConfig {
             agent,
             group: GroupChoice::C4,
@@ -136,15 +139,18 @@ impl RunConfig {
                 timeout_steps: 400,
                 ..CppConfig::default()
             },
-            net: MapNetConfig::default(),
+            net: MapNetConfig {
+                kernels: 4,
+                ..MapNetConfig::default()
+            },
             ppo: PpoConfig {
-                total_steps: 1_000_000,
-                num_envs: 16,
-                rollout_steps: 4096,
-                batch_size: 128,
-                epochs: 4,
-                actor_lr: lr(3e-4),
-                critic_lr: lr(1e-3),
+                total_steps: SMALL_STEPS,
+                epochs: 2,
+                // Fewer episodes than the paper's 100M steps: let gamma rise 10x sooner.
+                discount: DiscountSchedule {
+                    decay_solved: 1000.0,
+                    ..DiscountSchedule::default()
+                },
                 ..PpoConfig::default()
             },
             checkpoint_every: 10,
