@@ -21,7 +21,8 @@ pub struct Args {
     /// A few minutes instead of hours: fewer steps, seeds and episodes.
     #[arg(long)]
     pub quick: bool,
-    /// Environment steps per agent and seed (default 1M; 40k with --quick).
+    /// Environment steps per agent and seed (default: the small preset's 330k; 30k with
+    /// --quick).
     #[arg(long)]
     pub steps: Option<u64>,
     /// Seeds per agent (default 3; 2 with --quick).
