@@ -74,7 +74,7 @@ impl Plan {
         Plan {
             steps: args
                 .steps
-                .unwrap_or(if args.quick { 40_000 } else { 1_000_000 }),
+                .unwrap_or(if args.quick { 30_000 } else { run_config::SMALL_STEPS }),
             seeds: args.seeds.unwrap_or(if args.quick { 2 } else { 3 }),
             agents: args.agents.clone(),
             episodes: args.episodes.unwrap_or(if args.quick { 4 } else { 20 }),
