@@ -21,7 +21,7 @@ pub struct Args {
     /// A few minutes instead of hours: fewer steps, seeds and episodes.
     #[arg(long)]
     pub quick: bool,
-    /// Environment steps per agent and seed (default: the small preset's 330k; 30k with
+    /// Environment steps per agent and seed (default: the small preset's 330k; 20k with
     /// --quick).
     #[arg(long)]
     pub steps: Option<u64>,
@@ -35,7 +35,7 @@ pub struct Args {
         default_value = "baseline,augment,ensemble,regularized,ens-reg"
     )]
     pub agents: Vec<AgentKind>,
-    /// Scenarios per map in the evaluations (default 20; 4 with --quick).
+    /// Scenarios per map in the evaluations (default 20; 2 with --quick).
     #[arg(long)]
     pub episodes: Option<usize>,
     /// uavSim's maps, for the out-of-distribution set `map32` .. `map50` (skipped, with a
@@ -74,10 +74,10 @@ impl Plan {
         Plan {
             steps: args
                 .steps
-                .unwrap_or(if args.quick { 30_000 } else { run_config::SMALL_STEPS }),
+                .unwrap_or(if args.quick { 20_000 } else { run_config::SMALL_STEPS }),
             seeds: args.seeds.unwrap_or(if args.quick { 2 } else { 3 }),
             agents: args.agents.clone(),
-            episodes: args.episodes.unwrap_or(if args.quick { 4 } else { 20 }),
+            episodes: args.episodes.unwrap_or(if args.quick { 2 } else { 20 }),
             out: args.out.clone(),
             command: format!("cargo run --release --example uav_cpp -- {command}"),
         }
