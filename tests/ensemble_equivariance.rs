@@ -1,14 +1,22 @@
 //! For random networks (random weights, not trained), random observations and every `h`
 //! in C4 and D4: the ensemble policy is equivariant, `pi_bar(K_h a | L_h s) =
 //! pi_bar(a | s)`, and the ensemble value invariant, to 1e-5 relative; a plain network is
-//! not. The observation type below is used by nothing else in the project.
+//! not. Checked on the UAV environment's observations and on an observation type that
+//! nothing else in the project uses.
 
 mod common;
 
 use dfdx::prelude::*;
 use proptest::prelude::*;
 use proptest::strategy::ValueTree;
-use symrl::env::MapObservation;
+use rand::rngs::SmallRng;
+use rand::{Rng, SeedableRng};
+use std::sync::Arc;
+use symrl::env::{Env, MapObservation};
+use symrl::envs::uav_cpp::generator::{generate, GeneratorConfig};
+use symrl::envs::uav_cpp::{
+    CppAction, CppConfig, CppEnv, CppObservation, MapRules, MapSet, Occlusion,
+};
 use symrl::nn::{GlobalPool, MapNet, MapNetConfig, MapNetIo};
 use symrl::ppo::{ActorCritic, AgentKind, Inference};
 use symrl::prelude::*;
@@ -53,6 +61,38 @@ enum Fly {
 }
 
 const CHANNELS: usize = 2;
+
+/// Observations of `count` UAV environments after random valid steps on one generated map.
+fn uav_observations(seed: u64, count: usize) -> (Vec<CppObservation>, Vec<ActionMask<CppAction>>) {
+    let mut rng = SmallRng::seed_from_u64(seed);
+    let side = rng.gen_range(8..=14);
+    let generator = GeneratorConfig {
+        side,
+        ..GeneratorConfig::default()
+    };
+    let map = generate("random", &generator, rng.gen(), &MapRules::default());
+    let config = CppConfig {
+        occlusion: Occlusion::Symmetric,
+        min_size: side,
+        ..CppConfig::default()
+    };
+    let maps = Arc::new(MapSet::new(&[map], &config));
+    let mut env = CppEnv::new(config, maps).unwrap();
+    (0..count)
+        .map(|_| {
+            env.reset(&mut rng);
+            for _ in 0..rng.gen_range(0..30) {
+                let a = env.random_valid_action(&mut rng);
+                if env.step(a).done() {
+                    env.reset(&mut rng);
+                }
+            }
+            let obs = env.observe();
+            let mask = obs.mask.clone();
+            (obs, mask)
+        })
+        .unzip()
+}
 
 fn observations(side: usize, count: usize) -> impl Strategy<Value = Vec<HeatObs>> {
     let cells = side * side * CHANNELS;
@@ -108,17 +148,14 @@ fn nets(seed: u64, kind: AgentKind, pool: GlobalPool) -> ActorCritic<MapNet> {
     }
 }
 
-fn infer<G: Group>(
-    nets: &ActorCritic<MapNet>,
-    obs: &[HeatObs],
-    masks: &[ActionMask<Fly>],
-) -> Inference
+fn infer<G, O, A>(nets: &ActorCritic<MapNet>, obs: &[O], masks: &[ActionMask<A>]) -> Inference
 where
-    HeatObs: GroupAction<G>,
-    Fly: GroupAction<G>,
+    G: Group,
+    O: MapObservation + GroupAction<G>,
+    A: DiscreteAction + GroupAction<G>,
 {
     let flags: Vec<bool> = masks.iter().flat_map(|m| m.flags().to_vec()).collect();
-    nets.infer::<G, _, Fly>(&Cpu::default(), obs, &flags)
+    nets.infer::<G, O, A>(&Cpu::default(), obs, &flags)
 }
 
 /// `|a - b| <= 1e-5 * max(|a|, |b|)`, with a floor for values that are zero in exact
@@ -128,23 +165,24 @@ fn close(a: f32, b: f32) -> bool {
 }
 
 /// The largest deviation of the policy and value over all `h`, or the first violation.
-fn check_equivariance<G: Group>(
+fn check_equivariance<G, O, A>(
     nets: &ActorCritic<MapNet>,
-    obs: &[HeatObs],
-    masks: &[ActionMask<Fly>],
+    obs: &[O],
+    masks: &[ActionMask<A>],
 ) -> Result<f32, String>
 where
-    HeatObs: GroupAction<G>,
-    Fly: GroupAction<G>,
+    G: Group,
+    O: MapObservation + GroupAction<G>,
+    A: DiscreteAction + GroupAction<G>,
 {
-    let base = infer::<G>(nets, obs, masks);
+    let base = infer::<G, O, A>(nets, obs, masks);
     let mut worst = 0.0f32;
     for &h in G::ELEMENTS {
-        let moved_obs: Vec<HeatObs> = obs.iter().map(|o| o.act(h)).collect();
-        let moved_masks: Vec<ActionMask<Fly>> = masks.iter().map(|m| m.act(h)).collect();
-        let moved = infer::<G>(nets, &moved_obs, &moved_masks);
+        let moved_obs: Vec<O> = obs.iter().map(|o| o.act(h)).collect();
+        let moved_masks: Vec<ActionMask<A>> = masks.iter().map(|m| m.act(h)).collect();
+        let moved = infer::<G, O, A>(nets, &moved_obs, &moved_masks);
         for b in 0..obs.len() {
-            for a in Fly::all() {
+            for a in A::all() {
                 let p = base.row(b)[a.index()].exp();
                 let q = moved.row(b)[a.act(h).index()].exp();
                 worst = worst.max((p - q).abs());
@@ -183,8 +221,22 @@ proptest! {
             })
             .collect();
         let ens = nets(seed, AgentKind::Ensemble, pool);
-        check_equivariance::<C4>(&ens, &obs, &masks).map_err(TestCaseError::fail)?;
-        check_equivariance::<D4>(&ens, &obs, &masks).map_err(TestCaseError::fail)?;
+        check_equivariance::<C4, _, _>(&ens, &obs, &masks).map_err(TestCaseError::fail)?;
+        check_equivariance::<D4, _, _>(&ens, &obs, &masks).map_err(TestCaseError::fail)?;
+    }
+
+    #[test]
+    fn the_ensemble_is_equivariant_on_uav_observations(seed in any::<u64>(), net_seed in any::<u64>()) {
+        let (obs, masks) = uav_observations(seed, 3);
+        let dev = Cpu::seed_from_u64(net_seed);
+        let config = MapNetConfig { kernels: 4, hidden_size: 16, hidden_layers: 1, ..MapNetConfig::default() };
+        let nets = ActorCritic {
+            actor: MapNet::new(&dev, &config, MapNetIo::of(&obs[0], CppAction::COUNT)),
+            critic: MapNet::new(&dev, &config, MapNetIo::of(&obs[0], 1)),
+            kind: AgentKind::EnsReg,
+        };
+        check_equivariance::<C4, _, _>(&nets, &obs, &masks).map_err(TestCaseError::fail)?;
+        check_equivariance::<D4, _, _>(&nets, &obs, &masks).map_err(TestCaseError::fail)?;
     }
 }
 
@@ -194,12 +246,12 @@ fn a_plain_network_is_not_equivariant() {
     let obs = observations(6, 4).new_tree(&mut runner).unwrap().current();
     let masks: Vec<ActionMask<Fly>> = (0..4).map(|_| ActionMask::all_allowed()).collect();
     let plain = nets(1, AgentKind::Baseline, GlobalPool::Max);
-    let err = check_equivariance::<C4>(&plain, &obs, &masks).unwrap_err();
+    let err = check_equivariance::<C4, _, _>(&plain, &obs, &masks).unwrap_err();
     eprintln!("plain network: {err}");
     // The difference is real, not rounding: some probability moves by more than 1e-3.
-    let base = infer::<C4>(&plain, &obs, &masks);
+    let base = infer::<C4, _, _>(&plain, &obs, &masks);
     let h = C4::new(1);
-    let moved = infer::<C4>(
+    let moved = infer::<C4, _, _>(
         &plain,
         &obs.iter().map(|o| o.act(h)).collect::<Vec<_>>(),
         &masks.iter().map(|m| m.act(h)).collect::<Vec<_>>(),
@@ -213,6 +265,6 @@ fn a_plain_network_is_not_equivariant() {
         "plain network looks equivariant: largest gap {gap}"
     );
     let ensemble = nets(1, AgentKind::Ensemble, GlobalPool::Max);
-    let worst = check_equivariance::<C4>(&ensemble, &obs, &masks).unwrap();
+    let worst = check_equivariance::<C4, _, _>(&ensemble, &obs, &masks).unwrap();
     assert!(worst < 1e-5, "{worst}");
 }

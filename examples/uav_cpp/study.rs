@@ -72,9 +72,11 @@ impl Plan {
     fn new(args: &Args) -> Self {
         let command = std::env::args().skip(1).collect::<Vec<_>>().join(" ");
         Plan {
-            steps: args
-                .steps
-                .unwrap_or(if args.quick { 20_000 } else { run_config::SMALL_STEPS }),
+            steps: args.steps.unwrap_or(if args.quick {
+                20_000
+            } else {
+                run_config::SMALL_STEPS
+            }),
             seeds: args.seeds.unwrap_or(if args.quick { 2 } else { 3 }),
             agents: args.agents.clone(),
             episodes: args.episodes.unwrap_or(if args.quick { 2 } else { 20 }),
