@@ -73,6 +73,9 @@ pub struct EvalSet {
     pub maps: Vec<MapLayers>,
     /// Quarter turns applied to every scenario (for the rotated sets).
     pub quarter_turns: u8,
+    /// Scenarios per map, when this set takes fewer than the evaluation's default (large
+    /// maps cost more per episode).
+    pub episodes: Option<usize>,
 }
 
 /// The sets of a standard evaluation: the maps, their three rotations, and `ood`.
@@ -81,6 +84,7 @@ pub fn standard_sets(id: Vec<MapLayers>, ood: Vec<MapLayers>, rotations: bool) -
         name: "in-distribution".into(),
         maps: id.clone(),
         quarter_turns: 0,
+        episodes: None,
     }];
     if rotations {
         for k in 1..4u8 {
@@ -88,6 +92,7 @@ pub fn standard_sets(id: Vec<MapLayers>, ood: Vec<MapLayers>, rotations: bool) -
                 name: format!("rotated {}", 90 * u32::from(k)),
                 maps: id.clone(),
                 quarter_turns: k,
+                episodes: None,
             });
         }
     }
@@ -96,6 +101,7 @@ pub fn standard_sets(id: Vec<MapLayers>, ood: Vec<MapLayers>, rotations: bool) -
             name: "out-of-distribution".into(),
             maps: ood,
             quarter_turns: 0,
+            episodes: None,
         });
     }
     sets
@@ -152,7 +158,7 @@ fn evaluate_sets<G: GridSymmetry>(
             .iter()
             .enumerate()
             .flat_map(|(m, scene)| {
-                (0..episodes).map(move |k| {
+                (0..set.episodes.unwrap_or(episodes).min(episodes)).map(move |k| {
                     let mut rng = StdRng::seed_from_u64(seed ^ ((m as u64) << 32) ^ k as u64);
                     Scenario::random(scene, &config.env, &mut rng).act(C4::new(set.quarter_turns))
                 })

@@ -38,8 +38,8 @@ pub struct Args {
     /// Scenarios per map in the evaluations (default 20; 2 with --quick).
     #[arg(long)]
     pub episodes: Option<usize>,
-    /// uavSim's maps, for the out-of-distribution set `map32` .. `map50` (skipped, with a
-    /// message, when absent).
+    /// uavSim's maps, for the out-of-distribution set `map32` .. `map50` (5 scenarios per
+    /// map at most; skipped, with a message, when absent).
     #[arg(long)]
     pub reference_maps: Option<PathBuf>,
     /// Directory of the study's runs and results.
@@ -144,6 +144,7 @@ pub fn run(args: Args) -> Result<ExitCode, Box<dyn Error>> {
             name: "out-of-distribution (uavSim)".into(),
             maps,
             quarter_turns: 0,
+            episodes: Some(5),
         });
     }
     let mut runs = Vec::new();
