@@ -15,8 +15,7 @@
 //!
 //! # Figures
 //!
-//! `cargo run --release --example bench_nn` (this file's runner until
-//! `cargo run --release --example uav_cpp -- bench nn` exists), on the 2-core Xeon
+//! `cargo run --release --example uav_cpp -- bench nn`, on the 2-core Xeon
 //! (Sapphire Rapids; the kernels use AVX2 and FMA, chosen at run time), medians of three
 //! runs while another program kept the other core busy (so that two threads ran about as
 //! fast as one):

@@ -2,7 +2,7 @@
 //! reporting the coverage ratio (CR), the solved ratio, episode steps and the relative
 //! deviation (RD) from the greedy heuristic, as CSV and Markdown.
 
-use crate::run_config::{GroupChoice, RunConfig};
+use crate::run_config::{with_group, RunConfig};
 use rand::rngs::StdRng;
 use rand::SeedableRng;
 use serde::Serialize;
@@ -73,6 +73,9 @@ pub struct EvalSet {
     pub maps: Vec<MapLayers>,
     /// Quarter turns applied to every scenario (for the rotated sets).
     pub quarter_turns: u8,
+    /// Scenarios per map, when this set takes fewer than the evaluation's default (large
+    /// maps cost more per episode).
+    pub episodes: Option<usize>,
 }
 
 /// The sets of a standard evaluation: the maps, their three rotations, and `ood`.
@@ -81,6 +84,7 @@ pub fn standard_sets(id: Vec<MapLayers>, ood: Vec<MapLayers>, rotations: bool) -
         name: "in-distribution".into(),
         maps: id.clone(),
         quarter_turns: 0,
+        episodes: None,
     }];
     if rotations {
         for k in 1..4u8 {
@@ -88,6 +92,7 @@ pub fn standard_sets(id: Vec<MapLayers>, ood: Vec<MapLayers>, rotations: bool) -
                 name: format!("rotated {}", 90 * u32::from(k)),
                 maps: id.clone(),
                 quarter_turns: k,
+                episodes: None,
             });
         }
     }
@@ -96,6 +101,7 @@ pub fn standard_sets(id: Vec<MapLayers>, ood: Vec<MapLayers>, rotations: bool) -
             name: "out-of-distribution".into(),
             maps: ood,
             quarter_turns: 0,
+            episodes: None,
         });
     }
     sets
@@ -124,8 +130,19 @@ pub fn generated_maps(config: &RunConfig, sides: &[usize]) -> Vec<MapLayers> {
 }
 
 /// Evaluates `nets` on every set: `episodes` scenarios per map, the same scenarios (turned)
-/// on the rotated sets.
-pub fn evaluate_sets<G: GridSymmetry>(
+/// on the rotated sets; the ensemble, if the agent uses it, over the run's group.
+pub fn evaluate(
+    nets: &ActorCritic<MapNet>,
+    config: &RunConfig,
+    sets: &[EvalSet],
+    episodes: usize,
+    seed: u64,
+    choice: ActionChoice,
+) -> Result<Vec<SetResult>, Box<dyn Error>> {
+    with_group!(config.group, G => evaluate_sets::<G>(nets, config, sets, episodes, seed, choice))
+}
+
+fn evaluate_sets<G: GridSymmetry>(
     nets: &ActorCritic<MapNet>,
     config: &RunConfig,
     sets: &[EvalSet],
@@ -141,7 +158,7 @@ pub fn evaluate_sets<G: GridSymmetry>(
             .iter()
             .enumerate()
             .flat_map(|(m, scene)| {
-                (0..episodes).map(move |k| {
+                (0..set.episodes.unwrap_or(episodes).min(episodes)).map(move |k| {
                     let mut rng = StdRng::seed_from_u64(seed ^ ((m as u64) << 32) ^ k as u64);
                     Scenario::random(scene, &config.env, &mut rng).act(C4::new(set.quarter_turns))
                 })
@@ -261,21 +278,6 @@ pub fn load_maps(config: &RunConfig, paths: &[PathBuf]) -> Result<Vec<MapLayers>
         .collect()
 }
 
-/// Evaluates with the run's group.
-pub fn evaluate_run(
-    nets: &ActorCritic<MapNet>,
-    config: &RunConfig,
-    sets: &[EvalSet],
-    episodes: usize,
-    seed: u64,
-    choice: ActionChoice,
-) -> Result<Vec<SetResult>, Box<dyn Error>> {
-    match config.group {
-        GroupChoice::C4 => evaluate_sets::<C4>(nets, config, sets, episodes, seed, choice),
-        GroupChoice::D4 => evaluate_sets::<D4>(nets, config, sets, episodes, seed, choice),
-    }
-}
-
 /// Runs `eval`.
 pub fn run(args: Args) -> Result<std::process::ExitCode, Box<dyn Error>> {
     let (config, nets) = load_run(&args.run)?;
@@ -295,7 +297,7 @@ pub fn run(args: Args) -> Result<std::process::ExitCode, Box<dyn Error>> {
     } else {
         ActionChoice::Greedy
     };
-    let rows = evaluate_run(&nets, &config, &sets, args.episodes, args.seed, choice)?;
+    let rows = evaluate(&nets, &config, &sets, args.episodes, args.seed, choice)?;
     print!("{}", markdown(&rows));
     let out = args.out.unwrap_or(args.run);
     write_tables(&out, &rows)?;

@@ -1,7 +1,7 @@
 //! `train`: PPO on the UAV CPP environment, with a progress bar, metrics, checkpoints and
 //! automatic resume.
 
-use crate::run_config::{GroupChoice, Preset, RunConfig};
+use crate::run_config::{with_group, GroupChoice, Preset, RunConfig};
 use indicatif::{ProgressBar, ProgressStyle};
 use serde::Serialize;
 use std::collections::VecDeque;
@@ -25,18 +25,19 @@ pub struct Args {
     /// Preset to start from.
     #[arg(long, value_enum, default_value_t = Preset::Small)]
     pub preset: Preset,
-    /// Agent configuration: baseline, augment, ensemble, regularized or ens-reg.
-    #[arg(long, default_value = "ens-reg")]
-    pub agent: AgentKind,
+    /// Agent configuration: baseline, augment, ensemble, regularized or ens-reg (default:
+    /// the configuration file's, or ens-reg).
+    #[arg(long)]
+    pub agent: Option<AgentKind>,
     /// Symmetry group of the ensemble and regularizers.
     #[arg(long, value_enum)]
     pub group: Option<GroupChoice>,
     /// Training maps (PNG or text files), replacing the preset's.
     #[arg(long, num_args = 1..)]
     pub maps: Vec<PathBuf>,
-    /// Seed of the run.
-    #[arg(long, default_value_t = 0)]
-    pub seed: u64,
+    /// Seed of the run (default: the configuration file's, or 0).
+    #[arg(long)]
+    pub seed: Option<u64>,
     /// Environment steps to train for.
     #[arg(long)]
     pub steps: Option<u64>,
@@ -53,14 +54,28 @@ pub struct Args {
 }
 
 impl Args {
+    /// The arguments of a plain `train`, every option at its default.
+    pub fn defaults() -> Self {
+        /// `train`'s arguments as a whole command line.
+        #[derive(clap::Parser)]
+        struct Line {
+            #[command(flatten)]
+            train: Args,
+        }
+        <Line as clap::Parser>::parse_from(["train"]).train
+    }
+
     /// The run configuration these arguments ask for.
     pub fn run_config(&self) -> Result<RunConfig, Box<dyn Error>> {
         let mut config = match &self.config {
             Some(path) => RunConfig::read(path)?,
-            None => RunConfig::preset(self.preset, self.agent, self.seed),
+            None => RunConfig::preset(self.preset, AgentKind::EnsReg, 0),
         };
-        if self.config.is_none() || self.agent != AgentKind::EnsReg {
-            config.agent = self.agent;
+        if let Some(agent) = self.agent {
+            config.agent = agent;
+        }
+        if let Some(seed) = self.seed {
+            config.seed = seed;
         }
         if let Some(group) = self.group {
             config.group = group;
@@ -135,10 +150,7 @@ pub fn train(args: &Args) -> Result<Trained, Box<dyn Error>> {
         &args.out.join("config.json"),
         &serde_json::to_vec_pretty(&config)?,
     )?;
-    match config.group {
-        GroupChoice::C4 => train_with::<C4>(config, &args.out, resume_from.as_deref(), args.quiet),
-        GroupChoice::D4 => train_with::<D4>(config, &args.out, resume_from.as_deref(), args.quiet),
-    }
+    with_group!(config.group, G => train_with::<G>(config, &args.out, resume_from.as_deref(), args.quiet))
 }
 
 /// One line of `metrics.jsonl`.
