@@ -7,7 +7,7 @@ use rand::rngs::SmallRng;
 use rand::SeedableRng;
 use std::sync::Arc;
 use symrl::env::{Env, MapObservation};
-use symrl::envs::uav_cpp::render::{render_episode, render_state};
+use symrl::envs::uav_cpp::render::{render_animation, render_episode, render_state, Image};
 use symrl::envs::uav_cpp::{
     channel, CppAction, CppConfig, CppEnv, CppObservation, CppState, GreedyHeuristic, MapLayers,
     MapRules, MapSet, Scenario,
@@ -182,7 +182,7 @@ fn renders_have_one_block_of_pixels_per_cell_and_a_battery_plot() {
         (80, 80),
         "the padding is cropped"
     );
-    let episode = GreedyHeuristic::new(maps.scenes()[0].clone()).run(config, &scenario);
+    let episode = GreedyHeuristic::new(maps.scenes()[0].clone()).run(config.clone(), &scenario);
     let full = render_episode(&start, &episode.actions, 8);
     assert_eq!(full.width(), 80);
     assert!(full.height() > 80, "a battery plot below the map");
@@ -193,4 +193,35 @@ fn renders_have_one_block_of_pixels_per_cell_and_a_battery_plot() {
         full.pixel(40, full.height() - 3),
         "the plot draws something"
     );
+
+    let animation = render_animation(&start, &episode.actions, 8);
+    let frames = animation.frames();
+    assert_eq!(
+        frames.len(),
+        episode.actions.len() + 1,
+        "the start and every step"
+    );
+    assert!(frames.iter().all(|f| f.width() == 80 && f.height() > 80));
+    let (first, last) = (&frames[0], &frames[frames.len() - 1]);
+    let changed = (0..80)
+        .flat_map(|y| (0..80).map(move |x| (x, y)))
+        .filter(|&(x, y)| first.pixel(x, y) != last.pixel(x, y))
+        .count();
+    assert!(
+        changed > 100,
+        "coverage and path change the map ({changed} pixels)"
+    );
+    // The battery bar: as many charged pixels (the colour of its left end) as the budget
+    // is a share of the capacity.
+    let charged = |f: &Image| {
+        (0..80)
+            .filter(|&x| f.pixel(x, 83) == f.pixel(0, 83))
+            .count()
+    };
+    let bar = |budget: u32| (80.0 * budget as f64 / config.max_budget() as f64).round() as usize;
+    assert_eq!(charged(first), bar(start.budget()));
+    assert_eq!(charged(last), bar(episode.state.budget()));
+    assert!(episode.state.budget() < start.budget());
+    let gif = animation.to_gif().unwrap();
+    assert_eq!(&gif[..6], b"GIF89a");
 }

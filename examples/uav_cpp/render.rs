@@ -4,12 +4,12 @@ use crate::run_config::with_group;
 use rand::rngs::SmallRng;
 use rand::SeedableRng;
 use std::error::Error;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::sync::Arc;
-use symrl::envs::uav_cpp::render::{render_episode, DEFAULT_CELL_PIXELS};
+use symrl::envs::uav_cpp::render::{render_animation, render_episode, DEFAULT_CELL_PIXELS};
 use symrl::envs::uav_cpp::{
-    CppConfig, CppEnv, CppState, GreedyHeuristic, MapLayers, MapRules, MapSet, Scenario,
+    CppAction, CppConfig, CppEnv, CppState, GreedyHeuristic, MapLayers, MapRules, MapSet, Scenario,
 };
 use symrl::ppo::{self, ActionChoice};
 use symrl::prelude::*;
@@ -38,7 +38,7 @@ pub struct AgentArgs {
     /// Quarter turns (counter-clockwise) applied to the scenario.
     #[arg(long, default_value_t = 0)]
     rotate: u8,
-    /// Output PNG.
+    /// Output file: a `.gif` is an animation of the episode, anything else a PNG picture.
     #[arg(long, default_value = "agent_episode.png")]
     out: PathBuf,
     /// Pixels per cell.
@@ -55,7 +55,7 @@ pub struct HeuristicArgs {
     /// Seed of the scenario (start cell, battery, targets).
     #[arg(long, default_value_t = 0)]
     seed: u64,
-    /// Output PNG.
+    /// Output file: a `.gif` is an animation of the episode, anything else a PNG picture.
     #[arg(long, default_value = "heuristic_episode.png")]
     out: PathBuf,
     /// Pixels per cell.
@@ -68,6 +68,25 @@ pub fn run(render: Render) -> Result<ExitCode, Box<dyn Error>> {
         Render::Heuristic(args) => heuristic(args),
         Render::Agent(args) => agent(args),
     }
+}
+
+/// Writes the episode from `start` through `actions` to `out`: an animation when its
+/// extension is `gif`, a picture otherwise.
+fn save(
+    start: &CppState,
+    actions: &[CppAction],
+    cell_pixels: u32,
+    out: &Path,
+) -> Result<(), Box<dyn Error>> {
+    let written = if out
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("gif"))
+    {
+        render_animation(start, actions, cell_pixels).save(out)
+    } else {
+        render_episode(start, actions, cell_pixels).save(out)
+    };
+    written.map_err(|e| format!("writing {}: {e}", out.display()).into())
 }
 
 fn agent(args: AgentArgs) -> Result<ExitCode, Box<dyn Error>> {
@@ -90,7 +109,7 @@ fn agent(args: AgentArgs) -> Result<ExitCode, Box<dyn Error>> {
     let stats = with_group!(config.group, G => ppo::evaluate::<_, G, _>(&nets, &mut envs, reset, choice, 0, record))
         [0];
     let start = CppState::new(Arc::new(config.env.clone()), &scenario);
-    render_episode(&start, &actions, args.cell_pixels).save(&args.out)?;
+    save(&start, &actions, args.cell_pixels, &args.out)?;
     println!(
         "{} ({}): {} steps, solved: {}, coverage {:.3}; wrote {}",
         map.name(),
@@ -117,7 +136,7 @@ fn heuristic(args: HeuristicArgs) -> Result<ExitCode, Box<dyn Error>> {
     let scenario = Scenario::random(&scene, &config, &mut SmallRng::seed_from_u64(args.seed));
     let episode = GreedyHeuristic::new(scene).run(config.clone(), &scenario);
     let start = CppState::new(config, &scenario);
-    render_episode(&start, &episode.actions, args.cell_pixels).save(&args.out)?;
+    save(&start, &episode.actions, args.cell_pixels, &args.out)?;
     println!(
         "{}: {} steps, solved: {}, coverage {:.3}; wrote {}",
         map.name(),

@@ -1,10 +1,12 @@
-//! PNG pictures of a state or of a whole episode.
+//! PNG pictures of a state or of a whole episode, and GIF animations of an episode.
 //!
 //! The map is drawn cell by cell: free cells light grey, landing zones blue, no-fly zones
 //! red, low obstacles dark green, tall buildings (no-fly + obstacle) dark olive. Target
 //! cells not seen yet are orange, seen ones green. An episode adds the trajectory (a line
 //! from pale to dark blue as time goes on, white rings where the drone landed) and, below
 //! the map, the battery over time (black line; shaded while landed; a red bar marks a crash).
+//! An animation ([`render_animation`]) shows the state after every step: the coverage so
+//! far, the path flown so far, the drone, and the battery as a bar below the map.
 
 use super::action::CppAction;
 use super::map::format::encode_rgb;
@@ -214,21 +216,26 @@ struct Frame {
     crashed: bool,
 }
 
+impl Frame {
+    fn of(state: &CppState) -> Self {
+        Frame {
+            position: state.position(),
+            budget: state.budget(),
+            landed: state.landed(),
+            crashed: state.crashed(),
+        }
+    }
+}
+
 /// The picture of an episode: `start` stepped through `actions`. The map shows the final
 /// coverage and the whole trajectory; a battery plot runs below it. Steps after the
 /// episode ended are applied too (they change nothing after a crash).
 pub fn render_episode(start: &CppState, actions: &[CppAction], cell_pixels: u32) -> Image {
     let mut state = start.clone();
-    let frame = |s: &CppState| Frame {
-        position: s.position(),
-        budget: s.budget(),
-        landed: s.landed(),
-        crashed: s.crashed(),
-    };
-    let mut frames = vec![frame(&state)];
+    let mut frames = vec![Frame::of(&state)];
     for &a in actions {
         state.step(a);
-        frames.push(frame(&state));
+        frames.push(Frame::of(&state));
     }
     let cell = cell_pixels.max(2);
     let map = draw_map(&state, cell);
@@ -291,4 +298,228 @@ pub fn render_episode(start: &CppState, actions: &[CppAction], cell_pixels: u32)
         img.rect(x - 1, top as i64, 3, height as i64 + 1, CRASH);
     }
     img
+}
+
+/// Colour of the path flown so far in an animation.
+const TRAIL: Rgb = [60, 90, 200];
+/// Background of the battery bar of an animation.
+const BAR_BACKGROUND: Rgb = [225, 225, 225];
+/// Hundredths of a second each frame of an animation is shown.
+const FRAME_DELAY_CS: u16 = 10;
+/// Hundredths of a second the last frame is shown.
+const LAST_FRAME_DELAY_CS: u16 = 200;
+
+/// An animation of an episode: one picture per state, from [`render_animation`].
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Animation {
+    frames: Vec<Image>,
+}
+
+/// The animation of an episode: `start` stepped through `actions`, one frame for the start
+/// and one after each action. Each frame shows the map with the coverage so far, the path
+/// flown so far, the drone, and below the map the battery as a bar (black: charge left;
+/// blue while landed; red after a crash).
+pub fn render_animation(start: &CppState, actions: &[CppAction], cell_pixels: u32) -> Animation {
+    let cell = cell_pixels.max(2);
+    let mut state = start.clone();
+    let mut path = vec![state.position()];
+    let mut frames = vec![animation_frame(&state, &path, cell)];
+    for &a in actions {
+        state.step(a);
+        path.push(state.position());
+        frames.push(animation_frame(&state, &path, cell));
+    }
+    Animation { frames }
+}
+
+fn animation_frame(state: &CppState, path: &[Pos], cell: u32) -> Image {
+    let map = draw_map(state, cell);
+    let bar_height = cell.max(8);
+    let mut img = Image::new(map.width(), map.height() + bar_height, [255, 255, 255]);
+    img.pixels[..map.pixels.len()].copy_from_slice(&map.pixels);
+    for pair in path.windows(2).filter(|p| p[0] != p[1]) {
+        let (a, b) = (centre(state, pair[0], cell), centre(state, pair[1], cell));
+        img.line(a, b, (cell as f64 / 5.0).max(1.0), TRAIL);
+    }
+    img.ring(
+        centre(state, path[0], cell),
+        cell as f64 * 0.45,
+        2.0,
+        [0, 0, 0],
+    );
+    draw_drone(&mut img, state, cell);
+
+    let (top, width) = (map.height() as i64 + 2, map.width() as i64);
+    let height = bar_height as i64 - 4;
+    img.rect(0, top, width, height, BAR_BACKGROUND);
+    let capacity = state.config().max_budget().max(1) as f64;
+    let charge = (width as f64 * (state.budget() as f64 / capacity).min(1.0)).round() as i64;
+    let colour = match (state.crashed(), state.landed()) {
+        (true, _) => CRASH,
+        (false, true) => LANDING,
+        (false, false) => [0, 0, 0],
+    };
+    img.rect(0, top, charge, height, colour);
+    img
+}
+
+impl Animation {
+    /// The frames: the start, then the state after each action.
+    pub fn frames(&self) -> &[Image] {
+        &self.frames
+    }
+
+    /// The animation as an animated GIF (10 frames per second, the last frame held for two
+    /// seconds, played once). The colours are exact when all frames together use at most
+    /// 256 of them (the pictures of this module do); otherwise each frame is quantised.
+    ///
+    /// # Errors
+    /// When a frame is larger than GIF allows (65535 pixels a side).
+    pub fn to_gif(&self) -> std::io::Result<Vec<u8>> {
+        let too_large = || {
+            std::io::Error::new(
+                std::io::ErrorKind::InvalidInput,
+                "an animation frame is larger than 65535 pixels a side, which GIF cannot hold",
+            )
+        };
+        let Some(first) = self.frames.first() else {
+            return Err(std::io::Error::new(
+                std::io::ErrorKind::InvalidInput,
+                "an animation without frames",
+            ));
+        };
+        let width = u16::try_from(first.width).map_err(|_| too_large())?;
+        let height = u16::try_from(first.height).map_err(|_| too_large())?;
+        let palette = shared_palette(&self.frames);
+        let global: Vec<u8> = palette
+            .as_ref()
+            .map(|p| p.keys().flatten().copied().collect())
+            .unwrap_or_default();
+        let mut out = Vec::new();
+        {
+            let mut encoder = gif::Encoder::new(&mut out, width, height, &global)
+                .map_err(std::io::Error::other)?;
+            for (i, image) in self.frames.iter().enumerate() {
+                let mut frame = match &palette {
+                    Some(index) => gif::Frame {
+                        width,
+                        height,
+                        buffer: image
+                            .pixels
+                            .chunks_exact(3)
+                            .map(|c| index[&[c[0], c[1], c[2]]])
+                            .collect::<Vec<u8>>()
+                            .into(),
+                        ..gif::Frame::default()
+                    },
+                    None => gif::Frame::from_rgb_speed(width, height, &image.pixels, 10),
+                };
+                frame.delay = if i + 1 == self.frames.len() {
+                    LAST_FRAME_DELAY_CS
+                } else {
+                    FRAME_DELAY_CS
+                };
+                encoder.write_frame(&frame).map_err(std::io::Error::other)?;
+            }
+        }
+        Ok(out)
+    }
+
+    /// Writes the animated GIF file.
+    ///
+    /// # Errors
+    /// When the file cannot be written, or as [`Animation::to_gif`].
+    pub fn save(&self, path: impl AsRef<std::path::Path>) -> std::io::Result<()> {
+        std::fs::write(path, self.to_gif()?)
+    }
+}
+
+/// The colours of all `frames`, each with its index in a palette, when there are at most
+/// 256 of them.
+fn shared_palette(frames: &[Image]) -> Option<std::collections::BTreeMap<Rgb, u8>> {
+    let mut colours = std::collections::BTreeSet::new();
+    for image in frames {
+        for c in image.pixels.chunks_exact(3) {
+            if colours.insert([c[0], c[1], c[2]]) && colours.len() > 256 {
+                return None;
+            }
+        }
+    }
+    Some(colours.into_iter().zip(0..=255).collect())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn decode(gif: &[u8]) -> Vec<(u16, Vec<u8>)> {
+        let mut options = gif::DecodeOptions::new();
+        options.set_color_output(gif::ColorOutput::RGBA);
+        let mut decoder = options.read_info(gif).expect("a GIF");
+        let mut frames = Vec::new();
+        while let Some(frame) = decoder.read_next_frame().expect("a frame") {
+            let rgb = frame
+                .buffer
+                .chunks_exact(4)
+                .flat_map(|c| [c[0], c[1], c[2]])
+                .collect();
+            frames.push((frame.delay, rgb));
+        }
+        frames
+    }
+
+    #[test]
+    fn few_colours_are_kept_exactly_and_the_last_frame_is_held() {
+        let frames = vec![
+            Image::new(5, 3, FREE),
+            Image::new(5, 3, TARGET),
+            Image::new(5, 3, SEEN),
+        ];
+        let gif = Animation {
+            frames: frames.clone(),
+        }
+        .to_gif()
+        .unwrap();
+        let decoded = decode(&gif);
+        assert_eq!(decoded.len(), 3);
+        for (image, (_, rgb)) in frames.iter().zip(&decoded) {
+            assert_eq!(&image.pixels, rgb);
+        }
+        let delays: Vec<u16> = decoded.iter().map(|(d, _)| *d).collect();
+        assert_eq!(
+            delays,
+            [FRAME_DELAY_CS, FRAME_DELAY_CS, LAST_FRAME_DELAY_CS]
+        );
+    }
+
+    #[test]
+    fn many_colours_are_quantised_close_to_the_original() {
+        let mut image = Image::new(64, 64, FREE);
+        for (i, p) in image.pixels.chunks_exact_mut(3).enumerate() {
+            p.copy_from_slice(&[(i % 64 * 4) as u8, (i / 64 * 4) as u8, 128]);
+        }
+        assert!(shared_palette(std::slice::from_ref(&image)).is_none());
+        let decoded = decode(
+            &Animation {
+                frames: vec![image.clone()],
+            }
+            .to_gif()
+            .unwrap(),
+        );
+        let error = image
+            .pixels
+            .iter()
+            .zip(&decoded[0].1)
+            .map(|(a, b)| (*a as f64 - *b as f64).abs())
+            .sum::<f64>()
+            / image.pixels.len() as f64;
+        // Far below the 43 of a picture of the mean colour.
+        assert!(error < 8.0, "mean error {error} per channel");
+    }
+
+    #[test]
+    fn an_animation_without_frames_is_an_error() {
+        let error = Animation { frames: vec![] }.to_gif().unwrap_err();
+        assert!(error.to_string().contains("without frames"), "{error}");
+    }
 }
