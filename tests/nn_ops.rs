@@ -176,10 +176,7 @@ fn conv_gradients_match_finite_differences() {
     let dev = Cpu::default();
     for (i, c) in small_cases().into_iter().enumerate() {
         let seed = 100 + 10 * i as u64;
-        let x = random_values(c.input_len(), seed);
-        let k = random_values(c.kernel_len(), seed + 1);
-        let b = random_values(c.cout, seed + 2);
-        let w = random_values(c.output_len(), seed + 3);
+        let [x, k, b, w] = c.random_operands(seed);
         let loss = |x: &[f64], k: &[f64], b: &[f64]| -> f64 {
             conv(&dev, &c, x, k, b)
                 .iter()
@@ -224,10 +221,7 @@ fn conv_on_large_shapes_matches_the_reference_loops_on_any_thread_count() {
     for threads in [1, 2] {
         for (i, c) in cases.iter().enumerate() {
             let seed = 1000 + 10 * i as u64;
-            let x = random_values(c.input_len(), seed);
-            let k = random_values(c.kernel_len(), seed + 1);
-            let b = random_values(c.cout, seed + 2);
-            let w = random_values(c.output_len(), seed + 3);
+            let [x, k, b, w] = c.random_operands(seed);
             let (out, grads) = with_threads(threads, || {
                 (
                     conv(&dev, c, &x, &k, &b),
@@ -288,10 +282,7 @@ fn f32_convolutions_match_the_reference_loops_on_chunked_batches() {
     for threads in [1, 2] {
         for (i, c) in cases.iter().enumerate() {
             let seed = 2000 + 10 * i as u64;
-            let x = random_values(c.input_len(), seed);
-            let k = random_values(c.kernel_len(), seed + 1);
-            let b = random_values(c.cout, seed + 2);
-            let w = random_values(c.output_len(), seed + 3);
+            let [x, k, b, w] = c.random_operands(seed);
             let got = with_threads(threads, || conv_f32(c, &x, &k, &b, &w));
             let [gx, gk, gb] = c.naive_backward(&x, &k, &b, &w);
             let want = [c.naive_forward(&x, &k, &b), gx, gk, gb];

@@ -54,6 +54,16 @@ pub struct ConvCase {
 }
 
 impl ConvCase {
+    /// Random `[input, kernel, bias, output weights]` of this case's sizes, from `seed`.
+    pub fn random_operands(&self, seed: u64) -> [Vec<f64>; 4] {
+        [
+            random_values(self.input_len(), seed),
+            random_values(self.kernel_len(), seed + 1),
+            random_values(self.cout, seed + 2),
+            random_values(self.output_len(), seed + 3),
+        ]
+    }
+
     /// Output size and padding before, along one axis, from Keras' documented rule.
     fn axis(&self, input: usize, kernel: usize) -> (usize, usize) {
         if self.same {
