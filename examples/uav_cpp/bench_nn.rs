@@ -13,31 +13,8 @@
 //! calls `backward`; the time of that sum and its backward pass alone is measured alongside
 //! and subtracted.
 //!
-//! # Figures
-//!
-//! `cargo run --release --example uav_cpp -- bench nn`, on the 2-core Xeon
-//! (Sapphire Rapids; the kernels use AVX2 and FMA, chosen at run time), medians of three
-//! runs while another program kept the other core busy (so that two threads ran about as
-//! fast as one):
-//!
-//! - `conv_vs_gemm: 1.27` (one thread): the default network's conv stack takes 10.0 ms
-//!   forward + backward at batch 128, its GEMMs 12.7 ms; per layer 0.72x (the 1x1
-//!   embedding: 6 input channels, too few terms for the kernel's blocks) to 1.40x. The paper
-//!   network's layers (50x50 maps, batch 16) run at 47 to 88 GFLOP/s, 0.63x (its widest
-//!   kernel, 384 to 768 channels on 3x3 maps, which is copied, flipped and packed on every
-//!   call) to 3.1x their GEMMs (the 50x50 layers, where dfdx's `matmul` builds the gradient
-//!   of its large left matrix).
-//! - Per sample, forward + backward, one thread, default network (16x16 maps): 0.092, 0.089,
-//!   0.088 and 0.088 ms at batches 32, 128, 512 and 1024 (`batch_scaling: 0.99`); the work is
-//!   proportional to the batch, with nothing left to amortise. Forward alone 0.025 ms per
-//!   sample at any batch. Paper network (50x50 maps): 16.4 ms per sample at batch 16, 14.2 ms
-//!   at batch 128 (forward alone 4.2 ms).
-//! - Threads: a batch is cut into chunks of a few images that the threads share, so two
-//!   threads are faster than one whenever the other core is free (1.8x for the default
-//!   network at batch 128 on an idle machine: 0.057 ms per sample), and take as long as one
-//!   when it is busy.
-//! - Parameters: default actor 15,623 + critic 15,233 = 30,856; paper actor 5,636,391 + critic
-//!   5,634,849 = 11,271,240.
+//! The figures measured on the development machine, with their discussion, are in
+//! `docs/benchmarks.md`.
 
 use dfdx::prelude::*;
 use std::hint::black_box;
