@@ -207,6 +207,38 @@ fn conv_gradients_match_finite_differences() {
     }
 }
 
+/// Checks `run`, the output and the gradients `[output, input, kernel, bias]` of
+/// `sum(conv(x) * weights)` for the operands `[x, kernel, bias, weights]`, against the
+/// reference loops on each case's random operands (seeds from `first_seed`), on one and two
+/// threads, to `tolerance` per quantity.
+fn check_against_reference_loops(
+    cases: &[ConvCase],
+    first_seed: u64,
+    tolerance: [f64; 4],
+    run: impl Fn(&ConvCase, &[Vec<f64>; 4]) -> [Vec<f64>; 4] + Sync,
+) {
+    for threads in [1, 2] {
+        for (i, c) in cases.iter().enumerate() {
+            let operands = c.random_operands(first_seed + 10 * i as u64);
+            let got = with_threads(threads, || run(c, &operands));
+            let [x, k, b, w] = &operands;
+            let [gx, gk, gb] = c.naive_backward(x, k, b, w);
+            let want = [c.naive_forward(x, k, b), gx, gk, gb];
+            for (name, ((got, want), tol)) in ["output", "input", "kernel", "bias"]
+                .iter()
+                .zip(got.iter().zip(&want).zip(tolerance))
+            {
+                assert_close(
+                    &format!("{c:?} on {threads} threads: {name}"),
+                    got,
+                    want,
+                    tol,
+                );
+            }
+        }
+    }
+}
+
 /// Shapes that cut the batch into several chunks (of one image each for the larger maps), or
 /// leave it one chunk whose products use every thread; on one and two threads.
 #[test]
@@ -218,27 +250,15 @@ fn conv_on_large_shapes_matches_the_reference_loops_on_any_thread_count() {
         case(1, (40, 33), (3, 5), (3, 3), 2, true),
         case(3, (30, 30), (8, 4), (1, 1), 1, true),
     ]);
-    for threads in [1, 2] {
-        for (i, c) in cases.iter().enumerate() {
-            let seed = 1000 + 10 * i as u64;
-            let [x, k, b, w] = c.random_operands(seed);
-            let (out, grads) = with_threads(threads, || {
-                (
-                    conv(&dev, c, &x, &k, &b),
-                    conv_grads(&dev, c, &x, &k, &b, &w),
-                )
-            });
-            let what = format!("{c:?} on {threads} threads");
-            assert_close(&what, &out, &c.naive_forward(&x, &k, &b), 1e-12);
-            let want = c.naive_backward(&x, &k, &b, &w);
-            for (name, (got, want)) in ["input", "kernel", "bias"]
-                .iter()
-                .zip(grads.iter().zip(&want))
-            {
-                assert_close(&format!("{what} {name}"), got, want, 1e-11);
-            }
-        }
-    }
+    check_against_reference_loops(
+        &cases,
+        1000,
+        [1e-12, 1e-11, 1e-11, 1e-11],
+        |c, [x, k, b, w]| {
+            let [gx, gk, gb] = conv_grads(&dev, c, x, k, b, w);
+            [conv(&dev, c, x, k, b), gx, gk, gb]
+        },
+    );
 }
 
 /// The output and gradients `(input, kernel, bias)` of `sum(conv(x) * weights)` in f32.
@@ -279,26 +299,9 @@ fn f32_convolutions_match_the_reference_loops_on_chunked_batches() {
         case(9, (7, 6), (5, 16), (3, 2), 2, false),
         case(1, (9, 9), (6, 8), (1, 1), 1, true),
     ]);
-    for threads in [1, 2] {
-        for (i, c) in cases.iter().enumerate() {
-            let seed = 2000 + 10 * i as u64;
-            let [x, k, b, w] = c.random_operands(seed);
-            let got = with_threads(threads, || conv_f32(c, &x, &k, &b, &w));
-            let [gx, gk, gb] = c.naive_backward(&x, &k, &b, &w);
-            let want = [c.naive_forward(&x, &k, &b), gx, gk, gb];
-            for (name, (got, want)) in ["output", "input", "kernel", "bias"]
-                .iter()
-                .zip(got.iter().zip(&want))
-            {
-                assert_close(
-                    &format!("{c:?} on {threads} threads: {name}"),
-                    got,
-                    want,
-                    1e-4,
-                );
-            }
-        }
-    }
+    check_against_reference_loops(&cases, 2000, [1e-4; 4], |c, [x, k, b, w]| {
+        conv_f32(c, x, k, b, w)
+    });
 }
 
 #[test]
