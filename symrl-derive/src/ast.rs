@@ -4,12 +4,14 @@
 use crate::attr::{self, FieldAttr, Permute, Role};
 use proc_macro2::Span;
 use syn::spanned::Spanned;
-use syn::{Data, DeriveInput, Error, Generics, Ident, LitStr, Member, Result, Type};
+use syn::{Data, DeriveInput, Error, Generics, Ident, LitStr, Member, Path, Result, Type};
 
 /// A type deriving `GroupAction`.
 pub struct Input<'a> {
     pub ident: &'a Ident,
     pub generics: &'a Generics,
+    /// The groups listed by `#[act(groups(..))]` on a struct or data enum.
+    pub groups: Option<Vec<Path>>,
     pub body: Body<'a>,
 }
 
@@ -43,17 +45,27 @@ pub struct Field<'a> {
     pub attr: FieldAttr,
 }
 
-/// One enum variant with its fields and its `#[dir(..)]` attribute.
+/// One enum variant with its fields and its `#[dir(..)]`, `#[swap(..)]` and `#[entry(..)]`
+/// attributes.
 pub struct Variant<'a> {
     pub ident: &'a Ident,
     pub fields: Fields<'a>,
     pub dir: Option<(String, Span)>,
+    pub swap: Option<Ident>,
+    pub entry: Option<(usize, Span)>,
 }
 
 impl<'a> Input<'a> {
     /// Parses the input of `#[derive(GroupAction)]`.
     pub fn from_syn(input: &'a DeriveInput) -> Result<Self> {
         let permute = attr::permute(&input.attrs)?;
+        let groups = attr::type_groups(&input.attrs)?;
+        if let (Some(p), Some(_)) = (&permute, &groups) {
+            return Err(Error::new(
+                p.span,
+                "list the groups of an action enum in `#[permute(actions, groups(..))]`, not in `#[act(groups(..))]`",
+            ));
+        }
         let body = match &input.data {
             Data::Struct(data) => {
                 if let Some(p) = permute {
@@ -74,6 +86,8 @@ impl<'a> Input<'a> {
                             ident: &v.ident,
                             fields: Fields::from_syn(&v.fields)?,
                             dir: attr::dir(&v.attrs)?,
+                            swap: attr::swap(&v.attrs)?,
+                            entry: attr::entry(&v.attrs)?,
                         })
                     })
                     .collect::<Result<_>>()?,
@@ -88,6 +102,7 @@ impl<'a> Input<'a> {
         Ok(Input {
             ident: &input.ident,
             generics: &input.generics,
+            groups,
             body,
         })
     }

@@ -1,12 +1,16 @@
-//! Parsing of the attributes `#[rotate(..)]`, `#[permute(..)]`, `#[dir(..)]` and
-//! `#[action(..)]`, each into a value that remembers its span for error messages.
+//! Parsing of the attributes `#[act(..)]` (alias `#[rotate(..)]`), `#[permute(..)]`,
+//! `#[dir(..)]`, `#[swap(..)]`, `#[entry(..)]`, `#[action(..)]` and `#[input(..)]`, each
+//! into a value that remembers its span for error messages.
 
 use proc_macro2::Span;
 use syn::meta::ParseNestedMeta;
 use syn::spanned::Spanned;
-use syn::{Attribute, Error, Ident, LitStr, Member, Result};
+use syn::{Attribute, Error, Ident, LitInt, LitStr, Member, Path, Result};
 
-/// How a field transforms, from its `#[rotate(..)]` attribute.
+/// The names of the field attribute: `act`, and `rotate`, its spelling for grid roles.
+const FIELD_ATTRS: [&str; 2] = ["act", "rotate"];
+
+/// How a field transforms, from its `#[act(..)]` / `#[rotate(..)]` attribute.
 #[derive(Clone)]
 pub enum Role {
     /// Cloned unchanged (no attribute, or `#[rotate(invariant)]`).
@@ -22,6 +26,32 @@ pub enum Role {
     Vector,
     /// `#[rotate(nested)]`.
     Nested,
+    /// `#[act(negate)]`: negated under reflections.
+    Negate,
+    /// `#[act(permute)]`: entries moved by the group.
+    Permute,
+    /// `#[act(swap = other)]`: exchanged with `other` under reflections.
+    Swap {
+        /// The field it is exchanged with.
+        with: Member,
+    },
+    /// `#[act(with = path)]`: `path(&field, g)`.
+    With {
+        /// The user's function.
+        function: Path,
+    },
+}
+
+impl Role {
+    /// Whether the role acts through the grid embedding (`GridSymmetry`).
+    pub fn is_grid(&self) -> bool {
+        matches!(self, Role::Grid | Role::Point { .. } | Role::Vector)
+    }
+
+    /// Whether the role needs the group's sign (`Reflection`).
+    pub fn is_sign(&self) -> bool {
+        matches!(self, Role::Negate | Role::Swap { .. })
+    }
 }
 
 /// A field's role with the span of the attribute that set it (`None` when unannotated;
@@ -31,7 +61,8 @@ pub struct FieldAttr {
     pub span: Option<Span>,
 }
 
-const ROLE_NAMES: &str = "`grid`, `point`, `vector`, `nested` or `invariant`";
+const ROLE_NAMES: &str =
+    "`grid`, `point`, `vector`, `nested`, `negate`, `permute`, `swap = field`, `with = path` or `invariant`";
 
 fn unknown(meta: &ParseNestedMeta, attr: &str, expected: &str) -> Error {
     let name = meta
@@ -45,9 +76,17 @@ fn unknown(meta: &ParseNestedMeta, attr: &str, expected: &str) -> Error {
 }
 
 fn find<'a>(attrs: &'a [Attribute], name: &str) -> Result<Option<&'a Attribute>> {
-    let mut found = attrs.iter().filter(|a| a.path().is_ident(name));
+    find_any(attrs, &[name])
+}
+
+/// The one attribute named by any of `names`.
+fn find_any<'a>(attrs: &'a [Attribute], names: &[&str]) -> Result<Option<&'a Attribute>> {
+    let mut found = attrs
+        .iter()
+        .filter(|a| names.iter().any(|n| a.path().is_ident(n)));
     let first = found.next();
     if let Some(second) = found.next() {
+        let name = names.join("` / `#[");
         return Err(Error::new_spanned(
             second,
             format!("duplicate `#[{name}(..)]` attribute"),
@@ -56,9 +95,9 @@ fn find<'a>(attrs: &'a [Attribute], name: &str) -> Result<Option<&'a Attribute>>
     Ok(first)
 }
 
-/// Reads the `#[rotate(..)]` attribute of a field.
+/// Reads the `#[act(..)]` (or `#[rotate(..)]`) attribute of a field.
 pub fn field(attrs: &[Attribute]) -> Result<FieldAttr> {
-    let Some(attr) = find(attrs, "rotate")? else {
+    let Some(attr) = find_any(attrs, &FIELD_ATTRS)? else {
         return Ok(FieldAttr {
             role: Role::Invariant,
             span: None,
@@ -78,6 +117,21 @@ pub fn field(attrs: &[Attribute]) -> Result<FieldAttr> {
             Role::Nested
         } else if meta.path.is_ident("invariant") {
             Role::Invariant
+        } else if meta.path.is_ident("negate") {
+            Role::Negate
+        } else if meta.path.is_ident("permute") {
+            Role::Permute
+        } else if meta.path.is_ident("swap") {
+            Role::Swap {
+                with: meta.value()?.parse::<Member>()?,
+            }
+        } else if meta.path.is_ident("with") {
+            Role::With {
+                function: meta.value()?.parse::<Path>()?,
+            }
+        } else if meta.path.is_ident("groups") {
+            return Err(meta
+                .error("`groups(..)` belongs on the type: `#[act(groups(..))]` above the struct"));
         } else if meta.path.is_ident("point") {
             point_span = Some(meta.path.span());
             let mut frame = None;
@@ -99,7 +153,7 @@ pub fn field(attrs: &[Attribute]) -> Result<FieldAttr> {
         Ok(())
     })?;
     let role = role.ok_or_else(|| {
-        Error::new_spanned(attr, format!("`#[rotate(..)]` needs one of {ROLE_NAMES}"))
+        Error::new_spanned(attr, format!("`#[act(..)]` needs one of {ROLE_NAMES}"))
     })?;
     Ok(FieldAttr {
         role,
@@ -110,8 +164,39 @@ pub fn field(attrs: &[Attribute]) -> Result<FieldAttr> {
 /// The enum-level `#[permute(actions, groups(..))]` attribute.
 pub struct Permute {
     pub span: Span,
-    /// The groups to implement, when listed; otherwise every grid symmetry group.
-    pub groups: Option<Vec<Ident>>,
+    /// The groups to implement, when listed; otherwise every group the variants allow.
+    pub groups: Option<Vec<Path>>,
+}
+
+/// Reads a list of groups, `groups(C4, my::Group)`.
+fn groups(meta: &ParseNestedMeta) -> Result<Vec<Path>> {
+    let mut list = Vec::new();
+    meta.parse_nested_meta(|g| {
+        list.push(g.path.clone());
+        Ok(())
+    })?;
+    if list.is_empty() {
+        return Err(meta.error("`groups(..)` needs at least one group"));
+    }
+    Ok(list)
+}
+
+/// The type-level `#[act(groups(..))]` attribute of a struct or data enum: the groups to
+/// implement `GroupAction` for, when listed.
+pub fn type_groups(attrs: &[Attribute]) -> Result<Option<Vec<Path>>> {
+    let Some(attr) = find_any(attrs, &FIELD_ATTRS)? else {
+        return Ok(None);
+    };
+    let mut found = None;
+    attr.parse_nested_meta(|meta| {
+        if meta.path.is_ident("groups") {
+            found = Some(groups(&meta)?);
+            Ok(())
+        } else {
+            Err(unknown(&meta, "act", "`groups(..)` on a type"))
+        }
+    })?;
+    Ok(found)
 }
 
 /// Reads `#[permute(..)]` from a type's attributes.
@@ -126,24 +211,7 @@ pub fn permute(attrs: &[Attribute]) -> Result<Option<Permute>> {
             actions = true;
             Ok(())
         } else if meta.path.is_ident("groups") {
-            let mut list = Vec::new();
-            meta.parse_nested_meta(|g| {
-                let ident = g
-                    .path
-                    .get_ident()
-                    .cloned()
-                    .ok_or_else(|| g.error("expected a group name such as `C4`"))?;
-                if crate::dirs::group_elements(&ident.to_string()).is_none() {
-                    let known: Vec<_> = crate::dirs::GROUPS.iter().map(|(n, _)| *n).collect();
-                    return Err(g.error(format!(
-                        "unknown group `{ident}`; expected one of {}",
-                        known.join(", ")
-                    )));
-                }
-                list.push(ident);
-                Ok(())
-            })?;
-            groups = Some(list);
+            groups = Some(self::groups(&meta)?);
             Ok(())
         } else {
             Err(unknown(&meta, "permute", "`actions` or `groups(..)`"))
@@ -181,6 +249,69 @@ pub fn dir(attrs: &[Attribute]) -> Result<Option<(String, Span)>> {
         ));
     }
     Ok(Some((name, ident.span())))
+}
+
+/// A variant's `#[swap(Other)]` attribute: the variant it is exchanged with under
+/// reflections.
+pub fn swap(attrs: &[Attribute]) -> Result<Option<Ident>> {
+    let Some(attr) = find(attrs, "swap")? else {
+        return Ok(None);
+    };
+    attr.parse_args().map(Some).map_err(|_| {
+        Error::new_spanned(attr, "expected the variant to swap with: `#[swap(Right)]`")
+    })
+}
+
+/// A variant's `#[entry(i)]` attribute: the entry of a permuted sequence it refers to.
+pub fn entry(attrs: &[Attribute]) -> Result<Option<(usize, Span)>> {
+    let Some(attr) = find(attrs, "entry")? else {
+        return Ok(None);
+    };
+    let lit: LitInt = attr
+        .parse_args()
+        .map_err(|_| Error::new_spanned(attr, "expected an entry index: `#[entry(0)]`"))?;
+    Ok(Some((lit.base10_parse()?, lit.span())))
+}
+
+/// How a field enters a network's input, from its `#[input(..)]` attribute.
+#[derive(Clone, Copy, PartialEq, Eq)]
+pub enum InputRole {
+    /// Written into the feature vector (no attribute, or `#[input(features)]`).
+    Features,
+    /// The feature grid (`#[input(map)]`).
+    Map,
+    /// Not an input (`#[input(skip)]`), e.g. the action mask.
+    Skip,
+}
+
+/// Reads the `#[input(..)]` attribute of a field, with its span.
+pub fn input(attrs: &[Attribute]) -> Result<(InputRole, Option<Span>)> {
+    let Some(attr) = find(attrs, "input")? else {
+        return Ok((InputRole::Features, None));
+    };
+    let mut role = None;
+    attr.parse_nested_meta(|meta| {
+        if role.is_some() {
+            return Err(meta.error("a field takes exactly one `input` option"));
+        }
+        role = Some(if meta.path.is_ident("map") {
+            InputRole::Map
+        } else if meta.path.is_ident("skip") {
+            InputRole::Skip
+        } else if meta.path.is_ident("features") {
+            InputRole::Features
+        } else {
+            return Err(unknown(&meta, "input", "`map`, `features` or `skip`"));
+        });
+        Ok(())
+    })?;
+    let role = role.ok_or_else(|| {
+        Error::new_spanned(
+            attr,
+            "`#[input(..)]` needs one of `map`, `features` or `skip`",
+        )
+    })?;
+    Ok((role, Some(attr.span())))
 }
 
 /// A variant's `#[action(name = "..")]` attribute.

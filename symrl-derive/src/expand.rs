@@ -6,24 +6,88 @@ use crate::dirs;
 use proc_macro2::{Ident, Span, TokenStream, TokenTree};
 use quote::{format_ident, quote, quote_spanned, ToTokens};
 use syn::spanned::Spanned;
-use syn::{parse_quote, Generics};
+use syn::{parse_quote, Generics, Path};
 
 /// The group type parameter of generated impls.
 fn group_param() -> Ident {
     Ident::new("__SymrlG", Span::call_site())
 }
 
+/// What the group of a generated impl must be able to do, from the roles it serves.
+#[derive(Clone, Copy, Default)]
+struct Needs {
+    /// Grid roles and directions: `GridSymmetry`.
+    grid: bool,
+    /// Sign flips and swaps: `Reflection`.
+    sign: bool,
+    /// Permuted entries: `Permuting`.
+    entries: bool,
+}
+
+impl Needs {
+    fn of_fields<'a>(fields: impl Iterator<Item = &'a Field<'a>>) -> Self {
+        fields.fold(Needs::default(), |n, f| Needs {
+            grid: n.grid || f.attr.role.is_grid(),
+            sign: n.sign || f.attr.role.is_sign(),
+            entries: n.entries || matches!(f.attr.role, Role::Permute),
+        })
+    }
+
+    fn of_actions(variants: &[Variant]) -> Self {
+        Needs {
+            grid: variants.iter().any(|v| v.dir.is_some()),
+            sign: variants.iter().any(|v| v.swap.is_some()),
+            entries: variants.iter().any(|v| v.entry.is_some()),
+        }
+    }
+
+    /// Whether the impl acts with a bare `Group` (nothing but nested and fixed values).
+    fn none(self) -> bool {
+        !(self.grid || self.sign || self.entries)
+    }
+
+    /// The bounds of the group parameter.
+    fn bounds(self) -> TokenStream {
+        let mut bounds = Vec::new();
+        if self.grid {
+            bounds.push(quote!(::symrl::group::GridSymmetry));
+        }
+        if self.sign {
+            bounds.push(quote!(::symrl::group::Reflection));
+        }
+        if self.entries {
+            bounds.push(quote!(::symrl::group::Permuting));
+        }
+        if bounds.is_empty() {
+            bounds.push(quote!(::symrl::group::Group));
+        }
+        quote!(#(#bounds)+*)
+    }
+
+    /// The statements every body starts with.
+    fn prelude(self, g: &Ident) -> TokenStream {
+        if self.grid {
+            quote!(let __d4 = ::symrl::group::GridSymmetry::to_d4(#g);)
+        } else {
+            TokenStream::new()
+        }
+    }
+}
+
 /// Generates `impl GroupAction<G> for ..`.
 pub fn group_action(input: &Input) -> TokenStream {
     match &input.body {
         Body::Struct(fields) => {
+            let needs = Needs::of_fields(fields.fields.iter());
             let body = construct(quote!(Self), fields, |f| {
                 let member = &f.member;
                 quote_spanned!(f.ty.span()=> &self.#member)
             });
-            generic_impl(
+            impls(
                 input,
-                field_bounds(input.generics, fields.fields.iter()),
+                needs,
+                field_bounds(input.generics, needs, fields.fields.iter()),
+                &input.groups,
                 body,
             )
         }
@@ -37,8 +101,15 @@ pub fn group_action(input: &Input) -> TokenStream {
                     #(#arms)*
                 }
             };
-            let fields = variants.iter().flat_map(|v| v.fields.fields.iter());
-            generic_impl(input, field_bounds(input.generics, fields), body)
+            let fields = || variants.iter().flat_map(|v| v.fields.fields.iter());
+            let needs = Needs::of_fields(fields());
+            impls(
+                input,
+                needs,
+                field_bounds(input.generics, needs, fields()),
+                &input.groups,
+                body,
+            )
         }
         Body::Enum {
             permute: Some(permute),
@@ -47,52 +118,102 @@ pub fn group_action(input: &Input) -> TokenStream {
     }
 }
 
-/// `impl<G: GridSymmetry, ..> GroupAction<G> for Type<..> where .. { fn act(..) { body } }`.
-fn generic_impl(input: &Input, bounds: Vec<TokenStream>, body: TokenStream) -> TokenStream {
-    let g = group_param();
-    let mut generics = input.generics.clone();
-    generics
-        .params
-        .push(parse_quote!(#g: ::symrl::group::GridSymmetry));
-    let where_clause = generics.make_where_clause();
-    for bound in bounds {
-        where_clause.predicates.push(parse_quote!(#bound));
-    }
-    let (impl_generics, _, where_clause) = generics.split_for_impl();
-    let (_, ty_generics, _) = input.generics.split_for_impl();
+/// The impls: one per listed group, or one generic over every group that has what `needs`
+/// asks for.
+fn impls(
+    input: &Input,
+    needs: Needs,
+    bounds: Vec<TokenStream>,
+    groups: &Option<Vec<Path>>,
+    body: TokenStream,
+) -> TokenStream {
     let ident = input.ident;
-    quote! {
-        #[automatically_derived]
-        impl #impl_generics ::symrl::GroupAction<#g> for #ident #ty_generics #where_clause {
+    let g = group_param();
+    let prelude = needs.prelude(&Ident::new("__g", Span::call_site()));
+    let act = |group: TokenStream| {
+        quote! {
             #[allow(unused_variables)]
-            fn act(&self, __g: #g) -> Self {
-                let __d4 = ::symrl::group::GridSymmetry::to_d4(__g);
+            fn act(&self, __g: #group) -> Self {
+                #prelude
                 #body
+            }
+        }
+    };
+    match groups {
+        Some(groups) => {
+            let (impl_generics, ty_generics, where_clause) = input.generics.split_for_impl();
+            let impls = groups.iter().map(|group| {
+                let group = group_path(group);
+                let act = act(quote!(#group));
+                quote! {
+                    #[automatically_derived]
+                    impl #impl_generics ::symrl::GroupAction<#group> for #ident #ty_generics #where_clause {
+                        #act
+                    }
+                }
+            });
+            quote!(#(#impls)*)
+        }
+        None => {
+            let mut generics = input.generics.clone();
+            let group_bounds = needs.bounds();
+            generics.params.push(parse_quote!(#g: #group_bounds));
+            let where_clause = generics.make_where_clause();
+            for bound in bounds {
+                where_clause.predicates.push(parse_quote!(#bound));
+            }
+            let (impl_generics, _, where_clause) = generics.split_for_impl();
+            let (_, ty_generics, _) = input.generics.split_for_impl();
+            let act = act(quote!(#g));
+            quote! {
+                #[automatically_derived]
+                impl #impl_generics ::symrl::GroupAction<#g> for #ident #ty_generics #where_clause {
+                    #act
+                }
             }
         }
     }
 }
 
-/// The trait bound each field needs, for the fields whose type mentions a type parameter
-/// (the others are checked where they are used, with errors pointing at the field).
+/// A listed group: the grid groups by their bare names, as `::symrl::group::C4`; any
+/// other path as written.
+fn group_path(path: &Path) -> TokenStream {
+    match path.get_ident() {
+        Some(ident) if dirs::group_elements(&ident.to_string()).is_some() => {
+            quote!(::symrl::group::#ident)
+        }
+        _ => path.to_token_stream(),
+    }
+}
+
+/// The trait bound each field needs, for the fields whose type mentions a type parameter,
+/// and for nested fields of a type that serves any group (the others are checked where
+/// they are used, with errors pointing at the field).
 fn field_bounds<'a>(
     generics: &Generics,
+    needs: Needs,
     fields: impl Iterator<Item = &'a Field<'a>>,
 ) -> Vec<TokenStream> {
     let params: Vec<&Ident> = generics.type_params().map(|p| &p.ident).collect();
     let g = group_param();
     fields
-        .filter(|f| mentions_any(f.ty.to_token_stream(), &params))
-        .map(|f| {
+        .filter(|f| {
+            mentions_any(f.ty.to_token_stream(), &params)
+                || needs.none() && matches!(f.attr.role, Role::Nested)
+        })
+        .filter_map(|f| {
             let ty = f.ty;
             let bound = match f.attr.role {
-                Role::Invariant => quote!(::core::clone::Clone),
+                Role::Invariant | Role::Swap { .. } => quote!(::core::clone::Clone),
                 Role::Grid => quote!(::symrl::grid::GridLike),
                 Role::Point { .. } => quote!(::symrl::grid::GridPoint),
                 Role::Vector => quote!(::symrl::grid::GridVector),
                 Role::Nested => quote!(::symrl::GroupAction<#g>),
+                Role::Negate => quote!(::symrl::fields::Negate + ::core::clone::Clone),
+                Role::Permute => quote!(::symrl::fields::Entries),
+                Role::With { .. } => return None,
             };
-            quote!(#ty: #bound)
+            Some(quote_spanned!(ty.span()=> #ty: #bound))
         })
         .collect()
 }
@@ -105,17 +226,32 @@ fn mentions_any(tokens: TokenStream, params: &[&Ident]) -> bool {
     })
 }
 
-/// The image of one field, given an expression `place` that borrows it and a function
-/// giving the place of another field (the frame of a point).
+/// `if g reflects { then } else { otherwise }`.
+fn if_reflects(then: TokenStream, otherwise: TokenStream) -> TokenStream {
+    quote! {
+        if ::symrl::group::Reflection::reflects(__g) { #then } else { #otherwise }
+    }
+}
+
+/// The image of one field, given an expression `place` that borrows it, the place of its
+/// frame (for points) and the place of its swap partner (for swapped pairs).
 fn field_image(
     field: &Field,
     place: &TokenStream,
     frame_place: Option<TokenStream>,
+    partner_place: Option<TokenStream>,
 ) -> TokenStream {
     let g = group_param();
     let span = field.ty.span();
+    let clone = quote_spanned!(span=> ::core::clone::Clone::clone(#place));
+    if let Some(partner) = partner_place {
+        return if_reflects(
+            quote_spanned!(span=> ::core::clone::Clone::clone(#partner)),
+            clone,
+        );
+    }
     match &field.attr.role {
-        Role::Invariant => quote_spanned!(span=> ::core::clone::Clone::clone(#place)),
+        Role::Invariant | Role::Swap { .. } => clone,
         Role::Grid => quote_spanned!(span=> ::symrl::grid::GridLike::act_grid(#place, __d4)),
         Role::Point { .. } => {
             let frame = frame_place.expect("validated: points have a frame");
@@ -123,6 +259,29 @@ fn field_image(
         }
         Role::Vector => quote_spanned!(span=> ::symrl::grid::GridVector::act_vector(#place, __d4)),
         Role::Nested => quote_spanned!(span=> ::symrl::GroupAction::<#g>::act(#place, __g)),
+        Role::Negate => if_reflects(
+            quote_spanned!(span=> ::symrl::fields::Negate::negated(#place)),
+            clone,
+        ),
+        Role::Permute => quote_spanned! {span=>
+            {
+                let __entries = #place;
+                let __len = ::symrl::fields::Entries::len(__entries);
+                ::symrl::fields::Entries::moved(__entries, |__i| ::symrl::group::Permuting::entry(__g, __i, __len))
+            }
+        },
+        Role::With { function } => quote_spanned!(span=> #function(#place, __g)),
+    }
+}
+
+/// The field `field` is exchanged with under reflections, if any.
+fn partner<'f>(fields: &'f Fields<'f>, field: &Field) -> Option<&'f Field<'f>> {
+    match &field.attr.role {
+        Role::Swap { with } => fields.fields.iter().find(|f| &f.member == with),
+        _ => fields
+            .fields
+            .iter()
+            .find(|f| matches!(&f.attr.role, Role::Swap { with } if *with == field.member)),
     }
 }
 
@@ -137,7 +296,7 @@ fn construct(
             Role::Point { frame } => Some(place(fields.frame_of(frame).expect("validated"))),
             _ => None,
         };
-        field_image(f, &place(f), frame)
+        field_image(f, &place(f), frame, partner(fields, f).map(&place))
     });
     match fields.style {
         Style::Named => {
@@ -172,8 +331,8 @@ fn data_arm(variant: &Variant) -> TokenStream {
     quote!(#pattern => #image,)
 }
 
-/// The impls for a `#[permute(actions)]` enum: generic over every grid group, or one per
-/// listed group.
+/// The impls for a `#[permute(actions)]` enum: generic over every group that moves its
+/// variants as marked, or one per listed group.
 fn action_impls(input: &Input, permute: &Permute, variants: &[Variant]) -> TokenStream {
     let carried: Vec<(&Ident, &str)> = variants
         .iter()
@@ -184,51 +343,72 @@ fn action_impls(input: &Input, permute: &Permute, variants: &[Variant]) -> Token
         let dir = dir_variant(name);
         quote!(::symrl::grid::Dir::#dir => Self::#ident,)
     });
+    let entries: Vec<(&Ident, usize)> = variants
+        .iter()
+        .filter_map(|v| v.entry.map(|(i, _)| (v.ident, i)))
+        .collect();
+    let entry_count = entries.len();
     let arms = variants.iter().map(|v| {
         let ident = v.ident;
-        match &v.dir {
-            Some((name, _)) => {
-                let dir = dir_variant(name);
-                quote! {
-                    Self::#ident => __variant_of(::symrl::grid::GridVector::act_vector(&::symrl::grid::Dir::#dir, __d4)),
-                }
+        let partner = v.swap.as_ref().or_else(|| {
+            variants
+                .iter()
+                .find(|o| o.swap.as_ref() == Some(ident))
+                .map(|o| o.ident)
+        });
+        if let Some((name, _)) = &v.dir {
+            let dir = dir_variant(name);
+            quote! {
+                Self::#ident => __variant_of(::symrl::grid::GridVector::act_vector(&::symrl::grid::Dir::#dir, __d4)),
             }
-            None => quote!(Self::#ident => Self::#ident,),
+        } else if let Some(partner) = partner {
+            let image = if_reflects(quote!(Self::#partner), quote!(Self::#ident));
+            quote!(Self::#ident => #image,)
+        } else if let Some((index, _)) = v.entry {
+            quote! {
+                Self::#ident => __entry_variant(::symrl::group::Permuting::entry(__g, #index, #entry_count)),
+            }
+        } else {
+            quote!(Self::#ident => Self::#ident,)
+        }
+    });
+    let dir_helper = (!carried.is_empty()).then(|| {
+        quote! {
+            #[allow(unreachable_patterns)]
+            let __variant_of = |__dir: ::symrl::grid::Dir| -> Self {
+                match __dir {
+                    #(#from_dir)*
+                    _ => ::core::unreachable!("the direction variants are closed under the group"),
+                }
+            };
+        }
+    });
+    let entry_helper = (!entries.is_empty()).then(|| {
+        let from_entry = entries.iter().map(|(ident, i)| quote!(#i => Self::#ident,));
+        quote! {
+            let __entry_variant = |__entry: usize| -> Self {
+                match __entry {
+                    #(#from_entry)*
+                    _ => ::core::unreachable!("Permuting::entry permutes the entries"),
+                }
+            };
         }
     });
     let body = quote! {
-        #[allow(unreachable_patterns)]
-        let __variant_of = |__dir: ::symrl::grid::Dir| -> Self {
-            match __dir {
-                #(#from_dir)*
-                _ => ::core::unreachable!("the direction variants are closed under the group"),
-            }
-        };
+        #dir_helper
+        #entry_helper
         match self {
             #(#arms)*
         }
     };
     let directional = directional_impl(input, variants);
-    let group_action = match &permute.groups {
-        None => generic_impl(input, Vec::new(), body),
-        Some(groups) => {
-            let ident = input.ident;
-            let (impl_generics, ty_generics, where_clause) = input.generics.split_for_impl();
-            let impls = groups.iter().map(|group| {
-                quote! {
-                    #[automatically_derived]
-                    impl #impl_generics ::symrl::GroupAction<::symrl::group::#group> for #ident #ty_generics #where_clause {
-                        #[allow(unused_variables)]
-                        fn act(&self, __g: ::symrl::group::#group) -> Self {
-                            let __d4 = ::symrl::group::GridSymmetry::to_d4(__g);
-                            #body
-                        }
-                    }
-                }
-            });
-            quote!(#(#impls)*)
-        }
-    };
+    let group_action = impls(
+        input,
+        Needs::of_actions(variants),
+        Vec::new(),
+        &permute.groups,
+        body,
+    );
     quote!(#group_action #directional)
 }
 

@@ -1,5 +1,6 @@
-//! Derive macros of [symrl](https://docs.rs/symrl): `#[derive(GroupAction)]` and
-//! `#[derive(DiscreteAction)]`. Use them through the `symrl` crate, which re-exports them.
+//! Derive macros of [symrl](https://docs.rs/symrl): `#[derive(GroupAction)]`,
+//! `#[derive(DiscreteAction)]` and `#[derive(Observation)]`. Use them through the `symrl`
+//! crate, which re-exports them.
 //!
 //! Each derive runs in three steps, as serde_derive and thiserror do: [`ast`] parses the
 //! input and its attributes into a small model, [`validate`] checks the model and reports
@@ -7,23 +8,42 @@
 //!
 //! # `#[derive(GroupAction)]`
 //!
-//! Field attributes (on struct fields and on fields of enum variants):
+//! Field attributes (on struct fields and on fields of enum variants), written
+//! `#[act(..)]` or, for the grid roles, `#[rotate(..)]`:
 //!
-//! | attribute | the field | must implement |
-//! |---|---|---|
-//! | none, or `#[rotate(invariant)]` | is cloned unchanged (scalars, flags) | `Clone` |
-//! | `#[rotate(grid)]` | turns and mirrors as an image | `symrl::grid::GridLike` |
-//! | `#[rotate(point(in = map))]` | moves with the grid field `map` (`in` may be left out when there is one grid field) | `symrl::grid::GridPoint` |
-//! | `#[rotate(vector)]` | turns as a direction or offset | `symrl::grid::GridVector` |
-//! | `#[rotate(nested)]` | acts through its own `GroupAction` | `symrl::GroupAction<G>` |
+//! | attribute | the field | must implement | the group must be |
+//! |---|---|---|---|
+//! | none, or `#[act(invariant)]` | is cloned unchanged (scalars, flags) | `Clone` | any |
+//! | `#[rotate(grid)]` | turns and mirrors as an image | `symrl::grid::GridLike` | `GridSymmetry` |
+//! | `#[rotate(point(in = map))]` | moves with the grid field `map` (`in` may be left out when there is one grid field) | `symrl::grid::GridPoint` | `GridSymmetry` |
+//! | `#[rotate(vector)]` | turns as a direction or offset | `symrl::grid::GridVector` | `GridSymmetry` |
+//! | `#[act(nested)]` | acts through its own `GroupAction` | `symrl::GroupAction<G>` | any |
+//! | `#[act(negate)]` | changes sign under reflections | `symrl::fields::Negate` | `Reflection` |
+//! | `#[act(permute)]` | has its entries moved (`[T; N]`, `Vec<T>`) | `symrl::fields::Entries` | `Permuting` |
+//! | `#[act(swap = other)]` | exchanges its value with field `other` under reflections | `Clone` (same type as `other`) | `Reflection` |
+//! | `#[act(with = path)]` | becomes `path(&field, g)` | what `path` takes | what `path` takes |
 //!
-//! Action enums carry `#[permute(actions)]` and mark the variants that stand for a
-//! direction with `#[dir(east)]`, `#[dir(north_west)]`, ...; the others are fixed. The
-//! directions must be distinct and closed under the group. The impl is generic over every
-//! `G: symrl::group::GridSymmetry` (closure is checked under `D4`), unless
-//! `#[permute(actions, groups(C4, FlipX))]` lists the groups to implement (closure is then
-//! checked under each of them). Such enums also get `symrl::grid::Directional`, which
-//! tells the direction each variant carries.
+//! The impl is generic over every group with the capabilities the fields need (every
+//! group, when no field needs one), unless the type lists its groups with
+//! `#[act(groups(Mirror, C2))]`: one impl per listed group then (needed with `with = path`
+//! functions of one group).
+//!
+//! Action enums carry `#[permute(actions)]` and mark the variants that move:
+//! `#[dir(east)]`, `#[dir(north_west)]`, ... for a compass direction (grid groups; the
+//! directions must be distinct and closed under `D4`, or under each group listed in
+//! `#[permute(actions, groups(C4, FlipX))]`), `#[swap(Right)]` for a variant exchanged
+//! with another under reflections, `#[entry(i)]` for variants that refer to entry `i` of
+//! a permuted sequence (the entries must be `0..n`). Unmarked variants are fixed. Such
+//! enums also get `symrl::grid::Directional`, which tells the direction each variant
+//! carries.
+//!
+//! # `#[derive(Observation)]`
+//!
+//! For structs: the fields become a network's input. `#[input(map)]` marks the feature
+//! grid (a `Grid<f32>`, at most one), `#[input(skip)]` fields that the network does not
+//! read (the action mask); every other field is written into the feature vector in
+//! declaration order (`symrl::model::Features`). The input is a `symrl::nn::MapBatch` with
+//! a map field and a `symrl::tensor::Tensor2` without.
 //!
 //! # `#[derive(DiscreteAction)]`
 //!
@@ -34,13 +54,15 @@ mod ast;
 mod attr;
 mod dirs;
 mod expand;
+mod observation;
 mod validate;
 
 use proc_macro::TokenStream;
 use syn::{parse_macro_input, DeriveInput};
 
-/// Derives `symrl::GroupAction<G>` for every grid symmetry group `G`; see the crate docs.
-#[proc_macro_derive(GroupAction, attributes(rotate, permute, dir))]
+/// Derives `symrl::GroupAction<G>` for every group `G` that can move the fields or variants
+/// as marked (or for the listed groups); see the crate docs.
+#[proc_macro_derive(GroupAction, attributes(act, rotate, permute, dir, swap, entry))]
 pub fn derive_group_action(input: TokenStream) -> TokenStream {
     let input = parse_macro_input!(input as DeriveInput);
     ast::Input::from_syn(&input)
@@ -58,6 +80,17 @@ pub fn derive_discrete_action(input: TokenStream) -> TokenStream {
     let input = parse_macro_input!(input as DeriveInput);
     ast::ActionEnum::from_syn(&input)
         .map(|model| expand::discrete_action(&model))
+        .unwrap_or_else(syn::Error::into_compile_error)
+        .into()
+}
+
+/// Derives `symrl::model::Observation`: the fields of a struct become a network's input;
+/// see the crate docs.
+#[proc_macro_derive(Observation, attributes(input))]
+pub fn derive_observation(input: TokenStream) -> TokenStream {
+    let input = parse_macro_input!(input as DeriveInput);
+    observation::parse(&input)
+        .map(|model| observation::expand(&model))
         .unwrap_or_else(syn::Error::into_compile_error)
         .into()
 }

@@ -13,7 +13,7 @@
 //! ```
 
 use crate::action::{DiscreteAction, GroupAction, Permutation};
-use crate::group::{GridSymmetry, Group};
+use crate::group::{GridSymmetry, Group, Permuting, Reflection};
 use std::fmt::{self, Debug};
 
 /// A law that does not hold, with the elements and values that show it.
@@ -179,6 +179,65 @@ pub fn check_discrete_action<G: Group, A: DiscreteAction + GroupAction<G>>(
     }
     for a in A::all() {
         check_action::<G, A>(&a)?;
+    }
+    Ok(())
+}
+
+/// Checks that `G::reflects` is a homomorphism onto the two-element group: the identity
+/// does not reflect, and `g ∘ h` reflects exactly when one of `g`, `h` does.
+pub fn check_reflection<G: Reflection>() -> Result<(), LawViolation> {
+    check_group::<G>()?;
+    if G::identity().reflects() {
+        return violation("identity keeps orientation", "the identity reflects".into());
+    }
+    for &g in G::ELEMENTS {
+        for &h in G::ELEMENTS {
+            if g.compose(h).reflects() != (g.reflects() != h.reflects()) {
+                return violation(
+                    "sign homomorphism",
+                    format!(
+                        "reflects({g:?} ∘ {h:?}) = {}, but reflects({g:?}) = {} and reflects({h:?}) = {}",
+                        g.compose(h).reflects(),
+                        g.reflects(),
+                        h.reflects()
+                    ),
+                );
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Checks that `G::entry` moves the entries of a `len`-entry sequence by a permutation for
+/// every element, the identity leaving them in place, and that `entry(g ∘ h, i) ==
+/// entry(g, entry(h, i))`.
+pub fn check_permuting<G: Permuting>(len: usize) -> Result<(), LawViolation> {
+    check_group::<G>()?;
+    for &g in G::ELEMENTS {
+        let images: Vec<usize> = (0..len).map(|i| g.entry(i, len)).collect();
+        if let Err(e) = Permutation::from_images(images) {
+            return violation(
+                "entry permutation",
+                format!("{g:?} does not permute {len} entries: {e}"),
+            );
+        }
+        for &h in G::ELEMENTS {
+            for i in 0..len {
+                let (composed, stepwise) =
+                    (g.compose(h).entry(i, len), g.entry(h.entry(i, len), len));
+                if composed != stepwise {
+                    return violation(
+                        "entry homomorphism",
+                        format!("entry {i} of {len}: {g:?} ∘ {h:?} sends it to {composed}, {h:?} then {g:?} to {stepwise}"),
+                    );
+                }
+            }
+        }
+    }
+    for i in 0..len {
+        if G::identity().entry(i, len) != i {
+            return violation("identity entries", format!("the identity moves entry {i}"));
+        }
     }
     Ok(())
 }

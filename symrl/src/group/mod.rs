@@ -14,12 +14,25 @@
 //! - The generator rotation `r` turns the picture a quarter turn **counter-clockwise** as it
 //!   is displayed: east becomes north, south becomes east (as `numpy.rot90` does).
 //! - The generator reflection `f` mirrors left and right: east and west swap.
+//!
+//! # Groups beyond the grid
+//!
+//! Any finite group can be used: implement [`Group`] for a small `Copy` type. Two
+//! capabilities let the derive macros act with it on values that are not grids:
+//! [`Reflection`] (which elements reverse orientation: the sign flips of `#[act(negate)]`
+//! and the exchanges of `swap`) and [`Permuting`] (how elements move the entries of a
+//! sequence: `#[act(permute)]`, `#[entry(i)]` actions). Ready-made: [`Mirror`] (the
+//! two-element mirror group) and [`Sym`] (the symmetric groups `S_n`).
 
 mod dihedral;
+mod mirror;
 mod subgroups;
+mod symmetric;
 
 pub use dihedral::D4;
+pub use mirror::Mirror;
 pub use subgroups::{FlipDiagonal, FlipX, FlipY, Klein4, Trivial, C2, C4};
+pub use symmetric::{NotAPermutation, Sym};
 
 use std::fmt::Debug;
 use std::hash::Hash;
@@ -71,5 +84,42 @@ pub trait GridSymmetry: Group {
     /// so that the group acts on non-square grids without swapping rows and columns.
     fn preserves_shape() -> bool {
         Self::ELEMENTS.iter().all(|g| !g.to_d4().swaps_axes())
+    }
+}
+
+/// A group with a sign: each element either keeps or reverses orientation, and
+/// `reflects(g ∘ h) == reflects(g) != reflects(h)` (a homomorphism onto the two-element
+/// group, checked by [`crate::laws::check_reflection`]).
+///
+/// Under a reflecting element, `#[act(negate)]` fields change sign, fields paired by
+/// `#[act(swap = other)]` exchange their values and action variants paired by `#[swap(..)]`
+/// exchange. Every grid group is one (its mirrors reflect); so are [`Mirror`] and [`Sym`]
+/// (odd permutations).
+pub trait Reflection: Group {
+    /// Whether `self` reverses orientation.
+    fn reflects(self) -> bool;
+}
+
+impl<G: GridSymmetry> Reflection for G {
+    fn reflects(self) -> bool {
+        self.to_d4().is_reflection()
+    }
+}
+
+/// A group that moves the entries of a sequence: entry `index` of a sequence of `len`
+/// entries goes to position `entry(index, len)`. It must be a permutation of `0..len` and a
+/// homomorphism, `entry(g ∘ h, i) == entry(g, entry(h, i))` (checked by
+/// [`crate::laws::check_permuting`]).
+///
+/// This is the action behind `#[act(permute)]` fields (arrays and `Vec`s of identical
+/// things: legs, objects, agents) and `#[entry(i)]` action variants.
+pub trait Permuting: Group {
+    /// The position entry `index` of a `len`-entry sequence moves to.
+    fn entry(self, index: usize, len: usize) -> usize;
+}
+
+impl Permuting for Trivial {
+    fn entry(self, index: usize, _len: usize) -> usize {
+        index
     }
 }
