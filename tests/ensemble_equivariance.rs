@@ -5,37 +5,31 @@
 //! nothing else in the project uses.
 
 mod common;
+mod ensemble_support;
 
 use dfdx::prelude::*;
+use ensemble_support::{check_equivariance, infer};
 use proptest::prelude::*;
 use proptest::strategy::ValueTree;
 use rand::rngs::SmallRng;
 use rand::{Rng, SeedableRng};
 use std::sync::Arc;
-use symrl::env::{Env, MapObservation};
+use symrl::env::Env;
 use symrl::envs::uav_cpp::generator::{generate, GeneratorConfig};
 use symrl::envs::uav_cpp::{
     CppAction, CppConfig, CppEnv, CppObservation, MapRules, MapSet, Occlusion,
 };
 use symrl::nn::{GlobalPool, MapNet, MapNetConfig, MapNetIo};
-use symrl::ppo::{ActorCritic, AgentKind, Inference};
+use symrl::ppo::{ActorCritic, AgentKind};
 use symrl::prelude::*;
 
 /// A made-up observation: a heat map and a wind reading.
-#[derive(Clone, Debug, PartialEq, GroupAction)]
+#[derive(Clone, Debug, PartialEq, GroupAction, Observation)]
 struct HeatObs {
     #[rotate(grid)]
+    #[input(map)]
     heat: Grid<f32>,
     wind: Vec<f32>,
-}
-
-impl MapObservation for HeatObs {
-    fn map(&self) -> &Grid<f32> {
-        &self.heat
-    }
-    fn scalars(&self) -> &[f32] {
-        &self.wind
-    }
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, GroupAction, DiscreteAction)]
@@ -148,58 +142,6 @@ fn nets(seed: u64, kind: AgentKind, pool: GlobalPool) -> ActorCritic<MapNet> {
     }
 }
 
-fn infer<G, O, A>(nets: &ActorCritic<MapNet>, obs: &[O], masks: &[ActionMask<A>]) -> Inference
-where
-    G: Group,
-    O: MapObservation + GroupAction<G>,
-    A: DiscreteAction + GroupAction<G>,
-{
-    let flags: Vec<bool> = masks.iter().flat_map(|m| m.flags().to_vec()).collect();
-    nets.infer::<G, O, A>(&Cpu::default(), obs, &flags)
-}
-
-/// `|a - b| <= 1e-5 * max(|a|, |b|)`, with a floor for values that are zero in exact
-/// arithmetic.
-fn close(a: f32, b: f32) -> bool {
-    (a - b).abs() <= 1e-5 * a.abs().max(b.abs()).max(1e-3)
-}
-
-/// The largest deviation of the policy and value over all `h`, or the first violation.
-fn check_equivariance<G, O, A>(
-    nets: &ActorCritic<MapNet>,
-    obs: &[O],
-    masks: &[ActionMask<A>],
-) -> Result<f32, String>
-where
-    G: Group,
-    O: MapObservation + GroupAction<G>,
-    A: DiscreteAction + GroupAction<G>,
-{
-    let base = infer::<G, O, A>(nets, obs, masks);
-    let mut worst = 0.0f32;
-    for &h in G::ELEMENTS {
-        let moved_obs: Vec<O> = obs.iter().map(|o| o.act(h)).collect();
-        let moved_masks: Vec<ActionMask<A>> = masks.iter().map(|m| m.act(h)).collect();
-        let moved = infer::<G, O, A>(nets, &moved_obs, &moved_masks);
-        for b in 0..obs.len() {
-            for a in A::all() {
-                let p = base.row(b)[a.index()].exp();
-                let q = moved.row(b)[a.act(h).index()].exp();
-                worst = worst.max((p - q).abs());
-                if !close(p, q) {
-                    return Err(format!("{h:?}, sample {b}, {a:?}: pi_bar {p} vs {q}"));
-                }
-            }
-            let (v, w) = (base.values[b], moved.values[b]);
-            worst = worst.max((v - w).abs());
-            if !close(v, w) {
-                return Err(format!("{h:?}, sample {b}: V_bar {v} vs {w}"));
-            }
-        }
-    }
-    Ok(worst)
-}
-
 proptest! {
     #![proptest_config(common::config("ensemble_equivariance", 24))]
 
@@ -221,8 +163,8 @@ proptest! {
             })
             .collect();
         let ens = nets(seed, AgentKind::Ensemble, pool);
-        check_equivariance::<C4, _, _>(&ens, &obs, &masks).map_err(TestCaseError::fail)?;
-        check_equivariance::<D4, _, _>(&ens, &obs, &masks).map_err(TestCaseError::fail)?;
+        check_equivariance::<C4, _, _, _>(&ens, &obs, &masks).map_err(TestCaseError::fail)?;
+        check_equivariance::<D4, _, _, _>(&ens, &obs, &masks).map_err(TestCaseError::fail)?;
     }
 
     #[test]
@@ -231,12 +173,12 @@ proptest! {
         let dev = Cpu::seed_from_u64(net_seed);
         let config = MapNetConfig { kernels: 4, hidden_size: 16, hidden_layers: 1, ..MapNetConfig::default() };
         let nets = ActorCritic {
-            actor: MapNet::new(&dev, &config, MapNetIo::of(&obs[0], CppAction::COUNT)),
-            critic: MapNet::new(&dev, &config, MapNetIo::of(&obs[0], 1)),
+            actor: MapNet::new(&dev, &config, MapNetIo::of(&obs[0].input(&dev).unwrap(), CppAction::COUNT)),
+            critic: MapNet::new(&dev, &config, MapNetIo::of(&obs[0].input(&dev).unwrap(), 1)),
             kind: AgentKind::EnsReg,
         };
-        check_equivariance::<C4, _, _>(&nets, &obs, &masks).map_err(TestCaseError::fail)?;
-        check_equivariance::<D4, _, _>(&nets, &obs, &masks).map_err(TestCaseError::fail)?;
+        check_equivariance::<C4, _, _, _>(&nets, &obs, &masks).map_err(TestCaseError::fail)?;
+        check_equivariance::<D4, _, _, _>(&nets, &obs, &masks).map_err(TestCaseError::fail)?;
     }
 }
 
@@ -246,12 +188,12 @@ fn a_plain_network_is_not_equivariant() {
     let obs = observations(6, 4).new_tree(&mut runner).unwrap().current();
     let masks: Vec<ActionMask<Fly>> = (0..4).map(|_| ActionMask::all_allowed()).collect();
     let plain = nets(1, AgentKind::Baseline, GlobalPool::Max);
-    let err = check_equivariance::<C4, _, _>(&plain, &obs, &masks).unwrap_err();
+    let err = check_equivariance::<C4, _, _, _>(&plain, &obs, &masks).unwrap_err();
     eprintln!("plain network: {err}");
     // The difference is real, not rounding: some probability moves by more than 1e-3.
-    let base = infer::<C4, _, _>(&plain, &obs, &masks);
+    let base = infer::<C4, _, _, _>(&plain, &obs, &masks);
     let h = C4::new(1);
-    let moved = infer::<C4, _, _>(
+    let moved = infer::<C4, _, _, _>(
         &plain,
         &obs.iter().map(|o| o.act(h)).collect::<Vec<_>>(),
         &masks.iter().map(|m| m.act(h)).collect::<Vec<_>>(),
@@ -265,6 +207,6 @@ fn a_plain_network_is_not_equivariant() {
         "plain network looks equivariant: largest gap {gap}"
     );
     let ensemble = nets(1, AgentKind::Ensemble, GlobalPool::Max);
-    let worst = check_equivariance::<C4, _, _>(&ensemble, &obs, &masks).unwrap();
+    let worst = check_equivariance::<C4, _, _, _>(&ensemble, &obs, &masks).unwrap();
     assert!(worst < 1e-5, "{worst}");
 }

@@ -9,26 +9,18 @@ use dfdx::nn::tensor_collection::{
 use dfdx::optim::{Adam, AdamConfig, Sgd, SgdConfig};
 use dfdx::prelude::*;
 use nn_support::{assert_close, numeric_grad, random_values};
-use symrl::env::MapObservation;
+use symrl::model::InputError;
 use symrl::nn::{
-    load_checked, mask_tensor, masked_log_softmax, param_infos, BatchError, CheckpointError,
-    GlobalPool, MapBatch, MapNet, MapNetConfig, MapNetIo, MapShape, MASKED_LOGIT,
+    load_checked, mask_tensor, masked_log_softmax, param_infos, CheckpointError, GlobalPool,
+    MapBatch, MapNet, MapNetConfig, MapNetIo, MapShape, MASKED_LOGIT,
 };
 use symrl::prelude::*;
 
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, Observation)]
 struct Obs {
+    #[input(map)]
     map: Grid<f32>,
     scalars: Vec<f32>,
-}
-
-impl MapObservation for Obs {
-    fn map(&self) -> &Grid<f32> {
-        &self.map
-    }
-    fn scalars(&self) -> &[f32] {
-        &self.scalars
-    }
 }
 
 fn observation(rows: usize, cols: usize, channels: usize, seed: u64) -> Obs {
@@ -50,11 +42,18 @@ fn batch<E: symrl::nn::Float>(
     dev: &Cpu,
     n: usize,
     (rows, cols, channels): (usize, usize, usize),
-) -> MapBatch<E> {
+) -> MapBatch<E>
+where
+    f32: num_traits::AsPrimitive<E>,
+{
     let obs: Vec<Obs> = (0..n)
         .map(|i| observation(rows, cols, channels, 40 + i as u64))
         .collect();
-    MapBatch::from_observations(dev, &obs).unwrap()
+    let batch = Obs::batch(dev, &obs).unwrap();
+    MapBatch {
+        maps: batch.maps.to_dtype::<E>(),
+        scalars: batch.scalars.to_dtype::<E>(),
+    }
 }
 
 const ACTOR: MapNetIo = MapNetIo {
@@ -427,7 +426,7 @@ fn batches_keep_the_grid_layout_and_refuse_mixed_shapes() {
     let dev = Cpu::default();
     let a = observation(3, 4, 2, 1);
     let b = observation(3, 4, 2, 2);
-    let batch = MapBatch::<f32>::from_observations(&dev, [&a, &b]).unwrap();
+    let batch = Obs::batch(&dev, &[a.clone(), b.clone()]).unwrap();
     assert_eq!((batch.len(), *batch.maps.shape()), (2, (2, 3, 4, 2)));
     let want: Vec<f32> = [a.map.as_slice(), b.map.as_slice()].concat();
     assert_eq!(batch.maps.as_vec(), want);
@@ -438,8 +437,8 @@ fn batches_keep_the_grid_layout_and_refuse_mixed_shapes() {
 
     let turned = observation(4, 3, 2, 3);
     assert_eq!(
-        MapBatch::<f32>::from_observations(&dev, [&a, &turned]).unwrap_err(),
-        BatchError::MapShape {
+        Obs::batch(&dev, &[a.clone(), turned]).unwrap_err(),
+        InputError::MapShape {
             index: 1,
             expected: (3, 4, 2),
             found: (4, 3, 2)
@@ -447,16 +446,12 @@ fn batches_keep_the_grid_layout_and_refuse_mixed_shapes() {
     );
     let mut fewer = b.clone();
     fewer.scalars.pop();
-    let err = MapBatch::<f32>::from_observations(&dev, [&a, &fewer]).unwrap_err();
+    let err = Obs::batch(&dev, &[a, fewer]).unwrap_err();
     assert_eq!(
         err.to_string(),
-        "observation 1 has 1 scalars, the batch's have 2"
+        "observation 1 has 1 features, the batch's have 2"
     );
-    let none: [&Obs; 0] = [];
-    assert_eq!(
-        MapBatch::<f32>::from_observations(&dev, none).unwrap_err(),
-        BatchError::Empty
-    );
+    assert_eq!(Obs::batch(&dev, &[]).unwrap_err(), InputError::Empty);
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

@@ -17,7 +17,7 @@ use symrl::prelude::*;
 fn nets(kind: AgentKind, seed: u64) -> ActorCritic<MapNet> {
     let dev = Cpu::seed_from_u64(seed);
     let env = GridWorld::new(5, 2, 20);
-    let obs = env.observe();
+    let obs = env.observe().input(&dev).unwrap();
     let config = MapNetConfig {
         kernels: 8,
         blocks: 1,
@@ -68,7 +68,8 @@ fn solved_ratio(nets: &ActorCritic<MapNet>) -> f64 {
         ActionChoice::Greedy,
         0,
         |_, _, _| {},
-    );
+    )
+    .unwrap();
     stats.iter().filter(|s| s.solved).count() as f64 / stats.len() as f64
 }
 
@@ -150,7 +151,10 @@ fn a_resumed_run_reproduces_an_uninterrupted_one() {
     other.actor = MapNet::new(
         &dev,
         &wide,
-        MapNetIo::of(&GridWorld::new(5, 2, 20).observe(), Move::COUNT),
+        MapNetIo::of(
+            &GridWorld::new(5, 2, 20).observe().input(&dev).unwrap(),
+            Move::COUNT,
+        ),
     );
     let err = ppo::checkpoint::load_nets(&checkpoint, &mut other)
         .unwrap_err()

@@ -6,7 +6,7 @@ mod uav_support;
 use rand::rngs::SmallRng;
 use rand::SeedableRng;
 use std::sync::Arc;
-use symrl::env::{Env, MapObservation};
+use symrl::env::Env;
 use symrl::envs::uav_cpp::render::{render_animation, render_episode, render_state, Image};
 use symrl::envs::uav_cpp::{
     channel, CppAction, CppConfig, CppEnv, CppObservation, CppState, GreedyHeuristic, MapLayers,
@@ -70,12 +70,12 @@ fn observations_follow_the_reference_layout_and_reuse_buffers() {
     let mut obs = CppObservation::empty();
     env.observe_into(&mut obs);
     assert_eq!(obs, env.observe());
-    assert_eq!(obs.map().shape(), symrl::grid::GridShape::square(16));
-    assert_eq!(obs.map().channels(), channel::COUNT);
+    assert_eq!(obs.map.shape(), symrl::grid::GridShape::square(16));
+    assert_eq!(obs.map.channels(), channel::COUNT);
     let start = env.state().position();
-    assert_eq!(obs.map().get(start, channel::POSITION), Some(&1.0));
-    assert_eq!(obs.map().get(start, channel::HISTORY), Some(&1.0));
-    assert_eq!(obs.scalars(), &[env.state().budget() as f32 / 100.0, 1.0]);
+    assert_eq!(obs.map.get(start, channel::POSITION), Some(&1.0));
+    assert_eq!(obs.map.get(start, channel::HISTORY), Some(&1.0));
+    assert_eq!(&obs.scalars, &[env.state().budget() as f32 / 100.0, 1.0]);
     // Take off, then fly two valid moves: the history decays by 0.99 per step.
     env.step(CppAction::TakeOff);
     for _ in 0..2 {
@@ -83,21 +83,17 @@ fn observations_follow_the_reference_layout_and_reuse_buffers() {
         assert!((a as usize) < 4, "a move is allowed after take-off");
         env.step(a);
     }
-    let buffer = obs.map().as_slice().as_ptr();
+    let buffer = obs.map.as_slice().as_ptr();
     env.observe_into(&mut obs);
-    assert_eq!(
-        obs.map().as_slice().as_ptr(),
-        buffer,
-        "the buffer is reused"
-    );
+    assert_eq!(obs.map.as_slice().as_ptr(), buffer, "the buffer is reused");
     assert_eq!(obs, env.observe());
-    let history = *obs.map().get(start, channel::HISTORY).unwrap();
+    let history = *obs.map.get(start, channel::HISTORY).unwrap();
     let visited_again = env.state().visits().any(|(p, age)| p == start && age < 3);
     if !visited_again {
         assert_eq!(history, (0.99f64 * 0.99 * 0.99) as f32);
     }
     let remaining = obs
-        .map()
+        .map
         .as_slice()
         .chunks(channel::COUNT)
         .filter(|c| c[channel::TARGET] == 1.0)
@@ -111,7 +107,7 @@ fn observations_follow_the_reference_layout_and_reuse_buffers() {
         .positions()
         .find(|p| !env.state().scene().layers().inside.get(*p));
     if let Some(p) = padded {
-        let cell = obs.map().cell(p).unwrap();
+        let cell = obs.map.cell(p).unwrap();
         assert_eq!(&cell[..3], &[1.0, 0.0, 1.0]);
     }
 }

@@ -6,7 +6,7 @@
 //! with and without the equivariant ensemble, and that its MDP commutes with `D4`.
 
 use rand::{Rng, RngCore};
-use symrl::env::{Env, EpisodeStats, MapObservation, Transition};
+use symrl::env::{Env, EpisodeStats, Transition};
 use symrl::prelude::*;
 
 /// Channels of the observation grid.
@@ -39,22 +39,14 @@ pub enum Move {
 }
 
 /// What the agent sees: walls, itself and the goal, plus the share of time left.
-#[derive(Clone, Debug, PartialEq, GroupAction)]
+#[derive(Clone, Debug, PartialEq, GroupAction, Observation)]
 pub struct GridWorldObs {
     /// Channels: wall, agent, goal.
     #[rotate(grid)]
+    #[input(map)]
     pub map: Grid<f32>,
     /// Share of the time limit left (invariant).
     pub time_left: [f32; 1],
-}
-
-impl MapObservation for GridWorldObs {
-    fn map(&self) -> &Grid<f32> {
-        &self.map
-    }
-    fn scalars(&self) -> &[f32] {
-        &self.time_left
-    }
 }
 
 /// The full state of an episode. Stepping is a pure function of it, so the symmetry of

@@ -50,7 +50,10 @@ fn main() {
     let args = Args::parse();
     let time_limit = 4 * args.size as u32;
     let room = || GridWorld::new(args.size, args.walls, time_limit);
-    let probe = room().observe();
+    let probe = room()
+        .observe()
+        .input(&Cpu::default())
+        .expect("a grid world observation is an input");
     let net = MapNetConfig {
         kernels: 8,
         blocks: 1,
@@ -97,7 +100,8 @@ fn main() {
             ActionChoice::Greedy,
             0,
             |_, _, _| {},
-        );
+        )
+        .expect("grid world observations fit the networks");
         let solved = stats.iter().filter(|s| s.solved).count() as f64 / stats.len() as f64;
         let steps = stats.iter().map(|s| f64::from(s.steps)).sum::<f64>() / stats.len() as f64;
         println!("| {kind} | {solved:.2} | {steps:.1} | {seconds:.1} |");

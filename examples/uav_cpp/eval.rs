@@ -189,7 +189,7 @@ fn evaluate_sets<G: GridSymmetry>(
                 choice,
                 seed,
                 |_, _, _| {},
-            ));
+            )?);
         }
         let n = stats.len().max(1) as f64;
         let deviations: Vec<f64> = stats

@@ -106,7 +106,7 @@ fn agent(args: AgentArgs) -> Result<ExitCode, Box<dyn Error>> {
         e.reset_to(&scenario)
     });
     let record = |_: usize, _: &CppEnv, a| actions.push(a);
-    let stats = with_group!(config.group, G => ppo::evaluate::<_, G, _>(&nets, &mut envs, reset, choice, 0, record))
+    let stats = with_group!(config.group, G => ppo::evaluate::<_, G, _>(&nets, &mut envs, reset, choice, 0, record))?
         [0];
     let start = CppState::new(Arc::new(config.env.clone()), &scenario);
     save(&start, &actions, args.cell_pixels, &args.out)?;

@@ -242,14 +242,17 @@ impl RunConfig {
     pub fn nets(&self, env: &CppEnv) -> ActorCritic<MapNet> {
         use symrl::env::Env;
         let dev = dfdx::prelude::Cpu::seed_from_u64(self.seed);
-        let obs = env.observe();
+        let input = env
+            .observe()
+            .input(&dev)
+            .expect("a UAV observation is a network input");
         ActorCritic {
             actor: MapNet::new(
                 &dev,
                 &self.net,
-                MapNetIo::of(&obs, symrl::envs::uav_cpp::CppAction::COUNT),
+                MapNetIo::of(&input, symrl::envs::uav_cpp::CppAction::COUNT),
             ),
-            critic: MapNet::new(&dev, &self.net, MapNetIo::of(&obs, 1)),
+            critic: MapNet::new(&dev, &self.net, MapNetIo::of(&input, 1)),
             kind: self.agent,
         }
     }

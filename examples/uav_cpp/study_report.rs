@@ -10,7 +10,6 @@ use std::error::Error;
 use std::fmt::Write as _;
 use std::path::PathBuf;
 use std::sync::Arc;
-use symrl::env::MapObservation;
 use symrl::envs::uav_cpp::render::render_state;
 use symrl::envs::uav_cpp::{
     CppAction, CppObservation, CppState, GreedyHeuristic, MapSet, Scenario,
@@ -190,11 +189,9 @@ fn rotations(nets: &ActorCritic<MapNet>, obs: &CppObservation) -> (Vec<Vec<f64>>
     let mut values = Vec::new();
     for &g in C4::ELEMENTS {
         let turned = obs.act(g);
-        let inference = nets.infer::<C4, _, CppAction>(
-            &dev,
-            std::slice::from_ref(&turned),
-            turned.mask.flags(),
-        );
+        let inference = nets
+            .infer::<C4, _, CppAction>(&dev, std::slice::from_ref(&turned), turned.mask.flags())
+            .expect("a UAV observation fits its networks");
         probs.push(
             moves
                 .iter()
@@ -202,7 +199,7 @@ fn rotations(nets: &ActorCritic<MapNet>, obs: &CppObservation) -> (Vec<Vec<f64>>
                 .collect(),
         );
         values.push(f64::from(inference.values[0]));
-        debug_assert_eq!(turned.scalars(), obs.scalars());
+        debug_assert_eq!(turned.scalars, obs.scalars);
     }
     let mean = values.iter().sum::<f64>() / values.len() as f64;
     (probs, values.iter().map(|v| (v - mean).abs()).collect())

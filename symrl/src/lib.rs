@@ -58,6 +58,7 @@ pub mod action;
 pub mod ensemble;
 pub mod env;
 pub mod envs;
+pub mod fields;
 pub mod grid;
 pub mod group;
 pub mod io;
@@ -68,9 +69,13 @@ pub mod optim;
 pub mod ppo;
 pub mod regularize;
 pub mod tensor;
+#[cfg(feature = "testing")]
+pub mod testing;
 
 pub use action::{ActionMask, DiscreteAction, GroupAction, Permutation};
-pub use symrl_derive::{DiscreteAction, GroupAction};
+/// dfdx, the tensor and autodiff library symrl builds on, at the version symrl uses.
+pub use dfdx;
+pub use symrl_derive::{DiscreteAction, GroupAction, Observation};
 
 /// The traits, groups and spatial types most programs need.
 pub mod prelude {
@@ -79,7 +84,9 @@ pub mod prelude {
         Dir, Directional, Framed, Grid, GridLike, GridPoint, GridShape, GridVector, Pos, Vec2,
     };
     pub use crate::group::{
-        FlipDiagonal, FlipX, FlipY, GridSymmetry, Group, Klein4, Trivial, C2, C4, D4,
+        FlipDiagonal, FlipX, FlipY, GridSymmetry, Group, Klein4, Mirror, Permuting, Reflection,
+        Sym, Trivial, C2, C4, D4,
     };
-    pub use symrl_derive::{DiscreteAction, GroupAction};
+    pub use crate::model::{Network, Observation};
+    pub use symrl_derive::{DiscreteAction, GroupAction, Observation};
 }

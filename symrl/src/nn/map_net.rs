@@ -3,10 +3,10 @@
 use super::chain::{chain, Stage};
 use super::collection::{probe, Layers, BUILT_BY_CONSTRUCTORS};
 use super::conv::{Activation, ConvSpec};
+use super::inputs::{MapBatch, ShapeError};
 use super::layers::{Conv2d, Dense, GlobalPool};
 use super::pool::Pooling;
 use super::{Float, MapShape};
-use crate::env::MapObservation;
 use dfdx::prelude::*;
 use serde::{Deserialize, Serialize};
 
@@ -91,11 +91,11 @@ pub struct MapNetIo {
 }
 
 impl MapNetIo {
-    /// The inputs of `observation`, with `outputs` outputs.
-    pub fn of(observation: &impl MapObservation, outputs: usize) -> Self {
+    /// The inputs of `batch`, with `outputs` outputs.
+    pub fn of<E: Dtype>(batch: &MapBatch<E>, outputs: usize) -> Self {
         MapNetIo {
-            map_channels: observation.map().channels(),
-            scalars: observation.scalars().len(),
+            map_channels: batch.maps.shape().3,
+            scalars: batch.scalars.shape().1,
             outputs,
         }
     }
@@ -180,6 +180,39 @@ where
 }
 
 impl<E: Dtype, D: Storage<E>> MapNet<E, D> {
+    /// Whether `batch` fits the network: its channels, its features, a common batch size,
+    /// and maps of at least [`MapNetConfig::min_map_side`].
+    ///
+    /// # Errors
+    /// The first misfit found.
+    pub fn check_input(&self, batch: &MapBatch<E>) -> Result<(), ShapeError> {
+        let (maps, rows, cols, channels) = *batch.maps.shape();
+        let (features, width) = *batch.scalars.shape();
+        let min_side = self.config.min_map_side();
+        if channels != self.io.map_channels {
+            Err(ShapeError::Channels {
+                expected: self.io.map_channels,
+                found: channels,
+            })
+        } else if width != self.io.scalars {
+            Err(ShapeError::Features {
+                expected: self.io.scalars,
+                found: width,
+            })
+        } else if maps != features {
+            Err(ShapeError::Batch { maps, features })
+        } else if rows < min_side || cols < min_side {
+            Err(ShapeError::MapTooSmall {
+                rows,
+                cols,
+                blocks: self.config.blocks,
+                min_side,
+            })
+        } else {
+            Ok(())
+        }
+    }
+
     /// The configuration it was built with.
     pub fn config(&self) -> &MapNetConfig {
         &self.config
@@ -229,29 +262,19 @@ where
     type Error = CpuError;
 
     /// # Panics
-    /// When the inputs do not fit the network: other channel or scalar counts, batches of
-    /// different sizes, or maps smaller than [`MapNetConfig::min_map_side`].
+    /// When the inputs do not fit the network (see [`MapNet::check_input`], which says so
+    /// without panicking; `symrl::model::Network::run` checks first).
     fn try_forward(
         &self,
         (maps, scalars): (Tensor<MapShape, E, Cpu, T>, Tensor<(usize, usize), E, Cpu>),
     ) -> Result<Self::Output, CpuError> {
-        let (batch, rows, cols, channels) = *maps.shape();
-        let min_side = self.config.min_map_side();
-        assert_eq!(
-            (channels, *scalars.shape()),
-            (self.io.map_channels, (batch, self.io.scalars)),
-            "MapNet: expected maps of {} channels and [batch, {}] scalars, got {:?} and {:?}",
-            self.io.map_channels,
-            self.io.scalars,
-            maps.shape(),
-            scalars.shape()
-        );
-        assert!(
-            rows >= min_side && cols >= min_side,
-            "MapNet: {rows}x{cols} maps are too small for {} pooled blocks (at least \
-             {min_side}x{min_side})",
-            self.config.blocks
-        );
+        let input = MapBatch {
+            maps: maps.retaped::<NoneTape>(),
+            scalars: scalars.clone(),
+        };
+        if let Err(e) = self.check_input(&input) {
+            panic!("MapNet: {e}");
+        }
         // The trunk, from the maps to the pooled features, as one op.
         let mut stages = vec![self.embed.stage()];
         for block in self.blocks.iter() {

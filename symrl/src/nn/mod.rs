@@ -1,4 +1,4 @@
-//! Neural-network building blocks on dfdx 0.13 for map observations.
+//! Neural-network building blocks on dfdx 0.13: layers, networks for maps and vectors.
 //!
 //! dfdx 0.13 keeps its convolutions and pooling behind its `nightly` feature, which no longer
 //! builds; this module provides them as custom ops that record their own backward pass on the
@@ -14,8 +14,9 @@
 //!   `zero_grads`, `num_trainable_params`, `save_safetensors` / `load_safetensors` and
 //!   `to_dtype` work on whole models.
 //! - Networks: [`MapNet`], the reference actor / critic for map observations, sized by
-//!   [`MapNetConfig`] ([`MapNetConfig::paper`] or the CPU-sized default); inputs from
-//!   observations with [`MapBatch`]; policies with [`masked_log_softmax`].
+//!   [`MapNetConfig`] ([`MapNetConfig::paper`] or the CPU-sized default), reading a
+//!   [`MapBatch`] (maps plus a feature vector); [`Mlp`] for feature vectors; policies with
+//!   [`masked_log_softmax`]. `symrl::model` connects them to observations.
 //! - Checkpoints: dfdx's `save_safetensors`, and [`load_checked`], which refuses the weights
 //!   of another architecture.
 //!
@@ -27,30 +28,15 @@
 //! ```
 //! use dfdx::optim::{Adam, AdamConfig};
 //! use dfdx::prelude::*;
-//! use symrl::env::MapObservation;
 //! use symrl::nn::{load_checked, masked_log_softmax, MapBatch, MapNet, MapNetConfig, MapNetIo};
-//! use symrl::prelude::*;
-//!
-//! #[derive(Clone)]
-//! struct Obs {
-//!     map: Grid<f32>,
-//!     scalars: Vec<f32>,
-//! }
-//!
-//! impl MapObservation for Obs {
-//!     fn map(&self) -> &Grid<f32> {
-//!         &self.map
-//!     }
-//!     fn scalars(&self) -> &[f32] {
-//!         &self.scalars
-//!     }
-//! }
 //!
 //! let dev = Cpu::seed_from_u64(0);
-//! let map = Grid::from_fn(GridShape::new(8, 8), 3, |p, c| (p.x as usize * c) as f32 * 0.1);
-//! let obs = vec![Obs { map, scalars: vec![0.5, 1.0] }; 4];
-//! let batch = MapBatch::<f32>::from_observations(&dev, &obs)?;
-//! let mut actor = MapNet::<f32>::new(&dev, &MapNetConfig::default(), MapNetIo::of(&obs[0], 5));
+//! // Four 8x8 maps of 3 channels, and two features per map.
+//! let batch = MapBatch {
+//!     maps: dev.sample_uniform_like(&(4, 8, 8, 3)),
+//!     scalars: dev.tensor_from_vec(vec![0.5, 1.0].repeat(4), (4, 2)),
+//! };
+//! let mut actor = MapNet::<f32>::new(&dev, &MapNetConfig::default(), MapNetIo::of(&batch, 5));
 //! let mut adam = Adam::new(&actor, AdamConfig { lr: 3e-4, ..Default::default() });
 //! let mut grads = actor.alloc_grads();
 //!
@@ -85,6 +71,7 @@ mod inputs;
 mod layers;
 mod map_net;
 mod matmul;
+mod mlp;
 mod param;
 mod policy;
 mod pool;
@@ -96,9 +83,10 @@ mod test_values;
 pub use checkpoint::{load_checked, param_infos, CheckpointError, ParamInfo};
 pub use collection::Layers;
 pub use conv::{conv2d, Activation, ConvGeometry, ConvSpec, Padding};
-pub use inputs::{mask_tensor, BatchError, MapBatch};
+pub use inputs::{mask_tensor, MapBatch, ShapeError};
 pub use layers::{Conv2d, Dense, GlobalPool, MaxPool2x2};
 pub use map_net::{MapNet, MapNetConfig, MapNetIo};
+pub use mlp::{Mlp, MlpConfig, MlpIo, Nonlinearity};
 pub use param::{ParamDim, Shape1, Shape2, Shape4};
 pub use policy::{masked_log_softmax, MASKED_LOGIT};
 pub use pool::{global_max_pool, global_mean_pool, max_pool_2x2};

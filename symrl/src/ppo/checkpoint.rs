@@ -10,7 +10,7 @@
 use super::policy::ActorCritic;
 use super::trainer::{EpisodeRecord, Progress, TrainerState};
 use crate::io::{create_dir_atomic, write_atomic};
-use crate::model::MapNetwork;
+use crate::model::Network;
 use crate::optim::AdamState;
 use dfdx::nn::{LoadFromSafetensors, SaveToSafetensors};
 use dfdx::prelude::Cpu;
@@ -106,7 +106,7 @@ pub fn save<N, S>(
     keep: usize,
 ) -> Result<PathBuf, CheckpointError>
 where
-    N: MapNetwork + SaveToSafetensors<f32, Cpu>,
+    N: Network + SaveToSafetensors<f32, Cpu>,
     S: Serialize,
 {
     let root = checkpoints_dir(run_dir);
@@ -220,7 +220,7 @@ pub fn read_state(checkpoint: &Path) -> Result<TrainerState, CheckpointError> {
 /// with the file in the message.
 pub fn load_nets<N>(checkpoint: &Path, nets: &mut ActorCritic<N>) -> Result<(), CheckpointError>
 where
-    N: MapNetwork + LoadFromSafetensors<f32, Cpu>,
+    N: Network + LoadFromSafetensors<f32, Cpu>,
 {
     for (net, file) in [(&mut nets.actor, ACTOR), (&mut nets.critic, CRITIC)] {
         let path = checkpoint.join(file);

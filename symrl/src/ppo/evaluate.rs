@@ -4,7 +4,7 @@ use super::policy::{greedy_action, sample_action, ActorCritic};
 use crate::action::{DiscreteAction, GroupAction};
 use crate::env::{Env, EpisodeStats};
 use crate::group::Group;
-use crate::model::MapNetwork;
+use crate::model::{InputError, Network, Observation};
 use dfdx::prelude::Cpu;
 use rand::rngs::StdRng;
 use rand::SeedableRng;
@@ -21,6 +21,9 @@ pub enum ActionChoice {
 /// Runs one episode in each environment, after `reset(i, env)` set up its scenario, in
 /// lockstep with batched inference; returns each episode's statistics. `on_step(i, env,
 /// action)` sees every environment after each of its steps (for recording trajectories).
+///
+/// # Errors
+/// When the observations do not make an input of the networks.
 pub fn evaluate<E, G, N>(
     nets: &ActorCritic<N>,
     envs: &mut [E],
@@ -28,13 +31,13 @@ pub fn evaluate<E, G, N>(
     choice: ActionChoice,
     sampling_seed: u64,
     mut on_step: impl FnMut(usize, &E, E::Action),
-) -> Vec<EpisodeStats>
+) -> Result<Vec<EpisodeStats>, InputError>
 where
     E: Env,
     G: Group,
-    E::Obs: GroupAction<G>,
+    E::Obs: GroupAction<G> + Observation<Input = N::Input>,
     E::Action: GroupAction<G>,
-    N: MapNetwork,
+    N: Network,
 {
     let dev = Cpu::default();
     let mut rng = StdRng::seed_from_u64(sampling_seed);
@@ -52,7 +55,7 @@ where
             .iter()
             .flat_map(|&i| envs[i].action_mask().flags().to_vec())
             .collect();
-        let inference = nets.infer::<G, E::Obs, E::Action>(&dev, &obs, &masks);
+        let inference = nets.infer::<G, E::Obs, E::Action>(&dev, &obs, &masks)?;
         for (k, &i) in running.iter().enumerate() {
             let row = inference.row(k);
             let action = match choice {
@@ -67,8 +70,8 @@ where
             }
         }
     }
-    results
+    Ok(results
         .into_iter()
         .map(|r| r.expect("every episode finished"))
-        .collect()
+        .collect())
 }

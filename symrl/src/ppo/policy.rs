@@ -3,9 +3,8 @@
 use super::agent::AgentKind;
 use crate::action::{DiscreteAction, GroupAction};
 use crate::ensemble::{Ensemble, Readout};
-use crate::env::MapObservation;
 use crate::group::Group;
-use crate::model::{self, MapNetwork};
+use crate::model::{InputError, Network, Observation};
 use dfdx::prelude::*;
 use rand::Rng;
 
@@ -52,13 +51,21 @@ impl Inference {
     }
 }
 
-impl<N: MapNetwork> ActorCritic<N> {
+impl<N: Network> ActorCritic<N> {
     /// The behaviour policy and value: the full ensemble over `G` when the agent uses it,
     /// the plain networks otherwise. `masks` holds `A::COUNT` flags per observation.
-    pub fn infer<G, O, A>(&self, dev: &Cpu, obs: &[O], masks: &[bool]) -> Inference
+    ///
+    /// # Errors
+    /// When the observations do not make an input of the networks.
+    pub fn infer<G, O, A>(
+        &self,
+        dev: &Cpu,
+        obs: &[O],
+        masks: &[bool],
+    ) -> Result<Inference, InputError>
     where
         G: Group,
-        O: MapObservation + GroupAction<G>,
+        O: Observation<Input = N::Input> + GroupAction<G>,
         A: DiscreteAction + GroupAction<G>,
     {
         let ensemble = if self.kind.uses_ensemble() {
@@ -71,6 +78,9 @@ impl<N: MapNetwork> ActorCritic<N> {
 
     /// One forward pass of the actor and critic over `ensemble`'s members, with the policy
     /// and value read out as `readout` says (for diagnostics: every member of any agent).
+    ///
+    /// # Errors
+    /// When the observations do not make an input of the networks.
     pub fn infer_with<G, O, A>(
         &self,
         dev: &Cpu,
@@ -78,21 +88,18 @@ impl<N: MapNetwork> ActorCritic<N> {
         readout: Readout,
         obs: &[O],
         masks: &[bool],
-    ) -> Inference
+    ) -> Result<Inference, InputError>
     where
         G: Group,
-        O: MapObservation + GroupAction<G>,
+        O: Observation<Input = N::Input> + GroupAction<G>,
         A: DiscreteAction + GroupAction<G>,
     {
-        let transformed = ensemble.transform(obs);
-        let batch = model::batch(dev, &transformed);
-        let logits = self
-            .actor
-            .forward(batch.maps.clone(), batch.scalars.clone());
-        let values = self.critic.forward(batch.maps, batch.scalars);
+        let input = O::batch(dev, &ensemble.transform(obs))?;
+        let logits = self.actor.run(input.clone(), NoneTape)?;
+        let values = self.critic.run(input, NoneTape)?;
         let policies = ensemble.policies::<A, _>(logits, masks);
         let values = ensemble.values(values);
-        Inference {
+        Ok(Inference {
             batch: obs.len(),
             members: ensemble.size(),
             actions: A::COUNT,
@@ -100,7 +107,7 @@ impl<N: MapNetwork> ActorCritic<N> {
             member_values: values.detached().as_vec(),
             log_probs: policies.into_readout(readout).as_vec(),
             values: values.into_readout(readout).as_vec(),
-        }
+        })
     }
 }
 

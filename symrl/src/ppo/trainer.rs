@@ -8,7 +8,7 @@ use crate::action::{DiscreteAction, GroupAction};
 use crate::ensemble::{Ensemble, Readout};
 use crate::env::{Env, EpisodeStats};
 use crate::group::Group;
-use crate::model::{self, MapNetwork};
+use crate::model::{self, InputError, Network, Observation};
 use crate::optim::{Adam, AdamState, StepError};
 use crate::regularize;
 use dfdx::prelude::*;
@@ -16,7 +16,6 @@ use rand::rngs::StdRng;
 use rand::seq::SliceRandom;
 use rand::{Rng, SeedableRng};
 use serde::{Deserialize, Serialize};
-use std::fmt;
 use std::marker::PhantomData;
 use std::time::Instant;
 
@@ -40,9 +39,10 @@ pub struct UpdateStats {
     pub actor_loss: f32,
     /// The critic's loss including its regularizer.
     pub critic_loss: f32,
-    /// The actor regularizer (before its weight; 0 when off).
+    /// The actor regularizer before its weight (measured for every agent: 0 for a single
+    /// member; it enters the loss only when the agent regularizes).
     pub actor_reg: f32,
-    /// The critic regularizer (before its weight; 0 when off).
+    /// The critic regularizer before its weight (as `actor_reg`).
     pub critic_reg: f32,
     /// Mean entropy of the policy.
     pub entropy: f32,
@@ -70,11 +70,16 @@ pub struct IterationReport {
 }
 
 /// Why training stopped.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum TrainError {
     /// The configuration is inconsistent.
+    #[error("invalid configuration: {0}")]
     Config(String),
+    /// The observations do not make an input of the networks.
+    #[error("the observations do not fit the networks: {0}")]
+    Input(#[from] InputError),
     /// A loss was NaN or infinite: the update stopped before touching the weights with it.
+    #[error("the {network} loss is {value} in iteration {iteration}; the update stopped and the weights were left as they were (try a lower learning rate)")]
     NonFiniteLoss {
         /// `actor` or `critic`.
         network: &'static str,
@@ -84,6 +89,7 @@ pub enum TrainError {
         value: f32,
     },
     /// The optimiser refused a step.
+    #[error("{network} update in iteration {iteration}: {error}")]
     Optimizer {
         /// `actor` or `critic`.
         network: &'static str,
@@ -93,23 +99,6 @@ pub enum TrainError {
         error: StepError,
     },
 }
-
-impl fmt::Display for TrainError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            TrainError::Config(why) => write!(f, "invalid configuration: {why}"),
-            TrainError::NonFiniteLoss { network, iteration, value } => write!(
-                f,
-                "the {network} loss is {value} in iteration {iteration}; the update stopped and the weights were left as they were (try a lower learning rate)"
-            ),
-            TrainError::Optimizer { network, iteration, error } => {
-                write!(f, "{network} update in iteration {iteration}: {error}")
-            }
-        }
-    }
-}
-
-impl std::error::Error for TrainError {}
 
 /// How to re-create an environment's running episode: the seed of its reset and the
 /// actions since. Checkpoints store these so that a resumed run continues exactly.
@@ -136,8 +125,9 @@ pub struct TrainerState {
     pub episodes: Vec<EpisodeRecord>,
 }
 
-/// PPO over a vector of environments with a symmetry group `G`.
-pub struct Trainer<E: Env, G, N: MapNetwork> {
+/// PPO over a vector of environments with a symmetry group `G`, for any observations and
+/// networks that fit each other (`E::Obs: Observation<Input = N::Input>`).
+pub struct Trainer<E: Env, G, N: Network> {
     config: PpoConfig,
     nets: ActorCritic<N>,
     actor_opt: Adam,
@@ -167,17 +157,19 @@ impl<E, G, N> Trainer<E, G, N>
 where
     E: Env,
     G: Group,
-    E::Obs: GroupAction<G>,
+    E::Obs: GroupAction<G> + Observation<Input = N::Input>,
     E::Action: GroupAction<G>,
-    N: MapNetwork,
+    N: Network,
 {
     /// A new run: resets every environment from seeds drawn from `seed`.
     ///
     /// For the `augment` agent, give environments whose maps include the rotations.
     ///
     /// # Errors
-    /// When the configuration is invalid or the number of environments differs from
-    /// `config.num_envs`.
+    /// When the configuration is invalid, the number of environments differs from
+    /// `config.num_envs`, or the observations, transformed by the group elements the agent
+    /// uses, do not make an input of the networks with one output per action (actor) and
+    /// one value (critic): a non-square map under quarter turns, say.
     pub fn new(
         config: PpoConfig,
         nets: ActorCritic<N>,
@@ -230,7 +222,8 @@ where
                 env.step(action);
             }
         }
-        let obs = envs.iter().map(Env::observe).collect();
+        let obs: Vec<E::Obs> = envs.iter().map(Env::observe).collect();
+        check_fit::<G, _, _>(&nets, &obs, E::Action::COUNT)?;
         let mut actor_opt = Adam::new(config.actor_lr.base, Some(config.grad_clip));
         actor_opt.set_state(state.actor_optimizer);
         let mut critic_opt = Adam::new(config.critic_lr.base, Some(config.grad_clip));
@@ -290,7 +283,7 @@ where
     pub fn iterate(&mut self) -> Result<IterationReport, TrainError> {
         let mut rng = iteration_rng(self.seed, self.progress.iteration);
         let started = Instant::now();
-        let (rollout, last_values, episodes) = self.collect(&mut rng);
+        let (rollout, last_values, episodes) = self.collect(&mut rng)?;
         let collect_seconds = started.elapsed().as_secs_f64();
         let gamma = self.config.discount.gamma(self.progress.solved);
         let started = Instant::now();
@@ -307,7 +300,11 @@ where
     }
 
     /// Steps every environment `rollout_steps / num_envs` times with the behaviour policy.
-    fn collect(&mut self, rng: &mut StdRng) -> (Rollout<E::Obs>, Vec<f32>, Vec<EpisodeStats>) {
+    #[allow(clippy::type_complexity)]
+    fn collect(
+        &mut self,
+        rng: &mut StdRng,
+    ) -> Result<(Rollout<E::Obs>, Vec<f32>, Vec<EpisodeStats>), TrainError> {
         let n = self.envs.len();
         let count = E::Action::COUNT;
         let mut rollout = Rollout::new(n, count);
@@ -316,7 +313,7 @@ where
             let masks: Vec<bool> = self.envs.iter().flat_map(flags).collect();
             let inference = self
                 .nets
-                .infer::<G, E::Obs, E::Action>(&self.dev, &self.obs, &masks);
+                .infer::<G, E::Obs, E::Action>(&self.dev, &self.obs, &masks)?;
             let mut truncated = Vec::new();
             for e in 0..n {
                 let action = sample_action(inference.row(e), rng);
@@ -362,7 +359,7 @@ where
                     .collect();
                 let values = self
                     .nets
-                    .infer::<G, E::Obs, E::Action>(&self.dev, &final_obs, &final_masks)
+                    .infer::<G, E::Obs, E::Action>(&self.dev, &final_obs, &final_masks)?
                     .values;
                 for (i, v) in index.into_iter().zip(values) {
                     rollout.ends[i] = StepEnd::Truncated { bootstrap: v };
@@ -373,9 +370,9 @@ where
         let masks: Vec<bool> = self.envs.iter().flat_map(flags).collect();
         let last_values = self
             .nets
-            .infer::<G, E::Obs, E::Action>(&self.dev, &self.obs, &masks)
+            .infer::<G, E::Obs, E::Action>(&self.dev, &self.obs, &masks)?
             .values;
-        (rollout, last_values, finished)
+        Ok((rollout, last_values, finished))
     }
 
     /// The members a training minibatch is evaluated on.
@@ -452,7 +449,12 @@ where
         Ok(scale(total, 1.0 / batches.max(1) as f32))
     }
 
-    /// One optimiser step of the actor and of the critic.
+    /// One optimiser step of the actor and of the critic on one minibatch.
+    ///
+    /// One path for every agent: the members' outputs are read out as the agent's policy
+    /// and value (the ensemble, or the identity member), and the regularizers are measured
+    /// on the members and enter the losses with their weights when the agent regularizes
+    /// (weight 0 otherwise, which leaves the gradients as they are).
     fn minibatch<'a>(
         &mut self,
         ensemble: &Ensemble<G>,
@@ -464,44 +466,56 @@ where
         E::Obs: 'a,
     {
         let kind = self.nets.kind;
-        let cfg = &self.config;
         let readout = if kind.uses_ensemble() {
             Readout::Ensemble
         } else {
             Readout::Member(0)
         };
-        let iteration = self.progress.iteration;
-        let transformed = ensemble.transform(obs);
-        let batch = model::batch(&self.dev, &transformed);
-        let mut stats = UpdateStats::default();
-
-        let grads = std::mem::replace(&mut self.actor_grads, Gradients::leaky());
-        let logits = self
-            .nets
-            .actor
-            .forward(batch.maps.clone().traced(grads), batch.scalars.clone());
-        let members = ensemble.policies::<E::Action, _>(logits, masks);
-        let loss = if kind.uses_regularizer() {
-            let target = members.ensemble_detached();
-            let (policy, members) = members.into_readout_and_members(readout);
-            let reg = regularize::actor(members, &target, cfg.divergence);
-            stats.actor_reg = reg.array();
-            let (loss, s) = actor_loss(policy, targets, cfg.clip_epsilon, cfg.entropy_coef);
-            (stats.entropy, stats.clip_fraction, stats.approx_kl) =
-                (s.entropy, s.clip_fraction, s.approx_kl);
-            loss + reg * cfg.actor_reg_weight
+        let (actor_weight, critic_weight) = if kind.uses_regularizer() {
+            (self.config.actor_reg_weight, self.config.critic_reg_weight)
         } else {
-            let (loss, s) = actor_loss(
-                members.into_readout(readout),
-                targets,
-                cfg.clip_epsilon,
-                cfg.entropy_coef,
-            );
-            (stats.entropy, stats.clip_fraction, stats.approx_kl) =
-                (s.entropy, s.clip_fraction, s.approx_kl);
-            loss
+            (0.0, 0.0)
         };
+        let input = E::Obs::batch(&self.dev, &ensemble.transform(obs))?;
+        let mut stats = UpdateStats::default();
+        self.actor_step(
+            input.clone(),
+            ensemble,
+            readout,
+            masks,
+            targets,
+            actor_weight,
+            &mut stats,
+        )?;
+        self.critic_step(input, ensemble, readout, targets, critic_weight, &mut stats)?;
+        Ok(stats)
+    }
+
+    /// The actor's step: the clipped objective of the policy plus the weighted regularizer.
+    #[allow(clippy::too_many_arguments)]
+    fn actor_step(
+        &mut self,
+        input: N::Input,
+        ensemble: &Ensemble<G>,
+        readout: Readout,
+        masks: &[bool],
+        targets: &Targets,
+        reg_weight: f32,
+        stats: &mut UpdateStats,
+    ) -> Result<(), TrainError> {
+        let cfg = &self.config;
+        let grads = std::mem::replace(&mut self.actor_grads, Gradients::leaky());
+        let logits = self.nets.actor.run(input, model::tape(&self.dev, grads))?;
+        let members = ensemble.policies::<E::Action, _>(logits, masks);
+        let target = members.ensemble_detached();
+        let (policy, members) = members.into_readout_and_members(readout);
+        let reg = regularize::actor(members, &target, cfg.divergence);
+        let (loss, s) = actor_loss(policy, targets, cfg.clip_epsilon, cfg.entropy_coef);
+        (stats.actor_reg, stats.entropy) = (reg.array(), s.entropy);
+        (stats.clip_fraction, stats.approx_kl) = (s.clip_fraction, s.approx_kl);
+        let loss = loss + reg * reg_weight;
         stats.actor_loss = loss.array();
+        let iteration = self.progress.iteration;
         self.actor_grads = step(
             &mut self.nets.actor,
             &mut self.actor_opt,
@@ -509,27 +523,28 @@ where
             "actor",
             iteration,
         )?;
+        Ok(())
+    }
 
+    /// The critic's step: the value loss of the agent's value plus the weighted regularizer.
+    fn critic_step(
+        &mut self,
+        input: N::Input,
+        ensemble: &Ensemble<G>,
+        readout: Readout,
+        targets: &Targets,
+        reg_weight: f32,
+        stats: &mut UpdateStats,
+    ) -> Result<(), TrainError> {
         let grads = std::mem::replace(&mut self.critic_grads, Gradients::leaky());
-        let values = ensemble.values(
-            self.nets
-                .critic
-                .forward(batch.maps.traced(grads), batch.scalars),
-        );
-        let loss = if kind.uses_regularizer() {
-            let target = values.ensemble_detached();
-            let (value, members) = values.into_readout_and_members(readout);
-            let reg = regularize::critic(members, &target);
-            stats.critic_reg = reg.array();
-            critic_loss(value, targets.returns, cfg.critic_loss) + reg * cfg.critic_reg_weight
-        } else {
-            critic_loss(
-                values.into_readout(readout),
-                targets.returns,
-                cfg.critic_loss,
-            )
-        };
+        let values = ensemble.values(self.nets.critic.run(input, model::tape(&self.dev, grads))?);
+        let target = values.ensemble_detached();
+        let (value, members) = values.into_readout_and_members(readout);
+        let reg = regularize::critic(members, &target);
+        stats.critic_reg = reg.array();
+        let loss = critic_loss(value, targets.returns, self.config.critic_loss) + reg * reg_weight;
         stats.critic_loss = loss.array();
+        let iteration = self.progress.iteration;
         self.critic_grads = step(
             &mut self.nets.critic,
             &mut self.critic_opt,
@@ -537,12 +552,40 @@ where
             "critic",
             iteration,
         )?;
-        Ok(stats)
+        Ok(())
     }
 }
 
+/// Whether the first observation, transformed by every element the agent uses, makes an
+/// input of both networks, with `actions` logits and one value.
+fn check_fit<G, O, N>(nets: &ActorCritic<N>, obs: &[O], actions: usize) -> Result<(), TrainError>
+where
+    G: Group,
+    O: GroupAction<G> + Observation<Input = N::Input>,
+    N: Network,
+{
+    let Some(first) = obs.first() else {
+        return Ok(());
+    };
+    let ensemble = if nets.kind.needs_all_members() {
+        Ensemble::<G>::full()
+    } else {
+        Ensemble::identity()
+    };
+    let dev = Cpu::default();
+    let input = O::batch(&dev, &ensemble.transform([first]))?;
+    let logits = nets.actor.run(input.clone(), NoneTape)?.shape().1;
+    let values = nets.critic.run(input, NoneTape)?.shape().1;
+    if (logits, values) != (actions, 1) {
+        return Err(TrainError::Config(format!(
+            "the actor has {logits} outputs for {actions} actions and the critic {values} for one value"
+        )));
+    }
+    Ok(())
+}
+
 /// Backpropagates `loss` and steps the optimiser; returns the zeroed gradients for reuse.
-fn step<N: MapNetwork>(
+fn step<N: Network>(
     net: &mut N,
     opt: &mut Adam,
     loss: crate::tensor::Tensor0<OwnedTape<f32, Cpu>>,

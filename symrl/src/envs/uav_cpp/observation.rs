@@ -3,9 +3,8 @@
 use super::action::CppAction;
 use super::state::CppState;
 use crate::action::ActionMask;
-use crate::env::MapObservation;
 use crate::grid::Grid;
-use crate::{DiscreteAction, GroupAction};
+use crate::{DiscreteAction, GroupAction, Observation};
 
 /// The channels of the observation's map, in order.
 pub mod channel {
@@ -30,26 +29,18 @@ pub mod channel {
 ///
 /// The map turns as an image and the mask moves with the actions; the scalars are
 /// invariant.
-#[derive(Clone, Debug, PartialEq, GroupAction)]
+#[derive(Clone, Debug, PartialEq, GroupAction, Observation)]
 pub struct CppObservation {
     /// `side x side x 6` feature grid.
     #[rotate(grid)]
+    #[input(map)]
     pub map: Grid<f32>,
     /// `[budget / capacity, landed]`.
     pub scalars: Vec<f32>,
-    /// The allowed actions.
+    /// The allowed actions (applied to the policy, not read by the network).
     #[rotate(nested)]
+    #[input(skip)]
     pub mask: ActionMask<CppAction>,
-}
-
-impl MapObservation for CppObservation {
-    fn map(&self) -> &Grid<f32> {
-        &self.map
-    }
-
-    fn scalars(&self) -> &[f32] {
-        &self.scalars
-    }
 }
 
 impl CppObservation {
