@@ -32,6 +32,19 @@ struct HeatObs {
     wind: Vec<f32>,
 }
 
+/// A fire-fighting drone's view: a heat map, and a heading and a wind that turn with it
+/// (features that are not invariant).
+#[derive(Clone, Debug, PartialEq, GroupAction, Observation)]
+struct DroneObs {
+    #[rotate(grid)]
+    #[input(map)]
+    heat: Grid<f32>,
+    #[rotate(vector)]
+    heading: Dir,
+    #[rotate(vector)]
+    wind: Vec2,
+}
+
 #[derive(Clone, Copy, Debug, PartialEq, Eq, GroupAction, DiscreteAction)]
 #[permute(actions)]
 enum Fly {
@@ -165,6 +178,32 @@ proptest! {
         let ens = nets(seed, AgentKind::Ensemble, pool);
         check_equivariance::<C4, _, _, _>(&ens, &obs, &masks).map_err(TestCaseError::fail)?;
         check_equivariance::<D4, _, _, _>(&ens, &obs, &masks).map_err(TestCaseError::fail)?;
+    }
+
+    #[test]
+    fn the_ensemble_is_equivariant_with_features_that_turn_with_the_map(
+        seed in any::<u64>(),
+        obs in observations(6, 3),
+        headings in proptest::collection::vec((common::dir(), common::vec2()), 3),
+        masks in masks(3),
+    ) {
+        let obs: Vec<DroneObs> = obs
+            .into_iter()
+            .zip(headings)
+            .map(|(o, (heading, wind))| DroneObs { heat: o.heat, heading, wind })
+            .collect();
+        // Four features: the heading's and the wind's offsets.
+        let dev = Cpu::seed_from_u64(seed);
+        let config = MapNetConfig { kernels: 4, hidden_size: 16, hidden_layers: 1, ..MapNetConfig::default() };
+        let input = obs[0].input(&dev).unwrap();
+        assert_eq!(input.scalars.shape().1, 4);
+        let nets = ActorCritic {
+            actor: MapNet::new(&dev, &config, MapNetIo::of(&input, Fly::COUNT)),
+            critic: MapNet::new(&dev, &config, MapNetIo::of(&input, 1)),
+            kind: AgentKind::Ensemble,
+        };
+        check_equivariance::<C4, _, _, _>(&nets, &obs, &masks).map_err(TestCaseError::fail)?;
+        check_equivariance::<D4, _, _, _>(&nets, &obs, &masks).map_err(TestCaseError::fail)?;
     }
 
     #[test]

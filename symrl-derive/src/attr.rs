@@ -54,8 +54,7 @@ impl Role {
     }
 }
 
-/// A field's role with the span of the attribute that set it (`None` when unannotated;
-/// for points, the span of `point`).
+/// A field's role with the span of the option that set it (`None` when unannotated).
 pub struct FieldAttr {
     pub role: Role,
     pub span: Option<Span>,
@@ -104,11 +103,12 @@ pub fn field(attrs: &[Attribute]) -> Result<FieldAttr> {
         });
     };
     let mut role = None;
-    let mut point_span = None;
+    let mut role_span = None;
     attr.parse_nested_meta(|meta| {
         if role.is_some() {
-            return Err(meta.error("a field takes exactly one `rotate` option"));
+            return Err(meta.error("a field takes exactly one `act` option"));
         }
+        role_span = Some(meta.path.span());
         let parsed = if meta.path.is_ident("grid") {
             Role::Grid
         } else if meta.path.is_ident("vector") {
@@ -133,7 +133,6 @@ pub fn field(attrs: &[Attribute]) -> Result<FieldAttr> {
             return Err(meta
                 .error("`groups(..)` belongs on the type: `#[act(groups(..))]` above the struct"));
         } else if meta.path.is_ident("point") {
-            point_span = Some(meta.path.span());
             let mut frame = None;
             if meta.input.peek(syn::token::Paren) {
                 meta.parse_nested_meta(|inner| {
@@ -157,7 +156,7 @@ pub fn field(attrs: &[Attribute]) -> Result<FieldAttr> {
     })?;
     Ok(FieldAttr {
         role,
-        span: Some(point_span.unwrap_or_else(|| attr.span())),
+        span: Some(role_span.unwrap_or_else(|| attr.span())),
     })
 }
 
@@ -289,11 +288,12 @@ pub fn input(attrs: &[Attribute]) -> Result<(InputRole, Option<Span>)> {
     let Some(attr) = find(attrs, "input")? else {
         return Ok((InputRole::Features, None));
     };
-    let mut role = None;
+    let (mut role, mut span) = (None, None);
     attr.parse_nested_meta(|meta| {
         if role.is_some() {
             return Err(meta.error("a field takes exactly one `input` option"));
         }
+        span = Some(meta.path.span());
         role = Some(if meta.path.is_ident("map") {
             InputRole::Map
         } else if meta.path.is_ident("skip") {
@@ -311,7 +311,7 @@ pub fn input(attrs: &[Attribute]) -> Result<(InputRole, Option<Span>)> {
             "`#[input(..)]` needs one of `map`, `features` or `skip`",
         )
     })?;
-    Ok((role, Some(attr.span())))
+    Ok((role, span))
 }
 
 /// A variant's `#[action(name = "..")]` attribute.

@@ -114,7 +114,7 @@ fn check_swap(
     }
     if other.attr.span.is_some() {
         return Err(format!(
-            "`{name}` has its own `#[act(..)]` attribute; mark only one field of a swapped pair:              `#[act(swap = {name})]` exchanges both"
+            "`{name}` has its own `#[act(..)]` attribute; mark only one field of a swapped pair: `#[act(swap = {name})]` exchanges both"
         ));
     }
     Ok(())

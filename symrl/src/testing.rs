@@ -17,7 +17,7 @@
 //!     #![proptest_config(testing::config("my_grid_laws", 16))]
 //!     #[test]
 //!     fn grids_obey_the_action_laws(grid in testing::grid()) {
-//!         symrl::laws::check_action::<D4, _>(&grid).map_err(TestCaseError::fail)?;
+//!         symrl::laws::check_action::<D4, _>(&grid).map_err(|e| TestCaseError::fail(e.to_string()))?;
 //!     }
 //! }
 //! # fn main() {}
