@@ -67,6 +67,7 @@ pub mod nn;
 pub mod optim;
 pub mod ppo;
 pub mod regularize;
+pub mod stats;
 pub mod tensor;
 
 pub use action::{ActionMask, DiscreteAction, GroupAction, Permutation};
