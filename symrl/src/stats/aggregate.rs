@@ -89,7 +89,7 @@ pub fn probability_of_improvement(x: &Scores, y: &Scores) -> Result<f64, StatsEr
 }
 
 /// Refuses two agents evaluated on different numbers of tasks.
-fn check_same_tasks(x: &Scores, y: &Scores) -> Result<(), StatsError> {
+pub(super) fn check_same_tasks(x: &Scores, y: &Scores) -> Result<(), StatsError> {
     if x.tasks() == y.tasks() {
         Ok(())
     } else {
@@ -101,7 +101,7 @@ fn check_same_tasks(x: &Scores, y: &Scores) -> Result<(), StatsError> {
 }
 
 /// [`probability_of_improvement`] of two agents known to share their tasks.
-fn improvement_unchecked(x: &Scores, y: &Scores) -> f64 {
+pub(super) fn improvement_unchecked(x: &Scores, y: &Scores) -> f64 {
     let per_task: Vec<f64> = (0..x.tasks())
         .map(|m| {
             let mut ys: Vec<f64> = y.task(m).collect();
@@ -136,7 +136,7 @@ pub fn performance_profile(scores: &Scores, taus: &[f64]) -> Result<Vec<f64>, St
 }
 
 /// Refuses NaN thresholds.
-fn check_thresholds(taus: &[f64]) -> Result<(), StatsError> {
+pub(super) fn check_thresholds(taus: &[f64]) -> Result<(), StatsError> {
     match taus.iter().position(|t| t.is_nan()) {
         Some(index) => Err(StatsError::NanThreshold { index }),
         None => Ok(()),
@@ -144,7 +144,7 @@ fn check_thresholds(taus: &[f64]) -> Result<(), StatsError> {
 }
 
 /// [`performance_profile`] at thresholds known not to be NaN.
-fn profile_unchecked(scores: &Scores, taus: &[f64]) -> Vec<f64> {
+pub(super) fn profile_unchecked(scores: &Scores, taus: &[f64]) -> Vec<f64> {
     let mut sorted = scores.values().to_vec();
     sorted.sort_unstable_by(f64::total_cmp);
     let n = sorted.len() as f64;

@@ -11,12 +11,15 @@
 //!   scores), [`mean`], [`median`] (of the task means), [`optimality_gap`], the
 //!   [`probability_of_improvement`] of one agent over another, and the
 //!   [`performance_profile`] (the fraction of run-task scores above each threshold).
+//! - Uncertainty: [`Bootstrap`] gives percentile confidence intervals ([`Interval`]) of any
+//!   of them by the *stratified* bootstrap: each resample draws, for every task, as many runs
+//!   as there are, with replacement, independently per task. A seed makes it reproducible.
 //!
-//! Errors (empty or ragged matrices, non-finite scores, agents on different tasks) are one
-//! [`StatsError`].
+//! Errors (empty or ragged matrices, non-finite scores, agents on different tasks, invalid
+//! bootstrap settings) are one [`StatsError`].
 //!
 //! ```
-//! use symrl::stats::{self, Scores, StatsError};
+//! use symrl::stats::{self, Bootstrap, Scores, StatsError};
 //!
 //! // Final returns of two agents over five seeds on one task.
 //! let a = Scores::from_runs(&[0.9, 0.8, 1.0, 0.7, 0.95])?;
@@ -25,24 +28,34 @@
 //! // IQM: five scores, int(0.25 * 5) = 1 cut from each end: (0.8 + 0.9 + 0.95) / 3.
 //! assert!((stats::iqm(&a) - 2.65 / 3.0).abs() < 1e-12);
 //!
+//! // 95% stratified-bootstrap interval of the IQM, 1000 resamples, seed 7.
+//! let boot = Bootstrap::new(1000, 7);
+//! let ci = boot.interval(&a, stats::iqm)?;
+//! assert!(ci.lo <= ci.point && ci.point <= ci.hi);
+//! assert_eq!(ci, boot.interval(&a, stats::iqm)?); // same seed, same interval
+//!
 //! // P(a > b): of the 25 pairs, a wins 22 and ties one (0.9 = 0.9), so 22.5 / 25.
-//! let p = stats::probability_of_improvement(&a, &b)?;
-//! assert!((p - 0.9).abs() < 1e-12);
+//! let p = boot.probability_of_improvement(&a, &b)?;
+//! assert!((p.point - 0.9).abs() < 1e-12);
 //!
 //! // Fraction of runs with a score above 0.0, 0.85 and 1.0.
-//! let profile = stats::performance_profile(&a, &[0.0, 0.85, 1.0])?;
-//! assert_eq!(profile, [1.0, 0.6, 0.0]);
+//! let profile = boot.performance_profile(&a, &[0.0, 0.85, 1.0])?;
+//! let fractions: Vec<f64> = profile.iter().map(|i| i.point).collect();
+//! assert_eq!(fractions, [1.0, 0.6, 0.0]);
 //!
-//! // Shortfall from 1 on average, scores above 1 counting as 1.
-//! assert!((stats::optimality_gap(&a, 1.0) - 0.13).abs() < 1e-12);
+//! // Other aggregates are closures over the scores.
+//! let gap = boot.interval(&a, |s| stats::optimality_gap(s, 1.0))?;
+//! assert!((gap.point - 0.13).abs() < 1e-12);
 //! # Ok::<(), StatsError>(())
 //! ```
 
 mod aggregate;
+mod bootstrap;
 
 pub use aggregate::{
     iqm, mean, median, optimality_gap, performance_profile, probability_of_improvement,
 };
+pub use bootstrap::{Bootstrap, Interval};
 
 use std::fmt;
 
@@ -81,6 +94,10 @@ pub enum StatsError {
         /// Its index in the list of thresholds.
         index: usize,
     },
+    /// A bootstrap with zero resamples.
+    NoResamples,
+    /// A confidence level not strictly between 0 and 1.
+    Confidence(f64),
 }
 
 impl fmt::Display for StatsError {
@@ -103,6 +120,10 @@ impl fmt::Display for StatsError {
             ),
             StatsError::NanThreshold { index } => {
                 write!(f, "performance-profile threshold {index} is NaN")
+            }
+            StatsError::NoResamples => write!(f, "a bootstrap needs at least one resample"),
+            StatsError::Confidence(c) => {
+                write!(f, "confidence level {c} is not strictly between 0 and 1")
             }
         }
     }
