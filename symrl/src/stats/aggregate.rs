@@ -158,6 +158,7 @@ pub(super) fn profile_unchecked(scores: &Scores, taus: &[f64]) -> Vec<f64> {
 
 #[cfg(test)]
 mod tests {
+    use super::super::tests::study;
     use super::*;
 
     fn column(values: &[f64]) -> Scores {
@@ -259,6 +260,33 @@ mod tests {
             probability_of_improvement(&x, &one_task),
             Err(StatsError::TaskMismatch { x: 2, y: 1 })
         );
+    }
+
+    #[test]
+    fn matches_rliable_on_a_study_with_ties() {
+        // The values of rliable's definitions on `study()`, from numpy 2.4.6 and scipy
+        // 1.17.1: trim_mean(x, 0.25, axis=None), np.mean / np.median of the task means,
+        // 0.6 - np.mean(np.minimum(x, 0.6)), mannwhitneyu(.., alternative='greater')
+        // / (n_x n_y) averaged over tasks, np.mean(x > tau).
+        let (x, y) = study();
+        let near = |a: f64, b: f64| (a - b).abs() < 1e-12;
+        assert!(near(iqm(&x), 0.481_818_181_818_181_87));
+        assert!(near(iqm(&y), 0.422_222_222_222_222_2));
+        assert!(near(mean(&x), 0.480_476_190_476_190_45));
+        assert!(near(median(&x), 0.468_571_428_571_428_6));
+        assert!(near(optimality_gap(&x, 0.6), 0.186_190_476_190_476_18));
+        let p = probability_of_improvement(&x, &y).unwrap();
+        assert!(near(p, 0.538_095_238_095_238_1));
+        assert!(near(
+            probability_of_improvement(&y, &x).unwrap(),
+            0.461_904_761_904_761_9
+        ));
+        let taus = [0.0, 0.1, 0.4, 0.5, 0.62, 0.9, 1.0];
+        let want = [21.0, 18.0, 12.0, 8.0, 6.0, 2.0, 0.0].map(|k| k / 21.0);
+        let got = performance_profile(&x, &taus).unwrap();
+        for (g, w) in got.iter().zip(want) {
+            assert!(near(*g, w), "{got:?}");
+        }
     }
 
     #[test]

@@ -220,6 +220,7 @@ fn percentile(sorted: &[f64], p: f64) -> f64 {
 
 #[cfg(test)]
 mod tests {
+    use super::super::tests::study;
     use super::super::{iqm, mean, optimality_gap, performance_profile};
     use super::*;
 
@@ -251,6 +252,13 @@ mod tests {
             assert!((percentile(&v, p) - want).abs() < 1e-12, "{p}");
         }
         assert_eq!(percentile(&[7.0], 0.975), 7.0);
+        // np.percentile(w, [2.5, 97.5, 50, 16]) from numpy 2.4.6.
+        let mut w = [0.3, 0.1, 0.7, 0.2, 0.9, 0.5, 0.45];
+        w.sort_unstable_by(f64::total_cmp);
+        let expected = [(0.025, 0.115), (0.975, 0.87), (0.5, 0.45), (0.16, 0.196)];
+        for (p, want) in expected {
+            assert!((percentile(&w, p) - want).abs() < 1e-12, "{p}");
+        }
     }
 
     #[test]
@@ -301,6 +309,21 @@ mod tests {
             .interval(&random_scores(10, 2, 5), |s| optimality_gap(s, 0.8))
             .unwrap();
         assert!(gap.contains(gap.point) && gap.width() > 0.0, "{gap:?}");
+    }
+
+    #[test]
+    fn agrees_with_a_reference_bootstrap() {
+        // rliable's resampling written in numpy 2.4.6 (x[np.random.choice(n, (n, m)),
+        // np.arange(m)], 200000 samples, np.percentile(.., [2.5, 97.5])) on `study()`:
+        // IQM of X in [0.3336, 0.6255], P(X > Y) in [0.3476, 0.7238]. Independent streams,
+        // so equal up to the sampling error of the percentiles (a few thousandths here).
+        let (x, y) = study();
+        let boot = Bootstrap::new(20_000, 1);
+        let near = |a: f64, b: f64| (a - b).abs() < 0.01;
+        let ci = boot.interval(&x, iqm).unwrap();
+        assert!(near(ci.lo, 0.3336) && near(ci.hi, 0.6255), "{ci:?}");
+        let p = boot.probability_of_improvement(&x, &y).unwrap();
+        assert!(near(p.lo, 0.3476) && near(p.hi, 0.7238), "{p:?}");
     }
 
     #[test]

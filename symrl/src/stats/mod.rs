@@ -231,6 +231,29 @@ impl Scores {
 mod tests {
     use super::*;
 
+    /// Two agents on three tasks, with ties within and across agents, 21 and 15 scores.
+    pub(super) fn study() -> (Scores, Scores) {
+        let x = Scores::from_rows(&[
+            [0.12, 0.50, 0.91],
+            [0.40, 0.50, 0.33],
+            [0.40, 0.75, 0.10],
+            [0.95, 0.20, 0.62],
+            [0.05, 0.50, 0.62],
+            [0.66, 0.81, 0.47],
+            [0.30, 0.02, 0.88],
+        ])
+        .unwrap();
+        let y = Scores::from_rows(&[
+            [0.40, 0.50, 0.20],
+            [0.10, 0.60, 0.62],
+            [0.70, 0.50, 0.05],
+            [0.40, 0.11, 0.90],
+            [0.25, 0.80, 0.33],
+        ])
+        .unwrap();
+        (x, y)
+    }
+
     #[test]
     fn rows_are_stored_run_major() {
         let s = Scores::from_rows(&[[1.0, 2.0, 3.0], [4.0, 5.0, 6.0]]).unwrap();
