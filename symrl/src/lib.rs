@@ -68,6 +68,7 @@ pub mod nn;
 pub mod optim;
 pub mod ppo;
 pub mod regularize;
+pub mod stats;
 pub mod tensor;
 #[cfg(feature = "testing")]
 pub mod testing;
