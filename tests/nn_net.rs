@@ -156,8 +156,25 @@ fn the_tape_does_not_change_the_output() {
 }
 
 #[test]
-#[should_panic(expected = "3x12 maps are too small for 2 pooled blocks (at least 4x4)")]
-fn maps_too_small_for_the_pooling_are_refused() {
+fn inputs_that_do_not_fit_are_errors_of_run() {
+    let dev = Cpu::default();
+    let net = MapNet::<f32>::new(&dev, &MapNetConfig::default(), ACTOR);
+    let small = batch::<f32>(&dev, 1, (3, 12, 6));
+    let err = net.run(small, NoneTape).unwrap_err();
+    assert_eq!(
+        err.to_string(),
+        "3x12 maps are too small for the network's 2 pooled blocks (at least 4x4)"
+    );
+    let other_channels = batch::<f32>(&dev, 2, (8, 8, 5));
+    assert_eq!(
+        net.run(other_channels, NoneTape).unwrap_err().to_string(),
+        "the network reads maps of 6 channels, the input's have 5"
+    );
+}
+
+#[test]
+#[should_panic(expected = "3x12 maps are too small for the network's 2 pooled blocks (at least 4x4)")]
+fn the_dfdx_module_call_panics_with_the_same_message() {
     let dev = Cpu::default();
     let net = MapNet::<f32>::new(&dev, &MapNetConfig::default(), ACTOR);
     let inputs = batch::<f32>(&dev, 1, (3, 12, 6));

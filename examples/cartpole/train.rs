@@ -135,18 +135,33 @@ struct MetricsLine {
 
 /// The evaluation written to `eval.json`.
 #[derive(Serialize)]
-struct Evaluation {
-    episodes: usize,
-    mean_return: f64,
-    mirrored_mean_return: f64,
-    train_seconds: f64,
-    env_steps_per_second: f64,
+pub struct Evaluation {
+    /// Evaluation episodes.
+    pub episodes: usize,
+    /// The greedy policy's mean return.
+    pub mean_return: f64,
+    /// The same on the mirrored start states.
+    pub mirrored_mean_return: f64,
+    /// Seconds of training in this process.
+    pub train_seconds: f64,
+    /// Environment steps per second of training in this process.
+    pub env_steps_per_second: f64,
 }
 
 /// Runs `train`: trains (or reuses a finished run), evaluates and prints the summary.
 pub fn run(args: Args) -> Result<ExitCode, Box<dyn Error>> {
     let started = Instant::now();
-    let config = RunConfig::of(&args);
+    let eval = train(&args)?;
+    println!("mirrored_mean_return: {:.1}", eval.mirrored_mean_return);
+    println!("mean_return: {:.1}", eval.mean_return);
+    println!("wall_s: {:.1}", started.elapsed().as_secs_f64());
+    Ok(ExitCode::SUCCESS)
+}
+
+/// Trains as `args` say (continuing a run of the same configuration found in `args.out`),
+/// evaluates, and writes everything into `args.out`.
+pub fn train(args: &Args) -> Result<Evaluation, Box<dyn Error>> {
+    let config = RunConfig::of(args);
     if args.fresh && args.out.exists() {
         fs::remove_dir_all(&args.out)
             .map_err(|e| format!("removing {}: {e}", args.out.display()))?;
@@ -187,9 +202,13 @@ pub fn run(args: Args) -> Result<ExitCode, Box<dyn Error>> {
     let train_started = Instant::now();
     let bar = progress_bar(config.ppo.total_steps, args.quiet);
     bar.set_position(trained_from);
+    // A run resumes from its checkpoint: the metrics of the iterations after it are lost
+    // with the process, and a fresh run starts a fresh file.
     let mut metrics = fs::OpenOptions::new()
         .create(true)
-        .append(true)
+        .append(trained_from > 0)
+        .write(true)
+        .truncate(trained_from == 0)
         .open(args.out.join("metrics.jsonl"))?;
     let mut recent: Vec<f64> = Vec::new();
     while !trainer.is_done() {
@@ -231,18 +250,17 @@ pub fn run(args: Args) -> Result<ExitCode, Box<dyn Error>> {
         &args.out.join("eval.json"),
         &serde_json::to_vec_pretty(&eval)?,
     )?;
-    println!(
-        "{} trained for {} steps ({} in this process, {:.0} steps/s); results in {}",
-        config.agent,
-        trainer.progress().env_steps,
-        trained,
-        eval.env_steps_per_second,
-        args.out.display()
-    );
-    println!("mirrored_mean_return: {mirrored_mean_return:.1}");
-    println!("mean_return: {mean_return:.1}");
-    println!("wall_s: {:.1}", started.elapsed().as_secs_f64());
-    Ok(ExitCode::SUCCESS)
+    if !args.quiet {
+        println!(
+            "{} trained for {} steps ({} in this process, {:.0} steps/s); results in {}",
+            config.agent,
+            trainer.progress().env_steps,
+            trained,
+            eval.env_steps_per_second,
+            args.out.display()
+        );
+    }
+    Ok(eval)
 }
 
 /// The greedy policy's mean return on the evaluation episodes and on their mirror images.

@@ -21,6 +21,9 @@ mod default_run;
 mod eval;
 mod maps;
 mod plots;
+#[allow(dead_code)] // the study uses the palette; the figures serve the other examples
+#[path = "../common/rliable_plots.rs"]
+mod rliable_plots;
 mod render;
 mod replay;
 mod run_config;

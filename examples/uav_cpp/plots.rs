@@ -6,13 +6,7 @@ use std::error::Error;
 use std::path::Path;
 
 /// Colours of the five agents, in the paper's order (seaborn's deep palette).
-pub const PALETTE: [RGBColor; 5] = [
-    RGBColor(76, 114, 176),
-    RGBColor(221, 132, 82),
-    RGBColor(85, 168, 104),
-    RGBColor(196, 78, 82),
-    RGBColor(129, 114, 179),
-];
+pub use crate::rliable_plots::PALETTE;
 
 /// One line with its band: `(x, median, low, high)` points.
 pub struct Curve {

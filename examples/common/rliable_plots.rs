@@ -1,9 +1,8 @@
 //! SVG plots of `rliable`'s figures (Agarwal et al., NeurIPS 2021): interval estimates of
 //! aggregate scores, performance profiles with bands, and probabilities of improvement.
 //!
-//! Plain data in, one SVG file out; the numbers come from `symrl::stats`. The file has no
-//! other dependency in the example, so any example can include it with
-//! `#[path = "../uav_cpp/plots_rliable.rs"] mod plots_rliable;`.
+//! Plain data in, one SVG file out; the numbers come from `symrl::stats`. The examples
+//! include it with `#[path = "../common/rliable_plots.rs"] mod rliable_plots;`.
 
 use plotters::coord::types::RangedCoordf64;
 use plotters::coord::Shift;
@@ -13,7 +12,7 @@ use std::error::Error;
 use std::path::Path;
 
 /// Colours by position, in the order the agents (or pairs) are listed: seaborn's deep
-/// palette, as in the training curves of `plots.rs`, so that agents keep their colours.
+/// palette, in every figure of the examples, so that agents keep their colours.
 pub const PALETTE: [RGBColor; 5] = [
     RGBColor(76, 114, 176),
     RGBColor(221, 132, 82),
@@ -212,6 +211,40 @@ where
     S: AsRef<str>,
     P: AsRef<[(f64, f64, f64, f64)]>,
 {
+    let axes = Axes {
+        x: x_label,
+        y: "fraction of runs with score > τ",
+        y_range: (-0.02, 1.02),
+    };
+    banded_curves(path, title, &axes, curves)
+}
+
+/// The labels and the vertical range of a chart of curves.
+pub struct Axes<'a> {
+    /// Under the horizontal axis.
+    pub x: &'a str,
+    /// Beside the vertical axis.
+    pub y: &'a str,
+    /// The vertical range shown.
+    pub y_range: (f64, f64),
+}
+
+/// Curves with confidence bands, one per agent (learning curves of an aggregate with its
+/// bootstrap interval, say): `curves[i] = (agent, points)`, `points[j] = (x, y, lo, hi)` in
+/// increasing `x`.
+///
+/// # Errors
+/// Any error of the SVG backend or of writing `path`.
+pub fn banded_curves<S, P>(
+    path: &Path,
+    title: &str,
+    axes: &Axes,
+    curves: &[(S, P)],
+) -> Result<(), Box<dyn Error>>
+where
+    S: AsRef<str>,
+    P: AsRef<[(f64, f64, f64, f64)]>,
+{
     let root = SVGBackend::new(path, (640, 420)).into_drawing_area();
     root.fill(&WHITE)?;
     let taus = curves
@@ -233,12 +266,12 @@ where
         .caption(title, ("sans-serif", 18))
         .margin(12)
         .x_label_area_size(40)
-        .y_label_area_size(50)
-        .build_cartesian_2d(t_min..t_max, -0.02..1.02)?;
+        .y_label_area_size(60)
+        .build_cartesian_2d(t_min..t_max, axes.y_range.0..axes.y_range.1)?;
     chart
         .configure_mesh()
-        .x_desc(x_label)
-        .y_desc("fraction of runs with score > τ")
+        .x_desc(axes.x)
+        .y_desc(axes.y)
         .label_style(("sans-serif", 14))
         .light_line_style(BLACK.mix(0.05))
         .draw()?;

@@ -1,0 +1,268 @@
+//! A study of the five agents over many seeds on a single-task environment (CartPole,
+//! Pendulum), reported with the statistics of `rliable`: runs are trained one after the
+//! other and reused when finished, so an interrupted study resumes where it stopped.
+//!
+//! Each run writes `metrics.jsonl` (one line per iteration with `env_steps` and the mean
+//! `mean_return` of the episodes that ended in it) and `eval.json` (`mean_return` of the
+//! greedy policy, `mirrored_mean_return` on the mirrored start states,
+//! `train_seconds`). The report turns them into:
+//!
+//! - the IQM of the final return with its 95% stratified-bootstrap interval, per agent, on
+//!   the evaluation episodes and on their mirror images;
+//! - the environment steps until the training return first reaches the threshold (runs that
+//!   never do count as the full budget: a censored value, said in the table);
+//! - the probability of improvement of each pair of agents on the final return;
+//! - performance profiles of the final return and learning curves (IQM over seeds at each
+//!   iteration, with its interval).
+
+use crate::rliable_plots::{self, Axes};
+use serde::Deserialize;
+use std::error::Error;
+use std::fmt::Write as _;
+use std::fs;
+use std::path::{Path, PathBuf};
+use symrl::ppo::AgentKind;
+use symrl::stats::{self, Bootstrap, Interval, Scores};
+
+/// What a study trains and how it reports.
+pub struct Study {
+    /// The environment's name in titles, such as `CartPole-v1`.
+    pub env: &'static str,
+    /// The agents, in the paper's order.
+    pub agents: Vec<AgentKind>,
+    /// Seeds `0..seeds`.
+    pub seeds: u64,
+    /// Where the runs live: `root/<agent>/seed-<k>/`.
+    pub root: PathBuf,
+    /// The training return that counts as solved.
+    pub threshold: f64,
+    /// The range of returns, for the figures.
+    pub return_range: (f64, f64),
+}
+
+/// What a finished run left, as `eval.json` holds it.
+#[derive(Deserialize)]
+struct Evaluation {
+    mean_return: f64,
+    mirrored_mean_return: f64,
+    train_seconds: f64,
+}
+
+/// One line of `metrics.jsonl`.
+#[derive(Deserialize)]
+struct Metrics {
+    env_steps: u64,
+    mean_return: Option<f64>,
+}
+
+/// A finished run.
+struct Run {
+    eval: Evaluation,
+    /// `(env_steps, mean return of the iteration's episodes)`, in order.
+    curve: Vec<(u64, Option<f64>)>,
+}
+
+impl Study {
+    /// The directory of one run.
+    pub fn run_dir(&self, agent: AgentKind, seed: u64) -> PathBuf {
+        self.root.join(agent.name()).join(format!("seed-{seed}"))
+    }
+
+    /// Trains every run that has not finished (no `eval.json`), printing one line per run.
+    ///
+    /// # Errors
+    /// The first error of `train`.
+    pub fn run(
+        &self,
+        train: impl Fn(AgentKind, u64, &Path) -> Result<(), Box<dyn Error>>,
+    ) -> Result<(), Box<dyn Error>> {
+        for seed in 0..self.seeds {
+            for &agent in &self.agents {
+                let dir = self.run_dir(agent, seed);
+                if dir.join("eval.json").exists() {
+                    continue;
+                }
+                train(agent, seed, &dir)?;
+                let eval = read_eval(&dir)?;
+                println!(
+                    "{} seed {seed}: mean_return {:.1} (mirrored {:.1}) in {:.0} s",
+                    agent, eval.mean_return, eval.mirrored_mean_return, eval.train_seconds
+                );
+            }
+        }
+        Ok(())
+    }
+
+    /// Writes the report's tables and figures into `out` and returns the markdown.
+    ///
+    /// # Errors
+    /// Missing or unreadable runs, statistics of empty inputs, file-system errors.
+    pub fn report(&self, out: &Path) -> Result<String, Box<dyn Error>> {
+        fs::create_dir_all(out)?;
+        let boot = Bootstrap::new(2000, 0);
+        let mut runs: Vec<(AgentKind, Vec<Run>)> = Vec::new();
+        for &agent in &self.agents {
+            let list = (0..self.seeds)
+                .map(|seed| read_run(&self.run_dir(agent, seed)))
+                .collect::<Result<Vec<_>, _>>()?;
+            runs.push((agent, list));
+        }
+        let budget = runs
+            .iter()
+            .flat_map(|(_, r)| r.iter().filter_map(|run| run.curve.last().map(|c| c.0)))
+            .max()
+            .unwrap_or(0);
+        let final_scores = |pick: fn(&Run) -> f64| -> Result<Vec<(AgentKind, Scores)>, Box<dyn Error>> {
+            runs.iter()
+                .map(|(a, r)| Ok((*a, Scores::from_runs(&r.iter().map(pick).collect::<Vec<_>>())?)))
+                .collect()
+        };
+        let finals = final_scores(|r| r.eval.mean_return)?;
+        let mirrored = final_scores(|r| r.eval.mirrored_mean_return)?;
+        let to_threshold = |r: &Run| {
+            r.curve
+                .iter()
+                .find(|(_, ret)| ret.is_some_and(|v| v >= self.threshold))
+                .map_or(budget as f64, |(s, _)| *s as f64)
+        };
+        let steps: Vec<(AgentKind, Scores)> = runs
+            .iter()
+            .map(|(a, r)| Ok((*a, Scores::from_runs(&r.iter().map(to_threshold).collect::<Vec<_>>())?)))
+            .collect::<Result<_, Box<dyn Error>>>()?;
+
+        let mut md = String::new();
+        writeln!(
+            md,
+            "| agent | final return, IQM [95% CI] | mirrored starts, IQM [95% CI] | steps to {:.0}, IQM [95% CI] | runs reaching {:.0} | train s (mean) |",
+            self.threshold, self.threshold
+        )?;
+        writeln!(md, "|---|---|---|---|---|---|")?;
+        let mut rows = (Vec::new(), Vec::new());
+        for (i, (agent, list)) in runs.iter().enumerate() {
+            let f = boot.interval(&finals[i].1, stats::iqm)?;
+            let m = boot.interval(&mirrored[i].1, stats::iqm)?;
+            let s = boot.interval(&steps[i].1, stats::iqm)?;
+            let reached = list.iter().filter(|r| to_threshold(r) < budget as f64).count();
+            let seconds = list.iter().map(|r| r.eval.train_seconds).sum::<f64>() / list.len() as f64;
+            writeln!(
+                md,
+                "| {agent} | {} | {} | {} | {reached} of {} | {seconds:.1} |",
+                show(&f, 1),
+                show(&m, 1),
+                show(&s, 0),
+                list.len()
+            )?;
+            rows.0.push((agent.name().to_string(), f.point, f.lo, f.hi));
+            rows.1.push((agent.name().to_string(), s.point, s.lo, s.hi));
+        }
+        rliable_plots::interval_estimates(
+            &out.join("iqm.svg"),
+            "IQM with 95% stratified-bootstrap intervals",
+            &[("final return", rows.0), ("steps to threshold", rows.1)],
+        )?;
+
+        writeln!(md, "\nProbability of improvement, P(X > Y) on the final return [95% CI]:\n")?;
+        writeln!(md, "| X | Y | P(X > Y) |")?;
+        writeln!(md, "|---|---|---|")?;
+        let mut pairs = Vec::new();
+        for (i, (x, sx)) in finals.iter().enumerate() {
+            for (y, sy) in finals.iter().skip(i + 1) {
+                let p = boot.probability_of_improvement(sx, sy)?;
+                writeln!(md, "| {x} | {y} | {} |", show(&p, 2))?;
+                pairs.push((x.name().to_string(), y.name().to_string(), p.point, p.lo, p.hi));
+            }
+        }
+        rliable_plots::probability_of_improvement(
+            &out.join("probability_of_improvement.svg"),
+            &format!("{}: probability of improvement (final return)", self.env),
+            &pairs,
+        )?;
+
+        let (lo, hi) = self.return_range;
+        let taus: Vec<f64> = (0..=40).map(|k| lo + (hi - lo) * k as f64 / 40.0).collect();
+        let profiles = finals
+            .iter()
+            .map(|(a, s)| {
+                let bands = boot.performance_profile(s, &taus)?;
+                let points: Vec<_> = taus.iter().zip(bands).map(|(&t, i)| (t, i.point, i.lo, i.hi)).collect();
+                Ok((a.name().to_string(), points))
+            })
+            .collect::<Result<Vec<_>, Box<dyn Error>>>()?;
+        rliable_plots::performance_profiles(
+            &out.join("performance_profiles.svg"),
+            &format!("{}: performance profiles", self.env),
+            "final return (τ)",
+            &profiles,
+        )?;
+
+        let curve_boot = Bootstrap::new(500, 0);
+        let curves = runs
+            .iter()
+            .map(|(a, list)| Ok((a.name().to_string(), learning_curve(list, &curve_boot)?)))
+            .collect::<Result<Vec<_>, Box<dyn Error>>>()?;
+        rliable_plots::banded_curves(
+            &out.join("learning_curves.svg"),
+            &format!("{}: training return, IQM over seeds (95% CI)", self.env),
+            &Axes {
+                x: "environment steps",
+                y: "mean episode return",
+                y_range: (lo, hi),
+            },
+            &curves,
+        )?;
+        fs::write(out.join("table.md"), &md)?;
+        Ok(md)
+    }
+}
+
+/// The IQM over runs of each iteration's training return, with its interval; iterations
+/// in which some run finished no episode carry that run's last value forward.
+fn learning_curve(runs: &[Run], boot: &Bootstrap) -> Result<Vec<(f64, f64, f64, f64)>, Box<dyn Error>> {
+    let len = runs.iter().map(|r| r.curve.len()).min().unwrap_or(0);
+    let filled: Vec<Vec<f64>> = runs
+        .iter()
+        .map(|r| {
+            let mut last = 0.0;
+            r.curve[..len]
+                .iter()
+                .map(|(_, v)| {
+                    last = v.unwrap_or(last);
+                    last
+                })
+                .collect()
+        })
+        .collect();
+    (0..len)
+        .map(|k| {
+            let at: Vec<f64> = filled.iter().map(|c| c[k]).collect();
+            let i = boot.interval(&Scores::from_runs(&at)?, stats::iqm)?;
+            Ok((runs[0].curve[k].0 as f64, i.point, i.lo, i.hi))
+        })
+        .collect()
+}
+
+fn show(i: &Interval, digits: usize) -> String {
+    format!("{:.*} [{:.*}, {:.*}]", digits, i.point, digits, i.lo, digits, i.hi)
+}
+
+fn read_eval(dir: &Path) -> Result<Evaluation, Box<dyn Error>> {
+    let path = dir.join("eval.json");
+    let text = fs::read_to_string(&path).map_err(|e| format!("{}: {e}", path.display()))?;
+    Ok(serde_json::from_str(&text).map_err(|e| format!("{}: {e}", path.display()))?)
+}
+
+fn read_run(dir: &Path) -> Result<Run, Box<dyn Error>> {
+    let eval = read_eval(dir)?;
+    let path = dir.join("metrics.jsonl");
+    let text = fs::read_to_string(&path).map_err(|e| format!("{}: {e}", path.display()))?;
+    let curve = text
+        .lines()
+        .enumerate()
+        .map(|(i, line)| {
+            let m: Metrics = serde_json::from_str(line)
+                .map_err(|e| format!("{}:{}: {e}", path.display(), i + 1))?;
+            Ok((m.env_steps, m.mean_return))
+        })
+        .collect::<Result<Vec<_>, String>>()?;
+    Ok(Run { eval, curve })
+}
