@@ -130,22 +130,7 @@ fn train(kind: AgentKind, steps: u64) -> (f64, f64) {
         kind,
     };
     let before = greedy_return(&nets);
-    let config = PpoConfig {
-        total_steps: steps,
-        num_envs: 8,
-        rollout_steps: 1024,
-        batch_size: 256,
-        gae_lambda: 0.95,
-        actor_lr: ppo::LrSchedule::tenfold_decay(1e-3, steps as f64),
-        critic_lr: ppo::LrSchedule::tenfold_decay(1e-3, steps as f64),
-        discount: DiscountSchedule {
-            base: 0.99,
-            decay_rate: 1.0,
-            decay_solved: 1.0,
-        },
-        critic_loss: CriticLoss::Mse,
-        ..PpoConfig::default()
-    };
+    let config = PpoConfig::classic_control(steps);
     let envs = (0..8).map(|_| CartPole::new()).collect();
     let mut trainer = Trainer::<_, Mirror, _>::new(config, nets, envs, 3).unwrap();
     while !trainer.is_done() {

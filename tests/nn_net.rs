@@ -173,7 +173,9 @@ fn inputs_that_do_not_fit_are_errors_of_run() {
 }
 
 #[test]
-#[should_panic(expected = "3x12 maps are too small for the network's 2 pooled blocks (at least 4x4)")]
+#[should_panic(
+    expected = "3x12 maps are too small for the network's 2 pooled blocks (at least 4x4)"
+)]
 fn the_dfdx_module_call_panics_with_the_same_message() {
     let dev = Cpu::default();
     let net = MapNet::<f32>::new(&dev, &MapNetConfig::default(), ACTOR);

@@ -15,10 +15,7 @@ use std::time::Instant;
 use symrl::env::{Env, StatefulEnv};
 use symrl::envs::cartpole::CartPole;
 use symrl::nn::{Mlp, MlpConfig, MlpIo};
-use symrl::ppo::{
-    self, checkpoint, ActionChoice, ActorCritic, AgentKind, CriticLoss, DiscountSchedule,
-    LrSchedule, PpoConfig, Trainer,
-};
+use symrl::ppo::{self, checkpoint, ActionChoice, ActorCritic, AgentKind, PpoConfig, Trainer};
 use symrl::prelude::*;
 
 /// Episodes of the evaluation.
@@ -77,32 +74,14 @@ pub struct RunConfig {
 }
 
 impl RunConfig {
-    /// The configuration of `args`: CleanRL's PPO for classic control, with a constant
-    /// discount of 0.99 and learning rates decaying tenfold over the run.
+    /// The configuration of `args`: CleanRL's PPO for classic control
+    /// ([`PpoConfig::classic_control`]), tanh MLPs of 64 and 64 units.
     pub fn of(args: &Args) -> Self {
-        let steps = args.steps.max(1);
-        let lr = |base| LrSchedule::tenfold_decay(base, steps as f64);
         RunConfig {
             agent: args.agent,
             seed: args.seed,
             net: MlpConfig::default(),
-            ppo: PpoConfig {
-                total_steps: steps,
-                num_envs: 8,
-                rollout_steps: 1024,
-                epochs: 4,
-                batch_size: 256,
-                gae_lambda: 0.95,
-                actor_lr: lr(1e-3),
-                critic_lr: lr(1e-3),
-                discount: DiscountSchedule {
-                    base: 0.99,
-                    decay_rate: 1.0,
-                    decay_solved: 1.0,
-                },
-                critic_loss: CriticLoss::Mse,
-                ..PpoConfig::default()
-            },
+            ppo: PpoConfig::classic_control(args.steps.max(1)),
         }
     }
 

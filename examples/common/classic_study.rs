@@ -112,11 +112,17 @@ impl Study {
             .flat_map(|(_, r)| r.iter().filter_map(|run| run.curve.last().map(|c| c.0)))
             .max()
             .unwrap_or(0);
-        let final_scores = |pick: fn(&Run) -> f64| -> Result<Vec<(AgentKind, Scores)>, Box<dyn Error>> {
-            runs.iter()
-                .map(|(a, r)| Ok((*a, Scores::from_runs(&r.iter().map(pick).collect::<Vec<_>>())?)))
-                .collect()
-        };
+        let final_scores =
+            |pick: fn(&Run) -> f64| -> Result<Vec<(AgentKind, Scores)>, Box<dyn Error>> {
+                runs.iter()
+                    .map(|(a, r)| {
+                        Ok((
+                            *a,
+                            Scores::from_runs(&r.iter().map(pick).collect::<Vec<_>>())?,
+                        ))
+                    })
+                    .collect()
+            };
         let finals = final_scores(|r| r.eval.mean_return)?;
         let mirrored = final_scores(|r| r.eval.mirrored_mean_return)?;
         let to_threshold = |r: &Run| {
@@ -127,7 +133,12 @@ impl Study {
         };
         let steps: Vec<(AgentKind, Scores)> = runs
             .iter()
-            .map(|(a, r)| Ok((*a, Scores::from_runs(&r.iter().map(to_threshold).collect::<Vec<_>>())?)))
+            .map(|(a, r)| {
+                Ok((
+                    *a,
+                    Scores::from_runs(&r.iter().map(to_threshold).collect::<Vec<_>>())?,
+                ))
+            })
             .collect::<Result<_, Box<dyn Error>>>()?;
 
         let mut md = String::new();
@@ -142,8 +153,12 @@ impl Study {
             let f = boot.interval(&finals[i].1, stats::iqm)?;
             let m = boot.interval(&mirrored[i].1, stats::iqm)?;
             let s = boot.interval(&steps[i].1, stats::iqm)?;
-            let reached = list.iter().filter(|r| to_threshold(r) < budget as f64).count();
-            let seconds = list.iter().map(|r| r.eval.train_seconds).sum::<f64>() / list.len() as f64;
+            let reached = list
+                .iter()
+                .filter(|r| to_threshold(r) < budget as f64)
+                .count();
+            let seconds =
+                list.iter().map(|r| r.eval.train_seconds).sum::<f64>() / list.len() as f64;
             writeln!(
                 md,
                 "| {agent} | {} | {} | {} | {reached} of {} | {seconds:.1} |",
@@ -161,7 +176,10 @@ impl Study {
             &[("final return", rows.0), ("steps to threshold", rows.1)],
         )?;
 
-        writeln!(md, "\nProbability of improvement, P(X > Y) on the final return [95% CI]:\n")?;
+        writeln!(
+            md,
+            "\nProbability of improvement, P(X > Y) on the final return [95% CI]:\n"
+        )?;
         writeln!(md, "| X | Y | P(X > Y) |")?;
         writeln!(md, "|---|---|---|")?;
         let mut pairs = Vec::new();
@@ -169,7 +187,13 @@ impl Study {
             for (y, sy) in finals.iter().skip(i + 1) {
                 let p = boot.probability_of_improvement(sx, sy)?;
                 writeln!(md, "| {x} | {y} | {} |", show(&p, 2))?;
-                pairs.push((x.name().to_string(), y.name().to_string(), p.point, p.lo, p.hi));
+                pairs.push((
+                    x.name().to_string(),
+                    y.name().to_string(),
+                    p.point,
+                    p.lo,
+                    p.hi,
+                ));
             }
         }
         rliable_plots::probability_of_improvement(
@@ -184,7 +208,11 @@ impl Study {
             .iter()
             .map(|(a, s)| {
                 let bands = boot.performance_profile(s, &taus)?;
-                let points: Vec<_> = taus.iter().zip(bands).map(|(&t, i)| (t, i.point, i.lo, i.hi)).collect();
+                let points: Vec<_> = taus
+                    .iter()
+                    .zip(bands)
+                    .map(|(&t, i)| (t, i.point, i.lo, i.hi))
+                    .collect();
                 Ok((a.name().to_string(), points))
             })
             .collect::<Result<Vec<_>, Box<dyn Error>>>()?;
@@ -206,7 +234,8 @@ impl Study {
             &Axes {
                 x: "environment steps",
                 y: "mean episode return",
-                y_range: (lo, hi),
+                y_range: Some((lo, hi)),
+                steps: true,
             },
             &curves,
         )?;
@@ -217,7 +246,10 @@ impl Study {
 
 /// The IQM over runs of each iteration's training return, with its interval; iterations
 /// in which some run finished no episode carry that run's last value forward.
-fn learning_curve(runs: &[Run], boot: &Bootstrap) -> Result<Vec<(f64, f64, f64, f64)>, Box<dyn Error>> {
+fn learning_curve(
+    runs: &[Run],
+    boot: &Bootstrap,
+) -> Result<Vec<(f64, f64, f64, f64)>, Box<dyn Error>> {
     let len = runs.iter().map(|r| r.curve.len()).min().unwrap_or(0);
     let filled: Vec<Vec<f64>> = runs
         .iter()
@@ -242,7 +274,10 @@ fn learning_curve(runs: &[Run], boot: &Bootstrap) -> Result<Vec<(f64, f64, f64, 
 }
 
 fn show(i: &Interval, digits: usize) -> String {
-    format!("{:.*} [{:.*}, {:.*}]", digits, i.point, digits, i.lo, digits, i.hi)
+    format!(
+        "{:.*} [{:.*}, {:.*}]",
+        digits, i.point, digits, i.lo, digits, i.hi
+    )
 }
 
 fn read_eval(dir: &Path) -> Result<Evaluation, Box<dyn Error>> {

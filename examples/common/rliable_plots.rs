@@ -214,7 +214,8 @@ where
     let axes = Axes {
         x: x_label,
         y: "fraction of runs with score > τ",
-        y_range: (-0.02, 1.02),
+        y_range: Some((0.0, 1.0)),
+        steps: false,
     };
     banded_curves(path, title, &axes, curves)
 }
@@ -225,12 +226,23 @@ pub struct Axes<'a> {
     pub x: &'a str,
     /// Beside the vertical axis.
     pub y: &'a str,
-    /// The vertical range shown.
-    pub y_range: (f64, f64),
+    /// The vertical range shown (fitted to the bands when `None`).
+    pub y_range: Option<(f64, f64)>,
+    /// Whether `x` counts environment steps (labelled `10k`, `1.2M`).
+    pub steps: bool,
 }
 
-/// Curves with confidence bands, one per agent (learning curves of an aggregate with its
-/// bootstrap interval, say): `curves[i] = (agent, points)`, `points[j] = (x, y, lo, hi)` in
+/// A tick label for a step count.
+fn steps_label(x: f64) -> String {
+    match x.abs() {
+        v if v >= 1e6 => format!("{:.1}M", x / 1e6),
+        v if v >= 1e4 => format!("{:.0}k", x / 1e3),
+        _ => format!("{x:.0}"),
+    }
+}
+
+/// Lines with shaded bands, one colour each (learning curves with their intervals,
+/// performance profiles): `curves[i] = (name, points)`, `points[j] = (x, y, lo, hi)` in
 /// increasing `x`.
 ///
 /// # Errors
@@ -245,33 +257,43 @@ where
     S: AsRef<str>,
     P: AsRef<[(f64, f64, f64, f64)]>,
 {
-    let root = SVGBackend::new(path, (640, 420)).into_drawing_area();
+    let root = SVGBackend::new(path, (720, 420)).into_drawing_area();
     root.fill(&WHITE)?;
-    let taus = curves
-        .iter()
-        .flat_map(|(_, p)| p.as_ref().iter().map(|q| q.0));
-    let (mut t_min, mut t_max) = (f64::INFINITY, f64::NEG_INFINITY);
-    for tau in taus {
-        t_min = t_min.min(tau);
-        t_max = t_max.max(tau);
+    let points = curves.iter().flat_map(|(_, p)| p.as_ref().iter());
+    let (mut x_min, mut x_max) = (f64::INFINITY, f64::NEG_INFINITY);
+    let (mut y_min, mut y_max) = (f64::INFINITY, f64::NEG_INFINITY);
+    for &(x, _, lo, hi) in points {
+        (x_min, x_max) = (x_min.min(x), x_max.max(x));
+        (y_min, y_max) = (y_min.min(lo), y_max.max(hi));
     }
-    if t_min >= t_max {
-        (t_min, t_max) = if t_min.is_finite() {
-            (t_min - 0.5, t_min + 0.5)
+    if !(x_min < x_max) {
+        (x_min, x_max) = if x_min.is_finite() {
+            (x_min - 0.5, x_min + 0.5)
         } else {
             (0.0, 1.0)
         };
     }
+    if !y_min.is_finite() {
+        (y_min, y_max) = (0.0, 1.0);
+    }
+    if let Some(range) = axes.y_range {
+        (y_min, y_max) = range;
+    }
+    let pad = ((y_max - y_min) * 0.05).max(1e-3);
     let mut chart = ChartBuilder::on(&root)
         .caption(title, ("sans-serif", 18))
         .margin(12)
         .x_label_area_size(40)
         .y_label_area_size(60)
-        .build_cartesian_2d(t_min..t_max, axes.y_range.0..axes.y_range.1)?;
+        .build_cartesian_2d(x_min..x_max, (y_min - pad)..(y_max + pad))?;
+    let steps = |x: &f64| steps_label(*x);
+    let plain = |x: &f64| format!("{x}");
+    let formatter: &dyn Fn(&f64) -> String = if axes.steps { &steps } else { &plain };
     chart
         .configure_mesh()
         .x_desc(axes.x)
         .y_desc(axes.y)
+        .x_label_formatter(formatter)
         .label_style(("sans-serif", 14))
         .light_line_style(BLACK.mix(0.05))
         .draw()?;
@@ -301,7 +323,7 @@ where
         .configure_series_labels()
         .background_style(WHITE.mix(0.8))
         .border_style(BLACK)
-        .position(SeriesLabelPosition::UpperRight)
+        .position(SeriesLabelPosition::LowerRight)
         .draw()?;
     root.present()?;
     Ok(())

@@ -21,11 +21,11 @@ mod default_run;
 mod eval;
 mod maps;
 mod plots;
-#[allow(dead_code)] // the study uses the palette; the figures serve the other examples
-#[path = "../common/rliable_plots.rs"]
-mod rliable_plots;
 mod render;
 mod replay;
+#[allow(dead_code)] // the study uses the palette and the curves; the other figures serve the other examples
+#[path = "../common/rliable_plots.rs"]
+mod rliable_plots;
 mod run_config;
 mod study;
 mod study_report;

@@ -3,7 +3,8 @@
 //! the rotations of chosen states), training curves.
 
 use crate::eval::SetResult;
-use crate::plots::{self, BarPanel, Curve};
+use crate::plots::{self, BarPanel};
+use crate::rliable_plots::{self, Axes};
 use crate::run_config::RunConfig;
 use crate::study::Plan;
 use std::error::Error;
@@ -301,7 +302,7 @@ fn curves(
     agents: &[AgentKind],
     runs: &[RunResult],
     pick: fn(&Point) -> Option<(f64, f64)>,
-) -> Vec<Curve> {
+) -> Vec<(String, Vec<(f64, f64, f64, f64)>)> {
     const BINS: usize = 25;
     let width = plan.steps as f64 / BINS as f64;
     agents
@@ -333,10 +334,7 @@ fn curves(
                     Some(((b as f64 + 0.5) * width, median, lo, hi))
                 })
                 .collect();
-            Curve {
-                name: agent.to_string(),
-                points,
-            }
+            (agent.to_string(), points)
         })
         .collect()
 }
@@ -350,21 +348,25 @@ pub fn write(plan: &Plan, runs: &[RunResult], seconds: f64) -> Result<String, Bo
     let t2 = table_two(plan, agents, runs)?;
     symrl::io::write_atomic(&plan.out.join("table2.md"), t2.as_bytes())?;
     let solved = curves(plan, agents, runs, |m| Some((m.solved_ratio, m.episodes)));
-    plots::curves(
+    let axes = |y, y_range| Axes {
+        x: "environment steps",
+        y,
+        y_range,
+        steps: true,
+    };
+    rliable_plots::banded_curves(
         &plan.out.join("curve_solved.svg"),
         "Task solved ratio during training",
-        "solved ratio",
-        Some((0.0, 1.0)),
+        &axes("solved ratio", Some((0.0, 1.0))),
         &solved,
     )?;
     let to_solve = curves(plan, agents, runs, |m| {
         m.steps_to_solve.map(|s| (s, m.solved_ratio * m.episodes))
     });
-    plots::curves(
+    rliable_plots::banded_curves(
         &plan.out.join("curve_steps.svg"),
         "Steps to solve during training",
-        "episode steps (solved)",
-        None,
+        &axes("episode steps (solved)", None),
         &to_solve,
     )?;
     let mut md = format!(

@@ -107,6 +107,31 @@ impl PpoConfig {
         }
     }
 
+    /// CleanRL's PPO for classic control (CartPole, Pendulum) scaled to `total_steps`:
+    /// 8 environments, rollouts of 1024 steps, 4 epochs of minibatches of 256, GAE with
+    /// lambda 0.95, a constant discount of 0.99, the squared-error critic loss, and
+    /// learning rates of 1e-3 that decay tenfold over the run.
+    pub fn classic_control(total_steps: u64) -> Self {
+        let lr = |base| LrSchedule::tenfold_decay(base, total_steps.max(1) as f64);
+        PpoConfig {
+            total_steps,
+            num_envs: 8,
+            rollout_steps: 1024,
+            epochs: 4,
+            batch_size: 256,
+            gae_lambda: 0.95,
+            actor_lr: lr(1e-3),
+            critic_lr: lr(1e-3),
+            discount: DiscountSchedule {
+                base: 0.99,
+                decay_rate: 1.0,
+                decay_solved: 1.0,
+            },
+            critic_loss: CriticLoss::Mse,
+            ..PpoConfig::default()
+        }
+    }
+
     /// Checks that the values fit together, naming the offending field.
     pub fn validate(&self) -> Result<(), String> {
         let positive = [
