@@ -70,13 +70,13 @@ fn uav_observations(seed: u64, count: usize) -> (Vec<CppObservation>, Vec<Action
         side,
         ..GeneratorConfig::default()
     };
-    let map = generate("random", &generator, rng.gen(), &MapRules::default());
+    let map = generate("random", &generator, rng.gen(), &MapRules::default()).unwrap();
     let config = CppConfig {
         occlusion: Occlusion::Symmetric,
         min_size: side,
         ..CppConfig::default()
     };
-    let maps = Arc::new(MapSet::new(&[map], &config));
+    let maps = Arc::new(MapSet::new(&[map], &config).unwrap());
     let mut env = CppEnv::new(config, maps).unwrap();
     (0..count)
         .map(|_| {

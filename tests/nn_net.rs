@@ -11,8 +11,8 @@ use dfdx::prelude::*;
 use nn_support::{assert_close, numeric_grad, random_values};
 use symrl::env::MapObservation;
 use symrl::nn::{
-    load_checked, mask_tensor, masked_log_softmax, param_infos, BatchError, CheckpointError,
-    GlobalPool, MapBatch, MapNet, MapNetConfig, MapNetIo, MapShape, MASKED_LOGIT,
+    load_checked, mask_tensor, masked_log_softmax, param_infos, BatchError, GlobalPool, MapBatch,
+    MapNet, MapNetConfig, MapNetIo, MapShape, WeightsError, MASKED_LOGIT,
 };
 use symrl::prelude::*;
 
@@ -374,7 +374,7 @@ fn checkpoints_round_trip_and_refuse_other_architectures() {
     let err = load_checked(&mut other, &path).unwrap_err();
     assert_eq!(run(&other), before, "nothing may be loaded");
     match &err {
-        CheckpointError::Architecture {
+        WeightsError::Architecture {
             missing,
             unexpected,
             mismatched,
@@ -410,7 +410,7 @@ fn checkpoints_round_trip_and_refuse_other_architectures() {
 
     let mut wide = MapNet::<f64>::new(&dev, &config, ACTOR);
     match load_checked(&mut wide, &path) {
-        Err(CheckpointError::Architecture { mismatched, .. }) => {
+        Err(WeightsError::Architecture { mismatched, .. }) => {
             assert_eq!(mismatched.len(), 16, "every tensor differs in dtype");
         }
         other => panic!("expected a dtype mismatch, got {other:?}"),
@@ -418,7 +418,7 @@ fn checkpoints_round_trip_and_refuse_other_architectures() {
     std::fs::remove_file(&path).unwrap();
     assert!(matches!(
         load_checked(&mut other, &path),
-        Err(CheckpointError::Io(_))
+        Err(WeightsError::Io(_))
     ));
 }
 

@@ -28,7 +28,7 @@ fn small_env() -> CppEnv {
         min_size: 16,
         ..CppConfig::default()
     };
-    let maps = Arc::new(MapSet::new(&small_maps(), &config));
+    let maps = Arc::new(MapSet::new(&small_maps(), &config).unwrap());
     CppEnv::new(config, maps).unwrap()
 }
 
@@ -122,7 +122,7 @@ fn rotated_map_sets_hold_every_rotation_with_recomputed_static_data() {
         min_size: 16,
         ..CppConfig::default()
     };
-    let maps = MapSet::new(&small_maps(), &config);
+    let maps = MapSet::new(&small_maps(), &config).unwrap();
     let rotated = maps.with_rotations();
     assert_eq!(rotated.len(), 12);
     let names: Vec<&str> = rotated.names().collect();
@@ -153,7 +153,7 @@ fn the_heuristic_solves_scenarios_on_the_shipped_small_maps() {
         min_size: 16,
         ..CppConfig::default()
     });
-    let maps = MapSet::new(&small_maps(), &config);
+    let maps = MapSet::new(&small_maps(), &config).unwrap();
     let mut rng = SmallRng::seed_from_u64(2);
     for scene in maps.scenes() {
         let mut planner = GreedyHeuristic::new(scene.clone());
@@ -173,7 +173,7 @@ fn renders_have_one_block_of_pixels_per_cell_and_a_battery_plot() {
         min_size: 16,
         ..CppConfig::default()
     });
-    let maps = MapSet::new(&small_maps()[..1], &config);
+    let maps = MapSet::new(&small_maps()[..1], &config).unwrap();
     let scenario = Scenario::random(&maps.scenes()[0], &config, &mut SmallRng::seed_from_u64(4));
     let start = CppState::new(config.clone(), &scenario);
     let picture = render_state(&start, 8);

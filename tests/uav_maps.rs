@@ -294,10 +294,10 @@ proptest! {
         landing in 0.0f64..10.0,
     ) {
         let config = GeneratorConfig { side, building_density: buildings, nfz_density: nfz, landing_density: landing, ..GeneratorConfig::default() };
-        let map = generate("g", &config, seed, &RULES);
+        let map = generate("g", &config, seed, &RULES).unwrap();
         prop_assert_eq!(map.shape().cols, side);
         // Valid maps survive a round trip through validation.
         prop_assert!(MapLayers::from_text("g", &map.to_text(), &RULES).is_ok());
-        prop_assert_eq!(generate("g", &config, seed, &RULES), map);
+        prop_assert_eq!(generate("g", &config, seed, &RULES).unwrap(), map);
     }
 }

@@ -24,7 +24,7 @@ fn random_state(seed: u64) -> (CppState, SmallRng) {
         landing_density: rng.gen_range(2.0..12.0),
         ..GeneratorConfig::default()
     };
-    let map = generate("random", &generator, rng.gen(), &MapRules::default());
+    let map = generate("random", &generator, rng.gen(), &MapRules::default()).unwrap();
     let config = CppConfig {
         occlusion: Occlusion::Symmetric,
         budget_range: (rng.gen_range(2..20), rng.gen_range(20..100)),
@@ -32,7 +32,7 @@ fn random_state(seed: u64) -> (CppState, SmallRng) {
         min_size: side + rng.gen_range(0..3),
         ..CppConfig::default()
     };
-    let maps = MapSet::new(&[map], &config);
+    let maps = MapSet::new(&[map], &config).unwrap();
     let scenario = Scenario::random(&maps.scenes()[0], &config, &mut rng);
     let mut state = CppState::new(Arc::new(config), &scenario);
     for _ in 0..rng.gen_range(0..40) {

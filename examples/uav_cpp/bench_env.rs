@@ -29,9 +29,10 @@ fn measure(side: usize, observe: bool, seconds: f64) -> f64 {
         },
         7,
         &rules,
-    );
+    )
+    .expect("the default generator configuration is valid");
     let config = CppConfig::default();
-    let maps = Arc::new(MapSet::new(&[map], &config));
+    let maps = Arc::new(MapSet::new(&[map], &config).expect("a generated map fits its frame"));
     let mut env = CppEnv::new(config, maps).expect("the default config is valid");
     let mut rng = SmallRng::seed_from_u64(1);
     env.reset(&mut rng);

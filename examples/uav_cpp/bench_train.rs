@@ -45,7 +45,7 @@ impl Cost {
 pub fn measure(agent: AgentKind, iterations: u64) -> Result<Cost, Box<dyn Error>> {
     let config = RunConfig::small(agent, 0);
     let maps = config.load_maps()?;
-    let envs = config.envs(&config.train_set(&maps))?;
+    let envs = config.envs(&config.train_set(&maps)?)?;
     let nets = config.nets(&envs[0]);
     let mut ppo = config.ppo.clone();
     ppo.total_steps = u64::MAX;

@@ -28,7 +28,7 @@ pub fn run(out: Option<std::path::PathBuf>) -> Result<ExitCode, Box<dyn Error>> 
         trained.steps_per_second
     );
     let config = &trained.config;
-    let ood = eval::generated_maps(config, &[12, 14, 16, 16]);
+    let ood = eval::generated_maps(config, &[12, 14, 16, 16])?;
     let sets = standard_sets(config.load_maps()?, ood, true);
     let rows = eval::evaluate(
         &trained.nets,

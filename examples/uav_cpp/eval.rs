@@ -11,7 +11,7 @@ use std::error::Error;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
-use symrl::envs::uav_cpp::generator::{generate, GeneratorConfig};
+use symrl::envs::uav_cpp::generator::{generate, GeneratorConfig, GeneratorError};
 use symrl::envs::uav_cpp::{CppEnv, GreedyHeuristic, MapLayers, MapSet, Scenario};
 use symrl::nn::MapNet;
 use symrl::ppo::{self, checkpoint, ActionChoice, ActorCritic};
@@ -29,8 +29,8 @@ pub struct Args {
     /// Out-of-distribution maps; by default maps from the procedural generator.
     #[arg(long, num_args = 1..)]
     pub ood: Vec<PathBuf>,
-    /// Scenarios per map.
-    #[arg(long, default_value_t = 20)]
+    /// Scenarios per map (1 to 100000).
+    #[arg(long, default_value_t = 20, value_parser = episodes())]
     pub episodes: usize,
     /// Skip the rotated copies of the in-distribution maps.
     #[arg(long)]
@@ -44,6 +44,11 @@ pub struct Args {
     /// Where to write `eval.csv` and `eval.md`; by default the run directory.
     #[arg(long)]
     pub out: Option<PathBuf>,
+}
+
+/// `--episodes`: 1 to 100000.
+fn episodes() -> clap::builder::RangedU64ValueParser<usize> {
+    clap::builder::RangedU64ValueParser::new().range(1..=100_000)
 }
 
 /// One row of the evaluation table.
@@ -109,7 +114,10 @@ pub fn standard_sets(id: Vec<MapLayers>, ood: Vec<MapLayers>, rotations: bool) -
 
 /// Maps from the procedural generator that no shipped configuration trains on, of the
 /// sides given.
-pub fn generated_maps(config: &RunConfig, sides: &[usize]) -> Vec<MapLayers> {
+pub fn generated_maps(
+    config: &RunConfig,
+    sides: &[usize],
+) -> Result<Vec<MapLayers>, GeneratorError> {
     let rules = config.rules();
     sides
         .iter()
@@ -139,6 +147,9 @@ pub fn evaluate(
     seed: u64,
     choice: ActionChoice,
 ) -> Result<Vec<SetResult>, Box<dyn Error>> {
+    if episodes == 0 {
+        return Err("an evaluation needs at least 1 episode per map (--episodes)".into());
+    }
     with_group!(config.group, G => evaluate_sets::<G>(nets, config, sets, episodes, seed, choice))
 }
 
@@ -152,7 +163,8 @@ fn evaluate_sets<G: GridSymmetry>(
 ) -> Result<Vec<SetResult>, Box<dyn Error>> {
     let mut rows = Vec::new();
     for set in sets {
-        let maps = MapSet::new(&set.maps, &config.env);
+        let maps = MapSet::new(&set.maps, &config.env)?;
+        config.check_network(&maps)?;
         let scenarios: Vec<Scenario> = maps
             .scenes()
             .iter()
@@ -262,7 +274,7 @@ pub fn load_run(run: &Path) -> Result<(RunConfig, ActorCritic<MapNet>), Box<dyn 
         .ok_or_else(|| format!("{} holds no checkpoint (train first)", run.display()))?;
     let config: RunConfig = checkpoint::read_sidecar(&ckpt)?;
     let maps = config.load_maps()?;
-    let set = config.train_set(&maps);
+    let set = config.train_set(&maps)?;
     let env = CppEnv::new(config.env.clone(), set)?;
     let mut nets = config.nets(&env);
     checkpoint::load_nets(&ckpt, &mut nets)?;
@@ -287,7 +299,7 @@ pub fn run(args: Args) -> Result<std::process::ExitCode, Box<dyn Error>> {
         load_maps(&config, &args.maps)?
     };
     let ood = if args.ood.is_empty() {
-        generated_maps(&config, &[12, 14, 16, 16])
+        generated_maps(&config, &[12, 14, 16, 16])?
     } else {
         load_maps(&config, &args.ood)?
     };

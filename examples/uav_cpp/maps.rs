@@ -4,6 +4,7 @@ use std::error::Error;
 use std::path::PathBuf;
 use std::process::ExitCode;
 use symrl::envs::uav_cpp::generator::{generate, GeneratorConfig};
+use symrl::envs::uav_cpp::map::MAX_MAP_SIDE;
 use symrl::envs::uav_cpp::{MapLayers, MapRules};
 
 /// Map tools.
@@ -22,8 +23,8 @@ pub enum Maps {
 /// Arguments of `maps generate`.
 #[derive(clap::Args)]
 pub struct GenerateArgs {
-    /// Map side in cells.
-    #[arg(long, default_value_t = 32)]
+    /// Map side in cells (1 to 256).
+    #[arg(long, default_value_t = 32, value_parser = side())]
     side: usize,
     /// Seed.
     #[arg(long, default_value_t = 0)]
@@ -40,6 +41,11 @@ pub struct GenerateArgs {
     /// Output file (`.png` or `.txt`).
     #[arg(long)]
     out: PathBuf,
+}
+
+/// `--side`: 1 to [`MAX_MAP_SIDE`].
+fn side() -> clap::builder::RangedU64ValueParser<usize> {
+    clap::builder::RangedU64ValueParser::new().range(1..=MAX_MAP_SIDE as u64)
 }
 
 pub fn run(maps: Maps) -> Result<ExitCode, Box<dyn Error>> {
@@ -59,12 +65,13 @@ pub fn run(maps: Maps) -> Result<ExitCode, Box<dyn Error>> {
                 .file_stem()
                 .map(|s| s.to_string_lossy().into_owned())
                 .unwrap_or_default();
-            let map = generate(&name, &config, args.seed, &rules);
+            let map = generate(&name, &config, args.seed, &rules)?;
             let bytes = match args.out.extension().and_then(|e| e.to_str()) {
                 Some("txt") => map.to_text().into_bytes(),
                 _ => map.to_png(),
             };
-            std::fs::write(&args.out, bytes)?;
+            std::fs::write(&args.out, bytes)
+                .map_err(|e| format!("writing {}: {e}", args.out.display()))?;
             println!("wrote {} ({}x{})", args.out.display(), args.side, args.side);
         }
         Maps::Check { files } => {

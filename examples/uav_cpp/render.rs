@@ -7,7 +7,9 @@ use std::error::Error;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::sync::Arc;
-use symrl::envs::uav_cpp::render::{render_animation, render_episode, DEFAULT_CELL_PIXELS};
+use symrl::envs::uav_cpp::render::{
+    render_animation, render_episode, DEFAULT_CELL_PIXELS, MAX_CELL_PIXELS,
+};
 use symrl::envs::uav_cpp::{
     CppAction, CppConfig, CppEnv, CppState, GreedyHeuristic, MapLayers, MapRules, MapSet, Scenario,
 };
@@ -42,7 +44,7 @@ pub struct AgentArgs {
     #[arg(long, default_value = "agent_episode.png")]
     out: PathBuf,
     /// Pixels per cell.
-    #[arg(long, default_value_t = DEFAULT_CELL_PIXELS)]
+    #[arg(long, default_value_t = DEFAULT_CELL_PIXELS, value_parser = cell_pixels())]
     cell_pixels: u32,
 }
 
@@ -59,8 +61,29 @@ pub struct HeuristicArgs {
     #[arg(long, default_value = "heuristic_episode.png")]
     out: PathBuf,
     /// Pixels per cell.
-    #[arg(long, default_value_t = DEFAULT_CELL_PIXELS)]
+    #[arg(long, default_value_t = DEFAULT_CELL_PIXELS, value_parser = cell_pixels())]
     cell_pixels: u32,
+}
+
+/// `--cell-pixels`: 1 to [`MAX_CELL_PIXELS`].
+fn cell_pixels() -> clap::builder::RangedU64ValueParser<u32> {
+    clap::builder::RangedU64ValueParser::new().range(1..=u64::from(MAX_CELL_PIXELS))
+}
+
+/// The longest side of a picture, in pixels.
+pub const MAX_IMAGE_SIDE: u64 = 8192;
+
+/// Refuses pictures of a `side x side` map with more than [`MAX_IMAGE_SIDE`] pixels a side.
+pub fn check_image_size(side: usize, cell_pixels: u32) -> Result<(), String> {
+    let pixels = side as u64 * u64::from(cell_pixels);
+    if pixels > MAX_IMAGE_SIDE {
+        return Err(format!(
+            "--cell-pixels {cell_pixels}: a {side}x{side} map would be {pixels} pixels wide; \
+             at most {MAX_IMAGE_SIDE} are allowed (use --cell-pixels {} or less)",
+            (MAX_IMAGE_SIDE / side.max(1) as u64).max(1)
+        ));
+    }
+    Ok(())
 }
 
 pub fn run(render: Render) -> Result<ExitCode, Box<dyn Error>> {
@@ -93,7 +116,9 @@ fn agent(args: AgentArgs) -> Result<ExitCode, Box<dyn Error>> {
     let (config, nets) = crate::eval::load_run(&args.run)?;
     let path = args.map.clone().unwrap_or_else(|| config.maps[0].clone());
     let map = MapLayers::load(&path, &config.rules())?;
-    let maps = Arc::new(MapSet::new(std::slice::from_ref(&map), &config.env));
+    let maps = Arc::new(MapSet::new(std::slice::from_ref(&map), &config.env)?);
+    config.check_network(&maps)?;
+    check_image_size(maps.side(), args.cell_pixels)?;
     let scenario = Scenario::random(
         &maps.scenes()[0],
         &config.env,
@@ -131,7 +156,8 @@ fn heuristic(args: HeuristicArgs) -> Result<ExitCode, Box<dyn Error>> {
             min_size: 0,
             ..CppConfig::default()
         },
-    );
+    )?;
+    check_image_size(maps.side(), args.cell_pixels)?;
     let scene = maps.scenes()[0].clone();
     let scenario = Scenario::random(&scene, &config, &mut SmallRng::seed_from_u64(args.seed));
     let episode = GreedyHeuristic::new(scene).run(config.clone(), &scenario);

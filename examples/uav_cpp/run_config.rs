@@ -61,6 +61,61 @@ pub struct RunConfig {
     pub checkpoint_every: u64,
 }
 
+/// The two formats of a configuration file.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum FileFormat {
+    /// JSON, as `config.json`.
+    Json,
+    /// TOML.
+    Toml,
+}
+
+/// A configuration file that cannot be used.
+#[derive(Debug, thiserror::Error)]
+pub enum ConfigFileError {
+    /// The file cannot be read.
+    #[error("reading {}: {error}", file.display())]
+    Read {
+        /// The file.
+        file: PathBuf,
+        /// Why.
+        #[source]
+        error: std::io::Error,
+    },
+    /// The file does not parse, or its values do not fit together.
+    #[error("{}: {message}", file.display())]
+    Invalid {
+        /// The file.
+        file: PathBuf,
+        /// What is wrong, naming the field.
+        message: String,
+    },
+}
+
+/// Writes the fields of `given` into `base`, recursively: objects are merged key by key,
+/// except that a one-key object replaces a one-key object of another key (an enum's
+/// variant); everything else replaces.
+fn merge(base: &mut serde_json::Value, given: serde_json::Value) {
+    use serde_json::Value;
+    match (base, given) {
+        (Value::Object(base), Value::Object(given))
+            if !(base.len() == 1
+                && given.len() == 1
+                && base.keys().next() != given.keys().next()) =>
+        {
+            for (key, value) in given {
+                match base.get_mut(&key) {
+                    Some(slot) => merge(slot, value),
+                    None => {
+                        base.insert(key, value);
+                    }
+                }
+            }
+        }
+        (base, given) => *base = given,
+    }
+}
+
 /// The presets of `train --preset`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
 pub enum Preset {
@@ -175,19 +230,52 @@ impl RunConfig {
         }
     }
 
-    /// Reads a run configuration from a JSON or TOML file (by extension).
-    pub fn read(path: &Path) -> Result<Self, Box<dyn Error>> {
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| format!("reading {}: {e}", path.display()))?;
-        let config: RunConfig = if path.extension().is_some_and(|e| e == "toml") {
-            toml::from_str(&text).map_err(|e| format!("{}: {e}", path.display()))?
+    /// Reads a run configuration from a JSON or TOML file (by extension): any subset of
+    /// the fields, at any depth, over the small preset (see [`from_text`](Self::from_text)).
+    pub fn read(path: &Path) -> Result<Self, ConfigFileError> {
+        let file = path.to_owned();
+        let text = std::fs::read_to_string(path).map_err(|e| ConfigFileError::Read {
+            file: file.clone(),
+            error: e,
+        })?;
+        let format = if path.extension().is_some_and(|e| e == "toml") {
+            FileFormat::Toml
         } else {
-            serde_json::from_str(&text).map_err(|e| format!("{}: {e}", path.display()))?
+            FileFormat::Json
         };
+        let config =
+            Self::from_text(&text, format).map_err(|message| ConfigFileError::Invalid {
+                file: file.clone(),
+                message,
+            })?;
         config
             .validate()
-            .map_err(|e| format!("{}: {e}", path.display()))?;
+            .map_err(|message| ConfigFileError::Invalid { file, message })?;
         Ok(config)
+    }
+
+    /// A configuration from the text of a file. The fields it gives replace the small
+    /// preset's at any depth (`{"ppo": {"actor_lr": {"base": 1e-4}}}` changes one number);
+    /// an enum value (`critic_loss`) is replaced whole when it names another variant.
+    /// Unknown fields are refused; errors name the field's path.
+    pub fn from_text(text: &str, format: FileFormat) -> Result<Self, String> {
+        let given: serde_json::Value = match format {
+            FileFormat::Json => serde_json::from_str(text).map_err(|e| e.to_string())?,
+            FileFormat::Toml => {
+                let table: toml::Table = toml::from_str(text).map_err(|e| e.to_string())?;
+                serde_json::to_value(table).map_err(|e| e.to_string())?
+            }
+        };
+        if !given.is_object() {
+            return Err("a run configuration is an object of fields (`{...}`)".into());
+        }
+        let mut merged =
+            serde_json::to_value(RunConfig::default()).expect("a configuration serialises");
+        merge(&mut merged, given);
+        serde_path_to_error::deserialize(merged).map_err(|e| match e.path().to_string() {
+            path if path == "." => e.inner().to_string(),
+            path => format!("`{path}`: {}", e.inner()),
+        })
     }
 
     /// Checks the parts against each other.
@@ -201,6 +289,14 @@ impl RunConfig {
             return Err("`checkpoint_every` must be at least 1".into());
         }
         Ok(())
+    }
+
+    /// Checks that the network fits `set`, the frame its maps are padded to (evaluation
+    /// sets included: their frames are never smaller than `env.min_size`).
+    pub fn check_network(&self, set: &MapSet) -> Result<(), String> {
+        self.net
+            .validate(set.side())
+            .map_err(|e| format!("invalid network configuration: net.{}: {e}", e.field()))
     }
 
     /// The rules the maps are validated with.
@@ -221,14 +317,15 @@ impl RunConfig {
     }
 
     /// The training map set: the maps padded to one frame, plus their rotations for the
-    /// `augment` agent.
-    pub fn train_set(&self, maps: &[MapLayers]) -> Arc<MapSet> {
-        let set = MapSet::new(maps, &self.env);
-        Arc::new(if self.agent.augments_maps() {
+    /// `augment` agent; refused when the network does not fit the frame.
+    pub fn train_set(&self, maps: &[MapLayers]) -> Result<Arc<MapSet>, Box<dyn Error>> {
+        let set = MapSet::new(maps, &self.env)?;
+        self.check_network(&set)?;
+        Ok(Arc::new(if self.agent.augments_maps() {
             set.with_rotations()
         } else {
             set
-        })
+        }))
     }
 
     /// `num_envs` environments over the training set.

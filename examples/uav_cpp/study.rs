@@ -128,7 +128,7 @@ pub fn run(args: Args) -> Result<ExitCode, Box<dyn Error>> {
         results.push((trained, dir));
     }
     let config = &results[0].0.config;
-    let ood_generated = eval::generated_maps(config, &[12, 14, 16, 16]);
+    let ood_generated = eval::generated_maps(config, &[12, 14, 16, 16])?;
     let reference = reference_ood(
         args.reference_maps
             .clone()

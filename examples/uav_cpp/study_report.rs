@@ -215,8 +215,8 @@ fn table_two(
     runs: &[RunResult],
 ) -> Result<String, Box<dyn Error>> {
     let first = &runs[0].config;
-    let id = MapSet::new(&first.load_maps()?[2..3], &first.env);
-    let ood = MapSet::new(&crate::eval::generated_maps(first, &[16]), &first.env);
+    let id = MapSet::new(&first.load_maps()?[2..3], &first.env)?;
+    let ood = MapSet::new(&crate::eval::generated_maps(first, &[16])?, &first.env)?;
     let mut md = String::new();
     for (k, (label, maps, seed)) in [
         ("in-distribution", &id, 5u64),

@@ -9,9 +9,12 @@ use std::error::Error;
 use std::fs;
 use std::io::{IsTerminal, Write};
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 use std::time::Instant;
-use symrl::envs::uav_cpp::CppEnv;
+use symrl::envs::uav_cpp::{CppEnv, MapSet};
+use symrl::io::DirLock;
 use symrl::nn::MapNet;
+use symrl::ppo::divergence::{check_update, DivergenceLimits};
 use symrl::ppo::{checkpoint, ActorCritic, AgentKind, IterationReport, Trainer};
 use symrl::prelude::*;
 
@@ -125,11 +128,16 @@ fn same_run(a: &RunConfig, b: &RunConfig) -> bool {
 
 /// Trains as `args` say: a new run, or the continuation of the run of the same
 /// configuration in `args.out` (nothing is lost when a run is interrupted).
+///
+/// The run directory is locked for as long as this runs: a second `train` on the same
+/// `--out` is refused (the lock dies with its process, however it ends).
 pub fn train(args: &Args) -> Result<Trained, Box<dyn Error>> {
     let config = args.run_config()?;
-    if args.fresh && args.out.exists() {
-        fs::remove_dir_all(&args.out)
-            .map_err(|e| format!("removing {}: {e}", args.out.display()))?;
+    // Everything that can be checked is, before the run directory is touched.
+    let set = config.train_set(&config.load_maps()?)?;
+    let _lock = DirLock::acquire(&args.out)?;
+    if args.fresh {
+        clear_run(&args.out)?;
     }
     let resume_from = checkpoint::latest(&args.out)?;
     if let Some(ckpt) = &resume_from {
@@ -150,7 +158,25 @@ pub fn train(args: &Args) -> Result<Trained, Box<dyn Error>> {
         &args.out.join("config.json"),
         &serde_json::to_vec_pretty(&config)?,
     )?;
-    with_group!(config.group, G => train_with::<G>(config, &args.out, resume_from.as_deref(), args.quiet))
+    with_group!(config.group, G => train_with::<G>(config, &set, &args.out, resume_from.as_deref(), args.quiet))
+}
+
+/// Removes everything in the run directory `out` but its lock file.
+fn clear_run(out: &Path) -> Result<(), Box<dyn Error>> {
+    let context = |e: std::io::Error| format!("removing the old run in {}: {e}", out.display());
+    for entry in fs::read_dir(out).map_err(context)? {
+        let path = entry.map_err(context)?.path();
+        if path.file_name().is_some_and(|n| n == DirLock::FILE_NAME) {
+            continue;
+        }
+        if path.is_dir() {
+            fs::remove_dir_all(&path)
+        } else {
+            fs::remove_file(&path)
+        }
+        .map_err(context)?;
+    }
+    Ok(())
 }
 
 /// One line of `metrics.jsonl`.
@@ -249,13 +275,12 @@ fn progress_bar(total: u64, quiet: bool) -> ProgressBar {
 
 fn train_with<G: GridSymmetry>(
     config: RunConfig,
+    set: &Arc<MapSet>,
     out: &Path,
     resume_from: Option<&Path>,
     quiet: bool,
 ) -> Result<Trained, Box<dyn Error>> {
-    let maps = config.load_maps()?;
-    let set = config.train_set(&maps);
-    let envs: Vec<CppEnv> = config.envs(&set)?;
+    let envs: Vec<CppEnv> = config.envs(set)?;
     let mut nets = config.nets(&envs[0]);
     let mut trainer = match resume_from {
         Some(ckpt) => {
@@ -281,8 +306,12 @@ fn train_with<G: GridSymmetry>(
     let started = Instant::now();
     let mut recent: VecDeque<(bool, f64)> = VecDeque::new();
     let mut last_print = 0u64;
+    let limits = DivergenceLimits::default();
     while !trainer.is_done() {
         let report = trainer.iterate()?;
+        // A diverged update is neither logged nor checkpointed: the last checkpoint stays
+        // the run's newest, and resuming from it is exact.
+        check_update(&report.update, report.progress.iteration, &limits)?;
         let wall = started.elapsed().as_secs_f64();
         let done_steps = report.progress.env_steps - start_steps;
         let sps = done_steps as f64 / wall.max(1e-9);

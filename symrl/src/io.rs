@@ -1,7 +1,9 @@
-//! Files that are either fully written or not there: nothing half-written survives a crash.
+//! Files that are either fully written or not there: nothing half-written survives a crash;
+//! and a lock that gives one process at a time a directory.
 
+use fs4::fs_std::FileExt;
 use std::fs;
-use std::io::{self, Write};
+use std::io::{self, Read, Seek, Write};
 use std::path::{Path, PathBuf};
 
 /// A sibling path of `path` for temporary data (same directory, so renames are atomic).
@@ -57,6 +59,93 @@ pub fn create_dir_atomic(dir: &Path, fill: impl FnOnce(&Path) -> io::Result<()>)
     result.map_err(context)
 }
 
+/// Why a directory could not be locked.
+#[derive(Debug, thiserror::Error)]
+pub enum LockError {
+    /// Another process holds the lock.
+    #[error(
+        "{}: another process ({holder}) is using this directory; wait for it to finish or \
+         choose another directory",
+        path.display()
+    )]
+    Busy {
+        /// The lock file.
+        path: PathBuf,
+        /// Who holds it, as the lock file says (`pid 1234`).
+        holder: String,
+    },
+    /// The lock file could not be created, locked or written.
+    #[error("{}: cannot lock: {source}", path.display())]
+    Io {
+        /// The lock file.
+        path: PathBuf,
+        /// The error.
+        #[source]
+        source: io::Error,
+    },
+}
+
+/// An exclusive lock on a directory, held until it is dropped: one writer per run.
+///
+/// It is an advisory lock of the operating system on the file [`DirLock::FILE_NAME`] in
+/// the directory, which records the holder's process id. The system releases it when the
+/// holder exits in any way, killed included, so a crashed run never leaves it stuck; the
+/// file itself stays and is reused.
+#[derive(Debug)]
+pub struct DirLock {
+    path: PathBuf,
+    // Held open: closing it releases the lock.
+    _file: fs::File,
+}
+
+impl DirLock {
+    /// The lock file's name inside the directory.
+    pub const FILE_NAME: &'static str = ".lock";
+
+    /// Creates `dir` if needed and locks it, without waiting.
+    ///
+    /// # Errors
+    /// [`LockError::Busy`] when another process (or another `DirLock` of this one) holds
+    /// the lock, [`LockError::Io`] when the file cannot be created or locked.
+    pub fn acquire(dir: &Path) -> Result<Self, LockError> {
+        let path = dir.join(Self::FILE_NAME);
+        let io_error = |source| LockError::Io {
+            path: path.clone(),
+            source,
+        };
+        fs::create_dir_all(dir).map_err(io_error)?;
+        let mut file = fs::OpenOptions::new()
+            .read(true)
+            .write(true)
+            .create(true)
+            .truncate(false)
+            .open(&path)
+            .map_err(io_error)?;
+        if !file.try_lock_exclusive().map_err(io_error)? {
+            let mut holder = String::new();
+            let _ = file.read_to_string(&mut holder);
+            let holder = match holder.trim() {
+                "" => "unknown process id".to_owned(),
+                text => text.to_owned(),
+            };
+            return Err(LockError::Busy { path, holder });
+        }
+        let record = (|| {
+            file.set_len(0)?;
+            file.rewind()?;
+            write!(file, "pid {}", std::process::id())?;
+            file.flush()
+        })();
+        record.map_err(io_error)?;
+        Ok(DirLock { path, _file: file })
+    }
+
+    /// The lock file.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -83,6 +172,25 @@ mod tests {
             .map(|e| e.unwrap().file_name())
             .collect();
         assert_eq!(names.len(), 2, "temporaries left behind: {names:?}");
+        fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn a_locked_directory_is_refused_until_the_lock_is_dropped() {
+        let dir = std::env::temp_dir().join(format!("symrl-lock-{}", std::process::id()));
+        let first = DirLock::acquire(&dir).unwrap();
+        let err = DirLock::acquire(&dir).unwrap_err();
+        let text = err.to_string();
+        assert!(matches!(err, LockError::Busy { .. }), "{text}");
+        assert!(
+            text.contains(&format!("pid {}", std::process::id())),
+            "{text}"
+        );
+        assert!(text.contains(".lock"), "{text}");
+        drop(first);
+        let again = DirLock::acquire(&dir).unwrap();
+        assert_eq!(again.path(), dir.join(DirLock::FILE_NAME));
+        drop(again);
         fs::remove_dir_all(&dir).unwrap();
     }
 }

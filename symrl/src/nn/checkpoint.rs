@@ -30,14 +30,20 @@ impl fmt::Display for ParamInfo {
     }
 }
 
-/// Why a checkpoint did not load.
-#[derive(Debug)]
-pub enum CheckpointError {
+/// Why a weights file did not load into a model.
+#[derive(Debug, thiserror::Error)]
+pub enum WeightsError {
     /// The file could not be read.
-    Io(std::io::Error),
+    #[error("cannot read the weights: {0}")]
+    Io(#[source] std::io::Error),
     /// The file is not a valid safetensors file, or reading a tensor from it failed.
+    #[error("not a valid safetensors file of weights: {0}")]
     Format(String),
     /// The file holds the weights of another architecture: nothing was loaded.
+    #[error(
+        "the file holds the weights of another architecture:{}",
+        architecture_diff(missing, unexpected, mismatched)
+    )]
     Architecture {
         /// Parameters of the model that the file lacks.
         missing: Vec<(String, ParamInfo)>,
@@ -48,36 +54,24 @@ pub enum CheckpointError {
     },
 }
 
-impl fmt::Display for CheckpointError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            CheckpointError::Io(e) => write!(f, "cannot read the checkpoint: {e}"),
-            CheckpointError::Format(e) => write!(f, "not a valid checkpoint: {e}"),
-            CheckpointError::Architecture {
-                missing,
-                unexpected,
-                mismatched,
-            } => {
-                write!(
-                    f,
-                    "the checkpoint holds the weights of another architecture:"
-                )?;
-                for (name, info) in missing {
-                    write!(f, "\n  missing from the file: {name} ({info})")?;
-                }
-                for (name, info) in unexpected {
-                    write!(f, "\n  not in the model: {name} ({info})")?;
-                }
-                for (name, model, file) in mismatched {
-                    write!(f, "\n  {name}: the model has {model}, the file {file}")?;
-                }
-                Ok(())
-            }
-        }
+/// One line per difference between a model's parameters and a file's tensors.
+fn architecture_diff(
+    missing: &[(String, ParamInfo)],
+    unexpected: &[(String, ParamInfo)],
+    mismatched: &[(String, ParamInfo, ParamInfo)],
+) -> String {
+    let mut lines = String::new();
+    for (name, info) in missing {
+        lines += &format!("\n  missing from the file: {name} ({info})");
     }
+    for (name, info) in unexpected {
+        lines += &format!("\n  not in the model: {name} ({info})");
+    }
+    for (name, model, file) in mismatched {
+        lines += &format!("\n  {name}: the model has {model}, the file {file}");
+    }
+    lines
 }
-
-impl std::error::Error for CheckpointError {}
 
 /// Collects the name, dtype and shape of every parameter.
 struct Inventory(BTreeMap<String, ParamInfo>);
@@ -141,14 +135,14 @@ fn file_infos(tensors: &SafeTensors) -> BTreeMap<String, ParamInfo> {
 /// # Errors
 /// When the file cannot be read or parsed, or holds another architecture (nothing is loaded
 /// then; the error lists every difference).
-pub fn load_checked<E, D, M>(model: &mut M, path: impl AsRef<Path>) -> Result<(), CheckpointError>
+pub fn load_checked<E, D, M>(model: &mut M, path: impl AsRef<Path>) -> Result<(), WeightsError>
 where
     E: Dtype + SafeDtype,
     D: Device<E>,
     M: TensorCollection<E, D>,
 {
-    let bytes = std::fs::read(path).map_err(CheckpointError::Io)?;
-    let format = |e: SafeTensorError| CheckpointError::Format(format!("{e:?}"));
+    let bytes = std::fs::read(path).map_err(WeightsError::Io)?;
+    let format = |e: SafeTensorError| WeightsError::Format(format!("{e:?}"));
     let mut tensors = SafeTensors::deserialize(&bytes).map_err(format)?;
     let mut ours = param_infos(model);
     let mut theirs = file_infos(&tensors);
@@ -170,7 +164,7 @@ where
         theirs.remove(name);
     }
     if !(ours.is_empty() && theirs.is_empty() && mismatched.is_empty()) {
-        return Err(CheckpointError::Architecture {
+        return Err(WeightsError::Architecture {
             missing: ours.into_iter().collect(),
             unexpected: theirs.into_iter().collect(),
             mismatched,
@@ -180,6 +174,6 @@ where
         m: (model, String::new()),
         f: &mut tensors,
     })
-    .map_err(|e| CheckpointError::Format(format!("{e:?}")))?;
+    .map_err(|e| WeightsError::Format(format!("{e:?}")))?;
     Ok(())
 }

@@ -84,6 +84,7 @@ mod conv;
 mod inputs;
 mod layers;
 mod map_net;
+mod map_net_check;
 mod matmul;
 mod param;
 mod policy;
@@ -93,12 +94,13 @@ mod tape;
 #[cfg(test)]
 mod test_values;
 
-pub use checkpoint::{load_checked, param_infos, CheckpointError, ParamInfo};
+pub use checkpoint::{load_checked, param_infos, ParamInfo, WeightsError};
 pub use collection::Layers;
 pub use conv::{conv2d, Activation, ConvGeometry, ConvSpec, Padding};
 pub use inputs::{mask_tensor, BatchError, MapBatch};
 pub use layers::{Conv2d, Dense, GlobalPool, MaxPool2x2};
 pub use map_net::{MapNet, MapNetConfig, MapNetIo};
+pub use map_net_check::NetConfigError;
 pub use param::{ParamDim, Shape1, Shape2, Shape4};
 pub use policy::{masked_log_softmax, MASKED_LOGIT};
 pub use pool::{global_max_pool, global_mean_pool, max_pool_2x2};

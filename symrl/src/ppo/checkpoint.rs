@@ -4,8 +4,10 @@
 //! file naming the newest. Each checkpoint holds `actor.safetensors` and
 //! `critic.safetensors` (dfdx's weights), `optimizer.safetensors` (both Adam states),
 //! `state.json` (counters, seed, the running episodes) and `run.json` (the caller's sidecar:
-//! whatever it needs to rebuild the networks and environments). A checkpoint directory
-//! appears complete or not at all.
+//! whatever it needs to rebuild the networks and environments), and `checksums.json`, the
+//! SHA-256 of each of those five files. A checkpoint directory appears complete or not at
+//! all; every file is checked against its checksum when it is read, so that a damaged or
+//! edited checkpoint is refused with the file named instead of loading nonsense.
 
 use super::policy::ActorCritic;
 use super::trainer::{EpisodeRecord, Progress, TrainerState};
@@ -17,41 +19,41 @@ use dfdx::prelude::Cpu;
 use safetensors::tensor::{Dtype, SafeTensors, TensorView};
 use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
-use std::collections::HashMap;
+use sha2::{Digest, Sha256};
+use std::collections::{BTreeMap, HashMap};
 use std::fmt;
 use std::fs;
 use std::io;
 use std::path::{Path, PathBuf};
 
 /// Why a checkpoint could not be written or read.
-#[derive(Debug)]
+#[derive(Debug, thiserror::Error)]
 pub enum CheckpointError {
-    /// File-system trouble.
-    Io(io::Error),
+    /// File-system trouble (the message names the path).
+    #[error("{0}")]
+    Io(#[from] io::Error),
     /// A file is not what a checkpoint holds.
+    #[error("{}: {message}", path.display())]
     Format {
         /// The file.
         path: PathBuf,
         /// What is wrong.
         message: String,
     },
-}
-
-impl fmt::Display for CheckpointError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            CheckpointError::Io(e) => write!(f, "{e}"),
-            CheckpointError::Format { path, message } => write!(f, "{}: {message}", path.display()),
-        }
-    }
-}
-
-impl std::error::Error for CheckpointError {}
-
-impl From<io::Error> for CheckpointError {
-    fn from(e: io::Error) -> Self {
-        CheckpointError::Io(e)
-    }
+    /// A file's contents differ from the checksum recorded when the checkpoint was written.
+    #[error(
+        "{}: the file was changed or damaged after the checkpoint was written (its SHA-256 is \
+         {found}, {CHECKSUMS} records {expected})",
+        path.display()
+    )]
+    Checksum {
+        /// The file.
+        path: PathBuf,
+        /// The recorded SHA-256, in hex.
+        expected: String,
+        /// The file's SHA-256, in hex.
+        found: String,
+    },
 }
 
 fn format_error(path: &Path, message: impl fmt::Display) -> CheckpointError {
@@ -87,6 +89,11 @@ const CRITIC: &str = "critic.safetensors";
 const OPTIMIZER: &str = "optimizer.safetensors";
 const STATE: &str = "state.json";
 const RUN: &str = "run.json";
+const CHECKSUMS: &str = "checksums.json";
+/// The files of a checkpoint that `checksums.json` covers.
+const CHECKED_FILES: [&str; 5] = [ACTOR, CRITIC, OPTIMIZER, STATE, RUN];
+/// The prefix of a checkpoint directory's name, followed by the iteration.
+const PREFIX: &str = "iter-";
 
 /// The directory of a run's checkpoints.
 pub fn checkpoints_dir(run_dir: &Path) -> PathBuf {
@@ -112,7 +119,7 @@ where
     let root = checkpoints_dir(run_dir);
     fs::create_dir_all(&root)
         .map_err(|e| io::Error::new(e.kind(), format!("creating {}: {e}", root.display())))?;
-    let name = format!("iter-{:06}", state.progress.iteration);
+    let name = format!("{PREFIX}{:06}", state.progress.iteration);
     let dir = root.join(&name);
     create_dir_atomic(&dir, |tmp| {
         let weights = |net: &N, file: &str| {
@@ -133,7 +140,12 @@ where
             episodes: state.episodes.clone(),
         };
         fs::write(tmp.join(STATE), json(&file)?)?;
-        fs::write(tmp.join(RUN), json(sidecar)?)
+        fs::write(tmp.join(RUN), json(sidecar)?)?;
+        let sums = CHECKED_FILES
+            .iter()
+            .map(|f| Ok((f.to_string(), sha256_hex(&fs::read(tmp.join(f))?))))
+            .collect::<io::Result<BTreeMap<_, _>>>()?;
+        fs::write(tmp.join(CHECKSUMS), json(&sums)?)
     })?;
     write_atomic(&root.join(LATEST), name.as_bytes())?;
     prune(&root, keep.max(1))?;
@@ -149,7 +161,7 @@ fn prune(root: &Path, keep: usize) -> io::Result<()> {
     let mut names: Vec<String> = fs::read_dir(root)?
         .filter_map(|e| e.ok())
         .map(|e| e.file_name().to_string_lossy().into_owned())
-        .filter(|n| n.starts_with("iter-"))
+        .filter(|n| iteration_of(n).is_some())
         .collect();
     names.sort();
     for old in names.iter().take(names.len().saturating_sub(keep)) {
@@ -158,28 +170,125 @@ fn prune(root: &Path, keep: usize) -> io::Result<()> {
     Ok(())
 }
 
+/// The SHA-256 of `bytes`, in lower-case hex.
+fn sha256_hex(bytes: &[u8]) -> String {
+    Sha256::digest(bytes)
+        .iter()
+        .map(|b| format!("{b:02x}"))
+        .collect()
+}
+
+/// The iteration in a checkpoint directory's name (`iter-000120` -> 120).
+fn iteration_of(name: &str) -> Option<u64> {
+    let digits = name.strip_prefix(PREFIX)?;
+    if digits.is_empty() || !digits.bytes().all(|b| b.is_ascii_digit()) {
+        return None;
+    }
+    digits.parse().ok()
+}
+
+/// The first file a complete checkpoint holds that `dir` lacks.
+fn missing_file(dir: &Path) -> Option<&'static str> {
+    CHECKED_FILES
+        .iter()
+        .chain([&CHECKSUMS])
+        .find(|f| !dir.join(f).is_file())
+        .copied()
+}
+
+/// Reads a file of a checkpoint and checks it against `checksums.json`.
+fn read_verified(checkpoint: &Path, file: &str) -> Result<Vec<u8>, CheckpointError> {
+    let sums_path = checkpoint.join(CHECKSUMS);
+    let sums: BTreeMap<String, String> =
+        serde_json::from_slice(&read(&sums_path)?).map_err(|e| format_error(&sums_path, e))?;
+    let path = checkpoint.join(file);
+    let expected = sums
+        .get(file)
+        .ok_or_else(|| format_error(&sums_path, format!("records no checksum of {file}")))?;
+    let bytes = read(&path)?;
+    let found = sha256_hex(&bytes);
+    if &found != expected {
+        return Err(CheckpointError::Checksum {
+            path,
+            expected: expected.clone(),
+            found,
+        });
+    }
+    Ok(bytes)
+}
+
 /// The newest checkpoint of a run, or `None` when it has none.
 ///
+/// `checkpoints/LATEST` names it; when that file is missing, the complete checkpoint with
+/// the highest iteration is taken.
+///
 /// # Errors
-/// When `LATEST` names a checkpoint that is not there.
+/// When `LATEST` is unreadable or names a checkpoint that is not there or not complete, or
+/// when `LATEST` is missing and checkpoint directories exist but none is complete (the
+/// error says what each lacks).
 pub fn latest(run_dir: &Path) -> Result<Option<PathBuf>, CheckpointError> {
     let root = checkpoints_dir(run_dir);
     let pointer = root.join(LATEST);
     if !pointer.exists() {
-        return Ok(None);
+        return newest_complete(&root, &pointer);
     }
     let name = String::from_utf8(read(&pointer)?).map_err(|e| format_error(&pointer, e))?;
-    let dir = root.join(name.trim());
-    if !dir.join(STATE).exists() {
+    let name = name.trim();
+    if iteration_of(name).is_none() {
+        return Err(format_error(
+            &pointer,
+            format!("{name:?} is not the name of a checkpoint ({PREFIX}<iteration>)"),
+        ));
+    }
+    let dir = root.join(name);
+    if let Some(file) = missing_file(&dir) {
         return Err(format_error(
             &pointer,
             format!(
-                "names {}, which is not a complete checkpoint",
+                "names {}, which is not a complete checkpoint (it lacks {file})",
                 dir.display()
             ),
         ));
     }
     Ok(Some(dir))
+}
+
+/// The complete checkpoint of `root` with the highest iteration, for a run whose `LATEST`
+/// (`pointer`) is missing.
+fn newest_complete(root: &Path, pointer: &Path) -> Result<Option<PathBuf>, CheckpointError> {
+    if !root.is_dir() {
+        return Ok(None);
+    }
+    let entries = fs::read_dir(root)
+        .map_err(|e| io::Error::new(e.kind(), format!("reading {}: {e}", root.display())))?;
+    let mut found: Vec<(u64, String)> = entries
+        .filter_map(|e| e.ok())
+        .filter_map(|e| {
+            let name = e.file_name().to_string_lossy().into_owned();
+            iteration_of(&name).map(|i| (i, name))
+        })
+        .collect();
+    found.sort();
+    let mut incomplete = Vec::new();
+    for (_, name) in found.iter().rev() {
+        let dir = root.join(name);
+        match missing_file(&dir) {
+            None => return Ok(Some(dir)),
+            Some(file) => incomplete.push(format!("{name} lacks {file}")),
+        }
+    }
+    if incomplete.is_empty() {
+        return Ok(None);
+    }
+    Err(format_error(
+        pointer,
+        format!(
+            "is missing, and no checkpoint in {} is complete ({}); remove the run or train \
+             with --fresh",
+            root.display(),
+            incomplete.join(", ")
+        ),
+    ))
 }
 
 /// Reads the sidecar written with a checkpoint.
@@ -188,20 +297,34 @@ pub fn latest(run_dir: &Path) -> Result<Option<PathBuf>, CheckpointError> {
 /// When the file is missing or does not parse as `S`.
 pub fn read_sidecar<S: DeserializeOwned>(checkpoint: &Path) -> Result<S, CheckpointError> {
     let path = checkpoint.join(RUN);
-    serde_json::from_slice(&read(&path)?).map_err(|e| format_error(&path, e))
+    serde_json::from_slice(&read_verified(checkpoint, RUN)?).map_err(|e| format_error(&path, e))
 }
 
 /// Reads the trainer state of a checkpoint.
 ///
 /// # Errors
-/// When a file is missing or malformed.
+/// When a file is missing, malformed or fails its checksum, or the state's iteration is
+/// not the one in the checkpoint's name.
 pub fn read_state(checkpoint: &Path) -> Result<TrainerState, CheckpointError> {
     let path = checkpoint.join(STATE);
-    let file: StateFile =
-        serde_json::from_slice(&read(&path)?).map_err(|e| format_error(&path, e))?;
+    let file: StateFile = serde_json::from_slice(&read_verified(checkpoint, STATE)?)
+        .map_err(|e| format_error(&path, e))?;
+    let named = checkpoint
+        .file_name()
+        .and_then(|n| iteration_of(&n.to_string_lossy()));
+    if named != Some(file.progress.iteration) {
+        return Err(format_error(
+            &path,
+            format!(
+                "records iteration {}, which is inconsistent with the checkpoint {}",
+                file.progress.iteration,
+                checkpoint.display()
+            ),
+        ));
+    }
     let path = checkpoint.join(OPTIMIZER);
-    let (mut actor, mut critic) =
-        optimizer_from_bytes(&read(&path)?).map_err(|e| format_error(&path, e))?;
+    let (mut actor, mut critic) = optimizer_from_bytes(&read_verified(checkpoint, OPTIMIZER)?)
+        .map_err(|e| format_error(&path, e))?;
     actor.t = file.actor_steps;
     critic.t = file.critic_steps;
     Ok(TrainerState {
@@ -216,8 +339,8 @@ pub fn read_state(checkpoint: &Path) -> Result<TrainerState, CheckpointError> {
 /// Loads the weights of a checkpoint into networks of the same architecture.
 ///
 /// # Errors
-/// When a file is missing or its tensors do not match the networks (names or shapes),
-/// with the file in the message.
+/// When a file is missing, fails its checksum, or its tensors do not match the networks
+/// (names or shapes), with the file in the message.
 pub fn load_nets<N>(checkpoint: &Path, nets: &mut ActorCritic<N>) -> Result<(), CheckpointError>
 where
     N: MapNetwork + LoadFromSafetensors<f32, Cpu>,
@@ -227,6 +350,7 @@ where
         if !path.exists() {
             return Err(format_error(&path, "missing"));
         }
+        read_verified(checkpoint, file)?;
         net.load_safetensors(&path).map_err(|e| {
             format_error(&path, format!("does not match the network ({e:?}); was it saved with another network configuration?"))
         })?;

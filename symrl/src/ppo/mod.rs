@@ -10,6 +10,7 @@
 mod agent;
 pub mod checkpoint;
 mod config;
+pub mod divergence;
 mod evaluate;
 mod loss;
 mod policy;

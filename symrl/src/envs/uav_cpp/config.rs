@@ -115,21 +115,17 @@ impl Default for CppConfig {
     }
 }
 
-/// Why a [`CppConfig`] cannot be used.
-#[derive(Clone, Debug, PartialEq)]
+/// Why a [`CppConfig`] cannot be used: the offending field and value.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+#[error("invalid UAV CPP config: {0}")]
 pub struct ConfigError(pub String);
-
-impl std::fmt::Display for ConfigError {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "invalid UAV CPP config: {}", self.0)
-    }
-}
-
-impl std::error::Error for ConfigError {}
 
 impl CppConfig {
     /// The largest supported camera half length (a 7x7 footprint fits one 64-bit mask).
     pub const MAX_CAMERA_HALF_LENGTH: u32 = 3;
+
+    /// The longest supported episode (the position history precomputes one value per step).
+    pub const MAX_TIMEOUT_STEPS: u32 = 1_000_000;
 
     /// The battery capacity, `budget_range.1`.
     pub fn max_budget(&self) -> u32 {
@@ -166,8 +162,19 @@ impl CppConfig {
                 self.position_history_decay
             ));
         }
-        if self.timeout_steps == 0 {
-            return fail("timeout_steps is 0".into());
+        if !(1..=Self::MAX_TIMEOUT_STEPS).contains(&self.timeout_steps) {
+            return fail(format!(
+                "timeout_steps {} is not in 1..={}",
+                self.timeout_steps,
+                Self::MAX_TIMEOUT_STEPS
+            ));
+        }
+        if self.min_size > super::map::MAX_MAP_SIDE {
+            return fail(format!(
+                "min_size {} exceeds the largest map side, {}",
+                self.min_size,
+                super::map::MAX_MAP_SIDE
+            ));
         }
         Ok(())
     }

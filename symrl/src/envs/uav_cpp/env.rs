@@ -5,7 +5,7 @@ use super::config::{ConfigError, CppConfig};
 use super::dynamics::StepOutcome;
 use super::map::MapLayers;
 use super::observation::CppObservation;
-use super::scene::Scene;
+use super::scene::{FrameError, Scene};
 use super::state::{CppState, Scenario};
 use super::targets::random_target;
 use crate::action::ActionMask;
@@ -26,10 +26,9 @@ impl MapSet {
     /// The maps padded to one square frame whose side is the largest map side, and at least
     /// `config.min_size` (uavSim pads every map to 50x50).
     ///
-    /// # Panics
-    /// When `maps` is empty.
-    pub fn new(maps: &[MapLayers], config: &CppConfig) -> Self {
-        assert!(!maps.is_empty(), "a map set needs at least one map");
+    /// # Errors
+    /// As [`with_side`](Self::with_side).
+    pub fn new(maps: &[MapLayers], config: &CppConfig) -> Result<Self, FrameError> {
         let largest = maps
             .iter()
             .map(|m| m.shape().rows.max(m.shape().cols))
@@ -40,15 +39,21 @@ impl MapSet {
 
     /// The maps padded to a `side x side` frame.
     ///
-    /// # Panics
-    /// When `maps` is empty or a map does not fit.
-    pub fn with_side(maps: &[MapLayers], side: usize, config: &CppConfig) -> Self {
-        assert!(!maps.is_empty(), "a map set needs at least one map");
+    /// # Errors
+    /// When `maps` is empty or a map does not fit (see [`Scene::new`]).
+    pub fn with_side(
+        maps: &[MapLayers],
+        side: usize,
+        config: &CppConfig,
+    ) -> Result<Self, FrameError> {
+        if maps.is_empty() {
+            return Err(FrameError::NoMaps);
+        }
         let scenes = maps
             .iter()
-            .map(|m| Arc::new(Scene::new(m, side, config)))
-            .collect();
-        MapSet { side, scenes }
+            .map(|m| Scene::new(m, side, config).map(Arc::new))
+            .collect::<Result<_, _>>()?;
+        Ok(MapSet { side, scenes })
     }
 
     /// Every scene followed by its images under the other elements of `G`, named

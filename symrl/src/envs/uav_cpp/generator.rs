@@ -2,7 +2,8 @@
 //! zones and landing zones, always valid and solvable.
 
 use super::bitgrid::BitGrid;
-use super::map::{MapLayers, MapRules};
+use super::config::CppConfig;
+use super::map::{MapLayers, MapRules, MAX_MAP_SIDE};
 use crate::grid::{GridShape, Pos};
 use rand::rngs::SmallRng;
 use rand::{Rng, SeedableRng};
@@ -47,6 +48,59 @@ impl Default for GeneratorConfig {
     }
 }
 
+/// Why the generator cannot draw a map: the offending parameter and its value.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum GeneratorError {
+    /// The side is 0 or above [`MAX_MAP_SIDE`].
+    #[error("map side {0} is not in the allowed range 1..={MAX_MAP_SIDE}")]
+    Side(usize),
+    /// A density is negative, not finite, or above one item per cell.
+    #[error("{field} {value} is not in [0, 1000] (items per 1000 cells)")]
+    Density {
+        /// The field.
+        field: &'static str,
+        /// Its value.
+        value: f64,
+    },
+    /// `low_building_share` is not a probability.
+    #[error("low_building_share {0} is not in [0, 1]")]
+    LowBuildingShare(f64),
+    /// The rules' camera half length is above [`CppConfig::MAX_CAMERA_HALF_LENGTH`].
+    #[error(
+        "camera_half_length {0} exceeds {max}",
+        max = CppConfig::MAX_CAMERA_HALF_LENGTH
+    )]
+    CameraHalfLength(u32),
+    /// The battery is too small for any cell to be within reach.
+    #[error("no map is solvable with a battery of {0} (at least 4 is needed)")]
+    Budget(u32),
+}
+
+impl GeneratorConfig {
+    /// Checks that a map can be drawn with these values.
+    ///
+    /// # Errors
+    /// The first parameter out of range.
+    pub fn validate(&self) -> Result<(), GeneratorError> {
+        if !(1..=MAX_MAP_SIDE).contains(&self.side) {
+            return Err(GeneratorError::Side(self.side));
+        }
+        for (field, value) in [
+            ("building_density", self.building_density),
+            ("nfz_density", self.nfz_density),
+            ("landing_density", self.landing_density),
+        ] {
+            if !(0.0..=1000.0).contains(&value) {
+                return Err(GeneratorError::Density { field, value });
+            }
+        }
+        if !(0.0..=1.0).contains(&self.low_building_share) {
+            return Err(GeneratorError::LowBuildingShare(self.low_building_share));
+        }
+        Ok(())
+    }
+}
+
 /// How many draws the generator tries before falling back to a map it knows is valid.
 const ATTEMPTS: u64 = 200;
 
@@ -57,15 +111,19 @@ const ATTEMPTS: u64 = 200;
 /// buildings and no-fly zones and landing zones are added on a lattice, which always
 /// validates.
 ///
-/// # Panics
-/// When `config.side` is 0 or above [`MAX_MAP_SIDE`](super::map::MAX_MAP_SIDE), or
+/// # Errors
+/// When a parameter is out of range ([`GeneratorConfig::validate`]), or
 /// `rules.max_budget < 4` (then nothing is in reach and no map is solvable).
-pub fn generate(name: &str, config: &GeneratorConfig, seed: u64, rules: &MapRules) -> MapLayers {
-    assert!(
-        (1..=super::map::MAX_MAP_SIDE).contains(&config.side),
-        "map side {} out of range",
-        config.side
-    );
+pub fn generate(
+    name: &str,
+    config: &GeneratorConfig,
+    seed: u64,
+    rules: &MapRules,
+) -> Result<MapLayers, GeneratorError> {
+    config.validate()?;
+    if rules.camera_half_length > CppConfig::MAX_CAMERA_HALF_LENGTH {
+        return Err(GeneratorError::CameraHalfLength(rules.camera_half_length));
+    }
     let shape = GridShape::square(config.side);
     for attempt in 0..ATTEMPTS {
         let mut rng = SmallRng::seed_from_u64(
@@ -73,10 +131,10 @@ pub fn generate(name: &str, config: &GeneratorConfig, seed: u64, rules: &MapRule
                 .wrapping_add(attempt),
         );
         if let Some(map) = draw(shape, config, &mut rng).validate(name, rules) {
-            return map;
+            return Ok(map);
         }
     }
-    fallback(name, shape, rules)
+    fallback(name, shape, rules).ok_or(GeneratorError::Budget(rules.max_budget))
 }
 
 struct Layers {
@@ -171,8 +229,8 @@ fn draw(shape: GridShape, config: &GeneratorConfig, rng: &mut impl Rng) -> Layer
 }
 
 /// A map without buildings: landing zones on a lattice close enough for every cell to be
-/// within reach, else landing everywhere.
-fn fallback(name: &str, shape: GridShape, rules: &MapRules) -> MapLayers {
+/// within reach, else landing everywhere; `None` when not even that is solvable.
+fn fallback(name: &str, shape: GridShape, rules: &MapRules) -> Option<MapLayers> {
     let spacing = ((rules.max_budget / 2) as i32 - 2).clamp(1, 24);
     let mut lattice = Layers::new(shape);
     for p in shape
@@ -182,13 +240,11 @@ fn fallback(name: &str, shape: GridShape, rules: &MapRules) -> MapLayers {
         lattice.landing.set(p, true);
     }
     if let Some(map) = lattice.validate(name, rules) {
-        return map;
+        return Some(map);
     }
     let mut everywhere = Layers::new(shape);
     for p in shape.positions() {
         everywhere.landing.set(p, true);
     }
-    everywhere
-        .validate(name, rules)
-        .unwrap_or_else(|| panic!("no map is solvable with a battery of {}", rules.max_budget))
+    everywhere.validate(name, rules)
 }

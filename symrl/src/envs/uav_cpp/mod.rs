@@ -36,5 +36,5 @@ pub use env::{random_allowed, CppEnv, MapSet};
 pub use heuristic::{GreedyHeuristic, HeuristicEpisode};
 pub use map::{MapError, MapErrorKind, MapLayers, MapRules};
 pub use observation::{channel, CppObservation};
-pub use scene::{Scene, SceneLayers};
+pub use scene::{FrameError, Scene, SceneLayers};
 pub use state::{CppState, Scenario};

@@ -137,6 +137,10 @@ fn mix(a: Rgb, b: Rgb, t: f64) -> Rgb {
 /// Pixels per cell of the pictures, by default.
 pub const DEFAULT_CELL_PIXELS: u32 = 12;
 
+/// The largest scale that programs should offer: a 256x256 map at this scale is a
+/// 16384-pixel square.
+pub const MAX_CELL_PIXELS: u32 = 64;
+
 /// The map part of a picture: terrain and targets of `state`, cropped to the original map.
 fn draw_map(state: &CppState, cell: u32) -> Image {
     let scene = state.scene();

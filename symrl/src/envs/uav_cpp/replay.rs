@@ -15,7 +15,7 @@ use super::bitgrid::BitGrid;
 use super::config::CppConfig;
 use super::env::MapSet;
 use super::heuristic::GreedyHeuristic;
-use super::map::{MapError, MapLayers, MapRules};
+use super::map::{MapError, MapLayers, MapRules, MAX_MAP_SIDE};
 use super::state::{CppState, Scenario};
 use crate::grid::Pos;
 use crate::DiscreteAction;
@@ -90,53 +90,36 @@ impl fmt::Display for ReplaySummary {
 }
 
 /// Why a trace file cannot be replayed at all.
-#[derive(Debug)]
+#[derive(Debug, thiserror::Error)]
 pub enum ReplayError {
     /// The trace file cannot be read.
-    Io(PathBuf, std::io::Error),
-    /// A line is not valid JSON or lacks a field.
+    #[error("{}: cannot read the trace: {err}", .0.display(), err = .1)]
+    Io(PathBuf, #[source] std::io::Error),
+    /// The file holds no episode.
+    #[error("{}: no episodes (a trace holds one JSON object per line)", .0.display())]
+    NoEpisodes(PathBuf),
+    /// A line is not valid JSON, lacks a field, or holds a value out of range.
+    #[error("{}:{line}: {message}", file.display())]
     Format {
         /// The trace file.
         file: PathBuf,
         /// 1-based line.
         line: usize,
-        /// What is wrong.
+        /// What is wrong, naming the field.
         message: String,
     },
     /// The map an episode names cannot be loaded (or does not exist).
+    #[error("{}:{line}: the episode's map cannot be loaded: {error}", file.display())]
     Map {
         /// The trace file.
         file: PathBuf,
         /// 1-based line.
         line: usize,
         /// The map's error.
+        #[source]
         error: MapError,
     },
 }
-
-impl fmt::Display for ReplayError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            ReplayError::Io(p, e) => write!(f, "{}: cannot read the trace: {e}", p.display()),
-            ReplayError::Format {
-                file,
-                line,
-                message,
-            } => {
-                write!(f, "{}:{line}: {message}", file.display())
-            }
-            ReplayError::Map { file, line, error } => {
-                write!(
-                    f,
-                    "{}:{line}: the episode's map cannot be loaded: {error}",
-                    file.display()
-                )
-            }
-        }
-    }
-}
-
-impl std::error::Error for ReplayError {}
 
 /// Where the maps of a trace are looked up by default: `maps/` in the trace's folder if it
 /// exists, else `maps/` beside the trace's folder (`traces/x.jsonl` -> `maps/`).
@@ -153,10 +136,23 @@ pub fn default_maps_dir(trace: &Path) -> PathBuf {
 /// (`name.png` or `name.txt`).
 ///
 /// # Errors
-/// When the file cannot be read, a line is malformed, or an episode names a map that
-/// cannot be loaded.
+/// When the file cannot be read or holds no episode, a line is malformed (a field missing
+/// or out of range), or an episode names a map that cannot be loaded.
 pub fn replay_file(trace: &Path, maps_dir: &Path) -> Result<ReplaySummary, ReplayError> {
     let text = std::fs::read_to_string(trace).map_err(|e| ReplayError::Io(trace.to_owned(), e))?;
+    replay_text(&text, trace, maps_dir)
+}
+
+/// Replays the episodes of a trace held in memory; `trace` names it in errors (see
+/// [`replay_file`]).
+///
+/// # Errors
+/// As [`replay_file`].
+pub fn replay_text(
+    text: &str,
+    trace: &Path,
+    maps_dir: &Path,
+) -> Result<ReplaySummary, ReplayError> {
     let mut maps = MapCache::new(maps_dir);
     let mut summary = ReplaySummary::default();
     for (i, line) in text
@@ -185,6 +181,9 @@ pub fn replay_file(trace: &Path, maps_dir: &Path) -> Result<ReplaySummary, Repla
             m.map = episode.map.clone();
             summary.mismatches.push(m);
         }
+    }
+    if summary.episodes == 0 {
+        return Err(ReplayError::NoEpisodes(trace.to_owned()));
     }
     Ok(summary)
 }
@@ -229,29 +228,39 @@ struct EpisodeResult {
     mismatch: Option<Mismatch>,
 }
 
-fn field<'a>(v: &'a Value, key: &str) -> Result<&'a Value, String> {
-    v.get(key).ok_or_else(|| format!("missing field {key:?}"))
+/// The value at `path` (keys joined by dots, as `init.position`) below `v`.
+fn field<'a>(v: &'a Value, path: &str) -> Result<&'a Value, String> {
+    path.split('.')
+        .try_fold(v, |v, key| v.get(key))
+        .ok_or_else(|| format!("missing field {path:?}"))
 }
 
-fn uint(v: &Value, key: &str) -> Result<u64, String> {
-    field(v, key)?
-        .as_f64()
-        .filter(|x| *x >= 0.0 && x.fract() == 0.0)
-        .map(|x| x as u64)
-        .ok_or_else(|| format!("field {key:?} is not a non-negative integer"))
+fn uint(v: &Value, path: &str) -> Result<u64, String> {
+    field(v, path)?
+        .as_u64()
+        .or_else(|| {
+            field(v, path)
+                .ok()?
+                .as_f64()
+                .filter(|x| *x >= 0.0 && x.fract() == 0.0 && *x < u64::MAX as f64)
+                .map(|x| x as u64)
+        })
+        .ok_or_else(|| format!("field {path:?} is not a non-negative integer"))
 }
 
-fn pos(v: &Value, key: &str) -> Result<Pos, String> {
-    let xy = field(v, key)?
+fn pos(v: &Value, path: &str) -> Result<Pos, String> {
+    let bad = || format!("field {path:?} is not [x, y] with integer coordinates");
+    let xy = field(v, path)?
         .as_array()
         .filter(|a| a.len() == 2)
-        .ok_or_else(|| format!("field {key:?} is not [x, y]"))?;
+        .ok_or_else(bad)?;
     let c = |i: usize| {
         xy[i]
             .as_i64()
-            .ok_or_else(|| format!("field {key:?} is not [x, y]"))
+            .and_then(|c| i32::try_from(c).ok())
+            .ok_or_else(bad)
     };
-    Ok(Pos::new(c(0)? as i32, c(1)? as i32))
+    Ok(Pos::new(c(0)?, c(1)?))
 }
 
 impl<'a> Episode<'a> {
@@ -262,11 +271,13 @@ impl<'a> Episode<'a> {
             .to_owned();
         let side = field(value, "gym_size")?
             .as_array()
-            .and_then(|a| a.first())
-            .and_then(Value::as_u64)
-            .ok_or("field \"gym_size\" is not [n, n]")? as usize;
-        let init = field(value, "init")?;
-        let target_rows = field(init, "target")?
+            .filter(|a| a.len() == 2 && a[0] == a[1])
+            .and_then(|a| a[0].as_u64())
+            .filter(|n| (1..=MAX_MAP_SIDE as u64).contains(n))
+            .ok_or(format!(
+                "field \"gym_size\" is not [n, n] with n in 1..={MAX_MAP_SIDE}"
+            ))? as usize;
+        let target_rows = field(value, "init.target")?
             .as_array()
             .ok_or("init.target is not a list of rows")?
             .iter()
@@ -280,8 +291,10 @@ impl<'a> Episode<'a> {
                 uint(value, "height")? as usize,
             ),
             side,
-            position: pos(init, "position")?,
-            budget: uint(init, "budget")? as u32,
+            position: pos(value, "init.position")?,
+            budget: uint(value, "init.budget")?
+                .try_into()
+                .map_err(|_| "field \"init.budget\" is out of range".to_owned())?,
             target_rows,
         })
     }
@@ -304,8 +317,32 @@ impl<'a> Episode<'a> {
             });
         }
         let config = Arc::new(CppConfig::default());
-        let set = MapSet::with_side(std::slice::from_ref(map), self.side, &config);
+        let Pos { x, y } = self.position;
+        if !map.shape().contains(self.position) {
+            return Err(format!(
+                "field \"init.position\" [{x}, {y}] lies outside the {}x{} map {}",
+                map.shape().cols,
+                map.shape().rows,
+                self.map
+            ));
+        }
+        if self.budget > config.max_budget() {
+            return Err(format!(
+                "field \"init.budget\" {} exceeds the battery capacity {}",
+                self.budget,
+                config.max_budget()
+            ));
+        }
+        let set = MapSet::with_side(std::slice::from_ref(map), self.side, &config)
+            .map_err(|e| format!("field \"gym_size\": {e}"))?;
         let scene = set.scenes()[0].clone();
+        if !scene.start_cells().contains(&self.position) {
+            return Err(format!(
+                "field \"init.position\" [{x}, {y}] is not a start cell (landing, no obstacle) \
+                 of map {}",
+                self.map
+            ));
+        }
         let target = target_from_rows(&self.target_rows, scene.frame())?;
         let scenario = Scenario {
             scene: scene.clone(),
@@ -317,7 +354,7 @@ impl<'a> Episode<'a> {
         check.eq(
             None,
             "init_remaining",
-            self.value["init_remaining"].clone(),
+            field(self.value, "init_remaining")?.clone(),
             json!(state.remaining_count()),
         );
         let mut heuristic = GreedyHeuristic::new(scene);
@@ -328,7 +365,7 @@ impl<'a> Episode<'a> {
             check.eq(
                 None,
                 "num_steps",
-                self.value["num_steps"].clone(),
+                field(self.value, "num_steps")?.clone(),
                 json!(steps.len()),
             );
             replay_steps(
@@ -345,13 +382,13 @@ impl<'a> Episode<'a> {
             check.eq(
                 None,
                 "total_steps",
-                self.value["total_steps"].clone(),
+                field(self.value, "total_steps")?.clone(),
                 json!(state.steps()),
             );
             check.eq(
                 None,
                 "task_solved",
-                self.value["task_solved"].clone(),
+                field(self.value, "task_solved")?.clone(),
                 json!(state.task_solved()),
             );
             n
@@ -377,7 +414,12 @@ fn target_from_rows(rows: &[&str], frame: crate::grid::GridShape) -> Result<BitG
             match ch {
                 '0' => {}
                 '1' if frame.contains(p) => target.set(p, true),
-                _ => return Err(format!("init.target has {ch:?} at (x, y) = ({x}, {y})")),
+                _ => {
+                    return Err(format!(
+                        "field \"init.target\" has {ch:?} at (x, y) = ({x}, {y}), outside the \
+                         {frame} frame or not '0'/'1'"
+                    ))
+                }
             }
         }
     }
@@ -462,6 +504,22 @@ fn action_of(v: &Value, what: &str) -> Result<CppAction, String> {
         .ok_or_else(|| format!("{what} is not an action index 0..6"))
 }
 
+/// The fields every recorded step holds (`post_terminal` is optional).
+const STEP_FIELDS: [&str; 12] = [
+    "mask",
+    "action",
+    "reward",
+    "pos",
+    "budget",
+    "landed",
+    "remaining",
+    "new_covered",
+    "terminated",
+    "truncated",
+    "crashed",
+    "task_solved",
+];
+
 fn replay_steps(
     state: &mut CppState,
     steps: &[Value],
@@ -472,10 +530,13 @@ fn replay_steps(
         let recorded = recorded
             .as_object()
             .ok_or_else(|| format!("steps[{i}] is not an object"))?;
-        let action = action_of(
-            recorded.get("action").unwrap_or(&Value::Null),
-            &format!("steps[{i}].action"),
-        )?;
+        if let Some(missing) = STEP_FIELDS.iter().find(|k| !recorded.contains_key(**k)) {
+            return Err(format!(
+                "steps[{i}] lacks field {missing:?} (a step records {})",
+                STEP_FIELDS.join(", ")
+            ));
+        }
+        let action = action_of(&recorded["action"], &format!("steps[{i}].action"))?;
         if let Some(h) = heuristic.as_deref_mut() {
             let chosen = h.action(state);
             check.eq(

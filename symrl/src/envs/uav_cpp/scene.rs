@@ -3,7 +3,7 @@
 use super::bitgrid::BitGrid;
 use super::config::{CppConfig, Occlusion};
 use super::layers::{landing_distances, view_masks, ViewWindow};
-use super::map::MapLayers;
+use super::map::{MapLayers, MAX_MAP_SIDE};
 use crate::grid::{GridShape, Pos};
 use crate::group::GridSymmetry;
 use crate::GroupAction;
@@ -24,6 +24,37 @@ pub struct SceneLayers {
     /// The cells of the original map.
     #[rotate(grid)]
     pub inside: BitGrid,
+}
+
+/// Why maps cannot be placed in the frame of an environment ([`Scene::new`],
+/// [`MapSet`](super::MapSet)).
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+pub enum FrameError {
+    /// A map set needs at least one map.
+    #[error("a map set needs at least one map")]
+    NoMaps,
+    /// The map is larger than the frame.
+    #[error("map {map} ({shape}) does not fit a {side}x{side} frame")]
+    MapTooLarge {
+        /// The map's name.
+        map: String,
+        /// Its rows and columns.
+        shape: GridShape,
+        /// The frame's side.
+        side: usize,
+    },
+    /// The frame's side is out of range.
+    #[error("a frame side of {side} is not in 1..={MAX_MAP_SIDE}")]
+    Side {
+        /// The side asked for.
+        side: usize,
+    },
+    /// The camera does not fit a view mask.
+    #[error(
+        "camera_half_length {0} exceeds {max}",
+        max = CppConfig::MAX_CAMERA_HALF_LENGTH
+    )]
+    CameraHalfLength(u32),
 }
 
 /// What the dynamics read about one cell, packed together.
@@ -75,16 +106,24 @@ impl PartialEq for Scene {
 impl Scene {
     /// Places `map` at the top-left corner of a `side x side` frame, padding the rest.
     ///
-    /// # Panics
-    /// When the map is larger than the frame, or the camera half length of `config` is
-    /// out of range (see [`CppConfig::validate`]).
-    pub fn new(map: &MapLayers, side: usize, config: &CppConfig) -> Self {
+    /// # Errors
+    /// When the side is 0 or above [`MAX_MAP_SIDE`], the map is larger than the frame, or
+    /// the camera half length of `config` is out of range (see [`CppConfig::validate`]).
+    pub fn new(map: &MapLayers, side: usize, config: &CppConfig) -> Result<Self, FrameError> {
         let shape = map.shape();
-        assert!(
-            shape.rows <= side && shape.cols <= side,
-            "map {} ({shape}) does not fit a {side}x{side} frame",
-            map.name()
-        );
+        if !(1..=MAX_MAP_SIDE).contains(&side) {
+            return Err(FrameError::Side { side });
+        }
+        if shape.rows > side || shape.cols > side {
+            return Err(FrameError::MapTooLarge {
+                map: map.name().to_owned(),
+                shape,
+                side,
+            });
+        }
+        if config.camera_half_length > CppConfig::MAX_CAMERA_HALF_LENGTH {
+            return Err(FrameError::CameraHalfLength(config.camera_half_length));
+        }
         let frame = GridShape::square(side);
         let inside = BitGrid::from_fn(frame, |p| shape.contains(p));
         let layer = |l: &BitGrid, pad: bool| {
@@ -96,12 +135,12 @@ impl Scene {
             obstacle: layer(map.obstacle(), true),
             inside,
         };
-        Self::from_layers(
+        Ok(Self::from_layers(
             map.name().to_owned(),
             layers,
             config.camera_half_length,
             config.occlusion,
-        )
+        ))
     }
 
     /// A scene from placed layers, computing the static data.

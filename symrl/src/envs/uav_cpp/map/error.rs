@@ -1,27 +1,35 @@
 //! Why a map cannot be loaded.
 
 use crate::grid::Pos;
-use std::fmt;
 
 /// A map that cannot be loaded or used, with the file (or map name) it came from.
-#[derive(Debug)]
+#[derive(Debug, thiserror::Error)]
+#[error("{origin}: {kind}")]
 pub struct MapError {
     /// The file, or the map's name when it did not come from a file.
-    pub source: String,
+    pub origin: String,
     /// What is wrong.
+    #[source]
     pub kind: MapErrorKind,
 }
 
 /// What is wrong with a map.
-#[derive(Debug)]
+#[derive(Debug, thiserror::Error)]
 pub enum MapErrorKind {
     /// The file could not be read.
-    Io(std::io::Error),
+    #[error("cannot read the file: {0}")]
+    Io(#[source] std::io::Error),
     /// The file's extension is neither `.png` nor `.txt`.
+    #[error("unknown map format (expected a .png image or a .txt map)")]
     UnknownFormat,
     /// The PNG could not be decoded.
+    #[error("not a valid PNG image: {0}")]
     Png(String),
     /// The PNG is not 8-bit RGB or RGBA (or indexed colour).
+    #[error(
+        "unsupported PNG colour format {colour} with {bit_depth} bits per channel \
+         (a map is an 8-bit RGB or RGBA image: red = no-fly zone, green = obstacle, blue = landing)"
+    )]
     UnsupportedColour {
         /// The PNG colour type.
         colour: String,
@@ -29,15 +37,28 @@ pub enum MapErrorKind {
         bit_depth: u8,
     },
     /// The map has no cells.
+    #[error("the map has no cells")]
     Empty,
     /// A side is longer than [`MAX_MAP_SIDE`](super::MAX_MAP_SIDE).
+    #[error("the map is {cols}x{rows} cells; at most {max}x{max} are supported", max = super::MAX_MAP_SIDE)]
     TooLarge {
         /// Rows.
         rows: usize,
         /// Columns.
         cols: usize,
     },
+    /// The layers given to [`MapLayers::new`](super::MapLayers::new) differ in shape.
+    #[error("the layers differ in shape: landing {landing}, no-fly {nfz}, obstacle {obstacle}")]
+    LayerShapes {
+        /// The landing layer's shape.
+        landing: crate::grid::GridShape,
+        /// The no-fly layer's shape.
+        nfz: crate::grid::GridShape,
+        /// The obstacle layer's shape.
+        obstacle: crate::grid::GridShape,
+    },
     /// A text row's length differs from the first row's.
+    #[error("line {line} has {found} cells, but the first row has {expected}")]
     RaggedRow {
         /// 1-based line in the file.
         line: usize,
@@ -47,6 +68,10 @@ pub enum MapErrorKind {
         found: usize,
     },
     /// A character of the text format that names no cell kind.
+    #[error(
+        "line {line}, column {column}: {found:?} is not a cell kind (use one of {cells})",
+        cells = super::format::TEXT_CELLS
+    )]
     UnknownCell {
         /// 1-based line in the file.
         line: usize,
@@ -55,9 +80,22 @@ pub enum MapErrorKind {
         /// The character.
         found: char,
     },
+    /// The rules' camera half length is above [`CppConfig::MAX_CAMERA_HALF_LENGTH`](crate::envs::uav_cpp::CppConfig::MAX_CAMERA_HALF_LENGTH).
+    #[error(
+        "the camera half length {0} of the map rules exceeds {max}",
+        max = crate::envs::uav_cpp::CppConfig::MAX_CAMERA_HALF_LENGTH
+    )]
+    CameraHalfLength(u32),
     /// No landing cell without an obstacle, where an episode could start.
+    #[error("no start cell: at least one landing cell must be free of obstacles")]
     NoStartCell,
     /// Some free cells cannot be seen from any cell the drone can reach and return from.
+    #[error(
+        "not solvable: {} cell(s) at (x, y) = {} cannot be seen from any cell within \
+         reach of a landing zone",
+        cells.len(),
+        list_cells(cells)
+    )]
     Unsolvable {
         /// The offending cells.
         cells: Vec<Pos>,
@@ -65,10 +103,10 @@ pub enum MapErrorKind {
 }
 
 impl MapError {
-    /// An error of `kind` for `source`.
-    pub fn new(source: impl Into<String>, kind: MapErrorKind) -> Self {
+    /// An error of `kind` for `origin` (a file, or a map's name).
+    pub fn new(origin: impl Into<String>, kind: MapErrorKind) -> Self {
         MapError {
-            source: source.into(),
+            origin: origin.into(),
             kind,
         }
     }
@@ -86,57 +124,4 @@ fn list_cells(cells: &[Pos]) -> String {
         text.push(format!("and {} more", cells.len() - SHOWN));
     }
     text.join(", ")
-}
-
-impl fmt::Display for MapError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(f, "{}: ", self.source)?;
-        match &self.kind {
-            MapErrorKind::Io(e) => write!(f, "cannot read the file: {e}"),
-            MapErrorKind::UnknownFormat => {
-                write!(f, "unknown map format (expected a .png image or a .txt map)")
-            }
-            MapErrorKind::Png(e) => write!(f, "not a valid PNG image: {e}"),
-            MapErrorKind::UnsupportedColour { colour, bit_depth } => write!(
-                f,
-                "unsupported PNG colour format {colour} with {bit_depth} bits per channel \
-                 (a map is an 8-bit RGB or RGBA image: red = no-fly zone, green = obstacle, blue = landing)"
-            ),
-            MapErrorKind::Empty => write!(f, "the map has no cells"),
-            MapErrorKind::TooLarge { rows, cols } => write!(
-                f,
-                "the map is {cols}x{rows} cells; at most {0}x{0} are supported",
-                super::MAX_MAP_SIDE
-            ),
-            MapErrorKind::RaggedRow { line, expected, found } => write!(
-                f,
-                "line {line} has {found} cells, but the first row has {expected}"
-            ),
-            MapErrorKind::UnknownCell { line, column, found } => write!(
-                f,
-                "line {line}, column {column}: {found:?} is not a cell kind (use one of {})",
-                super::format::TEXT_CELLS
-            ),
-            MapErrorKind::NoStartCell => write!(
-                f,
-                "no start cell: at least one landing cell must be free of obstacles"
-            ),
-            MapErrorKind::Unsolvable { cells } => write!(
-                f,
-                "not solvable: {} cell(s) at (x, y) = {} cannot be seen from any cell within \
-                 reach of a landing zone",
-                cells.len(),
-                list_cells(cells)
-            ),
-        }
-    }
-}
-
-impl std::error::Error for MapError {
-    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
-        match &self.kind {
-            MapErrorKind::Io(e) => Some(e),
-            _ => None,
-        }
-    }
 }

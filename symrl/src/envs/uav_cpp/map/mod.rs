@@ -7,7 +7,7 @@ pub mod format;
 pub use error::{MapError, MapErrorKind};
 
 use super::bitgrid::BitGrid;
-use super::config::Occlusion;
+use super::config::{CppConfig, Occlusion};
 use super::layers::{landing_distances, unsolvable_cells, view_masks, ViewWindow};
 use crate::grid::{GridShape, Pos};
 use std::path::Path;
@@ -50,10 +50,8 @@ impl MapLayers {
     /// errors.
     ///
     /// # Errors
-    /// When the shape is out of range, there is no start cell, or the map is not solvable.
-    ///
-    /// # Panics
-    /// When the layers' shapes differ.
+    /// When the layers' shapes differ, the shape is out of range, there is no start cell,
+    /// or the map is not solvable.
     pub fn new(
         name: impl Into<String>,
         landing: BitGrid,
@@ -63,10 +61,16 @@ impl MapLayers {
     ) -> Result<Self, MapError> {
         let name = name.into();
         let shape = landing.shape();
-        assert!(
-            nfz.shape() == shape && obstacle.shape() == shape,
-            "the layers of map {name} have different shapes"
-        );
+        if nfz.shape() != shape || obstacle.shape() != shape {
+            return Err(MapError::new(
+                name,
+                MapErrorKind::LayerShapes {
+                    landing: shape,
+                    nfz: nfz.shape(),
+                    obstacle: obstacle.shape(),
+                },
+            ));
+        }
         let map = MapLayers {
             name,
             landing,
@@ -152,6 +156,9 @@ impl MapLayers {
         }
         if self.start_cells().next().is_none() {
             return err(MapErrorKind::NoStartCell);
+        }
+        if rules.camera_half_length > CppConfig::MAX_CAMERA_HALF_LENGTH {
+            return err(MapErrorKind::CameraHalfLength(rules.camera_half_length));
         }
         let window = ViewWindow::new(rules.camera_half_length);
         let views = view_masks(&self.obstacle, window, Occlusion::Reference);
