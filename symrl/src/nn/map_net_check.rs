@@ -160,6 +160,7 @@ mod tests {
         .unwrap();
         let flat = MapNetConfig {
             block_pooling: false,
+            blocks: 6,
             ..deep
         };
         flat.validate(16).unwrap();

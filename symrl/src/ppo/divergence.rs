@@ -35,8 +35,9 @@ impl Default for DivergenceLimits {
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
 #[error(
     "training diverged in iteration {iteration}: {statistic} is {value}{}; the run stopped \
-     without checkpointing these weights (its last checkpoint is intact); lower the \
-     learning rates (`ppo.actor_lr`, `ppo.critic_lr`) and start again with --fresh",
+     before checkpointing these weights, so its newest checkpoint, if any, predates the \
+     divergence; lower the learning rates (`ppo.actor_lr`, `ppo.critic_lr`) and train again \
+     with --fresh",
     bound.map_or(String::new(), |b| format!(", beyond {b}"))
 )]
 pub struct DivergenceError {

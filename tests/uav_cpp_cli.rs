@@ -1,0 +1,485 @@
+//! The hostile inputs of issue 13, run through the `uav_cpp` program itself: each bad
+//! input ends with exit status 1 and a message naming the file, field or value, never a
+//! panic; damaged or edited checkpoints are refused; a diverging run stops; a second
+//! `train` on a locked run directory is refused.
+//!
+//! The program is the example binary that `cargo test` builds beside the test binaries
+//! (`target/<profile>/examples/uav_cpp`). A test run that does not build the examples
+//! (`cargo test --test uav_cpp_cli`) finds it missing, or stale, and these tests say that
+//! they skip; `cargo test --workspace` always builds it first.
+
+use serde_json::{json, Value};
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+/// The example binary beside this test binary (`target/<profile>/deps/..`), if built.
+fn program() -> Option<PathBuf> {
+    let exe = std::env::current_exe().ok()?;
+    let profile_dir = exe.parent()?.parent()?;
+    let bin = profile_dir
+        .join("examples")
+        .join(format!("uav_cpp{}", std::env::consts::EXE_SUFFIX));
+    if bin.is_file() {
+        Some(bin)
+    } else {
+        eprintln!(
+            "skipped: {} is not built (`cargo test --workspace` builds it)",
+            bin.display()
+        );
+        None
+    }
+}
+
+/// A fresh scratch directory for one test.
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("symrl-cli-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+fn run(bin: &Path, args: &[&str]) -> Output {
+    Command::new(bin)
+        .args(args)
+        .stdin(Stdio::null())
+        .output()
+        .expect("the program starts")
+}
+
+fn stderr(out: &Output) -> String {
+    String::from_utf8_lossy(&out.stderr).into_owned()
+}
+
+/// Asserts exit status 1, no panic, and every fragment in the error message; returns it.
+fn refused(out: &Output, fragments: &[&str]) -> String {
+    let text = stderr(out);
+    assert_eq!(
+        out.status.code(),
+        Some(1),
+        "status {:?}: {text}",
+        out.status
+    );
+    assert!(
+        !text.contains("panicked") && !text.contains("backtrace"),
+        "a panic: {text}"
+    );
+    for f in fragments {
+        assert!(text.contains(f), "{f:?} missing from: {text}");
+    }
+    text
+}
+
+/// Asserts success and returns standard output.
+fn succeeded(out: &Output) -> String {
+    assert!(out.status.success(), "failed: {}", stderr(out));
+    String::from_utf8_lossy(&out.stdout).into_owned()
+}
+
+/// A run of four iterations of 64 steps on the shipped small maps with a tiny network
+/// (well under a second), with `ppo` fields added.
+fn tiny_config(ppo: Value) -> Value {
+    let mut config = json!({
+        "ppo": {"num_envs": 2, "rollout_steps": 64, "batch_size": 32, "epochs": 1,
+                "total_steps": 256},
+        "checkpoint_every": 1,
+        "net": {"kernels": 2, "blocks": 1, "hidden_size": 8, "hidden_layers": 1}
+    });
+    for (k, v) in ppo.as_object().unwrap() {
+        config["ppo"][k] = v.clone();
+    }
+    config
+}
+
+fn write_json(path: &Path, value: &Value) -> String {
+    std::fs::write(path, value.to_string()).unwrap();
+    path.display().to_string()
+}
+
+/// Trains the tiny configuration into `dir/run` and returns the run directory.
+fn tiny_run(bin: &Path, dir: &Path) -> PathBuf {
+    let config = write_json(&dir.join("tiny.json"), &tiny_config(json!({})));
+    let run_dir = dir.join("run");
+    succeeded(&run(
+        bin,
+        &[
+            "train",
+            "--config",
+            &config,
+            "--out",
+            run_dir.to_str().unwrap(),
+            "--quiet",
+        ],
+    ));
+    run_dir
+}
+
+fn latest(run_dir: &Path) -> String {
+    std::fs::read_to_string(run_dir.join("checkpoints/LATEST")).unwrap()
+}
+
+#[test]
+fn networks_too_deep_or_without_kernels_are_config_errors() {
+    let Some(bin) = program() else { return };
+    let dir = scratch("net");
+    for (net, fragments) in [
+        (
+            json!({"blocks": 10}),
+            ["net.blocks", "smallest map side is 16"],
+        ),
+        (json!({"kernels": 0}), ["net.kernels", "at least 1"]),
+    ] {
+        let config = write_json(&dir.join("net.json"), &json!({ "net": net }));
+        let out_dir = dir.join("never");
+        let out = run(
+            &bin,
+            &[
+                "train",
+                "--config",
+                &config,
+                "--out",
+                out_dir.to_str().unwrap(),
+            ],
+        );
+        refused(&out, &fragments);
+        assert!(!out_dir.exists(), "a refused run touched its directory");
+    }
+}
+
+#[test]
+fn out_of_range_options_name_the_option_and_range() {
+    let Some(bin) = program() else { return };
+    let dir = scratch("options");
+    let png = dir.join("m.png");
+    let png = png.to_str().unwrap();
+    for side in ["0", "100000"] {
+        let out = run(&bin, &["maps", "generate", "--side", side, "--out", png]);
+        refused(&out, &["--side", side, "1..=256"]);
+    }
+    refused(
+        &run(&bin, &["eval", "--episodes", "0"]),
+        &["--episodes", "1..=100000"],
+    );
+    let map = Path::new(env!("CARGO_MANIFEST_DIR")).join("maps/small10.txt");
+    let map = map.to_str().unwrap();
+    let out = run(
+        &bin,
+        &[
+            "render",
+            "heuristic",
+            "--map",
+            map,
+            "--cell-pixels",
+            "100000",
+            "--out",
+            png,
+        ],
+    );
+    refused(&out, &["--cell-pixels", "100000", "1..=64"]);
+}
+
+/// One trace line of an episode on the shipped map `small10`.
+fn trace_line(position: [i64; 2], steps: Value) -> String {
+    let mut target = vec!["0000000000".to_owned(); 10];
+    target[5] = "1111000000".to_owned();
+    json!({
+        "map": "small10", "width": 10, "height": 10, "gym_size": [10, 10],
+        "init": {"position": position, "budget": 80, "landed": true, "target": target},
+        "init_remaining": 4, "num_steps": 1, "steps": steps,
+        "final": {"total_steps": 1}
+    })
+    .to_string()
+}
+
+#[test]
+fn bad_traces_are_errors_naming_file_line_and_field() {
+    let Some(bin) = program() else { return };
+    let dir = scratch("replay");
+    let maps = Path::new(env!("CARGO_MANIFEST_DIR")).join("maps");
+    let replay = |name: &str, text: String| {
+        let trace = dir.join(name);
+        std::fs::write(&trace, text).unwrap();
+        let out = run(
+            &bin,
+            &[
+                "replay",
+                "--trace",
+                trace.to_str().unwrap(),
+                "--maps",
+                maps.to_str().unwrap(),
+            ],
+        );
+        (trace.display().to_string(), out)
+    };
+    let (file, out) = replay(
+        "outside.jsonl",
+        format!("\n{}\n", trace_line([1000, 1000], json!([{"action": 5}]))),
+    );
+    refused(
+        &out,
+        &[
+            &format!("{file}:2:"),
+            "init.position",
+            "[1000, 1000]",
+            "outside",
+        ],
+    );
+    let (file, out) = replay("actions.jsonl", trace_line([1, 1], json!([{"action": 5}])));
+    refused(
+        &out,
+        &[&format!("{file}:1:"), "steps[0] lacks field \"mask\""],
+    );
+    let (file, out) = replay("empty.jsonl", String::new());
+    refused(&out, &[&file, "no episodes"]);
+}
+
+#[test]
+fn damaged_checkpoints_are_refused_by_eval_and_train() {
+    let Some(bin) = program() else { return };
+    let dir = scratch("damaged");
+    let run_dir = tiny_run(&bin, &dir);
+    let run_arg = run_dir.to_str().unwrap();
+    let config = dir.join("tiny.json");
+    let config = config.to_str().unwrap();
+    succeeded(&run(&bin, &["eval", "--run", run_arg, "--episodes", "1"]));
+    let actor = run_dir
+        .join("checkpoints")
+        .join(latest(&run_dir))
+        .join("actor.safetensors");
+    let mut bytes = std::fs::read(&actor).unwrap();
+    let middle = bytes.len() - 40;
+    bytes[middle] ^= 0x5a;
+    std::fs::write(&actor, bytes).unwrap();
+    let expected = [actor.to_str().unwrap(), "changed or damaged", "SHA-256"];
+    refused(
+        &run(&bin, &["eval", "--run", run_arg, "--episodes", "1"]),
+        &expected,
+    );
+    let resume = [
+        "train", "--config", config, "--out", run_arg, "--steps", "512", "--quiet",
+    ];
+    refused(&run(&bin, &resume), &expected);
+}
+
+#[test]
+fn an_edited_state_is_inconsistent_with_its_checkpoint() {
+    let Some(bin) = program() else { return };
+    let dir = scratch("edited");
+    let run_dir = tiny_run(&bin, &dir);
+    let state = run_dir
+        .join("checkpoints")
+        .join(latest(&run_dir))
+        .join("state.json");
+    let text = std::fs::read_to_string(&state).unwrap();
+    assert!(text.contains("\"iteration\": 4"), "{text}");
+    std::fs::write(
+        &state,
+        text.replace("\"iteration\": 4", "\"iteration\": 40"),
+    )
+    .unwrap();
+    let config = dir.join("tiny.json");
+    let out = run(
+        &bin,
+        &[
+            "train",
+            "--config",
+            config.to_str().unwrap(),
+            "--out",
+            run_dir.to_str().unwrap(),
+            "--steps",
+            "512",
+            "--quiet",
+        ],
+    );
+    refused(&out, &[state.to_str().unwrap(), "changed or damaged"]);
+}
+
+#[test]
+fn without_latest_a_run_continues_from_its_newest_complete_checkpoint() {
+    let Some(bin) = program() else { return };
+    let dir = scratch("latest");
+    let run_dir = tiny_run(&bin, &dir);
+    let config = dir.join("tiny.json");
+    let checkpoints = run_dir.join("checkpoints");
+    std::fs::remove_file(checkpoints.join("LATEST")).unwrap();
+    let resume = |steps: &str| {
+        run(
+            &bin,
+            &[
+                "train",
+                "--config",
+                config.to_str().unwrap(),
+                "--out",
+                run_dir.to_str().unwrap(),
+                "--steps",
+                steps,
+                "--quiet",
+            ],
+        )
+    };
+    succeeded(&resume("512"));
+    assert_eq!(latest(&run_dir), "iter-000008");
+    let metrics = std::fs::read_to_string(run_dir.join("metrics.jsonl")).unwrap();
+    let iterations: Vec<u64> = metrics
+        .lines()
+        .map(|l| {
+            serde_json::from_str::<Value>(l).unwrap()["iteration"]
+                .as_u64()
+                .unwrap()
+        })
+        .collect();
+    assert_eq!(
+        iterations,
+        (1..=8).collect::<Vec<_>>(),
+        "not a continuation"
+    );
+
+    // With no complete checkpoint left, it says why it cannot continue.
+    std::fs::remove_file(checkpoints.join("LATEST")).unwrap();
+    for name in ["iter-000007", "iter-000008"] {
+        std::fs::remove_file(checkpoints.join(name).join("checksums.json")).unwrap();
+    }
+    refused(
+        &resume("1024"),
+        &[
+            "LATEST",
+            "is missing",
+            "iter-000008 lacks checksums.json",
+            "--fresh",
+        ],
+    );
+}
+
+#[test]
+fn a_diverging_run_stops_and_keeps_its_last_good_checkpoint() {
+    let Some(bin) = program() else { return };
+    let dir = scratch("diverge");
+    // Learning rates of 10 throw the policy away in the first update.
+    let lr10 = json!({"base": 10.0});
+    let config = write_json(
+        &dir.join("lr10.json"),
+        &tiny_config(json!({"actor_lr": lr10, "critic_lr": lr10})),
+    );
+    let run_dir = dir.join("lr10");
+    let out = run(
+        &bin,
+        &[
+            "train",
+            "--config",
+            &config,
+            "--out",
+            run_dir.to_str().unwrap(),
+            "--quiet",
+        ],
+    );
+    refused(&out, &["training diverged in iteration 1", "ppo.actor_lr"]);
+    assert!(!run_dir.join("checkpoints/LATEST").exists());
+
+    // Rates that grow 1e8-fold every 128 steps diverge after a good first iteration,
+    // whose checkpoint stays the run's newest and evaluates.
+    let growing = json!({"base": 1e-4, "decay_rate": 1e8, "decay_steps": 128.0});
+    let config = write_json(
+        &dir.join("growing.json"),
+        &tiny_config(json!({"actor_lr": growing, "critic_lr": growing})),
+    );
+    let run_dir = dir.join("growing");
+    let run_arg = run_dir.to_str().unwrap();
+    let out = run(
+        &bin,
+        &["train", "--config", &config, "--out", run_arg, "--quiet"],
+    );
+    let text = refused(&out, &["training diverged in iteration"]);
+    let good = latest(&run_dir);
+    assert!(
+        !text.contains("iteration 1:") && good != "iter-000000",
+        "{good}: {text}"
+    );
+    succeeded(&run(
+        &bin,
+        &[
+            "eval",
+            "--run",
+            run_arg,
+            "--episodes",
+            "1",
+            "--no-rotations",
+        ],
+    ));
+}
+
+#[test]
+fn a_second_train_on_the_same_directory_is_refused_until_the_first_ends() {
+    let Some(bin) = program() else { return };
+    let dir = scratch("lock");
+    let run_dir = dir.join("run");
+    let run_arg = run_dir.to_str().unwrap();
+    let long = ["train", "--out", run_arg, "--steps", "100000000", "--quiet"];
+    let mut first = Command::new(&bin)
+        .args(long)
+        .stdin(Stdio::null())
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let lock = run_dir.join(".lock");
+    let started = Instant::now();
+    while !std::fs::read_to_string(&lock).is_ok_and(|t| t.starts_with("pid")) {
+        assert!(started.elapsed() < Duration::from_secs(60), "no lock taken");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    let second = run(&bin, &long);
+    first.kill().unwrap();
+    first.wait().unwrap();
+    refused(
+        &second,
+        &[
+            lock.to_str().unwrap(),
+            &format!("pid {}", first.id()),
+            "another process",
+        ],
+    );
+    // The killed process left its lock file, but not its lock.
+    assert!(lock.exists());
+    let config = write_json(&dir.join("tiny.json"), &tiny_config(json!({})));
+    succeeded(&run(
+        &bin,
+        &[
+            "train", "--config", &config, "--out", run_arg, "--fresh", "--quiet",
+        ],
+    ));
+}
+
+#[test]
+fn a_nested_partial_config_changes_only_its_fields() {
+    let Some(bin) = program() else { return };
+    let dir = scratch("nested");
+    let config = write_json(
+        &dir.join("nested.json"),
+        &json!({"ppo": {"actor_lr": {"base": 1e-4}}}),
+    );
+    let run_dir = dir.join("run");
+    succeeded(&run(
+        &bin,
+        &[
+            "train",
+            "--config",
+            &config,
+            "--out",
+            run_dir.to_str().unwrap(),
+            "--steps",
+            "0",
+            "--quiet",
+        ],
+    ));
+    let written: Value =
+        serde_json::from_str(&std::fs::read_to_string(run_dir.join("config.json")).unwrap())
+            .unwrap();
+    let lr = &written["ppo"]["actor_lr"];
+    assert_eq!(lr["base"], json!(1e-4));
+    assert_eq!(
+        lr["decay_rate"],
+        json!(0.1),
+        "the preset's value is kept: {lr}"
+    );
+    assert_eq!(written["ppo"]["critic_lr"]["base"], json!(1e-3));
+}
