@@ -236,14 +236,13 @@ fn field<'a>(v: &'a Value, path: &str) -> Result<&'a Value, String> {
 }
 
 fn uint(v: &Value, path: &str) -> Result<u64, String> {
-    field(v, path)?
+    let value = field(v, path)?;
+    value
         .as_u64()
         .or_else(|| {
-            field(v, path)
-                .ok()?
-                .as_f64()
-                .filter(|x| *x >= 0.0 && x.fract() == 0.0 && *x < u64::MAX as f64)
-                .map(|x| x as u64)
+            // Integers written as floats (`70.0`), as Python's JSON writer may.
+            let x = value.as_f64()?;
+            (x.fract() == 0.0 && (0.0..u64::MAX as f64).contains(&x)).then_some(x as u64)
         })
         .ok_or_else(|| format!("field {path:?} is not a non-negative integer"))
 }
@@ -274,14 +273,17 @@ impl<'a> Episode<'a> {
             .filter(|a| a.len() == 2 && a[0] == a[1])
             .and_then(|a| a[0].as_u64())
             .filter(|n| (1..=MAX_MAP_SIDE as u64).contains(n))
-            .ok_or(format!(
-                "field \"gym_size\" is not [n, n] with n in 1..={MAX_MAP_SIDE}"
-            ))? as usize;
+            .ok_or_else(|| {
+                format!("field \"gym_size\" is not [n, n] with n in 1..={MAX_MAP_SIDE}")
+            })? as usize;
         let target_rows = field(value, "init.target")?
             .as_array()
-            .ok_or("init.target is not a list of rows")?
+            .ok_or("field \"init.target\" is not a list of rows")?
             .iter()
-            .map(|r| r.as_str().ok_or("init.target is not a list of row strings"))
+            .map(|r| {
+                r.as_str()
+                    .ok_or("field \"init.target\" is not a list of row strings")
+            })
             .collect::<Result<Vec<_>, _>>()?;
         Ok(Episode {
             value,
