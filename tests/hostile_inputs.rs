@@ -1,6 +1,7 @@
 //! Hostile input to the library (issue 13): the generator, map frames, traces and
 //! checkpoints return errors naming the file, field or value instead of panicking or
-//! loading nonsense, and their parsers survive arbitrary bytes (property tests). The same
+//! loading nonsense, and their parsers survive arbitrary bytes (property tests; the map
+//! parsers' own are in `uav_maps.rs`, a shipped PNG mutated here). The same
 //! rows run through the `uav_cpp` program in `uav_cpp_cli.rs`; configuration files are
 //! fuzzed here through the example's own `run_config` module.
 
@@ -461,6 +462,20 @@ fn plant(checkpoint: &Path, file: &str, bytes: &[u8]) {
 
 proptest! {
     #![proptest_config(ProptestConfig { cases: 48, ..ProptestConfig::default() })]
+
+    #[test]
+    fn a_shipped_png_with_bytes_changed_or_cut_never_panics_the_decoder(
+        flips in proptest::collection::vec((any::<usize>(), any::<u8>()), 0..6),
+        keep in any::<usize>(),
+    ) {
+        let mut bytes = std::fs::read(shipped_maps().join("city24.png")).unwrap();
+        for (i, b) in flips {
+            let n = bytes.len();
+            bytes[i % n] = b;
+        }
+        bytes.truncate(keep % (bytes.len() + 1));
+        let _ = MapLayers::from_png("city24.png", &bytes, &MapRules::default());
+    }
 
     #[test]
     fn arbitrary_text_never_panics_the_trace_parser(text in "\\PC{0,300}") {
