@@ -158,13 +158,13 @@ fn json<T: Serialize>(value: &T) -> io::Result<Vec<u8>> {
 
 /// Removes all but the newest `keep` checkpoints.
 fn prune(root: &Path, keep: usize) -> io::Result<()> {
-    let mut names: Vec<String> = fs::read_dir(root)?
+    let mut names: Vec<(u64, String)> = fs::read_dir(root)?
         .filter_map(|e| e.ok())
         .map(|e| e.file_name().to_string_lossy().into_owned())
-        .filter(|n| iteration_of(n).is_some())
+        .filter_map(|n| iteration_of(&n).map(|i| (i, n)))
         .collect();
     names.sort();
-    for old in names.iter().take(names.len().saturating_sub(keep)) {
+    for (_, old) in names.iter().take(names.len().saturating_sub(keep)) {
         fs::remove_dir_all(root.join(old))?;
     }
     Ok(())
