@@ -8,13 +8,11 @@ use proptest::prelude::*;
 use rand::rngs::StdRng;
 use rand::SeedableRng;
 use std::path::PathBuf;
-use symrl::env::{check_symmetry, Env, StatefulEnv};
+use symrl::env::{check_symmetry, Env};
 use symrl::envs::cartpole::{CartPole, CartPoleState, Push};
 use symrl::envs::gymnasium::{self, TraceError};
 use symrl::nn::{Mlp, MlpConfig, MlpIo};
-use symrl::ppo::{
-    self, ActionChoice, ActorCritic, AgentKind, CriticLoss, DiscountSchedule, PpoConfig, Trainer,
-};
+use symrl::ppo::{self, ActionChoice, ActorCritic, AgentKind, PpoConfig, Trainer};
 use symrl::prelude::*;
 
 /// The reference traces: `$SYMRL_GYMNASIUM_REFERENCE` or `../shared/reference/gymnasium`.

@@ -15,6 +15,7 @@ use std::time::Instant;
 use symrl::env::{Env, StatefulEnv};
 use symrl::envs::cartpole::CartPole;
 use symrl::nn::{Mlp, MlpConfig, MlpIo};
+use symrl::ppo::divergence::{check_update, DivergenceLimits};
 use symrl::ppo::{self, checkpoint, ActionChoice, ActorCritic, AgentKind, PpoConfig, Trainer};
 use symrl::prelude::*;
 
@@ -192,6 +193,12 @@ pub fn train(args: &Args) -> Result<Evaluation, Box<dyn Error>> {
     let mut recent: Vec<f64> = Vec::new();
     while !trainer.is_done() {
         let report = trainer.iterate()?;
+        // A diverged run stops before its checkpoint: the previous one stays the newest.
+        check_update(
+            &report.update,
+            report.progress.iteration,
+            &DivergenceLimits::default(),
+        )?;
         let returns: Vec<f64> = report.episodes.iter().map(|e| e.total_reward).collect();
         recent.extend(&returns);
         let keep = recent.len().saturating_sub(20);
