@@ -184,13 +184,15 @@ proptest! {
     fn the_ensemble_is_equivariant_with_features_that_turn_with_the_map(
         seed in any::<u64>(),
         obs in observations(6, 3),
-        headings in proptest::collection::vec((common::dir(), common::vec2()), 3),
+        // Offsets of a few cells: features of the scale of the maps' values, so that 1e-5
+        // relative is what f32 rounding allows.
+        headings in proptest::collection::vec((common::dir(), -3i32..=3, -3i32..=3), 3),
         masks in masks(3),
     ) {
         let obs: Vec<DroneObs> = obs
             .into_iter()
             .zip(headings)
-            .map(|(o, (heading, wind))| DroneObs { heat: o.heat, heading, wind })
+            .map(|(o, (heading, dx, dy))| DroneObs { heat: o.heat, heading, wind: Vec2::new(dx, dy) })
             .collect();
         // Four features: the heading's and the wind's offsets.
         let dev = Cpu::seed_from_u64(seed);

@@ -62,20 +62,37 @@ fn cell(values: Vec<f64>, signed: bool) -> String {
     }
 }
 
-/// The rows of `run` whose set name starts with `prefix`, averaged (the three rotations
-/// pool into one figure).
+/// The rows of `run` whose set name starts with `prefix` pooled by episode (the three
+/// rotations pool into one figure): `metric` gives a row's mean and the number of episodes
+/// it averages (all of them, or the solved ones for RD), and the pooled value is the mean
+/// over all those episodes.
 fn pooled(
     run: &RunResult,
     prefix: &str,
-    metric: impl Fn(&SetResult) -> Option<f64>,
+    metric: impl Fn(&SetResult) -> Option<(f64, f64)>,
 ) -> Option<f64> {
-    let values: Vec<f64> = run
+    let (sum, weight) = run
         .rows
         .iter()
         .filter(|r| r.set.starts_with(prefix))
         .filter_map(metric)
-        .collect();
-    (!values.is_empty()).then(|| values.iter().sum::<f64>() / values.len() as f64)
+        .fold((0.0, 0.0), |(s, w), (v, n)| (s + v * n, w + n));
+    (weight > 0.0).then(|| sum / weight)
+}
+
+/// A row's solved ratio over its episodes.
+fn solved(r: &SetResult) -> Option<(f64, f64)> {
+    Some((r.solved, r.episodes as f64))
+}
+
+/// A row's RD over its solved episodes.
+fn rd(r: &SetResult) -> Option<(f64, f64)> {
+    r.rd.map(|rd| (rd, r.solved * r.episodes as f64))
+}
+
+/// A row's coverage ratio over its episodes.
+fn coverage(r: &SetResult) -> Option<(f64, f64)> {
+    Some((r.coverage, r.episodes as f64))
 }
 
 /// Table I as Markdown and CSV.
@@ -83,24 +100,24 @@ fn table_one(agents: &[AgentKind], runs: &[RunResult]) -> (String, String) {
     type Metric = (
         &'static str,
         &'static str,
-        fn(&SetResult) -> Option<f64>,
+        fn(&SetResult) -> Option<(f64, f64)>,
         bool,
     );
     let columns: [Metric; 6] = [
-        ("in-distribution", "ID solved", |r| Some(r.solved), false),
-        ("in-distribution", "ID RD", |r| r.rd, true),
-        ("rotated", "rotated solved", |r| Some(r.solved), false),
-        ("rotated", "rotated RD", |r| r.rd, true),
+        ("in-distribution", "ID solved", solved, false),
+        ("in-distribution", "ID RD", rd, true),
+        ("rotated", "rotated solved", solved, false),
+        ("rotated", "rotated RD", rd, true),
         (
             "out-of-distribution (generated)",
             "OOD CR (generated)",
-            |r| Some(r.coverage),
+            coverage,
             false,
         ),
         (
             "out-of-distribution (uavSim)",
             "OOD CR (uavSim maps)",
-            |r| Some(r.coverage),
+            coverage,
             false,
         ),
     ];
@@ -128,6 +145,7 @@ fn table_one(agents: &[AgentKind], runs: &[RunResult]) -> (String, String) {
                             .iter()
                             .find(|row| row.set == "out-of-distribution")
                             .and_then(metric)
+                            .map(|(value, _)| value)
                     } else {
                         pooled(r, prefix, metric)
                     }

@@ -17,10 +17,11 @@ where
         .expect("the observations fit the networks")
 }
 
-/// `|a - b| <= 1e-5 * max(|a|, |b|)`, with a floor for values that are zero in exact
-/// arithmetic.
+/// `|a - b| <= 1e-5 * max(|a|, |b|, 0.1)`: 1e-5 relative, and for values near zero
+/// (a mean of member values of either sign, a probability of 1e-4) 1e-6 absolute, which
+/// is what `f32` rounding of terms of order one leaves.
 pub fn close(a: f32, b: f32) -> bool {
-    (a - b).abs() <= 1e-5 * a.abs().max(b.abs()).max(1e-3)
+    (a - b).abs() <= 1e-5 * a.abs().max(b.abs()).max(0.1)
 }
 
 /// The largest deviation of the policy and value over all `h`, or the first violation.
