@@ -227,7 +227,7 @@ impl Study {
         let curves = runs
             .iter()
             .map(|(a, list)| Ok((a.name().to_string(), learning_curve(list, &curve_boot)?)))
-            .collect::<Result<Vec<_>, Box<dyn Error>>>()?;
+            .collect::<Result<Vec<rliable_plots::Banded>, Box<dyn Error>>>()?;
         rliable_plots::banded_curves(
             &out.join("learning_curves.svg"),
             &format!("{}: training return, IQM over seeds (95% CI)", self.env),
@@ -249,7 +249,7 @@ impl Study {
 fn learning_curve(
     runs: &[Run],
     boot: &Bootstrap,
-) -> Result<Vec<(f64, f64, f64, f64)>, Box<dyn Error>> {
+) -> Result<Vec<rliable_plots::BandPoint>, Box<dyn Error>> {
     let len = runs.iter().map(|r| r.curve.len()).min().unwrap_or(0);
     let filled: Vec<Vec<f64>> = runs
         .iter()

@@ -241,6 +241,12 @@ fn steps_label(x: f64) -> String {
     }
 }
 
+/// A point of a curve with its band: `(x, y, lo, hi)`.
+pub type BandPoint = (f64, f64, f64, f64);
+
+/// A named curve with its band, in increasing `x`.
+pub type Banded = (String, Vec<BandPoint>);
+
 /// Lines with shaded bands, one colour each (learning curves with their intervals,
 /// performance profiles): `curves[i] = (name, points)`, `points[j] = (x, y, lo, hi)` in
 /// increasing `x`.
@@ -266,7 +272,7 @@ where
         (x_min, x_max) = (x_min.min(x), x_max.max(x));
         (y_min, y_max) = (y_min.min(lo), y_max.max(hi));
     }
-    if !(x_min < x_max) {
+    if x_min >= x_max || !x_min.is_finite() {
         (x_min, x_max) = if x_min.is_finite() {
             (x_min - 0.5, x_min + 0.5)
         } else {

@@ -320,7 +320,7 @@ fn curves(
     agents: &[AgentKind],
     runs: &[RunResult],
     pick: fn(&Point) -> Option<(f64, f64)>,
-) -> Vec<(String, Vec<(f64, f64, f64, f64)>)> {
+) -> Vec<rliable_plots::Banded> {
     const BINS: usize = 25;
     let width = plan.steps as f64 / BINS as f64;
     agents

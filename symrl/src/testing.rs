@@ -15,12 +15,12 @@
 //!
 //! proptest! {
 //!     #![proptest_config(testing::config("my_grid_laws", 16))]
-//!     #[test]
+//!     // In a test file, mark it `#[test]`; here the doc test calls it.
 //!     fn grids_obey_the_action_laws(grid in testing::grid()) {
 //!         symrl::laws::check_action::<D4, _>(&grid).map_err(|e| TestCaseError::fail(e.to_string()))?;
 //!     }
 //! }
-//! # fn main() {}
+//! grids_obey_the_action_laws();
 //! ```
 //!
 //! proptest records failing cases next to the crate's `lib.rs` by default and warns
