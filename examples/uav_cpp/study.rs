@@ -5,7 +5,7 @@
 //! over the rotations of chosen states) and training curves.
 
 use crate::eval::{self, EvalSet, SetResult};
-use crate::run_config::{self, RunConfig};
+use crate::run_config::{self, GroupChoice, RunConfig};
 use crate::study_report::{self, RunResult};
 use crate::train::{self, Args as TrainArgs};
 use std::error::Error;
@@ -42,6 +42,13 @@ pub struct Args {
     /// map at most; skipped, with a message, when absent).
     #[arg(long)]
     pub reference_maps: Option<PathBuf>,
+    /// Symmetry group of the ensembles and regularizers (default: the preset's, C4).
+    #[arg(long, value_enum)]
+    pub group: Option<GroupChoice>,
+    /// Also evaluate every run with sampled actions (an ensemble's argmax can loop where
+    /// sampling finishes): a second Table I and its statistics.
+    #[arg(long)]
+    pub sampled: bool,
     /// Directory of the study's runs and results.
     #[arg(long, default_value = "runs/study")]
     pub out: PathBuf,
@@ -121,6 +128,7 @@ pub fn run(args: Args) -> Result<ExitCode, Box<dyn Error>> {
             agent: Some(agent),
             seed: Some(seed),
             steps: Some(plan.steps),
+            group: args.group,
             out: dir.clone(),
             ..TrainArgs::defaults()
         };
@@ -164,7 +172,20 @@ pub fn run(args: Args) -> Result<ExitCode, Box<dyn Error>> {
             ActionChoice::Greedy,
         )?;
         eval::write_tables(dir, &rows)?;
+        let sampled = if args.sampled {
+            Some(eval::evaluate(
+                &trained.nets,
+                &trained.config,
+                &sets,
+                plan.episodes,
+                1_000_000,
+                ActionChoice::Sample,
+            )?)
+        } else {
+            None
+        };
         runs.push(RunResult {
+            sampled,
             agent: trained.config.agent,
             seed: trained.config.seed,
             dir: dir.clone(),

@@ -18,6 +18,7 @@ use symrl::envs::uav_cpp::{
 use symrl::nn::MapNet;
 use symrl::ppo::{ActorCritic, AgentKind};
 use symrl::prelude::*;
+use symrl::stats::{self, Bootstrap, Scores};
 
 /// One trained and evaluated run.
 pub struct RunResult {
@@ -27,8 +28,10 @@ pub struct RunResult {
     pub seed: u64,
     /// Run directory (with `metrics.jsonl`).
     pub dir: PathBuf,
-    /// Its evaluation.
+    /// Its evaluation (greedy actions).
     pub rows: Vec<SetResult>,
+    /// Its evaluation with sampled actions, when made.
+    pub sampled: Option<Vec<SetResult>>,
     /// The trained networks.
     pub nets: ActorCritic<MapNet>,
     /// Its configuration.
@@ -357,6 +360,80 @@ fn curves(
         .collect()
 }
 
+/// rliable's statistics of Table I's columns: per agent the IQM over seeds with its 95%
+/// stratified-bootstrap interval, and the probability that one agent's seeds beat
+/// another's on the in-distribution solved ratio. Writes `iqm{suffix}.svg` and
+/// `probability_of_improvement{suffix}.svg`; returns the Markdown.
+fn rliable_section(
+    plan: &Plan,
+    runs: &[RunResult],
+    suffix: &str,
+) -> Result<String, Box<dyn Error>> {
+    let boot = Bootstrap::new(2000, 0);
+    let columns: [(&str, &str, fn(&SetResult) -> Option<(f64, f64)>); 3] = [
+        ("in-distribution", "ID solved", solved),
+        ("rotated", "rotated solved", solved),
+        ("out-of-distribution", "OOD CR", coverage),
+    ];
+    let scores = |agent: AgentKind, prefix: &str, metric: fn(&SetResult) -> Option<(f64, f64)>| {
+        let values: Vec<f64> = runs
+            .iter()
+            .filter(|r| r.agent == agent)
+            .filter_map(|r| pooled(r, prefix, metric))
+            .collect();
+        Scores::from_runs(&values)
+    };
+    let mut md = String::from("| agent |");
+    for (_, name, _) in &columns {
+        let _ = write!(md, " {name}, IQM [95% CI] |");
+    }
+    md.push_str("\n|---|");
+    md.push_str(&"---|".repeat(columns.len()));
+    md.push('\n');
+    let mut panels: Vec<(&str, Vec<(String, f64, f64, f64)>)> = columns
+        .iter()
+        .map(|(_, name, _)| (*name, Vec::new()))
+        .collect();
+    for &agent in &plan.agents {
+        let _ = write!(md, "| {agent} |");
+        for (k, (prefix, _, metric)) in columns.iter().enumerate() {
+            let i = boot.interval(&scores(agent, prefix, *metric)?, stats::iqm)?;
+            let _ = write!(md, " {:.2} [{:.2}, {:.2}] |", i.point, i.lo, i.hi);
+            panels[k].1.push((agent.to_string(), i.point, i.lo, i.hi));
+        }
+        md.push('\n');
+    }
+    rliable_plots::interval_estimates(
+        &plan.out.join(format!("iqm{suffix}.svg")),
+        "IQM over seeds with 95% stratified-bootstrap intervals",
+        &panels,
+    )?;
+    md.push_str("\nP(X > Y) on the in-distribution solved ratio [95% CI]:\n\n| X | Y | P(X > Y) |\n|---|---|---|\n");
+    let mut pairs = Vec::new();
+    for (i, &x) in plan.agents.iter().enumerate() {
+        for &y in &plan.agents[i + 1..] {
+            let p = boot.probability_of_improvement(
+                &scores(x, "in-distribution", solved)?,
+                &scores(y, "in-distribution", solved)?,
+            )?;
+            let _ = writeln!(
+                md,
+                "| {x} | {y} | {:.2} [{:.2}, {:.2}] |",
+                p.point, p.lo, p.hi
+            );
+            pairs.push((x.to_string(), y.to_string(), p.point, p.lo, p.hi));
+        }
+    }
+    rliable_plots::probability_of_improvement(
+        &plan
+            .out
+            .join(format!("probability_of_improvement{suffix}.svg")),
+        "Probability of improvement (in-distribution solved ratio)",
+        &pairs,
+    )?;
+    Ok(md)
+}
+
 /// Writes every table and figure and `results.md`; returns its Markdown.
 pub fn write(plan: &Plan, runs: &[RunResult], seconds: f64) -> Result<String, Box<dyn Error>> {
     let agents = &plan.agents;
@@ -365,6 +442,29 @@ pub fn write(plan: &Plan, runs: &[RunResult], seconds: f64) -> Result<String, Bo
     symrl::io::write_atomic(&plan.out.join("table1.md"), t1.as_bytes())?;
     let t2 = table_two(plan, agents, runs)?;
     symrl::io::write_atomic(&plan.out.join("table2.md"), t2.as_bytes())?;
+    let rliable = rliable_section(plan, runs, "")?;
+    symrl::io::write_atomic(&plan.out.join("rliable.md"), rliable.as_bytes())?;
+    let sampled_runs: Vec<RunResult> = runs
+        .iter()
+        .filter_map(|r| {
+            r.sampled.clone().map(|rows| RunResult {
+                rows,
+                sampled: None,
+                dir: r.dir.clone(),
+                nets: r.nets.clone(),
+                config: r.config.clone(),
+                ..*r
+            })
+        })
+        .collect();
+    let sampled_md = if sampled_runs.len() == runs.len() {
+        let (t, csv) = table_one(agents, &sampled_runs);
+        symrl::io::write_atomic(&plan.out.join("table1_sampled.csv"), csv.as_bytes())?;
+        let r = rliable_section(plan, &sampled_runs, "_sampled")?;
+        format!("\n## Table I with sampled actions\n\nThe same runs and scenarios, each action drawn from the policy instead of its most probable one.\n\n{t}\n{r}\n![IQM, sampled](iqm_sampled.svg)\n")
+    } else {
+        String::new()
+    };
     let solved = curves(plan, agents, runs, |m| Some((m.solved_ratio, m.episodes)));
     let axes = |y, y_range| Axes {
         x: "environment steps",
@@ -388,7 +488,7 @@ pub fn write(plan: &Plan, runs: &[RunResult], seconds: f64) -> Result<String, Bo
         &to_solve,
     )?;
     let mut md = format!(
-        "# Study results\n\nCommand: `{}`\n\n{} agents x {} seeds x {} environment steps, {} scenarios per map; {:.0} s ({:.1} h) in all.\n\n## Table I\n\nMedian over seeds ± the largest deviation from it. Solved ratio and RD (relative deviation of the episode length from the greedy heuristic, solved episodes only) on the training maps and on the same scenarios turned by 90°, 180° and 270° (pooled); coverage ratio (CR) on maps no agent trained on.\n\n{t1}\n## Table II\n{t2}\n## Training curves\n\nMedian over seeds, band from the lowest to the highest seed; per rollout, as the agents trained (sampled actions).\n\n![solved](curve_solved.svg)\n\n![steps](curve_steps.svg)\n",
+        "# Study results\n\nCommand: `{}`\n\n{} agents x {} seeds x {} environment steps, {} scenarios per map; {:.0} s ({:.1} h) in all.\n\n## Table I\n\nMedian over seeds ± the largest deviation from it. Solved ratio and RD (relative deviation of the episode length from the greedy heuristic, solved episodes only) on the training maps and on the same scenarios turned by 90°, 180° and 270° (pooled); coverage ratio (CR) on maps no agent trained on.\n\n{t1}\n## Interquartile means and probabilities of improvement\n\nIQM over seeds with 95% stratified-bootstrap intervals (rliable; pooled by episode over the rotations).\n\n{rliable}\n![IQM](iqm.svg)\n\n![P(X > Y)](probability_of_improvement.svg)\n{sampled_md}\n## Table II\n{t2}\n## Training curves\n\nMedian over seeds, band from the lowest to the highest seed; per rollout, as the agents trained (sampled actions).\n\n![solved](curve_solved.svg)\n\n![steps](curve_steps.svg)\n",
         plan.command,
         agents.len(),
         plan.seeds,
