@@ -60,9 +60,10 @@ pub struct Permutation {
 }
 
 /// Why a list of indices is not a permutation.
-#[derive(Debug, Clone, PartialEq, Eq)]
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 pub enum PermutationError {
     /// An image is out of range.
+    #[error("index {index} maps to {image}, which is out of range")]
     OutOfRange {
         /// The index whose image is out of range.
         index: usize,
@@ -70,24 +71,12 @@ pub enum PermutationError {
         image: usize,
     },
     /// Two indices have the same image.
+    #[error("two indices map to {image}")]
     Repeated {
         /// The image that occurs twice.
         image: usize,
     },
 }
-
-impl fmt::Display for PermutationError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            Self::OutOfRange { index, image } => {
-                write!(f, "index {index} maps to {image}, which is out of range")
-            }
-            Self::Repeated { image } => write!(f, "two indices map to {image}"),
-        }
-    }
-}
-
-impl std::error::Error for PermutationError {}
 
 impl Permutation {
     /// The identity permutation of `0..n`.

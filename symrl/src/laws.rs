@@ -14,24 +14,17 @@
 
 use crate::action::{DiscreteAction, GroupAction, Permutation};
 use crate::group::{GridSymmetry, Group, Permuting, Reflection};
-use std::fmt::{self, Debug};
+use std::fmt::Debug;
 
 /// A law that does not hold, with the elements and values that show it.
-#[derive(Debug, Clone, PartialEq, Eq)]
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("{law} fails: {detail}")]
 pub struct LawViolation {
     /// Which law fails.
     pub law: &'static str,
     /// The counterexample, in words.
     pub detail: String,
 }
-
-impl fmt::Display for LawViolation {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(f, "{} fails: {}", self.law, self.detail)
-    }
-}
-
-impl std::error::Error for LawViolation {}
 
 fn violation(law: &'static str, detail: String) -> Result<(), LawViolation> {
     Err(LawViolation { law, detail })

@@ -7,37 +7,20 @@ use dfdx::nn::tensor_collection::{
 };
 use dfdx::prelude::*;
 use serde::{Deserialize, Serialize};
-use std::fmt;
 
 /// Why an optimiser step was refused. The model is left untouched.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum StepError {
     /// A gradient element is NaN or infinite.
+    #[error("gradient of parameter tensor {tensor} is not finite; the update was skipped")]
     NonFiniteGradient {
         /// Index of the parameter tensor in the model's visiting order.
         tensor: usize,
     },
     /// The optimiser state was made for a model with other parameter sizes.
+    #[error("optimiser state does not fit the model: {0}")]
     StateMismatch(String),
 }
-
-impl fmt::Display for StepError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            StepError::NonFiniteGradient { tensor } => {
-                write!(
-                    f,
-                    "gradient of parameter tensor {tensor} is not finite; the update was skipped"
-                )
-            }
-            StepError::StateMismatch(why) => {
-                write!(f, "optimiser state does not fit the model: {why}")
-            }
-        }
-    }
-}
-
-impl std::error::Error for StepError {}
 
 /// The saved state of [`Adam`]: step count and both moments of every parameter tensor, in
 /// the model's visiting order.

@@ -82,22 +82,9 @@ impl fmt::Display for AgentKind {
 }
 
 /// An unknown agent name.
-#[derive(Debug, Clone, PartialEq, Eq)]
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("unknown agent `{0}`; expected one of {names}", names = AgentKind::ALL.map(AgentKind::name).join(", "))]
 pub struct UnknownAgent(pub String);
-
-impl fmt::Display for UnknownAgent {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        let names: Vec<_> = AgentKind::ALL.iter().map(|a| a.name()).collect();
-        write!(
-            f,
-            "unknown agent `{}`; expected one of {}",
-            self.0,
-            names.join(", ")
-        )
-    }
-}
-
-impl std::error::Error for UnknownAgent {}
 
 impl FromStr for AgentKind {
     type Err = UnknownAgent;

@@ -57,14 +57,15 @@ pub use aggregate::{
 };
 pub use bootstrap::{Bootstrap, Interval};
 
-use std::fmt;
 
 /// Why scores or a statistic were refused.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
 pub enum StatsError {
     /// No runs, or no tasks.
+    #[error("no scores: at least one run and one task are needed")]
     Empty,
     /// Row `row` has `len` scores where row 0 has `expected`.
+    #[error("ragged scores: row {row} has {len} tasks, row 0 has {expected}")]
     Ragged {
         /// The index of the offending row.
         row: usize,
@@ -74,6 +75,7 @@ pub enum StatsError {
         expected: usize,
     },
     /// A score is NaN or infinite.
+    #[error("the score of run {run} on task {task} is {value}, not finite")]
     NonFinite {
         /// The run (row) of the score.
         run: usize,
@@ -83,6 +85,7 @@ pub enum StatsError {
         value: f64,
     },
     /// Two agents compared on different numbers of tasks.
+    #[error("agents compared on different tasks: X has {x} tasks, Y has {y}")]
     TaskMismatch {
         /// The number of tasks of agent X.
         x: usize,
@@ -90,46 +93,18 @@ pub enum StatsError {
         y: usize,
     },
     /// A threshold of a performance profile is NaN.
+    #[error("performance-profile threshold {index} is NaN")]
     NanThreshold {
         /// Its index in the list of thresholds.
         index: usize,
     },
     /// A bootstrap with zero resamples.
+    #[error("a bootstrap needs at least one resample")]
     NoResamples,
     /// A confidence level not strictly between 0 and 1.
+    #[error("confidence level {0} is not strictly between 0 and 1")]
     Confidence(f64),
 }
-
-impl fmt::Display for StatsError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            StatsError::Empty => write!(f, "no scores: at least one run and one task are needed"),
-            StatsError::Ragged { row, len, expected } => write!(
-                f,
-                "ragged scores: row {row} has {len} tasks, row 0 has {expected}"
-            ),
-            StatsError::NonFinite { run, task, value } => {
-                write!(
-                    f,
-                    "the score of run {run} on task {task} is {value}, not finite"
-                )
-            }
-            StatsError::TaskMismatch { x, y } => write!(
-                f,
-                "agents compared on different tasks: X has {x} tasks, Y has {y}"
-            ),
-            StatsError::NanThreshold { index } => {
-                write!(f, "performance-profile threshold {index} is NaN")
-            }
-            StatsError::NoResamples => write!(f, "a bootstrap needs at least one resample"),
-            StatsError::Confidence(c) => {
-                write!(f, "confidence level {c} is not strictly between 0 and 1")
-            }
-        }
-    }
-}
-
-impl std::error::Error for StatsError {}
 
 /// The final scores of one agent: `runs x tasks`, one row per run (seed), one column per
 /// task or evaluation set, all finite, at least one of each.
