@@ -373,13 +373,22 @@ fn rliable_section(
     let columns: [(&str, &str, fn(&SetResult) -> Option<(f64, f64)>); 3] = [
         ("in-distribution", "ID solved", solved),
         ("rotated", "rotated solved", solved),
-        ("out-of-distribution", "OOD CR", coverage),
+        ("out-of-distribution", "OOD CR (generated)", coverage),
     ];
+    // The rotations pool; the generated maps are the set named exactly so (not uavSim's).
     let scores = |agent: AgentKind, prefix: &str, metric: fn(&SetResult) -> Option<(f64, f64)>| {
         let values: Vec<f64> = runs
             .iter()
             .filter(|r| r.agent == agent)
-            .filter_map(|r| pooled(r, prefix, metric))
+            .filter_map(|r| match prefix {
+                "rotated" => pooled(r, prefix, metric),
+                _ => r
+                    .rows
+                    .iter()
+                    .find(|row| row.set == prefix)
+                    .and_then(metric)
+                    .map(|v| v.0),
+            })
             .collect();
         Scores::from_runs(&values)
     };

@@ -57,7 +57,6 @@ pub use aggregate::{
 };
 pub use bootstrap::{Bootstrap, Interval};
 
-
 /// Why scores or a statistic were refused.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
 pub enum StatsError {
