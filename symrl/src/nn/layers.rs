@@ -5,12 +5,12 @@
 
 use super::chain::Stage;
 use super::collection::{probe, BUILT_BY_CONSTRUCTORS};
-use super::conv::{conv2d, Activation, ConvSpec, ConvStage};
+use super::conv::{Activation, ConvSpec, ConvStage};
+use super::ops::{conv2d, global_pool, max_pool_2x2};
 use super::param::{glorot_uniform, new_param, zeros, ParamDim, Shape1, Shape2, Shape4};
-use super::pool::{global_pool, max_pool_2x2};
+use super::pool::GlobalPool;
 use super::{Float, MapShape};
 use dfdx::prelude::*;
-use serde::{Deserialize, Serialize};
 
 /// A 2-D convolution with bias and activation over NHWC maps: see [`conv2d`].
 #[derive(Clone, Debug)]
@@ -225,19 +225,6 @@ where
     fn try_forward(&self, x: Tensor<MapShape, E, Cpu, T>) -> Result<Self::Output, CpuError> {
         Ok(max_pool_2x2(x))
     }
-}
-
-/// Pooling of each channel over all rows and columns, `[B, H, W, C] -> [B, C]`: the step
-/// from feature maps to a feature vector.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum GlobalPool {
-    /// The largest value ([`global_max_pool`](super::global_max_pool)), as the reference's
-    /// `reduce_max`.
-    #[default]
-    Max,
-    /// The mean ([`global_mean_pool`](super::global_mean_pool)).
-    Mean,
 }
 
 impl<E: Float, T: Tape<E, Cpu>> Module<Tensor<MapShape, E, Cpu, T>> for GlobalPool

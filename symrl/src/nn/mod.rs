@@ -73,6 +73,7 @@ mod map_net;
 mod map_net_check;
 mod matmul;
 mod mlp;
+mod ops;
 mod param;
 mod policy;
 mod pool;
@@ -83,15 +84,16 @@ mod test_values;
 
 pub use checkpoint::{load_checked, param_infos, ParamInfo, WeightsError};
 pub use collection::Layers;
-pub use conv::{conv2d, Activation, ConvGeometry, ConvSpec, Padding};
+pub use conv::{Activation, ConvGeometry, ConvSpec, Padding};
 pub use inputs::{mask_tensor, MapBatch, ShapeError};
-pub use layers::{Conv2d, Dense, GlobalPool, MaxPool2x2};
+pub use layers::{Conv2d, Dense, MaxPool2x2};
 pub use map_net::{MapNet, MapNetConfig, MapNetIo};
 pub use map_net_check::NetConfigError;
 pub use mlp::{Mlp, MlpConfig, MlpIo, Nonlinearity};
+pub use ops::{conv2d, global_max_pool, global_mean_pool, max_pool_2x2};
 pub use param::{ParamDim, Shape1, Shape2, Shape4};
 pub use policy::{masked_log_softmax, MASKED_LOGIT};
-pub use pool::{global_max_pool, global_mean_pool, max_pool_2x2};
+pub use pool::GlobalPool;
 
 use dfdx::prelude::*;
 use rand::distributions::uniform::SampleUniform;

@@ -1,16 +1,28 @@
 //! Pooling of NHWC maps on the dfdx tape: 2x2 max pooling, and global max and mean pooling
-//! over rows and columns; the ops, and their kernels as stages of a chain.
+//! over rows and columns: their kernels, run as stages of a chain (the ops are in
+//! `super::ops`).
 //!
 //! Max pooling picks one input value per output value; its backward pass routes each output
 //! gradient to that value, picked again from the input by the same comparisons. On ties the
 //! first maximum in row-major order wins (a valid subgradient; TensorFlow splits the gradient
 //! among ties instead, which only differs on exactly equal inputs).
 
-use super::chain::{chain, Stage};
-use super::layers::GlobalPool;
 use super::simd::vectorized;
-use super::{Float, MapShape};
-use dfdx::prelude::*;
+use super::Float;
+use serde::{Deserialize, Serialize};
+
+/// Pooling of each channel over all rows and columns, `[B, H, W, C] -> [B, C]`: the step
+/// from feature maps to a feature vector.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum GlobalPool {
+    /// The largest value ([`global_max_pool`](super::global_max_pool)), as the reference's
+    /// `reduce_max`.
+    #[default]
+    Max,
+    /// The mean ([`global_mean_pool`](super::global_mean_pool)).
+    Mean,
+}
 
 /// A pooling of NHWC maps: a stage of a chain.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -211,58 +223,4 @@ fn global_max_picks<E: Float>(c: usize, input: &[E], mut pick: impl FnMut(usize,
         }
         pick(ch, best);
     }
-}
-
-/// 2x2 max pooling with stride 2, as Keras' `MaxPool2D(2)`: `[B, H, W, C] -> [B, H/2, W/2, C]`
-/// rounded down, so that an odd last row or column is dropped.
-pub fn max_pool_2x2<E: Float, T: Tape<E, Cpu>>(
-    x: Tensor<MapShape, E, Cpu, T>,
-) -> Tensor<MapShape, E, Cpu, T>
-where
-    Cpu: Device<E>,
-{
-    chain(x, vec![Stage::Pool(Pooling::Max2x2)], |[b, h, w, c]| {
-        (b, h, w, c)
-    })
-}
-
-/// The largest value of each channel over all rows and columns: `[B, H, W, C] -> [B, C]`.
-///
-/// # Panics
-/// When the maps have no cells.
-pub fn global_max_pool<E: Float, T: Tape<E, Cpu>>(
-    x: Tensor<MapShape, E, Cpu, T>,
-) -> Tensor<(usize, usize), E, Cpu, T>
-where
-    Cpu: Device<E>,
-{
-    global_pool(x, GlobalPool::Max)
-}
-
-/// The mean of each channel over all rows and columns: `[B, H, W, C] -> [B, C]`.
-///
-/// # Panics
-/// When the maps have no cells.
-pub fn global_mean_pool<E: Float, T: Tape<E, Cpu>>(
-    x: Tensor<MapShape, E, Cpu, T>,
-) -> Tensor<(usize, usize), E, Cpu, T>
-where
-    Cpu: Device<E>,
-{
-    global_pool(x, GlobalPool::Mean)
-}
-
-/// The global pooling `kind` of `x`: `[B, H, W, C] -> [B, C]`.
-pub(crate) fn global_pool<E: Float, T: Tape<E, Cpu>>(
-    x: Tensor<MapShape, E, Cpu, T>,
-    kind: GlobalPool,
-) -> Tensor<(usize, usize), E, Cpu, T>
-where
-    Cpu: Device<E>,
-{
-    chain(
-        x,
-        vec![Stage::Pool(Pooling::Global(kind))],
-        |[b, _, _, c]| (b, c),
-    )
 }

@@ -1,5 +1,6 @@
 //! 2-D convolution of NHWC maps: the shape arithmetic ([`ConvGeometry`]), the kernels and
-//! the op that records its backward pass on the dfdx tape ([`conv2d`]).
+//! the stage that records its backward pass on the dfdx tape (the op is
+//! [`conv2d`](super::conv2d)).
 //!
 //! With the channels of a cell contiguous, the patch of an output pixel is a few runs of
 //! contiguous input values (one per kernel row), and the convolution of a batch is the GEMM
@@ -16,9 +17,8 @@ mod kernels;
 pub use geometry::ConvGeometry;
 
 use super::buffer::Buffer;
-use super::chain::{chain, Stage};
 use super::tape::{grad_slot, grad_values, to_buffer, to_vec, GradSlot};
-use super::{Float, MapShape};
+use super::Float;
 use dfdx::prelude::*;
 pub(crate) use kernels::ConvGrads;
 use kernels::{ConvData, Tables};
@@ -216,30 +216,4 @@ impl<E: Float> ConvStage<E> {
         }
         Ok(())
     }
-}
-
-/// 2-D convolution of an NHWC batch `x`, plus a bias, then `activation`, recorded on the tape
-/// of `x`.
-///
-/// `kernel` has the sizes `[kernel_rows, kernel_cols, in_channels, out_channels]` and `bias`
-/// `out_channels` values; any shape types with those sizes do (the layers use
-/// [`ParamDim`](super::ParamDim)s). The output is `[batch, out_rows, out_cols, out_channels]`
-/// as [`ConvGeometry`] computes it. Gradients flow to `x`, `kernel` and `bias`. The work runs
-/// on the threads of the current rayon pool. A fused [`Activation::Relu`] costs a fraction of
-/// a separate `relu` op.
-///
-/// # Panics
-/// When the shapes do not fit together (see [`ConvGeometry::new`]).
-pub fn conv2d<E: Float, K: Shape, B: Shape, T: Tape<E, Cpu>>(
-    x: Tensor<MapShape, E, Cpu, T>,
-    kernel: &Tensor<K, E, Cpu>,
-    bias: &Tensor<B, E, Cpu>,
-    spec: ConvSpec,
-    activation: Activation,
-) -> Tensor<MapShape, E, Cpu, T>
-where
-    Cpu: Device<E>,
-{
-    let stage = Stage::Conv(ConvStage::new(kernel, bias, spec, activation));
-    chain(x, vec![stage], |[b, h, w, c]| (b, h, w, c))
 }
