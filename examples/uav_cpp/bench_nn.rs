@@ -8,6 +8,8 @@
 //!   parameter counts, and the time per sample of inference and of the paper network.
 //! - [`batch_scaling`]: the forward + backward time per sample of the default network from
 //!   batch 32 to 1024, on one thread and on all of them.
+//! - [`against_tensorflow`]: the figures that `../shared/bench/tf_same_nets.py` measures for
+//!   TensorFlow, on the same networks and batches, on two threads.
 //!
 //! Times are the best of repeated runs (see `best_times`). A layer's run sums its output and
 //! calls `backward`; the time of that sum and its backward pass alone is measured alongside
@@ -20,9 +22,17 @@ use dfdx::prelude::*;
 use std::hint::black_box;
 use std::time::{Duration, Instant};
 use symrl::nn::{
-    conv2d, threads, with_threads, Activation, ConvGeometry, ConvSpec, MapNet, MapNetConfig,
-    MapNetIo,
+    conv2d, kernel_path, threads, with_threads, Activation, ConvGeometry, ConvSpec, MapNet,
+    MapNetConfig, MapNetIo,
 };
+
+/// Arguments of `bench nn`.
+#[derive(clap::Args)]
+pub struct Args {
+    /// Print only the figures compared with TensorFlow (`against_tensorflow`'s lines).
+    #[arg(long)]
+    pub tf_only: bool,
+}
 
 /// Map side of the CPU-sized runs (16x16 maps, as the CPU-scale UAV environment).
 const DEFAULT_SIDE: usize = 16;
@@ -138,12 +148,30 @@ fn overhead_run<S: Shape>(dev: &Cpu, shape: S) -> impl FnMut() {
     }
 }
 
+/// The networks of `../shared/bench/tf_same_nets.py`: 6 map channels, 3 scalars, 6
+/// outputs.
+const TF_ACTOR: MapNetIo = MapNetIo {
+    map_channels: 6,
+    scalars: 3,
+    outputs: 6,
+};
+
 /// Forward pass of a whole network without a tape (inference) on a batch of `side x side`
 /// maps.
 fn inference_run(dev: &Cpu, config: &MapNetConfig, side: usize, batch: usize) -> impl FnMut() {
-    let net = MapNet::<f32>::new(dev, config, ACTOR);
-    let maps = random(dev, (batch, side, side, ACTOR.map_channels));
-    let scalars = random(dev, (batch, ACTOR.scalars));
+    inference_run_of(dev, config, ACTOR, (side, batch))
+}
+
+/// [`inference_run`] of a network of inputs and outputs `io`.
+fn inference_run_of(
+    dev: &Cpu,
+    config: &MapNetConfig,
+    io: MapNetIo,
+    (side, batch): (usize, usize),
+) -> impl FnMut() {
+    let net = MapNet::<f32>::new(dev, config, io);
+    let maps = random(dev, (batch, side, side, io.map_channels));
+    let scalars = random(dev, (batch, io.scalars));
     move || {
         black_box(net.forward((maps.clone(), scalars.clone())));
     }
@@ -151,9 +179,19 @@ fn inference_run(dev: &Cpu, config: &MapNetConfig, side: usize, batch: usize) ->
 
 /// Forward + backward of a whole network on a batch of `side x side` maps.
 fn network_run(dev: &Cpu, config: &MapNetConfig, side: usize, batch: usize) -> impl FnMut() {
-    let net = MapNet::<f32>::new(dev, config, ACTOR);
-    let maps = random(dev, (batch, side, side, ACTOR.map_channels));
-    let scalars = random(dev, (batch, ACTOR.scalars));
+    network_run_of(dev, config, ACTOR, (side, batch))
+}
+
+/// [`network_run`] of a network of inputs and outputs `io`.
+fn network_run_of(
+    dev: &Cpu,
+    config: &MapNetConfig,
+    io: MapNetIo,
+    (side, batch): (usize, usize),
+) -> impl FnMut() {
+    let net = MapNet::<f32>::new(dev, config, io);
+    let maps = random(dev, (batch, side, side, io.map_channels));
+    let scalars = random(dev, (batch, io.scalars));
     let mut grads = Some(net.alloc_grads());
     move || {
         let g = grads
@@ -398,4 +436,81 @@ pub fn batch_scaling() -> f64 {
     let ratio = at(512) / at(128);
     println!("batch_scaling: {ratio:.3}");
     ratio
+}
+
+/// The threads of [`against_tensorflow`]'s figures: the machine's two cores.
+const TF_THREADS: usize = 2;
+
+/// Prints the time per sample, in milliseconds, of the networks and batches that
+/// `../shared/bench/tf_same_nets.py` measures for TensorFlow (same architectures, 6 map
+/// channels, 3 scalars, 6 outputs), on [`TF_THREADS`] threads, best of the rounds of runs
+/// taken in turns, as the machine-readable lines `paper_fwd_bwd_ms_per_sample_b16:`,
+/// `paper_fwd_bwd_ms_per_sample_b128:`, `paper_fwd_ms_per_sample_b128:` (the paper network
+/// on 50x50 maps), `default_fwd_bwd_ms_per_sample_b128:` and
+/// `default_fwd_bwd_ms_per_sample_b512:` (the default network on 16x16 maps). Forward +
+/// backward is the gradient of the sum of the outputs for every parameter and the maps (no
+/// optimizer step), as the script's.
+pub fn against_tensorflow() {
+    let dev = Cpu::seed_from_u64(3);
+    let (paper, default) = (MapNetConfig::paper(), MapNetConfig::default());
+    let cases = [
+        (
+            "paper_fwd_bwd_ms_per_sample_b16",
+            &paper,
+            PAPER_SIDE,
+            16,
+            true,
+        ),
+        (
+            "paper_fwd_bwd_ms_per_sample_b128",
+            &paper,
+            PAPER_SIDE,
+            128,
+            true,
+        ),
+        (
+            "paper_fwd_ms_per_sample_b128",
+            &paper,
+            PAPER_SIDE,
+            128,
+            false,
+        ),
+        (
+            "default_fwd_bwd_ms_per_sample_b128",
+            &default,
+            DEFAULT_SIDE,
+            128,
+            true,
+        ),
+        (
+            "default_fwd_bwd_ms_per_sample_b512",
+            &default,
+            DEFAULT_SIDE,
+            512,
+            true,
+        ),
+    ];
+    println!(
+        "the networks of tf_same_nets.py, {TF_THREADS} threads, {} kernels (best times):",
+        kernel_path()
+    );
+    let best = with_threads(TF_THREADS, || {
+        let mut runs: Vec<Box<dyn FnMut()>> = cases
+            .iter()
+            .map(|&(_, config, side, batch, backward)| -> Box<dyn FnMut()> {
+                let shape = (side, batch);
+                if backward {
+                    Box::new(network_run_of(&dev, config, TF_ACTOR, shape))
+                } else {
+                    Box::new(inference_run_of(&dev, config, TF_ACTOR, shape))
+                }
+            })
+            .collect();
+        let mut runs: Vec<&mut dyn FnMut()> =
+            runs.iter_mut().map(|r| r as &mut dyn FnMut()).collect();
+        best_times(Duration::from_secs(8), &mut runs)
+    });
+    for ((name, .., batch, _), time) in cases.iter().zip(best) {
+        println!("{name}: {:.4}", time.as_secs_f64() * 1e3 / *batch as f64);
+    }
 }

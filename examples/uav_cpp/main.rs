@@ -68,7 +68,7 @@ enum Bench {
     /// Environment steps per second with random valid actions.
     Env(bench_env::Args),
     /// Convolutions against their GEMMs, network costs, ensemble against plain updates.
-    Nn,
+    Nn(bench_nn::Args),
     /// Training throughput (environment steps per second, learning included) per agent.
     Train(bench_train::Args),
 }
@@ -84,7 +84,7 @@ fn main() -> ExitCode {
         Command::Study(args) => study::run(args),
         Command::Replay(args) => replay::run(args),
         Command::Bench(Bench::Env(args)) => bench_env::run(args),
-        Command::Bench(Bench::Nn) => bench_nn(),
+        Command::Bench(Bench::Nn(args)) => bench_nn(args),
         Command::Bench(Bench::Train(args)) => bench_train::run(args),
         Command::Maps(m) => maps::run(m),
         Command::Render(r) => render::run(r),
@@ -92,8 +92,13 @@ fn main() -> ExitCode {
     report(result)
 }
 
-/// `bench nn`: the convolution and network figures, then the ensemble's update cost.
-fn bench_nn() -> Result<ExitCode, Box<dyn std::error::Error>> {
+/// `bench nn`: the convolution and network figures, then the ensemble's update cost (or,
+/// with `--tf-only`, the figures compared with TensorFlow alone).
+fn bench_nn(args: bench_nn::Args) -> Result<ExitCode, Box<dyn std::error::Error>> {
+    bench_nn::against_tensorflow();
+    if args.tf_only {
+        return Ok(ExitCode::SUCCESS);
+    }
     bench_nn::network_costs();
     bench_nn::batch_scaling();
     let ratio = bench_nn::conv_vs_gemm();

@@ -115,6 +115,16 @@ pub fn threads() -> usize {
     rayon::current_num_threads()
 }
 
+/// The name of the instructions the f32 products of this module's kernels use:
+/// `"avx512"`, `"avx2"` or `"portable"`. The widest this CPU has, unless the environment
+/// variable `SYMRL_KERNEL` names one (read once; `auto` is the default).
+///
+/// # Panics
+/// When `SYMRL_KERNEL` names no path, or one this CPU cannot run.
+pub fn kernel_path() -> &'static str {
+    simd::KernelPath::selected().name()
+}
+
 /// Runs `f` with the kernels of this module and dfdx's `matmul` on `threads` threads (a new
 /// rayon pool; 0 means one per core).
 ///

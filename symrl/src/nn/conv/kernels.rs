@@ -12,7 +12,7 @@
 use super::{Activation, ConvGeometry};
 use crate::nn::buffer::Buffer;
 use crate::nn::matmul::{gathered_matmul, Gathered, MatMut, MatRef};
-use crate::nn::simd::vectorized;
+use crate::nn::simd::{vectorized, KernelPath};
 use crate::nn::Float;
 use std::sync::OnceLock;
 
@@ -27,6 +27,8 @@ pub(crate) struct ConvData<'a, E> {
     pub bias: &'a [E],
     /// The offset tables of the convolution's geometry.
     pub tables: &'a Tables,
+    /// The kernels of the products.
+    pub path: KernelPath,
 }
 
 /// Where the backward pass adds the gradients of a convolution's input, kernel and bias.
@@ -114,6 +116,7 @@ pub(crate) fn forward<E: Float>(
     let mut copy = None;
     let input = padded(g, data.input, &mut copy);
     gathered_matmul(
+        data.path,
         MatMut::row_major(out, m, n),
         false,
         data.tables.patches.matrix(input),
@@ -190,6 +193,7 @@ pub(crate) fn backward<E: Float>(
     let input = padded(g, data.input, &mut copy);
     let grad = MatRef::row_major(grad_out, m, n);
     gathered_matmul(
+        data.path,
         MatMut::row_major(grads.kernel, len, n),
         true,
         data.tables.patches.matrix(input).t(),
@@ -207,6 +211,7 @@ pub(crate) fn backward<E: Float>(
     let windows = data.tables.windows(g);
     let c = g.in_channels;
     gathered_matmul(
+        data.path,
         MatMut::row_major(grads.input, g.batch * g.in_rows * g.in_cols, c),
         !grads.fresh_input,
         windows.matrix(dilated),
@@ -219,8 +224,10 @@ pub(crate) fn backward<E: Float>(
 mod tests {
     use super::super::geometry::flip;
     use super::*;
+    use crate::nn::simd::available_paths;
     use crate::nn::test_values::values;
     use crate::nn::{ConvSpec, Padding};
+    use KernelPath::Portable;
 
     /// The reference loops: output, and gradients of input, kernel and bias for `grad_out`
     /// (of the output before the activation).
@@ -272,12 +279,19 @@ mod tests {
             ConvGeometry::new([2, 4, 6, 1], [4, 3, 1, 3], spec(1, Padding::Valid)),
             // A last input row that the kernel never reads.
             ConvGeometry::new([2, 6, 7, 2], [3, 3, 2, 3], spec(2, Padding::Valid)),
+            // Wide and long: products of several panels and runs, `b` copied out.
+            ConvGeometry::new([2, 3, 3, 40], [3, 3, 40, 70], ConvSpec::SAME),
         ]
     }
 
     /// Output and gradients `[out, input, kernel, bias]` through the kernels, in `E`, the
     /// gradients added to halves (the input gradient written over NaNs when `fresh`).
-    fn run<E: Float>(g: &ConvGeometry, relu: bool, threads: usize, fresh: bool) -> [Vec<f64>; 4] {
+    fn run<E: Float>(
+        g: &ConvGeometry,
+        path: KernelPath,
+        relu: bool,
+        (threads, fresh): (usize, bool),
+    ) -> [Vec<f64>; 4] {
         let dims = [g.kernel_rows, g.kernel_cols, g.in_channels, g.out_channels];
         let cast = |v: Vec<f64>| {
             v.into_iter()
@@ -294,6 +308,7 @@ mod tests {
             kernel: &k,
             bias: &b,
             tables: &tables,
+            path,
         };
         let activation = if relu {
             Activation::Relu
@@ -327,10 +342,11 @@ mod tests {
         [out, gi, gk, gb].map(|v| v.iter().map(|x| x.to_f64().unwrap()).collect())
     }
 
-    /// The kernels against the reference loops, in f64 (through `gemm`) and in f32 (through
-    /// the AVX2 kernel where the CPU has it), on one and two threads, with and without relu.
+    /// The kernels against the reference loops, in f64 (through `gemm`) and in f32 on every
+    /// kernel path this CPU has, on one and two threads, with and without relu.
     #[test]
     fn the_kernels_match_the_reference_loops() {
+        let paths = available_paths();
         for g in &geometries() {
             for relu in [false, true] {
                 let x = values(g.batch * g.image_len(), 1);
@@ -353,10 +369,12 @@ mod tests {
                 let out: Vec<f64> = out.iter().zip(&relu_mask).map(|(o, m)| o * m).collect();
                 let want = [out, gi, gk, gb].map(|v| v.iter().map(|x| x + 0.0).collect::<Vec<_>>());
                 for (threads, fresh) in [(1, false), (2, true)] {
-                    for (tolerance, got) in [
-                        (1e-12, run::<f64>(g, relu, threads, fresh)),
-                        (1e-4, run::<f32>(g, relu, threads, fresh)),
-                    ] {
+                    let cut = (threads, fresh);
+                    let mut results = vec![(Portable, 1e-12, run::<f64>(g, Portable, relu, cut))];
+                    for &path in &paths {
+                        results.push((path, 1e-4, run::<f32>(g, path, relu, cut)));
+                    }
+                    for (path, tolerance, got) in results {
                         for (what, (got, want)) in ["output", "input", "kernel", "bias"]
                             .iter()
                             .zip(got.iter().zip(&want))
@@ -369,7 +387,8 @@ mod tests {
                             for (i, (a, w)) in got.iter().zip(want).enumerate() {
                                 assert!(
                                     (a - w - offset).abs() < tolerance * w.abs().max(1.0),
-                                    "{g:?}, relu {relu}, {threads} threads: {what}[{i}] {a} vs {}",
+                                    "{g:?}, {path:?}, relu {relu}, {threads} threads: \
+                                     {what}[{i}] {a} vs {}",
                                     w + offset
                                 );
                             }
@@ -382,12 +401,19 @@ mod tests {
 
     #[test]
     fn results_do_not_depend_on_the_threads() {
+        let paths = available_paths();
         for g in &geometries() {
-            let f32s = run::<f32>(g, true, 1, false);
-            assert_eq!(f32s, run::<f32>(g, true, 2, false), "{g:?}");
+            for &path in &paths {
+                let f32s = run::<f32>(g, path, true, (1, false));
+                assert_eq!(
+                    f32s,
+                    run::<f32>(g, path, true, (2, false)),
+                    "{g:?}, {path:?}"
+                );
+            }
             assert_eq!(
-                run::<f64>(g, true, 1, false),
-                run::<f64>(g, true, 3, false),
+                run::<f64>(g, Portable, true, (1, false)),
+                run::<f64>(g, Portable, true, (3, false)),
                 "{g:?}"
             );
         }

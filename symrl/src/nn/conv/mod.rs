@@ -17,6 +17,7 @@ pub use geometry::ConvGeometry;
 
 use super::buffer::Buffer;
 use super::chain::{chain, Stage};
+use super::simd::KernelPath;
 use super::tape::{grad_slot, grad_values, to_buffer, to_vec, GradSlot};
 use super::{Float, MapShape};
 use dfdx::prelude::*;
@@ -173,6 +174,7 @@ impl<E: Float> ConvStage<E> {
             kernel: &self.kernel,
             bias: &self.bias,
             tables,
+            path: KernelPath::selected(),
         }
     }
 

@@ -1,13 +1,19 @@
 //! Matrix products on the CPU behind bounds-checked matrix views: [`gathered_matmul`],
 //! whose left operand is gathered from a slice through tables of offsets (the patches of a
-//! convolution, read in place), for f32 where the CPU has AVX2 and FMA by [`avx2`]'s kernel,
-//! otherwise a tile at a time copied out for [`matmul`], the dense product of the `gemm`
-//! crate (the kernels dfdx's own `matmul` uses).
+//! convolution, read in place). For f32 on the AVX-512 and AVX2 paths ([`KernelPath`]) the
+//! micro-kernels of [`avx512`] or [`avx2`] compute it, blocked by [`blocked`]; otherwise
+//! (the portable path, and f64) a tile at a time is copied out for [`matmul`], the dense
+//! product of the `gemm` crate (the kernels dfdx's own `matmul` uses).
 
 #[cfg(target_arch = "x86_64")]
 mod avx2;
+#[cfg(target_arch = "x86_64")]
+mod avx512;
+#[cfg(target_arch = "x86_64")]
+mod blocked;
 
 use super::buffer::Buffer;
+use super::simd::KernelPath;
 use super::Float;
 use gemm::Parallelism;
 use rayon::prelude::*;
@@ -210,12 +216,14 @@ impl SharedDst {
 /// [`matmul`] (256 KiB of f32), at most.
 const GATHER_TILE: usize = 1 << 16;
 
-/// `dst = a · b`, or `dst += a · b` when `accumulate`, on up to `threads` threads. Every
-/// element of `dst` is the same sum in the same order on any number of threads.
+/// `dst = a · b`, or `dst += a · b` when `accumulate`, on up to `threads` threads, by the
+/// kernels of `path` (for f32; other types take the portable path). Every element of `dst`
+/// is the same sum in the same order on any number of threads.
 ///
 /// # Panics
-/// When the shapes do not match.
+/// When the shapes do not match, or the CPU cannot run `path`.
 pub(crate) fn gathered_matmul<E: Float>(
+    path: KernelPath,
     dst: MatMut<'_, E>,
     accumulate: bool,
     a: Gathered<'_, E>,
@@ -231,15 +239,24 @@ pub(crate) fn gathered_matmul<E: Float>(
         dst.rows,
         dst.cols
     );
+    assert!(
+        path.is_available(),
+        "the CPU cannot run the {path:?} kernels"
+    );
     if m == 0 || n == 0 {
         return;
     }
     #[cfg(target_arch = "x86_64")]
-    if super::simd::has_avx2_fma() {
-        if let (Some(a), Some(b)) = (a.as_f32(), b.as_f32()) {
+    {
+        let family = match path {
+            KernelPath::Portable => None,
+            KernelPath::Avx2 => Some(&avx2::FAMILY),
+            KernelPath::Avx512 => Some(&avx512::FAMILY),
+        };
+        if let (Some(family), Some(a), Some(b)) = (family, a.as_f32(), b.as_f32()) {
             if let Some(data) = E::as_f32_mut(dst.data) {
                 // Parts for the threads, each element computed alike in any: runs of whole
-                // panels of 16 columns for wide products (each thread then reads its share
+                // groups of 16 columns for wide products (each thread then reads its share
                 // of `b`), otherwise runs of whole rows.
                 let parts = threads.max(1);
                 if parts > 1 && n >= 32 * parts {
@@ -247,9 +264,9 @@ pub(crate) fn gathered_matmul<E: Float>(
                     let dst = SharedDst(data.as_mut_ptr());
                     (0..n.div_ceil(per_part)).into_par_iter().for_each(|part| {
                         let cols = part * per_part..((part + 1) * per_part).min(n);
-                        // SAFETY: the CPU has AVX2 and FMA (checked above); `dst` holds the
+                        // SAFETY: the CPU runs `path` (checked above); `dst` holds the
                         // `m x n` values, and each part writes its own columns.
-                        unsafe { avx2::matmul(dst.ptr(), cols, accumulate, a, b) };
+                        unsafe { blocked::matmul(family, dst.ptr(), cols, accumulate, a, b) };
                     });
                 } else {
                     let rows_per_part = m.div_ceil(parts);
@@ -258,9 +275,10 @@ pub(crate) fn gathered_matmul<E: Float>(
                         .zip(a.rows.par_chunks(rows_per_part))
                         .for_each(|(data, rows)| {
                             let a = Gathered { rows, ..a };
-                            // SAFETY: the CPU has AVX2 and FMA (checked above); `data` holds the
+                            let dst = data.as_mut_ptr();
+                            // SAFETY: the CPU runs `path` (checked above); `data` holds the
                             // values of these rows.
-                            unsafe { avx2::matmul(data.as_mut_ptr(), 0..n, accumulate, a, b) };
+                            unsafe { blocked::matmul(family, dst, 0..n, accumulate, a, b) };
                         });
                 }
                 return;
@@ -297,7 +315,9 @@ pub(crate) fn gathered_matmul<E: Float>(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::nn::simd::available_paths;
     use crate::nn::test_values::values;
+    use KernelPath::Portable;
 
     /// `a · b` for row-major `a` (`m x k`) and `b` (`k x n`).
     fn naive(a: &[f64], b: &[f64], m: usize, k: usize, n: usize) -> Vec<f64> {
@@ -313,6 +333,7 @@ mod tests {
     /// `dst (+)= a · b` for `a` gathered from `data`, in `E`, on `threads` threads, from a
     /// `dst` of ones (accumulating) or NaNs (overwriting).
     fn gathered<E: Float>(
+        path: KernelPath,
         data: &[f64],
         (rows, cols): (&[usize], &[usize]),
         b: &[f64],
@@ -331,18 +352,21 @@ mod tests {
         let mut c = vec![start; m * n];
         let a = Gathered::new(&data, rows, cols);
         let dst = MatMut::row_major(&mut c, m, n);
-        gathered_matmul(dst, accumulate, a, MatRef::row_major(&b, k, n), threads);
+        let b = MatRef::row_major(&b, k, n);
+        gathered_matmul(path, dst, accumulate, a, b, threads);
         c.iter().map(|x| x.to_f64().unwrap()).collect()
     }
 
-    /// Every shape of the f32 kernel's blocks and tails (rows not a multiple of the block's,
-    /// columns not of 8 or 16, no terms) and of the copied tiles, with the gathered matrix as
-    /// given and transposed, overwriting and accumulating, in f32 and f64, against the naive
-    /// loop; and the same values on one and on several threads.
+    /// Every shape of the f32 kernels' blocks and tails (rows not a multiple of the block's,
+    /// columns not of 8 or 16, panels of one to four vectors and more, no terms) and of the
+    /// copied tiles, with the gathered matrix as given and transposed, overwriting and
+    /// accumulating, in f32 on every kernel path and in f64, against the naive loop; and the
+    /// same values on one and on several threads.
     #[test]
     fn gathered_products_of_every_shape_match_the_naive_loop() {
+        let paths = available_paths();
         for m in [1, 5, 6, 7, 9, 13, 25] {
-            for n in [1, 3, 7, 8, 9, 15, 16, 17, 24, 33] {
+            for n in [1, 3, 7, 8, 9, 15, 16, 17, 24, 33, 48, 50, 64, 65, 97] {
                 for k in [0, 1, 7, 40] {
                     // `a` is the transpose of a `k x m` row-major matrix, with padding.
                     let stride = m + 3;
@@ -352,28 +376,45 @@ mod tests {
                     let a: Vec<f64> = (0..m * k).map(|i| data[(i % k) * stride + i / k]).collect();
                     let b = values(k * n, 2);
                     let want = naive(&a, &b, m, k, n);
+                    let tables = (&rows[..], &cols[..]);
                     for accumulate in [false, true] {
                         let offset = if accumulate { 1.0 } else { 0.0 };
-                        let tables = (&rows[..], &cols[..]);
-                        let f32s = gathered::<f32>(&data, tables, &b, accumulate, 1);
-                        let f64s = gathered::<f64>(&data, tables, &b, accumulate, 1);
-                        for (tolerance, got) in [(1e-5, &f32s), (1e-12, &f64s)] {
+                        let run = |path, threads| {
+                            gathered::<f32>(path, &data, tables, &b, accumulate, threads)
+                        };
+                        let f64s = gathered::<f64>(Portable, &data, tables, &b, accumulate, 1);
+                        let mut results = vec![(Portable, 1e-12, f64s.clone())];
+                        results.extend(paths.iter().map(|&path| (path, 1e-5, run(path, 1))));
+                        for (path, tolerance, got) in &results {
                             for (i, (&got, &want)) in got.iter().zip(&want).enumerate() {
                                 let want = want + offset;
                                 assert!(
                                     (got - want).abs() < tolerance * want.abs().max(1.0),
-                                    "{m}x{k}x{n}: [{i}] {got} vs {want}"
+                                    "{path:?}, {m}x{k}x{n}: [{i}] {got} vs {want}"
                                 );
                             }
                         }
-                        assert_eq!(f32s, gathered::<f32>(&data, tables, &b, accumulate, 3));
-                        assert_eq!(f64s, gathered::<f64>(&data, tables, &b, accumulate, 2));
+                        for (path, _, one) in &results[1..] {
+                            assert_eq!(one, &run(*path, 3), "{path:?}, {m}x{k}x{n}");
+                        }
+                        let two = gathered::<f64>(Portable, &data, tables, &b, accumulate, 2);
+                        assert_eq!(f64s, two);
                     }
                     // The transpose: `k x m` gathered by swapped tables.
                     let b = values(m * n, 3);
                     let a_t: Vec<f64> = (0..k * m).map(|i| data[i / m * stride + i % m]).collect();
                     let want = naive(&a_t, &b, k, m, n);
-                    let got = gathered::<f64>(&data, (&cols, &rows), &b, false, 1);
+                    let swapped = (&cols[..], &rows[..]);
+                    for path in &paths {
+                        let got = gathered::<f32>(*path, &data, swapped, &b, false, 1);
+                        for (&got, &want) in got.iter().zip(&want) {
+                            assert!(
+                                (got - want).abs() < 1e-5 * want.abs().max(1.0),
+                                "{path:?}, {k}x{m}x{n} transposed"
+                            );
+                        }
+                    }
+                    let got = gathered::<f64>(Portable, &data, swapped, &b, false, 1);
                     for (&got, &want) in got.iter().zip(&want) {
                         assert!((got - want).abs() < 1e-12, "{k}x{m}x{n} transposed");
                     }
@@ -382,16 +423,20 @@ mod tests {
         }
     }
 
-    /// Long, wide and tall products: `b`'s panels copied out (many terms), the columns split
-    /// among the threads (many columns), rows in several tiles, terms in several runs.
+    /// Long, wide and tall products on every kernel path: `b`'s panels copied out (many
+    /// terms), the columns split among the threads (many columns), rows in several tiles,
+    /// terms in several runs.
     #[test]
     fn long_and_wide_gathered_products_match_the_naive_loop() {
+        let paths = available_paths();
         for (m, k, n) in [
             (7, 300, 40),
             (13, 3, 100),
             (5, 270, 70),
             (200, 300, 24),
             (9, 1100, 20),
+            (20, 700, 200),
+            (3, 260, 130),
         ] {
             let data = values(m * k, 4);
             let rows: Vec<usize> = (0..m).map(|i| i * k).collect();
@@ -399,15 +444,18 @@ mod tests {
             let b = values(k * n, 5);
             let want = naive(&data, &b, m, k, n);
             let tables = (&rows[..], &cols[..]);
-            let one = gathered::<f32>(&data, tables, &b, false, 1);
-            for (&got, &want) in one.iter().zip(&want) {
-                assert!(
-                    (got - want).abs() < 1e-4 * want.abs().max(1.0),
-                    "{m}x{k}x{n}"
-                );
-            }
-            for threads in [2, 3] {
-                assert_eq!(one, gathered::<f32>(&data, tables, &b, false, threads));
+            for &path in &paths {
+                let one = gathered::<f32>(path, &data, tables, &b, false, 1);
+                for (&got, &want) in one.iter().zip(&want) {
+                    assert!(
+                        (got - want).abs() < 1e-4 * want.abs().max(1.0),
+                        "{path:?}, {m}x{k}x{n}"
+                    );
+                }
+                for threads in [2, 3] {
+                    let several = gathered::<f32>(path, &data, tables, &b, false, threads);
+                    assert_eq!(one, several, "{path:?}, {m}x{k}x{n}, {threads} threads");
+                }
             }
         }
     }
@@ -427,6 +475,7 @@ mod tests {
         let x = [0.0f32; 6];
         let mut out = [0.0f32; 4];
         gathered_matmul(
+            KernelPath::Portable,
             MatMut::row_major(&mut out, 2, 2),
             false,
             Gathered::new(&x, &[0, 3], &[0, 1, 2]),
