@@ -6,6 +6,7 @@
 use super::{ConvSpec, Padding};
 use crate::nn::buffer::Buffer;
 use crate::nn::{Float, MapShape};
+use rayon::prelude::*;
 
 /// Every size of one convolution of a batch, resolved from the input and kernel shapes.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -311,10 +312,12 @@ fn corners(
 /// The kernel of the input gradient's correlation: `[kh, kw, c, n]` (Keras layout) flipped
 /// along rows and columns and with its channels swapped, `[kh, kw, n, c]`.
 pub(super) fn flip<E: Float>(kernel: &[E], [kh, kw, c, n]: [usize; 4]) -> Buffer<E> {
+    assert_eq!(kernel.len(), kh * kw * c * n, "a kernel of the given sizes");
     let mut flipped = Buffer::reused(kernel.len());
-    for (tap, block) in kernel.chunks_exact(c * n).enumerate() {
-        let mirror = kh * kw - 1 - tap;
-        let flipped = &mut flipped[mirror * c * n..(mirror + 1) * c * n];
+    // The taps in parallel (a large kernel is megabytes).
+    let taps = flipped.par_chunks_exact_mut(c * n).rev().enumerate();
+    taps.for_each(|(tap, flipped)| {
+        let block = &kernel[tap * c * n..(tap + 1) * c * n];
         // The `c x n` block transposed in squares of 16, which stay in the cache.
         for first_ci in (0..c).step_by(16) {
             for first_ni in (0..n).step_by(16) {
@@ -325,6 +328,6 @@ pub(super) fn flip<E: Float>(kernel: &[E], [kh, kw, c, n]: [usize; 4]) -> Buffer
                 }
             }
         }
-    }
+    });
     flipped
 }

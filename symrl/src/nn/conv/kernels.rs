@@ -11,9 +11,10 @@
 
 use super::{Activation, ConvGeometry};
 use crate::nn::buffer::Buffer;
-use crate::nn::matmul::{gathered_matmul, Gathered, MatMut, MatRef};
+use crate::nn::matmul::{gathered_matmul, gathered_matmul_rows, Gathered, MatMut, MatRef, RowsMut};
 use crate::nn::simd::{vectorized, KernelPath};
 use crate::nn::Float;
+use std::ops::Range;
 use std::sync::OnceLock;
 
 /// The parameters of a convolution and the input it reads.
@@ -59,17 +60,139 @@ fn padded<'a, E: Float>(
 }
 
 /// Where the values of a gathered matrix lie: the offsets of its rows (corners) and of its
-/// columns (taps from a corner).
+/// columns (taps from a corner); and, when that saves enough work, for each tap of the
+/// kernel the rows whose windows read data through it rather than the zeros around the
+/// data ([`TapRows`]).
 #[derive(Debug)]
 struct Offsets {
     corners: Vec<usize>,
     taps: Vec<usize>,
+    tap_rows: Option<TapRows>,
+}
+
+/// For each tap of a kernel (a run of `channels` consecutive terms of a product), the rows
+/// of the product whose windows read data through it: a product over the other rows would
+/// add zeros (the padding of small maps: on 3x3 maps, 40% of the taps of a 3x3 kernel).
+#[derive(Debug)]
+struct TapRows {
+    /// The terms of a tap (channels of a cell).
+    channels: usize,
+    /// Per tap, its rows in increasing order and their corners.
+    rows: Vec<(Vec<usize>, Vec<usize>)>,
+}
+
+/// The fewest of the terms of a product that [`TapRows`] must leave out to be used (a
+/// product per tap adds the partial sums of the others in memory).
+const MIN_SAVING: f64 = 0.15;
+
+/// The shape of the windows of a gathered matrix over NHWC maps, as far as [`TapRows`]
+/// needs it.
+struct Windows {
+    /// Images, and rows and columns of windows (of the product's rows) per image.
+    batch: usize,
+    cells: [usize; 2],
+    /// The map cell of the corner of window `(0, 0)`, and the step between windows.
+    origin: [usize; 2],
+    stride: usize,
+    /// Rows and columns of a window, and channels of a cell.
+    kernel: [usize; 2],
+    channels: usize,
+    /// The rows and columns of the maps that hold data (zeros around).
+    data: [Range<usize>; 2],
+}
+
+impl Windows {
+    /// The rows of the product (row-major, image by image; `corners` the offsets of their
+    /// corners) that read data through each tap, or `None` when leaving out the others
+    /// would spare less than [`MIN_SAVING`] of the product's terms.
+    fn tap_rows(&self, corners: &[usize]) -> Option<TapRows> {
+        // Along each axis, the window positions that read data through each kernel offset.
+        let inside = |axis: usize, offset: usize| -> Vec<usize> {
+            (0..self.cells[axis])
+                .filter(|p| {
+                    let cell = self.origin[axis] + p * self.stride + offset;
+                    self.data[axis].contains(&cell)
+                })
+                .collect()
+        };
+        let [cells_y, cells_x] = self.cells;
+        let [kh, kw] = self.kernel;
+        let per_axis: [Vec<Vec<usize>>; 2] = [
+            (0..kh).map(|o| inside(0, o)).collect(),
+            (0..kw).map(|o| inside(1, o)).collect(),
+        ];
+        let kept: usize = per_axis[0].iter().map(Vec::len).sum::<usize>()
+            * per_axis[1].iter().map(Vec::len).sum::<usize>();
+        if kept as f64 > (1.0 - MIN_SAVING) * (kh * kw * cells_y * cells_x) as f64 {
+            return None;
+        }
+        let mut rows = Vec::with_capacity(kh * kw);
+        for ys in &per_axis[0] {
+            for xs in &per_axis[1] {
+                // Image by image, in increasing order.
+                let mut tap = Vec::with_capacity(self.batch * ys.len() * xs.len());
+                for image in 0..self.batch {
+                    for &y in ys {
+                        tap.extend(xs.iter().map(|&x| (image * cells_y + y) * cells_x + x));
+                    }
+                }
+                let tap_corners = tap.iter().map(|&r| corners[r]).collect();
+                rows.push((tap, tap_corners));
+            }
+        }
+        Some(TapRows {
+            channels: self.channels,
+            rows,
+        })
+    }
 }
 
 impl Offsets {
+    /// The offsets of a gathered matrix of windows of shape `windows` with these `corners`
+    /// and `taps`.
+    fn new(corners: Vec<usize>, taps: Vec<usize>, windows: &Windows) -> Self {
+        let tap_rows = windows.tap_rows(&corners);
+        Offsets {
+            corners,
+            taps,
+            tap_rows,
+        }
+    }
+
     /// The matrix of these offsets in `data`.
     fn matrix<'a, E>(&'a self, data: &'a [E]) -> Gathered<'a, E> {
         Gathered::new(data, &self.corners, &self.taps)
+    }
+
+    /// `dst = a · b`, or `dst += a · b` when `accumulate`, for the matrix `a` of these
+    /// offsets in `data` and `dst` of `b.cols` columns, by `path` on `threads` threads;
+    /// tap by tap over the rows that read data through it where there are [`TapRows`]
+    /// (every element is then summed tap after tap, in order).
+    fn product<E: Float>(
+        &self,
+        path: KernelPath,
+        (dst, accumulate): (&mut [E], bool),
+        data: &[E],
+        b: MatRef<'_, E>,
+        threads: usize,
+    ) {
+        let n = b.cols();
+        let Some(tap_rows) = &self.tap_rows else {
+            let m = self.corners.len();
+            let dst = MatMut::row_major(dst, m, n);
+            gathered_matmul(path, dst, accumulate, self.matrix(data), b, threads);
+            return;
+        };
+        if !accumulate {
+            dst[..self.corners.len() * n].fill(E::zero());
+        }
+        let c = tap_rows.channels;
+        for (tap, (rows, corners)) in tap_rows.rows.iter().enumerate() {
+            let terms = tap * c..(tap + 1) * c;
+            let a = Gathered::new(data, corners, &self.taps[terms.clone()]);
+            let dst = RowsMut::new(&mut *dst, n, rows);
+            gathered_matmul_rows(path, dst, true, a, b.row_range(terms), threads);
+        }
     }
 }
 
@@ -85,20 +208,47 @@ pub(crate) struct Tables {
 impl Tables {
     /// The tables of `g`.
     pub(crate) fn of(g: &ConvGeometry) -> Self {
+        let padded = g.padded();
+        let patches = Windows {
+            batch: g.batch,
+            cells: [g.out_rows, g.out_cols],
+            origin: [0, 0],
+            stride: g.stride,
+            kernel: [g.kernel_rows, g.kernel_cols],
+            channels: g.in_channels,
+            data: [
+                g.pad_top..(g.pad_top + g.in_rows).min(padded.rows),
+                g.pad_left..(g.pad_left + g.in_cols).min(padded.cols),
+            ],
+        };
         Tables {
-            patches: Offsets {
-                corners: g.patch_corners(),
-                taps: g.padded().taps(g.kernel_rows, g.kernel_cols),
-            },
+            patches: Offsets::new(
+                g.patch_corners(),
+                padded.taps(g.kernel_rows, g.kernel_cols),
+                &patches,
+            ),
             windows: OnceLock::new(),
         }
     }
 
     /// The tables of the windows of `g` (the geometry of these tables).
     fn windows(&self, g: &ConvGeometry) -> &Offsets {
-        self.windows.get_or_init(|| Offsets {
-            corners: g.window_corners(),
-            taps: g.dilated().taps(g.kernel_rows, g.kernel_cols),
+        self.windows.get_or_init(|| {
+            let extent = |out: usize| out.checked_sub(1).map_or(0, |o| o * g.stride + 1);
+            let windows = Windows {
+                batch: g.batch,
+                cells: [g.in_rows, g.in_cols],
+                origin: [g.pad_top, g.pad_left],
+                stride: 1,
+                kernel: [g.kernel_rows, g.kernel_cols],
+                channels: g.out_channels,
+                data: [
+                    g.kernel_rows - 1..g.kernel_rows - 1 + extent(g.out_rows),
+                    g.kernel_cols - 1..g.kernel_cols - 1 + extent(g.out_cols),
+                ],
+            };
+            let taps = g.dilated().taps(g.kernel_rows, g.kernel_cols);
+            Offsets::new(g.window_corners(), taps, &windows)
         })
     }
 }
@@ -115,12 +265,13 @@ pub(crate) fn forward<E: Float>(
     let (m, n, len) = (g.gemm_rows(), g.out_channels, g.patch_len());
     let mut copy = None;
     let input = padded(g, data.input, &mut copy);
-    gathered_matmul(
+    let kernel = MatRef::row_major(data.kernel, len, n);
+    let patches = &data.tables.patches;
+    patches.product(
         data.path,
-        MatMut::row_major(out, m, n),
-        false,
-        data.tables.patches.matrix(input),
-        MatRef::row_major(data.kernel, len, n),
+        (&mut out[..m * n], false),
+        input,
+        kernel,
         threads,
     );
     vectorized(
@@ -210,14 +361,10 @@ pub(crate) fn backward<E: Float>(
     };
     let windows = data.tables.windows(g);
     let c = g.in_channels;
-    gathered_matmul(
-        data.path,
-        MatMut::row_major(grads.input, g.batch * g.in_rows * g.in_cols, c),
-        !grads.fresh_input,
-        windows.matrix(dilated),
-        MatRef::row_major(flipped, windows.taps.len(), c),
-        threads,
-    );
+    let grad_input = &mut grads.input[..g.batch * g.in_rows * g.in_cols * c];
+    let flipped = MatRef::row_major(flipped, windows.taps.len(), c);
+    let dst = (grad_input, !grads.fresh_input);
+    windows.product(data.path, dst, dilated, flipped, threads);
 }
 
 #[cfg(test)]
@@ -397,6 +544,41 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// On small maps the products run tap by tap over the rows that read data through each
+    /// tap (both the forward pass's and the input gradient's), each tap with as many rows
+    /// as the reference loops find; on large maps, over all taps.
+    #[test]
+    fn small_maps_skip_the_taps_that_read_padding() {
+        let g = ConvGeometry::new([2, 3, 4, 5], [3, 3, 5, 6], ConvSpec::SAME);
+        let tables = Tables::of(&g);
+        let forward = tables
+            .patches
+            .tap_rows
+            .as_ref()
+            .expect("tap rows on 3x4 maps");
+        let backward = tables
+            .windows(&g)
+            .tap_rows
+            .as_ref()
+            .expect("and for the gradient");
+        // Stride 1: the input pixels of the gradient see the data as the output pixels do.
+        for (tap_rows, channels) in [(forward, 5), (backward, 6)] {
+            assert_eq!((tap_rows.rows.len(), tap_rows.channels), (9, channels));
+            for (tap, (rows, corners)) in tap_rows.rows.iter().enumerate() {
+                let (ky, kx) = (tap / 3, tap % 3);
+                // Output pixels whose tap `(ky, kx)` lands inside the 3x4 input.
+                let inside = (0..2 * 3 * 4).filter(|p| {
+                    let (y, x) = (p / 4 % 3 + ky, p % 4 + kx);
+                    (1..4).contains(&y) && (1..5).contains(&x)
+                });
+                assert_eq!(rows, &inside.collect::<Vec<_>>(), "tap {tap}");
+                assert_eq!(corners.len(), rows.len());
+            }
+        }
+        let large = ConvGeometry::new([1, 20, 20, 2], [3, 3, 2, 2], ConvSpec::SAME);
+        assert!(Tables::of(&large).patches.tap_rows.is_none());
     }
 
     #[test]

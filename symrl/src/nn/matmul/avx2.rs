@@ -3,7 +3,7 @@
 //! independent sums as keep both FMA units busy), in panels of 16 columns (see
 //! [`super::blocked`]).
 
-use super::blocked::{Block, Kernel, MicroKernels};
+use super::blocked::{row_start, Block, Kernel, MicroKernels};
 use std::arch::x86_64::*;
 
 /// `dst` for `R` rows and `V` vectors of 8 columns, the lanes of the last vector beyond
@@ -44,7 +44,7 @@ unsafe fn kernel<const R: usize, const V: usize, const MASKED: bool>(block: &Blo
     }
     for (r, acc) in acc.iter().enumerate() {
         for (v, &sum) in acc.iter().enumerate() {
-            let at = block.dst.add(r * block.dst_row + 8 * v);
+            let at = row_start(block, r).add(8 * v);
             let sum = if block.accumulate {
                 _mm256_add_ps(sum, load(at, v))
             } else {
@@ -89,9 +89,11 @@ pub(super) fn kernels(width: usize) -> &'static [Kernel] {
 }
 
 /// The AVX2 family: panels of 16 columns, runs of 512 terms (the 32 KiB of a panel's part
-/// of `b` in the L1 cache).
+/// of `b` in the L1 cache), `b` copied out from 256 terms (a panel's row is one cache line).
 pub(super) const FAMILY: MicroKernels = MicroKernels {
     panel: 16,
     run_terms: 512,
+    pack_terms: 256,
+    pack_rows: 0,
     kernels,
 };

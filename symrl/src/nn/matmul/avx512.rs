@@ -9,7 +9,7 @@
 //! workspace's manifest (clippy's lints for 1.89 then apply to the whole crate).
 #![allow(clippy::incompatible_msrv)]
 
-use super::blocked::{Block, Kernel, MicroKernels};
+use super::blocked::{row_start, Block, Kernel, MicroKernels};
 use std::arch::x86_64::*;
 
 /// `dst` for `R` rows and `V` vectors of 16 columns, the lanes of the last vector beyond
@@ -48,7 +48,7 @@ unsafe fn kernel<const R: usize, const V: usize, const MASKED: bool>(block: &Blo
     }
     for (r, acc) in acc.iter().enumerate() {
         for (v, &sum) in acc.iter().enumerate() {
-            let at = block.dst.add(r * block.dst_row + 16 * v);
+            let at = row_start(block, r).add(16 * v);
             let sum = if block.accumulate {
                 _mm512_add_ps(sum, load(at, v))
             } else {
@@ -103,9 +103,14 @@ pub(super) fn kernels(width: usize) -> &'static [Kernel] {
 }
 
 /// The AVX-512 family: panels of 64 columns, runs of 128 terms (the 32 KiB of a panel's
-/// part of `b` in the L1 cache).
+/// part of `b` in the L1 cache); `b` copied out from 32 terms (a panel's row is four cache
+/// lines, which a row of `b` apart share few cache sets) but only for products of 2048 rows
+/// or more (measured on the paper network's 3x3 convolutions: at 144 to 1152 rows reading
+/// `b` in place is 10 to 30% faster, at 4608 rows copying it 45%).
 pub(super) const FAMILY: MicroKernels = MicroKernels {
     panel: 64,
     run_terms: 128,
+    pack_terms: 32,
+    pack_rows: 2048,
     kernels,
 };

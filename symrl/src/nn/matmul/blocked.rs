@@ -31,13 +31,29 @@ pub(super) struct Block {
     pub b: *const f32,
     pub b_row: usize,
     pub b_group: usize,
-    /// The block's first value of `dst`, and the step from a row to the next.
+    /// The block's first value of `dst` and the step from a row to the next; or, when
+    /// `dst_rows` is not null, the value of row 0 in the block's first column, and the rows
+    /// of the block's rows (one per row of the kernel).
     pub dst: *mut f32,
     pub dst_row: usize,
+    pub dst_rows: *const usize,
     /// The block's columns (those of the last vector beyond them are masked).
     pub width: usize,
     /// Whether to add to `dst` rather than overwrite it.
     pub accumulate: bool,
+}
+
+/// The first value of `dst` in row `r` of `block` and its first column.
+///
+/// # Safety
+/// The block has at least `r + 1` rows.
+#[inline(always)]
+pub(super) unsafe fn row_start(block: &Block, r: usize) -> *mut f32 {
+    if block.dst_rows.is_null() {
+        block.dst.add(r * block.dst_row)
+    } else {
+        block.dst.add(*block.dst_rows.add(r) * block.dst_row)
+    }
 }
 
 /// A kernel for blocks of one shape.
@@ -53,15 +69,16 @@ pub(super) struct MicroKernels {
     pub panel: usize,
     /// Terms of a run (see [`matmul`]).
     pub run_terms: usize,
+    /// The terms and rows from which [`matmul`] copies the panels of `b` out, when `b` has
+    /// more columns than a panel (a panel's rows are read once per block of rows: a long
+    /// panel read in place, a row of `b` apart, overflows the cache sets that its addresses
+    /// map to; with few rows, the copy costs more than it saves).
+    pub pack_terms: usize,
+    pub pack_rows: usize,
     /// The kernels for a panel of `width` columns, by rows (from 1 on): as many as the
     /// kernels take.
     pub kernels: fn(width: usize) -> &'static [Kernel],
 }
-
-/// Terms from which [`matmul`] copies the panels of `b` out, when `b` has more columns than
-/// a panel (a panel's rows are read once per block of rows: a long panel read in place, a
-/// row of `b` apart, overflows the cache sets that its addresses map to).
-const PACK_TERMS: usize = 256;
 
 /// Rows of `a` that [`matmul`] takes through all its panels of columns before the next
 /// rows, so that their values stay in the cache (a large gathered matrix would otherwise be
@@ -69,8 +86,8 @@ const PACK_TERMS: usize = 256;
 const TILE_ROWS: usize = 192;
 
 /// Columns `cols` of `dst = a · b`, or of `dst += a · b` when `accumulate`, where `dst` is
-/// the row-major matrix of `a.rows.len()` rows and `b.cols` columns at `dst`, by the kernels
-/// of `family`.
+/// the row-major matrix of `a.rows.len()` rows and `b.cols` columns at `dst` (or, with
+/// `dst_rows`, its rows `dst_rows` are those of the product), by the kernels of `family`.
 ///
 /// The terms are summed in runs of nearly equal lengths, at most `family.run_terms`, each
 /// over all rows before the next (in long products: the kernel gradient's sums over every
@@ -78,12 +95,12 @@ const TILE_ROWS: usize = 192;
 /// cache across the blocks of rows.
 ///
 /// # Safety
-/// The CPU has the instructions of `family`'s kernels; `dst` points to that many values, of
-/// which no other thread accesses columns `cols`; the shapes match and `cols` lies inside
-/// `b`'s columns.
+/// The CPU has the instructions of `family`'s kernels; `dst` points to the values of the
+/// product's rows (those of `dst_rows`), of which no other thread accesses columns `cols`;
+/// the shapes match and `cols` lies inside `b`'s columns.
 pub(super) unsafe fn matmul(
     family: &MicroKernels,
-    dst: *mut f32,
+    (dst, dst_rows): (*mut f32, Option<&[usize]>),
     cols: Range<usize>,
     accumulate: bool,
     a: Gathered<'_, f32>,
@@ -98,7 +115,8 @@ pub(super) unsafe fn matmul(
         .collect();
     // `b`'s columns in groups of 16, each group's rows one after the other (16 values per
     // row), when copied out.
-    let packed = (k > PACK_TERMS && n > family.panel).then(|| {
+    let pack = k > family.pack_terms && m >= family.pack_rows && n > family.panel;
+    let packed = pack.then(|| {
         let groups = cols.len().div_ceil(16);
         let mut packed = Buffer::<f32>::reused(groups * k * 16);
         for (g, packed) in packed.chunks_exact_mut(k * 16).enumerate() {
@@ -140,8 +158,12 @@ pub(super) unsafe fn matmul(
                         b: values.add(terms.start * b_row),
                         b_row,
                         b_group,
-                        dst: dst.add(row * n + panel.start),
+                        dst: match dst_rows {
+                            Some(_) => dst.add(panel.start),
+                            None => dst.add(row * n + panel.start),
+                        },
                         dst_row: n,
+                        dst_rows: dst_rows.map_or(std::ptr::null(), |r| r.as_ptr().add(row)),
                         width: panel.len(),
                         accumulate,
                     };

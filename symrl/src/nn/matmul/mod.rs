@@ -59,8 +59,13 @@ impl<'a, E> MatRef<'a, E> {
         })
     }
 
+    /// The number of columns.
+    pub(crate) fn cols(&self) -> usize {
+        self.cols
+    }
+
     /// Rows `rows` of this matrix.
-    fn row_range(self, rows: std::ops::Range<usize>) -> Self {
+    pub(crate) fn row_range(self, rows: std::ops::Range<usize>) -> Self {
         assert!(
             rows.end <= self.rows,
             "rows {rows:?} of a {}-row matrix",
@@ -216,6 +221,33 @@ impl SharedDst {
 /// [`matmul`] (256 KiB of f32), at most.
 const GATHER_TILE: usize = 1 << 16;
 
+/// Rows of a writable row-major matrix picked by a table: row `i` of the view is row
+/// `rows[i]` of the matrix.
+#[derive(Debug)]
+pub(crate) struct RowsMut<'a, E> {
+    data: &'a mut [E],
+    cols: usize,
+    rows: &'a [usize],
+}
+
+impl<'a, E> RowsMut<'a, E> {
+    /// Rows `rows` of the row-major matrix of `cols` columns stored at the start of `data`.
+    ///
+    /// # Panics
+    /// When the rows are not in increasing order (each at most once) or a row lies outside
+    /// `data`.
+    pub(crate) fn new(data: &'a mut [E], cols: usize, rows: &'a [usize]) -> Self {
+        assert!(
+            rows.windows(2).all(|w| w[0] < w[1]),
+            "the rows of a matrix view must increase"
+        );
+        if let Some(&last) = rows.last() {
+            check_len(data.len(), last + 1, cols);
+        }
+        RowsMut { data, cols, rows }
+    }
+}
+
 /// `dst = a · b`, or `dst += a · b` when `accumulate`, on up to `threads` threads, by the
 /// kernels of `path` (for f32; other types take the portable path). Every element of `dst`
 /// is the same sum in the same order on any number of threads.
@@ -230,19 +262,56 @@ pub(crate) fn gathered_matmul<E: Float>(
     b: MatRef<'_, E>,
     threads: usize,
 ) {
+    check_shapes((dst.rows, dst.cols), a, b);
+    product(path, (dst.data, None), accumulate, a, b, threads);
+}
+
+/// [`gathered_matmul`] into rows of a matrix picked by a table: row `i` of the product is
+/// row `dst.rows[i]` of the matrix, whose other rows are left as they are.
+///
+/// # Panics
+/// When the shapes do not match, or the CPU cannot run `path`.
+pub(crate) fn gathered_matmul_rows<E: Float>(
+    path: KernelPath,
+    dst: RowsMut<'_, E>,
+    accumulate: bool,
+    a: Gathered<'_, E>,
+    b: MatRef<'_, E>,
+    threads: usize,
+) {
+    check_shapes((dst.rows.len(), dst.cols), a, b);
+    product(path, (dst.data, Some(dst.rows)), accumulate, a, b, threads);
+}
+
+/// Checks that a destination of `rows x cols` values takes the product `a · b`.
+///
+/// # Panics
+/// When it does not.
+fn check_shapes<E>((rows, cols): (usize, usize), a: Gathered<'_, E>, b: MatRef<'_, E>) {
     let (m, k, n) = (a.rows.len(), a.cols.len(), b.cols);
     assert_eq!(
-        (dst.rows, dst.cols, k),
+        (rows, cols, k),
         (m, n, b.rows),
-        "matmul of a {m}x{k} by a {}x{n} matrix into a {}x{} one",
+        "matmul of a {m}x{k} by a {}x{n} matrix into a {rows}x{cols} one",
         b.rows,
-        dst.rows,
-        dst.cols
     );
+}
+
+/// The product of [`gathered_matmul`] (`dst_rows`: `None`) or [`gathered_matmul_rows`]
+/// into `dst` (its rows `dst_rows`, of `b.cols` values each), the shapes checked.
+fn product<E: Float>(
+    path: KernelPath,
+    (dst, dst_rows): (&mut [E], Option<&[usize]>),
+    accumulate: bool,
+    a: Gathered<'_, E>,
+    b: MatRef<'_, E>,
+    threads: usize,
+) {
     assert!(
         path.is_available(),
         "the CPU cannot run the {path:?} kernels"
     );
+    let (m, n) = (a.rows.len(), b.cols);
     if m == 0 || n == 0 {
         return;
     }
@@ -254,45 +323,81 @@ pub(crate) fn gathered_matmul<E: Float>(
             KernelPath::Avx512 => Some(&avx512::FAMILY),
         };
         if let (Some(family), Some(a), Some(b)) = (family, a.as_f32(), b.as_f32()) {
-            if let Some(data) = E::as_f32_mut(dst.data) {
+            if let Some(data) = E::as_f32_mut(dst) {
+                let dst = SharedDst(data.as_mut_ptr());
                 // Parts for the threads, each element computed alike in any: runs of whole
                 // groups of 16 columns for wide products (each thread then reads its share
                 // of `b`), otherwise runs of whole rows.
                 let parts = threads.max(1);
                 if parts > 1 && n >= 32 * parts {
                     let per_part = n.div_ceil(16).div_ceil(parts) * 16;
-                    let dst = SharedDst(data.as_mut_ptr());
                     (0..n.div_ceil(per_part)).into_par_iter().for_each(|part| {
                         let cols = part * per_part..((part + 1) * per_part).min(n);
-                        // SAFETY: the CPU runs `path` (checked above); `dst` holds the
-                        // `m x n` values, and each part writes its own columns.
-                        unsafe { blocked::matmul(family, dst.ptr(), cols, accumulate, a, b) };
+                        // SAFETY: the CPU runs `path` (checked above); `dst` holds the rows
+                        // of the product (its views checked), and each part writes its own
+                        // columns.
+                        unsafe {
+                            blocked::matmul(family, (dst.ptr(), dst_rows), cols, accumulate, a, b)
+                        };
                     });
                 } else {
                     let rows_per_part = m.div_ceil(parts);
-                    let row_parts = data[..m * n].par_chunks_mut(rows_per_part * n);
-                    row_parts
-                        .zip(a.rows.par_chunks(rows_per_part))
-                        .for_each(|(data, rows)| {
-                            let a = Gathered { rows, ..a };
-                            let dst = data.as_mut_ptr();
-                            // SAFETY: the CPU runs `path` (checked above); `data` holds the
-                            // values of these rows.
-                            unsafe { blocked::matmul(family, dst, 0..n, accumulate, a, b) };
+                    (0..m.div_ceil(rows_per_part))
+                        .into_par_iter()
+                        .for_each(|part| {
+                            let rows = part * rows_per_part..((part + 1) * rows_per_part).min(m);
+                            let a = Gathered {
+                                rows: &a.rows[rows.clone()],
+                                ..a
+                            };
+                            let part_dst = match dst_rows {
+                                Some(table) => (dst.ptr(), Some(&table[rows])),
+                                // SAFETY: row `rows.start` lies inside the product.
+                                None => (unsafe { dst.ptr().add(rows.start * n) }, None),
+                            };
+                            // SAFETY: the CPU runs `path` (checked above); `dst` holds the
+                            // rows of the product (its views checked), and each part writes
+                            // its own rows (a table's are distinct).
+                            unsafe { blocked::matmul(family, part_dst, 0..n, accumulate, a, b) };
                         });
                 }
                 return;
             }
         }
     }
-    // Tiles of the gathered matrix, copied out: whole rows when they fit, else runs of
-    // columns (terms), whose products add up.
+    match dst_rows {
+        None => tiled(&mut dst[..m * n], accumulate, a, b, threads),
+        Some(table) => {
+            let mut rows = Buffer::reused(m * n);
+            tiled(&mut rows, false, a, b, threads);
+            for (&row, values) in table.iter().zip(rows.chunks_exact(n)) {
+                let dst = &mut dst[row * n..(row + 1) * n];
+                for (d, v) in dst.iter_mut().zip(values) {
+                    *d = if accumulate { *d + *v } else { *v };
+                }
+            }
+        }
+    }
+}
+
+/// `dst = a · b`, or `dst += a · b` when `accumulate` (`dst` of `a.rows.len() x b.cols`
+/// values), on up to `threads` threads: tiles of the gathered matrix, copied out for
+/// [`matmul`], whole rows when they fit, else runs of columns (terms), whose products add
+/// up.
+fn tiled<E: Float>(
+    dst: &mut [E],
+    accumulate: bool,
+    a: Gathered<'_, E>,
+    b: MatRef<'_, E>,
+    threads: usize,
+) {
+    let (m, k, n) = (a.rows.len(), a.cols.len(), b.cols);
     let tile_cols = k.clamp(1, GATHER_TILE);
     let tile_rows = (GATHER_TILE / tile_cols).clamp(1, m);
     let mut tile = Buffer::reused(tile_rows * tile_cols);
     for first_row in (0..m).step_by(tile_rows) {
         let rows = &a.rows[first_row..(first_row + tile_rows).min(m)];
-        let dst_rows = &mut dst.data[first_row * n..(first_row + rows.len()) * n];
+        let dst_rows = &mut dst[first_row * n..(first_row + rows.len()) * n];
         for first_col in (0..k.max(1)).step_by(tile_cols) {
             let cols = &a.cols[first_col.min(k)..(first_col + tile_cols).min(k)];
             let tile = &mut tile[..rows.len() * cols.len()];
@@ -458,6 +563,53 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// Products into rows picked by a table, on every path and on one and two threads: the
+    /// picked rows get the product (added or written), the others keep their values.
+    #[test]
+    fn products_into_picked_rows_leave_the_others() {
+        let (m, k, n) = (9, 40, 70);
+        let data = values(m * k, 6);
+        let rows: Vec<usize> = (0..m).map(|i| i * k).collect();
+        let cols: Vec<usize> = (0..k).collect();
+        let b = values(k * n, 7);
+        let want = naive(&data, &b, m, k, n);
+        let picked: Vec<usize> = (0..m).map(|i| 2 * i + 1).collect();
+        let run = |path, accumulate, threads| {
+            let data: Vec<f32> = data.iter().map(|&x| x as f32).collect();
+            let b: Vec<f32> = b.iter().map(|&x| x as f32).collect();
+            let mut dst = vec![1.0f32; (2 * m + 1) * n];
+            gathered_matmul_rows(
+                path,
+                RowsMut::new(&mut dst, n, &picked),
+                accumulate,
+                Gathered::new(&data, &rows, &cols),
+                MatRef::row_major(&b, k, n),
+                threads,
+            );
+            dst
+        };
+        for path in available_paths() {
+            for accumulate in [false, true] {
+                let got = run(path, accumulate, 1);
+                for (row, values) in got.chunks_exact(n).enumerate() {
+                    for (j, &v) in values.iter().enumerate() {
+                        let want = match picked.iter().position(|&p| p == row) {
+                            Some(i) => want[i * n + j] + if accumulate { 1.0 } else { 0.0 },
+                            None => 1.0,
+                        };
+                        let close = (f64::from(v) - want).abs() < 1e-4 * want.abs().max(1.0);
+                        assert!(close, "{path:?}: [{row}, {j}] {v} vs {want}");
+                    }
+                }
+                assert_eq!(got, run(path, accumulate, 2), "{path:?}");
+            }
+        }
+        let unordered = std::panic::catch_unwind(|| {
+            RowsMut::new(&mut [0.0f32; 8], 2, &[1, 0]);
+        });
+        assert!(unordered.is_err());
     }
 
     #[test]
