@@ -196,6 +196,41 @@ impl Offsets {
     }
 }
 
+impl Offsets {
+    /// `dst += aᵀ · b` for the matrix `a` of these offsets in `data`, by `path` on `threads`
+    /// threads (`b` given with its values); tap by tap where there are [`TapRows`], each
+    /// tap's rows of `dst` over the rows of `a` (and `b`) that read data through it.
+    fn add_transposed_product<E: Float>(
+        &self,
+        path: KernelPath,
+        dst: MatMut<'_, E>,
+        data: &[E],
+        (b, b_values): (MatRef<'_, E>, &[E]),
+        threads: usize,
+    ) {
+        let Some(tap_rows) = &self.tap_rows else {
+            gathered_matmul(path, dst, true, self.matrix(data).t(), b, threads);
+            return;
+        };
+        let (n, c) = (b.cols(), tap_rows.channels);
+        let dst = dst.into_data();
+        let most = tap_rows.rows.iter().map(|(rows, _)| rows.len()).max();
+        let mut picked = Buffer::reused(most.unwrap_or(0) * n);
+        for (tap, (rows, corners)) in tap_rows.rows.iter().enumerate() {
+            // The rows of `b` of the tap's rows, one after the other.
+            let picked = &mut picked[..rows.len() * n];
+            for (p, &row) in picked.chunks_exact_mut(n.max(1)).zip(rows) {
+                p.copy_from_slice(&b_values[row * n..(row + 1) * n]);
+            }
+            let terms = tap * c..(tap + 1) * c;
+            let a = Gathered::new(data, corners, &self.taps[terms.clone()]).t();
+            let dst = MatMut::row_major(&mut dst[terms.start * n..terms.end * n], c, n);
+            let b = MatRef::row_major(picked, rows.len(), n);
+            gathered_matmul(path, dst, true, a, b, threads);
+        }
+    }
+}
+
 /// The offset tables of the gathered matrices of a convolution of one geometry: of its
 /// patches in the padded input, and of its windows in the dilated output gradient (made by
 /// the first backward pass).
@@ -342,15 +377,10 @@ pub(crate) fn backward<E: Float>(
     );
     let mut copy = None;
     let input = padded(g, data.input, &mut copy);
+    let kernel_grad = MatMut::row_major(grads.kernel, len, n);
     let grad = MatRef::row_major(grad_out, m, n);
-    gathered_matmul(
-        data.path,
-        MatMut::row_major(grads.kernel, len, n),
-        true,
-        data.tables.patches.matrix(input).t(),
-        grad,
-        threads,
-    );
+    let patches = &data.tables.patches;
+    patches.add_transposed_product(data.path, kernel_grad, input, (grad, grad_out), threads);
     let mut dilated = None;
     let dilated: &[E] = if g.is_pointwise() {
         grad_out

@@ -89,6 +89,11 @@ impl<'a, E> MatMut<'a, E> {
         check_len(data.len(), rows, cols);
         MatMut { data, rows, cols }
     }
+
+    /// The values of the matrix, row after row.
+    pub(crate) fn into_data(self) -> &'a mut [E] {
+        &mut self.data[..self.rows * self.cols]
+    }
 }
 
 /// `dst = a · b`, or `dst += a · b` when `accumulate`, on up to `threads` threads.
