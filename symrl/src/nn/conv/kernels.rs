@@ -85,6 +85,11 @@ struct TapRows {
 /// product per tap adds the partial sums of the others in memory).
 const MIN_SAVING: f64 = 0.15;
 
+/// The fewest channels per tap with which [`TapRows`] are used: a product per tap reads
+/// and writes its destination once per tap, which costs more than it saves for few terms
+/// per tap (the default network's 16-channel layers on 8x8 maps ran twice as slow).
+const MIN_TAP_CHANNELS: usize = 64;
+
 /// The shape of the windows of a gathered matrix over NHWC maps, as far as [`TapRows`]
 /// needs it.
 struct Windows {
@@ -104,8 +109,12 @@ struct Windows {
 impl Windows {
     /// The rows of the product (row-major, image by image; `corners` the offsets of their
     /// corners) that read data through each tap, or `None` when leaving out the others
-    /// would spare less than [`MIN_SAVING`] of the product's terms.
+    /// would spare less than [`MIN_SAVING`] of the product's terms or the taps have fewer
+    /// than [`MIN_TAP_CHANNELS`] channels.
     fn tap_rows(&self, corners: &[usize]) -> Option<TapRows> {
+        if self.channels < MIN_TAP_CHANNELS {
+            return None;
+        }
         // Along each axis, the window positions that read data through each kernel offset.
         let inside = |axis: usize, offset: usize| -> Vec<usize> {
             (0..self.cells[axis])
@@ -456,8 +465,10 @@ mod tests {
             ConvGeometry::new([2, 4, 6, 1], [4, 3, 1, 3], spec(1, Padding::Valid)),
             // A last input row that the kernel never reads.
             ConvGeometry::new([2, 6, 7, 2], [3, 3, 2, 3], spec(2, Padding::Valid)),
-            // Wide and long: products of several panels and runs, `b` copied out.
-            ConvGeometry::new([2, 3, 3, 40], [3, 3, 40, 70], ConvSpec::SAME),
+            // Wide and long: products of several panels and runs, `b` copied out, tap by
+            // tap (3x3 maps, 64 channels and more).
+            ConvGeometry::new([2, 3, 3, 64], [3, 3, 64, 70], ConvSpec::SAME),
+            ConvGeometry::new([1, 4, 3, 70], [3, 3, 70, 64], spec(2, Padding::Same)),
         ]
     }
 
@@ -581,7 +592,7 @@ mod tests {
     /// as the reference loops find; on large maps, over all taps.
     #[test]
     fn small_maps_skip_the_taps_that_read_padding() {
-        let g = ConvGeometry::new([2, 3, 4, 5], [3, 3, 5, 6], ConvSpec::SAME);
+        let g = ConvGeometry::new([2, 3, 4, 64], [3, 3, 64, 70], ConvSpec::SAME);
         let tables = Tables::of(&g);
         let forward = tables
             .patches
@@ -594,7 +605,7 @@ mod tests {
             .as_ref()
             .expect("and for the gradient");
         // Stride 1: the input pixels of the gradient see the data as the output pixels do.
-        for (tap_rows, channels) in [(forward, 5), (backward, 6)] {
+        for (tap_rows, channels) in [(forward, 64), (backward, 70)] {
             assert_eq!((tap_rows.rows.len(), tap_rows.channels), (9, channels));
             for (tap, (rows, corners)) in tap_rows.rows.iter().enumerate() {
                 let (ky, kx) = (tap / 3, tap % 3);
@@ -607,8 +618,11 @@ mod tests {
                 assert_eq!(corners.len(), rows.len());
             }
         }
-        let large = ConvGeometry::new([1, 20, 20, 2], [3, 3, 2, 2], ConvSpec::SAME);
-        assert!(Tables::of(&large).patches.tap_rows.is_none());
+        let large = ConvGeometry::new([1, 20, 20, 64], [3, 3, 64, 2], ConvSpec::SAME);
+        let narrow = ConvGeometry::new([1, 3, 3, 63], [3, 3, 63, 2], ConvSpec::SAME);
+        for g in [large, narrow] {
+            assert!(Tables::of(&g).patches.tap_rows.is_none(), "{g:?}");
+        }
     }
 
     #[test]
