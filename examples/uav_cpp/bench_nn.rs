@@ -508,7 +508,7 @@ pub fn against_tensorflow() {
             .collect();
         let mut runs: Vec<&mut dyn FnMut()> =
             runs.iter_mut().map(|r| r as &mut dyn FnMut()).collect();
-        best_times(Duration::from_secs(8), &mut runs)
+        best_times(Duration::from_secs(15), &mut runs)
     });
     for ((name, .., batch, _), time) in cases.iter().zip(best) {
         println!("{name}: {:.4}", time.as_secs_f64() * 1e3 / *batch as f64);
