@@ -444,7 +444,7 @@ const TF_THREADS: usize = 2;
 /// Prints the time per sample, in milliseconds, of the networks and batches that
 /// `../shared/bench/tf_same_nets.py` measures for TensorFlow (same architectures, 6 map
 /// channels, 3 scalars, 6 outputs), on [`TF_THREADS`] threads, best of the rounds of runs
-/// taken in turns, as the machine-readable lines `paper_fwd_bwd_ms_per_sample_b16:`,
+/// taken in turns (the paper network's, then the default network's), as the machine-readable lines `paper_fwd_bwd_ms_per_sample_b16:`,
 /// `paper_fwd_bwd_ms_per_sample_b128:`, `paper_fwd_ms_per_sample_b128:` (the paper network
 /// on 50x50 maps), `default_fwd_bwd_ms_per_sample_b128:` and
 /// `default_fwd_bwd_ms_per_sample_b512:` (the default network on 16x16 maps). Forward +
@@ -494,22 +494,27 @@ pub fn against_tensorflow() {
         "the networks of tf_same_nets.py, {TF_THREADS} threads, {} kernels (best times):",
         kernel_path()
     );
-    let best = with_threads(TF_THREADS, || {
-        let mut runs: Vec<Box<dyn FnMut()>> = cases
-            .iter()
-            .map(|&(_, config, side, batch, backward)| -> Box<dyn FnMut()> {
-                let shape = (side, batch);
-                if backward {
-                    Box::new(network_run_of(&dev, config, TF_ACTOR, shape))
-                } else {
-                    Box::new(inference_run_of(&dev, config, TF_ACTOR, shape))
-                }
-            })
-            .collect();
-        let mut runs: Vec<&mut dyn FnMut()> =
-            runs.iter_mut().map(|r| r as &mut dyn FnMut()).collect();
-        best_times(Duration::from_secs(15), &mut runs)
-    });
+    // The paper network's cases apart from the default network's: run in turns, the paper
+    // network's large buffers would crowd the small ones out of the buffer pool.
+    let mut best = Vec::new();
+    for group in [&cases[..3], &cases[3..]] {
+        best.extend(with_threads(TF_THREADS, || {
+            let mut runs: Vec<Box<dyn FnMut()>> = group
+                .iter()
+                .map(|&(_, config, side, batch, backward)| -> Box<dyn FnMut()> {
+                    let shape = (side, batch);
+                    if backward {
+                        Box::new(network_run_of(&dev, config, TF_ACTOR, shape))
+                    } else {
+                        Box::new(inference_run_of(&dev, config, TF_ACTOR, shape))
+                    }
+                })
+                .collect();
+            let mut runs: Vec<&mut dyn FnMut()> =
+                runs.iter_mut().map(|r| r as &mut dyn FnMut()).collect();
+            best_times(Duration::from_secs(10), &mut runs)
+        }));
+    }
     for ((name, .., batch, _), time) in cases.iter().zip(best) {
         println!("{name}: {:.4}", time.as_secs_f64() * 1e3 / *batch as f64);
     }
