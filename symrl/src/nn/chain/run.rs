@@ -326,7 +326,7 @@ mod tests {
     use super::super::plan::{Plan, Segment};
     use super::*;
     use crate::nn::conv::ConvStage;
-    use crate::nn::layers::GlobalPool;
+    use crate::nn::pool::GlobalPool;
     use crate::nn::pool::Pooling;
     use crate::nn::test_values::values;
     use crate::nn::{Activation, ConvSpec, Padding};
