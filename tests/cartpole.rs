@@ -8,7 +8,7 @@ use proptest::prelude::*;
 use rand::rngs::StdRng;
 use rand::SeedableRng;
 use std::path::PathBuf;
-use symrl::env::{check_symmetry, Env, StatefulEnv};
+use symrl::env::{check_symmetry, Env};
 use symrl::envs::cartpole::{CartPole, CartPoleState, Push};
 use symrl::envs::gymnasium::{self, TraceError};
 use symrl::nn::{Mlp, MlpConfig, MlpIo};

@@ -1,11 +1,55 @@
-//! Group actions on values (`L_g`) and on discrete actions (`K_g`).
+//! Group actions on values (`L_g`), on discrete actions (`K_g`) and on continuous ones
+//! (`rho(g)`).
 //!
 //! [`GroupAction`] is the one trait every symmetric type implements, usually through
 //! `#[derive(GroupAction)]`. For a discrete action type the permutation `K_g` of action
 //! indices is not written by hand: [`Permutation::of_actions`] reads it off the type's own
 //! `GroupAction` and [`DiscreteAction`] implementations.
+//!
+//! # Continuous actions
+//!
+//! A [`BoxAction`] is a vector of `DIM` floats with bounds. The group acts on it linearly,
+//! by a signed permutation `rho(g)` (a torque that changes sign, a left and a right joint
+//! that swap), and that too is read off the type's derived `GroupAction`:
+//! [`SignedPermutation::of_actions`] acts on the unit vectors and fails unless their
+//! images are signed unit vectors.
+//!
+//! ```
+//! use symrl::action::{BoxAction, SignedPermutation};
+//! use symrl::prelude::*;
+//!
+//! #[derive(Clone, Copy, Debug, PartialEq, GroupAction)]
+//! struct Legs {
+//!     #[act(swap = right)]
+//!     left: f32,
+//!     right: f32,
+//!     #[act(negate)]
+//!     yaw: f32,
+//! }
+//!
+//! impl BoxAction for Legs {
+//!     const DIM: usize = 3;
+//!     fn low() -> Vec<f32> { vec![-1.0; 3] }
+//!     fn high() -> Vec<f32> { vec![1.0; 3] }
+//!     fn to_vec(&self) -> Vec<f32> { vec![self.left, self.right, self.yaw] }
+//!     fn from_slice(v: &[f32]) -> Option<Self> {
+//!         let [left, right, yaw] = v.try_into().ok()?;
+//!         Some(Legs { left, right, yaw })
+//!     }
+//! }
+//! symrl::continuous_action!(Legs);
+//!
+//! let rho = SignedPermutation::of_actions::<Mirror, Legs>(Mirror::Reflect).unwrap();
+//! assert_eq!(rho.apply(&[0.1, 0.2, 0.3]), vec![0.2, 0.1, -0.3]);
+//! ```
+//!
+//! [`ActionSpace`] is what the environment interface and the trainer ask of an action
+//! type: every [`DiscreteAction`] is one (masked by an [`ActionMask`]), and
+//! [`continuous_action!`](crate::continuous_action) makes a [`BoxAction`] one (no mask).
 
 use crate::group::Group;
+use serde::de::DeserializeOwned;
+use serde::Serialize;
 use std::fmt;
 use std::marker::PhantomData;
 
@@ -313,5 +357,305 @@ impl<G: Group, T: GroupAction<G>> GroupAction<G> for std::sync::Arc<T> {
 impl<G: Group, A: GroupAction<G>, B: GroupAction<G>> GroupAction<G> for (A, B) {
     fn act(&self, g: G) -> Self {
         (self.0.act(g), self.1.act(g))
+    }
+}
+
+/// The action type of an environment: what the trainer samples, stores and replays.
+///
+/// Implemented for every [`DiscreteAction`] (masked categorical policies) and, through
+/// [`continuous_action!`](crate::continuous_action), for [`BoxAction`]s (Gaussian
+/// policies). `Kind` ([`Discrete`] or [`Continuous`]) selects the policy family in
+/// [`crate::ppo`].
+pub trait ActionSpace: Clone + fmt::Debug + Send + Sync + 'static {
+    /// Which actions a state allows: an [`ActionMask`] for discrete actions, [`Unmasked`]
+    /// for continuous ones.
+    type Mask: Clone + fmt::Debug + PartialEq + Send + Sync + 'static;
+    /// An action as checkpoints store it (an index, a vector of floats).
+    type Record: Clone + fmt::Debug + PartialEq + Serialize + DeserializeOwned + Send + Sync;
+    /// [`Discrete<Self>`] or [`Continuous<Self>`].
+    type Kind: 'static;
+
+    /// The record of `self`.
+    fn record(&self) -> Self::Record;
+
+    /// The action of a record, or `None` when it is not one of this space.
+    fn from_record(record: &Self::Record) -> Option<Self>;
+
+    /// A few actions that exercise the dynamics, for symmetry checks: every discrete
+    /// action; the bounds, the centre and points beyond the bounds of a box.
+    fn probes() -> Vec<Self>;
+}
+
+/// The policy family of discrete actions: a masked categorical distribution.
+#[derive(Debug)]
+pub struct Discrete<A>(PhantomData<A>);
+
+/// The policy family of continuous actions: a diagonal Gaussian.
+#[derive(Debug)]
+pub struct Continuous<A>(PhantomData<A>);
+
+impl<A: DiscreteAction + Send + Sync> ActionSpace for A {
+    type Mask = ActionMask<A>;
+    type Record = u32;
+    type Kind = Discrete<A>;
+
+    fn record(&self) -> u32 {
+        self.index() as u32
+    }
+
+    fn from_record(record: &u32) -> Option<Self> {
+        A::from_index(*record as usize)
+    }
+
+    fn probes() -> Vec<Self> {
+        A::all().collect()
+    }
+}
+
+/// The mask of continuous actions: every action is allowed (the environment clips to
+/// the bounds).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub struct Unmasked;
+
+impl<G: Group> GroupAction<G> for Unmasked {
+    fn act(&self, _g: G) -> Self {
+        Unmasked
+    }
+}
+
+/// A bounded vector of `DIM` floats: a continuous action (Gymnasium's `Box`).
+///
+/// The group acts on it through its `GroupAction`, which must be a signed permutation of
+/// the entries ([`SignedPermutation::of_actions`] checks) that maps the box
+/// `[low, high]` onto itself. Make it an [`ActionSpace`] with
+/// [`continuous_action!`](crate::continuous_action).
+pub trait BoxAction: Clone + fmt::Debug + Send + Sync + 'static {
+    /// Number of entries.
+    const DIM: usize;
+
+    /// The lower bounds, `DIM` entries.
+    fn low() -> Vec<f32>;
+
+    /// The upper bounds, `DIM` entries.
+    fn high() -> Vec<f32>;
+
+    /// The entries, `DIM` of them.
+    fn to_vec(&self) -> Vec<f32>;
+
+    /// The action with the given entries, or `None` when there are not `DIM` of them.
+    fn from_slice(values: &[f32]) -> Option<Self>;
+
+    /// `values` clipped to the bounds, entry by entry.
+    fn clip(values: &[f32]) -> Vec<f32> {
+        let (low, high) = (Self::low(), Self::high());
+        values
+            .iter()
+            .zip(low.iter().zip(&high))
+            .map(|(v, (l, h))| v.clamp(*l, *h))
+            .collect()
+    }
+}
+
+/// Makes a [`BoxAction`] type an [`ActionSpace`] (a continuous action, without a mask,
+/// stored as its entries): `symrl::continuous_action!(Torque);`.
+#[macro_export]
+macro_rules! continuous_action {
+    ($t:ty) => {
+        impl $crate::action::ActionSpace for $t {
+            type Mask = $crate::action::Unmasked;
+            type Record = ::std::vec::Vec<f32>;
+            type Kind = $crate::action::Continuous<$t>;
+
+            fn record(&self) -> ::std::vec::Vec<f32> {
+                <$t as $crate::action::BoxAction>::to_vec(self)
+            }
+
+            fn from_record(record: &::std::vec::Vec<f32>) -> ::std::option::Option<Self> {
+                <$t as $crate::action::BoxAction>::from_slice(record)
+            }
+
+            fn probes() -> ::std::vec::Vec<Self> {
+                $crate::action::box_probes::<$t>()
+            }
+        }
+    };
+}
+
+/// The probes of a box: its corners `low` and `high`, its centre, a point inside off
+/// every symmetry axis, and a point beyond each bound (to exercise the clipping).
+#[doc(hidden)]
+pub fn box_probes<A: BoxAction>() -> Vec<A> {
+    let (low, high) = (A::low(), A::high());
+    let mix = |a: f32, b: f32| -> Vec<f32> {
+        low.iter().zip(&high).map(|(l, h)| a * l + b * h).collect()
+    };
+    let off_axis: Vec<f32> = low
+        .iter()
+        .zip(&high)
+        .enumerate()
+        .map(|(i, (l, h))| l + (h - l) * (0.2 + 0.6 * (i as f32 + 1.0) / (A::DIM as f32 + 1.0)))
+        .collect();
+    [
+        low.clone(),
+        high.clone(),
+        mix(0.5, 0.5),
+        off_axis,
+        mix(1.5, -0.5),
+        mix(-0.5, 1.5),
+    ]
+    .iter()
+    .map(|v| A::from_slice(v).expect("DIM entries"))
+    .collect()
+}
+
+/// A signed permutation of `0..n`: `rho e_i = signs[i] e_{perm(i)}`, the linear action of a
+/// group element on a [`BoxAction`].
+#[derive(Clone, Debug, PartialEq)]
+pub struct SignedPermutation {
+    perm: Permutation,
+    signs: Vec<f32>,
+}
+
+/// Why a group element does not act on a [`BoxAction`] as a signed permutation.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum NotSignedPermutation {
+    /// The image of a unit vector is not a signed unit vector.
+    #[error("{action}: under {element} the unit vector e_{index} maps to {image:?}, which is not +-1 times a unit vector")]
+    NotUnit {
+        /// The action type.
+        action: &'static str,
+        /// The group element.
+        element: String,
+        /// The unit vector.
+        index: usize,
+        /// Its image.
+        image: Vec<f32>,
+    },
+    /// Two unit vectors map to the same axis.
+    #[error("{action}: under {element} two unit vectors map to the same axis: {source}")]
+    NotBijective {
+        /// The action type.
+        action: &'static str,
+        /// The group element.
+        element: String,
+        /// Why.
+        source: PermutationError,
+    },
+    /// The bounds do not map onto themselves.
+    #[error("{action}: under {element} the box [low, high] does not map onto itself (low {low:?}, high {high:?})")]
+    Bounds {
+        /// The action type.
+        action: &'static str,
+        /// The group element.
+        element: String,
+        /// The lower bounds.
+        low: Vec<f32>,
+        /// The upper bounds.
+        high: Vec<f32>,
+    },
+}
+
+impl SignedPermutation {
+    /// `rho(g)` for a continuous action type, read off its `GroupAction`: the image of
+    /// each unit vector `e_i` must be `+-e_j`, the `j` distinct, and the box must map onto
+    /// itself.
+    ///
+    /// # Errors
+    /// When one of these fails, naming the type, the element and the offending vector.
+    pub fn of_actions<G: Group, A: BoxAction + GroupAction<G>>(
+        g: G,
+    ) -> Result<Self, NotSignedPermutation> {
+        let action = std::any::type_name::<A>();
+        let element = format!("{g:?}");
+        let mut image = Vec::with_capacity(A::DIM);
+        let mut signs = Vec::with_capacity(A::DIM);
+        for index in 0..A::DIM {
+            let mut unit = vec![0.0; A::DIM];
+            unit[index] = 1.0;
+            let moved = A::from_slice(&unit)
+                .expect("DIM entries make an action")
+                .act(g)
+                .to_vec();
+            let nonzero: Vec<usize> = (0..moved.len()).filter(|&j| moved[j] != 0.0).collect();
+            match nonzero[..] {
+                [j] if moved[j].abs() == 1.0 && moved.len() == A::DIM => {
+                    image.push(j);
+                    signs.push(moved[j]);
+                }
+                _ => {
+                    return Err(NotSignedPermutation::NotUnit {
+                        action,
+                        element,
+                        index,
+                        image: moved,
+                    })
+                }
+            }
+        }
+        let perm = Permutation::from_images(image).map_err(|source| {
+            NotSignedPermutation::NotBijective {
+                action,
+                element: element.clone(),
+                source,
+            }
+        })?;
+        let rho = SignedPermutation { perm, signs };
+        let (low, high) = (A::low(), A::high());
+        let (a, b) = (rho.apply(&low), rho.apply(&high));
+        let lows: Vec<f32> = a.iter().zip(&b).map(|(x, y)| x.min(*y)).collect();
+        let highs: Vec<f32> = a.iter().zip(&b).map(|(x, y)| x.max(*y)).collect();
+        if lows != low || highs != high {
+            return Err(NotSignedPermutation::Bounds {
+                action,
+                element,
+                low,
+                high,
+            });
+        }
+        Ok(rho)
+    }
+
+    /// The identity of `0..n`.
+    pub fn identity(n: usize) -> Self {
+        SignedPermutation {
+            perm: Permutation::identity(n),
+            signs: vec![1.0; n],
+        }
+    }
+
+    /// Number of entries.
+    pub fn len(&self) -> usize {
+        self.perm.len()
+    }
+
+    /// Whether it acts on no entries.
+    pub fn is_empty(&self) -> bool {
+        self.perm.is_empty()
+    }
+
+    /// The underlying permutation: entry `i` moves to `perm().apply(i)`.
+    pub fn perm(&self) -> &Permutation {
+        &self.perm
+    }
+
+    /// The sign entry `i` picks up.
+    pub fn signs(&self) -> &[f32] {
+        &self.signs
+    }
+
+    /// `rho v`: entry `i` of `v` moves to `perm(i)` with sign `signs[i]`.
+    pub fn apply(&self, v: &[f32]) -> Vec<f32> {
+        let mut out = vec![0.0; v.len()];
+        for (i, x) in v.iter().enumerate() {
+            out[self.perm.apply(i)] = self.signs[i] * x;
+        }
+        out
+    }
+
+    /// `rho^-1 v = rho^T v`: entry `i` is `signs[i] * v[perm(i)]`.
+    pub fn apply_inverse(&self, v: &[f32]) -> Vec<f32> {
+        (0..v.len())
+            .map(|i| self.signs[i] * v[self.perm.apply(i)])
+            .collect()
     }
 }

@@ -72,14 +72,20 @@ pub mod tensor;
 #[cfg(feature = "testing")]
 pub mod testing;
 
-pub use action::{ActionMask, DiscreteAction, GroupAction, Permutation};
+pub use action::{
+    ActionMask, ActionSpace, BoxAction, DiscreteAction, GroupAction, Permutation,
+    SignedPermutation,
+};
 /// dfdx, the tensor and autodiff library symrl builds on, at the version symrl uses.
 pub use dfdx;
 pub use symrl_derive::{DiscreteAction, GroupAction, Observation};
 
 /// The traits, groups and spatial types most programs need.
 pub mod prelude {
-    pub use crate::action::{ActionMask, DiscreteAction, GroupAction, Permutation};
+    pub use crate::action::{
+        ActionMask, ActionSpace, BoxAction, DiscreteAction, GroupAction, Permutation,
+        SignedPermutation,
+    };
     pub use crate::grid::{
         Dir, Directional, Framed, Grid, GridLike, GridPoint, GridShape, GridVector, Pos, Vec2,
     };

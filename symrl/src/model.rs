@@ -59,7 +59,7 @@
 
 use crate::action::{ActionMask, DiscreteAction};
 use crate::grid::{Dir, Grid, Pos, Vec2};
-use crate::nn::{MapBatch, MapNet, Mlp, ShapeError};
+use crate::nn::{GaussianHead, MapBatch, MapNet, Mlp, ShapeError};
 use crate::tensor::{Tensor0, Tensor2};
 use dfdx::nn::tensor_collection::TensorCollection;
 use dfdx::prelude::*;
@@ -384,6 +384,15 @@ impl Network for Mlp<f32, Cpu> {
     fn run<T: Tape<f32, Cpu>>(&self, input: Tensor2, tape: T) -> Result<Tensor2<T>, InputError> {
         self.check_input(input.shape().1)?;
         Ok(Module::forward(self, input.put_tape(tape)))
+    }
+}
+
+/// The wrapped network's outputs are the means; the log-stds are appended.
+impl<N: Network> Network for GaussianHead<N> {
+    type Input = N::Input;
+
+    fn run<T: Tape<f32, Cpu>>(&self, input: N::Input, tape: T) -> Result<Tensor2<T>, InputError> {
+        Ok(self.append_log_stds(self.net.run(input, tape)?))
     }
 }
 

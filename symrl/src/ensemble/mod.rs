@@ -13,11 +13,19 @@
 //! the original frame, apply the original masks, and average probabilities in log space
 //! (`logsumexp_g log p_g - ln |G|`, stable and differentiable).
 //!
+//! For continuous actions the members are diagonal Gaussians read back through the signed
+//! permutation `rho(g)` of the action, and the ensemble is their mixture
+//! ([`Ensemble::gaussians`], [`MemberGaussians`]; the math is in that module's docs).
+//!
 //! An ensemble may use a subset of the group ([`Ensemble::random_subset`]): averaged over
 //! the draws, its policy is the full ensemble's, at a fraction of the cost for large groups.
 
+mod gaussian;
 mod members;
 
+pub use gaussian::{
+    read_entropies, read_log_probs, GaussianMixture, GaussianTarget, MemberGaussians,
+};
 pub use members::{MemberPolicies, MemberValues, Readout};
 
 use crate::action::{DiscreteAction, GroupAction, Permutation};

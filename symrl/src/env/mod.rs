@@ -1,7 +1,8 @@
 //! The environment interface the trainer drives.
 //!
-//! An environment has a discrete action type and an observation type that a network can
-//! read ([`Observation`]: feature vectors, maps, or both). Both types declare their
+//! An environment has an action type ([`ActionSpace`]: discrete and maskable, or a bounded
+//! vector of floats) and an observation type that a network can read ([`Observation`]:
+//! feature vectors, maps, or both). Both types declare their
 //! symmetry by implementing [`GroupAction`](crate::GroupAction), usually through the derive
 //! macro; [`check_symmetry`] checks that the dynamics commute with them.
 
@@ -9,7 +10,7 @@ mod symmetry;
 
 pub use symmetry::{check_symmetry, check_symmetry_by};
 
-use crate::action::{ActionMask, DiscreteAction};
+use crate::action::ActionSpace;
 use crate::model::Observation;
 use rand::RngCore;
 
@@ -44,12 +45,14 @@ pub struct EpisodeStats {
     pub progress: f64,
 }
 
-/// A reinforcement-learning environment with discrete, maskable actions.
+/// A reinforcement-learning environment with discrete, maskable actions or continuous ones.
 pub trait Env: Send {
     /// The observation type.
     type Obs: Observation;
-    /// The action type.
-    type Action: DiscreteAction;
+    /// The action type: a [`DiscreteAction`](crate::DiscreteAction), or a
+    /// [`BoxAction`](crate::action::BoxAction) made an action space by
+    /// [`continuous_action!`](crate::continuous_action).
+    type Action: ActionSpace;
 
     /// Starts a new episode, drawing the scenario from `rng`.
     fn reset(&mut self, rng: &mut dyn RngCore);
@@ -66,8 +69,10 @@ pub trait Env: Send {
         *obs = self.observe();
     }
 
-    /// The actions allowed in the current state.
-    fn action_mask(&self) -> ActionMask<Self::Action>;
+    /// The actions allowed in the current state: an
+    /// [`ActionMask`](crate::ActionMask) for discrete actions,
+    /// [`Unmasked`](crate::action::Unmasked) for continuous ones.
+    fn action_mask(&self) -> <Self::Action as ActionSpace>::Mask;
 
     /// Statistics of the current episode.
     fn stats(&self) -> EpisodeStats;

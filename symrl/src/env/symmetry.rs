@@ -1,13 +1,14 @@
 //! Checking that an environment's dynamics commute with its group.
 
 use super::{StatefulEnv, Transition};
-use crate::action::{DiscreteAction, GroupAction};
+use crate::action::{ActionSpace, GroupAction};
 use crate::group::Group;
 use crate::laws::LawViolation;
 use std::fmt::Debug;
 
 /// Checks that the dynamics of `env` commute with `G` in `state`, exactly: for every group
-/// element `g` and every action `a`,
+/// element `g` and every action `a` (of a continuous action: the probes of
+/// [`ActionSpace::probes`], the bounds, the centre, points beyond the bounds),
 ///
 /// - the mask moves with the actions, `mask(g·s) = K_g mask(s)`;
 /// - the observation moves with the state, `obs(g·s) = L_g obs(s)`;
@@ -36,6 +37,7 @@ where
     E::State: GroupAction<G> + PartialEq + Debug,
     E::Obs: GroupAction<G> + PartialEq + Debug,
     E::Action: GroupAction<G>,
+    <E::Action as ActionSpace>::Mask: GroupAction<G>,
 {
     check_symmetry_by::<G, E>(env, state, |a, b| a == b, |a, b| a == b, 0.0)
 }
@@ -58,6 +60,7 @@ where
     E::State: GroupAction<G> + Debug,
     E::Obs: GroupAction<G> + Debug,
     E::Action: GroupAction<G>,
+    <E::Action as ActionSpace>::Mask: GroupAction<G>,
 {
     let fail = |law: &'static str, detail: String| Err(LawViolation { law, detail });
     env.set_state(state);
@@ -81,8 +84,8 @@ where
                 ),
             );
         }
-        for a in E::Action::all() {
-            let (next, t) = step_from(env, state, a);
+        for a in E::Action::probes() {
+            let (next, t) = step_from(env, state, a.clone());
             let (moved_next, moved_t) = step_from(env, &moved, a.act(g));
             if !same_state(&moved_next, &next.act(g)) {
                 return fail(

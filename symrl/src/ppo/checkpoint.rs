@@ -3,11 +3,12 @@
 //! A run directory holds `checkpoints/iter-<n>/` directories and a `checkpoints/LATEST`
 //! file naming the newest. Each checkpoint holds `actor.safetensors` and
 //! `critic.safetensors` (dfdx's weights), `optimizer.safetensors` (both Adam states),
-//! `state.json` (counters, seed, the running episodes) and `run.json` (the caller's sidecar:
+//! `state.json` (counters, seed, the running episodes, the reward normaliser) and `run.json` (the caller's sidecar:
 //! whatever it needs to rebuild the networks and environments). A checkpoint directory
 //! appears complete or not at all.
 
 use super::policy::ActorCritic;
+use super::normalize::RewardNormalizer;
 use super::trainer::{EpisodeRecord, Progress, TrainerState};
 use crate::io::{create_dir_atomic, write_atomic};
 use crate::model::Network;
@@ -72,13 +73,15 @@ fn read(path: &Path) -> Result<Vec<u8>, CheckpointError> {
 
 /// The JSON part of a trainer's state (the moments go to `optimizer.safetensors`).
 #[derive(Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-struct StateFile {
+#[serde(deny_unknown_fields, bound(deserialize = "R: DeserializeOwned"))]
+struct StateFile<R> {
     progress: Progress,
     seed: u64,
     actor_steps: i32,
     critic_steps: i32,
-    episodes: Vec<EpisodeRecord>,
+    episodes: Vec<EpisodeRecord<R>>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    reward_normalizer: Option<RewardNormalizer>,
 }
 
 const LATEST: &str = "LATEST";
@@ -98,16 +101,18 @@ pub fn checkpoints_dir(run_dir: &Path) -> PathBuf {
 ///
 /// # Errors
 /// File-system errors; the previous checkpoint stays valid then.
-pub fn save<N, S>(
+pub fn save<N, C, S, R>(
     run_dir: &Path,
-    nets: &ActorCritic<N>,
-    state: &TrainerState,
+    nets: &ActorCritic<N, C>,
+    state: &TrainerState<R>,
     sidecar: &S,
     keep: usize,
 ) -> Result<PathBuf, CheckpointError>
 where
     N: Network + SaveToSafetensors<f32, Cpu>,
+    C: Network + SaveToSafetensors<f32, Cpu>,
     S: Serialize,
+    R: Serialize + Clone,
 {
     let root = checkpoints_dir(run_dir);
     fs::create_dir_all(&root)
@@ -115,12 +120,11 @@ where
     let name = format!("iter-{:06}", state.progress.iteration);
     let dir = root.join(&name);
     create_dir_atomic(&dir, |tmp| {
-        let weights = |net: &N, file: &str| {
-            net.save_safetensors(tmp.join(file))
-                .map_err(|e| io::Error::other(format!("saving {file}: {e}")))
+        let saved = |result: Result<(), safetensors::SafeTensorError>, file: &str| {
+            result.map_err(|e| io::Error::other(format!("saving {file}: {e}")))
         };
-        weights(&nets.actor, ACTOR)?;
-        weights(&nets.critic, CRITIC)?;
+        saved(nets.actor.save_safetensors(tmp.join(ACTOR)), ACTOR)?;
+        saved(nets.critic.save_safetensors(tmp.join(CRITIC)), CRITIC)?;
         fs::write(
             tmp.join(OPTIMIZER),
             optimizer_bytes(&state.actor_optimizer, &state.critic_optimizer)?,
@@ -131,6 +135,7 @@ where
             actor_steps: state.actor_optimizer.t,
             critic_steps: state.critic_optimizer.t,
             episodes: state.episodes.clone(),
+            reward_normalizer: state.reward_normalizer.clone(),
         };
         fs::write(tmp.join(STATE), json(&file)?)?;
         fs::write(tmp.join(RUN), json(sidecar)?)
@@ -195,9 +200,11 @@ pub fn read_sidecar<S: DeserializeOwned>(checkpoint: &Path) -> Result<S, Checkpo
 ///
 /// # Errors
 /// When a file is missing or malformed.
-pub fn read_state(checkpoint: &Path) -> Result<TrainerState, CheckpointError> {
+pub fn read_state<R: DeserializeOwned>(
+    checkpoint: &Path,
+) -> Result<TrainerState<R>, CheckpointError> {
     let path = checkpoint.join(STATE);
-    let file: StateFile =
+    let file: StateFile<R> =
         serde_json::from_slice(&read(&path)?).map_err(|e| format_error(&path, e))?;
     let path = checkpoint.join(OPTIMIZER);
     let (mut actor, mut critic) =
@@ -210,6 +217,7 @@ pub fn read_state(checkpoint: &Path) -> Result<TrainerState, CheckpointError> {
         actor_optimizer: actor,
         critic_optimizer: critic,
         episodes: file.episodes,
+        reward_normalizer: file.reward_normalizer,
     })
 }
 
@@ -218,20 +226,31 @@ pub fn read_state(checkpoint: &Path) -> Result<TrainerState, CheckpointError> {
 /// # Errors
 /// When a file is missing or its tensors do not match the networks (names or shapes),
 /// with the file in the message.
-pub fn load_nets<N>(checkpoint: &Path, nets: &mut ActorCritic<N>) -> Result<(), CheckpointError>
+pub fn load_nets<N, C>(
+    checkpoint: &Path,
+    nets: &mut ActorCritic<N, C>,
+) -> Result<(), CheckpointError>
 where
     N: Network + LoadFromSafetensors<f32, Cpu>,
+    C: Network + LoadFromSafetensors<f32, Cpu>,
 {
-    for (net, file) in [(&mut nets.actor, ACTOR), (&mut nets.critic, CRITIC)] {
-        let path = checkpoint.join(file);
-        if !path.exists() {
-            return Err(format_error(&path, "missing"));
-        }
-        net.load_safetensors(&path).map_err(|e| {
-            format_error(&path, format!("does not match the network ({e:?}); was it saved with another network configuration?"))
-        })?;
+    load_net(checkpoint, ACTOR, &mut nets.actor)?;
+    load_net(checkpoint, CRITIC, &mut nets.critic)
+}
+
+/// Loads the weights in `checkpoint/file` into `net`.
+fn load_net<N: LoadFromSafetensors<f32, Cpu>>(
+    checkpoint: &Path,
+    file: &str,
+    net: &mut N,
+) -> Result<(), CheckpointError> {
+    let path = checkpoint.join(file);
+    if !path.exists() {
+        return Err(format_error(&path, "missing"));
     }
-    Ok(())
+    net.load_safetensors(&path).map_err(|e| {
+        format_error(&path, format!("does not match the network ({e:?}); was it saved with another network configuration?"))
+    })
 }
 
 fn optimizer_bytes(actor: &AdamState, critic: &AdamState) -> io::Result<Vec<u8>> {

@@ -43,6 +43,11 @@ pub struct PpoConfig {
     pub entropy_coef: f32,
     /// Normalise advantages over the rollout (reference: true).
     pub normalize_advantages: bool,
+    /// Divide rewards by the running standard deviation of the discounted return
+    /// (Gymnasium's `NormalizeReward`, as CleanRL's `ppo_continuous_action`; discounted
+    /// with `discount.base`; reference: false). Its statistics are part of the trainer's
+    /// state and checkpoints.
+    pub normalize_rewards: bool,
     /// Actor learning rate (reference: 3e-5, decayed by 0.1 every 50M steps).
     pub actor_lr: LrSchedule,
     /// Critic learning rate (reference: 1e-4, decayed by 0.1 every 50M steps).
@@ -78,6 +83,7 @@ impl Default for PpoConfig {
             clip_epsilon: 0.2,
             entropy_coef: 0.01,
             normalize_advantages: true,
+            normalize_rewards: false,
             actor_lr: lr(3e-4),
             critic_lr: lr(1e-3),
             discount: DiscountSchedule::default(),

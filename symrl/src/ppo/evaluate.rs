@@ -1,7 +1,8 @@
 //! Running a trained agent on fixed scenarios.
 
-use super::policy::{greedy_action, sample_action, ActorCritic};
-use crate::action::{DiscreteAction, GroupAction};
+use super::family::PolicyFamily;
+use super::policy::ActorCritic;
+use crate::action::{ActionSpace, GroupAction};
 use crate::env::{Env, EpisodeStats};
 use crate::group::Group;
 use crate::model::{InputError, Network, Observation};
@@ -9,10 +10,14 @@ use dfdx::prelude::Cpu;
 use rand::rngs::StdRng;
 use rand::SeedableRng;
 
+/// The policy family of an environment's actions.
+type Family<E> = <<E as Env>::Action as ActionSpace>::Kind;
+
 /// How an agent picks its actions.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum ActionChoice {
-    /// The most probable action (the reference's evaluation, `stochastic: false`).
+    /// The most probable action (the reference's evaluation, `stochastic: false`); for
+    /// continuous actions the policy's mean.
     Greedy,
     /// A draw from the policy.
     Sample,
@@ -21,11 +26,12 @@ pub enum ActionChoice {
 /// Runs one episode in each environment, after `reset(i, env)` set up its scenario, in
 /// lockstep with batched inference; returns each episode's statistics. `on_step(i, env,
 /// action)` sees every environment after each of its steps (for recording trajectories).
+/// Continuous actions are clipped to their bounds before they are applied.
 ///
 /// # Errors
 /// When the observations do not make an input of the networks.
 pub fn evaluate<E, G, N>(
-    nets: &ActorCritic<N>,
+    nets: &ActorCritic<N, impl Network<Input = N::Input>>,
     envs: &mut [E],
     mut reset: impl FnMut(usize, &mut E),
     choice: ActionChoice,
@@ -37,6 +43,7 @@ where
     G: Group,
     E::Obs: GroupAction<G> + Observation<Input = N::Input>,
     E::Action: GroupAction<G>,
+    <E::Action as ActionSpace>::Kind: PolicyFamily<G, Action = E::Action>,
     N: Network,
 {
     let dev = Cpu::default();
@@ -51,19 +58,15 @@ where
             break;
         }
         let obs: Vec<E::Obs> = running.iter().map(|&i| envs[i].observe()).collect();
-        let masks: Vec<bool> = running
-            .iter()
-            .flat_map(|&i| envs[i].action_mask().flags().to_vec())
-            .collect();
-        let inference = nets.infer::<G, E::Obs, E::Action>(&dev, &obs, &masks)?;
+        let masks: Vec<_> = running.iter().map(|&i| envs[i].action_mask()).collect();
+        let (policies, _) = nets.behaviour::<G, E::Obs, Family<E>>(&dev, &obs, &masks)?;
         for (k, &i) in running.iter().enumerate() {
-            let row = inference.row(k);
             let action = match choice {
-                ActionChoice::Greedy => greedy_action(row),
-                ActionChoice::Sample => sample_action(row, &mut rng),
+                ActionChoice::Greedy => Family::<E>::greedy(&policies[k]),
+                ActionChoice::Sample => Family::<E>::sample(&policies[k], &mut rng).0,
             };
-            let action = E::Action::from_index(action).expect("in range");
-            let t = envs[i].step(action);
+            let action = Family::<E>::applied(&action);
+            let t = envs[i].step(action.clone());
             on_step(i, &envs[i], action);
             if t.done() {
                 results[i] = Some(envs[i].stats());

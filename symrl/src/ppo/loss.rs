@@ -6,9 +6,10 @@ use dfdx::losses::{huber_loss, mse_loss};
 use dfdx::prelude::*;
 
 /// Per-sample data of a minibatch, in the original frame.
-pub struct Targets<'a> {
-    /// Actions taken.
-    pub actions: &'a [usize],
+pub struct Targets<'a, A = usize> {
+    /// Actions taken (indices of discrete actions; the sampled, unclipped vectors of
+    /// continuous ones).
+    pub actions: &'a [A],
     /// Their log-probabilities under the behaviour policy.
     pub old_log_probs: &'a [f32],
     /// Advantages (normalised or not).
@@ -18,6 +19,22 @@ pub struct Targets<'a> {
     /// 1 where the sample trains the actor, 0 where the mask left a single action (the
     /// reference drops those from the actor loss).
     pub actor_weights: &'a [f32],
+}
+
+impl<'a, A> Targets<'a, A> {
+    /// The same targets for other actions (the indices of discrete ones, say).
+    pub fn with_actions<'b, B>(&self, actions: &'b [B]) -> Targets<'b, B>
+    where
+        'a: 'b,
+    {
+        Targets {
+            actions,
+            old_log_probs: self.old_log_probs,
+            advantages: self.advantages,
+            returns: self.returns,
+            actor_weights: self.actor_weights,
+        }
+    }
 }
 
 /// Statistics of the actor loss of one minibatch.
@@ -32,7 +49,7 @@ pub struct ActorStats {
 }
 
 /// The negated clipped PPO objective with entropy bonus, `-mean(w * (min(r A, clip(r) A) +
-/// beta H))`, for the policy's log-probabilities `[B, A]`.
+/// beta H))`, for the policy's log-probabilities `[B, A]` (a categorical policy).
 pub fn actor_loss<T: Tape<f32, Cpu>>(
     log_probs: Tensor2<T>,
     targets: &Targets,
@@ -41,19 +58,39 @@ pub fn actor_loss<T: Tape<f32, Cpu>>(
 ) -> (Tensor0<T>, ActorStats) {
     let dev = log_probs.device().clone();
     let batch = targets.actions.len();
-    let vec1 = |v: &[f32]| dev.tensor_from_vec(v.to_vec(), (batch,));
     let actions = dev.tensor_from_vec(targets.actions.to_vec(), (batch,));
     let entropy_terms = log_probs.with_empty_tape();
     let taken = log_probs.select(actions);
+    let entropy = move || {
+        (entropy_terms.with_empty_tape().exp() * entropy_terms)
+            .sum::<(usize,), Axis<1>>()
+            .negate()
+    };
+    clipped_objective(taken, entropy, targets, clip_epsilon, entropy_coef)
+}
+
+/// The negated clipped PPO objective with entropy bonus, `-mean(w * (min(r A, clip(r) A) +
+/// beta H))`, of any policy family: `taken` holds the log-densities of the taken actions
+/// `[B]` and `entropy` makes the per-sample entropies `[B]` (both carrying the tape; the
+/// entropy is made after the ratio, so that every family records its terms in the same
+/// order).
+pub fn clipped_objective<A, T: Tape<f32, Cpu>>(
+    taken: Tensor1<T>,
+    entropy: impl FnOnce() -> Tensor1<T>,
+    targets: &Targets<A>,
+    clip_epsilon: f32,
+    entropy_coef: f32,
+) -> (Tensor0<T>, ActorStats) {
+    let dev = taken.device().clone();
+    let batch = targets.actions.len();
+    let vec1 = |v: &[f32]| dev.tensor_from_vec(v.to_vec(), (batch,));
     let ratio = (taken - vec1(targets.old_log_probs)).exp();
     let ratios = ratio.as_vec();
     let advantages = vec1(targets.advantages);
     let unclipped = ratio.with_empty_tape() * advantages.clone();
     let clipped = ratio.clamp(1.0 - clip_epsilon, 1.0 + clip_epsilon) * advantages;
     let surrogate = unclipped.minimum(clipped);
-    let entropy = (entropy_terms.with_empty_tape().exp() * entropy_terms)
-        .sum::<(usize,), Axis<1>>()
-        .negate();
+    let entropy = entropy();
     let entropies = entropy.as_vec();
     let objective = (surrogate + entropy * entropy_coef) * vec1(targets.actor_weights);
     let n = batch.max(1) as f32;

@@ -1,17 +1,22 @@
-//! Proximal policy optimisation with equivariant ensembles and regularizers.
+//! Proximal policy optimisation with equivariant ensembles and regularizers, for discrete
+//! and continuous actions.
 //!
 //! [`AgentKind`] selects one of the paper's five configurations; [`PpoConfig`] holds every
 //! hyperparameter with the reference's values documented next to the defaults;
 //! [`Trainer`] runs the loop: vectorised rollouts with the behaviour policy (the ensemble
 //! when on), GAE, clipped objective with entropy bonus, critic loss, regularizers, Adam
 //! with decaying learning rates and element-wise gradient clipping, and the discount
-//! schedule driven by solved episodes.
+//! schedule driven by solved episodes. What depends on the action space (a masked
+//! categorical policy or a diagonal Gaussian, their ensembles and regularizers) is behind
+//! [`PolicyFamily`]; see [`family`](PolicyFamily) and `docs/continuous.md`.
 
 mod agent;
 pub mod checkpoint;
 mod config;
 mod evaluate;
+mod family;
 mod loss;
+mod normalize;
 mod policy;
 mod rollout;
 mod schedule;
@@ -20,7 +25,9 @@ mod trainer;
 pub use agent::{AgentKind, UnknownAgent};
 pub use config::{CriticLoss, PpoConfig};
 pub use evaluate::{evaluate, ActionChoice};
-pub use loss::{actor_loss, critic_loss, ActorStats, Targets};
+pub use family::PolicyFamily;
+pub use loss::{actor_loss, clipped_objective, critic_loss, ActorStats, Targets};
+pub use normalize::{RewardNormalizer, RunningMeanStd};
 pub use policy::{greedy_action, sample_action, ActorCritic, Inference};
 pub use rollout::{gae, Rollout, StepEnd};
 pub use schedule::{DiscountSchedule, LrSchedule};

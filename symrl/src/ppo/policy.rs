@@ -1,20 +1,24 @@
 //! Actor and critic together, and inference with or without the ensemble.
 
 use super::agent::AgentKind;
-use crate::action::{DiscreteAction, GroupAction};
+use super::family::PolicyFamily;
+use crate::action::{ActionSpace, DiscreteAction, GroupAction};
 use crate::ensemble::{Ensemble, Readout};
 use crate::group::Group;
 use crate::model::{InputError, Network, Observation};
 use dfdx::prelude::*;
 use rand::Rng;
 
-/// The actor and critic networks of an agent, with its configuration.
+/// The actor and critic networks of an agent, with its configuration. They read the same
+/// input and may be of different types (a [`GaussianHead`](crate::nn::GaussianHead) actor
+/// with an [`Mlp`](crate::nn::Mlp) critic, say); `C` defaults to `N`.
 #[derive(Clone, Debug)]
-pub struct ActorCritic<N> {
-    /// The policy network (one logit per action).
+pub struct ActorCritic<N, C = N> {
+    /// The policy network (one logit per discrete action; the means and log-stds of a
+    /// Gaussian over continuous ones).
     pub actor: N,
     /// The value network (one output).
-    pub critic: N,
+    pub critic: C,
     /// The agent configuration (whether the ensemble is the policy).
     pub kind: AgentKind,
 }
@@ -51,7 +55,45 @@ impl Inference {
     }
 }
 
-impl<N: Network> ActorCritic<N> {
+impl<N: Network, C: Network<Input = N::Input>> ActorCritic<N, C> {
+    /// The ensemble the agent acts with: the full group when it uses the ensemble, the
+    /// identity otherwise.
+    pub fn acting_ensemble<G: Group>(&self) -> Ensemble<G> {
+        if self.kind.uses_ensemble() {
+            Ensemble::full()
+        } else {
+            Ensemble::identity()
+        }
+    }
+
+    /// The behaviour policy of every observation and its value, for any action space
+    /// (the policy family `F`): the full ensemble over `G` when the agent uses it, the
+    /// plain networks otherwise. `masks` holds one mask per observation.
+    ///
+    /// # Errors
+    /// When the observations do not make an input of the networks.
+    #[allow(clippy::type_complexity)]
+    pub fn behaviour<G, O, F>(
+        &self,
+        dev: &Cpu,
+        obs: &[O],
+        masks: &[<F::Action as ActionSpace>::Mask],
+    ) -> Result<(Vec<F::Dist>, Vec<f32>), InputError>
+    where
+        G: Group,
+        O: Observation<Input = N::Input> + GroupAction<G>,
+        F: PolicyFamily<G>,
+    {
+        let ensemble = self.acting_ensemble::<G>();
+        let input = O::batch(dev, &ensemble.transform(obs))?;
+        let outputs = self.actor.run(input.clone(), NoneTape)?;
+        let values = ensemble.values(self.critic.run(input, NoneTape)?);
+        Ok((
+            F::policies(&ensemble, outputs, masks, Readout::Ensemble),
+            values.into_readout(Readout::Ensemble).as_vec(),
+        ))
+    }
+
     /// The behaviour policy and value: the full ensemble over `G` when the agent uses it,
     /// the plain networks otherwise. `masks` holds `A::COUNT` flags per observation.
     ///
@@ -68,11 +110,7 @@ impl<N: Network> ActorCritic<N> {
         O: Observation<Input = N::Input> + GroupAction<G>,
         A: DiscreteAction + GroupAction<G>,
     {
-        let ensemble = if self.kind.uses_ensemble() {
-            Ensemble::full()
-        } else {
-            Ensemble::identity()
-        };
+        let ensemble = self.acting_ensemble::<G>();
         self.infer_with::<G, O, A>(dev, &ensemble, Readout::Ensemble, obs, masks)
     }
 

@@ -1,5 +1,7 @@
 //! Storage of one rollout and generalized advantage estimation.
 
+use crate::action::ActionSpace;
+
 /// How the episode of an environment stands after a step.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum StepEnd {
@@ -52,33 +54,32 @@ pub fn gae(
     (advantages, returns)
 }
 
-/// One rollout of `steps x envs` transitions, stored step-major (sample `t * envs + e`).
+/// One rollout of `steps x envs` transitions, stored step-major (sample `t * envs + e`),
+/// of an environment with actions `A` (discrete or continuous).
 #[derive(Clone, Debug)]
-pub struct Rollout<O> {
+pub struct Rollout<O, A: ActionSpace> {
     envs: usize,
-    action_count: usize,
     /// Observations before each step.
     pub observations: Vec<O>,
-    /// Action masks before each step, `action_count` flags per sample.
-    pub masks: Vec<bool>,
-    /// The actions taken (indices).
-    pub actions: Vec<usize>,
-    /// Log-probability of the action under the behaviour policy.
+    /// Action masks before each step.
+    pub masks: Vec<A::Mask>,
+    /// The actions drawn (continuous ones before the environment clipped them).
+    pub actions: Vec<A>,
+    /// Log-probability (log-density) of the action under the behaviour policy.
     pub log_probs: Vec<f32>,
     /// The critic's value of the state before each step.
     pub values: Vec<f32>,
-    /// The rewards.
+    /// The rewards (as the critic learns them: normalised when the trainer normalises).
     pub rewards: Vec<f32>,
     /// How each step left its episode.
     pub ends: Vec<StepEnd>,
 }
 
-impl<O> Rollout<O> {
-    /// An empty rollout over `envs` environments with `action_count` actions.
-    pub fn new(envs: usize, action_count: usize) -> Self {
+impl<O, A: ActionSpace> Rollout<O, A> {
+    /// An empty rollout over `envs` environments.
+    pub fn new(envs: usize) -> Self {
         Rollout {
             envs,
-            action_count,
             observations: Vec::new(),
             masks: Vec::new(),
             actions: Vec::new(),
@@ -115,9 +116,9 @@ impl<O> Rollout<O> {
         self.ends.clear();
     }
 
-    /// The mask flags of sample `i`.
-    pub fn mask(&self, i: usize) -> &[bool] {
-        &self.masks[i * self.action_count..(i + 1) * self.action_count]
+    /// The mask of sample `i`.
+    pub fn mask(&self, i: usize) -> &A::Mask {
+        &self.masks[i]
     }
 
     /// Appends the sample of one environment's step (environments in order within a step).
@@ -125,16 +126,15 @@ impl<O> Rollout<O> {
     pub fn push(
         &mut self,
         observation: O,
-        mask: &[bool],
-        action: usize,
+        mask: A::Mask,
+        action: A,
         log_prob: f32,
         value: f32,
         reward: f32,
         end: StepEnd,
     ) {
-        assert_eq!(mask.len(), self.action_count, "mask of the wrong length");
         self.observations.push(observation);
-        self.masks.extend_from_slice(mask);
+        self.masks.push(mask);
         self.actions.push(action);
         self.log_probs.push(log_prob);
         self.values.push(value);
@@ -180,6 +180,8 @@ impl<O> Rollout<O> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::envs::cartpole::Push;
+    use crate::ActionMask;
 
     #[test]
     fn gae_with_lambda_one_is_the_discounted_return_minus_value() {
@@ -226,12 +228,15 @@ mod tests {
 
     #[test]
     fn rollout_advantages_follow_each_environment() {
-        let mut r = Rollout::<()>::new(2, 1);
+        let mut r = Rollout::<(), Push>::new(2);
+        let mut push = |reward, end| {
+            r.push((), ActionMask::all_allowed(), Push::Left, 0.0, 0.0, reward, end);
+        };
         // env 0 terminates at step 0; env 1 continues.
-        r.push((), &[true], 0, 0.0, 0.0, 1.0, StepEnd::Terminated);
-        r.push((), &[true], 0, 0.0, 0.0, 2.0, StepEnd::Continues);
-        r.push((), &[true], 0, 0.0, 0.0, 3.0, StepEnd::Continues);
-        r.push((), &[true], 0, 0.0, 0.0, 4.0, StepEnd::Continues);
+        push(1.0, StepEnd::Terminated);
+        push(2.0, StepEnd::Continues);
+        push(3.0, StepEnd::Continues);
+        push(4.0, StepEnd::Continues);
         let (adv, _) = r.advantages(&[10.0, 20.0], 1.0, 1.0);
         assert_eq!(adv, vec![1.0, 2.0 + 4.0 + 20.0, 3.0 + 10.0, 4.0 + 20.0]);
     }

@@ -1,16 +1,19 @@
 //! The PPO training loop: vectorised rollouts, GAE, minibatch updates.
 
 use super::config::PpoConfig;
-use super::loss::{actor_loss, critic_loss, Targets};
-use super::policy::{sample_action, ActorCritic};
+use super::family::PolicyFamily;
+use super::loss::{critic_loss, Targets};
+use super::normalize::RewardNormalizer;
+use super::policy::ActorCritic;
 use super::rollout::{Rollout, StepEnd};
-use crate::action::{DiscreteAction, GroupAction};
+use crate::action::{ActionSpace, GroupAction};
 use crate::ensemble::{Ensemble, Readout};
 use crate::env::{Env, EpisodeStats};
 use crate::group::Group;
 use crate::model::{self, InputError, Network, Observation};
 use crate::optim::{Adam, AdamState, StepError};
 use crate::regularize;
+use serde::de::DeserializeOwned;
 use dfdx::prelude::*;
 use rand::rngs::StdRng;
 use rand::seq::SliceRandom;
@@ -101,18 +104,23 @@ pub enum TrainError {
 }
 
 /// How to re-create an environment's running episode: the seed of its reset and the
-/// actions since. Checkpoints store these so that a resumed run continues exactly.
+/// actions since, as the action space records them (`R`: indices of discrete actions, the
+/// applied vectors of continuous ones). Checkpoints store these so that a resumed run
+/// continues exactly.
 #[derive(Clone, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
-pub struct EpisodeRecord {
+#[serde(bound(deserialize = "R: DeserializeOwned"))]
+pub struct EpisodeRecord<R = u32> {
     /// The seed the episode was reset with.
     pub seed: u64,
-    /// Action indices taken since the reset.
-    pub actions: Vec<u32>,
+    /// The actions applied since the reset.
+    pub actions: Vec<R>,
 }
 
-/// Everything besides the networks and the environments that a resumed run needs.
+/// Everything besides the networks and the environments that a resumed run needs; `R`
+/// is the record of an action ([`ActionSpace::Record`]).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct TrainerState {
+#[serde(bound(deserialize = "R: DeserializeOwned"))]
+pub struct TrainerState<R = u32> {
     /// The counters.
     pub progress: Progress,
     /// The run's seed.
@@ -122,20 +130,33 @@ pub struct TrainerState {
     /// The critic's optimiser.
     pub critic_optimizer: AdamState,
     /// The running episode of every environment.
-    pub episodes: Vec<EpisodeRecord>,
+    pub episodes: Vec<EpisodeRecord<R>>,
+    /// The reward normaliser's statistics, when the run normalises rewards.
+    pub reward_normalizer: Option<RewardNormalizer>,
 }
 
+/// The policy family of an environment's actions.
+type Family<E> = <<E as Env>::Action as ActionSpace>::Kind;
+/// The mask of an environment's actions.
+type Mask<E> = <<E as Env>::Action as ActionSpace>::Mask;
+/// The record of an environment's actions.
+type Record<E> = <<E as Env>::Action as ActionSpace>::Record;
+
 /// PPO over a vector of environments with a symmetry group `G`, for any observations and
-/// networks that fit each other (`E::Obs: Observation<Input = N::Input>`).
-pub struct Trainer<E: Env, G, N: Network> {
+/// networks that fit each other (`E::Obs: Observation<Input = N::Input>`), and discrete or
+/// continuous actions alike (the policy family of `E::Action`, [`PolicyFamily`]).
+///
+/// The critic's type `C` defaults to the actor's `N`.
+pub struct Trainer<E: Env, G, N: Network, C: Network = N> {
     config: PpoConfig,
-    nets: ActorCritic<N>,
+    nets: ActorCritic<N, C>,
     actor_opt: Adam,
     critic_opt: Adam,
     actor_grads: Gradients<f32, Cpu>,
     critic_grads: Gradients<f32, Cpu>,
     envs: Vec<E>,
-    episodes: Vec<EpisodeRecord>,
+    episodes: Vec<EpisodeRecord<Record<E>>>,
+    reward_normalizer: Option<RewardNormalizer>,
     obs: Vec<E::Obs>,
     progress: Progress,
     seed: u64,
@@ -143,23 +164,20 @@ pub struct Trainer<E: Env, G, N: Network> {
     group: PhantomData<fn() -> G>,
 }
 
-/// A mask as flags.
-fn flags<A: DiscreteAction>(env: &impl Env<Action = A>) -> Vec<bool> {
-    env.action_mask().flags().to_vec()
-}
-
 /// The RNG of one iteration: resuming at an iteration draws the same numbers.
 fn iteration_rng(seed: u64, iteration: u64) -> StdRng {
     StdRng::seed_from_u64(seed ^ iteration.wrapping_mul(0x9E37_79B9_7F4A_7C15))
 }
 
-impl<E, G, N> Trainer<E, G, N>
+impl<E, G, N, C> Trainer<E, G, N, C>
 where
     E: Env,
     G: Group,
     E::Obs: GroupAction<G> + Observation<Input = N::Input>,
     E::Action: GroupAction<G>,
+    Family<E>: PolicyFamily<G, Action = E::Action>,
     N: Network,
+    C: Network<Input = N::Input>,
 {
     /// A new run: resets every environment from seeds drawn from `seed`.
     ///
@@ -169,10 +187,11 @@ where
     /// When the configuration is invalid, the number of environments differs from
     /// `config.num_envs`, or the observations, transformed by the group elements the agent
     /// uses, do not make an input of the networks with one output per action (actor) and
-    /// one value (critic): a non-square map under quarter turns, say.
+    /// one value (critic): a non-square map under quarter turns, say; or when the group
+    /// does not act on continuous actions as a signed permutation keeping their bounds.
     pub fn new(
         config: PpoConfig,
-        nets: ActorCritic<N>,
+        nets: ActorCritic<N, C>,
         envs: Vec<E>,
         seed: u64,
     ) -> Result<Self, TrainError> {
@@ -189,6 +208,9 @@ where
             seed,
             actor_optimizer: AdamState::default(),
             critic_optimizer: AdamState::default(),
+            reward_normalizer: config
+                .normalize_rewards
+                .then(|| RewardNormalizer::new(envs.len(), config.discount.base)),
             episodes,
         };
         Self::restore(config, nets, envs, state)
@@ -200,9 +222,9 @@ where
     /// As [`Trainer::new`], and when the state holds another number of environments.
     pub fn restore(
         config: PpoConfig,
-        nets: ActorCritic<N>,
+        nets: ActorCritic<N, C>,
         mut envs: Vec<E>,
-        state: TrainerState,
+        state: TrainerState<Record<E>>,
     ) -> Result<Self, TrainError> {
         config.validate().map_err(TrainError::Config)?;
         if envs.len() != config.num_envs || state.episodes.len() != envs.len() {
@@ -215,15 +237,21 @@ where
         }
         for (env, record) in envs.iter_mut().zip(&state.episodes) {
             env.reset(&mut StdRng::seed_from_u64(record.seed));
-            for &a in &record.actions {
-                let action = E::Action::from_index(a as usize).ok_or_else(|| {
-                    TrainError::Config(format!("saved action {a} is out of range"))
+            for a in &record.actions {
+                let action = E::Action::from_record(a).ok_or_else(|| {
+                    TrainError::Config(format!("saved action {a:?} is not an action"))
                 })?;
                 env.step(action);
             }
         }
+        if config.normalize_rewards != state.reward_normalizer.is_some() {
+            return Err(TrainError::Config(
+                "`normalize_rewards` differs from the saved state's".into(),
+            ));
+        }
+        Family::<E>::check_group().map_err(TrainError::Config)?;
         let obs: Vec<E::Obs> = envs.iter().map(Env::observe).collect();
-        check_fit::<G, _, _>(&nets, &obs, E::Action::COUNT)?;
+        check_fit::<G, _, _, _>(&nets, &obs, Family::<E>::actor_outputs())?;
         let mut actor_opt = Adam::new(config.actor_lr.base, Some(config.grad_clip));
         actor_opt.set_state(state.actor_optimizer);
         let mut critic_opt = Adam::new(config.critic_lr.base, Some(config.grad_clip));
@@ -237,6 +265,7 @@ where
             critic_opt,
             envs,
             episodes: state.episodes,
+            reward_normalizer: state.reward_normalizer,
             obs,
             progress: state.progress,
             seed: state.seed,
@@ -251,7 +280,7 @@ where
     }
 
     /// The networks.
-    pub fn nets(&self) -> &ActorCritic<N> {
+    pub fn nets(&self) -> &ActorCritic<N, C> {
         &self.nets
     }
 
@@ -266,13 +295,14 @@ where
     }
 
     /// The state to save for resuming (with the networks).
-    pub fn state(&self) -> TrainerState {
+    pub fn state(&self) -> TrainerState<Record<E>> {
         TrainerState {
             progress: self.progress,
             seed: self.seed,
             actor_optimizer: self.actor_opt.state().clone(),
             critic_optimizer: self.critic_opt.state().clone(),
             episodes: self.episodes.clone(),
+            reward_normalizer: self.reward_normalizer.clone(),
         }
     }
 
@@ -304,21 +334,21 @@ where
     fn collect(
         &mut self,
         rng: &mut StdRng,
-    ) -> Result<(Rollout<E::Obs>, Vec<f32>, Vec<EpisodeStats>), TrainError> {
+    ) -> Result<(Rollout<E::Obs, E::Action>, Vec<f32>, Vec<EpisodeStats>), TrainError> {
         let n = self.envs.len();
-        let count = E::Action::COUNT;
-        let mut rollout = Rollout::new(n, count);
+        let mut rollout = Rollout::new(n);
         let mut finished = Vec::new();
         for _ in 0..self.config.rollout_steps / n {
-            let masks: Vec<bool> = self.envs.iter().flat_map(flags).collect();
-            let inference = self
-                .nets
-                .infer::<G, E::Obs, E::Action>(&self.dev, &self.obs, &masks)?;
+            let masks: Vec<Mask<E>> = self.envs.iter().map(Env::action_mask).collect();
+            let (policies, values) =
+                self.nets
+                    .behaviour::<G, E::Obs, Family<E>>(&self.dev, &self.obs, &masks)?;
             let mut truncated = Vec::new();
-            for e in 0..n {
-                let action = sample_action(inference.row(e), rng);
-                let t = self.envs[e].step(E::Action::from_index(action).expect("sampled in range"));
-                self.episodes[e].actions.push(action as u32);
+            for (e, mask) in masks.into_iter().enumerate() {
+                let (action, log_prob) = Family::<E>::sample(&policies[e], rng);
+                let applied = Family::<E>::applied(&action);
+                self.episodes[e].actions.push(applied.record());
+                let t = self.envs[e].step(applied);
                 let end = if t.terminated {
                     StepEnd::Terminated
                 } else if t.truncated {
@@ -327,16 +357,12 @@ where
                 } else {
                     StepEnd::Continues
                 };
+                let reward = match &mut self.reward_normalizer {
+                    Some(normalizer) => normalizer.scale(e, t.reward, t.done()) as f32,
+                    None => t.reward as f32,
+                };
                 let obs = std::mem::replace(&mut self.obs[e], self.envs[e].observe());
-                rollout.push(
-                    obs,
-                    &masks[e * count..(e + 1) * count],
-                    action,
-                    inference.row(e)[action],
-                    inference.values[e],
-                    t.reward as f32,
-                    end,
-                );
+                rollout.push(obs, mask, action, log_prob, values[e], reward, end);
                 if t.done() {
                     let stats = self.envs[e].stats();
                     self.progress.episodes += 1;
@@ -353,25 +379,23 @@ where
             }
             if !truncated.is_empty() {
                 let (index, final_obs): (Vec<usize>, Vec<E::Obs>) = truncated.into_iter().unzip();
-                let final_masks: Vec<bool> = index
-                    .iter()
-                    .flat_map(|&i| rollout.mask(i).to_vec())
-                    .collect();
-                let values = self
-                    .nets
-                    .infer::<G, E::Obs, E::Action>(&self.dev, &final_obs, &final_masks)?
-                    .values;
+                let final_masks: Vec<Mask<E>> =
+                    index.iter().map(|&i| rollout.mask(i).clone()).collect();
+                let (_, values) = self.nets.behaviour::<G, E::Obs, Family<E>>(
+                    &self.dev,
+                    &final_obs,
+                    &final_masks,
+                )?;
                 for (i, v) in index.into_iter().zip(values) {
                     rollout.ends[i] = StepEnd::Truncated { bootstrap: v };
                 }
             }
             self.progress.env_steps += n as u64;
         }
-        let masks: Vec<bool> = self.envs.iter().flat_map(flags).collect();
-        let last_values = self
-            .nets
-            .infer::<G, E::Obs, E::Action>(&self.dev, &self.obs, &masks)?
-            .values;
+        let masks: Vec<Mask<E>> = self.envs.iter().map(Env::action_mask).collect();
+        let (_, last_values) =
+            self.nets
+                .behaviour::<G, E::Obs, Family<E>>(&self.dev, &self.obs, &masks)?;
         Ok((rollout, last_values, finished))
     }
 
@@ -396,7 +420,7 @@ where
     /// `epochs` passes of minibatch updates over the rollout.
     fn update(
         &mut self,
-        rollout: &Rollout<E::Obs>,
+        rollout: &Rollout<E::Obs, E::Action>,
         last_values: &[f32],
         gamma: f32,
         rng: &mut StdRng,
@@ -406,8 +430,10 @@ where
         if self.config.normalize_advantages {
             normalize(&mut advantages);
         }
-        let weights: Vec<f32> = (0..rollout.len())
-            .map(|i| f32::from(u8::from(rollout.mask(i).iter().filter(|&&b| b).count() > 1)))
+        let weights: Vec<f32> = rollout
+            .masks
+            .iter()
+            .map(Family::<E>::actor_weight)
             .collect();
         self.actor_opt
             .set_lr(self.config.actor_lr.at(self.progress.env_steps));
@@ -420,7 +446,8 @@ where
             order.shuffle(rng);
             for idx in order.chunks_exact(self.config.batch_size) {
                 let pick = |v: &[f32]| idx.iter().map(|&i| v[i]).collect::<Vec<f32>>();
-                let actions: Vec<usize> = idx.iter().map(|&i| rollout.actions[i]).collect();
+                let actions: Vec<E::Action> =
+                    idx.iter().map(|&i| rollout.actions[i].clone()).collect();
                 let (old, adv, ret, w) = (
                     pick(&rollout.log_probs),
                     pick(&advantages),
@@ -434,7 +461,7 @@ where
                     returns: &ret,
                     actor_weights: &w,
                 };
-                let masks: Vec<bool> = idx.iter().flat_map(|&i| rollout.mask(i).to_vec()).collect();
+                let masks: Vec<Mask<E>> = idx.iter().map(|&i| rollout.mask(i).clone()).collect();
                 let ensemble = self.train_ensemble(rng);
                 let stats = self.minibatch(
                     &ensemble,
@@ -459,8 +486,8 @@ where
         &mut self,
         ensemble: &Ensemble<G>,
         obs: impl IntoIterator<Item = &'a E::Obs>,
-        masks: &[bool],
-        targets: &Targets,
+        masks: &[Mask<E>],
+        targets: &Targets<E::Action>,
     ) -> Result<UpdateStats, TrainError>
     where
         E::Obs: 'a,
@@ -498,19 +525,15 @@ where
         input: N::Input,
         ensemble: &Ensemble<G>,
         readout: Readout,
-        masks: &[bool],
-        targets: &Targets,
+        masks: &[Mask<E>],
+        targets: &Targets<E::Action>,
         reg_weight: f32,
         stats: &mut UpdateStats,
     ) -> Result<(), TrainError> {
-        let cfg = &self.config;
         let grads = std::mem::replace(&mut self.actor_grads, Gradients::leaky());
-        let logits = self.nets.actor.run(input, model::tape(&self.dev, grads))?;
-        let members = ensemble.policies::<E::Action, _>(logits, masks);
-        let target = members.ensemble_detached();
-        let (policy, members) = members.into_readout_and_members(readout);
-        let reg = regularize::actor(members, &target, cfg.divergence);
-        let (loss, s) = actor_loss(policy, targets, cfg.clip_epsilon, cfg.entropy_coef);
+        let outputs = self.nets.actor.run(input, model::tape(&self.dev, grads))?;
+        let (loss, reg, s) =
+            Family::<E>::actor_losses(ensemble, outputs, masks, targets, readout, &self.config);
         (stats.actor_reg, stats.entropy) = (reg.array(), s.entropy);
         (stats.clip_fraction, stats.approx_kl) = (s.clip_fraction, s.approx_kl);
         let loss = loss + reg * reg_weight;
@@ -532,7 +555,7 @@ where
         input: N::Input,
         ensemble: &Ensemble<G>,
         readout: Readout,
-        targets: &Targets,
+        targets: &Targets<E::Action>,
         reg_weight: f32,
         stats: &mut UpdateStats,
     ) -> Result<(), TrainError> {
@@ -557,12 +580,17 @@ where
 }
 
 /// Whether the first observation, transformed by every element the agent uses, makes an
-/// input of both networks, with `actions` logits and one value.
-fn check_fit<G, O, N>(nets: &ActorCritic<N>, obs: &[O], actions: usize) -> Result<(), TrainError>
+/// input of both networks, with `actions` outputs of the actor and one value.
+fn check_fit<G, O, N, C>(
+    nets: &ActorCritic<N, C>,
+    obs: &[O],
+    actions: usize,
+) -> Result<(), TrainError>
 where
     G: Group,
     O: GroupAction<G> + Observation<Input = N::Input>,
     N: Network,
+    C: Network<Input = N::Input>,
 {
     let Some(first) = obs.first() else {
         return Ok(());
@@ -578,7 +606,7 @@ where
     let values = nets.critic.run(input, NoneTape)?.shape().1;
     if (logits, values) != (actions, 1) {
         return Err(TrainError::Config(format!(
-            "the actor has {logits} outputs for {actions} actions and the critic {values} for one value"
+            "the actor has {logits} outputs where the actions need {actions}, and the critic {values} for one value"
         )));
     }
     Ok(())
