@@ -1,11 +1,20 @@
 //! Pendulum-v1: exact to Gymnasium's recorded traces, its dynamics commute with the
 //! mirror, and PPO with a Gaussian ensemble learns to swing it up.
 
+use dfdx::prelude::*;
 use proptest::prelude::*;
+use rand::rngs::StdRng;
+use rand::SeedableRng;
 use std::path::PathBuf;
-use symrl::env::{check_symmetry_by, StatefulEnv};
+use symrl::env::{check_symmetry_by, Env, StatefulEnv};
 use symrl::envs::gymnasium::{self, TraceError};
 use symrl::envs::pendulum::{angle_normalize, Pendulum, PendulumObs, PendulumState};
+use symrl::nn::{GaussianHead, Mlp, MlpConfig, MlpIo};
+use symrl::ppo::{
+    self, checkpoint, ActionChoice, ActorCritic, AgentKind, CriticLoss, DiscountSchedule,
+    LrSchedule, PpoConfig, Trainer,
+};
+use symrl::prelude::*;
 
 /// The reference traces: `$SYMRL_GYMNASIUM_REFERENCE` or `../shared/reference/gymnasium`.
 fn reference(file: &str) -> Option<PathBuf> {
@@ -111,9 +120,7 @@ proptest! {
 
 #[test]
 fn the_mirrored_reward_differs_by_rounding_only() {
-    use symrl::env::Env;
     use symrl::envs::pendulum::Torque;
-    use symrl::prelude::*;
     let mut worst = 0.0f64;
     let (mut env, mut mirrored) = (Pendulum::new(), Pendulum::new());
     for i in 0..20_000 {
@@ -130,4 +137,123 @@ fn the_mirrored_reward_differs_by_rounding_only() {
     }
     eprintln!("largest |r(s, a) - r(m s, m a)|: {worst:e}");
     assert!(worst <= REWARD_TOLERANCE, "{worst:e}");
+}
+
+type Nets = ActorCritic<GaussianHead<Mlp>, Mlp>;
+
+fn nets(seed: u64, kind: AgentKind) -> Nets {
+    let dev = Cpu::seed_from_u64(seed);
+    let config = MlpConfig::default();
+    let io = |outputs| MlpIo { inputs: 3, outputs };
+    ActorCritic {
+        actor: GaussianHead::new(&dev, Mlp::new(&dev, &config, io(1)), 1),
+        critic: Mlp::new(&dev, &config, io(1)),
+        kind,
+    }
+}
+
+/// The example's configuration, for `steps` steps.
+fn config(steps: u64) -> PpoConfig {
+    let lr = |base| LrSchedule::tenfold_decay(base, steps as f64);
+    PpoConfig {
+        total_steps: steps,
+        num_envs: 8,
+        rollout_steps: 2048,
+        epochs: 10,
+        batch_size: 256,
+        gae_lambda: 0.95,
+        entropy_coef: 0.0,
+        normalize_rewards: true,
+        actor_lr: lr(1e-3),
+        critic_lr: lr(1e-3),
+        discount: DiscountSchedule {
+            base: 0.95,
+            decay_rate: 1.0,
+            decay_solved: 1.0,
+        },
+        critic_loss: CriticLoss::Mse,
+        ..PpoConfig::default()
+    }
+}
+
+/// The mean return of the mean action on 10 fixed start states, and on their mirror
+/// images.
+fn evaluate(nets: &Nets) -> (f64, f64) {
+    let starts: Vec<PendulumState> = (0..10)
+        .map(|i| {
+            let mut env = Pendulum::new();
+            env.reset(&mut StdRng::seed_from_u64(500 + i));
+            env.state()
+        })
+        .collect();
+    let run = |g: Mirror| {
+        let mut envs: Vec<Pendulum> = (0..10).map(|_| Pendulum::new()).collect();
+        let stats = ppo::evaluate::<_, Mirror, _>(
+            nets,
+            &mut envs,
+            |i, env| env.set_state(&starts[i].act(g)),
+            ActionChoice::Greedy,
+            0,
+            |_, _, _| {},
+        )
+        .unwrap();
+        stats.iter().map(|s| s.total_reward).sum::<f64>() / 10.0
+    };
+    (run(Mirror::Identity), run(Mirror::Reflect))
+}
+
+#[test]
+fn ppo_learns_to_swing_the_pendulum_up_with_the_gaussian_ensemble() {
+    let untrained = evaluate(&nets(3, AgentKind::Ensemble)).0;
+    let envs = (0..8).map(|_| Pendulum::new()).collect();
+    let mut trainer =
+        Trainer::<_, Mirror, _, _>::new(config(49_152), nets(3, AgentKind::Ensemble), envs, 3)
+            .unwrap();
+    while !trainer.is_done() {
+        trainer.iterate().unwrap();
+    }
+    let (trained, mirrored) = evaluate(trainer.nets());
+    // A random policy loses about 1200 per episode; a swung-up pendulum about 150.
+    assert!(
+        trained > -600.0 && trained > untrained + 400.0,
+        "untrained {untrained}, trained {trained}"
+    );
+    // Exactly equivariant: the mirrored start states give the same return, to rounding.
+    assert!(
+        (trained - mirrored).abs() < 1e-6 * trained.abs(),
+        "{trained} vs {mirrored}"
+    );
+}
+
+#[test]
+fn a_run_resumed_from_a_checkpoint_continues_exactly() {
+    let envs = || (0..8).map(|_| Pendulum::new()).collect::<Vec<_>>();
+    let cfg = PpoConfig {
+        epochs: 2,
+        ..config(20_000)
+    };
+    let kind = AgentKind::EnsReg;
+    let mut straight =
+        Trainer::<_, Mirror, _, _>::new(cfg.clone(), nets(5, kind), envs(), 5).unwrap();
+    let mut first = Trainer::<_, Mirror, _, _>::new(cfg.clone(), nets(5, kind), envs(), 5).unwrap();
+    for _ in 0..2 {
+        straight.iterate().unwrap();
+        first.iterate().unwrap();
+    }
+    let dir = std::env::temp_dir().join(format!("symrl-pendulum-resume-{}", std::process::id()));
+    let ckpt = checkpoint::save(&dir, first.nets(), &first.state(), &"run", 1).unwrap();
+    let mut loaded = nets(99, kind);
+    checkpoint::load_nets(&ckpt, &mut loaded).unwrap();
+    let state = checkpoint::read_state(&ckpt).unwrap();
+    assert!(state.reward_normalizer.is_some());
+    assert_eq!(state, first.state());
+    let mut resumed = Trainer::<_, Mirror, _, _>::restore(cfg, loaded, envs(), state).unwrap();
+    let a = straight.iterate().unwrap();
+    let b = resumed.iterate().unwrap();
+    assert_eq!(a.update, b.update);
+    assert_eq!(straight.state(), resumed.state());
+    let probe = Cpu::default().tensor_from_vec(vec![0.3, -0.2, 1.5], (1, 3));
+    let out = |n: &Nets| n.actor.run(probe.clone(), NoneTape).unwrap().as_vec();
+    assert_eq!(out(straight.nets()), out(resumed.nets()));
+    std::fs::remove_dir_all(&dir).ok();
 }

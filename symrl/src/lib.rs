@@ -73,8 +73,7 @@ pub mod tensor;
 pub mod testing;
 
 pub use action::{
-    ActionMask, ActionSpace, BoxAction, DiscreteAction, GroupAction, Permutation,
-    SignedPermutation,
+    ActionMask, ActionSpace, BoxAction, DiscreteAction, GroupAction, Permutation, SignedPermutation,
 };
 /// dfdx, the tensor and autodiff library symrl builds on, at the version symrl uses.
 pub use dfdx;

@@ -252,7 +252,12 @@ impl GaussianMixture {
     pub fn mean(&self) -> Vec<f32> {
         let k = self.members() as f32;
         (0..self.dim)
-            .map(|i| (0..self.members()).map(|m| self.member_mean(m)[i]).sum::<f32>() / k)
+            .map(|i| {
+                (0..self.members())
+                    .map(|m| self.member_mean(m)[i])
+                    .sum::<f32>()
+                    / k
+            })
             .collect()
     }
 

@@ -7,8 +7,8 @@
 //! whatever it needs to rebuild the networks and environments). A checkpoint directory
 //! appears complete or not at all.
 
-use super::policy::ActorCritic;
 use super::normalize::RewardNormalizer;
+use super::policy::ActorCritic;
 use super::trainer::{EpisodeRecord, Progress, TrainerState};
 use crate::io::{create_dir_atomic, write_atomic};
 use crate::model::Network;

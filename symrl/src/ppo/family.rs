@@ -19,8 +19,7 @@ use super::config::PpoConfig;
 use super::loss::{actor_loss, clipped_objective, ActorStats, Targets};
 use super::policy::{greedy_action, sample_action};
 use crate::action::{
-    ActionMask, ActionSpace, BoxAction, Continuous, Discrete, DiscreteAction, GroupAction,
-    Unmasked,
+    ActionMask, ActionSpace, BoxAction, Continuous, Discrete, DiscreteAction, GroupAction, Unmasked,
 };
 use crate::ensemble::{read_entropies, read_log_probs, Ensemble, GaussianMixture, Readout};
 use crate::group::Group;
@@ -156,7 +155,10 @@ where
 
 /// The masks' flags, row-major.
 fn flags<A: DiscreteAction>(masks: &[ActionMask<A>]) -> Vec<bool> {
-    masks.iter().flat_map(|m| m.flags().iter().copied()).collect()
+    masks
+        .iter()
+        .flat_map(|m| m.flags().iter().copied())
+        .collect()
 }
 
 impl<G, A> PolicyFamily<G> for Continuous<A>

@@ -8,13 +8,13 @@
 //! with decaying learning rates and element-wise gradient clipping, and the discount
 //! schedule driven by solved episodes. What depends on the action space (a masked
 //! categorical policy or a diagonal Gaussian, their ensembles and regularizers) is behind
-//! [`PolicyFamily`]; see [`family`](PolicyFamily) and `docs/continuous.md`.
+//! [`PolicyFamily`] (see [`family`] and `docs/continuous.md`).
 
 mod agent;
 pub mod checkpoint;
 mod config;
 mod evaluate;
-mod family;
+pub mod family;
 mod loss;
 mod normalize;
 mod policy;

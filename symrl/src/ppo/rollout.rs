@@ -230,7 +230,15 @@ mod tests {
     fn rollout_advantages_follow_each_environment() {
         let mut r = Rollout::<(), Push>::new(2);
         let mut push = |reward, end| {
-            r.push((), ActionMask::all_allowed(), Push::Left, 0.0, 0.0, reward, end);
+            r.push(
+                (),
+                ActionMask::all_allowed(),
+                Push::Left,
+                0.0,
+                0.0,
+                reward,
+                end,
+            );
         };
         // env 0 terminates at step 0; env 1 continues.
         push(1.0, StepEnd::Terminated);

@@ -13,11 +13,11 @@ use crate::group::Group;
 use crate::model::{self, InputError, Network, Observation};
 use crate::optim::{Adam, AdamState, StepError};
 use crate::regularize;
-use serde::de::DeserializeOwned;
 use dfdx::prelude::*;
 use rand::rngs::StdRng;
 use rand::seq::SliceRandom;
 use rand::{Rng, SeedableRng};
+use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
 use std::marker::PhantomData;
 use std::time::Instant;
@@ -340,9 +340,9 @@ where
         let mut finished = Vec::new();
         for _ in 0..self.config.rollout_steps / n {
             let masks: Vec<Mask<E>> = self.envs.iter().map(Env::action_mask).collect();
-            let (policies, values) =
-                self.nets
-                    .behaviour::<G, E::Obs, Family<E>>(&self.dev, &self.obs, &masks)?;
+            let (policies, values) = self
+                .nets
+                .behaviour::<G, E::Obs, Family<E>>(&self.dev, &self.obs, &masks)?;
             let mut truncated = Vec::new();
             for (e, mask) in masks.into_iter().enumerate() {
                 let (action, log_prob) = Family::<E>::sample(&policies[e], rng);
@@ -393,9 +393,9 @@ where
             self.progress.env_steps += n as u64;
         }
         let masks: Vec<Mask<E>> = self.envs.iter().map(Env::action_mask).collect();
-        let (_, last_values) =
-            self.nets
-                .behaviour::<G, E::Obs, Family<E>>(&self.dev, &self.obs, &masks)?;
+        let (_, last_values) = self
+            .nets
+            .behaviour::<G, E::Obs, Family<E>>(&self.dev, &self.obs, &masks)?;
         Ok((rollout, last_values, finished))
     }
 
