@@ -2,9 +2,9 @@
 //! `#[derive(DiscreteAction)]` and `#[derive(Observation)]`. Use them through the `symrl`
 //! crate, which re-exports them.
 //!
-//! Each derive runs in three steps, as serde_derive and thiserror do: [`ast`] parses the
-//! input and its attributes into a small model, [`validate`] checks the model and reports
-//! misuse at the offending tokens, and [`expand`] generates the impl.
+//! Each derive runs in three steps, as serde_derive and thiserror do: `ast` parses the
+//! input and its attributes into a small model, `validate` checks the model and reports
+//! misuse at the offending tokens, and `expand` generates the impl.
 //!
 //! # `#[derive(GroupAction)]`
 //!

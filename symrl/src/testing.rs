@@ -28,6 +28,9 @@
 //! and examples, say). [`config`] records them in `tests/proptest-regressions/NAME.txt`
 //! instead, which works everywhere.
 
+// The example above shows a proptest test as a user writes it.
+#![allow(clippy::test_attr_in_doctest)]
+
 use crate::grid::{Dir, Grid, GridShape, Pos, Vec2};
 use crate::group::Group;
 use proptest::prelude::*;
