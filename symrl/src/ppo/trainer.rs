@@ -580,7 +580,8 @@ where
 }
 
 /// Whether the first observation, transformed by every element the agent uses, makes an
-/// input of both networks, with `actions` outputs of the actor and one value.
+/// input of both networks, with `actions` outputs of the actor (logits, or means and
+/// log-stds) and one value.
 fn check_fit<G, O, N, C>(
     nets: &ActorCritic<N, C>,
     obs: &[O],
@@ -606,7 +607,7 @@ where
     let values = nets.critic.run(input, NoneTape)?.shape().1;
     if (logits, values) != (actions, 1) {
         return Err(TrainError::Config(format!(
-            "the actor has {logits} outputs where the actions need {actions}, and the critic {values} for one value"
+            "the actor has {logits} outputs for {actions} actions and the critic {values} for one value"
         )));
     }
     Ok(())
