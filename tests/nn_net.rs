@@ -11,8 +11,8 @@ use dfdx::prelude::*;
 use nn_support::{assert_close, numeric_grad, random_values};
 use symrl::model::InputError;
 use symrl::nn::{
-    load_checked, mask_tensor, masked_log_softmax, param_infos, CheckpointError, GlobalPool,
-    MapBatch, MapNet, MapNetConfig, MapNetIo, MapShape, MASKED_LOGIT,
+    load_checked, mask_tensor, masked_log_softmax, param_infos, GlobalPool, MapBatch, MapNet,
+    MapNetConfig, MapNetIo, MapShape, WeightsError, MASKED_LOGIT,
 };
 use symrl::prelude::*;
 
@@ -156,8 +156,27 @@ fn the_tape_does_not_change_the_output() {
 }
 
 #[test]
-#[should_panic(expected = "3x12 maps are too small for 2 pooled blocks (at least 4x4)")]
-fn maps_too_small_for_the_pooling_are_refused() {
+fn inputs_that_do_not_fit_are_errors_of_run() {
+    let dev = Cpu::default();
+    let net = MapNet::<f32>::new(&dev, &MapNetConfig::default(), ACTOR);
+    let small = batch::<f32>(&dev, 1, (3, 12, 6));
+    let err = net.run(small, NoneTape).unwrap_err();
+    assert_eq!(
+        err.to_string(),
+        "3x12 maps are too small for the network's 2 pooled blocks (at least 4x4)"
+    );
+    let other_channels = batch::<f32>(&dev, 2, (8, 8, 5));
+    assert_eq!(
+        net.run(other_channels, NoneTape).unwrap_err().to_string(),
+        "the network reads maps of 6 channels, the input's have 5"
+    );
+}
+
+#[test]
+#[should_panic(
+    expected = "3x12 maps are too small for the network's 2 pooled blocks (at least 4x4)"
+)]
+fn the_dfdx_module_call_panics_with_the_same_message() {
     let dev = Cpu::default();
     let net = MapNet::<f32>::new(&dev, &MapNetConfig::default(), ACTOR);
     let inputs = batch::<f32>(&dev, 1, (3, 12, 6));
@@ -373,7 +392,7 @@ fn checkpoints_round_trip_and_refuse_other_architectures() {
     let err = load_checked(&mut other, &path).unwrap_err();
     assert_eq!(run(&other), before, "nothing may be loaded");
     match &err {
-        CheckpointError::Architecture {
+        WeightsError::Architecture {
             missing,
             unexpected,
             mismatched,
@@ -409,7 +428,7 @@ fn checkpoints_round_trip_and_refuse_other_architectures() {
 
     let mut wide = MapNet::<f64>::new(&dev, &config, ACTOR);
     match load_checked(&mut wide, &path) {
-        Err(CheckpointError::Architecture { mismatched, .. }) => {
+        Err(WeightsError::Architecture { mismatched, .. }) => {
             assert_eq!(mismatched.len(), 16, "every tensor differs in dtype");
         }
         other => panic!("expected a dtype mismatch, got {other:?}"),
@@ -417,7 +436,7 @@ fn checkpoints_round_trip_and_refuse_other_architectures() {
     std::fs::remove_file(&path).unwrap();
     assert!(matches!(
         load_checked(&mut other, &path),
-        Err(CheckpointError::Io(_))
+        Err(WeightsError::Io(_))
     ));
 }
 

@@ -15,10 +15,8 @@ use std::time::Instant;
 use symrl::env::{Env, StatefulEnv};
 use symrl::envs::cartpole::CartPole;
 use symrl::nn::{Mlp, MlpConfig, MlpIo};
-use symrl::ppo::{
-    self, checkpoint, ActionChoice, ActorCritic, AgentKind, CriticLoss, DiscountSchedule,
-    LrSchedule, PpoConfig, Trainer,
-};
+use symrl::ppo::divergence::{check_update, DivergenceLimits};
+use symrl::ppo::{self, checkpoint, ActionChoice, ActorCritic, AgentKind, PpoConfig, Trainer};
 use symrl::prelude::*;
 
 /// Episodes of the evaluation.
@@ -77,32 +75,14 @@ pub struct RunConfig {
 }
 
 impl RunConfig {
-    /// The configuration of `args`: CleanRL's PPO for classic control, with a constant
-    /// discount of 0.99 and learning rates decaying tenfold over the run.
+    /// The configuration of `args`: CleanRL's PPO for classic control
+    /// ([`PpoConfig::classic_control`]), tanh MLPs of 64 and 64 units.
     pub fn of(args: &Args) -> Self {
-        let steps = args.steps.max(1);
-        let lr = |base| LrSchedule::tenfold_decay(base, steps as f64);
         RunConfig {
             agent: args.agent,
             seed: args.seed,
             net: MlpConfig::default(),
-            ppo: PpoConfig {
-                total_steps: steps,
-                num_envs: 8,
-                rollout_steps: 1024,
-                epochs: 4,
-                batch_size: 256,
-                gae_lambda: 0.95,
-                actor_lr: lr(1e-3),
-                critic_lr: lr(1e-3),
-                discount: DiscountSchedule {
-                    base: 0.99,
-                    decay_rate: 1.0,
-                    decay_solved: 1.0,
-                },
-                critic_loss: CriticLoss::Mse,
-                ..PpoConfig::default()
-            },
+            ppo: PpoConfig::classic_control(args.steps.max(1)),
         }
     }
 
@@ -135,18 +115,33 @@ struct MetricsLine {
 
 /// The evaluation written to `eval.json`.
 #[derive(Serialize)]
-struct Evaluation {
-    episodes: usize,
-    mean_return: f64,
-    mirrored_mean_return: f64,
-    train_seconds: f64,
-    env_steps_per_second: f64,
+pub struct Evaluation {
+    /// Evaluation episodes.
+    pub episodes: usize,
+    /// The greedy policy's mean return.
+    pub mean_return: f64,
+    /// The same on the mirrored start states.
+    pub mirrored_mean_return: f64,
+    /// Seconds of training in this process.
+    pub train_seconds: f64,
+    /// Environment steps per second of training in this process.
+    pub env_steps_per_second: f64,
 }
 
 /// Runs `train`: trains (or reuses a finished run), evaluates and prints the summary.
 pub fn run(args: Args) -> Result<ExitCode, Box<dyn Error>> {
     let started = Instant::now();
-    let config = RunConfig::of(&args);
+    let eval = train(&args)?;
+    println!("mirrored_mean_return: {:.1}", eval.mirrored_mean_return);
+    println!("mean_return: {:.1}", eval.mean_return);
+    println!("wall_s: {:.1}", started.elapsed().as_secs_f64());
+    Ok(ExitCode::SUCCESS)
+}
+
+/// Trains as `args` say (continuing a run of the same configuration found in `args.out`),
+/// evaluates, and writes everything into `args.out`.
+pub fn train(args: &Args) -> Result<Evaluation, Box<dyn Error>> {
+    let config = RunConfig::of(args);
     if args.fresh && args.out.exists() {
         fs::remove_dir_all(&args.out)
             .map_err(|e| format!("removing {}: {e}", args.out.display()))?;
@@ -187,13 +182,23 @@ pub fn run(args: Args) -> Result<ExitCode, Box<dyn Error>> {
     let train_started = Instant::now();
     let bar = progress_bar(config.ppo.total_steps, args.quiet);
     bar.set_position(trained_from);
+    // A run resumes from its checkpoint: the metrics of the iterations after it are lost
+    // with the process, and a fresh run starts a fresh file.
     let mut metrics = fs::OpenOptions::new()
         .create(true)
-        .append(true)
+        .append(trained_from > 0)
+        .write(true)
+        .truncate(trained_from == 0)
         .open(args.out.join("metrics.jsonl"))?;
     let mut recent: Vec<f64> = Vec::new();
     while !trainer.is_done() {
         let report = trainer.iterate()?;
+        // A diverged run stops before its checkpoint: the previous one stays the newest.
+        check_update(
+            &report.update,
+            report.progress.iteration,
+            &DivergenceLimits::default(),
+        )?;
         let returns: Vec<f64> = report.episodes.iter().map(|e| e.total_reward).collect();
         recent.extend(&returns);
         let keep = recent.len().saturating_sub(20);
@@ -231,18 +236,17 @@ pub fn run(args: Args) -> Result<ExitCode, Box<dyn Error>> {
         &args.out.join("eval.json"),
         &serde_json::to_vec_pretty(&eval)?,
     )?;
-    println!(
-        "{} trained for {} steps ({} in this process, {:.0} steps/s); results in {}",
-        config.agent,
-        trainer.progress().env_steps,
-        trained,
-        eval.env_steps_per_second,
-        args.out.display()
-    );
-    println!("mirrored_mean_return: {mirrored_mean_return:.1}");
-    println!("mean_return: {mean_return:.1}");
-    println!("wall_s: {:.1}", started.elapsed().as_secs_f64());
-    Ok(ExitCode::SUCCESS)
+    if !args.quiet {
+        println!(
+            "{} trained for {} steps ({} in this process, {:.0} steps/s); results in {}",
+            config.agent,
+            trainer.progress().env_steps,
+            trained,
+            eval.env_steps_per_second,
+            args.out.display()
+        );
+    }
+    Ok(eval)
 }
 
 /// The greedy policy's mean return on the evaluation episodes and on their mirror images.

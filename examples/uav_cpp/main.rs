@@ -23,6 +23,9 @@ mod maps;
 mod plots;
 mod render;
 mod replay;
+#[allow(dead_code)] // the study uses the palette and the curves; the other figures serve the other examples
+#[path = "../common/rliable_plots.rs"]
+mod rliable_plots;
 mod run_config;
 mod study;
 mod study_report;
@@ -74,7 +77,16 @@ enum Bench {
 }
 
 fn main() -> ExitCode {
-    let cli = Cli::parse();
+    // Bad arguments exit with status 1 like every other bad input (clap's default is 2);
+    // `--help` and `--version` still exit 0.
+    let cli = match Cli::try_parse() {
+        Ok(cli) => cli,
+        Err(e) if e.use_stderr() => {
+            let _ = e.print();
+            return ExitCode::FAILURE;
+        }
+        Err(e) => e.exit(),
+    };
     let Some(command) = cli.command else {
         return report(default_run::run(cli.out));
     };

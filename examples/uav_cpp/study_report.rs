@@ -3,7 +3,8 @@
 //! the rotations of chosen states), training curves.
 
 use crate::eval::SetResult;
-use crate::plots::{self, BarPanel, Curve};
+use crate::plots::{self, BarPanel};
+use crate::rliable_plots::{self, Axes};
 use crate::run_config::RunConfig;
 use crate::study::Plan;
 use std::error::Error;
@@ -61,20 +62,37 @@ fn cell(values: Vec<f64>, signed: bool) -> String {
     }
 }
 
-/// The rows of `run` whose set name starts with `prefix`, averaged (the three rotations
-/// pool into one figure).
+/// The rows of `run` whose set name starts with `prefix` pooled by episode (the three
+/// rotations pool into one figure): `metric` gives a row's mean and the number of episodes
+/// it averages (all of them, or the solved ones for RD), and the pooled value is the mean
+/// over all those episodes.
 fn pooled(
     run: &RunResult,
     prefix: &str,
-    metric: impl Fn(&SetResult) -> Option<f64>,
+    metric: impl Fn(&SetResult) -> Option<(f64, f64)>,
 ) -> Option<f64> {
-    let values: Vec<f64> = run
+    let (sum, weight) = run
         .rows
         .iter()
         .filter(|r| r.set.starts_with(prefix))
         .filter_map(metric)
-        .collect();
-    (!values.is_empty()).then(|| values.iter().sum::<f64>() / values.len() as f64)
+        .fold((0.0, 0.0), |(s, w), (v, n)| (s + v * n, w + n));
+    (weight > 0.0).then(|| sum / weight)
+}
+
+/// A row's solved ratio over its episodes.
+fn solved(r: &SetResult) -> Option<(f64, f64)> {
+    Some((r.solved, r.episodes as f64))
+}
+
+/// A row's RD over its solved episodes.
+fn rd(r: &SetResult) -> Option<(f64, f64)> {
+    r.rd.map(|rd| (rd, r.solved * r.episodes as f64))
+}
+
+/// A row's coverage ratio over its episodes.
+fn coverage(r: &SetResult) -> Option<(f64, f64)> {
+    Some((r.coverage, r.episodes as f64))
 }
 
 /// Table I as Markdown and CSV.
@@ -82,24 +100,24 @@ fn table_one(agents: &[AgentKind], runs: &[RunResult]) -> (String, String) {
     type Metric = (
         &'static str,
         &'static str,
-        fn(&SetResult) -> Option<f64>,
+        fn(&SetResult) -> Option<(f64, f64)>,
         bool,
     );
     let columns: [Metric; 6] = [
-        ("in-distribution", "ID solved", |r| Some(r.solved), false),
-        ("in-distribution", "ID RD", |r| r.rd, true),
-        ("rotated", "rotated solved", |r| Some(r.solved), false),
-        ("rotated", "rotated RD", |r| r.rd, true),
+        ("in-distribution", "ID solved", solved, false),
+        ("in-distribution", "ID RD", rd, true),
+        ("rotated", "rotated solved", solved, false),
+        ("rotated", "rotated RD", rd, true),
         (
             "out-of-distribution (generated)",
             "OOD CR (generated)",
-            |r| Some(r.coverage),
+            coverage,
             false,
         ),
         (
             "out-of-distribution (uavSim)",
             "OOD CR (uavSim maps)",
-            |r| Some(r.coverage),
+            coverage,
             false,
         ),
     ];
@@ -127,6 +145,7 @@ fn table_one(agents: &[AgentKind], runs: &[RunResult]) -> (String, String) {
                             .iter()
                             .find(|row| row.set == "out-of-distribution")
                             .and_then(metric)
+                            .map(|(value, _)| value)
                     } else {
                         pooled(r, prefix, metric)
                     }
@@ -212,8 +231,8 @@ fn table_two(
     runs: &[RunResult],
 ) -> Result<String, Box<dyn Error>> {
     let first = &runs[0].config;
-    let id = MapSet::new(&first.load_maps()?[2..3], &first.env);
-    let ood = MapSet::new(&crate::eval::generated_maps(first, &[16]), &first.env);
+    let id = MapSet::new(&first.load_maps()?[2..3], &first.env)?;
+    let ood = MapSet::new(&crate::eval::generated_maps(first, &[16])?, &first.env)?;
     let mut md = String::new();
     for (k, (label, maps, seed)) in [
         ("in-distribution", &id, 5u64),
@@ -301,7 +320,7 @@ fn curves(
     agents: &[AgentKind],
     runs: &[RunResult],
     pick: fn(&Point) -> Option<(f64, f64)>,
-) -> Vec<Curve> {
+) -> Vec<(String, Vec<(f64, f64, f64, f64)>)> {
     const BINS: usize = 25;
     let width = plan.steps as f64 / BINS as f64;
     agents
@@ -333,10 +352,7 @@ fn curves(
                     Some(((b as f64 + 0.5) * width, median, lo, hi))
                 })
                 .collect();
-            Curve {
-                name: agent.to_string(),
-                points,
-            }
+            (agent.to_string(), points)
         })
         .collect()
 }
@@ -350,21 +366,25 @@ pub fn write(plan: &Plan, runs: &[RunResult], seconds: f64) -> Result<String, Bo
     let t2 = table_two(plan, agents, runs)?;
     symrl::io::write_atomic(&plan.out.join("table2.md"), t2.as_bytes())?;
     let solved = curves(plan, agents, runs, |m| Some((m.solved_ratio, m.episodes)));
-    plots::curves(
+    let axes = |y, y_range| Axes {
+        x: "environment steps",
+        y,
+        y_range,
+        steps: true,
+    };
+    rliable_plots::banded_curves(
         &plan.out.join("curve_solved.svg"),
         "Task solved ratio during training",
-        "solved ratio",
-        Some((0.0, 1.0)),
+        &axes("solved ratio", Some((0.0, 1.0))),
         &solved,
     )?;
     let to_solve = curves(plan, agents, runs, |m| {
         m.steps_to_solve.map(|s| (s, m.solved_ratio * m.episodes))
     });
-    plots::curves(
+    rliable_plots::banded_curves(
         &plan.out.join("curve_steps.svg"),
         "Steps to solve during training",
-        "episode steps (solved)",
-        None,
+        &axes("episode steps (solved)", None),
         &to_solve,
     )?;
     let mut md = format!(

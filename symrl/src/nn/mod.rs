@@ -71,6 +71,7 @@ mod gaussian;
 mod inputs;
 mod layers;
 mod map_net;
+mod map_net_check;
 mod matmul;
 mod mlp;
 mod param;
@@ -81,13 +82,14 @@ mod tape;
 #[cfg(test)]
 mod test_values;
 
-pub use checkpoint::{load_checked, param_infos, CheckpointError, ParamInfo};
+pub use checkpoint::{load_checked, param_infos, ParamInfo, WeightsError};
 pub use collection::Layers;
 pub use conv::{conv2d, Activation, ConvGeometry, ConvSpec, Padding};
 pub use gaussian::GaussianHead;
 pub use inputs::{mask_tensor, MapBatch, ShapeError};
 pub use layers::{Conv2d, Dense, GlobalPool, MaxPool2x2};
 pub use map_net::{MapNet, MapNetConfig, MapNetIo};
+pub use map_net_check::NetConfigError;
 pub use mlp::{Mlp, MlpConfig, MlpIo, Nonlinearity};
 pub use param::{ParamDim, Shape1, Shape2, Shape4};
 pub use policy::{masked_log_softmax, MASKED_LOGIT};

@@ -13,6 +13,7 @@
 mod agent;
 pub mod checkpoint;
 mod config;
+pub mod divergence;
 mod evaluate;
 pub mod family;
 mod loss;
