@@ -332,7 +332,9 @@ fn a_state_that_disagrees_with_its_checkpoint_is_refused() {
     std::fs::write(&path, text).unwrap();
     let renamed = newest.with_file_name("iter-000009");
     std::fs::rename(&newest, &renamed).unwrap();
-    let err = checkpoint::read_state::<u32>(&renamed).unwrap_err().to_string();
+    let err = checkpoint::read_state::<u32>(&renamed)
+        .unwrap_err()
+        .to_string();
     assert!(
         err.contains("records iteration 2, which is inconsistent"),
         "{err}"
