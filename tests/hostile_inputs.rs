@@ -259,6 +259,7 @@ fn state(iteration: u64) -> TrainerState {
         actor_optimizer: AdamState::default(),
         critic_optimizer: AdamState::default(),
         episodes: Vec::new(),
+        reward_normalizer: None,
     }
 }
 
@@ -282,7 +283,7 @@ fn sha256_hex(bytes: &[u8]) -> String {
 fn flipped_bytes_in_any_file_of_a_checkpoint_are_detected() {
     let (dir, newest) = saved_run("flipped");
     checkpoint::load_nets(&newest, &mut nets(5)).unwrap();
-    checkpoint::read_state(&newest).unwrap();
+    checkpoint::read_state::<u32>(&newest).unwrap();
     for file in [
         "actor.safetensors",
         "critic.safetensors",
@@ -296,7 +297,7 @@ fn flipped_bytes_in_any_file_of_a_checkpoint_are_detected() {
         flipped[last] ^= 0x01;
         std::fs::write(&path, &flipped).unwrap();
         let err = match file {
-            "optimizer.safetensors" => checkpoint::read_state(&newest).unwrap_err(),
+            "optimizer.safetensors" => checkpoint::read_state::<u32>(&newest).unwrap_err(),
             "run.json" => checkpoint::read_sidecar::<String>(&newest).unwrap_err(),
             _ => checkpoint::load_nets(&newest, &mut nets(5)).unwrap_err(),
         };
@@ -324,14 +325,16 @@ fn a_state_that_disagrees_with_its_checkpoint_is_refused() {
     let path = newest.join("state.json");
     let text = std::fs::read_to_string(&path).unwrap();
     std::fs::write(&path, text.replace("\"iteration\": 2", "\"iteration\": 9")).unwrap();
-    let err = checkpoint::read_state(&newest).unwrap_err();
+    let err = checkpoint::read_state::<u32>(&newest).unwrap_err();
     assert!(matches!(err, CheckpointError::Checksum { .. }), "{err}");
 
     // Renamed as a whole (checksums intact), the directory's iteration disagrees.
     std::fs::write(&path, text).unwrap();
     let renamed = newest.with_file_name("iter-000009");
     std::fs::rename(&newest, &renamed).unwrap();
-    let err = checkpoint::read_state(&renamed).unwrap_err().to_string();
+    let err = checkpoint::read_state::<u32>(&renamed)
+        .unwrap_err()
+        .to_string();
     assert!(
         err.contains("records iteration 2, which is inconsistent"),
         "{err}"
@@ -541,7 +544,7 @@ proptest! {
             _ => plant(&newest, file, &bytes),
         }
         if let Ok(Some(found)) = checkpoint::latest(&dir) {
-            let _ = checkpoint::read_state(&found);
+            let _ = checkpoint::read_state::<u32>(&found);
             let _ = checkpoint::read_sidecar::<RunConfig>(&found);
             let _ = checkpoint::load_nets(&found, &mut nets(3));
         }
