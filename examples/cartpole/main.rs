@@ -38,20 +38,7 @@ enum Command {
     Train(train::Args),
     /// Train the five agents over many seeds (finished runs are reused) and report them
     /// with rliable's statistics.
-    Study {
-        /// Seeds per agent.
-        #[arg(long, default_value_t = 20)]
-        seeds: u64,
-        /// Environment steps per run.
-        #[arg(long, default_value_t = 100_000)]
-        steps: u64,
-        /// Where the runs live.
-        #[arg(long, default_value = "runs/cartpole-study")]
-        root: PathBuf,
-        /// Where the report (table.md and the figures) goes.
-        #[arg(long, default_value = "docs/results/cartpole")]
-        report: PathBuf,
-    },
+    Study(classic_study::StudyArgs),
     /// Replay a Gymnasium trace and compare every value bit for bit.
     Replay {
         /// A JSON-lines trace in the format of `reference/gymnasium`.
@@ -65,43 +52,24 @@ fn main() -> ExitCode {
     let result = match cli.command {
         None => train::run(train::Args::defaults(cli.out)),
         Some(Command::Train(args)) => train::run(args),
-        Some(Command::Study {
-            seeds,
-            steps,
-            root,
-            report,
-        }) => study(seeds, steps, root, &report),
+        Some(Command::Study(args)) => classic_study::run_study(
+            &args,
+            "cartpole",
+            "CartPole-v1",
+            475.0,
+            (0.0, 500.0),
+            |agent, seed, steps, out| {
+                let mut args = train::Args::defaults(out.to_path_buf());
+                (args.agent, args.seed, args.steps, args.quiet) = (agent, seed, steps, true);
+                train::train(&args).map(|_| ())
+            },
+        ),
         Some(Command::Replay { trace }) => replay(&trace),
     };
     result.unwrap_or_else(|e| {
         eprintln!("error: {e}");
         ExitCode::FAILURE
     })
-}
-
-/// Runs the study and writes its report.
-fn study(
-    seeds: u64,
-    steps: u64,
-    root: PathBuf,
-    report: &std::path::Path,
-) -> Result<ExitCode, Box<dyn std::error::Error>> {
-    let study = classic_study::Study {
-        env: "CartPole-v1",
-        agents: symrl::ppo::AgentKind::ALL.to_vec(),
-        seeds,
-        root,
-        threshold: 475.0,
-        return_range: (0.0, 500.0),
-    };
-    study.run(|agent, seed, out| {
-        let mut args = train::Args::defaults(out.to_path_buf());
-        (args.agent, args.seed, args.steps, args.quiet) = (agent, seed, steps, true);
-        train::train(&args).map(|_| ())
-    })?;
-    print!("{}", study.report(report)?);
-    println!("report in {}", report.display());
-    Ok(ExitCode::SUCCESS)
 }
 
 /// Replays `trace`; fails when a value differs.

@@ -24,6 +24,57 @@ use std::path::{Path, PathBuf};
 use symrl::ppo::AgentKind;
 use symrl::stats::{self, Bootstrap, Interval, Scores};
 
+/// The `study` subcommand's arguments.
+#[derive(clap::Args, Clone, Debug)]
+pub struct StudyArgs {
+    /// Seeds per agent.
+    #[arg(long, default_value_t = 20)]
+    pub seeds: u64,
+    /// Environment steps per run.
+    #[arg(long, default_value_t = 100_000)]
+    pub steps: u64,
+    /// Where the runs live (default `runs/<env>-study`).
+    #[arg(long)]
+    pub root: Option<PathBuf>,
+    /// Where the report (table.md and the figures) goes (default `docs/results/<env>`).
+    #[arg(long)]
+    pub report: Option<PathBuf>,
+}
+
+/// Runs the five agents over `args.seeds` seeds with `train(agent, seed, steps, dir)`
+/// (finished runs are reused), reports them and prints the report.
+///
+/// # Errors
+/// The first error of a run or of the report.
+pub fn run_study(
+    args: &StudyArgs,
+    name: &str,
+    env: &'static str,
+    threshold: f64,
+    return_range: (f64, f64),
+    train: impl Fn(AgentKind, u64, u64, &Path) -> Result<(), Box<dyn Error>>,
+) -> Result<std::process::ExitCode, Box<dyn Error>> {
+    let study = Study {
+        env,
+        agents: AgentKind::ALL.to_vec(),
+        seeds: args.seeds,
+        root: args
+            .root
+            .clone()
+            .unwrap_or_else(|| PathBuf::from(format!("runs/{name}-study"))),
+        threshold,
+        return_range,
+    };
+    let report = args
+        .report
+        .clone()
+        .unwrap_or_else(|| PathBuf::from(format!("docs/results/{name}")));
+    study.run(|agent, seed, dir| train(agent, seed, args.steps, dir))?;
+    print!("{}", study.report(&report)?);
+    println!("report in {}", report.display());
+    Ok(std::process::ExitCode::SUCCESS)
+}
+
 /// What a study trains and how it reports.
 pub struct Study {
     /// The environment's name in titles, such as `CartPole-v1`.

@@ -12,6 +12,10 @@
 //! mixture's mean action) on 20 episodes and ends with `mean_return: X` and `wall_s: Y`;
 //! everything it writes goes to `--out` (`runs/pendulum`).
 
+#[path = "../common/classic_study.rs"]
+mod classic_study;
+#[path = "../common/rliable_plots.rs"]
+mod rliable_plots;
 mod train;
 
 use clap::{Parser, Subcommand};
@@ -34,6 +38,9 @@ struct Cli {
 enum Command {
     /// Train an agent and evaluate it.
     Train(train::Args),
+    /// Train the five agents over many seeds (finished runs are reused) and report them
+    /// with rliable's statistics.
+    Study(classic_study::StudyArgs),
     /// Replay a Gymnasium trace and compare every value bit for bit.
     Replay {
         /// A JSON-lines trace in the format of `reference/gymnasium`.
@@ -47,6 +54,18 @@ fn main() -> ExitCode {
     let result = match cli.command {
         None => train::run(train::Args::defaults(cli.out)),
         Some(Command::Train(args)) => train::run(args),
+        Some(Command::Study(args)) => classic_study::run_study(
+            &args,
+            "pendulum",
+            "Pendulum-v1",
+            -250.0,
+            (-1600.0, 0.0),
+            |agent, seed, steps, out| {
+                let mut args = train::Args::defaults(out.to_path_buf());
+                (args.agent, args.seed, args.steps, args.quiet) = (agent, seed, steps, true);
+                train::run(args).map(|_| ())
+            },
+        ),
         Some(Command::Replay { trace }) => replay(&trace),
     };
     result.unwrap_or_else(|e| {

@@ -240,9 +240,13 @@ pub fn run(args: Args) -> Result<ExitCode, Box<dyn Error>> {
     let train_started = Instant::now();
     let bar = progress_bar(config.ppo.total_steps, args.quiet);
     bar.set_position(trained_from);
+    // A run resumes from its checkpoint: the metrics of the iterations after it are lost
+    // with the process, and a fresh run starts a fresh file.
     let mut metrics = fs::OpenOptions::new()
         .create(true)
-        .append(true)
+        .append(trained_from > 0)
+        .write(true)
+        .truncate(trained_from == 0)
         .open(args.out.join("metrics.jsonl"))?;
     let mut recent: Vec<f64> = Vec::new();
     while !trainer.is_done() {
