@@ -83,6 +83,12 @@ fn pooled(
     (weight > 0.0).then(|| sum / weight)
 }
 
+/// A row's mean of a metric and the number of episodes it averages.
+type Weighted = fn(&SetResult) -> Option<(f64, f64)>;
+
+/// An interval estimate of one agent: `(agent, point, lo, hi)`.
+type EstimateRow = (String, f64, f64, f64);
+
 /// A row's solved ratio over its episodes.
 fn solved(r: &SetResult) -> Option<(f64, f64)> {
     Some((r.solved, r.episodes as f64))
@@ -100,12 +106,7 @@ fn coverage(r: &SetResult) -> Option<(f64, f64)> {
 
 /// Table I as Markdown and CSV.
 fn table_one(agents: &[AgentKind], runs: &[RunResult]) -> (String, String) {
-    type Metric = (
-        &'static str,
-        &'static str,
-        fn(&SetResult) -> Option<(f64, f64)>,
-        bool,
-    );
+    type Metric = (&'static str, &'static str, Weighted, bool);
     let columns: [Metric; 6] = [
         ("in-distribution", "ID solved", solved, false),
         ("in-distribution", "ID RD", rd, true),
@@ -370,13 +371,13 @@ fn rliable_section(
     suffix: &str,
 ) -> Result<String, Box<dyn Error>> {
     let boot = Bootstrap::new(2000, 0);
-    let columns: [(&str, &str, fn(&SetResult) -> Option<(f64, f64)>); 3] = [
+    let columns: [(&str, &str, Weighted); 3] = [
         ("in-distribution", "ID solved", solved),
         ("rotated", "rotated solved", solved),
         ("out-of-distribution", "OOD CR (generated)", coverage),
     ];
     // The rotations pool; the generated maps are the set named exactly so (not uavSim's).
-    let scores = |agent: AgentKind, prefix: &str, metric: fn(&SetResult) -> Option<(f64, f64)>| {
+    let scores = |agent: AgentKind, prefix: &str, metric: Weighted| {
         let values: Vec<f64> = runs
             .iter()
             .filter(|r| r.agent == agent)
@@ -399,7 +400,7 @@ fn rliable_section(
     md.push_str("\n|---|");
     md.push_str(&"---|".repeat(columns.len()));
     md.push('\n');
-    let mut panels: Vec<(&str, Vec<(String, f64, f64, f64)>)> = columns
+    let mut panels: Vec<(&str, Vec<EstimateRow>)> = columns
         .iter()
         .map(|(_, name, _)| (*name, Vec::new()))
         .collect();

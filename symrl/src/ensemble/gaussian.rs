@@ -228,7 +228,7 @@ impl GaussianMixture {
     /// # Panics
     /// When the lengths are not a positive multiple of `dim`, or differ.
     pub fn new(dim: usize, means: Vec<f32>, stds: Vec<f32>) -> Self {
-        assert!(dim > 0 && !means.is_empty() && means.len() % dim == 0);
+        assert!(dim > 0 && !means.is_empty() && means.len().is_multiple_of(dim));
         assert_eq!(means.len(), stds.len(), "one std per mean");
         GaussianMixture { dim, means, stds }
     }

@@ -149,7 +149,7 @@ impl PpoConfig {
         if let Some((name, _)) = positive.iter().find(|(_, v)| *v == 0) {
             return Err(format!("`{name}` must be at least 1"));
         }
-        if self.rollout_steps % self.num_envs != 0 {
+        if !self.rollout_steps.is_multiple_of(self.num_envs) {
             return Err(format!(
                 "`rollout_steps` ({}) must be a multiple of `num_envs` ({})",
                 self.rollout_steps, self.num_envs

@@ -5,9 +5,7 @@
 //! take the AVX2 kernels, whose vectors they fill.
 //!
 //! The AVX-512 intrinsics and `#[target_feature(enable = "avx512f")]` are stable since Rust
-//! 1.89, above the workspace's declared `rust-version` (1.80): raising it is left to the
-//! workspace's manifest (clippy's lints for 1.89 then apply to the whole crate).
-#![allow(clippy::incompatible_msrv)]
+//! 1.89, the workspace's declared `rust-version`.
 
 use super::blocked::{row_start, Block, Kernel, MicroKernels};
 use std::arch::x86_64::*;
@@ -94,7 +92,7 @@ const FOUR_VECTORS: [[Kernel; 6]; 2] = [
 
 /// The kernels of a panel of `width` columns (1 to 64), by rows.
 pub(super) fn kernels(width: usize) -> &'static [Kernel] {
-    let masked = usize::from(width % 16 != 0);
+    let masked = usize::from(!width.is_multiple_of(16));
     match width {
         0..=8 => super::avx2::kernels(width),
         9..=48 => &EIGHT_ROWS[width.div_ceil(16) - 1][masked],
