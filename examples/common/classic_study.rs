@@ -120,9 +120,12 @@ impl Study {
     }
 
     /// Trains every run that has not finished (no `eval.json`), printing one line per run.
+    /// Each run is locked while it trains (`symrl::io::DirLock`), so several processes may
+    /// work through the same study: each skips the runs another holds, and a killed
+    /// process's lock goes with it.
     ///
     /// # Errors
-    /// The first error of `train`.
+    /// The first error of `train` or of a lock.
     pub fn run(
         &self,
         train: impl Fn(AgentKind, u64, &Path) -> Result<(), Box<dyn Error>>,
@@ -132,6 +135,14 @@ impl Study {
                 let dir = self.run_dir(agent, seed);
                 if dir.join("eval.json").exists() {
                     continue;
+                }
+                let _lock = match symrl::io::DirLock::acquire(&dir) {
+                    Ok(lock) => lock,
+                    Err(symrl::io::LockError::Busy { .. }) => continue,
+                    Err(e) => return Err(e.into()),
+                };
+                if dir.join("eval.json").exists() {
+                    continue; // finished by another process meanwhile
                 }
                 train(agent, seed, &dir)?;
                 let eval = read_eval(&dir)?;
