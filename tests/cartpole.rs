@@ -7,7 +7,6 @@ use dfdx::prelude::*;
 use proptest::prelude::*;
 use rand::rngs::StdRng;
 use rand::SeedableRng;
-use std::path::PathBuf;
 use symrl::env::{check_symmetry, Env};
 use symrl::envs::cartpole::{CartPole, CartPoleState, Push};
 use symrl::envs::gymnasium::{self, TraceError};
@@ -15,28 +14,9 @@ use symrl::nn::{Mlp, MlpConfig, MlpIo};
 use symrl::ppo::{self, ActionChoice, ActorCritic, AgentKind, PpoConfig, Trainer};
 use symrl::prelude::*;
 
-/// The reference traces: `$SYMRL_GYMNASIUM_REFERENCE` or `../shared/reference/gymnasium`.
-fn reference(file: &str) -> Option<PathBuf> {
-    let dir = std::env::var_os("SYMRL_GYMNASIUM_REFERENCE")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| {
-            PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/reference/gymnasium")
-        });
-    let path = dir.join(file);
-    if path.exists() {
-        Some(path)
-    } else {
-        eprintln!(
-            "skipping: {} is absent (set SYMRL_GYMNASIUM_REFERENCE to the folder of Gymnasium's traces)",
-            path.display()
-        );
-        None
-    }
-}
-
 #[test]
 fn the_recorded_gymnasium_episodes_replay_bit_for_bit() {
-    let Some(trace) = reference("cartpole_v1.jsonl") else {
+    let Some(trace) = common::gymnasium_trace("cartpole_v1.jsonl") else {
         return;
     };
     let report = gymnasium::replay(&mut CartPole::new(), &trace).unwrap();
@@ -51,7 +31,7 @@ fn the_recorded_gymnasium_episodes_replay_bit_for_bit() {
 
 #[test]
 fn a_changed_trace_shows_mismatches_and_broken_traces_are_errors() {
-    let Some(trace) = reference("cartpole_v1.jsonl") else {
+    let Some(trace) = common::gymnasium_trace("cartpole_v1.jsonl") else {
         return;
     };
     let text = std::fs::read_to_string(&trace).unwrap();

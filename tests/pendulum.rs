@@ -1,43 +1,22 @@
 //! Pendulum-v1: exact to Gymnasium's recorded traces, its dynamics commute with the
 //! mirror, and PPO with a Gaussian ensemble learns to swing it up.
 
+mod common;
+
 use dfdx::prelude::*;
 use proptest::prelude::*;
 use rand::rngs::StdRng;
 use rand::SeedableRng;
-use std::path::PathBuf;
 use symrl::env::{check_symmetry_by, Env, StatefulEnv};
 use symrl::envs::gymnasium::{self, TraceError};
 use symrl::envs::pendulum::{angle_normalize, Pendulum, PendulumObs, PendulumState};
 use symrl::nn::{GaussianHead, Mlp, MlpConfig, MlpIo};
-use symrl::ppo::{
-    self, checkpoint, ActionChoice, ActorCritic, AgentKind, CriticLoss, DiscountSchedule,
-    LrSchedule, PpoConfig, Trainer,
-};
+use symrl::ppo::{self, checkpoint, ActionChoice, ActorCritic, AgentKind, PpoConfig, Trainer};
 use symrl::prelude::*;
-
-/// The reference traces: `$SYMRL_GYMNASIUM_REFERENCE` or `../shared/reference/gymnasium`.
-fn reference(file: &str) -> Option<PathBuf> {
-    let dir = std::env::var_os("SYMRL_GYMNASIUM_REFERENCE")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| {
-            PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/reference/gymnasium")
-        });
-    let path = dir.join(file);
-    if path.exists() {
-        Some(path)
-    } else {
-        eprintln!(
-            "skipping: {} is absent (set SYMRL_GYMNASIUM_REFERENCE to the folder of Gymnasium's traces)",
-            path.display()
-        );
-        None
-    }
-}
 
 #[test]
 fn the_recorded_gymnasium_episodes_replay_bit_for_bit() {
-    let Some(trace) = reference("pendulum_v1.jsonl") else {
+    let Some(trace) = common::gymnasium_trace("pendulum_v1.jsonl") else {
         return;
     };
     let report = gymnasium::replay(&mut Pendulum::new(), &trace).unwrap();
@@ -52,7 +31,7 @@ fn the_recorded_gymnasium_episodes_replay_bit_for_bit() {
 
 #[test]
 fn a_changed_torque_shows_mismatches_and_broken_traces_are_errors() {
-    let Some(trace) = reference("pendulum_v1.jsonl") else {
+    let Some(trace) = common::gymnasium_trace("pendulum_v1.jsonl") else {
         return;
     };
     let text = std::fs::read_to_string(&trace).unwrap();
@@ -97,6 +76,8 @@ fn angle_normalize_is_numpys_floored_modulo() {
 const REWARD_TOLERANCE: f64 = 1e-13;
 
 proptest! {
+    #![proptest_config(common::config("pendulum", 256))]
+
     /// The state and observation map exactly (sine and clipping are odd); only the
     /// reward's angle term differs, by rounding.
     #[test]
@@ -154,26 +135,7 @@ fn nets(seed: u64, kind: AgentKind) -> Nets {
 
 /// The example's configuration, for `steps` steps.
 fn config(steps: u64) -> PpoConfig {
-    let lr = |base| LrSchedule::tenfold_decay(base, steps as f64);
-    PpoConfig {
-        total_steps: steps,
-        num_envs: 8,
-        rollout_steps: 2048,
-        epochs: 10,
-        batch_size: 256,
-        gae_lambda: 0.95,
-        entropy_coef: 0.0,
-        normalize_rewards: true,
-        actor_lr: lr(1e-3),
-        critic_lr: lr(1e-3),
-        discount: DiscountSchedule {
-            base: 0.95,
-            decay_rate: 1.0,
-            decay_solved: 1.0,
-        },
-        critic_loss: CriticLoss::Mse,
-        ..PpoConfig::default()
-    }
+    PpoConfig::classic_control_gaussian(steps)
 }
 
 /// The mean return of the mean action on 10 fixed start states, and on their mirror

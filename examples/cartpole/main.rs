@@ -10,6 +10,8 @@
 //! actor and critic), evaluates it greedily on 20 episodes and ends with `mean_return: X`
 //! and `wall_s: Y`; everything it writes goes to `--out` (`runs/cartpole`).
 
+#[path = "../common/classic_run.rs"]
+mod classic_run;
 #[path = "../common/classic_study.rs"]
 mod classic_study;
 #[path = "../common/rliable_plots.rs"]
@@ -35,7 +37,7 @@ struct Cli {
 #[derive(Subcommand)]
 enum Command {
     /// Train an agent and evaluate it.
-    Train(train::Args),
+    Train(classic_run::Args),
     /// Train the five agents over many seeds (finished runs are reused) and report them
     /// with rliable's statistics.
     Study(classic_study::StudyArgs),
@@ -50,7 +52,7 @@ enum Command {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
-        None => train::run(train::Args::defaults(cli.out)),
+        None => train::run(classic_run::Args::defaults(cli.out)),
         Some(Command::Train(args)) => train::run(args),
         Some(Command::Study(args)) => classic_study::run_study(
             &args,
@@ -59,8 +61,8 @@ fn main() -> ExitCode {
             475.0,
             (0.0, 500.0),
             |agent, seed, steps, out| {
-                let mut args = train::Args::defaults(out.to_path_buf());
-                (args.agent, args.seed, args.steps, args.quiet) = (agent, seed, steps, true);
+                let mut args = classic_run::Args::defaults(out.to_path_buf());
+                (args.agent, args.seed, args.steps, args.quiet) = (agent, seed, Some(steps), true);
                 train::train(&args).map(|_| ())
             },
         ),

@@ -12,6 +12,8 @@
 //! mixture's mean action) on 20 episodes and ends with `mean_return: X` and `wall_s: Y`;
 //! everything it writes goes to `--out` (`runs/pendulum`).
 
+#[path = "../common/classic_run.rs"]
+mod classic_run;
 #[path = "../common/classic_study.rs"]
 mod classic_study;
 #[path = "../common/rliable_plots.rs"]
@@ -37,7 +39,7 @@ struct Cli {
 #[derive(Subcommand)]
 enum Command {
     /// Train an agent and evaluate it.
-    Train(train::Args),
+    Train(classic_run::Args),
     /// Train the five agents over many seeds (finished runs are reused) and report them
     /// with rliable's statistics.
     Study(classic_study::StudyArgs),
@@ -52,7 +54,7 @@ enum Command {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
-        None => train::run(train::Args::defaults(cli.out)),
+        None => train::run(classic_run::Args::defaults(cli.out)),
         Some(Command::Train(args)) => train::run(args),
         Some(Command::Study(args)) => classic_study::run_study(
             &args,
@@ -61,9 +63,9 @@ fn main() -> ExitCode {
             -250.0,
             (-1600.0, 0.0),
             |agent, seed, steps, out| {
-                let mut args = train::Args::defaults(out.to_path_buf());
-                (args.agent, args.seed, args.steps, args.quiet) = (agent, seed, steps, true);
-                train::run(args).map(|_| ())
+                let mut args = classic_run::Args::defaults(out.to_path_buf());
+                (args.agent, args.seed, args.steps, args.quiet) = (agent, seed, Some(steps), true);
+                train::train(&args).map(|_| ())
             },
         ),
         Some(Command::Replay { trace }) => replay(&trace),

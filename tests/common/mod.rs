@@ -5,6 +5,28 @@
 #[allow(unused_imports)] // each test binary uses a different subset
 pub use symrl::testing::{config, dir, grid, grid_and_pos, pos_in, vec2};
 
+/// A Gymnasium reference trace: in `$SYMRL_GYMNASIUM_REFERENCE` or
+/// `../shared/reference/gymnasium` beside the checkout; `None`, saying that the test skips,
+/// when it is absent.
+pub fn gymnasium_trace(file: &str) -> Option<std::path::PathBuf> {
+    let dir = std::env::var_os("SYMRL_GYMNASIUM_REFERENCE")
+        .map(std::path::PathBuf::from)
+        .unwrap_or_else(|| {
+            std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+                .join("../shared/reference/gymnasium")
+        });
+    let path = dir.join(file);
+    if path.exists() {
+        Some(path)
+    } else {
+        eprintln!(
+            "skipping: {} is absent (set SYMRL_GYMNASIUM_REFERENCE to the folder of Gymnasium's traces)",
+            path.display()
+        );
+        None
+    }
+}
+
 /// Runs `$body` with the type alias `$g` bound to every grid symmetry group in turn.
 #[macro_export]
 macro_rules! for_each_group {

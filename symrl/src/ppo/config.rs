@@ -138,6 +138,24 @@ impl PpoConfig {
         }
     }
 
+    /// CleanRL's `ppo_continuous_action` for Gaussian policies on classic control
+    /// (Pendulum): [`PpoConfig::classic_control`] with 2048-step rollouts, 10 epochs, no
+    /// entropy bonus, normalised rewards and a shorter horizon (discount 0.95).
+    pub fn classic_control_gaussian(total_steps: u64) -> Self {
+        PpoConfig {
+            rollout_steps: 2048,
+            epochs: 10,
+            entropy_coef: 0.0,
+            normalize_rewards: true,
+            discount: DiscountSchedule {
+                base: 0.95,
+                decay_rate: 1.0,
+                decay_solved: 1.0,
+            },
+            ..PpoConfig::classic_control(total_steps)
+        }
+    }
+
     /// Checks that the values fit together, naming the offending field.
     pub fn validate(&self) -> Result<(), String> {
         let positive = [

@@ -1,0 +1,231 @@
+//! What the classic-control examples (CartPole, Pendulum) share around their trainers: the
+//! command line of `train`, the run directory (configuration, resume, metrics, evaluation)
+//! and the progress bar. Each example keeps what is its own: the environment, the
+//! networks, the hyperparameters and the evaluation.
+
+use indicatif::{ProgressBar, ProgressStyle};
+use serde::de::DeserializeOwned;
+use serde::{Deserialize, Serialize};
+use std::error::Error;
+use std::fs;
+use std::io::{IsTerminal, Write};
+use std::path::{Path, PathBuf};
+use symrl::ppo::divergence::{check_update, DivergenceLimits};
+use symrl::ppo::{checkpoint, AgentKind, IterationReport};
+
+/// Episodes of the evaluation (and as many mirrored ones).
+pub const EVAL_EPISODES: usize = 20;
+
+/// Arguments of `train`.
+#[derive(clap::Args, Clone, Debug)]
+pub struct Args {
+    /// Agent configuration: baseline, augment, ensemble, regularized or ens-reg.
+    #[arg(long, default_value_t = AgentKind::Ensemble)]
+    pub agent: AgentKind,
+    /// Seed of the run.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Environment steps to train for (default: the example's).
+    #[arg(long)]
+    pub steps: Option<u64>,
+    /// Directory for the configuration, metrics, checkpoint and results; a finished run
+    /// of the same configuration there is evaluated again without training (default:
+    /// `runs/<example>`).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Discard a run found in `--out` and start over.
+    #[arg(long)]
+    pub fresh: bool,
+    /// Draw no progress bar.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+impl Args {
+    /// The arguments of the default run, writing to `out`.
+    pub fn defaults(out: PathBuf) -> Self {
+        Args {
+            agent: AgentKind::Ensemble,
+            seed: 0,
+            steps: None,
+            out: Some(out),
+            fresh: false,
+            quiet: false,
+        }
+    }
+}
+
+/// The evaluation written to `eval.json`.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct Evaluation {
+    /// Evaluation episodes.
+    pub episodes: usize,
+    /// The policy's mean return (greedy, or the mean action).
+    pub mean_return: f64,
+    /// The same on the mirrored start states.
+    pub mirrored_mean_return: f64,
+    /// Seconds of training in this process.
+    pub train_seconds: f64,
+    /// Environment steps per second of training in this process.
+    pub env_steps_per_second: f64,
+}
+
+/// Prepares the run directory `out` for `config`: removes it first with `fresh`, refuses a
+/// run of another configuration, writes `config.json`. Returns the checkpoint to resume
+/// from, if any.
+///
+/// # Errors
+/// File-system errors and a run of another configuration in `out`.
+pub fn prepare<C>(out: &Path, config: &C, fresh: bool) -> Result<Option<PathBuf>, Box<dyn Error>>
+where
+    C: Serialize + DeserializeOwned + PartialEq,
+{
+    if fresh && out.exists() {
+        fs::remove_dir_all(out).map_err(|e| format!("removing {}: {e}", out.display()))?;
+    }
+    fs::create_dir_all(out).map_err(|e| format!("creating {}: {e}", out.display()))?;
+    let resume = checkpoint::latest(out)?;
+    if let Some(ckpt) = &resume {
+        let found: C = checkpoint::read_sidecar(ckpt)?;
+        if found != *config {
+            return Err(format!(
+                "{} holds a run of another configuration (see its config.json); choose another --out, or pass --fresh",
+                out.display()
+            )
+            .into());
+        }
+    }
+    symrl::io::write_atomic(
+        &out.join("config.json"),
+        &serde_json::to_vec_pretty(config)?,
+    )?;
+    Ok(resume)
+}
+
+/// One line of `metrics.jsonl`.
+#[derive(Serialize)]
+struct MetricsLine {
+    iteration: u64,
+    env_steps: u64,
+    episodes: usize,
+    mean_return: Option<f64>,
+    actor_loss: f32,
+    critic_loss: f32,
+    actor_reg: f32,
+    critic_reg: f32,
+    entropy: f32,
+    approx_kl: f32,
+}
+
+/// The training loop's log: `metrics.jsonl`, and the progress bar with the mean return of
+/// the last 20 episodes.
+pub struct Log {
+    file: fs::File,
+    bar: ProgressBar,
+    recent: Vec<f64>,
+}
+
+impl Log {
+    /// Opens the log of the run in `out`, which has trained `trained_from` of `total`
+    /// steps. A run resumes from its checkpoint: the metrics of the iterations after it
+    /// were lost with the process, and a fresh run starts a fresh file.
+    ///
+    /// # Errors
+    /// When `metrics.jsonl` cannot be opened.
+    pub fn open(
+        out: &Path,
+        trained_from: u64,
+        total: u64,
+        quiet: bool,
+    ) -> Result<Self, Box<dyn Error>> {
+        let file = fs::OpenOptions::new()
+            .create(true)
+            .append(trained_from > 0)
+            .write(true)
+            .truncate(trained_from == 0)
+            .open(out.join("metrics.jsonl"))?;
+        let bar = if quiet || !std::io::stderr().is_terminal() {
+            ProgressBar::hidden()
+        } else {
+            let bar = ProgressBar::new(total);
+            bar.set_style(
+                ProgressStyle::with_template(
+                    "{elapsed_precise} [{bar:30}] {pos}/{len} steps ({per_sec}, ETA {eta}) {msg}",
+                )
+                .expect("a valid template")
+                .progress_chars("=> "),
+            );
+            bar
+        };
+        bar.set_position(trained_from);
+        Ok(Log {
+            file,
+            bar,
+            recent: Vec::new(),
+        })
+    }
+
+    /// Checks an iteration for divergence (a diverged run stops before its checkpoint, so
+    /// the previous one stays the newest), then logs it.
+    ///
+    /// # Errors
+    /// A diverged update, or when the line cannot be written.
+    pub fn record(&mut self, report: &IterationReport) -> Result<(), Box<dyn Error>> {
+        check_update(
+            &report.update,
+            report.progress.iteration,
+            &DivergenceLimits::default(),
+        )?;
+        let returns: Vec<f64> = report.episodes.iter().map(|e| e.total_reward).collect();
+        self.recent.extend(&returns);
+        let keep = self.recent.len().saturating_sub(20);
+        self.recent.drain(..keep);
+        let u = &report.update;
+        let line = MetricsLine {
+            iteration: report.progress.iteration,
+            env_steps: report.progress.env_steps,
+            episodes: returns.len(),
+            mean_return: mean(&returns),
+            actor_loss: u.actor_loss,
+            critic_loss: u.critic_loss,
+            actor_reg: u.actor_reg,
+            critic_reg: u.critic_reg,
+            entropy: u.entropy,
+            approx_kl: u.approx_kl,
+        };
+        writeln!(self.file, "{}", serde_json::to_string(&line)?)?;
+        self.bar.set_position(report.progress.env_steps);
+        self.bar
+            .set_message(format!("return {:.1}", mean(&self.recent).unwrap_or(0.0)));
+        Ok(())
+    }
+
+    /// Clears the progress bar.
+    pub fn finish(self) {
+        self.bar.finish_and_clear();
+    }
+}
+
+/// Writes `eval.json` and prints the summary lines (`mirrored_mean_return:`,
+/// `mean_return:`).
+///
+/// # Errors
+/// When `eval.json` cannot be written.
+pub fn report(out: &Path, eval: &Evaluation, quiet: bool) -> Result<(), Box<dyn Error>> {
+    symrl::io::write_atomic(&out.join("eval.json"), &serde_json::to_vec_pretty(eval)?)?;
+    if !quiet {
+        println!(
+            "trained at {:.0} steps/s; results in {}",
+            eval.env_steps_per_second,
+            out.display()
+        );
+        println!("mirrored_mean_return: {:.1}", eval.mirrored_mean_return);
+        println!("mean_return: {:.1}", eval.mean_return);
+    }
+    Ok(())
+}
+
+/// The mean, if there are values.
+pub fn mean(values: &[f64]) -> Option<f64> {
+    (!values.is_empty()).then(|| values.iter().sum::<f64>() / values.len() as f64)
+}
