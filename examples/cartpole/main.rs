@@ -18,72 +18,18 @@ mod classic_study;
 mod rliable_plots;
 mod train;
 
-use clap::{Parser, Subcommand};
-use std::path::PathBuf;
 use std::process::ExitCode;
 use symrl::envs::cartpole::CartPole;
-use symrl::envs::gymnasium;
-
-#[derive(Parser)]
-#[command(name = "cartpole", about = "CartPole-v1 with symrl")]
-struct Cli {
-    #[command(subcommand)]
-    command: Option<Command>,
-    /// Without a subcommand: where the run writes its results.
-    #[arg(long, default_value = "runs/cartpole")]
-    out: PathBuf,
-}
-
-#[derive(Subcommand)]
-enum Command {
-    /// Train an agent and evaluate it.
-    Train(classic_run::Args),
-    /// Train the five agents over many seeds (finished runs are reused) and report them
-    /// with rliable's statistics.
-    Study(classic_study::StudyArgs),
-    /// Replay a Gymnasium trace and compare every value bit for bit.
-    Replay {
-        /// A JSON-lines trace in the format of `reference/gymnasium`.
-        #[arg(long)]
-        trace: PathBuf,
-    },
-}
 
 fn main() -> ExitCode {
-    let cli = Cli::parse();
-    let result = match cli.command {
-        None => train::run(classic_run::Args::defaults(cli.out)),
-        Some(Command::Train(args)) => train::run(args),
-        Some(Command::Study(args)) => classic_study::run_study(
-            &args,
-            "cartpole",
-            "CartPole-v1",
-            475.0,
-            (0.0, 500.0),
-            |agent, seed, steps, out| {
-                let mut args = classic_run::Args::defaults(out.to_path_buf());
-                (args.agent, args.seed, args.steps, args.quiet) = (agent, seed, Some(steps), true);
-                train::train(&args).map(|_| ())
-            },
-        ),
-        Some(Command::Replay { trace }) => replay(&trace),
-    };
-    result.unwrap_or_else(|e| {
-        eprintln!("error: {e}");
-        ExitCode::FAILURE
-    })
-}
-
-/// Replays `trace`; fails when a value differs.
-fn replay(trace: &std::path::Path) -> Result<ExitCode, Box<dyn std::error::Error>> {
-    let report = gymnasium::replay(&mut CartPole::new(), trace)?;
-    for mismatch in report.mismatches.iter().take(10) {
-        eprintln!("{mismatch}");
+    classic_run::Example {
+        name: "cartpole",
+        about: "CartPole-v1 with symrl",
+        env: "CartPole-v1",
+        threshold: 475.0,
+        return_range: (0.0, 500.0),
+        replay_env: CartPole::new,
+        train: train::train,
     }
-    println!("{report}");
-    Ok(if report.mismatches.is_empty() {
-        ExitCode::SUCCESS
-    } else {
-        ExitCode::FAILURE
-    })
+    .main()
 }

@@ -3,17 +3,13 @@
 
 use crate::classic_run::{self, Args, Evaluation, Log, EVAL_EPISODES};
 use dfdx::prelude::*;
-use rand::rngs::StdRng;
-use rand::SeedableRng;
 use serde::{Deserialize, Serialize};
 use std::error::Error;
 use std::path::PathBuf;
-use std::process::ExitCode;
 use std::time::Instant;
-use symrl::env::{Env, StatefulEnv};
 use symrl::envs::cartpole::CartPole;
 use symrl::nn::{Mlp, MlpConfig, MlpIo};
-use symrl::ppo::{self, checkpoint, ActionChoice, ActorCritic, AgentKind, PpoConfig, Trainer};
+use symrl::ppo::{checkpoint, ActorCritic, AgentKind, PpoConfig, Trainer};
 use symrl::prelude::*;
 
 /// Everything that defines a run, written to `config.json` and beside the checkpoint.
@@ -56,14 +52,6 @@ impl RunConfig {
 /// Environment steps of a run unless `--steps` says otherwise.
 pub const DEFAULT_STEPS: u64 = 150_000;
 
-/// Runs `train`: trains (or reuses a finished run), evaluates and prints the summary.
-pub fn run(args: Args) -> Result<ExitCode, Box<dyn Error>> {
-    let started = Instant::now();
-    train(&args)?;
-    println!("wall_s: {:.1}", started.elapsed().as_secs_f64());
-    Ok(ExitCode::SUCCESS)
-}
-
 /// Trains as `args` say (continuing a run of the same configuration found in `--out`),
 /// evaluates, and writes everything into `--out`.
 pub fn train(args: &Args) -> Result<Evaluation, Box<dyn Error>> {
@@ -93,7 +81,8 @@ pub fn train(args: &Args) -> Result<Evaluation, Box<dyn Error>> {
     let train_seconds = started.elapsed().as_secs_f64();
     let trained = trainer.progress().env_steps - trained_from;
     checkpoint::save(&out, trainer.nets(), &trainer.state(), &config, 2)?;
-    let (mean_return, mirrored_mean_return) = evaluate(trainer.nets())?;
+    let (mean_return, mirrored_mean_return) =
+        classic_run::mirrored_returns(trainer.nets(), CartPole::new)?;
     let eval = Evaluation {
         episodes: EVAL_EPISODES,
         mean_return,
@@ -103,29 +92,4 @@ pub fn train(args: &Args) -> Result<Evaluation, Box<dyn Error>> {
     };
     classic_run::report(&out, &eval, args.quiet)?;
     Ok(eval)
-}
-
-/// The greedy policy's mean return on the evaluation episodes and on their mirror images.
-fn evaluate(nets: &ActorCritic<Mlp>) -> Result<(f64, f64), Box<dyn Error>> {
-    let starts: Vec<_> = (0..EVAL_EPISODES)
-        .map(|i| {
-            let mut env = CartPole::new();
-            env.reset(&mut StdRng::seed_from_u64(1_000_000 + i as u64));
-            env.state()
-        })
-        .collect();
-    let mut returns = [0.0; 2];
-    for (k, mirror) in Mirror::ELEMENTS.iter().enumerate() {
-        let mut envs: Vec<CartPole> = (0..EVAL_EPISODES).map(|_| CartPole::new()).collect();
-        let stats = ppo::evaluate::<_, Mirror, _>(
-            nets,
-            &mut envs,
-            |i, env| env.set_state(&starts[i].act(*mirror)),
-            ActionChoice::Greedy,
-            0,
-            |_, _, _| {},
-        )?;
-        returns[k] = stats.iter().map(|s| s.total_reward).sum::<f64>() / stats.len() as f64;
-    }
-    Ok((returns[0], returns[1]))
 }

@@ -3,6 +3,8 @@
 //! and the progress bar. Each example keeps what is its own: the environment, the
 //! networks, the hyperparameters and the evaluation.
 
+use crate::classic_study::{self, StudyArgs};
+use clap::{CommandFactory, FromArgMatches, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
 use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
@@ -10,8 +12,159 @@ use std::error::Error;
 use std::fs;
 use std::io::{IsTerminal, Write};
 use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use symrl::action::ActionSpace;
+use symrl::env::StatefulEnv;
+use symrl::envs::gymnasium::{self, Replay};
+use symrl::group::{Group, Mirror};
+use symrl::model::{Network, Observation};
 use symrl::ppo::divergence::{check_update, DivergenceLimits};
-use symrl::ppo::{checkpoint, AgentKind, IterationReport};
+use symrl::ppo::{
+    self, checkpoint, ActionChoice, ActorCritic, AgentKind, IterationReport, PolicyFamily,
+};
+use symrl::GroupAction;
+
+/// The command line of a classic-control example.
+#[derive(clap::Parser)]
+pub struct Cli {
+    #[command(subcommand)]
+    command: Option<Command>,
+    /// Without a subcommand: where the run writes its results (default `runs/<example>`).
+    #[arg(long)]
+    out: Option<PathBuf>,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Train an agent and evaluate it.
+    Train(Args),
+    /// Train the five agents over many seeds (finished runs are reused) and report them
+    /// with rliable's statistics.
+    Study(StudyArgs),
+    /// Replay a Gymnasium trace and compare every value bit for bit.
+    Replay {
+        /// A JSON-lines trace in the format of `reference/gymnasium`.
+        #[arg(long)]
+        trace: PathBuf,
+    },
+}
+
+/// What distinguishes one classic-control example from another.
+pub struct Example<R> {
+    /// The program's name, such as `cartpole`.
+    pub name: &'static str,
+    /// Its one-line description.
+    pub about: &'static str,
+    /// The Gymnasium id, such as `CartPole-v1`.
+    pub env: &'static str,
+    /// The training return that counts as solved, for the study.
+    pub threshold: f64,
+    /// The range of returns, for the study's figures.
+    pub return_range: (f64, f64),
+    /// A fresh environment, for replays.
+    pub replay_env: fn() -> R,
+    /// Trains (or reuses) the run `args` describe.
+    pub train: fn(&Args) -> Result<Evaluation, Box<dyn Error>>,
+}
+
+impl<R: Replay> Example<R> {
+    /// Parses the command line and runs it: without a subcommand the default run (train,
+    /// evaluate, then `wall_s:`), `train`, `study` or `replay`.
+    pub fn main(&self) -> ExitCode {
+        let matches = Cli::command()
+            .name(self.name)
+            .about(self.about)
+            .get_matches();
+        let cli = Cli::from_arg_matches(&matches).unwrap_or_else(|e| e.exit());
+        let default_out = || PathBuf::from(format!("runs/{}", self.name));
+        let result = match cli.command {
+            None => self.run(&Args::defaults(cli.out.unwrap_or_else(default_out))),
+            Some(Command::Train(args)) => self.run(&args),
+            Some(Command::Study(args)) => classic_study::run_study(
+                &args,
+                self.name,
+                self.env,
+                self.threshold,
+                self.return_range,
+                |agent, seed, steps, out| {
+                    let mut args = Args::defaults(out.to_path_buf());
+                    (args.agent, args.seed, args.steps, args.quiet) =
+                        (agent, seed, Some(steps), true);
+                    (self.train)(&args).map(|_| ())
+                },
+            ),
+            Some(Command::Replay { trace }) => self.replay(&trace),
+        };
+        result.unwrap_or_else(|e| {
+            eprintln!("error: {e}");
+            ExitCode::FAILURE
+        })
+    }
+
+    /// Trains and evaluates, then prints the wall time.
+    fn run(&self, args: &Args) -> Result<ExitCode, Box<dyn Error>> {
+        let started = std::time::Instant::now();
+        (self.train)(args)?;
+        println!("wall_s: {:.1}", started.elapsed().as_secs_f64());
+        Ok(ExitCode::SUCCESS)
+    }
+
+    /// Replays `trace`; fails when a value differs.
+    fn replay(&self, trace: &Path) -> Result<ExitCode, Box<dyn Error>> {
+        let report = gymnasium::replay(&mut (self.replay_env)(), trace)?;
+        for mismatch in report.mismatches.iter().take(10) {
+            eprintln!("{mismatch}");
+        }
+        println!("{report}");
+        Ok(if report.mismatches.is_empty() {
+            ExitCode::SUCCESS
+        } else {
+            ExitCode::FAILURE
+        })
+    }
+}
+
+/// The mean return of `nets`' policy (greedy, or the mean action) on the evaluation
+/// episodes from fixed start states, and on the same start states mirrored.
+///
+/// # Errors
+/// When the observations do not fit the networks.
+pub fn mirrored_returns<E, N, C>(
+    nets: &ActorCritic<N, C>,
+    new_env: impl Fn() -> E,
+) -> Result<(f64, f64), Box<dyn Error>>
+where
+    E: StatefulEnv,
+    E::State: GroupAction<Mirror>,
+    E::Obs: GroupAction<Mirror> + Observation<Input = N::Input>,
+    E::Action: GroupAction<Mirror>,
+    <E::Action as ActionSpace>::Kind: PolicyFamily<Mirror, Action = E::Action>,
+    N: Network,
+    C: Network<Input = N::Input>,
+{
+    use rand::SeedableRng;
+    let starts: Vec<E::State> = (0..EVAL_EPISODES)
+        .map(|i| {
+            let mut env = new_env();
+            env.reset(&mut rand::rngs::StdRng::seed_from_u64(1_000_000 + i as u64));
+            env.state()
+        })
+        .collect();
+    let mut returns = [0.0; 2];
+    for (k, mirror) in Mirror::ELEMENTS.iter().enumerate() {
+        let mut envs: Vec<E> = (0..EVAL_EPISODES).map(|_| new_env()).collect();
+        let stats = ppo::evaluate::<_, Mirror, _>(
+            nets,
+            &mut envs,
+            |i, env| env.set_state(&starts[i].act(*mirror)),
+            ActionChoice::Greedy,
+            0,
+            |_, _, _| {},
+        )?;
+        returns[k] = stats.iter().map(|s| s.total_reward).sum::<f64>() / stats.len() as f64;
+    }
+    Ok((returns[0], returns[1]))
+}
 
 /// Episodes of the evaluation (and as many mirrored ones).
 pub const EVAL_EPISODES: usize = 20;

@@ -4,17 +4,14 @@
 
 use crate::classic_run::{self, Args, Evaluation, Log, EVAL_EPISODES};
 use dfdx::prelude::*;
-use rand::rngs::StdRng;
-use rand::SeedableRng;
 use serde::{Deserialize, Serialize};
 use std::error::Error;
 use std::path::PathBuf;
-use std::process::ExitCode;
 use std::time::Instant;
 use symrl::env::{Env, StatefulEnv};
 use symrl::envs::pendulum::Pendulum;
 use symrl::nn::{GaussianHead, Mlp, MlpConfig, MlpIo};
-use symrl::ppo::{self, checkpoint, ActionChoice, ActorCritic, AgentKind, PpoConfig, Trainer};
+use symrl::ppo::{checkpoint, ActorCritic, AgentKind, PpoConfig, Trainer};
 use symrl::prelude::*;
 
 /// The networks: a Gaussian actor with state-independent log-stds, an MLP critic.
@@ -108,14 +105,6 @@ impl Env for Mirrored {
 /// Environment steps of a run unless `--steps` says otherwise.
 pub const DEFAULT_STEPS: u64 = 300_000;
 
-/// Runs `train`: trains (or reuses a finished run), evaluates and prints the summary.
-pub fn run(args: Args) -> Result<ExitCode, Box<dyn Error>> {
-    let started = Instant::now();
-    train(&args)?;
-    println!("wall_s: {:.1}", started.elapsed().as_secs_f64());
-    Ok(ExitCode::SUCCESS)
-}
-
 /// Trains as `args` say (continuing a run of the same configuration found in `--out`),
 /// evaluates, and writes everything into `--out`.
 pub fn train(args: &Args) -> Result<Evaluation, Box<dyn Error>> {
@@ -145,7 +134,8 @@ pub fn train(args: &Args) -> Result<Evaluation, Box<dyn Error>> {
     let train_seconds = started.elapsed().as_secs_f64();
     let trained = trainer.progress().env_steps - trained_from;
     checkpoint::save(&out, trainer.nets(), &trainer.state(), &config, 2)?;
-    let (mean_return, mirrored_mean_return) = evaluate(trainer.nets())?;
+    let (mean_return, mirrored_mean_return) =
+        classic_run::mirrored_returns(trainer.nets(), Pendulum::new)?;
     let eval = Evaluation {
         episodes: EVAL_EPISODES,
         mean_return,
@@ -155,30 +145,4 @@ pub fn train(args: &Args) -> Result<Evaluation, Box<dyn Error>> {
     };
     classic_run::report(&out, &eval, args.quiet)?;
     Ok(eval)
-}
-
-/// The deterministic policy's mean return on the evaluation episodes and on their mirror
-/// images.
-fn evaluate(nets: &Nets) -> Result<(f64, f64), Box<dyn Error>> {
-    let starts: Vec<_> = (0..EVAL_EPISODES)
-        .map(|i| {
-            let mut env = Pendulum::new();
-            env.reset(&mut StdRng::seed_from_u64(1_000_000 + i as u64));
-            env.state()
-        })
-        .collect();
-    let mut returns = [0.0; 2];
-    for (k, mirror) in Mirror::ELEMENTS.iter().enumerate() {
-        let mut envs: Vec<Pendulum> = (0..EVAL_EPISODES).map(|_| Pendulum::new()).collect();
-        let stats = ppo::evaluate::<_, Mirror, _>(
-            nets,
-            &mut envs,
-            |i, env| env.set_state(&starts[i].act(*mirror)),
-            ActionChoice::Greedy,
-            0,
-            |_, _, _| {},
-        )?;
-        returns[k] = stats.iter().map(|s| s.total_reward).sum::<f64>() / stats.len() as f64;
-    }
-    Ok((returns[0], returns[1]))
 }
