@@ -69,7 +69,11 @@ pub fn run_study(
         .report
         .clone()
         .unwrap_or_else(|| PathBuf::from(format!("docs/results/{name}")));
-    study.run(|agent, seed, dir| train(agent, seed, args.steps, dir))?;
+    let busy = study.run(|agent, seed, dir| train(agent, seed, args.steps, dir))?;
+    if busy > 0 {
+        println!("{busy} runs are still training in other processes; the last to finish reports");
+        return Ok(std::process::ExitCode::SUCCESS);
+    }
     print!("{}", study.report(&report)?);
     println!("report in {}", report.display());
     Ok(std::process::ExitCode::SUCCESS)
@@ -126,10 +130,12 @@ impl Study {
     ///
     /// # Errors
     /// The first error of `train` or of a lock.
+    /// Returns the number of runs it left to other processes (0: the study is complete).
     pub fn run(
         &self,
         train: impl Fn(AgentKind, u64, &Path) -> Result<(), Box<dyn Error>>,
-    ) -> Result<(), Box<dyn Error>> {
+    ) -> Result<usize, Box<dyn Error>> {
+        let mut busy = 0;
         for seed in 0..self.seeds {
             for &agent in &self.agents {
                 let dir = self.run_dir(agent, seed);
@@ -138,7 +144,10 @@ impl Study {
                 }
                 let _lock = match symrl::io::DirLock::acquire(&dir) {
                     Ok(lock) => lock,
-                    Err(symrl::io::LockError::Busy { .. }) => continue,
+                    Err(symrl::io::LockError::Busy { .. }) => {
+                        busy += 1;
+                        continue;
+                    }
                     Err(e) => return Err(e.into()),
                 };
                 if dir.join("eval.json").exists() {
@@ -152,7 +161,7 @@ impl Study {
                 );
             }
         }
-        Ok(())
+        Ok(busy)
     }
 
     /// Writes the report's tables and figures into `out` and returns the markdown.
