@@ -260,6 +260,7 @@ fn state(iteration: u64) -> TrainerState {
         critic_optimizer: AdamState::default(),
         episodes: Vec::new(),
         reward_normalizer: None,
+        observation_normalizer: None,
     }
 }
 

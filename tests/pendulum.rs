@@ -9,9 +9,12 @@ use rand::rngs::StdRng;
 use rand::SeedableRng;
 use symrl::env::{check_symmetry_by, Env, StatefulEnv};
 use symrl::envs::gymnasium::{self, TraceError};
-use symrl::envs::pendulum::{angle_normalize, Pendulum, PendulumObs, PendulumState};
+use symrl::envs::pendulum::{angle_normalize, Pendulum, PendulumObs, PendulumState, Torque};
 use symrl::nn::{GaussianHead, Mlp, MlpConfig, MlpIo};
-use symrl::ppo::{self, checkpoint, ActionChoice, ActorCritic, AgentKind, PpoConfig, Trainer};
+use symrl::ppo::{
+    self, checkpoint, ActionChoice, ActorCritic, AgentKind, NormalizedEnv, ObservationNormalizer,
+    PpoConfig, Trainer,
+};
 use symrl::prelude::*;
 
 #[test]
@@ -101,7 +104,6 @@ proptest! {
 
 #[test]
 fn the_mirrored_reward_differs_by_rounding_only() {
-    use symrl::envs::pendulum::Torque;
     let mut worst = 0.0f64;
     let (mut env, mut mirrored) = (Pendulum::new(), Pendulum::new());
     for i in 0..20_000 {
@@ -140,7 +142,7 @@ fn config(steps: u64) -> PpoConfig {
 
 /// The mean return of the mean action on 10 fixed start states, and on their mirror
 /// images.
-fn evaluate(nets: &Nets) -> (f64, f64) {
+fn evaluate(nets: &Nets, normalizer: Option<&ObservationNormalizer>) -> (f64, f64) {
     let starts: Vec<PendulumState> = (0..10)
         .map(|i| {
             let mut env = Pendulum::new();
@@ -149,32 +151,58 @@ fn evaluate(nets: &Nets) -> (f64, f64) {
         })
         .collect();
     let run = |g: Mirror| {
-        let mut envs: Vec<Pendulum> = (0..10).map(|_| Pendulum::new()).collect();
-        let stats = ppo::evaluate::<_, Mirror, _>(
-            nets,
-            &mut envs,
-            |i, env| env.set_state(&starts[i].act(g)),
-            ActionChoice::Greedy,
-            0,
-            |_, _, _| {},
-        )
-        .unwrap();
-        stats.iter().map(|s| s.total_reward).sum::<f64>() / 10.0
+        let set = |i: usize, env: &mut Pendulum| env.set_state(&starts[i].act(g));
+        let envs = (0..10).map(|_| Pendulum::new());
+        match normalizer {
+            None => mean_return(nets, &mut envs.collect::<Vec<_>>(), set),
+            Some(n) => mean_return(
+                nets,
+                &mut envs
+                    .map(|env| NormalizedEnv::new(env, n.clone()).unwrap())
+                    .collect::<Vec<_>>(),
+                |i, env| set(i, env.inner_mut()),
+            ),
+        }
     };
     (run(Mirror::Identity), run(Mirror::Reflect))
 }
 
+/// The mean return of the greedy policy on one episode of each environment.
+fn mean_return<E: Env<Obs = PendulumObs, Action = Torque>>(
+    nets: &Nets,
+    envs: &mut [E],
+    reset: impl FnMut(usize, &mut E),
+) -> f64 {
+    let stats =
+        ppo::evaluate::<_, Mirror, _>(nets, envs, reset, ActionChoice::Greedy, 0, |_, _, _| {})
+            .unwrap();
+    stats.iter().map(|s| s.total_reward).sum::<f64>() / envs.len() as f64
+}
+
 #[test]
 fn ppo_learns_to_swing_the_pendulum_up_with_the_gaussian_ensemble() {
-    let untrained = evaluate(&nets(3, AgentKind::Ensemble)).0;
+    learns_to_swing_up(config(49_152));
+}
+
+#[test]
+fn ppo_learns_with_normalized_observations_too() {
+    learns_to_swing_up(PpoConfig {
+        normalize_observations: true,
+        ..config(49_152)
+    });
+}
+
+/// Trains the ensemble agent with `config` and checks that it swings the pendulum up, its
+/// mirrored returns equal to rounding.
+fn learns_to_swing_up(config: PpoConfig) {
+    let untrained = evaluate(&nets(3, AgentKind::Ensemble), None).0;
     let envs = (0..8).map(|_| Pendulum::new()).collect();
     let mut trainer =
-        Trainer::<_, Mirror, _, _>::new(config(49_152), nets(3, AgentKind::Ensemble), envs, 3)
-            .unwrap();
+        Trainer::<_, Mirror, _, _>::new(config, nets(3, AgentKind::Ensemble), envs, 3).unwrap();
     while !trainer.is_done() {
         trainer.iterate().unwrap();
     }
-    let (trained, mirrored) = evaluate(trainer.nets());
+    let (trained, mirrored) = evaluate(trainer.nets(), trainer.observation_normalizer());
     // A random policy loses about 1200 per episode; a swung-up pendulum about 150.
     assert!(
         trained > -600.0 && trained > untrained + 400.0,
@@ -190,8 +218,10 @@ fn ppo_learns_to_swing_the_pendulum_up_with_the_gaussian_ensemble() {
 #[test]
 fn a_run_resumed_from_a_checkpoint_continues_exactly() {
     let envs = || (0..8).map(|_| Pendulum::new()).collect::<Vec<_>>();
+    // Both normalisers on: their statistics are part of the state.
     let cfg = PpoConfig {
         epochs: 2,
+        normalize_observations: true,
         ..config(20_000)
     };
     let kind = AgentKind::EnsReg;
@@ -208,6 +238,11 @@ fn a_run_resumed_from_a_checkpoint_continues_exactly() {
     checkpoint::load_nets(&ckpt, &mut loaded).unwrap();
     let state = checkpoint::read_state(&ckpt).unwrap();
     assert!(state.reward_normalizer.is_some());
+    // Every observation the agent saw counts twice (with its mirror image): the first 8,
+    // the 2 x 2048 of the rollouts and the final ones of truncated episodes.
+    let count = state.observation_normalizer.as_ref().unwrap().stats()[0].count;
+    let seen = 2.0 * f64::from(8 + 2 * 2048);
+    assert!(count > seen && count < seen + 2.0 * 3.0 * 8.0, "{count}");
     assert_eq!(state, first.state());
     let mut resumed = Trainer::<_, Mirror, _, _>::restore(cfg, loaded, envs(), state).unwrap();
     let a = straight.iterate().unwrap();

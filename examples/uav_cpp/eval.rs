@@ -5,7 +5,7 @@
 use crate::run_config::{with_group, RunConfig};
 use rand::rngs::StdRng;
 use rand::SeedableRng;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
 use std::error::Error;
 use std::fmt::Write as _;
@@ -52,7 +52,7 @@ fn episodes() -> clap::builder::RangedU64ValueParser<usize> {
 }
 
 /// One row of the evaluation table.
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct SetResult {
     /// The map set, e.g. `in-distribution` or `rotated 90`.
     pub set: String,

@@ -1,19 +1,77 @@
-//! `study`: the paper's experiments at laptop scale. Trains every agent configuration with
-//! several seeds on the same maps, evaluates each on the training maps, their rotations and
-//! maps no agent trained on, and writes the analogues of the paper's Table I (solved ratio
-//! and RD; CR out of distribution), Table II (action distributions and value deviations
-//! over the rotations of chosen states) and training curves.
+//! `study`: the paper's experiments at laptop scale. Trains every arm (an agent
+//! configuration over a symmetry group) with several seeds on the same maps, evaluates each
+//! on the training maps, their rotations and maps no agent trained on, and writes the
+//! analogues of the paper's Table I (solved ratio and RD; CR out of distribution), Table II
+//! (action distributions and value deviations over the rotations of chosen states), the
+//! statistics of `rliable` and training curves.
+//!
+//! A study resumes: a run that finished training is not trained again, and its evaluation
+//! (`<run>/study/evaluation.json`) is reused when it was made with the same number of
+//! scenarios. Several processes may work through one study at once: each claims a run by
+//! locking `<run>/study/` (`symrl::io::DirLock`), skips the runs others hold, and only a
+//! process that found every run evaluated writes the report.
 
 use crate::eval::{self, EvalSet, SetResult};
 use crate::run_config::{self, GroupChoice, RunConfig};
-use crate::study_report::{self, RunResult};
+use crate::study_report;
 use crate::train::{self, Args as TrainArgs};
+use serde::{Deserialize, Serialize};
 use std::error::Error;
-use std::path::PathBuf;
+use std::fmt;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
+use std::str::FromStr;
 use std::time::Instant;
 use symrl::envs::uav_cpp::MapLayers;
+use symrl::io::{DirLock, LockError};
 use symrl::ppo::{ActionChoice, AgentKind};
+
+/// One arm of a study: an agent configuration and the group its ensemble and regularizer
+/// use (the study's `--group`, or the preset's C4, unless named). Written `ens-reg` or
+/// `ens-reg:d4`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Arm {
+    agent: AgentKind,
+    group: Option<GroupChoice>,
+}
+
+impl Arm {
+    /// The arm's run directory for `seed`, below `out`: `ens-reg-s3`, `ens-reg-d4-s3`.
+    fn run_dir(self, out: &Path, seed: u64) -> PathBuf {
+        let name = self.to_string().replace(':', "-");
+        out.join("runs").join(format!("{name}-s{seed}"))
+    }
+}
+
+impl fmt::Display for Arm {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{}", self.agent)?;
+        match self.group {
+            Some(GroupChoice::C4) => f.write_str(":c4"),
+            Some(GroupChoice::D4) => f.write_str(":d4"),
+            None => Ok(()),
+        }
+    }
+}
+
+impl FromStr for Arm {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        let (agent, group) = match s.split_once(':') {
+            Some((agent, group)) => (
+                agent,
+                Some(
+                    <GroupChoice as clap::ValueEnum>::from_str(group, true)
+                        .map_err(|_| format!("`{group}` in `{s}` is not a group (c4 or d4)"))?,
+                ),
+            ),
+            None => (s, None),
+        };
+        let agent = agent.parse::<AgentKind>().map_err(|e| e.to_string())?;
+        Ok(Arm { agent, group })
+    }
+}
 
 /// Arguments of `study`.
 #[derive(clap::Args, Clone, Debug)]
@@ -21,20 +79,21 @@ pub struct Args {
     /// A few minutes instead of hours: fewer steps, seeds and episodes.
     #[arg(long)]
     pub quick: bool,
-    /// Environment steps per agent and seed (default: the small preset's 330k; 20k with
+    /// Environment steps per arm and seed (default: the small preset's 330k; 20k with
     /// --quick).
     #[arg(long)]
     pub steps: Option<u64>,
-    /// Seeds per agent (default 3; 2 with --quick).
+    /// Seeds per arm (default 3; 2 with --quick).
     #[arg(long)]
     pub seeds: Option<u64>,
-    /// Agents to train.
+    /// Arms to train: agent configurations (baseline, augment, ensemble, regularized,
+    /// ens-reg), each optionally over another group than `--group`'s (`ens-reg:d4`).
     #[arg(
         long,
         value_delimiter = ',',
         default_value = "baseline,augment,ensemble,regularized,ens-reg"
     )]
-    pub agents: Vec<AgentKind>,
+    pub agents: Vec<Arm>,
     /// Scenarios per map in the evaluations (default 20; 2 with --quick).
     #[arg(long)]
     pub episodes: Option<usize>,
@@ -42,7 +101,7 @@ pub struct Args {
     /// map at most; skipped, with a message, when absent).
     #[arg(long)]
     pub reference_maps: Option<PathBuf>,
-    /// Symmetry group of the ensembles and regularizers (default: the preset's, C4).
+    /// Symmetry group of the arms that name none (default: the preset's, C4).
     #[arg(long, value_enum)]
     pub group: Option<GroupChoice>,
     /// Also evaluate every run with sampled actions (an ensemble's argmax can loop where
@@ -63,10 +122,10 @@ const REFERENCE_OOD: [&str; 10] = [
 pub struct Plan {
     /// Steps per run.
     pub steps: u64,
-    /// Seeds per agent.
+    /// Seeds per arm.
     pub seeds: u64,
-    /// Agents.
-    pub agents: Vec<AgentKind>,
+    /// Arms, in the order of the tables.
+    pub agents: Vec<Arm>,
     /// Scenarios per map.
     pub episodes: usize,
     /// Where everything goes.
@@ -85,11 +144,80 @@ impl Plan {
                 run_config::SMALL_STEPS
             }),
             seeds: args.seeds.unwrap_or(if args.quick { 2 } else { 3 }),
-            agents: args.agents.clone(),
+            agents: args
+                .agents
+                .iter()
+                .map(|&arm| Arm {
+                    group: arm.group.or(args.group),
+                    ..arm
+                })
+                .collect(),
             episodes: args.episodes.unwrap_or(if args.quick { 2 } else { 20 }),
             out: args.out.clone(),
             command: format!("cargo run --release --example uav_cpp -- {command}"),
         }
+    }
+
+    /// `train`'s arguments for one run of the study.
+    fn train_args(&self, arm: Arm, seed: u64) -> TrainArgs {
+        TrainArgs {
+            agent: Some(arm.agent),
+            seed: Some(seed),
+            steps: Some(self.steps),
+            group: arm.group,
+            out: arm.run_dir(&self.out, seed),
+            ..TrainArgs::defaults()
+        }
+    }
+}
+
+/// One trained and evaluated run, as the report reads it.
+pub struct RunResult {
+    /// Its arm.
+    pub arm: Arm,
+    /// Seed.
+    pub seed: u64,
+    /// Run directory (with `metrics.jsonl`).
+    pub dir: PathBuf,
+    /// Its evaluations.
+    pub evaluation: Evaluation,
+    /// The trained networks.
+    pub nets: symrl::ppo::ActorCritic<symrl::nn::MapNet>,
+    /// Its configuration.
+    pub config: RunConfig,
+}
+
+/// A run's evaluation by the study, kept in `<run>/study/evaluation.json`.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct Evaluation {
+    /// Scenarios per map it ran.
+    pub episodes: usize,
+    /// With the most probable action.
+    pub greedy: Vec<SetResult>,
+    /// With sampled actions, when asked for.
+    pub sampled: Option<Vec<SetResult>>,
+    /// Seconds the evaluations took.
+    pub seconds: f64,
+}
+
+impl Evaluation {
+    const FILE: &'static str = "evaluation.json";
+
+    /// The evaluation stored in `dir`, when there is one.
+    fn read(dir: &Path) -> Result<Option<Self>, Box<dyn Error>> {
+        let path = dir.join(Self::FILE);
+        match std::fs::read(&path) {
+            Ok(bytes) => Ok(Some(
+                serde_json::from_slice(&bytes).map_err(|e| format!("{}: {e}", path.display()))?,
+            )),
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(None),
+            Err(e) => Err(format!("reading {}: {e}", path.display()).into()),
+        }
+    }
+
+    /// Whether it answers a study of `episodes` scenarios per map, `sampled` or not.
+    fn serves(&self, episodes: usize, sampled: bool) -> bool {
+        self.episodes == episodes && (!sampled || self.sampled.is_some())
     }
 }
 
@@ -105,37 +233,9 @@ fn reference_ood(dir: PathBuf, config: &RunConfig) -> Result<Vec<MapLayers>, Str
     eval::load_maps(config, &paths).map_err(|e| e.to_string())
 }
 
-/// Runs `study`.
-pub fn run(args: Args) -> Result<ExitCode, Box<dyn Error>> {
-    let started = Instant::now();
-    let plan = Plan::new(&args);
-    let total = plan.agents.len() as u64 * plan.seeds;
-    let mut results = Vec::new();
-    for (k, (agent, seed)) in plan
-        .agents
-        .iter()
-        .flat_map(|&a| (0..plan.seeds).map(move |s| (a, s)))
-        .enumerate()
-    {
-        let dir = plan.out.join("runs").join(format!("{agent}-s{seed}"));
-        println!(
-            "[{}/{total}] training {agent}, seed {seed} ({} steps) in {}",
-            k + 1,
-            plan.steps,
-            dir.display()
-        );
-        let train_args = TrainArgs {
-            agent: Some(agent),
-            seed: Some(seed),
-            steps: Some(plan.steps),
-            group: args.group,
-            out: dir.clone(),
-            ..TrainArgs::defaults()
-        };
-        let trained = train::train(&train_args)?;
-        results.push((trained, dir));
-    }
-    let config = &results[0].0.config;
+/// The study's evaluation sets: the training maps, their rotations, generated maps and,
+/// when found, uavSim's out-of-distribution maps.
+fn eval_sets(args: &Args, config: &RunConfig) -> Result<Vec<EvalSet>, Box<dyn Error>> {
     let ood_generated = eval::generated_maps(config, &[12, 14, 16, 16])?;
     let reference = reference_ood(
         args.reference_maps
@@ -143,58 +243,149 @@ pub fn run(args: Args) -> Result<ExitCode, Box<dyn Error>> {
             .unwrap_or_else(run_config::reference_maps_dir),
         config,
     );
-    if let Err(why) = &reference {
-        println!("skipping the reference's out-of-distribution maps: {why}");
-    }
     let mut sets = eval::standard_sets(config.load_maps()?, ood_generated, true);
-    if let Ok(maps) = reference {
-        sets.push(EvalSet {
+    match reference {
+        Ok(maps) => sets.push(EvalSet {
             name: "out-of-distribution (uavSim)".into(),
             maps,
             quarter_turns: 0,
             episodes: Some(5),
-        });
+        }),
+        Err(why) => println!("skipping the reference's out-of-distribution maps: {why}"),
     }
-    let mut runs = Vec::new();
-    for (k, (trained, dir)) in results.iter().enumerate() {
-        println!(
-            "[{}/{total}] evaluating {} (seed {})",
-            k + 1,
-            trained.config.agent,
-            trained.config.seed
-        );
-        let rows: Vec<SetResult> = eval::evaluate(
+    Ok(sets)
+}
+
+/// Whether an error is another process's lock on a directory.
+fn is_busy(e: &(dyn Error + 'static)) -> bool {
+    matches!(e.downcast_ref::<LockError>(), Some(LockError::Busy { .. }))
+}
+
+/// Trains and evaluates one run unless that is done already or another process holds it.
+fn settle(
+    plan: &Plan,
+    sets: &[EvalSet],
+    sampled: bool,
+    (arm, seed): (Arm, u64),
+    label: &str,
+) -> Result<(), Box<dyn Error>> {
+    let dir = arm.run_dir(&plan.out, seed);
+    let study_dir = dir.join("study");
+    let _claim = match DirLock::acquire(&study_dir) {
+        Ok(lock) => lock,
+        Err(e) if is_busy(&e) => return Ok(()),
+        Err(e) => return Err(e.into()),
+    };
+    let stored = Evaluation::read(&study_dir)?.filter(|e| e.episodes == plan.episodes);
+    if stored
+        .as_ref()
+        .is_some_and(|e| e.serves(plan.episodes, sampled))
+    {
+        return Ok(());
+    }
+    println!(
+        "[{label}] training {arm}, seed {seed} ({} steps) in {}",
+        plan.steps,
+        dir.display()
+    );
+    let trained = match train::train(&plan.train_args(arm, seed)) {
+        Ok(trained) => trained,
+        Err(e) if is_busy(e.as_ref()) => return Ok(()),
+        Err(e) => return Err(e),
+    };
+    println!("[{label}] evaluating {arm}, seed {seed}");
+    let started = Instant::now();
+    let evaluate = |choice| {
+        eval::evaluate(
             &trained.nets,
             &trained.config,
-            &sets,
+            sets,
             plan.episodes,
             1_000_000,
-            ActionChoice::Greedy,
+            choice,
+        )
+    };
+    let (greedy, before) = match stored {
+        Some(e) => (e.greedy, e.seconds),
+        None => (evaluate(ActionChoice::Greedy)?, 0.0),
+    };
+    eval::write_tables(&dir, &greedy)?;
+    let sampled = if sampled {
+        Some(evaluate(ActionChoice::Sample)?)
+    } else {
+        None
+    };
+    let evaluation = Evaluation {
+        episodes: plan.episodes,
+        greedy,
+        sampled,
+        seconds: before + started.elapsed().as_secs_f64(),
+    };
+    symrl::io::write_atomic(
+        &study_dir.join(Evaluation::FILE),
+        &serde_json::to_vec_pretty(&evaluation)?,
+    )?;
+    Ok(())
+}
+
+/// Reads a settled run back for the report.
+fn load(plan: &Plan, (arm, seed): (Arm, u64)) -> Result<RunResult, Box<dyn Error>> {
+    let dir = arm.run_dir(&plan.out, seed);
+    let study_dir = dir.join("study");
+    let evaluation = Evaluation::read(&study_dir)?
+        .ok_or_else(|| format!("{} holds no evaluation", study_dir.display()))?;
+    let (config, nets) = eval::load_run(&dir)?;
+    Ok(RunResult {
+        arm,
+        seed,
+        dir,
+        evaluation,
+        nets,
+        config,
+    })
+}
+
+/// Runs `study`.
+pub fn run(args: Args) -> Result<ExitCode, Box<dyn Error>> {
+    let plan = Plan::new(&args);
+    let Some(&first) = plan.agents.first() else {
+        return Err("--agents names no arm".into());
+    };
+    let sets = eval_sets(&args, &plan.train_args(first, 0).run_config()?)?;
+    // Seed by seed, so that an interrupted study has as many seeds of every arm.
+    let runs: Vec<(Arm, u64)> = (0..plan.seeds)
+        .flat_map(|seed| plan.agents.iter().map(move |&arm| (arm, seed)))
+        .collect();
+    for (k, &run) in runs.iter().enumerate() {
+        settle(
+            &plan,
+            &sets,
+            args.sampled,
+            run,
+            &format!("{}/{}", k + 1, runs.len()),
         )?;
-        eval::write_tables(dir, &rows)?;
-        let sampled = if args.sampled {
-            Some(eval::evaluate(
-                &trained.nets,
-                &trained.config,
-                &sets,
-                plan.episodes,
-                1_000_000,
-                ActionChoice::Sample,
-            )?)
-        } else {
-            None
-        };
-        runs.push(RunResult {
-            sampled,
-            agent: trained.config.agent,
-            seed: trained.config.seed,
-            dir: dir.clone(),
-            rows,
-            nets: trained.nets.clone(),
-            config: trained.config.clone(),
-        });
     }
-    let report = study_report::write(&plan, &runs, started.elapsed().as_secs_f64())?;
+    // Counted after this process's last evaluation was written: of processes sharing the
+    // study, the one that finishes last finds nothing missing and reports.
+    let mut missing = 0;
+    for &(arm, seed) in &runs {
+        let study_dir = arm.run_dir(&plan.out, seed).join("study");
+        if !Evaluation::read(&study_dir)?.is_some_and(|e| e.serves(plan.episodes, args.sampled)) {
+            missing += 1;
+        }
+    }
+    if missing > 0 {
+        println!(
+            "{missing} runs are being trained or evaluated by other processes; the last process \
+             to finish writes the report"
+        );
+        return Ok(ExitCode::SUCCESS);
+    }
+    let results = runs
+        .iter()
+        .map(|&run| load(&plan, run))
+        .collect::<Result<Vec<_>, _>>()?;
+    let report = study_report::write(&plan, &results)?;
     print!("{report}");
     println!("wrote {}", plan.out.join("results.md").display());
     Ok(ExitCode::SUCCESS)

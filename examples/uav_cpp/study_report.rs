@@ -5,37 +5,39 @@
 use crate::eval::SetResult;
 use crate::plots::{self, BarPanel};
 use crate::rliable_plots::{self, Axes};
-use crate::run_config::RunConfig;
-use crate::study::Plan;
+use crate::run_config::{with_group, RunConfig};
+use crate::study::{Arm, Plan, RunResult};
 use std::error::Error;
 use std::fmt::Write as _;
-use std::path::PathBuf;
 use std::sync::Arc;
 use symrl::envs::uav_cpp::render::render_state;
 use symrl::envs::uav_cpp::{
     CppAction, CppObservation, CppState, GreedyHeuristic, MapSet, Scenario,
 };
 use symrl::nn::MapNet;
-use symrl::ppo::{ActorCritic, AgentKind};
+use symrl::ppo::ActorCritic;
 use symrl::prelude::*;
 use symrl::stats::{self, Bootstrap, Scores};
 
-/// One trained and evaluated run.
-pub struct RunResult {
-    /// Agent configuration.
-    pub agent: AgentKind,
-    /// Seed.
-    pub seed: u64,
-    /// Run directory (with `metrics.jsonl`).
-    pub dir: PathBuf,
-    /// Its evaluation (greedy actions).
-    pub rows: Vec<SetResult>,
-    /// Its evaluation with sampled actions, when made.
-    pub sampled: Option<Vec<SetResult>>,
-    /// The trained networks.
-    pub nets: ActorCritic<MapNet>,
-    /// Its configuration.
-    pub config: RunConfig,
+/// One evaluation of a run (greedy or sampled actions): the rows of its Table I.
+struct Scored<'a> {
+    run: &'a RunResult,
+    rows: &'a [SetResult],
+}
+
+/// The runs with their greedy evaluations, or with their sampled ones when every run has
+/// them.
+fn scored(runs: &[RunResult], sampled: bool) -> Option<Vec<Scored<'_>>> {
+    runs.iter()
+        .map(|run| {
+            let rows = if sampled {
+                run.evaluation.sampled.as_deref()?
+            } else {
+                &run.evaluation.greedy
+            };
+            Some(Scored { run, rows })
+        })
+        .collect()
 }
 
 /// Median and largest deviation from it.
@@ -70,7 +72,7 @@ fn cell(values: Vec<f64>, signed: bool) -> String {
 /// it averages (all of them, or the solved ones for RD), and the pooled value is the mean
 /// over all those episodes.
 fn pooled(
-    run: &RunResult,
+    run: &Scored,
     prefix: &str,
     metric: impl Fn(&SetResult) -> Option<(f64, f64)>,
 ) -> Option<f64> {
@@ -105,7 +107,7 @@ fn coverage(r: &SetResult) -> Option<(f64, f64)> {
 }
 
 /// Table I as Markdown and CSV.
-fn table_one(agents: &[AgentKind], runs: &[RunResult]) -> (String, String) {
+fn table_one(agents: &[Arm], runs: &[Scored]) -> (String, String) {
     type Metric = (&'static str, &'static str, Weighted, bool);
     let columns: [Metric; 6] = [
         ("in-distribution", "ID solved", solved, false),
@@ -125,8 +127,8 @@ fn table_one(agents: &[AgentKind], runs: &[RunResult]) -> (String, String) {
             false,
         ),
     ];
-    let mut md = String::from("| agent |");
-    let mut csv = String::from("agent");
+    let mut md = String::from("| arm |");
+    let mut csv = String::from("arm");
     for (_, name, ..) in &columns {
         let _ = write!(md, " {name} |");
         let _ = write!(csv, ",{name} median,{name} spread");
@@ -136,7 +138,7 @@ fn table_one(agents: &[AgentKind], runs: &[RunResult]) -> (String, String) {
     md.push('\n');
     csv.push('\n');
     for &agent in agents {
-        let mine: Vec<&RunResult> = runs.iter().filter(|r| r.agent == agent).collect();
+        let mine: Vec<&Scored> = runs.iter().filter(|r| r.run.arm == agent).collect();
         let _ = write!(md, "| {agent} |");
         let _ = write!(csv, "{agent}");
         for (set, _, metric, signed) in &columns {
@@ -200,7 +202,10 @@ fn chosen_state(config: &RunConfig, maps: &MapSet, seed: u64, steps: usize) -> C
 
 /// The agent's move probabilities on each rotation of `obs`, read back into the original
 /// frame, and its values' deviations from their mean over the rotations.
-fn rotations(nets: &ActorCritic<MapNet>, obs: &CppObservation) -> (Vec<Vec<f64>>, Vec<f64>) {
+fn rotations<G: GridSymmetry>(
+    nets: &ActorCritic<MapNet>,
+    obs: &CppObservation,
+) -> (Vec<Vec<f64>>, Vec<f64>) {
     let dev = dfdx::prelude::Cpu::default();
     let moves = [
         CppAction::East,
@@ -213,7 +218,7 @@ fn rotations(nets: &ActorCritic<MapNet>, obs: &CppObservation) -> (Vec<Vec<f64>>
     for &g in C4::ELEMENTS {
         let turned = obs.act(g);
         let inference = nets
-            .infer::<C4, _, CppAction>(&dev, std::slice::from_ref(&turned), turned.mask.flags())
+            .infer::<G, _, CppAction>(&dev, std::slice::from_ref(&turned), turned.mask.flags())
             .expect("a UAV observation fits its networks");
         probs.push(
             moves
@@ -229,11 +234,7 @@ fn rotations(nets: &ActorCritic<MapNet>, obs: &CppObservation) -> (Vec<Vec<f64>>
 }
 
 /// Table II for the first seed of each agent: Markdown, and an SVG and a PNG per state.
-fn table_two(
-    plan: &Plan,
-    agents: &[AgentKind],
-    runs: &[RunResult],
-) -> Result<String, Box<dyn Error>> {
+fn table_two(plan: &Plan, agents: &[Arm], runs: &[RunResult]) -> Result<String, Box<dyn Error>> {
     let first = &runs[0].config;
     let id = MapSet::new(&first.load_maps()?[2..3], &first.env)?;
     let ood = MapSet::new(&crate::eval::generated_maps(first, &[16])?, &first.env)?;
@@ -258,10 +259,10 @@ fn table_two(
         md.push_str("| agent | 0° | 90° | 180° | 270° | abs(ΔV) |\n|---|---|---|---|---|---|\n");
         let mut panels = Vec::new();
         for &agent in agents {
-            let Some(run) = runs.iter().find(|r| r.agent == agent) else {
+            let Some(run) = runs.iter().find(|r| r.arm == agent) else {
                 continue;
             };
-            let (probs, dv) = rotations(&run.nets, &obs);
+            let (probs, dv) = with_group!(run.config.group, G => rotations::<G>(&run.nets, &obs));
             let fmt = |p: &Vec<f64>| {
                 p.iter()
                     .map(|x| format!("{x:.2}"))
@@ -296,12 +297,14 @@ fn table_two(
     Ok(md)
 }
 
-/// What the training curves read from one line of `metrics.jsonl`.
+/// What the report reads from one line of `metrics.jsonl`.
 struct Point {
     env_steps: f64,
     solved_ratio: f64,
     steps_to_solve: Option<f64>,
     episodes: f64,
+    /// Seconds the iteration took (collecting and updating).
+    seconds: f64,
 }
 
 /// The points of a run's metrics.
@@ -314,62 +317,120 @@ fn metrics(run: &RunResult) -> Vec<Point> {
             solved_ratio: v["solved_ratio"].as_f64().unwrap_or(0.0),
             steps_to_solve: v["steps_to_solve"].as_f64(),
             episodes: v["rollout_episodes"].as_f64().unwrap_or(0.0),
+            seconds: v["collect_seconds"].as_f64().unwrap_or(0.0)
+                + v["update_seconds"].as_f64().unwrap_or(0.0),
         })
         .collect()
 }
 
-/// Training curves of one metric: median over seeds with the min-max band, in bins.
+/// Bins of the training curves over the step budget.
+const BINS: usize = 20;
+
+/// One run's curve of a metric: per bin of the budget the mean over the bin's episodes
+/// (`pick` gives an iteration's mean and its weight), `None` where no episode counts.
+fn binned(
+    plan: &Plan,
+    run: &RunResult,
+    pick: fn(&Point) -> Option<(f64, f64)>,
+) -> Vec<Option<f64>> {
+    let width = plan.steps as f64 / BINS as f64;
+    let mut sums = vec![(0.0, 0.0); BINS];
+    for m in metrics(run) {
+        if let Some((value, weight)) = pick(&m) {
+            let bin = (((m.env_steps - 1.0).max(0.0) / width) as usize).min(BINS - 1);
+            sums[bin].0 += value * weight;
+            sums[bin].1 += weight;
+        }
+    }
+    sums.iter()
+        .map(|&(s, w)| (w > 0.0).then(|| s / w))
+        .collect()
+}
+
+/// Training curves of one metric: per arm and bin the IQM over seeds with its 95%
+/// stratified-bootstrap interval.
 fn curves(
     plan: &Plan,
-    agents: &[AgentKind],
     runs: &[RunResult],
     pick: fn(&Point) -> Option<(f64, f64)>,
-) -> Vec<rliable_plots::Banded> {
-    const BINS: usize = 25;
+) -> Result<Vec<rliable_plots::Banded>, Box<dyn Error>> {
+    let boot = Bootstrap::new(500, 0);
     let width = plan.steps as f64 / BINS as f64;
-    agents
+    plan.agents
         .iter()
-        .map(|&agent| {
+        .map(|&arm| {
             let per_seed: Vec<Vec<Option<f64>>> = runs
                 .iter()
-                .filter(|r| r.agent == agent)
-                .map(|r| {
-                    let mut sums = vec![(0.0, 0.0); BINS];
-                    for m in metrics(r) {
-                        if let Some((value, weight)) = pick(&m) {
-                            let bin = ((m.env_steps / width) as usize).min(BINS - 1);
-                            sums[bin].0 += value * weight;
-                            sums[bin].1 += weight;
-                        }
-                    }
-                    sums.iter()
-                        .map(|&(s, w)| (w > 0.0).then(|| s / w))
-                        .collect()
-                })
+                .filter(|r| r.arm == arm)
+                .map(|r| binned(plan, r, pick))
                 .collect();
-            let points = (0..BINS)
-                .filter_map(|b| {
-                    let values: Vec<f64> = per_seed.iter().filter_map(|s| s[b]).collect();
-                    let (median, _) = median_spread(values.clone())?;
-                    let lo = values.iter().cloned().fold(f64::INFINITY, f64::min);
-                    let hi = values.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
-                    Some(((b as f64 + 0.5) * width, median, lo, hi))
-                })
-                .collect();
-            (agent.to_string(), points)
+            let mut points = Vec::new();
+            for b in 0..BINS {
+                let values: Vec<f64> = per_seed.iter().filter_map(|s| s[b]).collect();
+                if values.is_empty() {
+                    continue;
+                }
+                let i = boot.interval(&Scores::from_runs(&values)?, stats::iqm)?;
+                points.push(((b as f64 + 1.0) * width, i.point, i.lo, i.hi));
+            }
+            Ok((arm.to_string(), points))
         })
         .collect()
 }
 
-/// rliable's statistics of Table I's columns: per agent the IQM over seeds with its 95%
-/// stratified-bootstrap interval, and the probability that one agent's seeds beat
-/// another's on the in-distribution solved ratio. Writes `iqm{suffix}.svg` and
-/// `probability_of_improvement{suffix}.svg`; returns the Markdown.
-fn rliable_section(
-    plan: &Plan,
-    runs: &[RunResult],
-    suffix: &str,
-) -> Result<String, Box<dyn Error>> {
+/// Whether each arm's training curve has flattened: the IQM over seeds of the training
+/// solved ratio in the last tenth of the budget against the tenth before it, with the
+/// verdict (flat when they differ by less than [`PLATEAU_TOLERANCE`]).
+fn plateau_table(plan: &Plan, runs: &[RunResult]) -> Result<String, Box<dyn Error>> {
+    let mut md = format!(
+        "| arm | solved, steps {:.0}k-{:.0}k (IQM) | solved, last {:.0}k (IQM) | change | flat? |\n|---|---|---|---|---|\n",
+        0.8 * plan.steps as f64 / 1e3,
+        0.9 * plan.steps as f64 / 1e3,
+        0.1 * plan.steps as f64 / 1e3,
+    );
+    let tenth = |r: &RunResult, k: usize| {
+        let bins = binned(plan, r, |m| Some((m.solved_ratio, m.episodes)));
+        let per = BINS / 10;
+        let values: Vec<f64> = bins[k * per..(k + 1) * per]
+            .iter()
+            .flatten()
+            .copied()
+            .collect();
+        (!values.is_empty()).then(|| values.iter().sum::<f64>() / values.len() as f64)
+    };
+    for &arm in &plan.agents {
+        let mine: Vec<&RunResult> = runs.iter().filter(|r| r.arm == arm).collect();
+        let before: Vec<f64> = mine.iter().filter_map(|r| tenth(r, 8)).collect();
+        let last: Vec<f64> = mine.iter().filter_map(|r| tenth(r, 9)).collect();
+        let (Ok(before), Ok(last)) = (Scores::from_runs(&before), Scores::from_runs(&last)) else {
+            let _ = writeln!(md, "| {arm} | - | - | - | no episode ended there |");
+            continue;
+        };
+        let (before, last) = (stats::iqm(&before), stats::iqm(&last));
+        let change = last - before;
+        let _ = writeln!(
+            md,
+            "| {arm} | {before:.3} | {last:.3} | {change:+.3} | {} |",
+            if change.abs() < PLATEAU_TOLERANCE {
+                "yes"
+            } else {
+                "no"
+            }
+        );
+    }
+    Ok(md)
+}
+
+/// The largest change of the training solved ratio between the last two tenths of the
+/// budget that still counts as a plateau.
+const PLATEAU_TOLERANCE: f64 = 0.03;
+
+/// rliable's statistics of Table I's columns: per arm the IQM over seeds with its 95%
+/// stratified-bootstrap interval, the probability that one arm's seeds beat another's on
+/// the in-distribution solved ratio, and performance profiles of that ratio. Writes
+/// `iqm{suffix}.svg`, `probability_of_improvement{suffix}.svg` and
+/// `performance_profiles{suffix}.svg`; returns the Markdown.
+fn rliable_section(plan: &Plan, runs: &[Scored], suffix: &str) -> Result<String, Box<dyn Error>> {
     let boot = Bootstrap::new(2000, 0);
     let columns: [(&str, &str, Weighted); 3] = [
         ("in-distribution", "ID solved", solved),
@@ -377,10 +438,10 @@ fn rliable_section(
         ("out-of-distribution", "OOD CR (generated)", coverage),
     ];
     // The rotations pool; the generated maps are the set named exactly so (not uavSim's).
-    let scores = |agent: AgentKind, prefix: &str, metric: Weighted| {
+    let scores = |arm: Arm, prefix: &str, metric: Weighted| {
         let values: Vec<f64> = runs
             .iter()
-            .filter(|r| r.agent == agent)
+            .filter(|r| r.run.arm == arm)
             .filter_map(|r| match prefix {
                 "rotated" => pooled(r, prefix, metric),
                 _ => r
@@ -393,7 +454,7 @@ fn rliable_section(
             .collect();
         Scores::from_runs(&values)
     };
-    let mut md = String::from("| agent |");
+    let mut md = String::from("| arm |");
     for (_, name, _) in &columns {
         let _ = write!(md, " {name}, IQM [95% CI] |");
     }
@@ -404,12 +465,12 @@ fn rliable_section(
         .iter()
         .map(|(_, name, _)| (*name, Vec::new()))
         .collect();
-    for &agent in &plan.agents {
-        let _ = write!(md, "| {agent} |");
+    for &arm in &plan.agents {
+        let _ = write!(md, "| {arm} |");
         for (k, (prefix, _, metric)) in columns.iter().enumerate() {
-            let i = boot.interval(&scores(agent, prefix, *metric)?, stats::iqm)?;
+            let i = boot.interval(&scores(arm, prefix, *metric)?, stats::iqm)?;
             let _ = write!(md, " {:.2} [{:.2}, {:.2}] |", i.point, i.lo, i.hi);
-            panels[k].1.push((agent.to_string(), i.point, i.lo, i.hi));
+            panels[k].1.push((arm.to_string(), i.point, i.lo, i.hi));
         }
         md.push('\n');
     }
@@ -441,41 +502,59 @@ fn rliable_section(
         "Probability of improvement (in-distribution solved ratio)",
         &pairs,
     )?;
+    let taus: Vec<f64> = (0..=20).map(|k| f64::from(k) / 20.0).collect();
+    let profiles = plan
+        .agents
+        .iter()
+        .map(|&arm| {
+            let bands =
+                boot.performance_profile(&scores(arm, "in-distribution", solved)?, &taus)?;
+            let points: Vec<_> = taus
+                .iter()
+                .zip(bands)
+                .map(|(&t, i)| (t, i.point, i.lo, i.hi))
+                .collect();
+            Ok((arm.to_string(), points))
+        })
+        .collect::<Result<Vec<_>, Box<dyn Error>>>()?;
+    rliable_plots::performance_profiles(
+        &plan.out.join(format!("performance_profiles{suffix}.svg")),
+        "Performance profiles (in-distribution solved ratio)",
+        "solved ratio (τ)",
+        &profiles,
+    )?;
     Ok(md)
 }
 
+/// The compute the study's runs took, in seconds: training (every iteration, across
+/// resumptions) and evaluation.
+fn compute_seconds(runs: &[RunResult]) -> (f64, f64) {
+    runs.iter().fold((0.0, 0.0), |(train, eval), r| {
+        let t: f64 = metrics(r).iter().map(|m| m.seconds).sum();
+        (train + t, eval + r.evaluation.seconds)
+    })
+}
+
 /// Writes every table and figure and `results.md`; returns its Markdown.
-pub fn write(plan: &Plan, runs: &[RunResult], seconds: f64) -> Result<String, Box<dyn Error>> {
+pub fn write(plan: &Plan, runs: &[RunResult]) -> Result<String, Box<dyn Error>> {
     let agents = &plan.agents;
-    let (t1, t1_csv) = table_one(agents, runs);
+    let greedy = scored(runs, false).expect("every run has a greedy evaluation");
+    let (t1, t1_csv) = table_one(agents, &greedy);
     symrl::io::write_atomic(&plan.out.join("table1.csv"), t1_csv.as_bytes())?;
     symrl::io::write_atomic(&plan.out.join("table1.md"), t1.as_bytes())?;
     let t2 = table_two(plan, agents, runs)?;
     symrl::io::write_atomic(&plan.out.join("table2.md"), t2.as_bytes())?;
-    let rliable = rliable_section(plan, runs, "")?;
+    let rliable = rliable_section(plan, &greedy, "")?;
     symrl::io::write_atomic(&plan.out.join("rliable.md"), rliable.as_bytes())?;
-    let sampled_runs: Vec<RunResult> = runs
-        .iter()
-        .filter_map(|r| {
-            r.sampled.clone().map(|rows| RunResult {
-                rows,
-                sampled: None,
-                dir: r.dir.clone(),
-                nets: r.nets.clone(),
-                config: r.config.clone(),
-                ..*r
-            })
-        })
-        .collect();
-    let sampled_md = if sampled_runs.len() == runs.len() {
-        let (t, csv) = table_one(agents, &sampled_runs);
-        symrl::io::write_atomic(&plan.out.join("table1_sampled.csv"), csv.as_bytes())?;
-        let r = rliable_section(plan, &sampled_runs, "_sampled")?;
-        format!("\n## Table I with sampled actions\n\nThe same runs and scenarios, each action drawn from the policy instead of its most probable one.\n\n{t}\n{r}\n![IQM, sampled](iqm_sampled.svg)\n")
-    } else {
-        String::new()
+    let sampled_md = match scored(runs, true) {
+        Some(sampled) => {
+            let (t, csv) = table_one(agents, &sampled);
+            symrl::io::write_atomic(&plan.out.join("table1_sampled.csv"), csv.as_bytes())?;
+            let r = rliable_section(plan, &sampled, "_sampled")?;
+            format!("\n## Table I with sampled actions\n\nThe same runs and scenarios, each action drawn from the policy instead of its most probable one.\n\n{t}\n{r}\n![IQM, sampled](iqm_sampled.svg)\n\n![profiles, sampled](performance_profiles_sampled.svg)\n")
+        }
+        None => String::new(),
     };
-    let solved = curves(plan, agents, runs, |m| Some((m.solved_ratio, m.episodes)));
     let axes = |y, y_range| Axes {
         x: "environment steps",
         y,
@@ -486,35 +565,38 @@ pub fn write(plan: &Plan, runs: &[RunResult], seconds: f64) -> Result<String, Bo
         &plan.out.join("curve_solved.svg"),
         "Task solved ratio during training",
         &axes("solved ratio", Some((0.0, 1.0))),
-        &solved,
+        &curves(plan, runs, |m| Some((m.solved_ratio, m.episodes)))?,
     )?;
-    let to_solve = curves(plan, agents, runs, |m| {
-        m.steps_to_solve.map(|s| (s, m.solved_ratio * m.episodes))
-    });
     rliable_plots::banded_curves(
         &plan.out.join("curve_steps.svg"),
         "Steps to solve during training",
         &axes("episode steps (solved)", None),
-        &to_solve,
+        &curves(plan, runs, |m| {
+            m.steps_to_solve.map(|s| (s, m.solved_ratio * m.episodes))
+        })?,
     )?;
+    let plateau = plateau_table(plan, runs)?;
+    let (train_s, eval_s) = compute_seconds(runs);
     let mut md = format!(
-        "# Study results\n\nCommand: `{}`\n\n{} agents x {} seeds x {} environment steps, {} scenarios per map; {:.0} s ({:.1} h) in all.\n\n## Table I\n\nMedian over seeds ± the largest deviation from it. Solved ratio and RD (relative deviation of the episode length from the greedy heuristic, solved episodes only) on the training maps and on the same scenarios turned by 90°, 180° and 270° (pooled); coverage ratio (CR) on maps no agent trained on.\n\n{t1}\n## Interquartile means and probabilities of improvement\n\nIQM over seeds with 95% stratified-bootstrap intervals (rliable; pooled by episode over the rotations).\n\n{rliable}\n![IQM](iqm.svg)\n\n![P(X > Y)](probability_of_improvement.svg)\n{sampled_md}\n## Table II\n{t2}\n## Training curves\n\nMedian over seeds, band from the lowest to the highest seed; per rollout, as the agents trained (sampled actions).\n\n![solved](curve_solved.svg)\n\n![steps](curve_steps.svg)\n",
+        "# Study results\n\nCommand: `{}`\n\n{} arms x {} seeds x {} environment steps, {} scenarios per map. Compute: {:.0} s of training and {:.0} s of evaluation ({:.1} h), summed over runs.\n\n## Table I\n\nMedian over seeds ± the largest deviation from it. Solved ratio and RD (relative deviation of the episode length from the greedy heuristic, solved episodes only) on the training maps and on the same scenarios turned by 90°, 180° and 270° (pooled by episode); coverage ratio (CR) on maps no agent trained on.\n\n{t1}\n## Interquartile means and probabilities of improvement\n\nIQM over seeds with 95% stratified-bootstrap intervals (rliable; pooled by episode over the rotations).\n\n{rliable}\n![IQM](iqm.svg)\n\n![P(X > Y)](probability_of_improvement.svg)\n\n![profiles](performance_profiles.svg)\n{sampled_md}\n## Table II\n{t2}\n## Training curves\n\nIQM over seeds per {}-step bin with its 95% stratified-bootstrap interval; per rollout, as the agents trained (sampled actions).\n\n![solved](curve_solved.svg)\n\n![steps](curve_steps.svg)\n\n### Plateau\n\n{plateau}",
         plan.command,
         agents.len(),
         plan.seeds,
         plan.steps,
         plan.episodes,
-        seconds,
-        seconds / 3600.0
+        train_s,
+        eval_s,
+        (train_s + eval_s) / 3600.0,
+        plan.steps / BINS as u64,
     );
     md.push_str("\n## Per run\n\n");
     for run in runs {
         let _ = writeln!(
             md,
             "### {} (seed {})\n\n{}",
-            run.agent,
+            run.arm,
             run.seed,
-            crate::eval::markdown(&run.rows)
+            crate::eval::markdown(&run.evaluation.greedy)
         );
     }
     symrl::io::write_atomic(&plan.out.join("results.md"), md.as_bytes())?;

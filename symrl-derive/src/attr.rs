@@ -277,6 +277,8 @@ pub fn entry(attrs: &[Attribute]) -> Result<Option<(usize, Span)>> {
 pub enum InputRole {
     /// Written into the feature vector (no attribute, or `#[input(features)]`).
     Features,
+    /// A feature that observation normalisation rescales (`#[input(normalize)]`).
+    Normalized,
     /// The feature grid (`#[input(map)]`).
     Map,
     /// Not an input (`#[input(skip)]`), e.g. the action mask.
@@ -300,15 +302,21 @@ pub fn input(attrs: &[Attribute]) -> Result<(InputRole, Option<Span>)> {
             InputRole::Skip
         } else if meta.path.is_ident("features") {
             InputRole::Features
+        } else if meta.path.is_ident("normalize") {
+            InputRole::Normalized
         } else {
-            return Err(unknown(&meta, "input", "`map`, `features` or `skip`"));
+            return Err(unknown(
+                &meta,
+                "input",
+                "`map`, `features`, `normalize` or `skip`",
+            ));
         });
         Ok(())
     })?;
     let role = role.ok_or_else(|| {
         Error::new_spanned(
             attr,
-            "`#[input(..)]` needs one of `map`, `features` or `skip`",
+            "`#[input(..)]` needs one of `map`, `features`, `normalize` or `skip`",
         )
     })?;
     Ok((role, span))

@@ -42,7 +42,9 @@
 //! For structs: the fields become a network's input. `#[input(map)]` marks the feature
 //! grid (a `Grid<f32>`, at most one), `#[input(skip)]` fields that the network does not
 //! read (the action mask); every other field is written into the feature vector in
-//! declaration order (`symrl::model::Features`). The input is a `symrl::nn::MapBatch` with
+//! declaration order (`symrl::model::Features`). `#[input(normalize)]` marks a feature
+//! field of floating-point numbers that observation normalisation rescales
+//! (`Observation::map_normalized`). The input is a `symrl::nn::MapBatch` with
 //! a map field and a `symrl::tensor::Tensor2` without.
 //!
 //! # `#[derive(DiscreteAction)]`

@@ -15,9 +15,12 @@ pub struct Model<'a> {
     map: Option<InputField<'a>>,
     /// The feature fields, in declaration order.
     features: Vec<InputField<'a>>,
+    /// The feature fields that observation normalisation rescales, in declaration order.
+    normalized: Vec<InputField<'a>>,
 }
 
 /// A field that enters the input.
+#[derive(Clone)]
 struct InputField<'a> {
     member: Member,
     ty: &'a Type,
@@ -36,7 +39,7 @@ pub fn parse(input: &DeriveInput) -> Result<Model<'_>> {
         Some(all) => all.combine(e),
         None => errors = Some(e),
     };
-    let (mut map, mut features) = (None, Vec::new());
+    let (mut map, mut features, mut normalized) = (None, Vec::new(), Vec::new());
     for (i, field) in data.fields.iter().enumerate() {
         let member = match &field.ident {
             Some(ident) => Member::Named(ident.clone()),
@@ -53,6 +56,10 @@ pub fn parse(input: &DeriveInput) -> Result<Model<'_>> {
             Err(e) => push(e),
             Ok((InputRole::Skip, _)) => {}
             Ok((InputRole::Features, _)) => features.push(input_field),
+            Ok((InputRole::Normalized, _)) => {
+                normalized.push(input_field.clone());
+                features.push(input_field);
+            }
             Ok((InputRole::Map, span)) => {
                 if map.is_some() {
                     push(Error::new(
@@ -74,6 +81,7 @@ pub fn parse(input: &DeriveInput) -> Result<Model<'_>> {
         generics: &input.generics,
         map,
         features,
+        normalized,
     })
 }
 
@@ -100,6 +108,17 @@ pub fn expand(model: &Model) -> TokenStream {
             quote!(__batch.push(|__features| { #(#writes)* })?;),
         ),
     };
+    let normalized = model.normalized.iter().map(|f| {
+        let member = &f.member;
+        quote_spanned!(f.ty.span()=> ::symrl::model::Normalize::map_values(&mut self.#member, __f);)
+    });
+    let map_normalized = (!model.normalized.is_empty()).then(|| {
+        quote! {
+            fn map_normalized(&mut self, __f: &mut dyn FnMut(f64) -> f64) {
+                #(#normalized)*
+            }
+        }
+    });
     let builder = match &model.map {
         Some(_) => quote!(::symrl::model::MapBatchBuilder),
         None => quote!(::symrl::model::FeatureBatchBuilder),
@@ -119,6 +138,8 @@ pub fn expand(model: &Model) -> TokenStream {
                 }
                 __batch.finish(__dev)
             }
+
+            #map_normalized
         }
     }
 }

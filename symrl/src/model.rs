@@ -6,6 +6,9 @@
 //!   observations. `#[derive(Observation)]` writes it: fields marked `#[input(map)]` become
 //!   the map, `#[input(skip)]` fields (such as the action mask) are left out, and every other
 //!   field is written into the feature vector in declaration order through [`Features`].
+//!   Fields marked `#[input(normalize)]` are features too, and the ones that observation
+//!   normalisation rescales when a run asks for it ([`Observation::map_normalized`],
+//!   `PpoConfig::normalize_observations`).
 //! - A [`Network`] maps such an input to one row of outputs per observation: logits for an
 //!   actor, one value for a critic. [`MapNet`] and [`Mlp`] implement it; a user's own dfdx
 //!   module needs a few lines (below).
@@ -119,6 +122,49 @@ pub trait Observation: Clone + Send + Sync + 'static {
     /// As [`Observation::batch`].
     fn input(&self, dev: &Cpu) -> Result<Self::Input, InputError> {
         Self::batch(dev, std::slice::from_ref(self))
+    }
+
+    /// Replaces each value of the fields that observation normalisation rescales
+    /// (`#[input(normalize)]` in the derive) by `f(value)`, always in the same order. The
+    /// default has no such fields.
+    fn map_normalized(&mut self, f: &mut dyn FnMut(f64) -> f64) {
+        let _ = f;
+    }
+}
+
+/// Real values that observation normalisation may rescale, `#[input(normalize)]`.
+#[diagnostic::on_unimplemented(
+    message = "`{Self}` cannot be normalised",
+    label = "`#[input(normalize)]` needs a field of floating-point numbers",
+    note = "`f32`, `f64`, and arrays / `Vec`s of them implement `symrl::model::Normalize`"
+)]
+pub trait Normalize {
+    /// Replaces each value `x` by `f(x)`, in a fixed order.
+    fn map_values(&mut self, f: &mut dyn FnMut(f64) -> f64);
+}
+
+impl Normalize for f64 {
+    fn map_values(&mut self, f: &mut dyn FnMut(f64) -> f64) {
+        *self = f(*self);
+    }
+}
+
+/// Rounded back to `f32` (a value `f` returns unchanged stays bit for bit).
+impl Normalize for f32 {
+    fn map_values(&mut self, f: &mut dyn FnMut(f64) -> f64) {
+        *self = f(f64::from(*self)) as f32;
+    }
+}
+
+impl<T: Normalize, const N: usize> Normalize for [T; N] {
+    fn map_values(&mut self, f: &mut dyn FnMut(f64) -> f64) {
+        self.iter_mut().for_each(|x| x.map_values(f));
+    }
+}
+
+impl<T: Normalize> Normalize for Vec<T> {
+    fn map_values(&mut self, f: &mut dyn FnMut(f64) -> f64) {
+        self.iter_mut().for_each(|x| x.map_values(f));
     }
 }
 

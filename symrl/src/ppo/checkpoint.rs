@@ -10,7 +10,7 @@
 //! checksum when it is read, so that a damaged or edited checkpoint is refused with the
 //! file named instead of loading nonsense.
 
-use super::normalize::RewardNormalizer;
+use super::normalize::{ObservationNormalizer, RewardNormalizer};
 use super::policy::ActorCritic;
 use super::trainer::{EpisodeRecord, Progress, TrainerState};
 use crate::io::{create_dir_atomic, write_atomic};
@@ -85,6 +85,8 @@ struct StateFile<R> {
     episodes: Vec<EpisodeRecord<R>>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     reward_normalizer: Option<RewardNormalizer>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    observation_normalizer: Option<ObservationNormalizer>,
 }
 
 const LATEST: &str = "LATEST";
@@ -144,6 +146,7 @@ where
             critic_steps: state.critic_optimizer.t,
             episodes: state.episodes.clone(),
             reward_normalizer: state.reward_normalizer.clone(),
+            observation_normalizer: state.observation_normalizer.clone(),
         };
         fs::write(tmp.join(STATE), json(&file)?)?;
         fs::write(tmp.join(RUN), json(sidecar)?)?;
@@ -342,6 +345,7 @@ pub fn read_state<R: DeserializeOwned>(
         critic_optimizer: critic,
         episodes: file.episodes,
         reward_normalizer: file.reward_normalizer,
+        observation_normalizer: file.observation_normalizer,
     })
 }
 

@@ -48,6 +48,13 @@ pub struct PpoConfig {
     /// with `discount.base`; reference: false). Its statistics are part of the trainer's
     /// state and checkpoints.
     pub normalize_rewards: bool,
+    /// Centre and scale the observations' `#[input(normalize)]` values by their running
+    /// mean and standard deviation, clipped to `[-10, 10]` (Gymnasium's
+    /// `NormalizeObservation` and CleanRL's clip), with statistics symmetrised over the group
+    /// ([`ObservationNormalizer`](super::ObservationNormalizer)); reference: false. Part of
+    /// the trainer's state and checkpoints; evaluate through
+    /// [`NormalizedEnv`](super::NormalizedEnv).
+    pub normalize_observations: bool,
     /// Actor learning rate (reference: 3e-5, decayed by 0.1 every 50M steps).
     pub actor_lr: LrSchedule,
     /// Critic learning rate (reference: 1e-4, decayed by 0.1 every 50M steps).
@@ -84,6 +91,7 @@ impl Default for PpoConfig {
             entropy_coef: 0.01,
             normalize_advantages: true,
             normalize_rewards: false,
+            normalize_observations: false,
             actor_lr: lr(3e-4),
             critic_lr: lr(1e-3),
             discount: DiscountSchedule::default(),

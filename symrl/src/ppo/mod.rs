@@ -28,7 +28,9 @@ pub use config::{CriticLoss, PpoConfig};
 pub use evaluate::{evaluate, ActionChoice};
 pub use family::PolicyFamily;
 pub use loss::{actor_loss, clipped_objective, critic_loss, ActorStats, Targets};
-pub use normalize::{RewardNormalizer, RunningMeanStd};
+pub use normalize::{
+    NormalizeError, NormalizedEnv, ObservationNormalizer, RewardNormalizer, RunningMeanStd,
+};
 pub use policy::{greedy_action, sample_action, ActorCritic, Inference};
 pub use rollout::{gae, Rollout, StepEnd};
 pub use schedule::{DiscountSchedule, LrSchedule};

@@ -1,7 +1,13 @@
-//! Running reward normalisation, as Gymnasium's `NormalizeReward` (CleanRL's
-//! `ppo_continuous_action` uses it): each reward is divided by the running standard
-//! deviation of the discounted return.
+//! Running normalisation of rewards and observations, as Gymnasium's `NormalizeReward`
+//! and `NormalizeObservation` (CleanRL's `ppo_continuous_action` uses both): each reward is
+//! divided by the running standard deviation of the discounted return; each normalised
+//! observation value is centred and scaled by its running statistics, then clipped.
 
+use crate::action::{ActionSpace, GroupAction};
+use crate::env::{Env, EpisodeStats, Transition};
+use crate::group::Group;
+use crate::model::Observation;
+use rand::RngCore;
 use serde::{Deserialize, Serialize};
 
 /// A running mean and variance over batches of values (Chan et al.'s parallel update, as
@@ -65,6 +71,213 @@ impl RewardNormalizer {
         self.returns_rms.update(ret);
         self.returns[env] = if done { 0.0 } else { ret };
         reward / (self.returns_rms.var + 1e-8).sqrt()
+    }
+}
+
+/// Why an observation could not be normalised.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum NormalizeError {
+    /// The observation type marks no field `#[input(normalize)]`.
+    #[error(
+        "observation normalisation is on, but the observation has no value to normalise: mark \
+         its real-valued fields `#[input(normalize)]` (or implement \
+         `Observation::map_normalized`), or turn `normalize_observations` off"
+    )]
+    NothingToNormalize,
+    /// An observation holds another number of normalised values than the first one.
+    #[error(
+        "an observation has {found} values to normalise where the normaliser's statistics have \
+         {expected}: every observation of a run must have as many"
+    )]
+    Length {
+        /// The normaliser's count.
+        expected: usize,
+        /// The observation's.
+        found: usize,
+    },
+}
+
+/// Running observation normalisation, Gymnasium's `NormalizeObservation` followed by
+/// CleanRL's clip: each value of the fields an observation marks `#[input(normalize)]`
+/// ([`Observation::map_normalized`]) becomes `(x - mean) / sqrt(var + 1e-8)`, clipped to
+/// `[-10, 10]`, with the running mean and variance of that value.
+///
+/// The statistics are symmetrised over the group: an observation counts with all its images
+/// `g·o`, one per element. The means are then fixed by the group and the normalisation
+/// commutes with it, `normalize(g·o) = g·normalize(o)`, wherever the group acts on the
+/// normalised values by signed permutations (negations, swaps): an exactly equivariant agent
+/// stays exactly equivariant, and no agent learns an asymmetry the data did not have.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ObservationNormalizer {
+    stats: Vec<RunningMeanStd>,
+}
+
+impl ObservationNormalizer {
+    /// The bound of a normalised value.
+    pub const CLIP: f64 = 10.0;
+    /// Added to the variance before its square root.
+    pub const EPSILON: f64 = 1e-8;
+
+    /// A fresh normaliser for observations with as many normalised values as `obs`.
+    ///
+    /// # Errors
+    /// [`NormalizeError::NothingToNormalize`] when `obs` has none.
+    pub fn new<O: Observation>(obs: &O) -> Result<Self, NormalizeError> {
+        let n = values(obs).len();
+        if n == 0 {
+            return Err(NormalizeError::NothingToNormalize);
+        }
+        Ok(ObservationNormalizer {
+            stats: vec![RunningMeanStd::default(); n],
+        })
+    }
+
+    /// The running statistics, one per normalised value.
+    pub fn stats(&self) -> &[RunningMeanStd] {
+        &self.stats
+    }
+
+    /// Folds `obs` and its images under every element of `G` into the statistics.
+    ///
+    /// # Errors
+    /// [`NormalizeError::Length`] when `obs` has another number of normalised values.
+    pub fn update<G: Group, O: Observation + GroupAction<G>>(
+        &mut self,
+        obs: &O,
+    ) -> Result<(), NormalizeError> {
+        for &g in G::ELEMENTS {
+            let image = values(&obs.act(g));
+            self.check(image.len())?;
+            for (stat, x) in self.stats.iter_mut().zip(image) {
+                stat.update(x);
+            }
+        }
+        Ok(())
+    }
+
+    /// Normalises `obs` in place with the current statistics.
+    ///
+    /// # Errors
+    /// [`NormalizeError::Length`] when `obs` has another number of normalised values.
+    pub fn normalize<O: Observation>(&self, obs: &mut O) -> Result<(), NormalizeError> {
+        self.check(values(obs).len())?;
+        let mut stats = self.stats.iter();
+        obs.map_normalized(&mut |x| {
+            let s = stats.next().expect("as many values as checked");
+            ((x - s.mean) / (s.var + Self::EPSILON).sqrt()).clamp(-Self::CLIP, Self::CLIP)
+        });
+        Ok(())
+    }
+
+    /// What the agent sees of fresh observations during training, one step of a vector of
+    /// environments: the statistics take them all in (with their images), then each is
+    /// normalised with the same statistics (Gymnasium's vector `NormalizeObservation`). So
+    /// a run's current observations are always normalised with its saved statistics, and a
+    /// resumed run sees exactly what the original saw.
+    ///
+    /// # Errors
+    /// As [`ObservationNormalizer::update`]; the observations are then left as they were.
+    pub fn observe<'a, G, O>(
+        &mut self,
+        observations: impl IntoIterator<Item = &'a mut O>,
+    ) -> Result<(), NormalizeError>
+    where
+        G: Group,
+        O: Observation + GroupAction<G> + 'a,
+    {
+        let mut observations: Vec<&mut O> = observations.into_iter().collect();
+        for obs in &observations {
+            self.check(values(&**obs).len())?;
+        }
+        for obs in &observations {
+            self.update::<G, O>(obs)?;
+        }
+        for obs in &mut observations {
+            self.normalize(&mut **obs)?;
+        }
+        Ok(())
+    }
+
+    fn check(&self, found: usize) -> Result<(), NormalizeError> {
+        if found == self.stats.len() {
+            Ok(())
+        } else {
+            Err(NormalizeError::Length {
+                expected: self.stats.len(),
+                found,
+            })
+        }
+    }
+}
+
+/// The normalised values of `obs`, in order.
+fn values<O: Observation>(obs: &O) -> Vec<f64> {
+    let mut out = Vec::new();
+    obs.clone().map_normalized(&mut |x| {
+        out.push(x);
+        x
+    });
+    out
+}
+
+/// An environment whose observations pass through a fixed normaliser: how a run trained
+/// with `normalize_observations` is evaluated (the statistics are those of the checkpoint,
+/// [`Trainer::observation_normalizer`](super::Trainer::observation_normalizer), and do not
+/// move).
+#[derive(Clone, Debug)]
+pub struct NormalizedEnv<E> {
+    env: E,
+    normalizer: ObservationNormalizer,
+}
+
+impl<E: Env> NormalizedEnv<E> {
+    /// `env` seen through `normalizer`.
+    ///
+    /// # Errors
+    /// [`NormalizeError::Length`] when `env`'s observations have another number of
+    /// normalised values than `normalizer`'s statistics.
+    pub fn new(env: E, normalizer: ObservationNormalizer) -> Result<Self, NormalizeError> {
+        normalizer.check(values(&env.observe()).len())?;
+        Ok(NormalizedEnv { env, normalizer })
+    }
+
+    /// The environment inside.
+    pub fn inner(&self) -> &E {
+        &self.env
+    }
+
+    /// The environment inside, to set up a scenario.
+    pub fn inner_mut(&mut self) -> &mut E {
+        &mut self.env
+    }
+}
+
+impl<E: Env> Env for NormalizedEnv<E> {
+    type Obs = E::Obs;
+    type Action = E::Action;
+
+    fn reset(&mut self, rng: &mut dyn RngCore) {
+        self.env.reset(rng);
+    }
+
+    fn step(&mut self, action: Self::Action) -> Transition {
+        self.env.step(action)
+    }
+
+    fn observe(&self) -> Self::Obs {
+        let mut obs = self.env.observe();
+        self.normalizer
+            .normalize(&mut obs)
+            .expect("checked when the wrapper was made");
+        obs
+    }
+
+    fn action_mask(&self) -> <Self::Action as ActionSpace>::Mask {
+        self.env.action_mask()
+    }
+
+    fn stats(&self) -> EpisodeStats {
+        self.env.stats()
     }
 }
 

@@ -3,7 +3,7 @@
 use super::config::PpoConfig;
 use super::family::PolicyFamily;
 use super::loss::{critic_loss, Targets};
-use super::normalize::RewardNormalizer;
+use super::normalize::{NormalizeError, ObservationNormalizer, RewardNormalizer};
 use super::policy::ActorCritic;
 use super::rollout::{Rollout, StepEnd};
 use crate::action::{ActionSpace, GroupAction};
@@ -81,6 +81,9 @@ pub enum TrainError {
     /// The observations do not make an input of the networks.
     #[error("the observations do not fit the networks: {0}")]
     Input(#[from] InputError),
+    /// The observations cannot be normalised as `normalize_observations` asks.
+    #[error("{0}")]
+    Normalize(#[from] NormalizeError),
     /// A loss was NaN or infinite: the update stopped before touching the weights with it.
     #[error("the {network} loss is {value} in iteration {iteration}; the update stopped and the weights were left as they were (try a lower learning rate)")]
     NonFiniteLoss {
@@ -133,6 +136,9 @@ pub struct TrainerState<R = u32> {
     pub episodes: Vec<EpisodeRecord<R>>,
     /// The reward normaliser's statistics, when the run normalises rewards.
     pub reward_normalizer: Option<RewardNormalizer>,
+    /// The observation normaliser's statistics, when the run normalises observations.
+    #[serde(default)]
+    pub observation_normalizer: Option<ObservationNormalizer>,
 }
 
 /// The policy family of an environment's actions.
@@ -157,6 +163,8 @@ pub struct Trainer<E: Env, G, N: Network, C: Network = N> {
     envs: Vec<E>,
     episodes: Vec<EpisodeRecord<Record<E>>>,
     reward_normalizer: Option<RewardNormalizer>,
+    observation_normalizer: Option<ObservationNormalizer>,
+    /// What the agent sees of each environment now (normalised when the run normalises).
     obs: Vec<E::Obs>,
     progress: Progress,
     seed: u64,
@@ -189,20 +197,29 @@ where
     /// uses, do not make an input of the networks with one output per action (actor) and
     /// one value (critic): a non-square map under quarter turns, say; or when the group
     /// does not act on continuous actions as a signed permutation keeping their bounds.
+    /// Also when `normalize_observations` is on and the observations have no value to
+    /// normalise.
     pub fn new(
         config: PpoConfig,
         nets: ActorCritic<N, C>,
-        envs: Vec<E>,
+        mut envs: Vec<E>,
         seed: u64,
     ) -> Result<Self, TrainError> {
         let mut rng = StdRng::seed_from_u64(seed);
-        let episodes = envs
+        let episodes: Vec<EpisodeRecord<Record<E>>> = envs
             .iter()
             .map(|_| EpisodeRecord {
                 seed: rng.gen(),
                 actions: Vec::new(),
             })
             .collect();
+        let observation_normalizer = match (config.normalize_observations, envs.first_mut()) {
+            (true, Some(env)) => {
+                env.reset(&mut StdRng::seed_from_u64(episodes[0].seed));
+                Some(ObservationNormalizer::new(&env.observe())?)
+            }
+            _ => None,
+        };
         let state = TrainerState {
             progress: Progress::default(),
             seed,
@@ -211,9 +228,10 @@ where
             reward_normalizer: config
                 .normalize_rewards
                 .then(|| RewardNormalizer::new(envs.len(), config.discount.base)),
+            observation_normalizer,
             episodes,
         };
-        Self::restore(config, nets, envs, state)
+        Self::start(config, nets, envs, state, true)
     }
 
     /// Continues a run from its saved state: replays every environment's running episode.
@@ -223,8 +241,20 @@ where
     pub fn restore(
         config: PpoConfig,
         nets: ActorCritic<N, C>,
-        mut envs: Vec<E>,
+        envs: Vec<E>,
         state: TrainerState<Record<E>>,
+    ) -> Result<Self, TrainError> {
+        Self::start(config, nets, envs, state, false)
+    }
+
+    /// A run from `state`; `fresh`: the first observations are new to the observation
+    /// statistics (a new run), rather than already in them (a resumed one).
+    fn start(
+        config: PpoConfig,
+        nets: ActorCritic<N, C>,
+        mut envs: Vec<E>,
+        mut state: TrainerState<Record<E>>,
+        fresh: bool,
     ) -> Result<Self, TrainError> {
         config.validate().map_err(TrainError::Config)?;
         if envs.len() != config.num_envs || state.episodes.len() != envs.len() {
@@ -249,8 +279,22 @@ where
                 "`normalize_rewards` differs from the saved state's".into(),
             ));
         }
+        if config.normalize_observations != state.observation_normalizer.is_some() {
+            return Err(TrainError::Config(
+                "`normalize_observations` differs from the saved state's".into(),
+            ));
+        }
         Family::<E>::check_group().map_err(TrainError::Config)?;
-        let obs: Vec<E::Obs> = envs.iter().map(Env::observe).collect();
+        let mut obs: Vec<E::Obs> = envs.iter().map(Env::observe).collect();
+        match &mut state.observation_normalizer {
+            Some(normalizer) if fresh => normalizer.observe::<G, _>(&mut obs)?,
+            Some(normalizer) => {
+                for o in &mut obs {
+                    normalizer.normalize(o)?;
+                }
+            }
+            None => {}
+        }
         check_fit::<G, _, _, _>(&nets, &obs, Family::<E>::actor_outputs())?;
         let mut actor_opt = Adam::new(config.actor_lr.base, Some(config.grad_clip));
         actor_opt.set_state(state.actor_optimizer);
@@ -266,6 +310,7 @@ where
             envs,
             episodes: state.episodes,
             reward_normalizer: state.reward_normalizer,
+            observation_normalizer: state.observation_normalizer,
             obs,
             progress: state.progress,
             seed: state.seed,
@@ -303,7 +348,14 @@ where
             critic_optimizer: self.critic_opt.state().clone(),
             episodes: self.episodes.clone(),
             reward_normalizer: self.reward_normalizer.clone(),
+            observation_normalizer: self.observation_normalizer.clone(),
         }
+    }
+
+    /// The observation statistics, when the run normalises observations: evaluate the
+    /// trained agent through [`NormalizedEnv`](super::NormalizedEnv) with them.
+    pub fn observation_normalizer(&self) -> Option<&ObservationNormalizer> {
+        self.observation_normalizer.as_ref()
     }
 
     /// One rollout and one update.
@@ -376,6 +428,12 @@ where
                     };
                     self.envs[e].observe_into(&mut self.obs[e]);
                 }
+            }
+            // The step's new observations (and the final ones of truncated episodes), as
+            // the agent sees them.
+            if let Some(normalizer) = &mut self.observation_normalizer {
+                let finals = truncated.iter_mut().map(|(_, obs)| obs);
+                normalizer.observe::<G, _>(finals.chain(self.obs.iter_mut()))?;
             }
             if !truncated.is_empty() {
                 let (index, final_obs): (Vec<usize>, Vec<E::Obs>) = truncated.into_iter().unzip();

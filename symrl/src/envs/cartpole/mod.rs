@@ -52,6 +52,7 @@ pub enum Push {
 pub struct CartPoleObs {
     /// Cart position, cart velocity, pole angle, pole angular velocity.
     #[act(negate)]
+    #[input(normalize)]
     pub values: [f32; 4],
 }
 

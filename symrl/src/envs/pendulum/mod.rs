@@ -93,12 +93,15 @@ crate::continuous_action!(Torque);
 #[derive(Clone, Copy, Debug, PartialEq, GroupAction, Observation)]
 pub struct PendulumObs {
     /// `cos theta`.
+    #[input(normalize)]
     pub cos: f32,
     /// `sin theta`.
     #[act(negate)]
+    #[input(normalize)]
     pub sin: f32,
     /// The angular velocity.
     #[act(negate)]
+    #[input(normalize)]
     pub theta_dot: f32,
 }
 
