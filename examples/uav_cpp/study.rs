@@ -108,9 +108,14 @@ pub struct Args {
     /// sampling finishes): a second Table I and its statistics.
     #[arg(long)]
     pub sampled: bool,
-    /// Directory of the study's runs and results.
+    /// Directory of the study's runs (`<out>/runs/`) and, unless `--report` says otherwise,
+    /// of its results.
     #[arg(long, default_value = "runs/study")]
     pub out: PathBuf,
+    /// Directory of the results (`results.md`, tables, figures), when not `--out`: a
+    /// report on some of a study's arms, such as `ens-reg,ens-reg:d4`, beside the main one.
+    #[arg(long)]
+    pub report: Option<PathBuf>,
 }
 
 /// uavSim's out-of-distribution maps (the paper's Figure "Out-of-distribution maps").
@@ -128,8 +133,10 @@ pub struct Plan {
     pub agents: Vec<Arm>,
     /// Scenarios per map.
     pub episodes: usize,
-    /// Where everything goes.
+    /// Where the runs are.
     pub out: PathBuf,
+    /// Where the results go.
+    pub report: PathBuf,
     /// The command line that reproduces the study.
     pub command: String,
 }
@@ -154,6 +161,7 @@ impl Plan {
                 .collect(),
             episodes: args.episodes.unwrap_or(if args.quick { 2 } else { 20 }),
             out: args.out.clone(),
+            report: args.report.clone().unwrap_or_else(|| args.out.clone()),
             command: format!("cargo run --release --example uav_cpp -- {command}"),
         }
     }
@@ -385,8 +393,10 @@ pub fn run(args: Args) -> Result<ExitCode, Box<dyn Error>> {
         .iter()
         .map(|&run| load(&plan, run))
         .collect::<Result<Vec<_>, _>>()?;
+    std::fs::create_dir_all(&plan.report)
+        .map_err(|e| format!("creating {}: {e}", plan.report.display()))?;
     let report = study_report::write(&plan, &results)?;
     print!("{report}");
-    println!("wrote {}", plan.out.join("results.md").display());
+    println!("wrote {}", plan.report.join("results.md").display());
     Ok(ExitCode::SUCCESS)
 }

@@ -247,7 +247,7 @@ fn table_two(plan: &Plan, agents: &[Arm], runs: &[RunResult]) -> Result<String, 
     .enumerate()
     {
         let state = chosen_state(first, maps, seed, 12);
-        let picture = plan.out.join(format!("table2_state{k}.png"));
+        let picture = plan.report.join(format!("table2_state{k}.png"));
         render_state(&state, 16).save(&picture)?;
         let obs = state.observe();
         let _ = writeln!(
@@ -286,7 +286,7 @@ fn table_two(plan: &Plan, agents: &[Arm], runs: &[RunResult]) -> Result<String, 
                 groups: probs,
             });
         }
-        let svg = plan.out.join(format!("table2_state{k}.svg"));
+        let svg = plan.report.join(format!("table2_state{k}.svg"));
         let names: Vec<String> = ["0°", "90°", "180°", "270°"]
             .iter()
             .map(|s| s.to_string())
@@ -475,7 +475,7 @@ fn rliable_section(plan: &Plan, runs: &[Scored], suffix: &str) -> Result<String,
         md.push('\n');
     }
     rliable_plots::interval_estimates(
-        &plan.out.join(format!("iqm{suffix}.svg")),
+        &plan.report.join(format!("iqm{suffix}.svg")),
         "IQM over seeds with 95% stratified-bootstrap intervals",
         &panels,
     )?;
@@ -497,7 +497,7 @@ fn rliable_section(plan: &Plan, runs: &[Scored], suffix: &str) -> Result<String,
     }
     rliable_plots::probability_of_improvement(
         &plan
-            .out
+            .report
             .join(format!("probability_of_improvement{suffix}.svg")),
         "Probability of improvement (in-distribution solved ratio)",
         &pairs,
@@ -518,7 +518,9 @@ fn rliable_section(plan: &Plan, runs: &[Scored], suffix: &str) -> Result<String,
         })
         .collect::<Result<Vec<_>, Box<dyn Error>>>()?;
     rliable_plots::performance_profiles(
-        &plan.out.join(format!("performance_profiles{suffix}.svg")),
+        &plan
+            .report
+            .join(format!("performance_profiles{suffix}.svg")),
         "Performance profiles (in-distribution solved ratio)",
         "solved ratio (τ)",
         &profiles,
@@ -540,16 +542,16 @@ pub fn write(plan: &Plan, runs: &[RunResult]) -> Result<String, Box<dyn Error>> 
     let agents = &plan.agents;
     let greedy = scored(runs, false).expect("every run has a greedy evaluation");
     let (t1, t1_csv) = table_one(agents, &greedy);
-    symrl::io::write_atomic(&plan.out.join("table1.csv"), t1_csv.as_bytes())?;
-    symrl::io::write_atomic(&plan.out.join("table1.md"), t1.as_bytes())?;
+    symrl::io::write_atomic(&plan.report.join("table1.csv"), t1_csv.as_bytes())?;
+    symrl::io::write_atomic(&plan.report.join("table1.md"), t1.as_bytes())?;
     let t2 = table_two(plan, agents, runs)?;
-    symrl::io::write_atomic(&plan.out.join("table2.md"), t2.as_bytes())?;
+    symrl::io::write_atomic(&plan.report.join("table2.md"), t2.as_bytes())?;
     let rliable = rliable_section(plan, &greedy, "")?;
-    symrl::io::write_atomic(&plan.out.join("rliable.md"), rliable.as_bytes())?;
+    symrl::io::write_atomic(&plan.report.join("rliable.md"), rliable.as_bytes())?;
     let sampled_md = match scored(runs, true) {
         Some(sampled) => {
             let (t, csv) = table_one(agents, &sampled);
-            symrl::io::write_atomic(&plan.out.join("table1_sampled.csv"), csv.as_bytes())?;
+            symrl::io::write_atomic(&plan.report.join("table1_sampled.csv"), csv.as_bytes())?;
             let r = rliable_section(plan, &sampled, "_sampled")?;
             format!("\n## Table I with sampled actions\n\nThe same runs and scenarios, each action drawn from the policy instead of its most probable one.\n\n{t}\n{r}\n![IQM, sampled](iqm_sampled.svg)\n\n![profiles, sampled](performance_profiles_sampled.svg)\n")
         }
@@ -562,13 +564,13 @@ pub fn write(plan: &Plan, runs: &[RunResult]) -> Result<String, Box<dyn Error>> 
         steps: true,
     };
     rliable_plots::banded_curves(
-        &plan.out.join("curve_solved.svg"),
+        &plan.report.join("curve_solved.svg"),
         "Task solved ratio during training",
         &axes("solved ratio", Some((0.0, 1.0))),
         &curves(plan, runs, |m| Some((m.solved_ratio, m.episodes)))?,
     )?;
     rliable_plots::banded_curves(
-        &plan.out.join("curve_steps.svg"),
+        &plan.report.join("curve_steps.svg"),
         "Steps to solve during training",
         &axes("episode steps (solved)", None),
         &curves(plan, runs, |m| {
@@ -599,6 +601,6 @@ pub fn write(plan: &Plan, runs: &[RunResult]) -> Result<String, Box<dyn Error>> 
             crate::eval::markdown(&run.evaluation.greedy)
         );
     }
-    symrl::io::write_atomic(&plan.out.join("results.md"), md.as_bytes())?;
+    symrl::io::write_atomic(&plan.report.join("results.md"), md.as_bytes())?;
     Ok(md)
 }
