@@ -1,7 +1,8 @@
 //! The hostile inputs of issue 13, run through the `uav_cpp` program itself: each bad
 //! input ends with exit status 1 and a message naming the file, field or value, never a
 //! panic; damaged or edited checkpoints are refused; a diverging run stops; a second
-//! `train` on a locked run directory is refused.
+//! `train` on a locked run directory is refused. And a small `study` that resumes without
+//! training or evaluating again.
 //!
 //! The program is the example binary that `cargo test` builds beside the test binaries
 //! (`target/<profile>/examples/uav_cpp`). A test run that does not build the examples
@@ -498,4 +499,71 @@ fn a_nested_partial_config_changes_only_its_fields() {
         "the preset's value is kept: {lr}"
     );
     assert_eq!(written["ppo"]["critic_lr"]["base"], json!(1e-3));
+}
+
+#[test]
+fn a_study_reuses_its_finished_runs_and_reports_some_arms_apart() {
+    let Some(bin) = program() else { return };
+    let dir = scratch("study");
+    let out = dir.join("study");
+    let none = dir.join("no-reference-maps");
+    // One iteration per run; `augment:d4` names the group of one arm only.
+    let study = |extra: &[&str]| {
+        let mut args = vec![
+            "study",
+            "--steps",
+            "4096",
+            "--seeds",
+            "1",
+            "--episodes",
+            "1",
+            "--reference-maps",
+            none.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ];
+        args.extend_from_slice(extra);
+        run(&bin, &args)
+    };
+    let first = succeeded(&study(&["--agents", "baseline,augment:d4"]));
+    assert!(first.contains("training baseline, seed 0"), "{first}");
+    assert!(first.contains("training augment:d4, seed 0"), "{first}");
+    let evaluation = out.join("runs/augment-d4-s0/study/evaluation.json");
+    let stored: Value =
+        serde_json::from_str(&std::fs::read_to_string(&evaluation).unwrap()).unwrap();
+    assert_eq!(stored["episodes"], 1);
+    assert!(stored["sampled"].is_null());
+    let config: Value = serde_json::from_str(
+        &std::fs::read_to_string(out.join("runs/augment-d4-s0/config.json")).unwrap(),
+    )
+    .unwrap();
+    assert_eq!(config["group"], "d4");
+    let results = std::fs::read_to_string(out.join("results.md")).unwrap();
+    assert!(results.contains("| augment:d4 |") && results.contains("| baseline |"));
+
+    // Again, with sampled actions: nothing is trained, only the sampled evaluations run.
+    let second = succeeded(&study(&["--agents", "baseline,augment:d4", "--sampled"]));
+    assert!(!second.contains("] training"), "{second}");
+    assert!(second.contains("] evaluating"), "{second}");
+    let stored: Value =
+        serde_json::from_str(&std::fs::read_to_string(&evaluation).unwrap()).unwrap();
+    assert!(stored["sampled"].is_array());
+    let third = succeeded(&study(&["--agents", "baseline,augment:d4", "--sampled"]));
+    assert!(
+        !third.contains("] training") && !third.contains("] evaluating"),
+        "{third}"
+    );
+
+    // One arm's report beside the study's.
+    let apart = dir.join("apart");
+    succeeded(&study(&[
+        "--agents",
+        "augment:d4",
+        "--report",
+        apart.to_str().unwrap(),
+    ]));
+    let results = std::fs::read_to_string(apart.join("results.md")).unwrap();
+    assert!(results.contains("| augment:d4 |") && !results.contains("| baseline |"));
+
+    refused(&study(&["--agents", "ens-reg:c8"]), &["`c8`", "c4 or d4"]);
 }

@@ -6,8 +6,9 @@
 //! statistics of `rliable` and training curves.
 //!
 //! A study resumes: a run that finished training is not trained again, and its evaluation
-//! (`<run>/study/evaluation.json`) is reused when it was made with the same number of
-//! scenarios. Several processes may work through one study at once: each claims a run by
+//! (`<run>/study/evaluation.json`) is reused when it was made after the same number of
+//! steps with the same number of scenarios (a longer `--steps` continues the runs and
+//! evaluates them again). Several processes may work through one study at once: each claims a run by
 //! locking `<run>/study/` (`symrl::io::DirLock`), skips the runs others hold, and only a
 //! process that found every run evaluated writes the report.
 
@@ -198,6 +199,9 @@ pub struct RunResult {
 /// A run's evaluation by the study, kept in `<run>/study/evaluation.json`.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Evaluation {
+    /// Environment steps the run had trained for (0 in files without it: evaluated again).
+    #[serde(default)]
+    pub steps: u64,
     /// Scenarios per map it ran.
     pub episodes: usize,
     /// With the most probable action.
@@ -223,9 +227,14 @@ impl Evaluation {
         }
     }
 
-    /// Whether it answers a study of `episodes` scenarios per map, `sampled` or not.
-    fn serves(&self, episodes: usize, sampled: bool) -> bool {
-        self.episodes == episodes && (!sampled || self.sampled.is_some())
+    /// Whether its greedy part answers `plan`: the same training steps and scenarios.
+    fn matches(&self, plan: &Plan) -> bool {
+        self.steps == plan.steps && self.episodes == plan.episodes
+    }
+
+    /// Whether it answers `plan` entirely, with sampled actions if `sampled`.
+    fn serves(&self, plan: &Plan, sampled: bool) -> bool {
+        self.matches(plan) && (!sampled || self.sampled.is_some())
     }
 }
 
@@ -284,35 +293,28 @@ fn settle(
         Err(e) if is_busy(&e) => return Ok(()),
         Err(e) => return Err(e.into()),
     };
-    let stored = Evaluation::read(&study_dir)?.filter(|e| e.episodes == plan.episodes);
-    if stored
-        .as_ref()
-        .is_some_and(|e| e.serves(plan.episodes, sampled))
-    {
+    let stored = Evaluation::read(&study_dir)?.filter(|e| e.matches(plan));
+    if stored.as_ref().is_some_and(|e| e.serves(plan, sampled)) {
         return Ok(());
     }
-    println!(
-        "[{label}] training {arm}, seed {seed} ({} steps) in {}",
-        plan.steps,
-        dir.display()
-    );
-    let trained = match train::train(&plan.train_args(arm, seed)) {
-        Ok(trained) => trained,
-        Err(e) if is_busy(e.as_ref()) => return Ok(()),
-        Err(e) => return Err(e),
+    // A run with an evaluation finished training: load it rather than resume it.
+    let (config, nets) = if stored.is_some() {
+        eval::load_run(&dir)?
+    } else {
+        println!(
+            "[{label}] training {arm}, seed {seed} ({} steps) in {}",
+            plan.steps,
+            dir.display()
+        );
+        match train::train(&plan.train_args(arm, seed)) {
+            Ok(trained) => (trained.config, trained.nets),
+            Err(e) if is_busy(e.as_ref()) => return Ok(()),
+            Err(e) => return Err(e),
+        }
     };
     println!("[{label}] evaluating {arm}, seed {seed}");
     let started = Instant::now();
-    let evaluate = |choice| {
-        eval::evaluate(
-            &trained.nets,
-            &trained.config,
-            sets,
-            plan.episodes,
-            1_000_000,
-            choice,
-        )
-    };
+    let evaluate = |choice| eval::evaluate(&nets, &config, sets, plan.episodes, 1_000_000, choice);
     let (greedy, before) = match stored {
         Some(e) => (e.greedy, e.seconds),
         None => (evaluate(ActionChoice::Greedy)?, 0.0),
@@ -324,6 +326,7 @@ fn settle(
         None
     };
     let evaluation = Evaluation {
+        steps: plan.steps,
         episodes: plan.episodes,
         greedy,
         sampled,
@@ -378,7 +381,7 @@ pub fn run(args: Args) -> Result<ExitCode, Box<dyn Error>> {
     let mut missing = 0;
     for &(arm, seed) in &runs {
         let study_dir = arm.run_dir(&plan.out, seed).join("study");
-        if !Evaluation::read(&study_dir)?.is_some_and(|e| e.serves(plan.episodes, args.sampled)) {
+        if !Evaluation::read(&study_dir)?.is_some_and(|e| e.serves(&plan, args.sampled)) {
             missing += 1;
         }
     }
