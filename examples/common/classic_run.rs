@@ -20,7 +20,8 @@ use symrl::group::{Group, Mirror};
 use symrl::model::{Network, Observation};
 use symrl::ppo::divergence::{check_update, DivergenceLimits};
 use symrl::ppo::{
-    self, checkpoint, ActionChoice, ActorCritic, AgentKind, IterationReport, PolicyFamily,
+    self, checkpoint, ActionChoice, ActorCritic, AgentKind, IterationReport, NormalizedEnv,
+    ObservationNormalizer, PolicyFamily,
 };
 use symrl::GroupAction;
 
@@ -125,11 +126,37 @@ impl<R: Replay> Example<R> {
 }
 
 /// The mean return of `nets`' policy (greedy, or the mean action) on the evaluation
-/// episodes from fixed start states, and on the same start states mirrored.
+/// episodes from fixed start states, and on the same start states mirrored; the
+/// observations normalised by `normalizer` (the run's statistics) when it trained so.
 ///
 /// # Errors
-/// When the observations do not fit the networks.
+/// When the observations do not fit the networks or the normaliser.
 pub fn mirrored_returns<E, N, C>(
+    nets: &ActorCritic<N, C>,
+    new_env: impl Fn() -> E,
+    normalizer: Option<&ObservationNormalizer>,
+) -> Result<(f64, f64), Box<dyn Error>>
+where
+    E: StatefulEnv,
+    E::State: GroupAction<Mirror>,
+    E::Obs: GroupAction<Mirror> + Observation<Input = N::Input>,
+    E::Action: GroupAction<Mirror>,
+    <E::Action as ActionSpace>::Kind: PolicyFamily<Mirror, Action = E::Action>,
+    N: Network,
+    C: Network<Input = N::Input>,
+{
+    match normalizer {
+        None => returns_from_fixed_starts(nets, new_env),
+        Some(n) => {
+            NormalizedEnv::new(new_env(), n.clone())?;
+            let normalized = || NormalizedEnv::new(new_env(), n.clone()).expect("checked above");
+            returns_from_fixed_starts(nets, normalized)
+        }
+    }
+}
+
+/// [`mirrored_returns`] on the environments `new_env` makes.
+fn returns_from_fixed_starts<E, N, C>(
     nets: &ActorCritic<N, C>,
     new_env: impl Fn() -> E,
 ) -> Result<(f64, f64), Box<dyn Error>>
@@ -189,6 +216,10 @@ pub struct Args {
     /// Discard a run found in `--out` and start over.
     #[arg(long)]
     pub fresh: bool,
+    /// Normalise the observations by their running statistics, symmetrised over the
+    /// mirror (`PpoConfig::normalize_observations`).
+    #[arg(long)]
+    pub normalize_observations: bool,
     /// Draw no progress bar.
     #[arg(long)]
     pub quiet: bool,
@@ -203,6 +234,7 @@ impl Args {
             steps: None,
             out: Some(out),
             fresh: false,
+            normalize_observations: false,
             quiet: false,
         }
     }

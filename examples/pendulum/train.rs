@@ -38,7 +38,10 @@ impl RunConfig {
             agent: args.agent,
             seed: args.seed,
             net: MlpConfig::default(),
-            ppo: PpoConfig::classic_control_gaussian(args.steps.unwrap_or(DEFAULT_STEPS).max(1)),
+            ppo: PpoConfig {
+                normalize_observations: args.normalize_observations,
+                ..PpoConfig::classic_control_gaussian(args.steps.unwrap_or(DEFAULT_STEPS).max(1))
+            },
         }
     }
 
@@ -134,8 +137,11 @@ pub fn train(args: &Args) -> Result<Evaluation, Box<dyn Error>> {
     let train_seconds = started.elapsed().as_secs_f64();
     let trained = trainer.progress().env_steps - trained_from;
     checkpoint::save(&out, trainer.nets(), &trainer.state(), &config, 2)?;
-    let (mean_return, mirrored_mean_return) =
-        classic_run::mirrored_returns(trainer.nets(), Pendulum::new)?;
+    let (mean_return, mirrored_mean_return) = classic_run::mirrored_returns(
+        trainer.nets(),
+        Pendulum::new,
+        trainer.observation_normalizer(),
+    )?;
     let eval = Evaluation {
         episodes: EVAL_EPISODES,
         mean_return,

@@ -4,7 +4,7 @@
 //! observation value is centred and scaled by its running statistics, then clipped.
 
 use crate::action::{ActionSpace, GroupAction};
-use crate::env::{Env, EpisodeStats, Transition};
+use crate::env::{Env, EpisodeStats, StatefulEnv, Transition};
 use crate::group::Group;
 use crate::model::Observation;
 use rand::RngCore;
@@ -278,6 +278,19 @@ impl<E: Env> Env for NormalizedEnv<E> {
 
     fn stats(&self) -> EpisodeStats {
         self.env.stats()
+    }
+}
+
+/// The state is the inner environment's: a scenario is set up as without the wrapper.
+impl<E: StatefulEnv> StatefulEnv for NormalizedEnv<E> {
+    type State = E::State;
+
+    fn state(&self) -> Self::State {
+        self.env.state()
+    }
+
+    fn set_state(&mut self, state: &Self::State) {
+        self.env.set_state(state);
     }
 }
 
