@@ -256,7 +256,7 @@ fn table_two(plan: &Plan, agents: &[Arm], runs: &[RunResult]) -> Result<String, 
             maps.scenes()[0].name(),
             if state.landed() { "landed" } else { "flying" }
         );
-        md.push_str("| agent | 0° | 90° | 180° | 270° | abs(ΔV) |\n|---|---|---|---|---|---|\n");
+        md.push_str("| arm | 0° | 90° | 180° | 270° | abs(ΔV) |\n|---|---|---|---|---|---|\n");
         let mut panels = Vec::new();
         for &agent in agents {
             let Some(run) = runs.iter().find(|r| r.arm == agent) else {
@@ -378,52 +378,63 @@ fn curves(
         .collect()
 }
 
-/// Whether each arm's training curve has flattened: the IQM over seeds of the training
-/// solved ratio in the last tenth of the budget against the tenth before it, with the
-/// verdict (flat when they differ by less than [`PLATEAU_TOLERANCE`]).
+/// Whether each arm's training curve has flattened: per seed the least-squares slope of
+/// the training solved ratio over the last [`PLATEAU_BINS`] bins of the budget (per 100k
+/// steps), and per arm the IQM of the slopes with its 95% stratified-bootstrap interval. A
+/// curve counts as flat when the interval includes zero.
 fn plateau_table(plan: &Plan, runs: &[RunResult]) -> Result<String, Box<dyn Error>> {
+    let boot = Bootstrap::new(2000, 0);
+    let width = plan.steps as f64 / BINS as f64;
+    let first = BINS - PLATEAU_BINS;
     let mut md = format!(
-        "| arm | solved, steps {:.0}k-{:.0}k (IQM) | solved, last {:.0}k (IQM) | change | flat? |\n|---|---|---|---|---|\n",
-        0.8 * plan.steps as f64 / 1e3,
-        0.9 * plan.steps as f64 / 1e3,
-        0.1 * plan.steps as f64 / 1e3,
+        "Slope of the training solved ratio from {:.0}k steps to the end, per 100k steps: IQM over seeds [95% CI].\n\n| arm | slope | flat? |\n|---|---|---|\n",
+        first as f64 * width / 1e3
     );
-    let tenth = |r: &RunResult, k: usize| {
-        let bins = binned(plan, r, |m| Some((m.solved_ratio, m.episodes)));
-        let per = BINS / 10;
-        let values: Vec<f64> = bins[k * per..(k + 1) * per]
+    let slope = |r: &RunResult| {
+        let points: Vec<(f64, f64)> = binned(plan, r, |m| Some((m.solved_ratio, m.episodes)))
+            [first..]
             .iter()
-            .flatten()
-            .copied()
+            .enumerate()
+            .filter_map(|(k, v)| v.map(|v| ((first + k) as f64 * width / 1e5, v)))
             .collect();
-        (!values.is_empty()).then(|| values.iter().sum::<f64>() / values.len() as f64)
+        let n = points.len() as f64;
+        let (mx, my) = points
+            .iter()
+            .fold((0.0, 0.0), |(a, b), &(x, y)| (a + x / n, b + y / n));
+        let sxx: f64 = points.iter().map(|&(x, _)| (x - mx).powi(2)).sum();
+        let sxy: f64 = points.iter().map(|&(x, y)| (x - mx) * (y - my)).sum();
+        (points.len() >= 3).then(|| sxy / sxx)
     };
     for &arm in &plan.agents {
-        let mine: Vec<&RunResult> = runs.iter().filter(|r| r.arm == arm).collect();
-        let before: Vec<f64> = mine.iter().filter_map(|r| tenth(r, 8)).collect();
-        let last: Vec<f64> = mine.iter().filter_map(|r| tenth(r, 9)).collect();
-        let (Ok(before), Ok(last)) = (Scores::from_runs(&before), Scores::from_runs(&last)) else {
-            let _ = writeln!(md, "| {arm} | - | - | - | no episode ended there |");
+        let slopes: Vec<f64> = runs
+            .iter()
+            .filter(|r| r.arm == arm)
+            .filter_map(slope)
+            .collect();
+        let Ok(scores) = Scores::from_runs(&slopes) else {
+            let _ = writeln!(md, "| {arm} | - | too few points |");
             continue;
         };
-        let (before, last) = (stats::iqm(&before), stats::iqm(&last));
-        let change = last - before;
+        let i = boot.interval(&scores, stats::iqm)?;
+        let verdict = if i.contains(0.0) {
+            "yes"
+        } else if i.lo > 0.0 {
+            "no, still rising"
+        } else {
+            "no, falling"
+        };
         let _ = writeln!(
             md,
-            "| {arm} | {before:.3} | {last:.3} | {change:+.3} | {} |",
-            if change.abs() < PLATEAU_TOLERANCE {
-                "yes"
-            } else {
-                "no"
-            }
+            "| {arm} | {:+.3} [{:+.3}, {:+.3}] | {verdict} |",
+            i.point, i.lo, i.hi
         );
     }
     Ok(md)
 }
 
-/// The largest change of the training solved ratio between the last two tenths of the
-/// budget that still counts as a plateau.
-const PLATEAU_TOLERANCE: f64 = 0.03;
+/// Bins at the end of the budget whose trend decides whether a curve has flattened (the
+/// last 30%).
+const PLATEAU_BINS: usize = 6;
 
 /// rliable's statistics of Table I's columns: per arm the IQM over seeds with its 95%
 /// stratified-bootstrap interval, the probability that one arm's seeds beat another's on
@@ -481,8 +492,9 @@ fn rliable_section(plan: &Plan, runs: &[Scored], suffix: &str) -> Result<String,
     )?;
     md.push_str("\nP(X > Y) on the in-distribution solved ratio [95% CI]:\n\n| X | Y | P(X > Y) |\n|---|---|---|\n");
     let mut pairs = Vec::new();
-    for (i, &x) in plan.agents.iter().enumerate() {
-        for &y in &plan.agents[i + 1..] {
+    // Each arm against those before it (the baseline first): P(later arm > earlier arm).
+    for (i, &y) in plan.agents.iter().enumerate() {
+        for &x in &plan.agents[i + 1..] {
             let p = boot.probability_of_improvement(
                 &scores(x, "in-distribution", solved)?,
                 &scores(y, "in-distribution", solved)?,
