@@ -436,6 +436,65 @@ fn plateau_table(plan: &Plan, runs: &[RunResult]) -> Result<String, Box<dyn Erro
 /// last 30%).
 const PLATEAU_BINS: usize = 6;
 
+/// One score per seed of `arm`: `metric` on the set named `prefix` (the rotations pooled
+/// by episode for `rotated`; the generated maps are the set named exactly
+/// `out-of-distribution`, not uavSim's).
+fn arm_scores(
+    runs: &[Scored],
+    arm: Arm,
+    prefix: &str,
+    metric: Weighted,
+) -> Result<Scores, stats::StatsError> {
+    let values: Vec<f64> = runs
+        .iter()
+        .filter(|r| r.run.arm == arm)
+        .filter_map(|r| match prefix {
+            "rotated" => pooled(r, prefix, metric),
+            _ => r
+                .rows
+                .iter()
+                .find(|row| row.set == prefix)
+                .and_then(metric)
+                .map(|v| v.0),
+        })
+        .collect();
+    Scores::from_runs(&values)
+}
+
+/// Greedy against sampled actions, per arm: the IQMs of the in-distribution and rotated
+/// solved ratios and the probability that the sampled evaluation of a seed beats the
+/// greedy one of another.
+fn greedy_against_sampled(
+    plan: &Plan,
+    greedy: &[Scored],
+    sampled: &[Scored],
+) -> Result<String, Box<dyn Error>> {
+    let boot = Bootstrap::new(2000, 0);
+    let mut md = String::from(
+        "| arm | set | greedy, IQM [95% CI] | sampled, IQM [95% CI] | P(sampled > greedy) [95% CI] |\n|---|---|---|---|---|\n",
+    );
+    for &arm in &plan.agents {
+        for (prefix, name) in [
+            ("in-distribution", "ID solved"),
+            ("rotated", "rotated solved"),
+        ] {
+            let g = arm_scores(greedy, arm, prefix, solved)?;
+            let s = arm_scores(sampled, arm, prefix, solved)?;
+            let (gi, si) = (
+                boot.interval(&g, stats::iqm)?,
+                boot.interval(&s, stats::iqm)?,
+            );
+            let p = boot.probability_of_improvement(&s, &g)?;
+            let _ = writeln!(
+                md,
+                "| {arm} | {name} | {:.2} [{:.2}, {:.2}] | {:.2} [{:.2}, {:.2}] | {:.2} [{:.2}, {:.2}] |",
+                gi.point, gi.lo, gi.hi, si.point, si.lo, si.hi, p.point, p.lo, p.hi
+            );
+        }
+    }
+    Ok(md)
+}
+
 /// rliable's statistics of Table I's columns: per arm the IQM over seeds with its 95%
 /// stratified-bootstrap interval, the probability that one arm's seeds beat another's on
 /// the in-distribution solved ratio, and performance profiles of that ratio. Writes
@@ -448,23 +507,7 @@ fn rliable_section(plan: &Plan, runs: &[Scored], suffix: &str) -> Result<String,
         ("rotated", "rotated solved", solved),
         ("out-of-distribution", "OOD CR (generated)", coverage),
     ];
-    // The rotations pool; the generated maps are the set named exactly so (not uavSim's).
-    let scores = |arm: Arm, prefix: &str, metric: Weighted| {
-        let values: Vec<f64> = runs
-            .iter()
-            .filter(|r| r.run.arm == arm)
-            .filter_map(|r| match prefix {
-                "rotated" => pooled(r, prefix, metric),
-                _ => r
-                    .rows
-                    .iter()
-                    .find(|row| row.set == prefix)
-                    .and_then(metric)
-                    .map(|v| v.0),
-            })
-            .collect();
-        Scores::from_runs(&values)
-    };
+    let scores = |arm: Arm, prefix: &str, metric: Weighted| arm_scores(runs, arm, prefix, metric);
     let mut md = String::from("| arm |");
     for (_, name, _) in &columns {
         let _ = write!(md, " {name}, IQM [95% CI] |");
@@ -565,7 +608,8 @@ pub fn write(plan: &Plan, runs: &[RunResult]) -> Result<String, Box<dyn Error>> 
             let (t, csv) = table_one(agents, &sampled);
             symrl::io::write_atomic(&plan.report.join("table1_sampled.csv"), csv.as_bytes())?;
             let r = rliable_section(plan, &sampled, "_sampled")?;
-            format!("\n## Table I with sampled actions\n\nThe same runs and scenarios, each action drawn from the policy instead of its most probable one.\n\n{t}\n{r}\n![IQM, sampled](iqm_sampled.svg)\n\n![profiles, sampled](performance_profiles_sampled.svg)\n")
+            let versus = greedy_against_sampled(plan, &greedy, &sampled)?;
+            format!("\n## Table I with sampled actions\n\nThe same runs and scenarios, each action drawn from the policy instead of its most probable one.\n\n{t}\n{r}\n![IQM, sampled](iqm_sampled.svg)\n\n![profiles, sampled](performance_profiles_sampled.svg)\n\n### Greedy against sampled\n\n{versus}")
         }
         None => String::new(),
     };
