@@ -108,6 +108,10 @@ fn tiny_config(ppo: Value) -> Value {
     config
 }
 
+fn read_json(path: &Path) -> Value {
+    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
+}
+
 fn write_json(path: &Path, value: &Value) -> String {
     std::fs::write(path, value.to_string()).unwrap();
     path.display().to_string()
@@ -488,9 +492,7 @@ fn a_nested_partial_config_changes_only_its_fields() {
             "--quiet",
         ],
     ));
-    let written: Value =
-        serde_json::from_str(&std::fs::read_to_string(run_dir.join("config.json")).unwrap())
-            .unwrap();
+    let written: Value = read_json(&run_dir.join("config.json"));
     let lr = &written["ppo"]["actor_lr"];
     assert_eq!(lr["base"], json!(1e-4));
     assert_eq!(
@@ -529,14 +531,10 @@ fn a_study_reuses_its_finished_runs_and_reports_some_arms_apart() {
     assert!(first.contains("training baseline, seed 0"), "{first}");
     assert!(first.contains("training augment:d4, seed 0"), "{first}");
     let evaluation = out.join("runs/augment-d4-s0/study/evaluation.json");
-    let stored: Value =
-        serde_json::from_str(&std::fs::read_to_string(&evaluation).unwrap()).unwrap();
+    let stored: Value = read_json(&evaluation);
     assert_eq!(stored["episodes"], 1);
     assert!(stored["sampled"].is_null());
-    let config: Value = serde_json::from_str(
-        &std::fs::read_to_string(out.join("runs/augment-d4-s0/config.json")).unwrap(),
-    )
-    .unwrap();
+    let config: Value = read_json(&out.join("runs/augment-d4-s0/config.json"));
     assert_eq!(config["group"], "d4");
     let results = std::fs::read_to_string(out.join("results.md")).unwrap();
     assert!(results.contains("| augment:d4 |") && results.contains("| baseline |"));
@@ -545,8 +543,7 @@ fn a_study_reuses_its_finished_runs_and_reports_some_arms_apart() {
     let second = succeeded(&study(&["--agents", "baseline,augment:d4", "--sampled"]));
     assert!(!second.contains("] training"), "{second}");
     assert!(second.contains("] evaluating"), "{second}");
-    let stored: Value =
-        serde_json::from_str(&std::fs::read_to_string(&evaluation).unwrap()).unwrap();
+    let stored: Value = read_json(&evaluation);
     assert!(stored["sampled"].is_array());
     let third = succeeded(&study(&["--agents", "baseline,augment:d4", "--sampled"]));
     assert!(
