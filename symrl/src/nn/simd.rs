@@ -21,8 +21,9 @@ pub(crate) enum KernelPath {
     Portable,
     /// The AVX2 and FMA micro-kernels (8 floats per vector).
     Avx2,
-    /// The AVX-512F micro-kernels (16 floats per vector), with the AVX2 ones for products of
-    /// at most 8 columns.
+    /// The AVX-512F micro-kernels (16 floats per vector): one term at a time, or four for
+    /// narrow products whose terms come in fours; the AVX2 ones for other products of at
+    /// most 8 columns.
     Avx512,
 }
 

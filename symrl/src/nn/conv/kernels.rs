@@ -469,6 +469,11 @@ mod tests {
             // tap (3x3 maps, 64 channels and more).
             ConvGeometry::new([2, 3, 3, 64], [3, 3, 64, 70], ConvSpec::SAME),
             ConvGeometry::new([1, 4, 3, 70], [3, 3, 70, 64], spec(2, Padding::Same)),
+            // Channels in fours: the grouped kernels of the AVX-512 path (forward 8 and 24
+            // columns, input gradient 4 and 8).
+            ConvGeometry::new([2, 5, 6, 4], [3, 3, 4, 8], ConvSpec::SAME),
+            ConvGeometry::new([3, 4, 5, 8], [3, 3, 8, 24], ConvSpec::SAME),
+            ConvGeometry::new([2, 6, 6, 8], [1, 1, 8, 4], ConvSpec::SAME),
         ]
     }
 

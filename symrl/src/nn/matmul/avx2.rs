@@ -96,4 +96,5 @@ pub(super) const FAMILY: MicroKernels = MicroKernels {
     pack_terms: 256,
     pack_rows: 0,
     kernels,
+    grouped: None,
 };

@@ -2,7 +2,9 @@
 //! blocks of up to 8 rows by one to three vectors of 16 columns, or 6 rows by four (24 of
 //! the 32 vector registers accumulate, and each value of `a` broadcast feeds up to four
 //! FMAs), in panels of 64 columns (see [`super::blocked`]). Panels of at most 8 columns
-//! take the AVX2 kernels, whose vectors they fill.
+//! take the AVX2 kernels, whose vectors they fill; products of at most 32 columns whose
+//! rows' terms come in runs of four consecutive values take the grouped kernels
+//! ([`grouped`]) instead.
 //!
 //! The AVX-512 intrinsics and `#[target_feature(enable = "avx512f")]` are stable since Rust
 //! 1.89, the workspace's declared `rust-version`.
@@ -100,6 +102,98 @@ pub(super) fn kernels(width: usize) -> &'static [Kernel] {
     }
 }
 
+/// `dst` for `R` rows of at most `4 * V` columns, four terms at a time: a vector holds 4
+/// columns by 4 terms, lane `4q + i` the product of term `4g + i` of the row (four
+/// consecutive values of `a`, broadcast as one 128-bit block) and of `b` in column
+/// `4v + q`, whose values for the four terms `b` holds packed in that order (see
+/// [`super::blocked`]). The four partial sums of a column are added at the end.
+///
+/// For narrow products this fills every lane of every FMA with few loads: 8 columns (the
+/// default network's layers) take two vectors where the one-term kernels fill half of
+/// one AVX2 vector per FMA; 24 columns (the paper network's first layers) take six where
+/// they leave a quarter of their lanes empty.
+///
+/// # Safety
+/// The CPU has AVX-512F; the block's rows, terms (a multiple of 4, each group's four in
+/// consecutive values of `a`) and columns (at most `4 * V`) lie inside `a`, `b` (packed)
+/// and `dst`.
+#[target_feature(enable = "avx512f")]
+unsafe fn grouped<const R: usize, const V: usize>(block: &Block) {
+    let rows: [*const f32; R] = std::array::from_fn(|r| block.a.add(*block.rows.add(r)));
+    let mut acc = [[_mm512_setzero_ps(); V]; R];
+    let mut b = block.b;
+    for g in 0..block.k / 4 {
+        let offset = *block.terms.add(4 * g);
+        let mut bv = [_mm512_setzero_ps(); V];
+        for (v, bv) in bv.iter_mut().enumerate() {
+            *bv = _mm512_loadu_ps(b.add(v * block.b_group));
+        }
+        for (row, acc) in rows.iter().zip(&mut acc) {
+            let x = _mm512_broadcast_f32x4(_mm_loadu_ps(row.add(offset)));
+            for (acc, &bv) in acc.iter_mut().zip(&bv) {
+                *acc = _mm512_fmadd_ps(x, bv, *acc);
+            }
+        }
+        b = b.add(block.b_row);
+    }
+    // The sums of vectors `v` and `v + 1` of a row (`v` again past the last): within each
+    // 128-bit block [x0 + x2, x1 + x3, y0 + y2, y1 + y3], then [X, X, Y, Y].
+    let pair = |acc: &[__m512; V], v: usize| {
+        let (x, y) = (acc[v], acc[(v + 1).min(V - 1)]);
+        let low = _mm512_shuffle_ps::<0b01_00_01_00>(x, y);
+        let high = _mm512_shuffle_ps::<0b11_10_11_10>(x, y);
+        let halves = _mm512_add_ps(low, high);
+        _mm512_add_ps(halves, _mm512_permute_ps::<0b10_11_00_01>(halves))
+    };
+    // The sums of four vectors (16 columns) in column order, from two pairs.
+    let order = _mm512_setr_epi32(0, 4, 8, 12, 2, 6, 10, 14, 16, 20, 24, 28, 18, 22, 26, 30);
+    for (r, acc) in acc.iter().enumerate() {
+        for first in (0..V).step_by(4) {
+            let low = pair(acc, first);
+            let high = if first + 2 < V {
+                pair(acc, first + 2)
+            } else {
+                low
+            };
+            let sums = _mm512_permutex2var_ps(low, order, high);
+            let cols = (block.width - 4 * first).min(16);
+            let mask = (u32::MAX >> (32 - cols)) as __mmask16;
+            let at = row_start(block, r).add(4 * first);
+            let sums = if block.accumulate {
+                _mm512_add_ps(sums, _mm512_maskz_loadu_ps(mask, at))
+            } else {
+                sums
+            };
+            _mm512_mask_storeu_ps(at, mask, sums);
+        }
+    }
+}
+
+/// The grouped kernels of `R` rows, for `R` from 1 on.
+macro_rules! grouped {
+    ($v:literal; $($r:literal),*) => {
+        &[$(grouped::<$r, $v> as Kernel),*]
+    };
+}
+
+/// The grouped kernels of `4 * (v + 1)` columns, by rows: up to 24 accumulators, and up
+/// to 10 rows (each row's offset takes a general register).
+const GROUPED: [&[Kernel]; 8] = [
+    grouped!(1; 1, 2, 3, 4, 5, 6, 7, 8, 9, 10),
+    grouped!(2; 1, 2, 3, 4, 5, 6, 7, 8, 9, 10),
+    grouped!(3; 1, 2, 3, 4, 5, 6, 7, 8),
+    grouped!(4; 1, 2, 3, 4, 5, 6),
+    grouped!(5; 1, 2, 3, 4),
+    grouped!(6; 1, 2, 3, 4),
+    grouped!(7; 1, 2, 3),
+    grouped!(8; 1, 2, 3),
+];
+
+/// The grouped kernels of a panel of `width` columns (1 to 32), by rows.
+pub(super) fn grouped_kernels(width: usize) -> &'static [Kernel] {
+    GROUPED[width.div_ceil(4) - 1]
+}
+
 /// The AVX-512 family: panels of 64 columns, runs of 128 terms (the 32 KiB of a panel's
 /// part of `b` in the L1 cache); `b` copied out from 32 terms (a panel's row is four cache
 /// lines, which a row of `b` apart share few cache sets) but only for products of 2048 rows
@@ -111,4 +205,5 @@ pub(super) const FAMILY: MicroKernels = MicroKernels {
     pack_terms: 32,
     pack_rows: 2048,
     kernels,
+    grouped: Some(grouped_kernels),
 };

@@ -7,11 +7,17 @@
 //! These kernels vectorise along the rows of `b` and `dst` (their columns, a vector of
 //! floats at a time), keep a block of `dst` in registers, and broadcast the values of the
 //! left operand from wherever its offset tables put them: the left operand is never copied
-//! (`b` only for long products, see [`PACK_TERMS`]).
+//! (`b` only for long products, see [`MicroKernels::pack_terms`]).
 //!
 //! The columns are cut into panels (as wide as the family's widest kernel), the terms into
 //! runs whose length depends on the product's sizes and the family alone: every element of
 //! `dst` is the same sum in the same order however the columns are shared among threads.
+//!
+//! Narrow products fill a vector's lanes badly one term at a time (8 columns: half an
+//! AVX-512 vector). Where a family has grouped kernels and the terms of the rows come in
+//! groups of four consecutive values (the channels of a cell, for 4, 8, 12, ... channels),
+//! a product of at most [`GROUPED_WIDTH`] columns takes them instead: four terms at a time,
+//! a vector holding 4 columns by 4 terms, `b` packed in that order.
 
 use super::{Gathered, MatRef};
 use crate::nn::buffer::Buffer;
@@ -78,6 +84,43 @@ pub(super) struct MicroKernels {
     /// The kernels for a panel of `width` columns, by rows (from 1 on): as many as the
     /// kernels take.
     pub kernels: fn(width: usize) -> &'static [Kernel],
+    /// The kernels that take four terms at a time for a panel of `width` columns (at most
+    /// [`GROUPED_WIDTH`]), by rows, if the family has them: for products whose terms come
+    /// in groups of four consecutive values of `a` ([`in_groups`]), with `b` packed for
+    /// them ([`pack_grouped`]).
+    pub grouped: Option<fn(width: usize) -> &'static [Kernel]>,
+}
+
+/// The most columns of a product that the grouped kernels take.
+pub(super) const GROUPED_WIDTH: usize = 32;
+
+/// Whether the offsets of a row's terms come in groups of four consecutive values (the
+/// channels of a cell, for 4, 8, 12, ... channels): `terms[4g + i] = terms[4g] + i`.
+fn in_groups(terms: &[usize]) -> bool {
+    !terms.is_empty()
+        && terms.len().is_multiple_of(4)
+        && terms
+            .chunks_exact(4)
+            .all(|g| (1..4).all(|i| g[i] == g[0] + i))
+}
+
+/// Columns `cols` (at most [`GROUPED_WIDTH`]) of `b` packed for the grouped kernels: for
+/// each group of four terms, `ceil(cols / 4)` vectors of 16 values, lane `4q + i` of
+/// vector `v` the value of term `4g + i` in column `cols.start + 4v + q` (0 beyond `cols`).
+fn pack_grouped(b: MatRef<'_, f32>, cols: &Range<usize>) -> Buffer<f32> {
+    let vectors = cols.len().div_ceil(4);
+    let mut packed = Buffer::<f32>::reused(b.rows / 4 * vectors * 16);
+    if !cols.len().is_multiple_of(4) {
+        packed.fill(0.0);
+    }
+    let rows = b.data[..b.rows * b.cols].chunks_exact(b.cols);
+    for (term, row) in rows.enumerate() {
+        let group = &mut packed[term / 4 * vectors * 16..(term / 4 + 1) * vectors * 16];
+        for (c, &value) in row[cols.clone()].iter().enumerate() {
+            group[c * 4 + term % 4] = value;
+        }
+    }
+    packed
 }
 
 /// Rows of `a` that [`matmul`] takes through all its panels of columns before the next
@@ -108,6 +151,25 @@ pub(super) unsafe fn matmul(
 ) {
     debug_assert!(a.cols.len() == b.rows && cols.end <= b.cols);
     let (m, n, k) = (a.rows.len(), b.cols, b.rows);
+    if let Some(grouped) = family.grouped {
+        // On the product's width, not the columns of this call: a product takes the same
+        // kernels however its columns are shared among threads.
+        if n <= GROUPED_WIDTH && in_groups(a.cols) {
+            let packed = pack_grouped(b, &cols);
+            let vectors = cols.len().div_ceil(4);
+            let panel = Panel {
+                cols,
+                kernels: grouped(vectors * 4),
+                values: packed.as_ptr(),
+                b_row: vectors * 16,
+                b_group: 16,
+            };
+            // A group of terms holds as many values of `b` as a term of a 64-column panel.
+            let runs = Runs::new(k / 4, family.run_terms, 4);
+            blocks(&[panel], runs, (dst, dst_rows), accumulate, a, n);
+            return;
+        }
+    }
     let panels: Vec<Range<usize>> = cols
         .clone()
         .step_by(family.panel)
@@ -127,24 +189,92 @@ pub(super) unsafe fn matmul(
         }
         packed
     });
-    // A panel's first value, and the steps from a row and from a group to the next.
-    let panel_values = |panel: &Range<usize>| match &packed {
-        Some(packed) => {
-            let group = (panel.start - cols.start) / 16;
-            (packed[group * k * 16..].as_ptr(), 16, k * 16)
+    let panels: Vec<Panel> = panels
+        .into_iter()
+        .map(|panel| {
+            // The panel's first value, and the steps from a row and from a group to the next.
+            let (values, b_row, b_group) = match &packed {
+                Some(packed) => {
+                    let group = (panel.start - cols.start) / 16;
+                    (packed[group * k * 16..].as_ptr(), 16, k * 16)
+                }
+                None => (b.data.as_ptr().add(panel.start), n, 16),
+            };
+            Panel {
+                kernels: (family.kernels)(panel.len()),
+                cols: panel,
+                values,
+                b_row,
+                b_group,
+            }
+        })
+        .collect();
+    blocks(
+        &panels,
+        Runs::new(k, family.run_terms, 1),
+        (dst, dst_rows),
+        accumulate,
+        a,
+        n,
+    );
+}
+
+/// A panel of columns of a product: its kernels and where its values of `b` lie.
+struct Panel {
+    cols: Range<usize>,
+    kernels: &'static [Kernel],
+    /// The panel's value of term 0 in its first column, and the steps from a term (a
+    /// group of terms, for the grouped kernels) to the next and from a vector to the next.
+    values: *const f32,
+    b_row: usize,
+    b_group: usize,
+}
+
+/// Runs of terms of nearly equal sizes: `units` units of `per_unit` terms (one, or four
+/// for the grouped kernels) in runs of at most `most` units (one run when there are none).
+#[derive(Clone, Copy)]
+struct Runs {
+    units: usize,
+    runs: usize,
+    per_unit: usize,
+}
+
+impl Runs {
+    fn new(units: usize, most: usize, per_unit: usize) -> Self {
+        Runs {
+            units,
+            runs: units.div_ceil(most.max(1)).max(1),
+            per_unit,
         }
-        None => (b.data.as_ptr().add(panel.start), n, 16),
-    };
-    // Runs of terms of nearly equal sizes (one when `k` is 0).
-    let runs = k.div_ceil(family.run_terms).max(1);
-    for run in 0..runs {
-        let terms = run * k / runs..(run + 1) * k / runs;
+    }
+
+    /// The units of run `run`.
+    fn units(&self, run: usize) -> Range<usize> {
+        run * self.units / self.runs..(run + 1) * self.units / self.runs
+    }
+}
+
+/// The blocks of `dst (+)= a · b` over `panels`, the terms in `runs` (see [`matmul`]).
+///
+/// # Safety
+/// As [`matmul`]'s, for the panels' columns, whose values and kernels are those of `b`.
+unsafe fn blocks(
+    panels: &[Panel],
+    runs: Runs,
+    (dst, dst_rows): (*mut f32, Option<&[usize]>),
+    accumulate: bool,
+    a: Gathered<'_, f32>,
+    n: usize,
+) {
+    let m = a.rows.len();
+    for run in 0..runs.runs {
+        let units = runs.units(run);
+        let terms = units.start * runs.per_unit..units.end * runs.per_unit;
         let accumulate = accumulate || run > 0;
         for first_row in (0..m).step_by(TILE_ROWS) {
             let tile_rows = (m - first_row).min(TILE_ROWS);
-            for panel in &panels {
-                let kernels = (family.kernels)(panel.len());
-                let (values, b_row, b_group) = panel_values(panel);
+            for panel in panels {
+                let kernels = panel.kernels;
                 // Blocks of nearly equal sizes, as large as the kernels take.
                 let blocks = tile_rows.div_ceil(kernels.len());
                 let mut row = first_row;
@@ -155,16 +285,16 @@ pub(super) unsafe fn matmul(
                         rows: a.rows.as_ptr().add(row),
                         terms: a.cols.as_ptr().add(terms.start),
                         k: terms.len(),
-                        b: values.add(terms.start * b_row),
-                        b_row,
-                        b_group,
+                        b: panel.values.add(units.start * panel.b_row),
+                        b_row: panel.b_row,
+                        b_group: panel.b_group,
                         dst: match dst_rows {
-                            Some(_) => dst.add(panel.start),
-                            None => dst.add(row * n + panel.start),
+                            Some(_) => dst.add(panel.cols.start),
+                            None => dst.add(row * n + panel.cols.start),
                         },
                         dst_row: n,
                         dst_rows: dst_rows.map_or(std::ptr::null(), |r| r.as_ptr().add(row)),
-                        width: panel.len(),
+                        width: panel.cols.len(),
                         accumulate,
                     };
                     // SAFETY: the CPU has the kernels' instructions (the caller's promise);
@@ -174,6 +304,91 @@ pub(super) unsafe fn matmul(
                     row += rows;
                 }
             }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::nn::simd::KernelPath;
+
+    #[test]
+    fn terms_in_groups_are_runs_of_four_consecutive_offsets() {
+        assert!(in_groups(&[0, 1, 2, 3]));
+        assert!(in_groups(&[8, 9, 10, 11, 20, 21, 22, 23]));
+        assert!(!in_groups(&[]));
+        assert!(!in_groups(&[0, 1, 2]));
+        assert!(!in_groups(&[0, 1, 2, 4]));
+        assert!(!in_groups(&[0, 2, 4, 6]));
+        assert!(!in_groups(&[0, 1, 2, 3, 4, 5]));
+    }
+
+    #[test]
+    fn packed_values_lie_where_the_grouped_kernels_read_them() {
+        // 8 terms by 7 columns, value 10 * term + column; columns 1..6 packed.
+        let b: Vec<f32> = (0..8 * 7).map(|i| (10 * (i / 7) + i % 7) as f32).collect();
+        let packed = pack_grouped(MatRef::row_major(&b, 8, 7), &(1..6));
+        assert_eq!(packed.len(), 2 * 2 * 16);
+        for g in 0..2 {
+            for v in 0..2 {
+                for lane in 0..16 {
+                    let (q, i) = (lane / 4, lane % 4);
+                    let column = 1 + 4 * v + q;
+                    let want = if column < 6 {
+                        (10 * (4 * g + i) + column) as f32
+                    } else {
+                        0.0
+                    };
+                    assert_eq!(packed[(g * 2 + v) * 16 + lane], want, "{g} {v} {lane}");
+                }
+            }
+        }
+    }
+
+    /// The AVX-512 family's products of terms in groups: the grouped kernels give the sums
+    /// of the one-term kernels (the same family without them) to rounding, and differ from
+    /// them in the last bits somewhere, so that they are the kernels that ran.
+    #[test]
+    fn the_avx512_family_runs_its_grouped_kernels() {
+        if !KernelPath::Avx512.is_available() {
+            println!("skipping: this CPU lacks AVX-512F");
+            return;
+        }
+        let one_term = MicroKernels {
+            grouped: None,
+            ..super::super::avx512::FAMILY
+        };
+        let (m, k) = (37, 72);
+        let data: Vec<f32> = (0..m * k)
+            .map(|i| ((i * 7919) % 2001) as f32 / 1000.0 - 1.0)
+            .collect();
+        let rows: Vec<usize> = (0..m).map(|i| i * k).collect();
+        let terms: Vec<usize> = (0..k).collect();
+        let a = Gathered::new(&data, &rows, &terms);
+        for n in [4, 8, 16, 24, 32] {
+            let b: Vec<f32> = (0..k * n)
+                .map(|i| ((i * 104_729) % 2001) as f32 / 1000.0 - 1.0)
+                .collect();
+            let b = MatRef::row_major(&b, k, n);
+            let run = |family: &MicroKernels| {
+                let mut dst = vec![f32::NAN; m * n];
+                // SAFETY: the CPU has AVX-512F (checked above); the matrices' views hold
+                // their elements and `dst` holds the product.
+                unsafe { matmul(family, (dst.as_mut_ptr(), None), 0..n, false, a, b) };
+                dst
+            };
+            let (grouped, plain) = (run(&super::super::avx512::FAMILY), run(&one_term));
+            for (g, p) in grouped.iter().zip(&plain) {
+                assert!(
+                    (g - p).abs() < 1e-4 * p.abs().max(1.0),
+                    "{n} columns: {g} vs {p}"
+                );
+            }
+            assert_ne!(
+                grouped, plain,
+                "{n} columns: the same sums in the same order"
+            );
         }
     }
 }

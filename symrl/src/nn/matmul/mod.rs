@@ -570,11 +570,67 @@ mod tests {
         }
     }
 
+    /// Products whose rows' terms come in groups of four consecutive values (the channels of
+    /// a cell, in taps with gaps between them), the grouped kernels' products on the AVX-512
+    /// path (at most 32 columns): every width from 1 to 33, rows not a multiple of any
+    /// block's, one group to several runs of terms, overwriting and accumulating, against
+    /// the naive loop on every path; the same values on one and on three threads.
+    #[test]
+    fn products_of_terms_in_groups_of_four_match_the_naive_loop() {
+        let paths = available_paths();
+        for (k, channels) in [(4, 4), (8, 8), (36, 4), (72, 8), (216, 24), (520, 8)] {
+            // Taps of `channels` consecutive values, 3 values apart; rows 5 values apart.
+            let taps: Vec<usize> = (0..k)
+                .map(|t| t / channels * (channels + 3) + t % channels)
+                .collect();
+            for m in [1, 3, 7, 10, 11, 23, 200] {
+                let rows: Vec<usize> = (0..m).map(|i| 5 * i).collect();
+                let len = rows[m - 1] + taps[k - 1] + 1;
+                let data = values(len, 8);
+                let a: Vec<f64> = rows
+                    .iter()
+                    .flat_map(|&r| taps.iter().map(move |&t| r + t))
+                    .map(|at| data[at])
+                    .collect();
+                for n in (1..=17).chain([23, 24, 25, 31, 32, 33]) {
+                    let b = values(k * n, 9);
+                    let want = naive(&a, &b, m, k, n);
+                    for &path in &paths {
+                        for accumulate in [false, true] {
+                            let tables = (&rows[..], &taps[..]);
+                            let run = |threads| {
+                                gathered::<f32>(path, &data, tables, &b, accumulate, threads)
+                            };
+                            let one = run(1);
+                            let offset = if accumulate { 1.0 } else { 0.0 };
+                            for (i, (&got, &want)) in one.iter().zip(&want).enumerate() {
+                                let want = want + offset;
+                                assert!(
+                                    (got - want).abs() < 1e-4 * want.abs().max(1.0),
+                                    "{path:?}, {m}x{k}x{n}: [{i}] {got} vs {want}"
+                                );
+                            }
+                            assert_eq!(one, run(3), "{path:?}, {m}x{k}x{n}");
+                        }
+                    }
+                }
+            }
+        }
+    }
+
     /// Products into rows picked by a table, on every path and on one and two threads: the
     /// picked rows get the product (added or written), the others keep their values.
     #[test]
     fn products_into_picked_rows_leave_the_others() {
-        let (m, k, n) = (9, 40, 70);
+        for n in [70, 8] {
+            picked_rows_case(n);
+        }
+    }
+
+    /// [`products_into_picked_rows_leave_the_others`] for `n` columns (8: the grouped
+    /// kernels on the AVX-512 path, the terms being consecutive values).
+    fn picked_rows_case(n: usize) {
+        let (m, k) = (9, 40);
         let data = values(m * k, 6);
         let rows: Vec<usize> = (0..m).map(|i| i * k).collect();
         let cols: Vec<usize> = (0..k).collect();
@@ -611,6 +667,10 @@ mod tests {
                 assert_eq!(got, run(path, accumulate, 2), "{path:?}");
             }
         }
+    }
+
+    #[test]
+    fn row_tables_must_increase() {
         let unordered = std::panic::catch_unwind(|| {
             RowsMut::new(&mut [0.0f32; 8], 2, &[1, 0]);
         });
