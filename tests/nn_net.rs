@@ -237,6 +237,68 @@ fn the_input_gradient_of_the_whole_network_matches_finite_differences() {
     }
 }
 
+/// Collects the gradients of every parameter, in the network's order.
+struct ParamGrads<'a>(&'a Gradients<f64, Cpu>, Vec<Vec<f64>>);
+
+impl TensorVisitor<f64, Cpu> for ParamGrads<'_> {
+    type Viewer = ViewTensorRef;
+    type Err = CpuError;
+    type E2 = f64;
+    type D2 = Cpu;
+
+    fn visit<S: Shape>(
+        &mut self,
+        _: TensorOptions<S, f64, Cpu>,
+        t: &Tensor<S, f64, Cpu>,
+    ) -> Result<Option<Tensor<S, f64, Cpu>>, CpuError> {
+        self.1.push(self.0.get(t).as_vec());
+        Ok(None)
+    }
+}
+
+/// `forward_data` (what `Network::run` calls) gives the outputs and the parameter
+/// gradients of the dfdx module call with the maps on the tape, to rounding (the maps'
+/// gradient is not computed, which changes no parameter's), and no gradient of the maps.
+#[test]
+fn the_maps_as_data_give_the_same_parameter_gradients_and_none_of_their_own() {
+    let dev = Cpu::seed_from_u64(7);
+    for config in [tiny_config(GlobalPool::Max), MapNetConfig::default()] {
+        let net = MapNet::<f64>::new(&dev, &config, TINY_IO);
+        let inputs = batch::<f64>(&dev, 3, (16, 16, 3));
+        let weights = dev.tensor_from_vec(random_values(12, 13), (3, 4));
+        let param_grads = |grads: &Gradients<f64, Cpu>| {
+            let mut collected = ParamGrads(grads, Vec::new());
+            MapNet::iter_tensors(&mut RecursiveWalker {
+                m: &net,
+                f: &mut collected,
+            })
+            .unwrap();
+            collected.1
+        };
+        let traced = net.forward((inputs.maps.leaky_trace(), inputs.scalars.clone()));
+        let traced_out = traced.as_vec();
+        let traced_grads = (traced * weights.clone()).sum().backward();
+        assert!(traced_grads
+            .get(&inputs.maps)
+            .as_vec()
+            .iter()
+            .any(|&g| g != 0.0));
+        let anchor: Tensor<Rank0, f64, Cpu> = dev.zeros();
+        let (_, tape) = anchor.traced(net.alloc_grads()).split_tape();
+        let data = net.forward_data(inputs.maps.clone(), inputs.scalars.clone(), tape);
+        assert_eq!(data.as_vec(), traced_out);
+        let data_grads = (data * weights.clone()).sum().backward();
+        let (want, got) = (param_grads(&traced_grads), param_grads(&data_grads));
+        assert_eq!(want.len(), got.len());
+        for (want, got) in want.iter().zip(&got) {
+            assert!(got.iter().any(|&g| g != 0.0));
+            assert_close(&format!("{config:?}"), got, want, 1e-12);
+        }
+        let maps_grad = std::panic::catch_unwind(|| data_grads.get(&inputs.maps));
+        assert!(maps_grad.is_err(), "the maps have no gradient");
+    }
+}
+
 /// Sums the squares of the gradients of every parameter (panicking if one has none).
 struct GradSquares<'a>(&'a Gradients<f64, Cpu>, f64);
 

@@ -21,6 +21,7 @@
 use dfdx::prelude::*;
 use std::hint::black_box;
 use std::time::{Duration, Instant};
+use symrl::model::tape;
 use symrl::nn::{
     conv2d, kernel_path, threads, with_threads, Activation, ConvGeometry, ConvSpec, MapNet,
     MapNetConfig, MapNetIo,
@@ -182,7 +183,9 @@ fn network_run(dev: &Cpu, config: &MapNetConfig, side: usize, batch: usize) -> i
     network_run_of(dev, config, ACTOR, (side, batch))
 }
 
-/// [`network_run`] of a network of inputs and outputs `io`.
+/// [`network_run`] of a network of inputs and outputs `io`: the gradients of the parameters,
+/// as training computes them (the maps are data: no gradient of theirs, as in
+/// `tf_same_nets.py`).
 fn network_run_of(
     dev: &Cpu,
     config: &MapNetConfig,
@@ -193,11 +196,12 @@ fn network_run_of(
     let maps = random(dev, (batch, side, side, io.map_channels));
     let scalars = random(dev, (batch, io.scalars));
     let mut grads = Some(net.alloc_grads());
+    let dev = dev.clone();
     move || {
         let g = grads
             .take()
             .expect("the gradients are put back after each run");
-        let out = net.forward((maps.clone().traced(g), scalars.clone()));
+        let out = net.forward_data(maps.clone(), scalars.clone(), tape(&dev, g));
         let mut g = out.sum().backward();
         net.zero_grads(&mut g);
         grads = Some(g);

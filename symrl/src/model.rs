@@ -415,12 +415,10 @@ pub trait Network: TensorCollection<f32, Cpu> + Clone + Send {
 impl Network for MapNet<f32, Cpu> {
     type Input = MapBatch;
 
+    /// The maps get no gradient: see [`MapNet::forward_data`].
     fn run<T: Tape<f32, Cpu>>(&self, input: MapBatch, tape: T) -> Result<Tensor2<T>, InputError> {
         self.check_input(&input)?;
-        Ok(Module::forward(
-            self,
-            (input.maps.put_tape(tape), input.scalars),
-        ))
+        Ok(self.forward_data(input.maps, input.scalars, tape))
     }
 }
 

@@ -1,6 +1,6 @@
 //! The reference network for map observations: uavSim's actor and critic (`MapModel`).
 
-use super::chain::{chain, Stage};
+use super::chain::{chain, InputGrad, Stage};
 use super::collection::{probe, Layers, BUILT_BY_CONSTRUCTORS};
 use super::conv::{Activation, ConvSpec};
 use super::inputs::{MapBatch, ShapeError};
@@ -261,6 +261,9 @@ where
     type Output = Tensor<(usize, usize), E, Cpu, T>;
     type Error = CpuError;
 
+    /// The backward pass computes the gradient of the maps too, as any dfdx module's does
+    /// for an input on the tape ([`MapNet::forward_data`] does not).
+    ///
     /// # Panics
     /// When the inputs do not fit the network (see [`MapNet::check_input`], which says so
     /// without panicking; `symrl::model::Network::run` checks first).
@@ -268,6 +271,38 @@ where
         &self,
         (maps, scalars): (Tensor<MapShape, E, Cpu, T>, Tensor<(usize, usize), E, Cpu>),
     ) -> Result<Self::Output, CpuError> {
+        self.try_forward_with(maps, scalars, InputGrad::Computed)
+    }
+}
+
+impl<E: Float> MapNet<E, Cpu>
+where
+    Cpu: Device<E>,
+{
+    /// The outputs for `maps` and `scalars` recorded on `tape`, whose backward pass computes
+    /// the gradients of the parameters alone: the maps are data, not on the tape, and get no
+    /// gradient (which spares the embedding's input-gradient product and a gradient of the
+    /// maps' size per pass). What [`Network::run`](crate::model::Network::run) calls.
+    ///
+    /// # Panics
+    /// As [`Module::forward`]'s.
+    pub fn forward_data<T: Tape<E, Cpu>>(
+        &self,
+        maps: Tensor<MapShape, E, Cpu>,
+        scalars: Tensor<(usize, usize), E, Cpu>,
+        tape: T,
+    ) -> Tensor<(usize, usize), E, Cpu, T> {
+        self.try_forward_with(maps.put_tape(tape), scalars, InputGrad::Skipped)
+            .expect("CPU ops do not fail")
+    }
+
+    /// The forward pass, the maps' gradient computed or not as `input_grad` says.
+    fn try_forward_with<T: Tape<E, Cpu>>(
+        &self,
+        maps: Tensor<MapShape, E, Cpu, T>,
+        scalars: Tensor<(usize, usize), E, Cpu>,
+        input_grad: InputGrad,
+    ) -> Result<Tensor<(usize, usize), E, Cpu, T>, CpuError> {
         let input = MapBatch {
             maps: maps.retaped::<NoneTape>(),
             scalars: scalars.clone(),
@@ -284,7 +319,7 @@ where
             }
         }
         stages.push(Stage::Pool(Pooling::Global(self.config.global_pool)));
-        let features = chain(maps, stages, |[b, _, _, c]| (b, c));
+        let features = chain(maps, stages, |[b, _, _, c]| (b, c), input_grad);
         let mut h = (features, scalars).try_concat_along(Axis::<1>)?;
         for layer in self.hidden.iter() {
             h = layer.try_forward(h)?.try_relu()?;

@@ -4,7 +4,7 @@
 //! The kernels live with their stages (`conv`, `pool`); `chain` runs stages; these ops are
 //! the one-stage chains that the layers and users call. Nothing below imports this module.
 
-use super::chain::{chain, Stage};
+use super::chain::{chain, InputGrad, Stage};
 use super::conv::{Activation, ConvSpec, ConvStage};
 use super::pool::{GlobalPool, Pooling};
 use super::{Float, MapShape};
@@ -33,7 +33,12 @@ where
     Cpu: Device<E>,
 {
     let stage = Stage::Conv(ConvStage::new(kernel, bias, spec, activation));
-    chain(x, vec![stage], |[b, h, w, c]| (b, h, w, c))
+    chain(
+        x,
+        vec![stage],
+        |[b, h, w, c]| (b, h, w, c),
+        InputGrad::Computed,
+    )
 }
 
 /// 2x2 max pooling with stride 2, as Keras' `MaxPool2D(2)`: `[B, H, W, C] -> [B, H/2, W/2, C]`
@@ -44,9 +49,13 @@ pub fn max_pool_2x2<E: Float, T: Tape<E, Cpu>>(
 where
     Cpu: Device<E>,
 {
-    chain(x, vec![Stage::Pool(Pooling::Max2x2)], |[b, h, w, c]| {
-        (b, h, w, c)
-    })
+    let shape = |[b, h, w, c]: [usize; 4]| (b, h, w, c);
+    chain(
+        x,
+        vec![Stage::Pool(Pooling::Max2x2)],
+        shape,
+        InputGrad::Computed,
+    )
 }
 
 /// The largest value of each channel over all rows and columns: `[B, H, W, C] -> [B, C]`.
@@ -87,5 +96,6 @@ where
         x,
         vec![Stage::Pool(Pooling::Global(kind))],
         |[b, _, _, c]| (b, c),
+        InputGrad::Computed,
     )
 }

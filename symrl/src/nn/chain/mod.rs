@@ -94,8 +94,8 @@ impl<E: Float> Stage<E> {
         }
     }
 
-    /// Adds the gradients of the input `values.0` (sizes `dims`) and of the parameters to
-    /// `grads` (a pooling has none: only `grads.input`), for the gradient `grad_out` of the
+    /// Adds the gradients of the input `values.0` (sizes `dims`, when `grads.input` takes
+    /// it) and of the parameters to `grads` (a pooling has none), for the gradient `grad_out` of the
     /// output `values.1` (read when [`Self::reads_output`]), with the products on `threads`
     /// threads.
     fn backward(
@@ -110,9 +110,24 @@ impl<E: Float> Stage<E> {
             Stage::Conv(conv) => {
                 conv.backward(&conv.geometry(dims), values, grad_out, grads, threads);
             }
-            Stage::Pool(pool) => pool.backward(dims, values.0, grad_out, grads.input),
+            Stage::Pool(pool) => {
+                if let Some(grad_input) = grads.input {
+                    pool.backward(dims, values.0, grad_out, grad_input);
+                }
+            }
         }
     }
+}
+
+/// Whether a chain's backward pass computes the gradient of its input.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) enum InputGrad {
+    /// Computed and added to the input's gradient on the tape, as for any op.
+    Computed,
+    /// Not computed, and the input gets no gradient on the tape: for an input that is data
+    /// (the observations a network reads), whose gradient nothing reads. Saves the first
+    /// stage's input-gradient product and a gradient of the input's size.
+    Skipped,
 }
 
 /// Runs `stages` in order on the NHWC batch `x`, recorded on the tape of `x` as one op. The
@@ -124,6 +139,7 @@ pub(crate) fn chain<E: Float, T: Tape<E, Cpu>, S: Shape>(
     x: Tensor<MapShape, E, Cpu, T>,
     stages: Vec<Stage<E>>,
     shape: impl FnOnce([usize; 4]) -> S,
+    input_grad: InputGrad,
 ) -> Tensor<S, E, Cpu, T>
 where
     Cpu: Device<E>,
@@ -143,7 +159,10 @@ where
         let (x, out) = (x.ghost(), out.ghost());
         tape.add_backward_op(move |grads| {
             let grad_out = take_grad::<E>(grads.get_or_alloc_mut(&out)?);
-            let mut grad_x = take_grad::<E>(grads.get_or_alloc_mut(&x)?);
+            let mut grad_x = match input_grad {
+                InputGrad::Computed => Some(take_grad::<E>(grads.get_or_alloc_mut(&x)?)),
+                InputGrad::Skipped => None,
+            };
             let mut inputs: Vec<&[E]> = vec![&input];
             inputs.extend(
                 slots
@@ -154,16 +173,21 @@ where
                 inputs,
                 output: kept.as_deref().unwrap_or(&[]),
             };
-            chain.backward(&values, &grad_out, &mut grad_x, |i, params| {
-                match &chain.stages[i] {
+            chain.backward(
+                &values,
+                &grad_out,
+                grad_x.as_deref_mut(),
+                |i, params| match &chain.stages[i] {
                     Stage::Conv(conv) => {
                         let (kernel, _) = conv.param_lens();
                         conv.add_param_grads(grads, params.split_at(kernel))
                     }
                     Stage::Pool(_) => Ok(()),
-                }
-            })?;
-            put_grad::<E>(grads.get_or_alloc_mut(&x)?, grad_x);
+                },
+            )?;
+            if let Some(grad_x) = grad_x {
+                put_grad::<E>(grads.get_or_alloc_mut(&x)?, grad_x);
+            }
             put_grad::<E>(grads.get_or_alloc_mut(&out)?, grad_out);
             Ok(())
         });

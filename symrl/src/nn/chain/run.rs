@@ -186,14 +186,14 @@ impl<E: Float> Chain<E> {
         (offsets, total)
     }
 
-    /// Adds the gradient of the chain's input to `grad_x` for the gradient `grad_out` of
-    /// its output, and calls `add_params(i, grads)` with the gradients of the parameters of
+    /// Adds the gradient of the chain's input to `grad_x` (when given) for the gradient
+    /// `grad_out` of its output, and calls `add_params(i, grads)` with the gradients of the parameters of
     /// each stage `i` that has some (kernel then bias).
     pub(super) fn backward(
         &self,
         values: &Values<'_, E>,
         grad_out: &[E],
-        grad_x: &mut [E],
+        mut grad_x: Option<&mut [E]>,
         mut add_params: impl FnMut(usize, &[E]) -> Result<(), CpuError>,
     ) -> Result<(), CpuError> {
         // The gradient of the output of the segment at hand, from the last one down.
@@ -213,7 +213,7 @@ impl<E: Float> Chain<E> {
                 values,
                 grad_out: grad.as_deref().unwrap_or(grad_out),
             }
-            .run(grad_input.as_deref_mut().unwrap_or(&mut *grad_x), fresh);
+            .run(grad_input.as_deref_mut().or_else(|| grad_x.take()), fresh);
             let (offsets, _) = self.param_offsets(segment);
             for (i, offset) in segment.stages.clone().zip(offsets) {
                 let params = self.stages[i].param_len();
@@ -227,6 +227,9 @@ impl<E: Float> Chain<E> {
     }
 }
 
+/// The input gradient of one chunk of a segment, when it is computed.
+type GradPart<'a, E> = Option<&'a mut [E]>;
+
 /// The backward pass of one segment.
 struct SegmentBackward<'a, E: Float> {
     chain: &'a Chain<E>,
@@ -237,17 +240,21 @@ struct SegmentBackward<'a, E: Float> {
 }
 
 impl<E: Float> SegmentBackward<'_, E> {
-    /// Adds the gradient of the segment's input to `grad_input` (writes it, when `fresh`)
-    /// and returns the parameter gradients of its stages (flat, at [`Chain::param_offsets`]).
-    fn run(&self, grad_input: &mut [E], fresh: bool) -> Buffer<E> {
+    /// Adds the gradient of the segment's input to `grad_input` (writes it, when `fresh`;
+    /// computes none without it) and returns the parameter gradients of its stages (flat,
+    /// at [`Chain::param_offsets`]).
+    fn run(&self, grad_input: Option<&mut [E]>, fresh: bool) -> Buffer<E> {
         let plan = self.segment.plan;
         let (_, params) = self.chain.param_offsets(self.segment);
         let width = per_image(self.chain.dims[self.segment.stages.start]);
-        let mut grad_input = plan.cut(grad_input, width).into_iter();
-        let groups: Vec<(Range<usize>, Vec<&mut [E]>)> = (0..plan.groups())
+        let mut grad_input = grad_input.map(|g| plan.cut(g, width).into_iter());
+        let groups: Vec<(Range<usize>, Vec<GradPart<'_, E>>)> = (0..plan.groups())
             .map(|group| {
                 let chunks = plan.chunks_of(group);
-                let grads = grad_input.by_ref().take(chunks.len()).collect();
+                let grads = chunks
+                    .clone()
+                    .map(|_| grad_input.as_mut().and_then(Iterator::next))
+                    .collect();
                 (chunks, grads)
             })
             .collect();
@@ -273,12 +280,12 @@ impl<E: Float> SegmentBackward<'_, E> {
     }
 
     /// The backward pass of chunk `chunk`: adds to its input gradient `grad_input` (writes
-    /// it, when fresh) and to the parameter gradients `params`, with the products on
-    /// `threads` threads.
+    /// it, when fresh; computes none without it) and to the parameter gradients `params`,
+    /// with the products on `threads` threads.
     fn chunk(
         &self,
         chunk: usize,
-        (grad_input, fresh): (&mut [E], bool),
+        (mut grad_input, fresh): (Option<&mut [E]>, bool),
         params: &mut [E],
         threads: usize,
     ) {
@@ -310,7 +317,7 @@ impl<E: Float> SegmentBackward<'_, E> {
                 (None, fresh)
             };
             let grads = ConvGrads {
-                input: stage_grad.as_deref_mut().unwrap_or(&mut *grad_input),
+                input: stage_grad.as_deref_mut().or_else(|| grad_input.take()),
                 fresh_input,
                 kernel: kernel_grad,
                 bias: &mut rest[..bias],
@@ -379,7 +386,7 @@ mod tests {
         let mut params = vec![Vec::new(); chain.stages.len()];
         let grad_out = values(out.len(), 2);
         chain
-            .backward(&values_, &grad_out, &mut grad_x, |i, grads| {
+            .backward(&values_, &grad_out, Some(&mut grad_x), |i, grads| {
                 params[i] = grads.to_vec();
                 Ok(())
             })

@@ -35,8 +35,9 @@ pub(crate) struct ConvData<'a, E> {
 /// Where the backward pass adds the gradients of a convolution's input, kernel and bias.
 #[derive(Debug)]
 pub(crate) struct ConvGrads<'a, E> {
-    /// Of the input batch.
-    pub input: &'a mut [E],
+    /// Of the input batch; `None` when nothing reads it (the input of a network's trunk),
+    /// so that its product is skipped.
+    pub input: Option<&'a mut [E]>,
     /// Whether `input` holds no gradient yet: its values are overwritten, not added to.
     pub fresh_input: bool,
     /// Of the kernel.
@@ -390,6 +391,9 @@ pub(crate) fn backward<E: Float>(
     let grad = MatRef::row_major(grad_out, m, n);
     let patches = &data.tables.patches;
     patches.add_transposed_product(data.path, kernel_grad, input, (grad, grad_out), threads);
+    let Some(grad_input) = grads.input else {
+        return;
+    };
     let mut dilated = None;
     let dilated: &[E] = if g.is_pointwise() {
         grad_out
@@ -400,7 +404,7 @@ pub(crate) fn backward<E: Float>(
     };
     let windows = data.tables.windows(g);
     let c = g.in_channels;
-    let grad_input = &mut grads.input[..g.batch * g.in_rows * g.in_cols * c];
+    let grad_input = &mut grad_input[..g.batch * g.in_rows * g.in_cols * c];
     let flipped = MatRef::row_major(flipped, windows.taps.len(), c);
     let dst = (grad_input, !grads.fresh_input);
     windows.product(data.path, dst, dilated, flipped, threads);
@@ -518,7 +522,7 @@ mod tests {
             vec![half; b.len()],
         );
         let grads = ConvGrads {
-            input: &mut gi,
+            input: Some(&mut gi),
             fresh_input: fresh,
             kernel: &mut gk,
             bias: &mut gb,
