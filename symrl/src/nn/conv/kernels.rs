@@ -319,16 +319,44 @@ pub(crate) fn forward<E: Float>(
         kernel,
         threads,
     );
+    let bias = repeated(data.bias, run_len(n));
     vectorized(
         #[inline(always)]
         || {
-            for row in out.chunks_exact_mut(n) {
-                for (o, b) in row.iter_mut().zip(data.bias) {
+            let mut runs = out[..m * n].chunks_exact_mut(bias.len());
+            for run in &mut runs {
+                for (o, b) in run.iter_mut().zip(bias.iter()) {
                     *o = activation.apply(*o + *b);
                 }
             }
+            for (o, b) in runs.into_remainder().iter_mut().zip(bias.iter()) {
+                *o = activation.apply(*o + *b);
+            }
         },
     );
+}
+
+/// The values of a run of whole rows of `n` values over which an element-wise loop
+/// vectorises whatever `n` (the output channels, 4 in the small networks): a multiple of 16
+/// and of `n`, at least 64.
+fn run_len(n: usize) -> usize {
+    let gcd = |mut a: usize, mut b: usize| {
+        while b != 0 {
+            (a, b) = (b, a % b);
+        }
+        a
+    };
+    let lcm = n / gcd(n, 16) * 16;
+    lcm * 64usize.div_ceil(lcm)
+}
+
+/// `row` repeated over `len` values (a whole number of rows).
+fn repeated<E: Float>(row: &[E], len: usize) -> Buffer<E> {
+    let mut values = Buffer::reused(len);
+    for (v, r) in values.iter_mut().zip(row.iter().cycle()) {
+        *v = *r;
+    }
+    values
 }
 
 /// Adds the gradients of the input, kernel and bias of [`forward`] for the gradient
@@ -364,27 +392,29 @@ pub(crate) fn backward<E: Float>(
         }
         None => grad_out,
     };
+    // The bias gradient: sums over runs of whole rows (each lane of a run a channel), so
+    // that the sums vectorise and wait little on one another, then over the runs' lanes.
+    let mut sums = Buffer::zeros(run_len(n));
     vectorized(
         #[inline(always)]
         || {
-            // Four rows at a time, so that the sums wait less on one another.
-            let rows = grad_out.chunks_exact(4 * n);
-            let rest = rows.remainder();
-            for rows in rows {
-                let (r0, rest) = rows.split_at(n);
-                let (r1, rest) = rest.split_at(n);
-                let (r2, r3) = rest.split_at(n);
-                for (j, b) in grads.bias.iter_mut().enumerate() {
-                    *b += (r0[j] + r1[j]) + (r2[j] + r3[j]);
+            let mut runs = grad_out[..m * n].chunks_exact(sums.len());
+            for run in &mut runs {
+                for (s, g) in sums.iter_mut().zip(run) {
+                    *s += *g;
                 }
             }
-            for row in rest.chunks_exact(n) {
-                for (b, g) in grads.bias.iter_mut().zip(row) {
-                    *b += *g;
-                }
+            for (s, g) in sums.iter_mut().zip(runs.remainder()) {
+                *s += *g;
             }
         },
     );
+    for (lanes, b) in (0..n)
+        .map(|j| sums.iter().skip(j).step_by(n))
+        .zip(&mut *grads.bias)
+    {
+        *b += lanes.fold(E::zero(), |sum, s| sum + *s);
+    }
     let mut copy = None;
     let input = padded(g, data.input, &mut copy);
     let kernel_grad = MatMut::row_major(grads.kernel, len, n);
