@@ -41,15 +41,22 @@ impl Cost {
     }
 }
 
-/// Times `iterations` iterations of `agent` after a warm-up one.
-pub fn measure(agent: AgentKind, iterations: u64) -> Result<Cost, Box<dyn Error>> {
+/// The trainer of `agent` on the default (small) run configuration, for group `G`.
+fn trainer<G: GridSymmetry>(
+    agent: AgentKind,
+) -> Result<Trainer<CppEnv, G, MapNet>, Box<dyn Error>> {
     let config = RunConfig::small(agent, 0);
     let maps = config.load_maps()?;
     let envs = config.envs(&config.train_set(&maps)?)?;
     let nets = config.nets(&envs[0]);
     let mut ppo = config.ppo.clone();
     ppo.total_steps = u64::MAX;
-    with_group!(config.group, G => time::<G>(Trainer::new(ppo, nets, envs, 0)?, iterations))
+    Ok(Trainer::new(ppo, nets, envs, 0)?)
+}
+
+/// Times `iterations` iterations of `agent` after a warm-up one.
+pub fn measure(agent: AgentKind, iterations: u64) -> Result<Cost, Box<dyn Error>> {
+    with_group!(RunConfig::small(agent, 0).group, G => time(trainer::<G>(agent)?, iterations))
 }
 
 fn time<G: GridSymmetry>(
@@ -71,30 +78,52 @@ fn time<G: GridSymmetry>(
     })
 }
 
+/// The best update time of each of `agents` (one trainer each, on the small run
+/// configuration's group) over `rounds` iterations taken in turns, after a warm-up one
+/// each: every agent meets the same disturbances of a shared machine, and the best time
+/// is the least disturbed.
+fn best_updates<G: GridSymmetry>(
+    agents: &[AgentKind],
+    rounds: u64,
+) -> Result<Vec<f64>, Box<dyn Error>> {
+    let mut trainers = agents
+        .iter()
+        .map(|&agent| trainer::<G>(agent))
+        .collect::<Result<Vec<_>, _>>()?;
+    let mut best = vec![f64::INFINITY; agents.len()];
+    for round in 0..=rounds.max(1) {
+        for (trainer, best) in trainers.iter_mut().zip(&mut best) {
+            let report = trainer.iterate()?;
+            if round > 0 {
+                *best = best.min(report.update_seconds);
+            }
+        }
+    }
+    Ok(best)
+}
+
 /// Prints the cost of an ensemble update (C4, the same minibatches of states) against a
-/// plain one, ending with `ensemble_step_ratio: R`.
-pub fn ensemble_step_ratio(iterations: u64) -> Result<f64, Box<dyn Error>> {
-    let plain = measure(AgentKind::Baseline, iterations)?;
-    let ensemble = measure(AgentKind::Ensemble, iterations)?;
-    let ens_reg = measure(AgentKind::EnsReg, iterations)?;
+/// plain one, best times of `rounds` iterations taken in turns, ending with
+/// `ensemble_step_ratio: R`.
+pub fn ensemble_step_ratio(rounds: u64) -> Result<f64, Box<dyn Error>> {
+    let agents = [AgentKind::Baseline, AgentKind::Ensemble, AgentKind::EnsReg];
+    let group = RunConfig::small(AgentKind::Baseline, 0).group;
+    let best = with_group!(group, G => best_updates::<G>(&agents, rounds))?;
     let config = RunConfig::small(AgentKind::Baseline, 0).ppo;
     let steps = config.epochs * config.rollout_steps / config.batch_size;
     println!(
-        "training steps of a rollout: {steps} minibatches of {} states, actor and critic",
+        "training steps of a rollout: {steps} minibatches of {} states, actor and critic \
+         (best of {rounds} rounds)",
         config.batch_size
     );
-    for (name, cost) in [
-        ("plain", plain),
-        ("ensemble (C4)", ensemble),
-        ("ensemble + regularizers", ens_reg),
-    ] {
-        println!(
-            "  {name:<24} {:8.2} ms per step",
-            1e3 * cost.update / steps as f64
-        );
+    for (name, update) in ["plain", "ensemble (C4)", "ensemble + regularizers"]
+        .iter()
+        .zip(&best)
+    {
+        println!("  {name:<24} {:8.2} ms per step", 1e3 * update / steps as f64);
     }
-    let ratio = ensemble.update / plain.update;
-    println!("ens_reg_step_ratio: {:.3}", ens_reg.update / plain.update);
+    let ratio = best[1] / best[0];
+    println!("ens_reg_step_ratio: {:.3}", best[2] / best[0]);
     println!("ensemble_step_ratio: {ratio:.3}");
     Ok(ratio)
 }

@@ -114,7 +114,7 @@ fn bench_nn(args: bench_nn::Args) -> Result<ExitCode, Box<dyn std::error::Error>
     bench_nn::network_costs();
     bench_nn::batch_scaling();
     let ratio = bench_nn::conv_vs_gemm();
-    bench_train::ensemble_step_ratio(2)?;
+    bench_train::ensemble_step_ratio(4)?;
     println!("conv_vs_gemm: {ratio:.3}");
     Ok(ExitCode::SUCCESS)
 }
