@@ -120,7 +120,10 @@ pub fn ensemble_step_ratio(rounds: u64) -> Result<f64, Box<dyn Error>> {
         .iter()
         .zip(&best)
     {
-        println!("  {name:<24} {:8.2} ms per step", 1e3 * update / steps as f64);
+        println!(
+            "  {name:<24} {:8.2} ms per step",
+            1e3 * update / steps as f64
+        );
     }
     let ratio = best[1] / best[0];
     println!("ens_reg_step_ratio: {:.3}", best[2] / best[0]);
