@@ -11,7 +11,9 @@
 
 use super::{Activation, ConvGeometry};
 use crate::nn::buffer::Buffer;
-use crate::nn::matmul::{gathered_matmul, gathered_matmul_rows, Gathered, MatMut, MatRef, RowsMut};
+use crate::nn::matmul::{
+    gathered_matmul, gathered_matmul_rows, Gathered, MatMut, MatRef, Packed, RowsMut,
+};
 use crate::nn::simd::{vectorized, KernelPath};
 use crate::nn::Float;
 use std::ops::Range;
@@ -30,6 +32,8 @@ pub(crate) struct ConvData<'a, E> {
     pub tables: &'a Tables,
     /// The kernels of the products.
     pub path: KernelPath,
+    /// Where the kernel and the flipped kernel are kept packed between products.
+    pub packed: [&'a Packed; 2],
 }
 
 /// Where the backward pass adds the gradients of a convolution's input, kernel and bias.
@@ -310,7 +314,7 @@ pub(crate) fn forward<E: Float>(
     let (m, n, len) = (g.gemm_rows(), g.out_channels, g.patch_len());
     let mut copy = None;
     let input = padded(g, data.input, &mut copy);
-    let kernel = MatRef::row_major(data.kernel, len, n);
+    let kernel = MatRef::row_major(data.kernel, len, n).with_packed(data.packed[0]);
     let patches = &data.tables.patches;
     patches.product(
         data.path,
@@ -435,7 +439,7 @@ pub(crate) fn backward<E: Float>(
     let windows = data.tables.windows(g);
     let c = g.in_channels;
     let grad_input = &mut grad_input[..g.batch * g.in_rows * g.in_cols * c];
-    let flipped = MatRef::row_major(flipped, windows.taps.len(), c);
+    let flipped = MatRef::row_major(flipped, windows.taps.len(), c).with_packed(data.packed[1]);
     let dst = (grad_input, !grads.fresh_input);
     windows.product(data.path, dst, dilated, flipped, threads);
 }
@@ -530,12 +534,14 @@ mod tests {
         let b = cast(values(g.out_channels, 3));
         let flipped = flip(&k, dims);
         let tables = Tables::of(g);
+        let packed = [Packed::default(), Packed::default()];
         let data = ConvData {
             input: &x,
             kernel: &k,
             bias: &b,
             tables: &tables,
             path,
+            packed: [&packed[0], &packed[1]],
         };
         let activation = if relu {
             Activation::Relu

@@ -17,6 +17,7 @@ mod kernels;
 pub use geometry::ConvGeometry;
 
 use super::buffer::Buffer;
+use super::matmul::Packed;
 use super::simd::KernelPath;
 use super::tape::{grad_slot, grad_values, to_buffer, to_vec, GradSlot};
 use super::Float;
@@ -93,6 +94,9 @@ pub(crate) struct ConvStage<E: Float> {
     kernel: Buffer<E>,
     /// The kernel of the input gradient, made by the first backward pass that needs it.
     flipped: OnceLock<Buffer<E>>,
+    /// The kernel and the flipped kernel packed for the products that pack them, made by
+    /// the first chunk's products and read by the others'.
+    packed: [Packed; 2],
     /// The offset tables of each size of chunk seen (by images), made as needed.
     tables: Mutex<Vec<(usize, Arc<Tables>)>>,
     bias: Vec<E>,
@@ -129,6 +133,7 @@ where
             activation,
             kernel: to_buffer(kernel),
             flipped: OnceLock::new(),
+            packed: Default::default(),
             tables: Mutex::new(Vec::new()),
             bias: to_vec(bias),
             kernel_grad: grad_slot(kernel),
@@ -175,6 +180,7 @@ impl<E: Float> ConvStage<E> {
             bias: &self.bias,
             tables,
             path: KernelPath::selected(),
+            packed: [&self.packed[0], &self.packed[1]],
         }
     }
 

@@ -155,7 +155,16 @@ pub(super) unsafe fn matmul(
         // On the product's width, not the columns of this call: a product takes the same
         // kernels however its columns are shared among threads.
         if n <= GROUPED_WIDTH && in_groups(a.cols) {
-            let packed = pack_grouped(b, &cols);
+            // Every product of `b` packs all of its columns (too few to share by columns).
+            debug_assert_eq!(cols, 0..n);
+            let owned;
+            let packed: &[f32] = match b.packed {
+                Some(kept) => kept.0.get_or_init(|| pack_grouped(b, &cols)),
+                None => {
+                    owned = pack_grouped(b, &cols);
+                    &owned
+                }
+            };
             let vectors = cols.len().div_ceil(4);
             let panel = Panel {
                 cols,

@@ -17,6 +17,7 @@ use super::simd::KernelPath;
 use super::Float;
 use gemm::Parallelism;
 use rayon::prelude::*;
+use std::sync::OnceLock;
 
 /// Checks that a slice of `len` values holds a `rows x cols` matrix.
 ///
@@ -30,19 +31,42 @@ fn check_len(len: usize, rows: usize, cols: usize) {
     );
 }
 
+/// Where the values of a matrix that several products read (a convolution's kernel, once
+/// per chunk of images) are kept packed for the kernels that take `b` packed, made by the
+/// first product that needs them (see [`MatRef::with_packed`]).
+#[derive(Debug, Default)]
+pub(crate) struct Packed(OnceLock<Buffer<f32>>);
+
 /// A read-only row-major `rows x cols` matrix stored at the start of a slice.
 #[derive(Clone, Copy, Debug)]
 pub(crate) struct MatRef<'a, E> {
     data: &'a [E],
     rows: usize,
     cols: usize,
+    /// Where its packed values are kept between products, if they are.
+    packed: Option<&'a Packed>,
 }
 
 impl<'a, E> MatRef<'a, E> {
     /// The row-major `rows x cols` matrix stored at the start of `data`.
     pub(crate) fn row_major(data: &'a [E], rows: usize, cols: usize) -> Self {
         check_len(data.len(), rows, cols);
-        MatRef { data, rows, cols }
+        MatRef {
+            data,
+            rows,
+            cols,
+            packed: None,
+        }
+    }
+
+    /// This matrix, its values packed for the kernels kept in `packed` by the first product
+    /// that packs them and read from there by the next. `packed` must serve this matrix
+    /// (these values) alone.
+    pub(crate) fn with_packed(self, packed: &'a Packed) -> Self {
+        MatRef {
+            packed: Some(packed),
+            ..self
+        }
     }
 
     /// This matrix of f32 values, when `E` is f32.
@@ -51,11 +75,12 @@ impl<'a, E> MatRef<'a, E> {
     where
         E: Float,
     {
-        let (rows, cols) = (self.rows, self.cols);
+        let (rows, cols, packed) = (self.rows, self.cols, self.packed);
         Some(MatRef {
             data: E::as_f32(self.data)?,
             rows,
             cols,
+            packed,
         })
     }
 
@@ -64,7 +89,7 @@ impl<'a, E> MatRef<'a, E> {
         self.cols
     }
 
-    /// Rows `rows` of this matrix.
+    /// Rows `rows` of this matrix (another matrix: without its packed values).
     pub(crate) fn row_range(self, rows: std::ops::Range<usize>) -> Self {
         assert!(
             rows.end <= self.rows,
