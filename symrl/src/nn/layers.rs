@@ -59,12 +59,12 @@ where
 
     /// This convolution as a stage of a chain.
     pub(crate) fn stage(&self) -> Stage<E> {
-        Stage::Conv(ConvStage::new(
+        Stage::Conv(Box::new(ConvStage::new(
             &self.kernel,
             &self.bias,
             self.spec,
             self.activation,
-        ))
+        )))
     }
 }
 

@@ -32,7 +32,7 @@ pub fn conv2d<E: Float, K: Shape, B: Shape, T: Tape<E, Cpu>>(
 where
     Cpu: Device<E>,
 {
-    let stage = Stage::Conv(ConvStage::new(kernel, bias, spec, activation));
+    let stage = Stage::Conv(Box::new(ConvStage::new(kernel, bias, spec, activation)));
     chain(
         x,
         vec![stage],

@@ -31,8 +31,8 @@ use run::{len, per_image, Chain, Values};
 
 /// One stage of a chain.
 pub(crate) enum Stage<E: Float> {
-    /// A convolution with its parameters.
-    Conv(ConvStage<E>),
+    /// A convolution with its parameters (boxed: it holds its kernel's buffers).
+    Conv(Box<ConvStage<E>>),
     /// A pooling.
     Pool(Pooling),
 }

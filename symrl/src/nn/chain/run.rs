@@ -344,7 +344,7 @@ mod tests {
         let conv = |[kh, kw, c, n]: [usize; 4], spec, activation, seed| {
             let kernel = dev.tensor_from_vec(values(kh * kw * c * n, seed), (kh, kw, c, n));
             let bias = dev.tensor_from_vec(values(n, seed + 1), (n,));
-            Stage::Conv(ConvStage::new(&kernel, &bias, spec, activation))
+            Stage::Conv(Box::new(ConvStage::new(&kernel, &bias, spec, activation)))
         };
         let strided = ConvSpec {
             stride: 2,

@@ -96,7 +96,7 @@ pub(crate) struct ConvStage<E: Float> {
     flipped: OnceLock<Buffer<E>>,
     /// The kernel and the flipped kernel packed for the products that pack them, made by
     /// the first chunk's products and read by the others'.
-    packed: Box<[Packed; 2]>,
+    packed: [Packed; 2],
     /// The offset tables of each size of chunk seen (by images), made as needed.
     tables: Mutex<Vec<(usize, Arc<Tables>)>>,
     bias: Vec<E>,
