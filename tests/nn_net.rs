@@ -237,7 +237,8 @@ fn the_input_gradient_of_the_whole_network_matches_finite_differences() {
     }
 }
 
-/// Collects the gradients of every parameter, in the network's order.
+/// Collects the gradients of every parameter, in the network's order (panicking if one has
+/// none).
 struct ParamGrads<'a>(&'a Gradients<f64, Cpu>, Vec<Vec<f64>>);
 
 impl TensorVisitor<f64, Cpu> for ParamGrads<'_> {
@@ -256,6 +257,17 @@ impl TensorVisitor<f64, Cpu> for ParamGrads<'_> {
     }
 }
 
+/// The gradients in `grads` of every parameter of `net`, in the network's order.
+fn param_grads(net: &MapNet<f64>, grads: &Gradients<f64, Cpu>) -> Vec<Vec<f64>> {
+    let mut collected = ParamGrads(grads, Vec::new());
+    MapNet::iter_tensors(&mut RecursiveWalker {
+        m: net,
+        f: &mut collected,
+    })
+    .unwrap();
+    collected.1
+}
+
 /// `forward_data` (what `Network::run` calls) gives the outputs and the parameter
 /// gradients of the dfdx module call with the maps on the tape, to rounding (the maps'
 /// gradient is not computed, which changes no parameter's), and no gradient of the maps.
@@ -266,15 +278,6 @@ fn the_maps_as_data_give_the_same_parameter_gradients_and_none_of_their_own() {
         let net = MapNet::<f64>::new(&dev, &config, TINY_IO);
         let inputs = batch::<f64>(&dev, 3, (16, 16, 3));
         let weights = dev.tensor_from_vec(random_values(12, 13), (3, 4));
-        let param_grads = |grads: &Gradients<f64, Cpu>| {
-            let mut collected = ParamGrads(grads, Vec::new());
-            MapNet::iter_tensors(&mut RecursiveWalker {
-                m: &net,
-                f: &mut collected,
-            })
-            .unwrap();
-            collected.1
-        };
         let traced = net.forward((inputs.maps.leaky_trace(), inputs.scalars.clone()));
         let traced_out = traced.as_vec();
         let traced_grads = (traced * weights.clone()).sum().backward();
@@ -288,7 +291,10 @@ fn the_maps_as_data_give_the_same_parameter_gradients_and_none_of_their_own() {
         let data = net.forward_data(inputs.maps.clone(), inputs.scalars.clone(), tape);
         assert_eq!(data.as_vec(), traced_out);
         let data_grads = (data * weights.clone()).sum().backward();
-        let (want, got) = (param_grads(&traced_grads), param_grads(&data_grads));
+        let (want, got) = (
+            param_grads(&net, &traced_grads),
+            param_grads(&net, &data_grads),
+        );
         assert_eq!(want.len(), got.len());
         for (want, got) in want.iter().zip(&got) {
             assert!(got.iter().any(|&g| g != 0.0));
@@ -296,25 +302,6 @@ fn the_maps_as_data_give_the_same_parameter_gradients_and_none_of_their_own() {
         }
         let maps_grad = std::panic::catch_unwind(|| data_grads.get(&inputs.maps));
         assert!(maps_grad.is_err(), "the maps have no gradient");
-    }
-}
-
-/// Sums the squares of the gradients of every parameter (panicking if one has none).
-struct GradSquares<'a>(&'a Gradients<f64, Cpu>, f64);
-
-impl TensorVisitor<f64, Cpu> for GradSquares<'_> {
-    type Viewer = ViewTensorRef;
-    type Err = CpuError;
-    type E2 = f64;
-    type D2 = Cpu;
-
-    fn visit<S: Shape>(
-        &mut self,
-        _: TensorOptions<S, f64, Cpu>,
-        t: &Tensor<S, f64, Cpu>,
-    ) -> Result<Option<Tensor<S, f64, Cpu>>, CpuError> {
-        self.1 += self.0.get(t).as_vec().iter().map(|g| g * g).sum::<f64>();
-        Ok(None)
     }
 }
 
@@ -334,12 +321,11 @@ fn parameter_gradients_predict_the_effect_of_a_gradient_step() {
     let loss = loss_of(&net, grads);
     let before = loss.array();
     let grads = loss.backward();
-    let mut squares = GradSquares(&grads, 0.0);
-    MapNet::iter_tensors(&mut RecursiveWalker {
-        m: &net,
-        f: &mut squares,
-    })
-    .unwrap();
+    let squares: f64 = param_grads(&net, &grads)
+        .iter()
+        .flatten()
+        .map(|g| g * g)
+        .sum();
     let lr = 1e-7;
     let mut sgd = Sgd::new(
         &net,
@@ -351,8 +337,8 @@ fn parameter_gradients_predict_the_effect_of_a_gradient_step() {
     );
     sgd.update(&mut net, &grads).unwrap();
     let after = loss_of(&net, net.alloc_grads()).array();
-    let predicted = lr * squares.1;
-    assert!(squares.1 > 0.0);
+    let predicted = lr * squares;
+    assert!(squares > 0.0);
     assert!(
         ((before - after) - predicted).abs() < 1e-3 * predicted,
         "loss fell by {}, the gradients predict {predicted}",
