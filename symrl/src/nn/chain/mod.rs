@@ -95,9 +95,9 @@ impl<E: Float> Stage<E> {
     }
 
     /// Adds the gradients of the input `values.0` (sizes `dims`, when `grads.input` takes
-    /// it) and of the parameters to `grads` (a pooling has none), for the gradient `grad_out` of the
-    /// output `values.1` (read when [`Self::reads_output`]), with the products on `threads`
-    /// threads.
+    /// it) and of the parameters to `grads` (a pooling has none), for the gradient
+    /// `grad_out` of the output `values.1` (read when [`Self::reads_output`]), with the
+    /// products on `threads` threads.
     fn backward(
         &self,
         dims: [usize; 4],

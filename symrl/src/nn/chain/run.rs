@@ -187,8 +187,8 @@ impl<E: Float> Chain<E> {
     }
 
     /// Adds the gradient of the chain's input to `grad_x` (when given) for the gradient
-    /// `grad_out` of its output, and calls `add_params(i, grads)` with the gradients of the parameters of
-    /// each stage `i` that has some (kernel then bias).
+    /// `grad_out` of its output, and calls `add_params(i, grads)` with the gradients of the
+    /// parameters of each stage `i` that has some (kernel then bias).
     pub(super) fn backward(
         &self,
         values: &Values<'_, E>,

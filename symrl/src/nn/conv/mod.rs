@@ -85,8 +85,8 @@ fn dims4<S: Shape>(shape: &S, what: &str) -> [usize; 4] {
     })
 }
 
-/// A convolution with its parameters, as a stage of a [`chain`](super::chain): the kernel and bias values,
-/// and where their gradients go.
+/// A convolution with its parameters, as a stage of a [`chain`](super::chain): the kernel
+/// and bias values, and where their gradients go.
 pub(crate) struct ConvStage<E: Float> {
     kernel_dims: [usize; 4],
     spec: ConvSpec,
