@@ -240,7 +240,8 @@ fn check_against_reference_loops(
 }
 
 /// Shapes that cut the batch into several chunks (of one image each for the larger maps), or
-/// leave it one chunk whose products use every thread; on one and two threads.
+/// leave it one chunk whose products use every thread, and a layer wide enough to run in
+/// the tiles of Winograd's F(2x2, 3x3); on one and two threads.
 #[test]
 fn conv_on_large_shapes_matches_the_reference_loops_on_any_thread_count() {
     let dev = Cpu::default();
@@ -249,6 +250,7 @@ fn conv_on_large_shapes_matches_the_reference_loops_on_any_thread_count() {
         case(2, (45, 40), (4, 3), (3, 3), 1, true),
         case(1, (40, 33), (3, 5), (3, 3), 2, true),
         case(3, (30, 30), (8, 4), (1, 1), 1, true),
+        case(2, (9, 8), (64, 66), (3, 3), 1, true),
     ]);
     check_against_reference_loops(
         &cases,
@@ -290,7 +292,7 @@ fn conv_f32(case: &ConvCase, x: &[f64], k: &[f64], b: &[f64], w: &[f64]) -> [Vec
 
 /// The f32 kernels (AVX2 and FMA where the CPU has them) against the reference loops in f64,
 /// on batches cut into chunks that do not divide them, into chunks of one image, and of one
-/// image in all; on one and two threads.
+/// image in all, and in the tiles of F(2x2, 3x3); on one and two threads.
 #[test]
 fn f32_convolutions_match_the_reference_loops_on_chunked_batches() {
     let cases = with_and_without_relu(vec![
@@ -298,6 +300,7 @@ fn f32_convolutions_match_the_reference_loops_on_chunked_batches() {
         case(5, (40, 36), (4, 8), (3, 3), 1, true),
         case(9, (7, 6), (5, 16), (3, 2), 2, false),
         case(1, (9, 9), (6, 8), (1, 1), 1, true),
+        case(3, (8, 11), (64, 64), (3, 3), 1, true),
     ]);
     check_against_reference_loops(&cases, 2000, [1e-4; 4], |c, [x, k, b, w]| {
         conv_f32(c, x, k, b, w)

@@ -9,6 +9,7 @@
 //!   (see [`ConvGeometry::dilate`]), another gathered product, written straight into the
 //!   input gradient (no scatter of patch gradients).
 
+use super::winograd::{self, Maps, Output, Transformed};
 use super::{Activation, ConvGeometry};
 use crate::nn::buffer::Buffer;
 use crate::nn::matmul::{
@@ -21,7 +22,7 @@ use std::sync::OnceLock;
 
 /// The parameters of a convolution and the input it reads.
 #[derive(Clone, Copy, Debug)]
-pub(crate) struct ConvData<'a, E> {
+pub(crate) struct ConvData<'a, E: Float> {
     /// The NHWC input batch.
     pub input: &'a [E],
     /// The kernel as the `[patch_len, out_channels]` matrix.
@@ -34,6 +35,10 @@ pub(crate) struct ConvData<'a, E> {
     pub path: KernelPath,
     /// Where the kernel and the flipped kernel are kept packed between products.
     pub packed: [&'a Packed; 2],
+    /// The kernel of the pass's product (forward: the kernel; backward: the flipped
+    /// kernel) transformed, when the product takes the tiles of F(2x2, 3x3) instead
+    /// ([`winograd`]).
+    pub tiles: Option<&'a Transformed<E>>,
 }
 
 /// Where the backward pass adds the gradients of a convolution's input, kernel and bias.
@@ -311,6 +316,15 @@ pub(crate) fn forward<E: Float>(
     out: &mut [E],
     threads: usize,
 ) {
+    if let Some(kernel) = data.tiles {
+        let output = Output::Activated {
+            bias: data.bias,
+            activation,
+        };
+        let maps = Maps::forward(g);
+        winograd::convolve(data.path, maps, data.input, kernel, output, out, threads);
+        return;
+    }
     let (m, n, len) = (g.gemm_rows(), g.out_channels, g.patch_len());
     let mut copy = None;
     let input = padded(g, data.input, &mut copy);
@@ -428,6 +442,16 @@ pub(crate) fn backward<E: Float>(
     let Some(grad_input) = grads.input else {
         return;
     };
+    if let Some(kernel) = data.tiles {
+        let output = Output::Plain {
+            accumulate: !grads.fresh_input,
+        };
+        let maps = Maps::input_grad(g);
+        winograd::convolve(
+            data.path, maps, grad_out, kernel, output, grad_input, threads,
+        );
+        return;
+    }
     let mut dilated = None;
     let dilated: &[E] = if g.is_pointwise() {
         grad_out
@@ -445,7 +469,7 @@ pub(crate) fn backward<E: Float>(
 }
 
 #[cfg(test)]
-mod tests {
+pub(super) mod tests {
     use super::super::geometry::flip;
     use super::*;
     use crate::nn::simd::available_paths;
@@ -455,7 +479,12 @@ mod tests {
 
     /// The reference loops: output, and gradients of input, kernel and bias for `grad_out`
     /// (of the output before the activation).
-    fn naive(g: &ConvGeometry, x: &[f64], k: &[f64], grad_out: &[f64]) -> [Vec<f64>; 4] {
+    pub(in crate::nn::conv) fn naive(
+        g: &ConvGeometry,
+        x: &[f64],
+        k: &[f64],
+        grad_out: &[f64],
+    ) -> [Vec<f64>; 4] {
         let (c, n) = (g.in_channels, g.out_channels);
         let mut out = vec![0.0; g.gemm_rows() * n];
         let (mut gi, mut gk, mut gb) = (vec![0.0; x.len()], vec![0.0; k.len()], vec![0.0; n]);
@@ -542,6 +571,7 @@ mod tests {
             tables: &tables,
             path,
             packed: [&packed[0], &packed[1]],
+            tiles: None,
         };
         let activation = if relu {
             Activation::Relu

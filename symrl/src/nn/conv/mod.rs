@@ -13,6 +13,7 @@
 
 mod geometry;
 mod kernels;
+mod winograd;
 
 pub use geometry::ConvGeometry;
 
@@ -26,6 +27,7 @@ pub(crate) use kernels::ConvGrads;
 use kernels::{ConvData, Tables};
 use serde::{Deserialize, Serialize};
 use std::sync::{Arc, Mutex, OnceLock};
+use winograd::Transformed;
 
 /// How a convolution treats the border of its input.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
@@ -97,6 +99,9 @@ pub(crate) struct ConvStage<E: Float> {
     /// The kernel and the flipped kernel packed for the products that pack them, made by
     /// the first chunk's products and read by the others'.
     packed: [Packed; 2],
+    /// The kernel and the flipped kernel transformed for [`winograd`], made by the first
+    /// pass that needs them.
+    transformed: [OnceLock<Transformed<E>>; 2],
     /// The offset tables of each size of chunk seen (by images), made as needed.
     tables: Mutex<Vec<(usize, Arc<Tables>)>>,
     bias: Vec<E>,
@@ -134,6 +139,7 @@ where
             kernel: to_buffer(kernel),
             flipped: OnceLock::new(),
             packed: Default::default(),
+            transformed: Default::default(),
             tables: Mutex::new(Vec::new()),
             bias: to_vec(bias),
             kernel_grad: grad_slot(kernel),
@@ -172,9 +178,16 @@ impl<E: Float> ConvStage<E> {
         made
     }
 
-    /// The parameters, `input` and the `tables` of its geometry as the kernels take them.
-    fn data<'a>(&'a self, input: &'a [E], tables: &'a Tables) -> ConvData<'a, E> {
+    /// The parameters, `input`, the `tables` of its geometry and the transformed kernel of
+    /// the pass's `tiles` as the kernels take them.
+    fn data<'a>(
+        &'a self,
+        input: &'a [E],
+        tables: &'a Tables,
+        tiles: Option<&'a Transformed<E>>,
+    ) -> ConvData<'a, E> {
         ConvData {
+            tiles,
             input,
             kernel: &self.kernel,
             bias: &self.bias,
@@ -188,7 +201,8 @@ impl<E: Float> ConvStage<E> {
     /// `threads` threads.
     pub(crate) fn forward(&self, g: &ConvGeometry, input: &[E], out: &mut [E], threads: usize) {
         let tables = self.tables(g);
-        kernels::forward(g, self.data(input, &tables), self.activation, out, threads);
+        let data = self.data(input, &tables, self.tiles(g, false));
+        kernels::forward(g, data, self.activation, out, threads);
     }
 
     /// Adds the gradients of `input` and of the parameters to `grads`, for the gradient
@@ -203,12 +217,34 @@ impl<E: Float> ConvStage<E> {
         threads: usize,
     ) {
         let relu_out = self.reads_output().then_some(out);
-        let flipped = self
-            .flipped
-            .get_or_init(|| geometry::flip(&self.kernel, self.kernel_dims));
         let tables = self.tables(g);
-        let data = self.data(input, &tables);
-        kernels::backward(g, data, flipped, relu_out, grad_out, grads, threads);
+        let tiles = grads.input.is_some().then(|| self.tiles(g, true)).flatten();
+        let data = self.data(input, &tables, tiles);
+        kernels::backward(g, data, self.flipped(), relu_out, grad_out, grads, threads);
+    }
+
+    /// The kernel of the input gradient (see [`geometry::flip`]), made by the first pass
+    /// that needs it.
+    fn flipped(&self) -> &[E] {
+        self.flipped
+            .get_or_init(|| geometry::flip(&self.kernel, self.kernel_dims))
+    }
+
+    /// The kernel (the flipped kernel, when `flipped`) transformed for F(2x2, 3x3) when
+    /// the convolution of `g` takes the tiles ([`winograd::applies`]), made by the first
+    /// pass that needs it.
+    fn tiles(&self, g: &ConvGeometry, flipped: bool) -> Option<&Transformed<E>> {
+        if !winograd::applies(g) {
+            return None;
+        }
+        let [kh, kw, c, n] = self.kernel_dims;
+        Some(self.transformed[usize::from(flipped)].get_or_init(|| {
+            if flipped {
+                Transformed::new(self.flipped(), [kh, kw, n, c])
+            } else {
+                Transformed::new(&self.kernel, self.kernel_dims)
+            }
+        }))
     }
 
     /// Adds `kernel` and `bias` to the gradients of the parameters in `grads`.
