@@ -448,12 +448,13 @@ const TF_THREADS: usize = 2;
 /// Prints the time per sample, in milliseconds, of the networks and batches that
 /// `../shared/bench/tf_same_nets.py` measures for TensorFlow (same architectures, 6 map
 /// channels, 3 scalars, 6 outputs), on [`TF_THREADS`] threads, best of the rounds of runs
-/// taken in turns (the paper network's, then the default network's), as the machine-readable lines `paper_fwd_bwd_ms_per_sample_b16:`,
+/// taken in turns (the paper network's, then the default network's), as the
+/// machine-readable lines `paper_fwd_bwd_ms_per_sample_b16:`,
 /// `paper_fwd_bwd_ms_per_sample_b128:`, `paper_fwd_ms_per_sample_b128:` (the paper network
 /// on 50x50 maps), `default_fwd_bwd_ms_per_sample_b128:` and
 /// `default_fwd_bwd_ms_per_sample_b512:` (the default network on 16x16 maps). Forward +
-/// backward is the gradient of the sum of the outputs for every parameter and the maps (no
-/// optimizer step), as the script's.
+/// backward is the gradient of the sum of the outputs for every parameter (the maps are
+/// data, without a gradient; no optimizer step), as the script's.
 pub fn against_tensorflow() {
     let dev = Cpu::seed_from_u64(3);
     let (paper, default) = (MapNetConfig::paper(), MapNetConfig::default());

@@ -433,12 +433,17 @@ pub(crate) fn backward<E: Float>(
     {
         *b += lanes.fold(E::zero(), |sum, s| sum + *s);
     }
-    let mut copy = None;
-    let input = padded(g, data.input, &mut copy);
-    let kernel_grad = MatMut::row_major(grads.kernel, len, n);
-    let grad = MatRef::row_major(grad_out, m, n);
-    let patches = &data.tables.patches;
-    patches.add_transposed_product(data.path, kernel_grad, input, (grad, grad_out), threads);
+    if winograd::applies(g) {
+        let maps = Maps::forward(g);
+        winograd::add_kernel_grad(data.path, maps, data.input, grad_out, grads.kernel, threads);
+    } else {
+        let mut copy = None;
+        let input = padded(g, data.input, &mut copy);
+        let kernel_grad = MatMut::row_major(grads.kernel, len, n);
+        let grad = MatRef::row_major(grad_out, m, n);
+        let patches = &data.tables.patches;
+        patches.add_transposed_product(data.path, kernel_grad, input, (grad, grad_out), threads);
+    }
     let Some(grad_input) = grads.input else {
         return;
     };

@@ -1,20 +1,21 @@
 //! Winograd's minimal filtering F(2x2, 3x3) (Lavin and Gray, "Fast Algorithms for
 //! Convolutional Neural Networks", 2016) for 3x3 convolutions of stride 1 with "same"
-//! padding: the forward pass, and the input gradient (the same convolution by the flipped
-//! kernel).
+//! padding: the forward pass, the input gradient (the same convolution by the flipped
+//! kernel) and the kernel gradient (the adjoint of the forward pass's transforms).
 //!
 //! The output is cut into tiles of 2x2 cells. The 4x4 input cells a tile reads become
 //! `V = Bᵀ d B` (16 values per channel), the kernel `U = G g Gᵀ` (16 values per pair of
 //! channels, transformed once per stage), and the tile's outputs `Y = Aᵀ M A` of the 16
 //! products `M[ξ] = V[ξ] · U[ξ]` (`[tiles, in] x [in, out]`): 16 multiply-adds per pair of
-//! channels make four outputs where the direct convolution takes 36. The transforms are
-//! additions (and halvings of the kernel), so the results are the direct convolution's up to
-//! rounding.
+//! channels make four outputs where the direct convolution takes 36. The kernel gradient is
+//! `Gᵀ (sum over tiles of V[ξ]ᵀ · (A dY Aᵀ)[ξ]) G`, 16 products over the tiles. The
+//! transforms are additions (and halvings), so the results are the direct convolution's up
+//! to rounding.
 //!
 //! The tiles go through the transforms and products in blocks of whole rows of tiles, whose
 //! transformed values stay in the cache; a block's outputs are contiguous rows of the
-//! output. The blocks are fixed by the sizes alone, so every output is the same sum in the
-//! same order on any number of threads.
+//! output. The blocks (and the groups of blocks of a kernel gradient) are fixed by the sizes
+//! alone, so every output is the same sum in the same order on any number of threads.
 
 use super::ConvGeometry;
 use crate::nn::buffer::Buffer;
@@ -51,6 +52,10 @@ const MIN_BLOCK_TILES: usize = 32;
 /// The blocks a convolution is cut into at least (when it has as many rows of tiles), so
 /// that the threads share it.
 const MIN_BLOCKS: usize = 4;
+
+/// The groups of blocks of a kernel gradient that sum their products apart (the threads
+/// share the groups).
+const KERNEL_GRAD_GROUPS: usize = 4;
 
 /// The fewest tiles of a block when the transformed kernel holds more than
 /// [`BLOCK_VALUES`]: read from memory rather than the cache, it must serve more rows.
@@ -180,6 +185,24 @@ impl Maps {
     fn tiles(&self) -> [usize; 2] {
         [self.rows.div_ceil(2), self.cols.div_ceil(2)]
     }
+
+    /// The rows of tiles of a block (the last block of the batch may have fewer): as many
+    /// as [`BLOCK_VALUES`] allow, and enough for a large kernel to be read for many tiles
+    /// at a time, but at most a [`MIN_BLOCKS`]th of the batch's.
+    fn rows_per_block(&self) -> usize {
+        let [c, n] = self.channels;
+        let [tile_rows, tile_cols] = self.tiles();
+        let fewest = if 16 * c * n > BLOCK_VALUES {
+            LARGE_KERNEL_TILES
+        } else {
+            MIN_BLOCK_TILES
+        };
+        (BLOCK_VALUES / (16 * (c + n)))
+            .max(fewest)
+            .div_ceil(tile_cols)
+            .min((self.batch * tile_rows).div_ceil(MIN_BLOCKS))
+            .max(1)
+    }
 }
 
 /// Writes (or adds, as `output` says) the convolution of `input` (NHWC, `maps`) by the
@@ -204,18 +227,7 @@ pub(super) fn convolve<E: Float>(
     let cells = maps.batch * maps.rows * maps.cols;
     let (input, out) = (&input[..cells * c], &mut out[..cells * n]);
     let [tile_rows, tile_cols] = maps.tiles();
-    // Blocks of whole rows of tiles; a row of tiles is two rows of the output (one at the
-    // bottom of an odd map). A large kernel is read for many tiles at a time.
-    let fewest = if 16 * c * n > BLOCK_VALUES {
-        LARGE_KERNEL_TILES
-    } else {
-        MIN_BLOCK_TILES
-    };
-    let per_block = (BLOCK_VALUES / (16 * (c + n)))
-        .max(fewest)
-        .div_ceil(tile_cols)
-        .min((maps.batch * tile_rows).div_ceil(MIN_BLOCKS))
-        .max(1);
+    let per_block = maps.rows_per_block();
     let mut rows_out: Vec<(usize, &mut [E])> = Vec::new();
     let mut rest = out;
     for image in 0..maps.batch {
@@ -248,6 +260,85 @@ pub(super) fn convolve<E: Float>(
     }
 }
 
+/// Adds to `kernel_grad` (`[3, 3, in, out]`) the kernel gradient of the convolution of
+/// `input` (sizes `maps`, those of the forward pass) for the gradient `grad_out` of its
+/// output, with the groups of blocks of tiles on up to `threads` threads: the adjoint of
+/// the forward pass's transforms, `Gᵀ (sum over tiles of V[ξ]ᵀ · (A dY Aᵀ)[ξ]) G`.
+///
+/// The blocks go in [`KERNEL_GRAD_GROUPS`] groups that sum their products apart, the
+/// groups' sums added in order, on any number of threads.
+///
+/// # Panics
+/// When the slices do not have the sizes of `maps`.
+pub(super) fn add_kernel_grad<E: Float>(
+    path: KernelPath,
+    maps: Maps,
+    input: &[E],
+    grad_out: &[E],
+    kernel_grad: &mut [E],
+    threads: usize,
+) {
+    let [c, n] = maps.channels;
+    let cells = maps.batch * maps.rows * maps.cols;
+    let (input, grad_out) = (&input[..cells * c], &grad_out[..cells * n]);
+    let rows: Vec<usize> = (0..maps.batch * maps.tiles()[0]).collect();
+    let blocks: Vec<&[usize]> = rows.chunks(maps.rows_per_block()).collect();
+    let groups: Vec<&[&[usize]]> = blocks
+        .chunks(blocks.len().div_ceil(KERNEL_GRAD_GROUPS).max(1))
+        .collect();
+    let parallel = threads > 1 && groups.len() > 1;
+    let product_threads = if parallel { 1 } else { threads };
+    let group_sum = |blocks: &[&[usize]]| {
+        let mut sums = Buffer::zeros(16 * c * n);
+        for rows in blocks {
+            let tiles = rows.len() * maps.tiles()[1];
+            let block = Block::new(maps, tiles);
+            block.add_products((path, product_threads), input, grad_out, rows, &mut sums);
+        }
+        sums
+    };
+    let sums: Vec<Buffer<E>> = if parallel {
+        groups.into_par_iter().map(group_sum).collect()
+    } else {
+        groups.into_iter().map(group_sum).collect()
+    };
+    let mut sums = sums.into_iter();
+    let Some(mut total) = sums.next() else {
+        return;
+    };
+    for sum in sums {
+        total.iter_mut().zip(sum.iter()).for_each(|(t, s)| *t += *s);
+    }
+    add_untransformed(&total, [c, n], kernel_grad);
+}
+
+/// Adds `Gᵀ dU G` of the 16 `[in, out]` matrices `du` to the `[3, 3, in, out]` kernel
+/// gradient `kernel_grad`: the adjoint of [`Transformed::new`].
+fn add_untransformed<E: Float>(du: &[E], [c, n]: [usize; 2], kernel_grad: &mut [E]) {
+    let half = from_f32::<E>(0.5);
+    // Column `y` of G: its entries in rows 0 to 3.
+    let column = |y: usize| -> [E; 4] {
+        let (one, zero) = (E::one(), E::zero());
+        match y {
+            0 => [one, half, half, zero],
+            1 => [zero, half, -half, zero],
+            _ => [zero, half, half, one],
+        }
+    };
+    let matrices: Vec<&[E]> = du.chunks_exact(c * n).collect();
+    for (tap, grad) in kernel_grad.chunks_exact_mut(c * n).enumerate().take(9) {
+        let (gy, gx) = (column(tap / 3), column(tap % 3));
+        for xi in 0..16 {
+            let weight = gy[xi / 4] * gx[xi % 4];
+            if weight != E::zero() {
+                for (g, &u) in grad.iter_mut().zip(matrices[xi]) {
+                    *g += weight * u;
+                }
+            }
+        }
+    }
+}
+
 /// The transformed values of a block of tiles.
 struct Block<E: Float> {
     maps: Maps,
@@ -260,6 +351,8 @@ struct Block<E: Float> {
     cols: Vec<usize>,
     /// A row of the maps' input channels outside the maps.
     zeros: Vec<E>,
+    /// The output channels of a cell outside the maps.
+    zeros_out: Vec<E>,
     /// `Bᵀ d` of a row of tiles: 4 rows of `2 * tile_cols + 2` cells (from the column of
     /// padding on the left), one after the other.
     columns: Vec<E>,
@@ -295,6 +388,7 @@ impl<E: Float> Block<E> {
             rows: (0..tiles).map(|t| t * c).collect(),
             cols: (0..c).collect(),
             zeros: vec![E::zero(); maps.cols * c],
+            zeros_out: vec![E::zero(); n],
             columns: vec![E::zero(); 4 * width * c],
             sums: vec![E::zero(); 8 * n],
         }
@@ -340,6 +434,98 @@ impl<E: Float> Block<E> {
                 }
             },
         );
+    }
+
+    /// Adds the products `V[ξ]ᵀ · (A dY Aᵀ)[ξ]` of the rows of tiles `rows` (over the batch)
+    /// to the 16 `[in, out]` matrices `sums`, the products on `threads` threads.
+    fn add_products(
+        mut self,
+        (path, threads): (KernelPath, usize),
+        input: &[E],
+        grad_out: &[E],
+        rows: &[usize],
+        sums: &mut [E],
+    ) {
+        let [c, n] = self.maps.channels;
+        let tile_cols = self.maps.tiles()[1];
+        let tiles = rows.len() * tile_cols;
+        vectorized(
+            #[inline(always)]
+            || {
+                for (r, &row) in rows.iter().enumerate() {
+                    self.transform_columns(input, row);
+                    for tx in 0..tile_cols {
+                        let t = r * tile_cols + tx;
+                        self.transform_rows(tx, t, tiles);
+                        self.transform_grad(grad_out, [row, tx], t, tiles);
+                    }
+                }
+            },
+        );
+        // `V[ξ]ᵀ`: the channels of a tile are its rows, the tiles its terms.
+        let (channels, terms): (Vec<usize>, Vec<usize>) =
+            ((0..c).collect(), (0..tiles).map(|t| t * c).collect());
+        for xi in 0..16 {
+            let a = Gathered::new(&self.inputs[xi * tiles * c..], &channels, &terms);
+            let b = MatRef::row_major(&self.products[xi * tiles * n..][..tiles * n], tiles, n);
+            let dst = MatMut::row_major(&mut sums[xi * c * n..][..c * n], c, n);
+            gathered_matmul(path, dst, true, a, b, threads);
+        }
+    }
+
+    /// Writes `A dY Aᵀ` of the output gradient of tile `tx` of row of tiles `row` (over the
+    /// batch) as tile `t` of the block's `tiles` of [`Block::products`]: the adjoint of
+    /// [`Block::transform_output`] (zeros for the cells outside the maps).
+    #[inline(always)]
+    fn transform_grad(&mut self, grad_out: &[E], [row, tx]: [usize; 2], t: usize, tiles: usize) {
+        let Maps { rows, cols, .. } = self.maps;
+        let n = self.maps.channels[1];
+        let tile_rows = self.maps.tiles()[0];
+        let (image, ty) = (row / tile_rows, row % tile_rows);
+        let zeros = &self.zeros_out[..n];
+        let cell = |dy: usize, dx: usize| -> &[E] {
+            let (y, x) = (2 * ty + dy, 2 * tx + dx);
+            if y < rows && x < cols {
+                &grad_out[((image * rows + y) * cols + x) * n..][..n]
+            } else {
+                zeros
+            }
+        };
+        let [p, q, r, s] = [cell(0, 0), cell(0, 1), cell(1, 0), cell(1, 1)];
+        let (u, v) = self.sums.split_at_mut(4 * n);
+        // A dY: rows p q, p + r q + s, p - r q - s, -r -s (u the first column, v the
+        // second); then the same on the columns of each row: u, u + v, u - v, -v.
+        let (u, v) = (&mut u[..4 * n], &mut v[..4 * n]);
+        for (i, (u, v)) in u.chunks_exact_mut(n).zip(v.chunks_exact_mut(n)).enumerate() {
+            match i {
+                0 => {
+                    u.copy_from_slice(p);
+                    v.copy_from_slice(q);
+                }
+                1 => {
+                    zip2(u, p, r, |a, b| a + b);
+                    zip2(v, q, s, |a, b| a + b);
+                }
+                2 => {
+                    zip2(u, p, r, |a, b| a - b);
+                    zip2(v, q, s, |a, b| a - b);
+                }
+                _ => {
+                    zip2(u, r, r, |a, _| -a);
+                    zip2(v, s, s, |a, _| -a);
+                }
+            }
+        }
+        let (u, v) = (&u[..], &v[..]);
+        for i in 0..4 {
+            let (u, v) = (&u[i * n..][..n], &v[i * n..][..n]);
+            let at = |j: usize| ((4 * i + j) * tiles + t) * n;
+            let products = &mut self.products;
+            products[at(0)..][..n].copy_from_slice(u);
+            zip2(&mut products[at(1)..][..n], u, v, |a, b| a + b);
+            zip2(&mut products[at(2)..][..n], u, v, |a, b| a - b);
+            zip2(&mut products[at(3)..][..n], v, v, |a, _| -a);
+        }
     }
 
     /// `Bᵀ d` of the input rows that row of tiles `row` (over the batch) reads, into
@@ -481,7 +667,18 @@ mod tests {
         far / scale
     }
 
-    /// The convolution of `g` by F(2x2, 3x3) in `E` on `threads` threads, by `path`.
+    /// `values` in `E`.
+    fn cast<E: Float>(values: &[f64]) -> Vec<E> {
+        values.iter().map(|&x| E::from_f64(x).unwrap()).collect()
+    }
+
+    /// `values` back in f64.
+    fn uncast<E: Float>(values: &[E]) -> Vec<f64> {
+        values.iter().map(|v| v.to_f64().unwrap()).collect()
+    }
+
+    /// The convolution of `input` by `kernel` through the tiles, in `E` on `threads`
+    /// threads, by `path`, written over (or added to) `out`.
     fn convolve_in<E: Float>(
         path: KernelPath,
         (maps, input, kernel): (Maps, &[f64], &[f64]),
@@ -489,20 +686,15 @@ mod tests {
         out: &[f64],
         threads: usize,
     ) -> Vec<f64> {
-        let cast = |v: &[f64]| {
-            v.iter()
-                .map(|&x| E::from_f64(x).unwrap())
-                .collect::<Vec<E>>()
-        };
         let [c, n] = maps.channels;
-        let transformed = Transformed::new(&cast(kernel), [3, 3, c, n]);
+        let transformed = Transformed::new(&cast::<E>(kernel), [3, 3, c, n]);
         let bias;
         let output = match output {
             Output::Activated {
                 bias: b,
                 activation,
             } => {
-                bias = cast(b);
+                bias = cast::<E>(b);
                 Output::Activated {
                     bias: &bias,
                     activation,
@@ -510,17 +702,24 @@ mod tests {
             }
             Output::Plain { accumulate } => Output::Plain { accumulate },
         };
-        let mut got = cast(out);
-        convolve(
-            path,
-            maps,
-            &cast(input),
-            &transformed,
-            output,
-            &mut got,
-            threads,
-        );
-        got.iter().map(|v| v.to_f64().unwrap()).collect()
+        let mut got = cast::<E>(out);
+        let input = cast::<E>(input);
+        convolve(path, maps, &input, &transformed, output, &mut got, threads);
+        uncast(&got)
+    }
+
+    /// The kernel gradient of the convolution of `input` for `grad_out` through the tiles,
+    /// in `E` on `threads` threads, by `path`, added to `before`.
+    fn kernel_grad_in<E: Float>(
+        path: KernelPath,
+        (maps, input, grad_out): (Maps, &[f64], &[f64]),
+        before: &[f64],
+        threads: usize,
+    ) -> Vec<f64> {
+        let mut grad = cast::<E>(before);
+        let (input, grad_out) = (cast::<E>(input), cast::<E>(grad_out));
+        add_kernel_grad(path, maps, &input, &grad_out, &mut grad, threads);
+        uncast(&grad)
     }
 
     /// The forward pass (bias and relu) and the input gradient (written and added) match
@@ -589,6 +788,34 @@ mod tests {
                     let three = convolve_in::<f32>(path, args, output, &start, 3);
                     assert_eq!(one, three, "{what}, {path:?}: threads");
                 }
+            }
+        }
+    }
+
+    /// The kernel gradient from the tiles matches the reference loops' (added to values
+    /// there before): to 1e-12 of the largest value in f64, 1e-5 in f32, on every kernel
+    /// path; and is the same on 1 and 3 threads.
+    #[test]
+    fn kernel_gradients_from_tiles_match_the_reference_loops() {
+        for g in geometries() {
+            let (c, n) = (g.in_channels, g.out_channels);
+            let x = values(g.batch * g.in_rows * g.in_cols * c, 1);
+            let k = values(9 * c * n, 2);
+            let grad_out = values(g.gemm_rows() * n, 4);
+            let [_, _, grad_k, _] = naive(&g, &x, &k, &grad_out);
+            let before = values(grad_k.len(), 6);
+            let want: Vec<f64> = grad_k.iter().zip(&before).map(|(g, b)| g + b).collect();
+            let args = (Maps::forward(&g), &x[..], &grad_out[..]);
+            let run = |path, threads| match path {
+                None => kernel_grad_in::<f64>(KernelPath::Portable, args, &before, threads),
+                Some(path) => kernel_grad_in::<f32>(path, args, &before, threads),
+            };
+            let what = format!("{g:?}");
+            assert!(relative_error(&run(None, 1), &want) < 1e-12, "{what}");
+            for path in available_paths() {
+                let one = run(Some(path), 1);
+                assert!(relative_error(&one, &want) < 1e-5, "{what}, {path:?}");
+                assert_eq!(one, run(Some(path), 3), "{what}, {path:?}: threads");
             }
         }
     }
