@@ -8,6 +8,9 @@
 //! - Input gradient: the correlation of the dilated output gradient with the flipped kernel
 //!   (see [`ConvGeometry::dilate`]), another gathered product, written straight into the
 //!   input gradient (no scatter of patch gradients).
+//!
+//! Wide 3x3 layers of stride 1 with "same" padding take the tiles of Winograd's F(2x2,
+//! 3x3) for all three instead ([`winograd`]; where [`winograd::applies`]).
 
 use super::winograd::{self, Maps, Output, Transformed};
 use super::{Activation, ConvGeometry};
@@ -380,7 +383,9 @@ fn repeated<E: Float>(row: &[E], len: usize) -> Buffer<E> {
 /// Adds the gradients of the input, kernel and bias of [`forward`] for the gradient
 /// `grad_out` of its output, with the products on `threads` threads; `flipped` is the
 /// kernel of the input gradient's correlation (see [`super::geometry::flip`]), `relu_out`
-/// the output when the activation is a relu.
+/// the output when the activation is a relu. The kernel gradient takes the tiles wherever
+/// [`winograd::applies`], the input gradient when `data.tiles` holds the transformed
+/// flipped kernel.
 pub(crate) fn backward<E: Float>(
     g: &ConvGeometry,
     data: ConvData<'_, E>,
