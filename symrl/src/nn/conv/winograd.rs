@@ -100,30 +100,35 @@ impl<E: Float> Transformed<E> {
         assert_eq!([kh, kw], [3, 3], "F(2x2, 3x3) takes 3x3 kernels");
         assert_eq!(kernel.len(), 9 * c * n, "a kernel of the given sizes");
         let half = from_f32::<E>(0.5);
-        // Row `i` of G applied to three values: `G g Gᵀ` is `sum_y sum_x G[i][y] g[y][x]
-        // G[j][x]`, G's rows `[1, 0, 0]`, `[1, 1, 1] / 2`, `[1, -1, 1] / 2` and `[0, 0, 1]`.
-        let combine = |i: usize, [a, b, c]: [E; 3]| match i {
-            0 => a,
-            1 => (a + b + c) * half,
-            2 => (a - b + c) * half,
-            _ => c,
+        let len = c * n;
+        // Row `i` of G applied to three matrices: G's rows are `[1, 0, 0]`, `[1, 1, 1] / 2`,
+        // `[1, -1, 1] / 2` and `[0, 0, 1]`.
+        let combine = |i: usize, dst: &mut [E], [a, b, e]: [&[E]; 3]| match i {
+            0 => dst.copy_from_slice(a),
+            1 => zip3(dst, [a, b, e], |_, a, b, e| (a + b + e) * half),
+            2 => zip3(dst, [a, b, e], |_, a, b, e| (a - b + e) * half),
+            _ => dst.copy_from_slice(e),
         };
-        let mut values = Buffer::reused(16 * c * n);
-        // The 16 matrices in parallel (a large kernel is megabytes).
-        values
-            .par_chunks_exact_mut(c * n)
-            .enumerate()
-            .for_each(|(xi, u)| {
-                let (gi, gj) = (xi / 4, xi % 4);
-                let taps: [[&[E]; 3]; 3] = std::array::from_fn(|y| {
-                    std::array::from_fn(|x| &kernel[(y * 3 + x) * c * n..][..c * n])
-                });
-                for (at, u) in u.iter_mut().enumerate() {
-                    let column =
-                        |x: usize| combine(gi, [taps[0][x][at], taps[1][x][at], taps[2][x][at]]);
-                    *u = combine(gj, [column(0), column(1), column(2)]);
+        let tap = |y: usize, x: usize| &kernel[(y * 3 + x) * len..][..len];
+        // G g: row `i` of G over the kernel's rows, for each column `x`; then (G g) Gᵀ: row
+        // `j` of G over the columns of each row `i`. Not on the threads: this runs in a
+        // chunk's pass, where the other threads wait for it.
+        let mut rows = vec![E::zero(); 12 * len];
+        let mut values = Buffer::reused(16 * len);
+        vectorized(
+            #[inline(always)]
+            || {
+                for (ix, row) in rows.chunks_exact_mut(len).enumerate() {
+                    let (i, x) = (ix / 3, ix % 3);
+                    combine(i, row, [tap(0, x), tap(1, x), tap(2, x)]);
                 }
-            });
+                for (xi, u) in values.chunks_exact_mut(len).enumerate() {
+                    let (i, j) = (xi / 4, xi % 4);
+                    let row = |x: usize| &rows[(3 * i + x) * len..][..len];
+                    combine(j, u, [row(0), row(1), row(2)]);
+                }
+            },
+        );
         Transformed {
             values,
             channels: [c, n],
