@@ -9,7 +9,7 @@
 //! The AVX-512 intrinsics and `#[target_feature(enable = "avx512f")]` are stable since Rust
 //! 1.89, the workspace's declared `rust-version`.
 
-use super::blocked::{row_start, Block, Kernel, MicroKernels};
+use super::blocked::{row_start, Block, Grouped, Kernel, MicroKernels, GROUPED_WIDTH};
 use std::arch::x86_64::*;
 
 /// `dst` for `R` rows and `V` vectors of 16 columns, the lanes of the last vector beyond
@@ -205,5 +205,8 @@ pub(super) const FAMILY: MicroKernels = MicroKernels {
     pack_terms: 32,
     pack_rows: 2048,
     kernels,
-    grouped: Some(grouped_kernels),
+    grouped: Some(Grouped {
+        width: GROUPED_WIDTH,
+        kernels: grouped_kernels,
+    }),
 };

@@ -84,14 +84,22 @@ pub(super) struct MicroKernels {
     /// The kernels for a panel of `width` columns, by rows (from 1 on): as many as the
     /// kernels take.
     pub kernels: fn(width: usize) -> &'static [Kernel],
-    /// The kernels that take four terms at a time for a panel of `width` columns (at most
-    /// [`GROUPED_WIDTH`]), by rows, if the family has them: for products whose terms come
-    /// in groups of four consecutive values of `a` ([`in_groups`]), with `b` packed for
-    /// them ([`pack_grouped`]).
-    pub grouped: Option<fn(width: usize) -> &'static [Kernel]>,
+    /// The kernels that take four terms at a time, if the family has them.
+    pub grouped: Option<Grouped>,
 }
 
-/// The most columns of a product that the grouped kernels take.
+/// A family's kernels that take four terms at a time: for products of at most `width`
+/// columns whose terms come in groups of four consecutive values of `a` ([`in_groups`]),
+/// with `b` packed for them ([`pack_grouped`]).
+pub(super) struct Grouped {
+    /// The most columns of a product that they take (at most [`GROUPED_WIDTH`]).
+    pub width: usize,
+    /// The kernels for a panel of `width` columns, by rows (from 1 on).
+    pub kernels: fn(width: usize) -> &'static [Kernel],
+}
+
+/// The most columns of a product that any family's grouped kernels take (those that
+/// [`pack_grouped`] packs).
 pub(super) const GROUPED_WIDTH: usize = 32;
 
 /// Whether the offsets of a row's terms come in groups of four consecutive values (the
@@ -151,10 +159,10 @@ pub(super) unsafe fn matmul(
 ) {
     debug_assert!(a.cols.len() == b.rows && cols.end <= b.cols);
     let (m, n, k) = (a.rows.len(), b.cols, b.rows);
-    if let Some(grouped) = family.grouped {
+    if let Some(grouped) = &family.grouped {
         // On the product's width, not the columns of this call: a product takes the same
         // kernels however its columns are shared among threads.
-        if n <= GROUPED_WIDTH && in_groups(a.cols) {
+        if n <= grouped.width && in_groups(a.cols) {
             // Every product of `b` packs all of its columns (too few to share by columns).
             debug_assert_eq!(cols, 0..n);
             let owned;
@@ -168,7 +176,7 @@ pub(super) unsafe fn matmul(
             let vectors = cols.len().div_ceil(4);
             let panel = Panel {
                 cols,
-                kernels: grouped(vectors * 4),
+                kernels: (grouped.kernels)(vectors * 4),
                 values: packed.as_ptr(),
                 b_row: vectors * 16,
                 b_group: 16,
@@ -355,18 +363,38 @@ mod tests {
         }
     }
 
-    /// The AVX-512 family's products of terms in groups: the grouped kernels give the sums
-    /// of the one-term kernels (the same family without them) to rounding, and differ from
-    /// them in the last bits somewhere, so that they are the kernels that ran.
+    /// The AVX2 and AVX-512 families' products of terms in groups: the grouped kernels give
+    /// the sums of the one-term kernels (the same family without them) to rounding, and
+    /// differ from them in the last bits somewhere, so that they are the kernels that ran.
     #[test]
-    fn the_avx512_family_runs_its_grouped_kernels() {
-        if !KernelPath::Avx512.is_available() {
-            println!("skipping: this CPU lacks AVX-512F");
-            return;
+    fn the_families_run_their_grouped_kernels() {
+        let families = [
+            (
+                KernelPath::Avx2,
+                &super::super::avx2::FAMILY,
+                &[1, 3, 4][..],
+            ),
+            (
+                KernelPath::Avx512,
+                &super::super::avx512::FAMILY,
+                &[4, 8, 16, 24, 32][..],
+            ),
+        ];
+        for (path, family, widths) in families {
+            if !path.is_available() {
+                println!("skipping the {path:?} family: this CPU lacks its instructions");
+                continue;
+            }
+            grouped_kernels_ran(family, widths);
         }
+    }
+
+    /// The check of [`the_families_run_their_grouped_kernels`] for `family`, on products of
+    /// `widths` columns.
+    fn grouped_kernels_ran(family: &MicroKernels, widths: &[usize]) {
         let one_term = MicroKernels {
             grouped: None,
-            ..super::super::avx512::FAMILY
+            ..*family
         };
         let (m, k) = (37, 72);
         let data: Vec<f32> = (0..m * k)
@@ -375,19 +403,19 @@ mod tests {
         let rows: Vec<usize> = (0..m).map(|i| i * k).collect();
         let terms: Vec<usize> = (0..k).collect();
         let a = Gathered::new(&data, &rows, &terms);
-        for n in [4, 8, 16, 24, 32] {
+        for &n in widths {
             let b: Vec<f32> = (0..k * n)
                 .map(|i| ((i * 104_729) % 2001) as f32 / 1000.0 - 1.0)
                 .collect();
             let b = MatRef::row_major(&b, k, n);
             let run = |family: &MicroKernels| {
                 let mut dst = vec![f32::NAN; m * n];
-                // SAFETY: the CPU has AVX-512F (checked above); the matrices' views hold
-                // their elements and `dst` holds the product.
+                // SAFETY: the CPU has the family's instructions (checked by the caller); the
+                // matrices' views hold their elements and `dst` holds the product.
                 unsafe { matmul(family, (dst.as_mut_ptr(), None), 0..n, false, a, b) };
                 dst
             };
-            let (grouped, plain) = (run(&super::super::avx512::FAMILY), run(&one_term));
+            let (grouped, plain) = (run(family), run(&one_term));
             for (g, p) in grouped.iter().zip(&plain) {
                 assert!(
                     (g - p).abs() < 1e-4 * p.abs().max(1.0),
