@@ -25,11 +25,12 @@ use crate::nn::{from_f32, Float};
 use rayon::prelude::*;
 
 /// The fewest input and output channels with which the transforms pay: their cost grows
-/// with the channels, the products' with their square. Measured on the paper network's
-/// layers (`examples/uav_cpp` `bench nn`'s layer table): the 24- and 48-channel layers on
-/// 50x50 and 25x25 maps run as fast or slower in tiles, the 96-channel ones on 12x12 maps
-/// 20 to 30% faster.
-const MIN_CHANNELS: usize = 64;
+/// with the channels, the products' with their square. Measured on the paper network
+/// (layer by layer, and the whole actor): its 24-channel layers on 50x50 maps ran as fast
+/// or slower in tiles; with its 48-channel layers on 25x25 maps in tiles too, the actor ran
+/// 2 to 9% faster than with only its 96-channel and wider ones, whose layers on 12x12 maps
+/// ran 20 to 30% faster.
+const MIN_CHANNELS: usize = 48;
 
 /// The smallest map side for any batch: on 3x3 maps, 2x2 tiles compute 16 outputs for 9
 /// (and the direct convolution skips the taps that read padding); on maps of 4 to 7 cells
@@ -825,15 +826,15 @@ mod tests {
         }
     }
 
-    /// Only 3x3 kernels of stride 1 with "same" padding, with at least 64 channels in and
+    /// Only 3x3 kernels of stride 1 with "same" padding, with at least 48 channels in and
     /// out, on maps of at least 8x8 (or of 4x4 to 7x7 in batches of at least 1024 tiles),
     /// take the tiles.
     #[test]
     fn only_same_3x3_convolutions_of_enough_channels_and_cells_apply() {
         let same = |input: [usize; 4], kernel| ConvGeometry::new(input, kernel, ConvSpec::SAME);
-        assert!(applies(&same([1, 8, 9, 64], [3, 3, 64, 64])));
-        assert!(!applies(&same([1, 8, 8, 63], [3, 3, 63, 64])));
-        assert!(!applies(&same([1, 8, 8, 64], [3, 3, 64, 32])));
+        assert!(applies(&same([1, 8, 9, 48], [3, 3, 48, 48])));
+        assert!(!applies(&same([1, 8, 8, 47], [3, 3, 47, 64])));
+        assert!(!applies(&same([1, 8, 8, 64], [3, 3, 64, 47])));
         // 6x6 maps: 9 tiles an image.
         assert!(!applies(&same([113, 6, 6, 64], [3, 3, 64, 64])));
         assert!(applies(&same([114, 6, 6, 64], [3, 3, 64, 64])));
