@@ -12,17 +12,24 @@
 //! transforms are additions (and halvings), so the results are the direct convolution's up
 //! to rounding.
 //!
-//! The tiles go through the transforms and products in blocks of whole rows of tiles, whose
+//! The kernel's transform and its adjoint are in [`kernel`], the tiles' in [`tiles`]. The
+//! tiles go through the transforms and products in blocks of whole rows of tiles, whose
 //! transformed values stay in the cache; a block's outputs are contiguous rows of the
 //! output. The blocks (and the groups of blocks of a kernel gradient) are fixed by the sizes
 //! alone, so every output is the same sum in the same order on any number of threads.
 
+mod kernel;
+mod tiles;
+
+pub(super) use kernel::Transformed;
+
 use super::ConvGeometry;
 use crate::nn::buffer::Buffer;
-use crate::nn::matmul::{gathered_matmul, Gathered, MatMut, MatRef, Packed};
-use crate::nn::simd::{vectorized, KernelPath};
-use crate::nn::{from_f32, Float};
+use crate::nn::simd::KernelPath;
+use crate::nn::Float;
+use kernel::add_untransformed;
 use rayon::prelude::*;
+use tiles::Block;
 
 /// The fewest input and output channels with which the transforms pay: their cost grows
 /// with the channels, the products' with their square. Measured on the paper network
@@ -81,67 +88,6 @@ pub(super) fn applies(g: &ConvGeometry) -> bool {
             }
             _ => false,
         }
-}
-
-/// A 3x3 kernel transformed, `U[ξ] = (G g Gᵀ)[ξ]`: 16 `[in, out]` matrices, and where the
-/// products keep them packed.
-#[derive(Debug)]
-pub(super) struct Transformed<E: Float> {
-    values: Buffer<E>,
-    channels: [usize; 2],
-    packed: [Packed; 16],
-}
-
-impl<E: Float> Transformed<E> {
-    /// The transform of `kernel`, of sizes `[3, 3, in, out]` (the Keras layout).
-    ///
-    /// # Panics
-    /// When the kernel is not 3x3 or has another number of values.
-    pub(super) fn new(kernel: &[E], [kh, kw, c, n]: [usize; 4]) -> Self {
-        assert_eq!([kh, kw], [3, 3], "F(2x2, 3x3) takes 3x3 kernels");
-        assert_eq!(kernel.len(), 9 * c * n, "a kernel of the given sizes");
-        let half = from_f32::<E>(0.5);
-        let len = c * n;
-        // Row `i` of G applied to three matrices: G's rows are `[1, 0, 0]`, `[1, 1, 1] / 2`,
-        // `[1, -1, 1] / 2` and `[0, 0, 1]`.
-        let combine = |i: usize, dst: &mut [E], [a, b, e]: [&[E]; 3]| match i {
-            0 => dst.copy_from_slice(a),
-            1 => zip3(dst, [a, b, e], |_, a, b, e| (a + b + e) * half),
-            2 => zip3(dst, [a, b, e], |_, a, b, e| (a - b + e) * half),
-            _ => dst.copy_from_slice(e),
-        };
-        let tap = |y: usize, x: usize| &kernel[(y * 3 + x) * len..][..len];
-        // G g: row `i` of G over the kernel's rows, for each column `x`; then (G g) Gᵀ: row
-        // `j` of G over the columns of each row `i`. Not on the threads: this runs in a
-        // chunk's pass, where the other threads wait for it.
-        let mut rows = vec![E::zero(); 12 * len];
-        let mut values = Buffer::reused(16 * len);
-        vectorized(
-            #[inline(always)]
-            || {
-                for (ix, row) in rows.chunks_exact_mut(len).enumerate() {
-                    let (i, x) = (ix / 3, ix % 3);
-                    combine(i, row, [tap(0, x), tap(1, x), tap(2, x)]);
-                }
-                for (xi, u) in values.chunks_exact_mut(len).enumerate() {
-                    let (i, j) = (xi / 4, xi % 4);
-                    let row = |x: usize| &rows[(3 * i + x) * len..][..len];
-                    combine(j, u, [row(0), row(1), row(2)]);
-                }
-            },
-        );
-        Transformed {
-            values,
-            channels: [c, n],
-            packed: Default::default(),
-        }
-    }
-
-    /// The product's right operand of element `xi`.
-    fn matrix(&self, xi: usize) -> MatRef<'_, E> {
-        let [c, n] = self.channels;
-        MatRef::row_major(&self.values[xi * c * n..][..c * n], c, n).with_packed(&self.packed[xi])
-    }
 }
 
 /// What the tiles' outputs become.
@@ -227,7 +173,8 @@ pub(super) fn convolve<E: Float>(
 ) {
     let [c, n] = maps.channels;
     assert_eq!(
-        kernel.channels, maps.channels,
+        kernel.channels(),
+        maps.channels,
         "a kernel of the maps' channels"
     );
     let cells = maps.batch * maps.rows * maps.cols;
@@ -316,319 +263,6 @@ pub(super) fn add_kernel_grad<E: Float>(
         total.iter_mut().zip(sum.iter()).for_each(|(t, s)| *t += *s);
     }
     add_untransformed(&total, [c, n], kernel_grad);
-}
-
-/// Adds `Gᵀ dU G` of the 16 `[in, out]` matrices `du` to the `[3, 3, in, out]` kernel
-/// gradient `kernel_grad`: the adjoint of [`Transformed::new`].
-fn add_untransformed<E: Float>(du: &[E], [c, n]: [usize; 2], kernel_grad: &mut [E]) {
-    let half = from_f32::<E>(0.5);
-    // Column `y` of G: its entries in rows 0 to 3.
-    let column = |y: usize| -> [E; 4] {
-        let (one, zero) = (E::one(), E::zero());
-        match y {
-            0 => [one, half, half, zero],
-            1 => [zero, half, -half, zero],
-            _ => [zero, half, half, one],
-        }
-    };
-    let matrices: Vec<&[E]> = du.chunks_exact(c * n).collect();
-    for (tap, grad) in kernel_grad.chunks_exact_mut(c * n).enumerate().take(9) {
-        let (gy, gx) = (column(tap / 3), column(tap % 3));
-        for xi in 0..16 {
-            let weight = gy[xi / 4] * gx[xi % 4];
-            if weight != E::zero() {
-                for (g, &u) in grad.iter_mut().zip(matrices[xi]) {
-                    *g += weight * u;
-                }
-            }
-        }
-    }
-}
-
-/// The transformed values of a block of tiles.
-struct Block<E: Float> {
-    maps: Maps,
-    /// `V[ξ]`, `[tiles, in]` each, one after the other.
-    inputs: Buffer<E>,
-    /// `M[ξ]`, `[tiles, out]` each.
-    products: Buffer<E>,
-    /// The offsets of the rows and columns of `V[ξ]`, for the products.
-    rows: Vec<usize>,
-    cols: Vec<usize>,
-    /// A row of the maps' input channels outside the maps.
-    zeros: Vec<E>,
-    /// The output channels of a cell outside the maps.
-    zeros_out: Vec<E>,
-    /// `Bᵀ d` of a row of tiles: 4 rows of `2 * tile_cols + 2` cells (from the column of
-    /// padding on the left), one after the other.
-    columns: Vec<E>,
-    /// `Aᵀ M` of a tile: 2 rows of 4 cells of the output channels.
-    sums: Vec<E>,
-}
-
-/// `dst[i] = f(a[i], b[i])`.
-#[inline(always)]
-fn zip2<E: Copy>(dst: &mut [E], a: &[E], b: &[E], f: impl Fn(E, E) -> E) {
-    for ((d, &a), &b) in dst.iter_mut().zip(a).zip(b) {
-        *d = f(a, b);
-    }
-}
-
-/// `dst[i] = f(dst[i], a[i], b[i], c[i])`.
-#[inline(always)]
-fn zip3<E: Copy>(dst: &mut [E], [a, b, c]: [&[E]; 3], f: impl Fn(E, E, E, E) -> E) {
-    for (((d, &a), &b), &c) in dst.iter_mut().zip(a).zip(b).zip(c) {
-        *d = f(*d, a, b, c);
-    }
-}
-
-impl<E: Float> Block<E> {
-    /// The buffers of a block of `tiles` tiles.
-    fn new(maps: Maps, tiles: usize) -> Self {
-        let [c, n] = maps.channels;
-        let width = 2 * maps.tiles()[1] + 2;
-        Block {
-            maps,
-            inputs: Buffer::reused(16 * tiles * c),
-            products: Buffer::reused(16 * tiles * n),
-            rows: (0..tiles).map(|t| t * c).collect(),
-            cols: (0..c).collect(),
-            zeros: vec![E::zero(); maps.cols * c],
-            zeros_out: vec![E::zero(); n],
-            columns: vec![E::zero(); 4 * width * c],
-            sums: vec![E::zero(); 8 * n],
-        }
-    }
-
-    /// Transforms, multiplies and transforms back the tiles of the rows of tiles `rows`
-    /// (the row's index over the batch, and its outputs).
-    fn run(
-        mut self,
-        (path, kernel, threads): (KernelPath, &Transformed<E>, usize),
-        input: &[E],
-        output: Output<'_, E>,
-        rows: Vec<(usize, &mut [E])>,
-    ) {
-        let [c, n] = self.maps.channels;
-        let tile_cols = self.maps.tiles()[1];
-        let tiles = rows.len() * tile_cols;
-        vectorized(
-            #[inline(always)]
-            || {
-                for (r, &(row, _)) in rows.iter().enumerate() {
-                    self.transform_columns(input, row);
-                    for tx in 0..tile_cols {
-                        self.transform_rows(tx, r * tile_cols + tx, tiles);
-                    }
-                }
-            },
-        );
-        for xi in 0..16 {
-            let a = Gathered::new(&self.inputs[xi * tiles * c..], &self.rows, &self.cols);
-            let dst = &mut self.products[xi * tiles * n..][..tiles * n];
-            let dst = MatMut::row_major(dst, tiles, n);
-            gathered_matmul(path, dst, false, a, kernel.matrix(xi), threads);
-        }
-        vectorized(
-            #[inline(always)]
-            || {
-                for (r, (_, out)) in rows.into_iter().enumerate() {
-                    for tx in 0..tile_cols {
-                        self.transform_output(r * tile_cols + tx, tiles);
-                        self.write_tile(output, out, tx);
-                    }
-                }
-            },
-        );
-    }
-
-    /// Adds the products `V[ξ]ᵀ · (A dY Aᵀ)[ξ]` of the rows of tiles `rows` (over the batch)
-    /// to the 16 `[in, out]` matrices `sums`, the products on `threads` threads.
-    fn add_products(
-        mut self,
-        (path, threads): (KernelPath, usize),
-        input: &[E],
-        grad_out: &[E],
-        rows: &[usize],
-        sums: &mut [E],
-    ) {
-        let [c, n] = self.maps.channels;
-        let tile_cols = self.maps.tiles()[1];
-        let tiles = rows.len() * tile_cols;
-        vectorized(
-            #[inline(always)]
-            || {
-                for (r, &row) in rows.iter().enumerate() {
-                    self.transform_columns(input, row);
-                    for tx in 0..tile_cols {
-                        let t = r * tile_cols + tx;
-                        self.transform_rows(tx, t, tiles);
-                        self.transform_grad(grad_out, [row, tx], t, tiles);
-                    }
-                }
-            },
-        );
-        // `V[ξ]ᵀ`: the channels of a tile are its rows, the tiles its terms.
-        let (channels, terms): (Vec<usize>, Vec<usize>) =
-            ((0..c).collect(), (0..tiles).map(|t| t * c).collect());
-        for xi in 0..16 {
-            let a = Gathered::new(&self.inputs[xi * tiles * c..], &channels, &terms);
-            let b = MatRef::row_major(&self.products[xi * tiles * n..][..tiles * n], tiles, n);
-            let dst = MatMut::row_major(&mut sums[xi * c * n..][..c * n], c, n);
-            gathered_matmul(path, dst, true, a, b, threads);
-        }
-    }
-
-    /// Writes `A dY Aᵀ` of the output gradient of tile `tx` of row of tiles `row` (over the
-    /// batch) as tile `t` of the block's `tiles` of [`Block::products`]: the adjoint of
-    /// [`Block::transform_output`] (zeros for the cells outside the maps).
-    #[inline(always)]
-    fn transform_grad(&mut self, grad_out: &[E], [row, tx]: [usize; 2], t: usize, tiles: usize) {
-        let Maps { rows, cols, .. } = self.maps;
-        let n = self.maps.channels[1];
-        let tile_rows = self.maps.tiles()[0];
-        let (image, ty) = (row / tile_rows, row % tile_rows);
-        let zeros = &self.zeros_out[..n];
-        let cell = |dy: usize, dx: usize| -> &[E] {
-            let (y, x) = (2 * ty + dy, 2 * tx + dx);
-            if y < rows && x < cols {
-                &grad_out[((image * rows + y) * cols + x) * n..][..n]
-            } else {
-                zeros
-            }
-        };
-        let [p, q, r, s] = [cell(0, 0), cell(0, 1), cell(1, 0), cell(1, 1)];
-        let (u, v) = self.sums.split_at_mut(4 * n);
-        // A dY: rows p q, p + r q + s, p - r q - s, -r -s (u the first column, v the
-        // second); then the same on the columns of each row: u, u + v, u - v, -v.
-        let (u, v) = (&mut u[..4 * n], &mut v[..4 * n]);
-        for (i, (u, v)) in u.chunks_exact_mut(n).zip(v.chunks_exact_mut(n)).enumerate() {
-            match i {
-                0 => {
-                    u.copy_from_slice(p);
-                    v.copy_from_slice(q);
-                }
-                1 => {
-                    zip2(u, p, r, |a, b| a + b);
-                    zip2(v, q, s, |a, b| a + b);
-                }
-                2 => {
-                    zip2(u, p, r, |a, b| a - b);
-                    zip2(v, q, s, |a, b| a - b);
-                }
-                _ => {
-                    zip2(u, r, r, |a, _| -a);
-                    zip2(v, s, s, |a, _| -a);
-                }
-            }
-        }
-        let (u, v) = (&u[..], &v[..]);
-        for i in 0..4 {
-            let (u, v) = (&u[i * n..][..n], &v[i * n..][..n]);
-            let at = |j: usize| ((4 * i + j) * tiles + t) * n;
-            let products = &mut self.products;
-            products[at(0)..][..n].copy_from_slice(u);
-            zip2(&mut products[at(1)..][..n], u, v, |a, b| a + b);
-            zip2(&mut products[at(2)..][..n], u, v, |a, b| a - b);
-            zip2(&mut products[at(3)..][..n], v, v, |a, _| -a);
-        }
-    }
-
-    /// `Bᵀ d` of the input rows that row of tiles `row` (over the batch) reads, into
-    /// [`Block::columns`]: rows 0 - 2, 1 + 2, 2 - 1 and 1 - 3 of its four.
-    #[inline(always)]
-    fn transform_columns(&mut self, input: &[E], row: usize) {
-        let Maps { rows, cols, .. } = self.maps;
-        let c = self.maps.channels[0];
-        let tile_rows = self.maps.tiles()[0];
-        let (image, ty) = (row / tile_rows, row % tile_rows);
-        let zeros = &self.zeros[..cols * c];
-        let d: [&[E]; 4] = std::array::from_fn(|i| {
-            let y = (2 * ty + i).wrapping_sub(1);
-            if y < rows {
-                &input[(image * rows + y) * cols * c..][..cols * c]
-            } else {
-                zeros
-            }
-        });
-        let width = self.columns.len() / 4;
-        for (i, t) in self.columns.chunks_exact_mut(width).enumerate() {
-            // The cells of the maps, after the column of padding on the left; the padding
-            // stays zero.
-            let t = &mut t[c..][..cols * c];
-            match i {
-                0 => zip2(t, d[0], d[2], |a, b| a - b),
-                1 => zip2(t, d[1], d[2], |a, b| a + b),
-                2 => zip2(t, d[2], d[1], |a, b| a - b),
-                _ => zip2(t, d[1], d[3], |a, b| a - b),
-            }
-        }
-    }
-
-    /// `V = (Bᵀ d) B` of tile column `tx` from [`Block::columns`], as tile `t` of the
-    /// block's `tiles`: columns 0 - 2, 1 + 2, 2 - 1 and 1 - 3 of each row.
-    #[inline(always)]
-    fn transform_rows(&mut self, tx: usize, t: usize, tiles: usize) {
-        let c = self.maps.channels[0];
-        let width = self.columns.len() / 4;
-        let mut matrices = self.inputs.chunks_exact_mut(tiles * c);
-        for row in self.columns.chunks_exact(width) {
-            let u = |j: usize| &row[(2 * tx + j) * c..][..c];
-            let mut v = || &mut matrices.next().expect("16 matrices")[t * c..][..c];
-            zip2(v(), u(0), u(2), |a, b| a - b);
-            zip2(v(), u(1), u(2), |a, b| a + b);
-            zip2(v(), u(2), u(1), |a, b| a - b);
-            zip2(v(), u(1), u(3), |a, b| a - b);
-        }
-    }
-
-    /// `Aᵀ M` of tile `t` of the block's `tiles` into [`Block::sums`]: rows 0 + 1 + 2 and
-    /// 1 - 2 - 3 of each column.
-    #[inline(always)]
-    fn transform_output(&mut self, t: usize, tiles: usize) {
-        let n = self.maps.channels[1];
-        let m = |xi: usize| &self.products[(xi * tiles + t) * n..][..n];
-        let (top, bottom) = self.sums.split_at_mut(4 * n);
-        for (j, (s0, s1)) in top
-            .chunks_exact_mut(n)
-            .zip(bottom.chunks_exact_mut(n))
-            .enumerate()
-        {
-            zip3(s0, [m(j), m(4 + j), m(8 + j)], |_, a, b, c| a + b + c);
-            zip3(s1, [m(4 + j), m(8 + j), m(12 + j)], |_, a, b, c| a - b - c);
-        }
-    }
-
-    /// `(Aᵀ M) A` from [`Block::sums`] (columns 0 + 1 + 2 and 1 - 2 - 3 of each row),
-    /// written (or added) to the cells of tile column `tx` of the output rows `out` that
-    /// are in the maps.
-    #[inline(always)]
-    fn write_tile(&self, output: Output<'_, E>, out: &mut [E], tx: usize) {
-        let (n, cols) = (self.maps.channels[1], self.maps.cols);
-        let rows = out.len() / (cols * n);
-        for (r, row) in out.chunks_exact_mut(cols * n).take(rows).enumerate() {
-            let s = |j: usize| &self.sums[(4 * r + j) * n..][..n];
-            for dx in 0..2 {
-                let x = 2 * tx + dx;
-                if x >= cols {
-                    continue;
-                }
-                let o = &mut row[x * n..][..n];
-                let accumulate = matches!(output, Output::Plain { accumulate: true });
-                let sum = |o: E, y: E| if accumulate { o + y } else { y };
-                if dx == 0 {
-                    zip3(o, [s(0), s(1), s(2)], |o, a, b, c| sum(o, a + b + c));
-                } else {
-                    zip3(o, [s(1), s(2), s(3)], |o, a, b, c| sum(o, a - b - c));
-                }
-                if let Output::Activated { bias, activation } = output {
-                    for (o, &b) in o.iter_mut().zip(bias) {
-                        *o = activation.apply(*o + b);
-                    }
-                }
-            }
-        }
-    }
 }
 
 #[cfg(test)]
