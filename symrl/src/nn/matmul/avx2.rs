@@ -112,7 +112,8 @@ unsafe fn grouped<const R: usize>(block: &Block) {
         let offset = *block.terms.add(4 * g);
         let bv = [_mm256_loadu_ps(b), _mm256_loadu_ps(b.add(8))];
         for (row, acc) in rows.iter().zip(&mut acc) {
-            let x = _mm256_broadcast_ps(&*(row.add(offset) as *const __m128));
+            // Loaded first: the four values need not be 16-byte aligned, a `&__m128` must.
+            let x = _mm256_broadcast_ps(&_mm_loadu_ps(row.add(offset)));
             for (acc, &bv) in acc.iter_mut().zip(&bv) {
                 *acc = _mm256_fmadd_ps(x, bv, *acc);
             }
