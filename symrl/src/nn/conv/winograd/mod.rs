@@ -362,6 +362,31 @@ mod tests {
         uncast(&grad)
     }
 
+    /// Input, kernel and output gradient of geometry `g`, and the reference loops' output
+    /// and gradients `[out, input, kernel, bias]` for them.
+    struct Reference {
+        x: Vec<f64>,
+        k: Vec<f64>,
+        grad_out: Vec<f64>,
+        want: [Vec<f64>; 4],
+    }
+
+    impl Reference {
+        fn of(g: &ConvGeometry) -> Self {
+            let (c, n) = (g.in_channels, g.out_channels);
+            let x = values(g.batch * g.in_rows * g.in_cols * c, 1);
+            let k = values(9 * c * n, 2);
+            let grad_out = values(g.gemm_rows() * n, 4);
+            let want = naive(g, &x, &k, &grad_out);
+            Reference {
+                x,
+                k,
+                grad_out,
+                want,
+            }
+        }
+    }
+
     /// The forward pass (bias and relu) and the input gradient (written and added) match
     /// the reference loops: to 1e-12 of the largest value in f64, 1e-5 in f32, on every
     /// kernel path; and are the same on 1 and 3 threads.
@@ -369,11 +394,14 @@ mod tests {
     fn tiles_match_the_reference_loops() {
         for g in geometries() {
             let (c, n) = (g.in_channels, g.out_channels);
-            let x = values(g.batch * g.in_rows * g.in_cols * c, 1);
-            let k = values(9 * c * n, 2);
+            let Reference {
+                x,
+                k,
+                grad_out,
+                want,
+            } = Reference::of(&g);
+            let [out, grad_in, _, _] = want;
             let bias = values(n, 3);
-            let grad_out = values(g.gemm_rows() * n, 4);
-            let [out, grad_in, _, _] = naive(&g, &x, &k, &grad_out);
             let relu: Vec<f64> = out
                 .chunks_exact(n)
                 .flat_map(|o| o.iter().zip(&bias).map(|(o, b)| (o + b).max(0.0)))
@@ -438,11 +466,10 @@ mod tests {
     #[test]
     fn kernel_gradients_from_tiles_match_the_reference_loops() {
         for g in geometries() {
-            let (c, n) = (g.in_channels, g.out_channels);
-            let x = values(g.batch * g.in_rows * g.in_cols * c, 1);
-            let k = values(9 * c * n, 2);
-            let grad_out = values(g.gemm_rows() * n, 4);
-            let [_, _, grad_k, _] = naive(&g, &x, &k, &grad_out);
+            let Reference {
+                x, grad_out, want, ..
+            } = Reference::of(&g);
+            let [_, _, grad_k, _] = want;
             let before = values(grad_k.len(), 6);
             let want: Vec<f64> = grad_k.iter().zip(&before).map(|(g, b)| g + b).collect();
             let args = (Maps::forward(&g), &x[..], &grad_out[..]);

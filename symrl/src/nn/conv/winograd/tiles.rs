@@ -75,17 +75,8 @@ impl<E: Float> Block<E> {
         let [c, n] = self.maps.channels;
         let tile_cols = self.maps.tiles()[1];
         let tiles = rows.len() * tile_cols;
-        vectorized(
-            #[inline(always)]
-            || {
-                for (r, &(row, _)) in rows.iter().enumerate() {
-                    self.transform_columns(input, row);
-                    for tx in 0..tile_cols {
-                        self.transform_rows(tx, r * tile_cols + tx, tiles);
-                    }
-                }
-            },
-        );
+        let indices: Vec<usize> = rows.iter().map(|&(row, _)| row).collect();
+        self.transform_inputs(input, &indices, |_, _, _| {});
         for xi in 0..16 {
             let a = Gathered::new(&self.inputs[xi * tiles * c..], &self.rows, &self.cols);
             let dst = &mut self.products[xi * tiles * n..][..tiles * n];
@@ -105,6 +96,33 @@ impl<E: Float> Block<E> {
         );
     }
 
+    /// Writes `V = Bᵀ d B` of the tiles of the rows of tiles `rows` (over the batch), in
+    /// order, calling `each(self, [row, tx], t)` after that of tile `tx` of row `row` (tile
+    /// `t` of the block).
+    #[inline(always)]
+    fn transform_inputs(
+        &mut self,
+        input: &[E],
+        rows: &[usize],
+        mut each: impl FnMut(&mut Self, [usize; 2], usize),
+    ) {
+        let tile_cols = self.maps.tiles()[1];
+        let tiles = rows.len() * tile_cols;
+        vectorized(
+            #[inline(always)]
+            || {
+                for (r, &row) in rows.iter().enumerate() {
+                    self.transform_columns(input, row);
+                    for tx in 0..tile_cols {
+                        let t = r * tile_cols + tx;
+                        self.transform_rows(tx, t, tiles);
+                        each(self, [row, tx], t);
+                    }
+                }
+            },
+        );
+    }
+
     /// Adds the products `V[ξ]ᵀ · (A dY Aᵀ)[ξ]` of the rows of tiles `rows` (over the batch)
     /// to the 16 `[in, out]` matrices `sums`, the products on `threads` threads.
     pub(super) fn add_products(
@@ -116,21 +134,10 @@ impl<E: Float> Block<E> {
         sums: &mut [E],
     ) {
         let [c, n] = self.maps.channels;
-        let tile_cols = self.maps.tiles()[1];
-        let tiles = rows.len() * tile_cols;
-        vectorized(
-            #[inline(always)]
-            || {
-                for (r, &row) in rows.iter().enumerate() {
-                    self.transform_columns(input, row);
-                    for tx in 0..tile_cols {
-                        let t = r * tile_cols + tx;
-                        self.transform_rows(tx, t, tiles);
-                        self.transform_grad(grad_out, [row, tx], t, tiles);
-                    }
-                }
-            },
-        );
+        let tiles = rows.len() * self.maps.tiles()[1];
+        self.transform_inputs(input, rows, |block, at, t| {
+            block.transform_grad(grad_out, at, t, tiles);
+        });
         // `V[ξ]ᵀ`: the channels of a tile are its rows, the tiles its terms.
         let (channels, terms): (Vec<usize>, Vec<usize>) =
             ((0..c).collect(), (0..tiles).map(|t| t * c).collect());
