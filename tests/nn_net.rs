@@ -209,13 +209,16 @@ fn the_input_gradient_of_the_whole_network_matches_finite_differences() {
         block_pooling: false,
         ..tiny_config(GlobalPool::Max)
     };
-    for config in [
+    let configs = [
         tiny_config(GlobalPool::Max),
         tiny_config(GlobalPool::Mean),
         unpooled,
-    ] {
-        let net = MapNet::<f64>::new(&dev, &config, TINY_IO);
-        let inputs = batch::<f64>(&dev, 2, (5, 4, 3));
+    ];
+    // Odd rows leave a row out of the 2x2 pooling; even sides give it every cell (its
+    // backward pass then writes the gradient rather than adding to zeros).
+    for (config, (rows, cols)) in configs.iter().flat_map(|c| [(c, (5, 4)), (c, (4, 6))]) {
+        let net = MapNet::<f64>::new(&dev, config, TINY_IO);
+        let inputs = batch::<f64>(&dev, 2, (rows, cols, 3));
         let shape: MapShape = *inputs.maps.shape();
         let weights = random_values(8, 9);
         let loss = |maps: &[f64]| -> f64 {
@@ -229,7 +232,7 @@ fn the_input_gradient_of_the_whole_network_matches_finite_differences() {
         let analytic = grads.get(&inputs.maps).as_vec();
         assert!(analytic.iter().any(|&g| g != 0.0));
         assert_close(
-            &format!("{config:?}"),
+            &format!("{config:?} on {rows}x{cols} maps"),
             &analytic,
             &numeric_grad(&inputs.maps.as_vec(), loss),
             1e-6,

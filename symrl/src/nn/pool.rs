@@ -71,15 +71,27 @@ impl Pooling {
         );
     }
 
+    /// Whether the backward pass writes every value of the input gradient (a 2x2 max
+    /// pooling of even sides, a mean), so that it can take a buffer with any values.
+    pub(crate) fn writes_input_grad(self, [_, h, w, _]: [usize; 4]) -> bool {
+        match self {
+            Pooling::Max2x2 => h % 2 == 0 && w % 2 == 0,
+            Pooling::Global(GlobalPool::Mean) => true,
+            Pooling::Global(GlobalPool::Max) => false,
+        }
+    }
+
     /// Adds the gradient of `input` (sizes `dims`) to `grad_input`, for the gradient
-    /// `grad_out` of the output.
+    /// `grad_out` of the output; writes it instead when `fresh` (which
+    /// [`writes_input_grad`](Self::writes_input_grad) must allow).
     pub(crate) fn backward<E: Float>(
         self,
         dims: [usize; 4],
-        input: &[E],
-        grad_out: &[E],
+        (input, grad_out): (&[E], &[E]),
         grad_input: &mut [E],
+        fresh: bool,
     ) {
+        debug_assert!(!fresh || self.writes_input_grad(dims));
         let (in_len, out_len) = image_lens(self, dims);
         let c = dims[3];
         per_image(
@@ -87,13 +99,23 @@ impl Pooling {
             [(input, in_len), (grad_out, out_len)],
             #[inline(always)]
             |grad_input, [input, grad_out]| match self {
-                Pooling::Max2x2 => max_2x2_backward(dims, input, grad_out, grad_input),
+                Pooling::Max2x2 if fresh => {
+                    max_2x2_backward::<E, true>(dims, input, grad_out, grad_input)
+                }
+                Pooling::Max2x2 => max_2x2_backward::<E, false>(dims, input, grad_out, grad_input),
                 Pooling::Global(GlobalPool::Max) => {
                     global_max_picks(c, input, |ch, i| grad_input[i] += grad_out[ch]);
                 }
                 Pooling::Global(GlobalPool::Mean) => {
+                    let scale = mean_scale(dims);
                     for cell in grad_input.chunks_exact_mut(c) {
-                        add_scaled(cell, grad_out, mean_scale(dims));
+                        if fresh {
+                            for (d, &g) in cell.iter_mut().zip(grad_out) {
+                                *d = g * scale;
+                            }
+                        } else {
+                            add_scaled(cell, grad_out, scale);
+                        }
                     }
                 }
             },
@@ -187,9 +209,15 @@ fn max_2x2<E: Float>(dims: [usize; 4], input: &[E], out: &mut [E]) {
     }
 }
 
-/// Adds the gradient of the input of [`max_2x2`] to `grad_input`.
+/// Adds the gradient of the input of [`max_2x2`] to `grad_input`, or writes it when
+/// `FRESH` (every value of an image of even sides).
 #[inline(always)]
-fn max_2x2_backward<E: Float>(dims: [usize; 4], input: &[E], grad_out: &[E], grad_input: &mut [E]) {
+fn max_2x2_backward<E: Float, const FRESH: bool>(
+    dims: [usize; 4],
+    input: &[E],
+    grad_out: &[E],
+    grad_input: &mut [E],
+) {
     let c = dims[3];
     // Which cell of the window holds each channel's maximum, as a float.
     let mut which = vec![E::zero(); c];
@@ -204,7 +232,8 @@ fn max_2x2_backward<E: Float>(dims: [usize; 4], input: &[E], grad_out: &[E], gra
         for corner in window {
             let cell_grad = &mut grad_input[corner..][..c];
             for ((d, &w), &g) in cell_grad.iter_mut().zip(&which).zip(grad) {
-                *d += if w == cell { g } else { E::zero() };
+                let value = if w == cell { g } else { E::zero() };
+                *d = if FRESH { value } else { *d + value };
             }
             cell += E::one();
         }

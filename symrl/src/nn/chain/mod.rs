@@ -74,10 +74,14 @@ impl<E: Float> Stage<E> {
         kernel + bias
     }
 
-    /// Whether the backward pass writes every value of the input gradient (a convolution),
-    /// so that it can take a buffer with any values and [`ConvGrads::fresh_input`].
-    fn writes_input_grad(&self) -> bool {
-        matches!(self, Stage::Conv(_))
+    /// Whether the backward pass writes every value of the gradient of an input of sizes
+    /// `input` (a convolution, some poolings), so that it can take a buffer with any values
+    /// and [`ConvGrads::fresh_input`].
+    fn writes_input_grad(&self, input: [usize; 4]) -> bool {
+        match self {
+            Stage::Conv(_) => true,
+            Stage::Pool(pool) => pool.writes_input_grad(input),
+        }
     }
 
     /// Whether the backward pass reads the output.
@@ -112,7 +116,7 @@ impl<E: Float> Stage<E> {
             }
             Stage::Pool(pool) => {
                 if let Some(grad_input) = grads.input {
-                    pool.backward(dims, values.0, grad_out, grad_input);
+                    pool.backward(dims, (values.0, grad_out), grad_input, grads.fresh_input);
                 }
             }
         }

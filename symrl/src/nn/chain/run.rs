@@ -165,7 +165,7 @@ impl<E: Float> Chain<E> {
     fn input_grad(&self, i: usize, images: usize) -> (Buffer<E>, bool) {
         let [_, h, w, c] = self.dims[i];
         let len = images * h * w * c;
-        if self.stages[i].writes_input_grad() {
+        if self.stages[i].writes_input_grad(self.dims[i]) {
             (Buffer::reused(len), true)
         } else {
             (Buffer::zeros(len), false)
