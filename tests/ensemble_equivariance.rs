@@ -198,7 +198,7 @@ proptest! {
         let dev = Cpu::seed_from_u64(seed);
         let config = MapNetConfig { kernels: 4, hidden_size: 16, hidden_layers: 1, ..MapNetConfig::default() };
         let input = obs[0].input(&dev).unwrap();
-        assert_eq!(input.scalars.shape().1, 4);
+        assert_eq!(input.scalars().shape().1, 4);
         let nets = ActorCritic {
             actor: MapNet::new(&dev, &config, MapNetIo::of(&input, Fly::COUNT)),
             critic: MapNet::new(&dev, &config, MapNetIo::of(&input, 1)),

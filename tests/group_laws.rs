@@ -10,7 +10,48 @@ fn every_grid_group_satisfies_the_axioms_and_embeds_into_d4() {
     for_each_group!(G => {
         laws::check_grid_symmetry::<G>()
             .unwrap_or_else(|e| panic!("{}: {e}", std::any::type_name::<G>()));
+        // Each says which element of D4 it is to code generic over any group.
+        for &g in G::ELEMENTS {
+            assert_eq!(g.grid_symmetry(), Some(g.to_d4()));
+        }
     });
+}
+
+#[test]
+fn a_grid_group_that_names_another_element_of_d4_is_reported() {
+    /// C2 as the half turn, claiming to be a mirror to generic code.
+    #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+    struct Half(bool);
+    impl Group for Half {
+        const ELEMENTS: &'static [Self] = &[Half(false), Half(true)];
+        fn identity() -> Self {
+            Half(false)
+        }
+        fn compose(self, other: Self) -> Self {
+            Half(self.0 != other.0)
+        }
+        fn inverse(self) -> Self {
+            self
+        }
+        fn grid_symmetry(self) -> Option<D4> {
+            Some(if self.0 {
+                D4::new(0, true)
+            } else {
+                D4::IDENTITY
+            })
+        }
+    }
+    impl GridSymmetry for Half {
+        fn to_d4(self) -> D4 {
+            if self.0 {
+                D4::new(2, false)
+            } else {
+                D4::IDENTITY
+            }
+        }
+    }
+    let err = laws::check_grid_symmetry::<Half>().unwrap_err();
+    assert_eq!(err.law, "grid symmetry");
 }
 
 #[test]

@@ -9,6 +9,8 @@ use dfdx::nn::tensor_collection::{
 use dfdx::optim::{Adam, AdamConfig, Sgd, SgdConfig};
 use dfdx::prelude::*;
 use nn_support::{assert_close, numeric_grad, random_values};
+use proptest::prelude::*;
+use rand::SeedableRng;
 use symrl::model::InputError;
 use symrl::nn::{
     load_checked, mask_tensor, masked_log_softmax, param_infos, GlobalPool, MapBatch, MapNet,
@@ -49,11 +51,7 @@ where
     let obs: Vec<Obs> = (0..n)
         .map(|i| observation(rows, cols, channels, 40 + i as u64))
         .collect();
-    let batch = Obs::batch(dev, &obs).unwrap();
-    MapBatch {
-        maps: batch.maps.to_dtype::<E>(),
-        scalars: batch.scalars.to_dtype::<E>(),
-    }
+    Obs::batch(dev, &obs).unwrap().to_dtype()
 }
 
 const ACTOR: MapNetIo = MapNetIo {
@@ -99,9 +97,9 @@ fn paper_networks_have_the_reference_sizes() {
     assert_eq!(config.min_map_side(), 32);
 
     let inputs = batch::<f32>(&dev, 2, (32, 33, 6));
-    let logits = actor.forward((inputs.maps.clone(), inputs.scalars.clone()));
+    let logits = actor.forward((inputs.maps(), inputs.scalars().clone()));
     assert_eq!(*logits.shape(), (2, 7));
-    let values = critic.forward((inputs.maps, inputs.scalars));
+    let values = critic.forward(inputs.into_parts());
     assert_eq!(*values.shape(), (2, 1));
 }
 
@@ -149,8 +147,8 @@ fn the_tape_does_not_change_the_output() {
     let dev = Cpu::seed_from_u64(3);
     let net = MapNet::<f32>::new(&dev, &MapNetConfig::default(), ACTOR);
     let inputs = batch::<f32>(&dev, 3, (9, 12, 6));
-    let plain = net.forward((inputs.maps.clone(), inputs.scalars.clone()));
-    let traced = net.forward((inputs.maps.leaky_trace(), inputs.scalars));
+    let plain = net.forward((inputs.maps(), inputs.scalars().clone()));
+    let traced = net.forward((inputs.maps().leaky_trace(), inputs.scalars().clone()));
     assert_eq!(plain.as_vec(), traced.as_vec());
     assert!(plain.as_vec().iter().any(|&v| v != 0.0));
 }
@@ -180,7 +178,7 @@ fn the_dfdx_module_call_panics_with_the_same_message() {
     let dev = Cpu::default();
     let net = MapNet::<f32>::new(&dev, &MapNetConfig::default(), ACTOR);
     let inputs = batch::<f32>(&dev, 1, (3, 12, 6));
-    net.forward((inputs.maps, inputs.scalars));
+    net.forward(inputs.into_parts());
 }
 
 /// The inputs and outputs of the tiny f64 networks of the gradient checks.
@@ -219,22 +217,22 @@ fn the_input_gradient_of_the_whole_network_matches_finite_differences() {
     for (config, (rows, cols)) in configs.iter().flat_map(|c| [(c, (5, 4)), (c, (4, 6))]) {
         let net = MapNet::<f64>::new(&dev, config, TINY_IO);
         let inputs = batch::<f64>(&dev, 2, (rows, cols, 3));
-        let shape: MapShape = *inputs.maps.shape();
+        let shape: MapShape = *inputs.maps().shape();
         let weights = random_values(8, 9);
         let loss = |maps: &[f64]| -> f64 {
             let maps = dev.tensor_from_vec(maps.to_vec(), shape);
-            let out = net.forward((maps, inputs.scalars.clone())).as_vec();
+            let out = net.forward((maps, inputs.scalars().clone())).as_vec();
             out.iter().zip(&weights).map(|(o, w)| o * w).sum()
         };
-        let out = net.forward((inputs.maps.leaky_trace(), inputs.scalars.clone()));
+        let out = net.forward((inputs.maps().leaky_trace(), inputs.scalars().clone()));
         let w = dev.tensor_from_vec(weights.clone(), (2, 4));
         let grads = (out * w).sum().backward();
-        let analytic = grads.get(&inputs.maps).as_vec();
+        let analytic = grads.get(&inputs.maps()).as_vec();
         assert!(analytic.iter().any(|&g| g != 0.0));
         assert_close(
             &format!("{config:?} on {rows}x{cols} maps"),
             &analytic,
-            &numeric_grad(&inputs.maps.as_vec(), loss),
+            &numeric_grad(&inputs.maps().as_vec(), loss),
             1e-6,
         );
     }
@@ -281,17 +279,17 @@ fn the_maps_as_data_give_the_same_parameter_gradients_and_none_of_their_own() {
         let net = MapNet::<f64>::new(&dev, &config, TINY_IO);
         let inputs = batch::<f64>(&dev, 3, (16, 16, 3));
         let weights = dev.tensor_from_vec(random_values(12, 13), (3, 4));
-        let traced = net.forward((inputs.maps.leaky_trace(), inputs.scalars.clone()));
+        let traced = net.forward((inputs.maps().leaky_trace(), inputs.scalars().clone()));
         let traced_out = traced.as_vec();
         let traced_grads = (traced * weights.clone()).sum().backward();
         assert!(traced_grads
-            .get(&inputs.maps)
+            .get(&inputs.maps())
             .as_vec()
             .iter()
             .any(|&g| g != 0.0));
         let anchor: Tensor<Rank0, f64, Cpu> = dev.zeros();
         let (_, tape) = anchor.traced(net.alloc_grads()).split_tape();
-        let data = net.forward_data(inputs.maps.clone(), inputs.scalars.clone(), tape);
+        let data = net.forward_data(inputs.maps(), inputs.scalars().clone(), tape);
         assert_eq!(data.as_vec(), traced_out);
         let data_grads = (data * weights.clone()).sum().backward();
         let (want, got) = (
@@ -303,8 +301,88 @@ fn the_maps_as_data_give_the_same_parameter_gradients_and_none_of_their_own() {
             assert!(got.iter().any(|&g| g != 0.0));
             assert_close(&format!("{config:?}"), got, want, 1e-12);
         }
-        let maps_grad = std::panic::catch_unwind(|| data_grads.get(&inputs.maps));
+        let maps_grad = std::panic::catch_unwind(|| data_grads.get(&inputs.maps()));
         assert!(maps_grad.is_err(), "the maps have no gradient");
+    }
+}
+
+/// An observation whose map turns as a grid, with features that turn (a wind) and do not.
+#[derive(Clone, Debug, PartialEq, GroupAction, Observation)]
+struct Turning {
+    #[rotate(grid)]
+    #[input(map)]
+    map: Grid<f32>,
+    #[rotate(vector)]
+    wind: Vec2,
+    level: f32,
+}
+
+fn turning(rows: usize, cols: usize, seed: u64) -> Turning {
+    let Obs { map, scalars } = observation(rows, cols, 3, seed);
+    Turning {
+        map,
+        wind: Vec2::new((seed % 3) as i32 - 1, 1),
+        level: scalars[0],
+    }
+}
+
+proptest! {
+    #![proptest_config(symrl::testing::config("nn_net", 24))]
+
+    /// For random observations, maps of any shape, any subset of D4 as the members and random
+    /// networks: the members' batch holds each map once exactly when it can (several members,
+    /// all keeping the maps' shape), reads as the batch of the transformed observations (the
+    /// same maps and features, or the same error), and a network gives it the outputs of that
+    /// batch and its parameter gradients (f64, to 1e-12 relative: the embedding's gradient sums
+    /// the members in another order).
+    #[test]
+    fn a_batch_holding_each_map_once_reads_as_every_members_maps(
+        seed in any::<u64>(),
+        rows in 2usize..7,
+        cols in 2usize..7,
+        n in 1usize..4,
+        k in 1usize..9,
+        mean_pool in any::<bool>(),
+    ) {
+        let dev = Cpu::seed_from_u64(seed);
+        let mut rng = rand::rngs::StdRng::seed_from_u64(seed);
+        let elements = symrl::ensemble::Ensemble::<D4>::random_subset(k, &mut rng).elements().to_vec();
+        let obs: Vec<Turning> = (0..n).map(|i| turning(rows, cols, seed ^ i as u64)).collect();
+        let members: Vec<Turning> =
+            obs.iter().flat_map(|o| elements.iter().map(|&g| o.act(g))).collect();
+        let (got, want) = match (
+            Turning::batch_members(&dev, &obs, &elements),
+            Turning::batch(&dev, &members),
+        ) {
+            (Ok(got), Ok(want)) => (got, want),
+            (got, want) => {
+                prop_assert_eq!(got.err(), want.err());
+                return Ok(());
+            }
+        };
+        let shares = elements.len() > 1
+            && (rows == cols || elements.iter().all(|g| !g.swaps_axes()));
+        prop_assert_eq!(got.members().is_some(), shares);
+        prop_assert_eq!(got.len(), want.len());
+        prop_assert_eq!(got.maps().as_vec(), want.maps().as_vec());
+        prop_assert_eq!(got.scalars().as_vec(), want.scalars().as_vec());
+        let pool = if mean_pool { GlobalPool::Mean } else { GlobalPool::Max };
+        let io = MapNetIo { map_channels: 3, scalars: 3, outputs: 4 };
+        let net = MapNet::<f64>::new(&dev, &tiny_config(pool), io);
+        let weights = dev.tensor_from_vec(random_values(want.len() * 4, seed), (want.len(), 4));
+        let run = |batch: MapBatch| {
+            let anchor: Tensor<Rank0, f64, Cpu> = dev.zeros();
+            let (_, tape) = anchor.traced(net.alloc_grads()).split_tape();
+            let out = net.forward_batch(batch.to_dtype::<f64>(), tape);
+            let values = out.as_vec();
+            let grads = (out * weights.clone()).sum().backward();
+            (values, param_grads(&net, &grads))
+        };
+        let ((got_out, got_grads), (want_out, want_grads)) = (run(got), run(want));
+        assert_close("outputs", &got_out, &want_out, 1e-12);
+        for (i, (got, want)) in got_grads.iter().zip(&want_grads).enumerate() {
+            assert_close(&format!("gradient of parameter {i}"), got, want, 1e-12);
+        }
     }
 }
 
@@ -317,7 +395,7 @@ fn parameter_gradients_predict_the_effect_of_a_gradient_step() {
     let inputs = batch::<f64>(&dev, 3, (6, 7, 3));
     let target = dev.tensor_from_vec(random_values(12, 11), (3, 4));
     let loss_of = |net: &MapNet<f64>, grads: Gradients<f64, Cpu>| {
-        let out = net.forward((inputs.maps.clone().traced(grads), inputs.scalars.clone()));
+        let out = net.forward((inputs.maps().traced(grads), inputs.scalars().clone()));
         (out - target.clone()).square().sum()
     };
     let grads = net.alloc_grads();
@@ -368,7 +446,7 @@ fn adam_trains_the_network_on_a_fixed_batch() {
     let mut grads = net.alloc_grads();
     let mut losses = Vec::new();
     for _ in 0..30 {
-        let out = net.forward((inputs.maps.clone().traced(grads), inputs.scalars.clone()));
+        let out = net.forward((inputs.maps().traced(grads), inputs.scalars().clone()));
         let loss = (out - target.clone()).square().mean();
         losses.push(loss.array());
         grads = loss.backward();
@@ -395,9 +473,9 @@ fn converting_the_dtype_keeps_the_network() {
     assert_eq!((wide.config(), wide.io()), (&config, ACTOR));
     let narrow = batch::<f32>(&dev, 2, (8, 9, 6));
     let inputs = batch::<f64>(&dev, 2, (8, 9, 6));
-    let got = wide.forward((inputs.maps, inputs.scalars)).as_vec();
+    let got = wide.forward(inputs.into_parts()).as_vec();
     let want: Vec<f64> = net
-        .forward((narrow.maps, narrow.scalars))
+        .forward(narrow.into_parts())
         .as_vec()
         .iter()
         .map(|&v| v as f64)
@@ -422,7 +500,7 @@ fn checkpoints_round_trip_and_refuse_other_architectures() {
 
     let inputs = batch::<f32>(&dev, 2, (8, 8, 6));
     let run = |net: &MapNet<f32>| {
-        net.forward((inputs.maps.clone(), inputs.scalars.clone()))
+        net.forward((inputs.maps(), inputs.scalars().clone()))
             .as_vec()
     };
     let mut loaded = MapNet::<f32>::new(&dev, &config, ACTOR);
@@ -497,11 +575,11 @@ fn batches_keep_the_grid_layout_and_refuse_mixed_shapes() {
     let a = observation(3, 4, 2, 1);
     let b = observation(3, 4, 2, 2);
     let batch = Obs::batch(&dev, &[a.clone(), b.clone()]).unwrap();
-    assert_eq!((batch.len(), *batch.maps.shape()), (2, (2, 3, 4, 2)));
+    assert_eq!((batch.len(), *batch.maps().shape()), (2, (2, 3, 4, 2)));
     let want: Vec<f32> = [a.map.as_slice(), b.map.as_slice()].concat();
-    assert_eq!(batch.maps.as_vec(), want);
+    assert_eq!(batch.maps().as_vec(), want);
     assert_eq!(
-        batch.scalars.as_vec(),
+        batch.scalars().as_vec(),
         [a.scalars.clone(), b.scalars.clone()].concat()
     );
 

@@ -1,7 +1,7 @@
 //! `#[derive(Observation)]`: parse, check and expand, for a struct whose fields become a
 //! network's input.
 
-use crate::attr::{self, InputRole};
+use crate::attr::{self, InputRole, Role};
 use proc_macro2::TokenStream;
 use quote::{quote, quote_spanned};
 use syn::spanned::Spanned;
@@ -13,6 +13,9 @@ pub struct Model<'a> {
     generics: &'a Generics,
     /// The `#[input(map)]` field, if any.
     map: Option<InputField<'a>>,
+    /// Whether the map field turns as a grid (`#[rotate(grid)]`, read from the
+    /// `GroupAction` derive's attribute), so that ensembles may hold it once.
+    map_turns: bool,
     /// The feature fields, in declaration order.
     features: Vec<InputField<'a>>,
     /// The feature fields that observation normalisation rescales, in declaration order.
@@ -40,6 +43,7 @@ pub fn parse(input: &DeriveInput) -> Result<Model<'_>> {
         None => errors = Some(e),
     };
     let (mut map, mut features, mut normalized) = (None, Vec::new(), Vec::new());
+    let mut map_turns = false;
     for (i, field) in data.fields.iter().enumerate() {
         let member = match &field.ident {
             Some(ident) => Member::Named(ident.clone()),
@@ -69,6 +73,9 @@ pub fn parse(input: &DeriveInput) -> Result<Model<'_>> {
                     ));
                 } else {
                     map = Some(input_field);
+                    // Its errors are the `GroupAction` derive's to report.
+                    map_turns =
+                        attr::field(&field.attrs).is_ok_and(|a| matches!(a.role, Role::Grid));
                 }
             }
         }
@@ -80,6 +87,7 @@ pub fn parse(input: &DeriveInput) -> Result<Model<'_>> {
         ident: &input.ident,
         generics: &input.generics,
         map,
+        map_turns,
         features,
         normalized,
     })
@@ -92,7 +100,7 @@ pub fn expand(model: &Model) -> TokenStream {
     let writes = model.features.iter().map(|f| {
         let member = &f.member;
         quote_spanned!(f.ty.span()=> ::symrl::model::Features::write_features(&__obs.#member, __features);)
-    });
+    }).collect::<Vec<_>>();
     let (input, push) = match &model.map {
         Some(map) => {
             let member = &map.member;
@@ -119,6 +127,33 @@ pub fn expand(model: &Model) -> TokenStream {
             }
         }
     });
+    // Ensembles hold a map that turns as a grid once, with the members' cell orders.
+    let batch_members = match &model.map {
+        Some(map) if model.map_turns => {
+            let member = &map.member;
+            let grid =
+                quote_spanned!(map.ty.span()=> ::symrl::model::AsMap::as_map(&__obs.#member));
+            Some(quote! {
+                fn batch_members<'__a, __G: ::symrl::group::Group>(
+                    __dev: &::symrl::dfdx::prelude::Cpu,
+                    __observations: impl ::core::iter::IntoIterator<Item = &'__a Self>,
+                    __elements: &[__G],
+                ) -> ::core::result::Result<Self::Input, ::symrl::model::InputError>
+                where
+                    Self: ::symrl::action::GroupAction<__G>,
+                {
+                    ::symrl::model::batch_grid_members(
+                        __dev,
+                        __observations,
+                        __elements,
+                        |__obs: &Self| #grid,
+                        |__obs: &Self, __features: &mut ::std::vec::Vec<f32>| { #(#writes)* },
+                    )
+                }
+            })
+        }
+        _ => None,
+    };
     let builder = match &model.map {
         Some(_) => quote!(::symrl::model::MapBatchBuilder),
         None => quote!(::symrl::model::FeatureBatchBuilder),
@@ -138,6 +173,8 @@ pub fn expand(model: &Model) -> TokenStream {
                 }
                 __batch.finish(__dev)
             }
+
+            #batch_members
 
             #map_normalized
         }

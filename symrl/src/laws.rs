@@ -86,7 +86,8 @@ pub fn check_group<G: Group>() -> Result<(), LawViolation> {
 }
 
 /// Checks that `G::to_d4` is an injective homomorphism into `D4`, so that grid types act
-/// consistently for `G`.
+/// consistently for `G`, and that [`Group::grid_symmetry`] names the same element (or
+/// none).
 pub fn check_grid_symmetry<G: GridSymmetry>() -> Result<(), LawViolation> {
     check_group::<G>()?;
     for (i, &a) in G::ELEMENTS.iter().enumerate() {
@@ -97,6 +98,16 @@ pub fn check_grid_symmetry<G: GridSymmetry>() -> Result<(), LawViolation> {
                     format!("{a:?} and {b:?} both embed as {:?}", a.to_d4()),
                 );
             }
+        }
+        if a.grid_symmetry().is_some_and(|d4| d4 != a.to_d4()) {
+            return violation(
+                "grid symmetry",
+                format!(
+                    "{a:?}.grid_symmetry() is {:?}, but it embeds as {:?}",
+                    a.grid_symmetry(),
+                    a.to_d4()
+                ),
+            );
         }
         for &b in G::ELEMENTS {
             let lhs = a.compose(b).to_d4();

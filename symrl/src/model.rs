@@ -60,9 +60,10 @@
 //! # Ok::<(), InputError>(())
 //! ```
 
-use crate::action::{ActionMask, DiscreteAction};
-use crate::grid::{Dir, Grid, Pos, Vec2};
-use crate::nn::{GaussianHead, MapBatch, MapNet, Mlp, ShapeError};
+use crate::action::{ActionMask, DiscreteAction, GroupAction};
+use crate::grid::{Dir, Grid, GridLike, Pos, Vec2};
+use crate::group::Group;
+use crate::nn::{GaussianHead, MapBatch, MapMembers, MapNet, Mlp, ShapeError};
 use crate::tensor::{Tensor0, Tensor2};
 use dfdx::nn::tensor_collection::TensorCollection;
 use dfdx::prelude::*;
@@ -122,6 +123,30 @@ pub trait Observation: Clone + Send + Sync + 'static {
     /// As [`Observation::batch`].
     fn input(&self, dev: &Cpu) -> Result<Self::Input, InputError> {
         Self::batch(dev, std::slice::from_ref(self))
+    }
+
+    /// The input of every observation transformed by each of `elements`, member-minor (row
+    /// `b * M + m` stands for `observations[b].act(elements[m])`): what an ensemble feeds
+    /// its networks. The default batches the transformed observations. The derive, for a
+    /// map that turns as a grid (`#[rotate(grid)] #[input(map)]`), holds each map once with
+    /// the members' cell orders ([`batch_grid_members`]), so that a [`MapNet`] runs its
+    /// embedding once per observation.
+    ///
+    /// # Errors
+    /// As [`Observation::batch`] of the transformed observations.
+    fn batch_members<'a, G: Group>(
+        dev: &Cpu,
+        observations: impl IntoIterator<Item = &'a Self>,
+        elements: &[G],
+    ) -> Result<Self::Input, InputError>
+    where
+        Self: GroupAction<G>,
+    {
+        let members: Vec<Self> = observations
+            .into_iter()
+            .flat_map(|o| elements.iter().map(move |&g| o.act(g)))
+            .collect();
+        Self::batch(dev, &members)
     }
 
     /// Replaces each value of the fields that observation normalisation rescales
@@ -244,7 +269,10 @@ impl<A: Features, B: Features> Features for (A, B) {
     }
 }
 
-/// A field that can be an observation's feature grid, `#[input(map)]`.
+/// A field that can be an observation's feature grid, `#[input(map)]`. When the field also
+/// turns as a grid (`#[rotate(grid)]`), the grid of the turned field must be the turned grid
+/// (`as_map(f.act_grid(d)) == as_map(f).act_grid(d)`), as for `Grid<f32>` itself: ensembles
+/// then hold each map once ([`batch_grid_members`]).
 #[diagnostic::on_unimplemented(
     message = "`{Self}` is not a feature grid",
     label = "`#[input(map)]` needs a field of type `Grid<f32>`"
@@ -301,6 +329,81 @@ impl Rows {
         }
         Ok(dev.tensor_from_vec(self.values, (self.count, self.width)))
     }
+}
+
+/// The [`Observation::batch_members`] of map observations whose map turns as a grid (what
+/// `#[derive(Observation)]` calls for a `#[rotate(grid)] #[input(map)]` field): `map` reads
+/// an observation's map, `features` writes its features.
+///
+/// When there are several elements, each a grid symmetry ([`Group::grid_symmetry`]) that
+/// keeps the maps' shape, each map is held once, untransformed, with the members' cell
+/// orders ([`MapBatch::members`]), and only the features come from the transformed
+/// observations; otherwise every member's map is batched. Either way a network reads the
+/// same maps.
+///
+/// # Errors
+/// As [`Observation::batch`] of the transformed observations.
+pub fn batch_grid_members<'a, O, G>(
+    dev: &Cpu,
+    observations: impl IntoIterator<Item = &'a O>,
+    elements: &[G],
+    map: impl Fn(&O) -> &Grid<f32>,
+    features: impl Fn(&O, &mut Vec<f32>),
+) -> Result<MapBatch, InputError>
+where
+    O: GroupAction<G> + 'a,
+    G: Group,
+{
+    let observations: Vec<&O> = observations.into_iter().collect();
+    let first = observations.first().ok_or(InputError::Empty)?;
+    let shape = map(first).shape();
+    // One member gains nothing from holding its maps once.
+    let orders: Option<Vec<_>> = (elements.len() > 1)
+        .then(|| {
+            elements
+                .iter()
+                .map(|g| g.grid_symmetry().filter(|&d4| shape.act(d4) == shape))
+                .collect()
+        })
+        .flatten();
+    let members = observations
+        .iter()
+        .flat_map(|o| elements.iter().map(move |&g| o.act(g)));
+    let Some(orders) = orders else {
+        let mut batch = MapBatchBuilder::with_capacity(observations.len() * elements.len());
+        for member in members {
+            batch.push_map(map(&member), |out| features(&member, out))?;
+        }
+        return batch.finish(dev);
+    };
+    let mut maps = MapBatchBuilder::with_capacity(observations.len());
+    for (index, &o) in observations.iter().enumerate() {
+        maps.push_map(map(o), |_| {}).map_err(|e| match e {
+            InputError::MapShape {
+                expected, found, ..
+            } => InputError::MapShape {
+                index: index * elements.len(),
+                expected,
+                found,
+            },
+            e => e,
+        })?;
+    }
+    let mut rows = FeatureBatchBuilder::with_capacity(observations.len() * elements.len());
+    for member in members {
+        rows.push(|out| features(&member, out))?;
+    }
+    let cells = shape.rows * shape.cols;
+    let index = Grid::from_vec(shape, 1, (0..cells).collect()).expect("one index per cell");
+    let sources = orders
+        .into_iter()
+        .map(|d4| index.act_grid(d4).as_slice().to_vec())
+        .collect();
+    Ok(MapBatch::of_members(
+        maps.finish(dev)?.into_parts().0,
+        rows.finish(dev)?,
+        MapMembers::new(cells, sources),
+    ))
 }
 
 /// Builds the feature matrix `[B, D]` of vector observations (the input of an [`Mlp`]),
@@ -388,10 +491,10 @@ impl MapBatchBuilder {
         let batch = self.rows.count;
         let (rows, cols, channels) = self.dims;
         let scalars = self.rows.finish(dev)?;
-        Ok(MapBatch {
-            maps: dev.tensor_from_vec(self.maps, (batch, rows, cols, channels)),
+        Ok(MapBatch::new(
+            dev.tensor_from_vec(self.maps, (batch, rows, cols, channels)),
             scalars,
-        })
+        ))
     }
 }
 
@@ -415,10 +518,10 @@ pub trait Network: TensorCollection<f32, Cpu> + Clone + Send {
 impl Network for MapNet<f32, Cpu> {
     type Input = MapBatch;
 
-    /// The maps get no gradient: see [`MapNet::forward_data`].
+    /// The maps get no gradient: see [`MapNet::forward_batch`].
     fn run<T: Tape<f32, Cpu>>(&self, input: MapBatch, tape: T) -> Result<Tensor2<T>, InputError> {
         self.check_input(&input)?;
-        Ok(self.forward_data(input.maps, input.scalars, tape))
+        Ok(self.forward_batch(input, tape))
     }
 }
 

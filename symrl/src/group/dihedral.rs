@@ -122,6 +122,10 @@ impl Group for D4 {
             D4::new(4 - self.rot, false)
         }
     }
+
+    fn grid_symmetry(self) -> Option<D4> {
+        Some(GridSymmetry::to_d4(self))
+    }
 }
 
 impl GridSymmetry for D4 {

@@ -61,6 +61,16 @@ pub trait Group: Copy + Eq + Hash + Debug + Send + Sync + 'static {
         Self::ELEMENTS.len()
     }
 
+    /// The element of [`D4`] this element stands for when the group is a [`GridSymmetry`]
+    /// (then `Some(self.to_d4())`, checked by [`crate::laws::check_grid_symmetry`]), `None`
+    /// otherwise (the default). Code generic over any group asks it to use the grid action:
+    /// an ensemble batches each map once when every member moves the cells as an element
+    /// of `D4` ([`crate::model::Observation::batch_members`]). A grid group without it stays
+    /// correct, only without that saving.
+    fn grid_symmetry(self) -> Option<D4> {
+        None
+    }
+
     /// Position of `self` in [`ELEMENTS`](Group::ELEMENTS).
     fn element_index(self) -> usize {
         Self::ELEMENTS

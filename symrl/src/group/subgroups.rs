@@ -20,6 +20,10 @@ impl Group for Trivial {
     fn inverse(self) -> Self {
         Trivial
     }
+
+    fn grid_symmetry(self) -> Option<D4> {
+        Some(GridSymmetry::to_d4(self))
+    }
 }
 
 impl GridSymmetry for Trivial {
@@ -59,6 +63,10 @@ impl Group for C4 {
     fn inverse(self) -> Self {
         C4::new(4 - self.quarter_turns)
     }
+
+    fn grid_symmetry(self) -> Option<D4> {
+        Some(GridSymmetry::to_d4(self))
+    }
 }
 
 impl GridSymmetry for C4 {
@@ -92,6 +100,10 @@ macro_rules! involution_group {
             }
             fn inverse(self) -> Self {
                 self
+            }
+
+            fn grid_symmetry(self) -> Option<D4> {
+                Some(GridSymmetry::to_d4(self))
             }
         }
 
@@ -169,6 +181,10 @@ impl Group for Klein4 {
     }
     fn inverse(self) -> Self {
         self
+    }
+
+    fn grid_symmetry(self) -> Option<D4> {
+        Some(GridSymmetry::to_d4(self))
     }
 }
 

@@ -1,19 +1,194 @@
 //! Network inputs: batches of maps, action masks, and why an input does not fit.
 
-use super::MapShape;
+use super::{Float, MapShape};
 use crate::action::{ActionMask, DiscreteAction};
 use dfdx::prelude::*;
+
+/// A batch of NHWC maps.
+type Maps<E> = Tensor<MapShape, E, Cpu>;
+
+/// One row of values per map.
+type Rows<E> = Tensor<(usize, usize), E, Cpu>;
 
 /// The input of a [`MapNet`](super::MapNet): a batch of feature maps as one NHWC tensor
 /// (laid out like [`crate::grid::Grid`], so observations are copied without transposing)
 /// and a feature vector per map, `[batch, features]`. `symrl::model::MapBatchBuilder`
 /// makes one from observations.
+///
+/// The batch of an ensemble's members may hold each observation's map once, with the
+/// members' cell orders ([`MapBatch::members`]): a [`MapNet`](super::MapNet) then runs its
+/// embedding once per observation. [`MapBatch::maps`] gives every member's maps either way.
 #[derive(Clone, Debug)]
 pub struct MapBatch<E: Dtype = f32> {
-    /// `[batch, rows, cols, channels]`.
-    pub maps: Tensor<MapShape, E, Cpu>,
+    /// `[batch, rows, cols, channels]`, or one map per observation with `members`.
+    maps: Maps<E>,
     /// `[batch, features]`.
-    pub scalars: Tensor<(usize, usize), E, Cpu>,
+    scalars: Rows<E>,
+    members: Option<MapMembers>,
+}
+
+/// The cell orders of the members of an ensemble batch whose maps are held once per
+/// observation: member `m` of observation `b` (row `b * M + m` of the batch) reads the map
+/// of `b` with its cell `j` (row-major) taken from the map's cell `source(m)[j]`.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct MapMembers {
+    cells: usize,
+    sources: Vec<usize>,
+}
+
+impl MapMembers {
+    /// The members reading maps of `cells` cells in the orders `sources` (one per member, each
+    /// a permutation of `0..cells`).
+    ///
+    /// # Panics
+    /// When there is no member, or an order is not a permutation of `0..cells`.
+    pub(crate) fn new(cells: usize, sources: Vec<Vec<usize>>) -> Self {
+        assert!(!sources.is_empty(), "an ensemble batch needs a member");
+        for order in &sources {
+            let mut seen = vec![false; cells];
+            assert!(
+                order.len() == cells
+                    && order
+                        .iter()
+                        .all(|&j| j < cells && !std::mem::replace(&mut seen[j], true)),
+                "a member's cell order is a permutation of the map's {cells} cells"
+            );
+        }
+        MapMembers {
+            cells,
+            sources: sources.concat(),
+        }
+    }
+
+    /// Number of members, `M`.
+    pub fn count(&self) -> usize {
+        self.sources.len() / self.cells.max(1)
+    }
+
+    /// Cells of each map.
+    pub fn cells(&self) -> usize {
+        self.cells
+    }
+
+    /// Member `m`'s cell order.
+    fn source(&self, m: usize) -> &[usize] {
+        &self.sources[m * self.cells..(m + 1) * self.cells]
+    }
+
+    /// Writes every member's copy of each image of `base` (`channels` values per cell) to
+    /// `out`, member-minor.
+    pub(crate) fn gather<E: Copy>(&self, base: &[E], channels: usize, out: &mut [E]) {
+        let image = self.cells * channels;
+        let members = out.chunks_exact_mut(image * self.count());
+        for (base, out) in base.chunks_exact(image).zip(members) {
+            for (m, out) in out.chunks_exact_mut(image).enumerate() {
+                let cells = out.chunks_exact_mut(channels);
+                for (out, &j) in cells.zip(self.source(m)) {
+                    for (o, &v) in out.iter_mut().zip(&base[j * channels..][..channels]) {
+                        *o = v;
+                    }
+                }
+            }
+        }
+    }
+
+    /// Adds every member's values of `grad` (member-minor, `channels` values per cell) to
+    /// the cells of their image in `base_grad` they were gathered from: the adjoint of
+    /// [`gather`](Self::gather), the members of each cell summed in order.
+    pub(crate) fn add_to_base<E: Float>(&self, grad: &[E], channels: usize, base_grad: &mut [E]) {
+        let image = self.cells * channels;
+        let members = grad.chunks_exact(image * self.count());
+        for (base, grad) in base_grad.chunks_exact_mut(image).zip(members) {
+            for (m, grad) in grad.chunks_exact(image).enumerate() {
+                let cells = grad.chunks_exact(channels);
+                for (grad, &j) in cells.zip(self.source(m)) {
+                    for (b, &g) in base[j * channels..][..channels].iter_mut().zip(grad) {
+                        *b += g;
+                    }
+                }
+            }
+        }
+    }
+}
+
+impl<E: Dtype> MapBatch<E> {
+    /// The batch of `maps`, `[batch, rows, cols, channels]`, with the features `scalars`,
+    /// `[batch, features]` (a network checks that they fit: [`MapNet::check_input`](
+    /// super::MapNet::check_input)).
+    pub fn new(maps: Maps<E>, scalars: Rows<E>) -> Self {
+        MapBatch {
+            maps,
+            scalars,
+            members: None,
+        }
+    }
+
+    /// The batch of the members of an ensemble: `maps` holds one map per observation, and
+    /// `scalars` one row per member of each (`[batch * M, features]`).
+    pub(crate) fn of_members(maps: Maps<E>, scalars: Rows<E>, members: MapMembers) -> Self {
+        MapBatch {
+            maps,
+            scalars,
+            members: Some(members),
+        }
+    }
+
+    /// Rows of the batch (observations, or members of observations).
+    pub fn len(&self) -> usize {
+        let per_map = self.members.as_ref().map_or(1, MapMembers::count);
+        self.maps.shape().0 * per_map
+    }
+
+    /// Whether the batch is empty (never, for a batch built from observations).
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// The maps of every row, `[batch, rows, cols, channels]` (copied out when they are held
+    /// once per observation).
+    pub fn maps(&self) -> Maps<E> {
+        let Some(members) = &self.members else {
+            return self.maps.clone();
+        };
+        let (_, rows, cols, channels) = *self.maps.shape();
+        let mut out = vec![E::default(); self.len() * rows * cols * channels];
+        members.gather(&self.maps.as_vec(), channels, &mut out);
+        self.maps
+            .device()
+            .tensor_from_vec(out, (self.len(), rows, cols, channels))
+    }
+
+    /// The features, `[batch, features]`.
+    pub fn scalars(&self) -> &Rows<E> {
+        &self.scalars
+    }
+
+    /// The maps of every row (as [`maps`](Self::maps)) and the features.
+    pub fn into_parts(self) -> (Maps<E>, Rows<E>) {
+        (self.maps(), self.scalars)
+    }
+
+    /// The members' cell orders, when the maps are held once per observation.
+    pub fn members(&self) -> Option<&MapMembers> {
+        self.members.as_ref()
+    }
+
+    /// The batch in the float type `E2` (for checks in `f64`), the members kept.
+    pub fn to_dtype<E2: Dtype>(self) -> MapBatch<E2>
+    where
+        E: num_traits::AsPrimitive<E2>,
+    {
+        MapBatch {
+            maps: self.maps.to_dtype(),
+            scalars: self.scalars.to_dtype(),
+            members: self.members,
+        }
+    }
+
+    /// The maps as held: one per row, or one per observation with [`members`](Self::members).
+    pub(crate) fn held_maps(&self) -> &Maps<E> {
+        &self.maps
+    }
 }
 
 /// Why an input does not fit a network.
@@ -55,18 +230,6 @@ pub enum ShapeError {
         /// The smallest side the network accepts.
         min_side: usize,
     },
-}
-
-impl<E: Dtype> MapBatch<E> {
-    /// Observations in the batch.
-    pub fn len(&self) -> usize {
-        self.maps.shape().0
-    }
-
-    /// Whether the batch is empty (never, for a batch built from observations).
-    pub fn is_empty(&self) -> bool {
-        self.len() == 0
-    }
 }
 
 /// Action masks as a `[batch, A::COUNT]` tensor of flags (`true`: allowed), for

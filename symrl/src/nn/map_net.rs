@@ -3,7 +3,7 @@
 use super::chain::{chain, InputGrad, Stage};
 use super::collection::{probe, Layers, BUILT_BY_CONSTRUCTORS};
 use super::conv::{Activation, ConvSpec};
-use super::inputs::{MapBatch, ShapeError};
+use super::inputs::{MapBatch, MapMembers, ShapeError};
 use super::layers::{Conv2d, Dense};
 use super::pool::{GlobalPool, Pooling};
 use super::{Float, MapShape};
@@ -94,8 +94,8 @@ impl MapNetIo {
     /// The inputs of `batch`, with `outputs` outputs.
     pub fn of<E: Dtype>(batch: &MapBatch<E>, outputs: usize) -> Self {
         MapNetIo {
-            map_channels: batch.maps.shape().3,
-            scalars: batch.scalars.shape().1,
+            map_channels: batch.held_maps().shape().3,
+            scalars: batch.scalars().shape().1,
             outputs,
         }
     }
@@ -186,8 +186,12 @@ impl<E: Dtype, D: Storage<E>> MapNet<E, D> {
     /// # Errors
     /// The first misfit found.
     pub fn check_input(&self, batch: &MapBatch<E>) -> Result<(), ShapeError> {
-        let (maps, rows, cols, channels) = *batch.maps.shape();
-        let (features, width) = *batch.scalars.shape();
+        let (_, rows, cols, channels) = *batch.held_maps().shape();
+        let (maps, features, width) = (
+            batch.len(),
+            batch.scalars().shape().0,
+            batch.scalars().shape().1,
+        );
         let min_side = self.config.min_map_side();
         if channels != self.io.map_channels {
             Err(ShapeError::Channels {
@@ -271,7 +275,7 @@ where
         &self,
         (maps, scalars): (Tensor<MapShape, E, Cpu, T>, Tensor<(usize, usize), E, Cpu>),
     ) -> Result<Self::Output, CpuError> {
-        self.try_forward_with(maps, scalars, InputGrad::Computed)
+        self.try_forward_with(maps, scalars, InputGrad::Computed, None)
     }
 }
 
@@ -292,26 +296,54 @@ where
         scalars: Tensor<(usize, usize), E, Cpu>,
         tape: T,
     ) -> Tensor<(usize, usize), E, Cpu, T> {
-        self.try_forward_with(maps.put_tape(tape), scalars, InputGrad::Skipped)
+        self.try_forward_with(maps.put_tape(tape), scalars, InputGrad::Skipped, None)
             .expect("CPU ops do not fail")
     }
 
-    /// The forward pass, the maps' gradient computed or not as `input_grad` says.
+    /// The outputs for `batch` recorded on `tape`, the maps as data (as
+    /// [`forward_data`](Self::forward_data)). When the batch holds each observation's map
+    /// once ([`MapBatch::members`]), the embedding (a 1x1 convolution, which commutes with
+    /// moving cells) runs once per observation and its output is copied to each member in
+    /// its cell order: the outputs of the batch of every member's maps, the parameter
+    /// gradients to rounding, at a fraction of the embedding's cost.
+    ///
+    /// # Panics
+    /// As [`Module::forward`]'s.
+    pub fn forward_batch<T: Tape<E, Cpu>>(
+        &self,
+        batch: MapBatch<E>,
+        tape: T,
+    ) -> Tensor<(usize, usize), E, Cpu, T> {
+        let members = batch.members().cloned();
+        let maps = batch.held_maps().clone().put_tape(tape);
+        let scalars = batch.scalars().clone();
+        self.try_forward_with(maps, scalars, InputGrad::Skipped, members)
+            .expect("CPU ops do not fail")
+    }
+
+    /// The forward pass, the maps' gradient computed or not as `input_grad` says, the maps
+    /// held once per observation for `members`.
     fn try_forward_with<T: Tape<E, Cpu>>(
         &self,
         maps: Tensor<MapShape, E, Cpu, T>,
         scalars: Tensor<(usize, usize), E, Cpu>,
         input_grad: InputGrad,
+        members: Option<MapMembers>,
     ) -> Result<Tensor<(usize, usize), E, Cpu, T>, CpuError> {
-        let input = MapBatch {
-            maps: maps.retaped::<NoneTape>(),
-            scalars: scalars.clone(),
+        let held = maps.retaped::<NoneTape>();
+        let input = match members.clone() {
+            Some(members) => MapBatch::of_members(held, scalars.clone(), members),
+            None => MapBatch::new(held, scalars.clone()),
         };
         if let Err(e) = self.check_input(&input) {
             panic!("MapNet: {e}");
         }
         // The trunk, from the maps to the pooled features, as one op.
-        let mut stages = vec![self.embed.stage()];
+        let embed = self.embed.stage();
+        let mut stages = vec![match members {
+            Some(members) => embed.shared_by(members),
+            None => embed,
+        }];
         for block in self.blocks.iter() {
             stages.extend([block.conv1.stage(), block.conv2.stage()]);
             if self.config.block_pooling {

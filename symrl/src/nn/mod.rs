@@ -32,10 +32,10 @@
 //!
 //! let dev = Cpu::seed_from_u64(0);
 //! // Four 8x8 maps of 3 channels, and two features per map.
-//! let batch = MapBatch {
-//!     maps: dev.sample_uniform_like(&(4, 8, 8, 3)),
-//!     scalars: dev.tensor_from_vec(vec![0.5, 1.0].repeat(4), (4, 2)),
-//! };
+//! let batch = MapBatch::new(
+//!     dev.sample_uniform_like(&(4, 8, 8, 3)),
+//!     dev.tensor_from_vec(vec![0.5, 1.0].repeat(4), (4, 2)),
+//! );
 //! let mut actor = MapNet::<f32>::new(&dev, &MapNetConfig::default(), MapNetIo::of(&batch, 5));
 //! let mut adam = Adam::new(&actor, AdamConfig { lr: 3e-4, ..Default::default() });
 //! let mut grads = actor.alloc_grads();
@@ -43,14 +43,14 @@
 //! // Training: the log-probabilities of the taken actions under the action masks.
 //! let mask = dev.tensor_from_vec(vec![true, true, false, true, true].repeat(4), (4, 5));
 //! let taken = dev.tensor_from_vec(vec![0, 1, 3, 4], (4,));
-//! let logits = actor.forward((batch.maps.clone().traced(grads), batch.scalars.clone()));
+//! let logits = actor.forward((batch.maps().traced(grads), batch.scalars().clone()));
 //! let loss = -masked_log_softmax(logits, &mask).select(taken).mean();
 //! grads = loss.backward();
 //! adam.update(&mut actor, &grads)?;
 //! actor.zero_grads(&mut grads);
 //!
 //! // Inference: without a tape.
-//! let logits = actor.forward((batch.maps, batch.scalars));
+//! let logits = actor.forward(batch.into_parts());
 //! assert_eq!(*logits.shape(), (4, 5));
 //!
 //! // Checkpoints: dfdx saves, `load_checked` loads after comparing the architectures.
@@ -87,7 +87,7 @@ pub use checkpoint::{load_checked, param_infos, ParamInfo, WeightsError};
 pub use collection::Layers;
 pub use conv::{Activation, ConvGeometry, ConvSpec, Padding};
 pub use gaussian::GaussianHead;
-pub use inputs::{mask_tensor, MapBatch, ShapeError};
+pub use inputs::{mask_tensor, MapBatch, MapMembers, ShapeError};
 pub use layers::{Conv2d, Dense, MaxPool2x2};
 pub use map_net::{MapNet, MapNetConfig, MapNetIo};
 pub use map_net_check::NetConfigError;

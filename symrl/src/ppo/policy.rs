@@ -85,7 +85,7 @@ impl<N: Network, C: Network<Input = N::Input>> ActorCritic<N, C> {
         F: PolicyFamily<G>,
     {
         let ensemble = self.acting_ensemble::<G>();
-        let input = O::batch(dev, &ensemble.transform(obs))?;
+        let input = O::batch_members(dev, obs, ensemble.elements())?;
         let outputs = self.actor.run(input.clone(), NoneTape)?;
         let values = ensemble.values(self.critic.run(input, NoneTape)?);
         Ok((
@@ -132,7 +132,7 @@ impl<N: Network, C: Network<Input = N::Input>> ActorCritic<N, C> {
         O: Observation<Input = N::Input> + GroupAction<G>,
         A: DiscreteAction + GroupAction<G>,
     {
-        let input = O::batch(dev, &ensemble.transform(obs))?;
+        let input = O::batch_members(dev, obs, ensemble.elements())?;
         let logits = self.actor.run(input.clone(), NoneTape)?;
         let values = self.critic.run(input, NoneTape)?;
         let policies = ensemble.policies::<A, _>(logits, masks);

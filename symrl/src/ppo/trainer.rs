@@ -561,7 +561,7 @@ where
         } else {
             (0.0, 0.0)
         };
-        let input = E::Obs::batch(&self.dev, &ensemble.transform(obs))?;
+        let input = E::Obs::batch_members(&self.dev, obs, ensemble.elements())?;
         let mut stats = UpdateStats::default();
         self.actor_step(
             input.clone(),
@@ -660,7 +660,7 @@ where
         Ensemble::identity()
     };
     let dev = Cpu::default();
-    let input = O::batch(&dev, &ensemble.transform([first]))?;
+    let input = O::batch_members(&dev, [first], ensemble.elements())?;
     let logits = nets.actor.run(input.clone(), NoneTape)?.shape().1;
     let values = nets.critic.run(input, NoneTape)?.shape().1;
     if (logits, values) != (actions, 1) {

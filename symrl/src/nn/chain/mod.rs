@@ -23,6 +23,7 @@ mod run;
 
 use super::buffer::Buffer;
 use super::conv::{ConvGrads, ConvStage};
+use super::inputs::MapMembers;
 use super::pool::Pooling;
 use super::tape::{put_grad, take_grad, to_buffer};
 use super::{Float, MapShape};
@@ -33,18 +34,42 @@ use run::{len, per_image, Chain, Values};
 pub(crate) enum Stage<E: Float> {
     /// A convolution with its parameters (boxed: it holds its kernel's buffers).
     Conv(Box<ConvStage<E>>),
+    /// A pointwise convolution run once per observation of an ensemble batch whose maps are
+    /// held once ([`MapMembers`]), its output copied to each member in the member's cell
+    /// order: the first stage of a chain whose input holds one image per observation.
+    Shared(Box<ConvStage<E>>, MapMembers),
     /// A pooling.
     Pool(Pooling),
 }
 
 impl<E: Float> Stage<E> {
+    /// This stage run once per observation for `members` (see [`Stage::Shared`]).
+    ///
+    /// # Panics
+    /// When it is not a pointwise convolution ([`ConvStage::is_pointwise`]).
+    pub(crate) fn shared_by(self, members: MapMembers) -> Self {
+        match self {
+            Stage::Conv(conv) if conv.is_pointwise() => Stage::Shared(conv, members),
+            _ => panic!("only a pointwise convolution runs once per observation"),
+        }
+    }
+
+    /// The images of its output per image of its input: the members of a shared stage, 1
+    /// for the others.
+    fn members(&self) -> usize {
+        match self {
+            Stage::Shared(_, members) => members.count(),
+            Stage::Conv(_) | Stage::Pool(_) => 1,
+        }
+    }
+
     /// The sizes of the output for an input of sizes `input`.
     ///
     /// # Panics
     /// When the stage does not accept such an input.
     fn output_dims(&self, input: [usize; 4]) -> [usize; 4] {
         match self {
-            Stage::Conv(conv) => {
+            Stage::Conv(conv) | Stage::Shared(conv, _) => {
                 let (b, h, w, c) = conv.geometry(input).output_shape();
                 [b, h, w, c]
             }
@@ -55,7 +80,7 @@ impl<E: Float> Stage<E> {
     /// The values the forward pass works on per image of an input of sizes `input`.
     fn values_per_image(&self, input: [usize; 4]) -> usize {
         match self {
-            Stage::Conv(conv) => conv.geometry(input).values_per_image(),
+            Stage::Conv(conv) | Stage::Shared(conv, _) => conv.geometry(input).values_per_image(),
             Stage::Pool(pool) => per_image(input) + per_image(pool.output_dims(input)),
         }
     }
@@ -63,7 +88,7 @@ impl<E: Float> Stage<E> {
     /// The number of kernel and of bias values.
     fn param_lens(&self) -> (usize, usize) {
         match self {
-            Stage::Conv(conv) => conv.param_lens(),
+            Stage::Conv(conv) | Stage::Shared(conv, _) => conv.param_lens(),
             Stage::Pool(_) => (0, 0),
         }
     }
@@ -79,21 +104,28 @@ impl<E: Float> Stage<E> {
     /// and [`ConvGrads::fresh_input`].
     fn writes_input_grad(&self, input: [usize; 4]) -> bool {
         match self {
-            Stage::Conv(_) => true,
+            Stage::Conv(_) | Stage::Shared(..) => true,
             Stage::Pool(pool) => pool.writes_input_grad(input),
         }
     }
 
     /// Whether the backward pass reads the output.
     fn reads_output(&self) -> bool {
-        matches!(self, Stage::Conv(conv) if conv.reads_output())
+        matches!(self, Stage::Conv(conv) | Stage::Shared(conv, _) if conv.reads_output())
     }
 
-    /// Writes the output for `input` (sizes `dims`) into `out`, with the products on
-    /// `threads` threads.
+    /// Writes the output for `input` (sizes `dims`; for a shared stage, `dims` are those of
+    /// the members and `input` holds their observations' images) into `out`, with the
+    /// products on `threads` threads.
     fn forward(&self, dims: [usize; 4], input: &[E], out: &mut [E], threads: usize) {
         match self {
             Stage::Conv(conv) => conv.forward(&conv.geometry(dims), input, out, threads),
+            Stage::Shared(conv, members) => {
+                let g = conv.geometry(observations(dims, members));
+                let mut once = Buffer::reused(g.gemm_rows() * g.output_shape().3);
+                conv.forward(&g, input, &mut once, threads);
+                members.gather(&once, g.output_shape().3, out);
+            }
             Stage::Pool(pool) => pool.forward(dims, input, out),
         }
     }
@@ -114,6 +146,16 @@ impl<E: Float> Stage<E> {
             Stage::Conv(conv) => {
                 conv.backward(&conv.geometry(dims), values, grad_out, grads, threads);
             }
+            Stage::Shared(conv, members) => {
+                assert!(
+                    grads.input.is_none(),
+                    "the maps of a batch held once per observation are data: no gradient"
+                );
+                let g = conv.geometry(observations(dims, members));
+                let mut once = Buffer::zeros(g.gemm_rows() * g.output_shape().3);
+                members.add_to_base(grad_out, g.output_shape().3, &mut once);
+                conv.backward(&g, values, &once, grads, threads);
+            }
             Stage::Pool(pool) => {
                 if let Some(grad_input) = grads.input {
                     pool.backward(dims, (values.0, grad_out), grad_input, grads.fresh_input);
@@ -121,6 +163,11 @@ impl<E: Float> Stage<E> {
             }
         }
     }
+}
+
+/// The sizes of the observations' images of a batch of `members` of sizes `dims`.
+fn observations([images, h, w, c]: [usize; 4], members: &MapMembers) -> [usize; 4] {
+    [images / members.count(), h, w, c]
 }
 
 /// Whether a chain's backward pass computes the gradient of its input.
@@ -135,10 +182,13 @@ pub(crate) enum InputGrad {
 }
 
 /// Runs `stages` in order on the NHWC batch `x`, recorded on the tape of `x` as one op. The
-/// output has the shape that `shape` makes of the last stage's output sizes.
+/// output has the shape that `shape` makes of the last stage's output sizes. When the first
+/// stage is [`Stage::Shared`], `x` holds one image per observation, and the chain runs on
+/// the members' batch.
 ///
 /// # Panics
-/// When a stage does not accept the output of the one before.
+/// When a stage does not accept the output of the one before, or the gradient of a shared
+/// stage's input is asked for.
 pub(crate) fn chain<E: Float, T: Tape<E, Cpu>, S: Shape>(
     x: Tensor<MapShape, E, Cpu, T>,
     stages: Vec<Stage<E>>,
@@ -150,7 +200,8 @@ where
 {
     let (x, mut tape) = x.contiguous().split_tape();
     let (b, h, w, c) = *x.shape();
-    let chain = Chain::new(stages, [b, h, w, c]);
+    let members = stages.first().map_or(1, Stage::members);
+    let chain = Chain::new(stages, [b * members, h, w, c]);
     let input = to_buffer(&x);
     let output = chain.dims[chain.dims.len() - 1];
     let mut out = vec![E::zero(); len(output)];
@@ -182,7 +233,7 @@ where
                 &grad_out,
                 grad_x.as_deref_mut(),
                 |i, params| match &chain.stages[i] {
-                    Stage::Conv(conv) => {
+                    Stage::Conv(conv) | Stage::Shared(conv, _) => {
                         let (kernel, _) = conv.param_lens();
                         conv.add_param_grads(grads, params.split_at(kernel))
                     }

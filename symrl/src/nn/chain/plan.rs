@@ -40,13 +40,15 @@ pub(super) struct Plan {
 }
 
 impl Plan {
-    /// The plan for `batch` images in cache-sized chunks, for stages whose largest works on
-    /// `values` values of `E` per image, with `params` parameter values.
-    pub(super) fn chunked<E>(batch: usize, values: usize, params: usize) -> Self {
+    /// The plan for `batch` images in cache-sized chunks of a multiple of `granule` images
+    /// (which divides `batch`), for stages whose largest works on `values` values of `E` per
+    /// image, with `params` parameter values.
+    pub(super) fn chunked<E>(batch: usize, values: usize, params: usize, granule: usize) -> Self {
         let size = std::mem::size_of::<E>();
         let images = (CHUNK_BYTES / (values * size).max(1))
             .min(batch.div_ceil(MIN_CHUNKS))
-            .max(1);
+            .max(1)
+            .next_multiple_of(granule);
         let chunks = batch.div_ceil(images);
         let fit = (PARTIAL_BYTES / (params * size).max(1)).max(2);
         Plan {
@@ -149,8 +151,9 @@ pub(super) struct StageSize {
 /// The segments of a chain of stages of the given sizes over `batch` images of `E`: runs
 /// of stages with small parameters go through the batch in cache-sized chunks, runs with
 /// large ones ([`LARGE_PARAMS`]) in one chunk; a stage without parameters joins the run
-/// before it.
-pub(super) fn segments<E>(batch: usize, sizes: &[StageSize]) -> Vec<Segment> {
+/// before it. The chunks of the first segment are multiples of `granule` images (the
+/// members of an observation, for a first stage shared by them).
+pub(super) fn segments<E>(batch: usize, sizes: &[StageSize], granule: usize) -> Vec<Segment> {
     let size = std::mem::size_of::<E>();
     let large = |s: &StageSize| s.params * size >= LARGE_PARAMS;
     let mut segments: Vec<(Range<usize>, bool)> = Vec::new();
@@ -168,7 +171,8 @@ pub(super) fn segments<E>(batch: usize, sizes: &[StageSize]) -> Vec<Segment> {
             } else {
                 let part = &sizes[stages.clone()];
                 let values = part.iter().map(|s| s.values).max().unwrap_or(0);
-                Plan::chunked::<E>(batch, values, part.iter().map(|s| s.params).sum())
+                let granule = if stages.start == 0 { granule } else { 1 };
+                Plan::chunked::<E>(batch, values, part.iter().map(|s| s.params).sum(), granule)
             };
             Segment { stages, plan }
         })
@@ -182,9 +186,9 @@ mod tests {
     #[test]
     fn plans_depend_on_the_sizes_alone() {
         // Chunks of the cache budget, at least four of them, grouped by at most 16.
-        let plan = Plan::chunked::<f32>(1000, 250, 100);
+        let plan = Plan::chunked::<f32>(1000, 250, 100, 1);
         assert_eq!((plan.images, plan.chunks(), plan.groups()), (131, 8, 8));
-        let plan = Plan::chunked::<f32>(10_000, 250, 100);
+        let plan = Plan::chunked::<f32>(10_000, 250, 100, 1);
         assert_eq!((plan.images, plan.chunks(), plan.groups()), (131, 77, 16));
         // Groups of 4 or 5 chunks, in order.
         let sizes: Vec<usize> = (0..16).map(|g| plan.chunks_of(g).len()).collect();
@@ -192,18 +196,21 @@ mod tests {
         assert!(sizes.iter().all(|&n| n == 4 || n == 5));
         assert_eq!((plan.chunks_of(0).start, plan.chunks_of(15).end), (0, 77));
         // Small batches: four chunks; one image: one chunk of one group.
-        assert_eq!(Plan::chunked::<f32>(10, 1, 1).images, 3);
-        assert_eq!(Plan::chunked::<f32>(1, 1, 1).chunks(), 1);
+        assert_eq!(Plan::chunked::<f32>(10, 1, 1, 1).images, 3);
+        assert_eq!(Plan::chunked::<f32>(1, 1, 1, 1).chunks(), 1);
         // Huge images: one per chunk; many parameters: two groups.
-        let plan = Plan::chunked::<f64>(6, 1 << 30, 1 << 30);
+        let plan = Plan::chunked::<f64>(6, 1 << 30, 1 << 30, 1);
         assert_eq!((plan.images, plan.groups()), (1, 2));
-        assert_eq!(Plan::chunked::<f32>(0, 10, 10).chunks(), 0);
+        assert_eq!(Plan::chunked::<f32>(0, 10, 10, 1).chunks(), 0);
         assert_eq!((Plan::whole(7).chunks(), Plan::whole(0).chunks()), (1, 0));
+        // Chunks of whole observations of 4 members.
+        assert_eq!(Plan::chunked::<f32>(12, 1, 1, 4).images, 4);
+        assert_eq!(Plan::chunked::<f32>(64, 1 << 20, 1, 4).images, 4);
     }
 
     #[test]
     fn a_cut_covers_the_data_in_chunks() {
-        let plan = Plan::chunked::<f32>(10, 1, 1);
+        let plan = Plan::chunked::<f32>(10, 1, 1, 1);
         let mut data: Vec<u32> = (0..20).collect();
         let parts: Vec<Vec<u32>> = plan.cut(&mut data, 2).iter().map(|p| p.to_vec()).collect();
         assert_eq!(parts.len(), plan.chunks());
@@ -232,10 +239,13 @@ mod tests {
             stage(0),
             stage(small),
         ];
-        let segments = segments::<f32>(64, &sizes);
+        let segments = segments::<f32>(64, &sizes, 1);
         let ranges: Vec<_> = segments.iter().map(|s| s.stages.clone()).collect();
         assert_eq!(ranges, [0..3, 3..5, 5..6]);
-        assert_eq!(segments[0].plan, Plan::chunked::<f32>(64, 100, 2 * small));
+        assert_eq!(
+            segments[0].plan,
+            Plan::chunked::<f32>(64, 100, 2 * small, 1)
+        );
         assert_eq!(segments[1].plan, Plan::whole(64));
     }
 }

@@ -63,7 +63,7 @@ impl<E: Float> Chain<E> {
             })
             .collect();
         Chain {
-            segments: segments::<E>(input[0], &sizes),
+            segments: segments::<E>(input[0], &sizes, stages[0].members()),
             stages,
             dims,
         }
@@ -149,7 +149,10 @@ impl<E: Float> Chain<E> {
                             part.unwrap_or_else(|| scratch.next().expect("a buffer per stage"))
                         })
                         .collect();
-                    let chunk_input = plan.part(input, per_image(dims[first]), chunk);
+                    let chunk_input = match first {
+                        0 => self.input_part(input, plan, chunk),
+                        _ => plan.part(input, per_image(dims[first]), chunk),
+                    };
                     for (j, i) in segment.stages.clone().enumerate() {
                         let (done, rest) = outputs.split_at_mut(j);
                         let input = done.last().map_or(chunk_input, |previous| &**previous);
@@ -157,6 +160,15 @@ impl<E: Float> Chain<E> {
                     }
                 });
         }
+    }
+
+    /// The part of the chain's input `input` of chunk `chunk` of the first segment's `plan`:
+    /// the chunk's images, or for a shared first stage those of their observations (the
+    /// plan's chunks hold whole observations).
+    fn input_part<'a>(&self, input: &'a [E], plan: Plan, chunk: usize) -> &'a [E] {
+        let (images, members) = (plan.images_of(chunk), self.stages[0].members());
+        let width = per_image(self.dims[0]);
+        &input[images.start / members * width..images.end / members * width]
     }
 
     /// A buffer for the gradient of the input of stage `i` for `images` images, and whether
@@ -297,7 +309,10 @@ impl<E: Float> SegmentBackward<'_, E> {
         let mut grad: Option<Buffer<E>> = None;
         for (j, i) in segment.stages.clone().enumerate().rev() {
             let stage = &chain.stages[i];
-            let input = plan.part(self.values.inputs[i], per_image(dims[i]), chunk);
+            let input = match i {
+                0 => chain.input_part(self.values.inputs[0], plan, chunk),
+                _ => plan.part(self.values.inputs[i], per_image(dims[i]), chunk),
+            };
             let output = self.values.output_of(i);
             let output = if output.is_empty() {
                 output
@@ -333,6 +348,7 @@ mod tests {
     use super::super::plan::{Plan, Segment};
     use super::*;
     use crate::nn::conv::ConvStage;
+    use crate::nn::inputs::MapMembers;
     use crate::nn::pool::GlobalPool;
     use crate::nn::pool::Pooling;
     use crate::nn::test_values::values;
@@ -363,11 +379,24 @@ mod tests {
     /// on a batch of `batch` images, cut into `segments` (`None`: the chain's own).
     fn run(batch: usize, segments: Option<Vec<Segment>>) -> Vec<Vec<f64>> {
         let dev = Cpu::default();
-        let mut chain = Chain::new(stages(&dev), [batch, 7, 6, 3]);
+        let input = values(batch * 7 * 6 * 3, 1);
+        run_on(stages(&dev), batch, &input, segments, true)
+    }
+
+    /// Output, input gradient (when `input_grad`; empty otherwise) and parameter gradients
+    /// (by stage) of the chain of `stages` on the 7x6x3 images `input` read as a batch of
+    /// `batch`, cut into `segments` (`None`: the chain's own).
+    fn run_on(
+        stages: Vec<Stage<f64>>,
+        batch: usize,
+        input: &[f64],
+        segments: Option<Vec<Segment>>,
+        input_grad: bool,
+    ) -> Vec<Vec<f64>> {
+        let mut chain = Chain::new(stages, [batch, 7, 6, 3]);
         if let Some(segments) = segments {
             chain = chain.with_segments(segments);
         }
-        let input = values(batch * 7 * 6 * 3, 1);
         let mut out = vec![0.0; len(chain.dims[chain.dims.len() - 1])];
         // Without keeping the values for a backward pass: the same output.
         let mut slots = chain.output_slots(false);
@@ -376,20 +405,25 @@ mod tests {
         let mut slots = chain.output_slots(true);
         chain.forward(&input, &mut slots, &mut out);
         assert_eq!(inference, out);
-        let mut inputs: Vec<&[f64]> = vec![&input];
+        let mut inputs: Vec<&[f64]> = vec![input];
         inputs.extend(slots.iter().map(|slot| slot.as_deref().expect("kept")));
         let values_ = Values {
             inputs,
             output: &[],
         };
-        let mut grad_x = vec![0.0; input.len()];
+        let mut grad_x = vec![0.0; if input_grad { input.len() } else { 0 }];
         let mut params = vec![Vec::new(); chain.stages.len()];
         let grad_out = values(out.len(), 2);
         chain
-            .backward(&values_, &grad_out, Some(&mut grad_x), |i, grads| {
-                params[i] = grads.to_vec();
-                Ok(())
-            })
+            .backward(
+                &values_,
+                &grad_out,
+                input_grad.then_some(&mut grad_x[..]),
+                |i, grads| {
+                    params[i] = grads.to_vec();
+                    Ok(())
+                },
+            )
             .expect("no tape errors");
         [vec![out, grad_x], params].concat()
     }
@@ -418,6 +452,44 @@ mod tests {
         for cut in cuts {
             let what = format!("{cut:?}");
             for (got, want) in run(batch, cut).iter().zip(&want) {
+                assert_eq!(got.len(), want.len(), "{what}");
+                for (g, w) in got.iter().zip(want) {
+                    assert!((g - w).abs() < 1e-12, "{what}: {g} vs {w}");
+                }
+            }
+        }
+    }
+
+    /// A first stage shared by the members of each observation (each reading the images in
+    /// its own cell order) gives the results of the chain on every member's images, however
+    /// the batch is cut into chunks of whole observations (f64, to 1e-12).
+    #[test]
+    fn a_shared_first_stage_gives_the_results_of_every_members_images() {
+        let dev = Cpu::default();
+        let (observations, cells) = (3, 7 * 6);
+        let orders = vec![(0..cells).rev().collect(), (0..cells).collect()];
+        let members = MapMembers::new(cells, orders);
+        let base = values(observations * cells * 3, 1);
+        let mut every = vec![0.0; 2 * base.len()];
+        members.gather(&base, 3, &mut every);
+        let batch = 2 * observations;
+        let want = run_on(stages(&dev), batch, &every, None, false);
+        let chunks = |stages, images, groups| Segment {
+            stages,
+            plan: Plan::of_chunks(batch, images, groups),
+        };
+        let cuts = [
+            None,
+            Some(vec![chunks(0..5, 2, 3)]),
+            Some(vec![chunks(0..2, 4, 2), chunks(2..5, 1, 6)]),
+        ];
+        for cut in cuts {
+            let what = format!("{cut:?}");
+            let mut shared = stages(&dev);
+            let first = shared.remove(0).shared_by(members.clone());
+            shared.insert(0, first);
+            let got = run_on(shared, batch, &base, cut, false);
+            for (got, want) in got.iter().zip(&want) {
                 assert_eq!(got.len(), want.len(), "{what}");
                 for (g, w) in got.iter().zip(want) {
                     assert!((g - w).abs() < 1e-12, "{what}: {g} vs {w}");

@@ -157,6 +157,13 @@ impl<E: Float> ConvStage<E> {
         ConvGeometry::new(input, self.kernel_dims, self.spec)
     }
 
+    /// Whether it is pointwise and linear (a 1x1 kernel at stride 1 without activation), so
+    /// that it commutes with any moving of the cells.
+    pub(crate) fn is_pointwise(&self) -> bool {
+        let [kh, kw, _, _] = self.kernel_dims;
+        (kh, kw, self.spec.stride, self.activation) == (1, 1, 1, Activation::Linear)
+    }
+
     /// Whether the backward pass reads the output (that of a relu).
     pub(crate) fn reads_output(&self) -> bool {
         self.activation == Activation::Relu
