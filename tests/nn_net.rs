@@ -327,12 +327,13 @@ fn turning(rows: usize, cols: usize, seed: u64) -> Turning {
 }
 
 proptest! {
-    #![proptest_config(symrl::testing::config("nn_net", 24))]
+    #![proptest_config(symrl::testing::config("nn_net", 96))]
 
-    /// For random observations, maps of any shape, any subset of D4 as the members and random
-    /// networks: the members' batch holds each map once exactly when it can (several members,
-    /// all keeping the maps' shape), reads as the batch of the transformed observations (the
-    /// same maps and features, or the same error), and a network gives it the outputs of that
+    /// For random observations, maps of any shape (the last one wider, sometimes), any
+    /// subset of D4 as the members and random networks: the members' batch holds each map
+    /// once exactly when it can (several members, all keeping the maps' shape), reads as the
+    /// batch of the transformed observations (the same maps and features, or the same error),
+    /// and a network gives it the outputs of that
     /// batch and its parameter gradients (f64, to 1e-12 relative: the embedding's gradient sums
     /// the members in another order).
     #[test]
@@ -343,11 +344,15 @@ proptest! {
         n in 1usize..4,
         k in 1usize..9,
         mean_pool in any::<bool>(),
+        wider_last in any::<bool>(),
     ) {
         let dev = Cpu::seed_from_u64(seed);
         let mut rng = rand::rngs::StdRng::seed_from_u64(seed);
         let elements = symrl::ensemble::Ensemble::<D4>::random_subset(k, &mut rng).elements().to_vec();
-        let obs: Vec<Turning> = (0..n).map(|i| turning(rows, cols, seed ^ i as u64)).collect();
+        // The last map one column wider, when asked: an error either way.
+        let shape = |i| if wider_last && i == n - 1 { (rows, cols + 1) } else { (rows, cols) };
+        let obs: Vec<Turning> =
+            (0..n).map(|i| turning(shape(i).0, shape(i).1, seed ^ i as u64)).collect();
         let members: Vec<Turning> =
             obs.iter().flat_map(|o| elements.iter().map(|&g| o.act(g))).collect();
         let (got, want) = match (
@@ -360,6 +365,7 @@ proptest! {
                 return Ok(());
             }
         };
+        let (rows, cols) = shape(0);
         let shares = elements.len() > 1
             && (rows == cols || elements.iter().all(|g| !g.swaps_axes()));
         prop_assert_eq!(got.members().is_some(), shares);

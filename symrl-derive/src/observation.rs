@@ -73,9 +73,12 @@ pub fn parse(input: &DeriveInput) -> Result<Model<'_>> {
                     ));
                 } else {
                     map = Some(input_field);
-                    // Its errors are the `GroupAction` derive's to report.
-                    map_turns =
-                        attr::field(&field.attrs).is_ok_and(|a| matches!(a.role, Role::Grid));
+                    // Its errors are the `GroupAction` derive's to report. A type whose
+                    // derived actions are limited to some groups (`#[act(groups(..))]`) may
+                    // act otherwise for the others, by hand: it is left to the default.
+                    let limited = input.attrs.iter().any(|a| a.path().is_ident("act"));
+                    map_turns = !limited
+                        && attr::field(&field.attrs).is_ok_and(|a| matches!(a.role, Role::Grid));
                 }
             }
         }

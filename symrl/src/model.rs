@@ -355,10 +355,23 @@ where
     G: Group,
 {
     let observations: Vec<&O> = observations.into_iter().collect();
-    let first = observations.first().ok_or(InputError::Empty)?;
-    let shape = map(first).shape();
+    // Every member's map, batched: when the maps cannot be held once, and for inputs that
+    // do not make a batch (whose error this gives).
+    let unshared = || {
+        let mut batch = MapBatchBuilder::with_capacity(observations.len() * elements.len());
+        for &o in &observations {
+            for &g in elements {
+                let member = o.act(g);
+                batch.push_map(map(&member), |out| features(&member, out))?;
+            }
+        }
+        batch.finish(dev)
+    };
+    let first = map(observations.first().ok_or(InputError::Empty)?);
+    let (shape, channels) = (first.shape(), first.channels());
+    let cells = shape.rows * shape.cols;
     // One member gains nothing from holding its maps once.
-    let orders: Option<Vec<_>> = (elements.len() > 1)
+    let orders: Option<Vec<_>> = (elements.len() > 1 && cells > 0)
         .then(|| {
             elements
                 .iter()
@@ -366,41 +379,30 @@ where
                 .collect()
         })
         .flatten();
-    let members = observations
-        .iter()
-        .flat_map(|o| elements.iter().map(move |&g| o.act(g)));
     let Some(orders) = orders else {
-        let mut batch = MapBatchBuilder::with_capacity(observations.len() * elements.len());
-        for member in members {
-            batch.push_map(map(&member), |out| features(&member, out))?;
-        }
-        return batch.finish(dev);
+        return unshared();
     };
-    let mut maps = MapBatchBuilder::with_capacity(observations.len());
-    for (index, &o) in observations.iter().enumerate() {
-        maps.push_map(map(o), |_| {}).map_err(|e| match e {
-            InputError::MapShape {
-                expected, found, ..
-            } => InputError::MapShape {
-                index: index * elements.len(),
-                expected,
-                found,
-            },
-            e => e,
-        })?;
-    }
+    let mut maps = Vec::with_capacity(observations.len() * cells * channels);
     let mut rows = FeatureBatchBuilder::with_capacity(observations.len() * elements.len());
-    for member in members {
-        rows.push(|out| features(&member, out))?;
+    for &o in &observations {
+        let grid = map(o);
+        if (grid.shape(), grid.channels()) != (shape, channels) {
+            return unshared();
+        }
+        maps.extend_from_slice(grid.as_slice());
+        for &g in elements {
+            let member = o.act(g);
+            rows.push(|out| features(&member, out))?;
+        }
     }
-    let cells = shape.rows * shape.cols;
     let index = Grid::from_vec(shape, 1, (0..cells).collect()).expect("one index per cell");
     let sources = orders
         .into_iter()
         .map(|d4| index.act_grid(d4).as_slice().to_vec())
         .collect();
+    let held = (observations.len(), shape.rows, shape.cols, channels);
     Ok(MapBatch::of_members(
-        maps.finish(dev)?.into_parts().0,
+        dev.tensor_from_vec(maps, held),
         rows.finish(dev)?,
         MapMembers::new(cells, sources),
     ))

@@ -32,6 +32,7 @@ pub struct MapBatch<E: Dtype = f32> {
 /// of `b` with its cell `j` (row-major) taken from the map's cell `source(m)[j]`.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct MapMembers {
+    count: usize,
     cells: usize,
     sources: Vec<usize>,
 }
@@ -55,6 +56,7 @@ impl MapMembers {
             );
         }
         MapMembers {
+            count: sources.len(),
             cells,
             sources: sources.concat(),
         }
@@ -62,7 +64,7 @@ impl MapMembers {
 
     /// Number of members, `M`.
     pub fn count(&self) -> usize {
-        self.sources.len() / self.cells.max(1)
+        self.count
     }
 
     /// Cells of each map.

@@ -167,6 +167,7 @@ impl<E: Float> Stage<E> {
 
 /// The sizes of the observations' images of a batch of `members` of sizes `dims`.
 fn observations([images, h, w, c]: [usize; 4], members: &MapMembers) -> [usize; 4] {
+    debug_assert_eq!(images % members.count(), 0, "chunks of whole observations");
     [images / members.count(), h, w, c]
 }
 
@@ -201,6 +202,10 @@ where
     let (x, mut tape) = x.contiguous().split_tape();
     let (b, h, w, c) = *x.shape();
     let members = stages.first().map_or(1, Stage::members);
+    assert!(
+        members == 1 || input_grad == InputGrad::Skipped,
+        "the maps of a batch held once per observation are data: no gradient"
+    );
     let chain = Chain::new(stages, [b * members, h, w, c]);
     let input = to_buffer(&x);
     let output = chain.dims[chain.dims.len() - 1];
