@@ -13,8 +13,10 @@
 //!   actor, one value for a critic. [`MapNet`] and [`Mlp`] implement it; a user's own dfdx
 //!   module needs a few lines (below).
 //!
-//! The ensemble transforms observations by their `GroupAction` *before* they are batched, so
-//! the features may turn with the group (a heading, a wind vector) as freely as the maps.
+//! The ensemble transforms observations by their `GroupAction` *before* they are batched
+//! ([`Observation::batch_members`]), so the features may turn with the group (a heading, a
+//! wind vector) as freely as the maps; a map that turns as a grid is held once, with the
+//! members' cell orders, and read by them as turned ([`batch_grid_members`]).
 //!
 //! # A network of your own
 //!

@@ -7,8 +7,10 @@
 //! pi_bar(a | s) = 1/|G| sum_g pi(K_g a | L_g s)      V_bar(s) = 1/|G| sum_g V(L_g s)
 //! ```
 //!
-//! which is equivariant and invariant by construction. [`Ensemble::transform`] stacks the
-//! `|G| * B` transformed observations into one batch for one forward pass of the network;
+//! which is equivariant and invariant by construction. The `|G| * B` transformed
+//! observations ([`Ensemble::transform`]) make one batch for one forward pass of the network
+//! ([`Observation::batch_members`](crate::model::Observation::batch_members) over
+//! [`Ensemble::elements`], which holds a map that turns as a grid once);
 //! [`Ensemble::policies`] and [`Ensemble::values`] read the network's outputs back into
 //! the original frame, apply the original masks, and average probabilities in log space
 //! (`logsumexp_g log p_g - ln |G|`, stable and differentiable).
