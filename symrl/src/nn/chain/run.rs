@@ -400,10 +400,10 @@ mod tests {
         let mut out = vec![0.0; len(chain.dims[chain.dims.len() - 1])];
         // Without keeping the values for a backward pass: the same output.
         let mut slots = chain.output_slots(false);
-        chain.forward(&input, &mut slots, &mut out);
+        chain.forward(input, &mut slots, &mut out);
         let inference = out.clone();
         let mut slots = chain.output_slots(true);
-        chain.forward(&input, &mut slots, &mut out);
+        chain.forward(input, &mut slots, &mut out);
         assert_eq!(inference, out);
         let mut inputs: Vec<&[f64]> = vec![input];
         inputs.extend(slots.iter().map(|slot| slot.as_deref().expect("kept")));
