@@ -66,8 +66,17 @@ const MIN_BLOCKS: usize = 4;
 const KERNEL_GRAD_GROUPS: usize = 4;
 
 /// The fewest tiles of a block when the transformed kernel holds more than
-/// [`BLOCK_VALUES`]: read from memory rather than the cache, it must serve more rows.
-const LARGE_KERNEL_TILES: usize = 256;
+/// [`BLOCK_VALUES`] (read from memory rather than the cache, it must serve more rows), for
+/// the products of each tile by the kernel (the forward pass and the input gradient). More
+/// tiles than that spill the block's values out of the caches: on the paper network at
+/// batch 128 (layer by layer, 2 threads, the AMD EPYC of `docs/benchmarks.md`), its 96- and
+/// 192-channel layers on 12x12 and 6x6 maps ran 10 to 25% faster with blocks of 96 tiles
+/// than of 256, the 384-channel one as fast.
+const LARGE_KERNEL_TILES: usize = 96;
+
+/// [`LARGE_KERNEL_TILES`] for a kernel gradient, whose products sum over the tiles: each
+/// block adds its 16 `[in, out]` products to the sums, so that fewer, longer blocks pay.
+const LARGE_KERNEL_GRAD_TILES: usize = 256;
 
 /// Whether the convolution of geometry `g` runs as F(2x2, 3x3): a 3x3 kernel, stride 1,
 /// "same" padding, and enough channels and cells for the transforms to pay.
@@ -139,13 +148,14 @@ impl Maps {
     }
 
     /// The rows of tiles of a block (the last block of the batch may have fewer): as many
-    /// as [`BLOCK_VALUES`] allow, and enough for a large kernel to be read for many tiles
-    /// at a time, but at most a [`MIN_BLOCKS`]th of the batch's.
-    fn rows_per_block(&self) -> usize {
+    /// as [`BLOCK_VALUES`] allow, and, when the transformed kernel holds more, enough for
+    /// it to be read for `large_kernel_tiles` tiles at a time, but at most a
+    /// [`MIN_BLOCKS`]th of the batch's.
+    fn rows_per_block(&self, large_kernel_tiles: usize) -> usize {
         let [c, n] = self.channels;
         let [tile_rows, tile_cols] = self.tiles();
         let fewest = if 16 * c * n > BLOCK_VALUES {
-            LARGE_KERNEL_TILES
+            large_kernel_tiles
         } else {
             MIN_BLOCK_TILES
         };
@@ -180,7 +190,7 @@ pub(super) fn convolve<E: Float>(
     let cells = maps.batch * maps.rows * maps.cols;
     let (input, out) = (&input[..cells * c], &mut out[..cells * n]);
     let [tile_rows, tile_cols] = maps.tiles();
-    let per_block = maps.rows_per_block();
+    let per_block = maps.rows_per_block(LARGE_KERNEL_TILES);
     let mut rows_out: Vec<(usize, &mut [E])> = Vec::new();
     let mut rest = out;
     for image in 0..maps.batch {
@@ -235,7 +245,9 @@ pub(super) fn add_kernel_grad<E: Float>(
     let cells = maps.batch * maps.rows * maps.cols;
     let (input, grad_out) = (&input[..cells * c], &grad_out[..cells * n]);
     let rows: Vec<usize> = (0..maps.batch * maps.tiles()[0]).collect();
-    let blocks: Vec<&[usize]> = rows.chunks(maps.rows_per_block()).collect();
+    let blocks: Vec<&[usize]> = rows
+        .chunks(maps.rows_per_block(LARGE_KERNEL_GRAD_TILES))
+        .collect();
     let groups: Vec<&[&[usize]]> = blocks
         .chunks(blocks.len().div_ceil(KERNEL_GRAD_GROUPS).max(1))
         .collect();
