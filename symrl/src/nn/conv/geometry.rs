@@ -263,30 +263,38 @@ fn place<E: Float>(
     let inside = (0..cols)
         .take_while(|&x| left + x * stride < layout.cols)
         .count();
-    for (i, dst_row) in dst.chunks_exact_mut(layout.cols * c).enumerate() {
+    let row_len = layout.cols * c;
+    let whole = dst.len() / row_len * row_len;
+    let dst = &mut dst[..whole];
+    // The values of `dst` from `zeros` on are not written yet: the zeros between two rows'
+    // cells (a row's right padding, the rows between, the next row's left padding) are one
+    // fill (small maps have short rows, where the calls cost more than the values).
+    let mut zeros = 0;
+    for i in 0..dst.len() / row_len {
         let (image, y) = (i / layout.rows, i % layout.rows);
         let source = y
             .checked_sub(top)
             .filter(|d| d % stride == 0 && d / stride < rows);
         let Some(d) = source else {
-            dst_row.fill(E::zero());
             continue;
         };
         let src_row = &src[(image * rows + d / stride) * cols * c..][..inside * c];
+        let start = i * row_len + (left * c).min(row_len);
         if stride == 1 {
-            let (before, rest) = dst_row.split_at_mut(left * c);
-            let (cells, after) = rest.split_at_mut(inside * c);
-            before.fill(E::zero());
-            cells.copy_from_slice(src_row);
-            after.fill(E::zero());
+            dst[zeros..start].fill(E::zero());
+            dst[start..][..inside * c].copy_from_slice(src_row);
+            zeros = start + inside * c;
         } else {
-            dst_row.fill(E::zero());
-            let cells = dst_row[left * c..].chunks_mut(stride * c);
+            let end = (i + 1) * row_len;
+            dst[zeros..end].fill(E::zero());
+            let cells = dst[start..end].chunks_mut(stride * c);
             for (cell, value) in cells.zip(src_row.chunks_exact(c)) {
                 cell[..c].copy_from_slice(value);
             }
+            zeros = end;
         }
     }
+    dst[zeros..].fill(E::zero());
 }
 
 /// The offsets in maps of `layout` of the cells `(origin + stride * (y, x))` for each of
