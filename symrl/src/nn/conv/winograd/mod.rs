@@ -70,8 +70,8 @@ const KERNEL_GRAD_GROUPS: usize = 4;
 /// the products of each tile by the kernel (the forward pass and the input gradient). More
 /// tiles than that spill the block's values out of the caches: on the paper network at
 /// batch 128 (layer by layer, 2 threads, the AMD EPYC of `docs/benchmarks.md`), its 96- and
-/// 192-channel layers on 12x12 and 6x6 maps ran 10 to 25% faster with blocks of 96 tiles
-/// than of 256, the 384-channel one as fast.
+/// 192-channel layers on 12x12 and 6x6 maps ran 8 to 19% faster with blocks of 96 tiles
+/// than of 256, its 192 -> 384 layer 2 to 4%.
 const LARGE_KERNEL_TILES: usize = 96;
 
 /// [`LARGE_KERNEL_TILES`] for a kernel gradient, whose products sum over the tiles: each
