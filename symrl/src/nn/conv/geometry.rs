@@ -264,6 +264,7 @@ fn place<E: Float>(
         .take_while(|&x| left + x * stride < layout.cols)
         .count();
     let row_len = layout.cols * c;
+    debug_assert!(left < layout.cols, "the first column lies inside `dst`");
     let whole = dst.len() / row_len * row_len;
     let dst = &mut dst[..whole];
     // The values of `dst` from `zeros` on are not written yet: the zeros between two rows'
@@ -279,7 +280,7 @@ fn place<E: Float>(
             continue;
         };
         let src_row = &src[(image * rows + d / stride) * cols * c..][..inside * c];
-        let start = i * row_len + (left * c).min(row_len);
+        let start = i * row_len + left * c;
         if stride == 1 {
             dst[zeros..start].fill(E::zero());
             dst[start..][..inside * c].copy_from_slice(src_row);
