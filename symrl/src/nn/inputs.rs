@@ -80,13 +80,29 @@ impl MapMembers {
     /// Writes every member's copy of each image of `base` (`channels` values per cell) to
     /// `out`, member-minor.
     pub(crate) fn gather<E: Copy>(&self, base: &[E], channels: usize, out: &mut [E]) {
-        let image = self.cells * channels;
+        match channels {
+            c if c % 8 == 0 => self.gather_in::<E, 8>(base, channels, out),
+            c if c % 4 == 0 => self.gather_in::<E, 4>(base, channels, out),
+            c if c % 2 == 0 => self.gather_in::<E, 2>(base, channels, out),
+            _ => self.gather_in::<E, 1>(base, channels, out),
+        }
+    }
+
+    /// [`gather`](Self::gather) for `channels` a multiple of `C`, the values of a cell
+    /// copied `C` at a time: a vector move each, where a loop over a cell's few channels
+    /// (the embedding of the small networks: 4 or 8) cost more than the copy. Measured
+    /// (128 observations of 16x16 maps, 4 members, best of 50): 4 channels 342 -> 205 us,
+    /// 8 channels 482 -> 391 us.
+    fn gather_in<E: Copy, const C: usize>(&self, base: &[E], channels: usize, out: &mut [E]) {
+        let units = channels / C;
+        let (base, out) = (base.as_chunks::<C>().0, out.as_chunks_mut::<C>().0);
+        let image = self.cells * units;
         let members = out.chunks_exact_mut(image * self.count());
         for (base, out) in base.chunks_exact(image).zip(members) {
             for (m, out) in out.chunks_exact_mut(image).enumerate() {
-                let cells = out.chunks_exact_mut(channels);
+                let cells = out.chunks_exact_mut(units);
                 for (out, &j) in cells.zip(self.source(m)) {
-                    for (o, &v) in out.iter_mut().zip(&base[j * channels..][..channels]) {
+                    for (o, &v) in out.iter_mut().zip(&base[j * units..][..units]) {
                         *o = v;
                     }
                 }
@@ -98,14 +114,34 @@ impl MapMembers {
     /// the cells of their image in `base_grad` they were gathered from: the adjoint of
     /// [`gather`](Self::gather), the members of each cell summed in order.
     pub(crate) fn add_to_base<E: Float>(&self, grad: &[E], channels: usize, base_grad: &mut [E]) {
-        let image = self.cells * channels;
+        match channels {
+            c if c % 8 == 0 => self.add_to_base_in::<E, 8>(grad, channels, base_grad),
+            c if c % 4 == 0 => self.add_to_base_in::<E, 4>(grad, channels, base_grad),
+            c if c % 2 == 0 => self.add_to_base_in::<E, 2>(grad, channels, base_grad),
+            _ => self.add_to_base_in::<E, 1>(grad, channels, base_grad),
+        }
+    }
+
+    /// [`add_to_base`](Self::add_to_base) for `channels` a multiple of `C`, `C` values at a
+    /// time (4 channels, as measured for [`gather_in`](Self::gather_in): 349 -> 220 us).
+    fn add_to_base_in<E: Float, const C: usize>(
+        &self,
+        grad: &[E],
+        channels: usize,
+        base_grad: &mut [E],
+    ) {
+        let units = channels / C;
+        let (grad, base_grad) = (grad.as_chunks::<C>().0, base_grad.as_chunks_mut::<C>().0);
+        let image = self.cells * units;
         let members = grad.chunks_exact(image * self.count());
         for (base, grad) in base_grad.chunks_exact_mut(image).zip(members) {
             for (m, grad) in grad.chunks_exact(image).enumerate() {
-                let cells = grad.chunks_exact(channels);
+                let cells = grad.chunks_exact(units);
                 for (grad, &j) in cells.zip(self.source(m)) {
-                    for (b, &g) in base[j * channels..][..channels].iter_mut().zip(grad) {
-                        *b += g;
+                    for (b, g) in base[j * units..][..units].iter_mut().zip(grad) {
+                        for (b, &g) in b.iter_mut().zip(g) {
+                            *b += g;
+                        }
                     }
                 }
             }
@@ -246,4 +282,47 @@ pub fn mask_tensor<'a, A: DiscreteAction>(
         .collect();
     let batch = flags.len() / A::COUNT;
     dev.tensor_from_vec(flags, (batch, A::COUNT))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// For three members' cell orders (reversed, the identity, a shift) on maps of 6 cells
+    /// and every number of channels from 1 to 17 (cells copied 8, 4, 2 and 1 values at a
+    /// time): `gather` writes member `m`'s cell `j` of observation `b` from the
+    /// observation's cell `source(m)[j]`, and `add_to_base` adds every member's values to
+    /// the cells they came from (sums of halves: exact in any order).
+    #[test]
+    fn gather_and_add_to_base_move_each_cells_channels() {
+        let (cells, observations) = (6, 2);
+        let orders: Vec<Vec<usize>> = vec![
+            (0..cells).rev().collect(),
+            (0..cells).collect(),
+            (0..cells).map(|j| (j + 2) % cells).collect(),
+        ];
+        let members = MapMembers::new(cells, orders.clone());
+        for channels in 1..=17 {
+            let len = observations * cells * channels;
+            let base: Vec<f64> = (0..len).map(|i| i as f64 + 0.5).collect();
+            let mut every = vec![f64::NAN; len * orders.len()];
+            members.gather(&base, channels, &mut every);
+            let mut want = vec![0.25; len];
+            for b in 0..observations {
+                for (m, order) in orders.iter().enumerate() {
+                    for (j, &source) in order.iter().enumerate() {
+                        for ch in 0..channels {
+                            let at = ((b * orders.len() + m) * cells + j) * channels + ch;
+                            let from = (b * cells + source) * channels + ch;
+                            assert_eq!(every[at], base[from], "{channels} channels, {at}");
+                            want[from] += every[at];
+                        }
+                    }
+                }
+            }
+            let mut got = vec![0.25; len];
+            members.add_to_base(&every, channels, &mut got);
+            assert_eq!(got, want, "{channels} channels");
+        }
+    }
 }
