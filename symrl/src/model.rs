@@ -132,7 +132,7 @@ pub trait Observation: Clone + Send + Sync + 'static {
     /// its networks. The default batches the transformed observations. The derive, for a
     /// map that turns as a grid (`#[rotate(grid)] #[input(map)]`), holds each map once with
     /// the members' cell orders ([`batch_grid_members`]), so that a [`MapNet`] runs its
-    /// embedding once per observation.
+    /// embedding and its first 3x3 convolution once per observation.
     ///
     /// # Errors
     /// As [`Observation::batch`] of the transformed observations.

@@ -1,6 +1,8 @@
 //! Network inputs: batches of maps, action masks, and why an input does not fit.
 
-use super::{Float, MapShape};
+use super::conv::Motion;
+use super::simd::by_width;
+use super::{Activation, Float, MapShape};
 use crate::action::{ActionMask, DiscreteAction};
 use dfdx::prelude::*;
 
@@ -17,7 +19,8 @@ type Rows<E> = Tensor<(usize, usize), E, Cpu>;
 ///
 /// The batch of an ensemble's members may hold each observation's map once, with the
 /// members' cell orders ([`MapBatch::members`]): a [`MapNet`](super::MapNet) then runs its
-/// embedding once per observation. [`MapBatch::maps`] gives every member's maps either way.
+/// embedding (and, for rotations and reflections, the convolution after it) once per
+/// observation. [`MapBatch::maps`] gives every member's maps either way.
 #[derive(Clone, Debug)]
 pub struct MapBatch<E: Dtype = f32> {
     /// `[batch, rows, cols, channels]`, or one map per observation with `members`.
@@ -77,33 +80,64 @@ impl MapMembers {
         &self.sources[m * self.cells..(m + 1) * self.cells]
     }
 
+    /// The motion of each member's cell order on maps of `rows` x `cols` cells, when every
+    /// order is one (a rotation or reflection of the map: [`Motion`]).
+    pub(crate) fn motions(&self, rows: usize, cols: usize) -> Option<Vec<Motion>> {
+        (0..self.count)
+            .map(|m| Motion::of_order(self.source(m), rows, cols))
+            .collect()
+    }
+
     /// Writes every member's copy of each image of `base` (`channels` values per cell) to
     /// `out`, member-minor.
     pub(crate) fn gather<E: Copy>(&self, base: &[E], channels: usize, out: &mut [E]) {
-        match channels {
-            c if c % 8 == 0 => self.gather_in::<E, 8>(base, channels, out),
-            c if c % 4 == 0 => self.gather_in::<E, 4>(base, channels, out),
-            c if c % 2 == 0 => self.gather_in::<E, 2>(base, channels, out),
-            _ => self.gather_in::<E, 1>(base, channels, out),
+        let blocks = Blocks::shared(channels);
+        by_width!(channels, C => self.gather_in::<E, C>(base, blocks, |v| v, out));
+    }
+
+    /// Writes member `m`'s copy of block `m` of each image of `base` (`count() * channels`
+    /// values per cell: the members' blocks side by side), `activation` applied, to `out`
+    /// (`channels` values per cell, member-minor).
+    pub(crate) fn gather_own<E: Float>(
+        &self,
+        base: &[E],
+        channels: usize,
+        activation: Activation,
+        out: &mut [E],
+    ) {
+        let blocks = Blocks::own(channels, self.count);
+        match activation {
+            Activation::Linear => {
+                by_width!(channels, C => self.gather_in::<E, C>(base, blocks, |v| v, out))
+            }
+            Activation::Relu => by_width!(channels, C => self.gather_in::<E, C>(
+                base, blocks, |v| v.max(E::zero()), out
+            )),
         }
     }
 
-    /// [`gather`](Self::gather) for `channels` a multiple of `C`, the values of a cell
-    /// copied `C` at a time: a vector move each, where a loop over a cell's few channels
-    /// (the embedding of the small networks: 4 or 8) cost more than the copy. Measured
-    /// (128 observations of 16x16 maps, 4 members, best of 50): 4 channels 342 -> 205 us,
-    /// 8 channels 482 -> 391 us.
-    fn gather_in<E: Copy, const C: usize>(&self, base: &[E], channels: usize, out: &mut [E]) {
-        let units = channels / C;
+    /// [`gather`](Self::gather) and [`gather_own`](Self::gather_own) for `channels` a
+    /// multiple of `C`, the values of a cell copied `C` at a time (`f` applied to each): a
+    /// vector move each, where a loop over a cell's few channels (the embedding of the small
+    /// networks: 4 or 8) cost more than the copy. Measured (128 observations of 16x16 maps,
+    /// 4 members, best of 50): 4 channels 342 -> 205 us, 8 channels 482 -> 391 us.
+    fn gather_in<E: Copy, const C: usize>(
+        &self,
+        base: &[E],
+        blocks: Blocks,
+        f: impl Fn(E) -> E,
+        out: &mut [E],
+    ) {
+        let (units, stride, shift) = blocks.units(C);
         let (base, out) = (base.as_chunks::<C>().0, out.as_chunks_mut::<C>().0);
-        let image = self.cells * units;
-        let members = out.chunks_exact_mut(image * self.count());
-        for (base, out) in base.chunks_exact(image).zip(members) {
-            for (m, out) in out.chunks_exact_mut(image).enumerate() {
+        let members = out.chunks_exact_mut(self.cells * units * self.count);
+        for (base, out) in base.chunks_exact(self.cells * stride).zip(members) {
+            for (m, out) in out.chunks_exact_mut(self.cells * units).enumerate() {
                 let cells = out.chunks_exact_mut(units);
                 for (out, &j) in cells.zip(self.source(m)) {
-                    for (o, &v) in out.iter_mut().zip(&base[j * units..][..units]) {
-                        *o = v;
+                    let from = &base[j * stride + m * shift..][..units];
+                    for (o, v) in out.iter_mut().zip(from) {
+                        *o = v.map(&f);
                     }
                 }
             }
@@ -114,38 +148,106 @@ impl MapMembers {
     /// the cells of their image in `base_grad` they were gathered from: the adjoint of
     /// [`gather`](Self::gather), the members of each cell summed in order.
     pub(crate) fn add_to_base<E: Float>(&self, grad: &[E], channels: usize, base_grad: &mut [E]) {
-        match channels {
-            c if c % 8 == 0 => self.add_to_base_in::<E, 8>(grad, channels, base_grad),
-            c if c % 4 == 0 => self.add_to_base_in::<E, 4>(grad, channels, base_grad),
-            c if c % 2 == 0 => self.add_to_base_in::<E, 2>(grad, channels, base_grad),
-            _ => self.add_to_base_in::<E, 1>(grad, channels, base_grad),
+        let blocks = Blocks::shared(channels);
+        by_width!(channels, C => self.to_base_in::<E, C>(
+            (grad, grad), blocks, |b, g, _| *b += g, base_grad
+        ));
+    }
+
+    /// Writes each member's values of `grad` (member-minor, `channels` values per cell),
+    /// times the derivative of `activation` at the output `out` they are the gradient of,
+    /// to its block of the cell of `base_grad` they were gathered from: the gradient of
+    /// [`gather_own`](Self::gather_own)'s input (each value of `base_grad` written once).
+    pub(crate) fn scatter_own<E: Float>(
+        &self,
+        (grad, out): (&[E], &[E]),
+        channels: usize,
+        activation: Activation,
+        base_grad: &mut [E],
+    ) {
+        let blocks = Blocks::own(channels, self.count);
+        match activation {
+            Activation::Linear => by_width!(channels, C => self.to_base_in::<E, C>(
+                (grad, out), blocks, |b, g, _| *b = g, base_grad
+            )),
+            Activation::Relu => by_width!(channels, C => self.to_base_in::<E, C>(
+                (grad, out), blocks,
+                |b, g, o| *b = if o > E::zero() { g } else { E::zero() },
+                base_grad
+            )),
         }
     }
 
-    /// [`add_to_base`](Self::add_to_base) for `channels` a multiple of `C`, `C` values at a
-    /// time (4 channels, as measured for [`gather_in`](Self::gather_in): 349 -> 220 us).
-    fn add_to_base_in<E: Float, const C: usize>(
+    /// [`add_to_base`](Self::add_to_base) and [`scatter_own`](Self::scatter_own) for
+    /// `channels` a multiple of `C`, `C` values at a time (4 channels, as measured for
+    /// [`gather_in`](Self::gather_in): 349 -> 220 us): `put(b, g, o)` for each value `b`
+    /// of `base_grad`, `g` and `o` of `grad` and `out` that it was gathered to.
+    fn to_base_in<E: Float, const C: usize>(
         &self,
-        grad: &[E],
-        channels: usize,
+        (grad, out): (&[E], &[E]),
+        blocks: Blocks,
+        put: impl Fn(&mut E, E, E),
         base_grad: &mut [E],
     ) {
-        let units = channels / C;
-        let (grad, base_grad) = (grad.as_chunks::<C>().0, base_grad.as_chunks_mut::<C>().0);
+        let (units, stride, shift) = blocks.units(C);
         let image = self.cells * units;
-        let members = grad.chunks_exact(image * self.count());
-        for (base, grad) in base_grad.chunks_exact_mut(image).zip(members) {
-            for (m, grad) in grad.chunks_exact(image).enumerate() {
-                let cells = grad.chunks_exact(units);
-                for (grad, &j) in cells.zip(self.source(m)) {
-                    for (b, g) in base[j * units..][..units].iter_mut().zip(grad) {
-                        for (b, &g) in b.iter_mut().zip(g) {
-                            *b += g;
+        let (grad, out) = (grad.as_chunks::<C>().0, out.as_chunks::<C>().0);
+        let base_grad = base_grad.as_chunks_mut::<C>().0;
+        let members = grad
+            .chunks_exact(image * self.count)
+            .zip(out.chunks_exact(image * self.count));
+        for (base, (grad, out)) in base_grad.chunks_exact_mut(self.cells * stride).zip(members) {
+            let images = grad.chunks_exact(image).zip(out.chunks_exact(image));
+            for (m, (grad, out)) in images.enumerate() {
+                let cells = grad.chunks_exact(units).zip(out.chunks_exact(units));
+                for ((grad, out), &j) in cells.zip(self.source(m)) {
+                    let to = &mut base[j * stride + m * shift..][..units];
+                    for ((b, g), o) in to.iter_mut().zip(grad).zip(out) {
+                        for ((b, &g), &o) in b.iter_mut().zip(g).zip(o) {
+                            put(b, g, o);
                         }
                     }
                 }
             }
         }
+    }
+}
+
+/// Where the members' values lie in a cell of a held image: `channels` values each, in
+/// cells of `stride` values, member `m`'s from value `m * shift`.
+#[derive(Clone, Copy)]
+struct Blocks {
+    channels: usize,
+    stride: usize,
+    shift: usize,
+}
+
+impl Blocks {
+    /// Every member reads the same `channels` values.
+    fn shared(channels: usize) -> Self {
+        Blocks {
+            channels,
+            stride: channels,
+            shift: 0,
+        }
+    }
+
+    /// Each of `members` reads its own block of `channels` values.
+    fn own(channels: usize, members: usize) -> Self {
+        Blocks {
+            channels,
+            stride: channels * members,
+            shift: channels,
+        }
+    }
+
+    /// The members' values, the stride and the shift, in arrays of `width` values.
+    fn units(&self, width: usize) -> (usize, usize, usize) {
+        (
+            self.channels / width,
+            self.stride / width,
+            self.shift / width,
+        )
     }
 }
 

@@ -1,6 +1,6 @@
 //! The reference network for map observations: uavSim's actor and critic (`MapModel`).
 
-use super::chain::{chain, InputGrad, Stage};
+use super::chain::{chain, share, InputGrad, Stage};
 use super::collection::{probe, Layers, BUILT_BY_CONSTRUCTORS};
 use super::conv::{Activation, ConvSpec};
 use super::inputs::{MapBatch, MapMembers, ShapeError};
@@ -303,9 +303,12 @@ where
     /// The outputs for `batch` recorded on `tape`, the maps as data (as
     /// [`forward_data`](Self::forward_data)). When the batch holds each observation's map
     /// once ([`MapBatch::members`]), the embedding (a 1x1 convolution, which commutes with
-    /// moving cells) runs once per observation and its output is copied to each member in
-    /// its cell order: the outputs of the batch of every member's maps, the parameter
-    /// gradients to rounding, at a fraction of the embedding's cost.
+    /// moving cells) runs once per observation, and so does the first block's first
+    /// convolution when every member's cell order is a rotation or reflection of the maps
+    /// (it commutes with them once its kernel turns too: one convolution by the members'
+    /// kernels side by side); the output is copied to each member in its cell order. The
+    /// outputs are those of the batch of every member's maps, and the parameter gradients,
+    /// to rounding, at a fraction of the cost of those two layers.
     ///
     /// # Panics
     /// As [`Module::forward`]'s.
@@ -339,11 +342,7 @@ where
             panic!("MapNet: {e}");
         }
         // The trunk, from the maps to the pooled features, as one op.
-        let embed = self.embed.stage();
-        let mut stages = vec![match members {
-            Some(members) => embed.shared_by(members),
-            None => embed,
-        }];
+        let mut stages = vec![self.embed.stage()];
         for block in self.blocks.iter() {
             stages.extend([block.conv1.stage(), block.conv2.stage()]);
             if self.config.block_pooling {
@@ -351,6 +350,10 @@ where
             }
         }
         stages.push(Stage::Pool(Pooling::Global(self.config.global_pool)));
+        if let Some(members) = members {
+            let (_, rows, cols, _) = *maps.shape();
+            stages = share(stages, members, [rows, cols]);
+        }
         let features = chain(maps, stages, |[b, _, _, c]| (b, c), input_grad);
         let mut h = (features, scalars).try_concat_along(Axis::<1>)?;
         for layer in self.hidden.iter() {

@@ -9,6 +9,34 @@
 
 use std::sync::OnceLock;
 
+/// Runs `$call` with the const `$C` the largest of 8, 4, 2 and 1 that divides `$channels`:
+/// loops over the channels of a cell then go `C` values at a time, as arrays of a size the
+/// compiler knows (one vector move or operation each), where a loop over a few channels of
+/// a size known at run time costs more than its work.
+macro_rules! by_width {
+    ($channels:expr, $C:ident => $call:expr) => {
+        match $channels {
+            c if c % 8 == 0 => {
+                const $C: usize = 8;
+                $call
+            }
+            c if c % 4 == 0 => {
+                const $C: usize = 4;
+                $call
+            }
+            c if c % 2 == 0 => {
+                const $C: usize = 2;
+                $call
+            }
+            _ => {
+                const $C: usize = 1;
+                $call
+            }
+        }
+    };
+}
+pub(crate) use by_width;
+
 /// The environment variable that forces a [`KernelPath`]: `portable`, `avx2`, `avx512` or
 /// `auto` (the default: the widest the CPU has).
 pub(crate) const KERNEL_VAR: &str = "SYMRL_KERNEL";

@@ -20,6 +20,7 @@
 
 mod plan;
 mod run;
+mod shared;
 
 use super::buffer::Buffer;
 use super::conv::{ConvGrads, ConvStage};
@@ -29,50 +30,70 @@ use super::tape::{put_grad, take_grad, to_buffer};
 use super::{Float, MapShape};
 use dfdx::prelude::*;
 use run::{len, per_image, Chain, Values};
+use shared::Shared;
 
 /// One stage of a chain.
 pub(crate) enum Stage<E: Float> {
     /// A convolution with its parameters (boxed: it holds its kernel's buffers).
     Conv(Box<ConvStage<E>>),
-    /// A pointwise convolution run once per observation of an ensemble batch whose maps are
-    /// held once ([`MapMembers`]), its output copied to each member in the member's cell
-    /// order: the first stage of a chain whose input holds one image per observation.
-    Shared(Box<ConvStage<E>>, MapMembers),
+    /// The first stages of a chain whose input holds one image per observation of an
+    /// ensemble batch, run once per observation ([`share`]).
+    Shared(Box<Shared<E>>),
     /// A pooling.
     Pool(Pooling),
 }
 
-impl<E: Float> Stage<E> {
-    /// This stage run once per observation for `members` (see [`Stage::Shared`]).
-    ///
-    /// # Panics
-    /// When it is not a pointwise convolution ([`ConvStage::is_pointwise`]).
-    pub(crate) fn shared_by(self, members: MapMembers) -> Self {
-        match self {
-            Stage::Conv(conv) if conv.is_pointwise() => Stage::Shared(conv, members),
-            _ => panic!("only a pointwise convolution runs once per observation"),
-        }
-    }
+/// `stages` run on the members' batch of an ensemble batch that holds each observation's
+/// maps once (`rows` x `cols` cells; [`MapMembers`]): the first, a pointwise convolution,
+/// runs once per observation and so does the second when it is a convolution that
+/// commutes with the members' cell orders (a rotation or reflection of the maps each;
+/// see [`Shared`]). The chain's input then holds one image per observation.
+///
+/// # Panics
+/// When the first stage is not a pointwise convolution ([`ConvStage::is_pointwise`]).
+pub(crate) fn share<E: Float>(
+    stages: Vec<Stage<E>>,
+    members: MapMembers,
+    [rows, cols]: [usize; 2],
+) -> Vec<Stage<E>> {
+    let mut stages = stages.into_iter();
+    let Some(Stage::Conv(embed)) = stages.next() else {
+        panic!("only a pointwise convolution runs once per observation");
+    };
+    let (next, after) = match stages.next() {
+        Some(Stage::Conv(conv)) => (Some(*conv), None),
+        other => (None, other),
+    };
+    let (shared, next) = Shared::new(*embed, next, members, [rows, cols]);
+    std::iter::once(Stage::Shared(Box::new(shared)))
+        .chain(next.map(|conv| Stage::Conv(Box::new(conv))))
+        .chain(after)
+        .chain(stages)
+        .collect()
+}
 
+impl<E: Float> Stage<E> {
     /// The images of its output per image of its input: the members of a shared stage, 1
     /// for the others.
     fn members(&self) -> usize {
         match self {
-            Stage::Shared(_, members) => members.count(),
+            Stage::Shared(shared) => shared.members(),
             Stage::Conv(_) | Stage::Pool(_) => 1,
         }
     }
 
-    /// The sizes of the output for an input of sizes `input`.
+    /// The sizes of the output for an input of sizes `input` (for a shared stage, those of
+    /// the members).
     ///
     /// # Panics
     /// When the stage does not accept such an input.
     fn output_dims(&self, input: [usize; 4]) -> [usize; 4] {
         match self {
-            Stage::Conv(conv) | Stage::Shared(conv, _) => {
+            Stage::Conv(conv) => {
                 let (b, h, w, c) = conv.geometry(input).output_shape();
                 [b, h, w, c]
             }
+            Stage::Shared(shared) => shared.output_dims(input),
             Stage::Pool(pool) => pool.output_dims(input),
         }
     }
@@ -80,23 +101,22 @@ impl<E: Float> Stage<E> {
     /// The values the forward pass works on per image of an input of sizes `input`.
     fn values_per_image(&self, input: [usize; 4]) -> usize {
         match self {
-            Stage::Conv(conv) | Stage::Shared(conv, _) => conv.geometry(input).values_per_image(),
+            Stage::Conv(conv) => conv.geometry(input).values_per_image(),
+            Stage::Shared(shared) => shared.values_per_image(input),
             Stage::Pool(pool) => per_image(input) + per_image(pool.output_dims(input)),
-        }
-    }
-
-    /// The number of kernel and of bias values.
-    fn param_lens(&self) -> (usize, usize) {
-        match self {
-            Stage::Conv(conv) | Stage::Shared(conv, _) => conv.param_lens(),
-            Stage::Pool(_) => (0, 0),
         }
     }
 
     /// The number of parameter values.
     fn param_len(&self) -> usize {
-        let (kernel, bias) = self.param_lens();
-        kernel + bias
+        match self {
+            Stage::Conv(conv) => {
+                let (kernel, bias) = conv.param_lens();
+                kernel + bias
+            }
+            Stage::Shared(shared) => shared.param_len(),
+            Stage::Pool(_) => 0,
+        }
     }
 
     /// Whether the backward pass writes every value of the gradient of an input of sizes
@@ -111,7 +131,11 @@ impl<E: Float> Stage<E> {
 
     /// Whether the backward pass reads the output.
     fn reads_output(&self) -> bool {
-        matches!(self, Stage::Conv(conv) | Stage::Shared(conv, _) if conv.reads_output())
+        match self {
+            Stage::Conv(conv) => conv.reads_output(),
+            Stage::Shared(shared) => shared.reads_output(),
+            Stage::Pool(_) => false,
+        }
     }
 
     /// Writes the output for `input` (sizes `dims`; for a shared stage, `dims` are those of
@@ -120,18 +144,14 @@ impl<E: Float> Stage<E> {
     fn forward(&self, dims: [usize; 4], input: &[E], out: &mut [E], threads: usize) {
         match self {
             Stage::Conv(conv) => conv.forward(&conv.geometry(dims), input, out, threads),
-            Stage::Shared(conv, members) => {
-                let g = conv.geometry(observations(dims, members));
-                let mut once = Buffer::reused(g.gemm_rows() * g.output_shape().3);
-                conv.forward(&g, input, &mut once, threads);
-                members.gather(&once, g.output_shape().3, out);
-            }
+            Stage::Shared(shared) => shared.forward(dims, input, out, threads),
             Stage::Pool(pool) => pool.forward(dims, input, out),
         }
     }
 
-    /// Adds the gradients of the input `values.0` (sizes `dims`, when `grads.input` takes
-    /// it) and of the parameters to `grads` (a pooling has none), for the gradient
+    /// Adds the gradients of the input `values.0` (sizes `dims`, to `input.0` when given:
+    /// written when `input.1` says it is fresh) and of the parameters (flat, as
+    /// [`Self::param_len`] counts them; a pooling has none) to `params`, for the gradient
     /// `grad_out` of the output `values.1` (read when [`Self::reads_output`]), with the
     /// products on `threads` threads.
     fn backward(
@@ -139,28 +159,47 @@ impl<E: Float> Stage<E> {
         dims: [usize; 4],
         values: (&[E], &[E]),
         grad_out: &[E],
-        grads: ConvGrads<'_, E>,
+        (input, fresh_input): (Option<&mut [E]>, bool),
+        params: &mut [E],
         threads: usize,
     ) {
         match self {
             Stage::Conv(conv) => {
+                let (kernel, _) = conv.param_lens();
+                let (kernel, bias) = params.split_at_mut(kernel);
+                let grads = ConvGrads {
+                    input,
+                    fresh_input,
+                    kernel,
+                    bias,
+                };
                 conv.backward(&conv.geometry(dims), values, grad_out, grads, threads);
             }
-            Stage::Shared(conv, members) => {
+            Stage::Shared(shared) => {
                 assert!(
-                    grads.input.is_none(),
+                    input.is_none(),
                     "the maps of a batch held once per observation are data: no gradient"
                 );
-                let g = conv.geometry(observations(dims, members));
-                let mut once = Buffer::zeros(g.gemm_rows() * g.output_shape().3);
-                members.add_to_base(grad_out, g.output_shape().3, &mut once);
-                conv.backward(&g, values, &once, grads, threads);
+                shared.backward(dims, values, grad_out, params, threads);
             }
             Stage::Pool(pool) => {
-                if let Some(grad_input) = grads.input {
-                    pool.backward(dims, (values.0, grad_out), grad_input, grads.fresh_input);
+                if let Some(grad_input) = input {
+                    pool.backward(dims, (values.0, grad_out), grad_input, fresh_input);
                 }
             }
+        }
+    }
+
+    /// Adds the parameter gradients `params` (flat, as [`Self::param_len`] counts them) to
+    /// `grads`.
+    fn add_param_grads(&self, grads: &mut Gradients<E, Cpu>, params: &[E]) -> Result<(), CpuError> {
+        match self {
+            Stage::Conv(conv) => {
+                let (kernel, _) = conv.param_lens();
+                conv.add_param_grads(grads, params.split_at(kernel))
+            }
+            Stage::Shared(shared) => shared.add_param_grads(grads, params),
+            Stage::Pool(_) => Ok(()),
         }
     }
 }
@@ -233,18 +272,9 @@ where
                 inputs,
                 output: kept.as_deref().unwrap_or(&[]),
             };
-            chain.backward(
-                &values,
-                &grad_out,
-                grad_x.as_deref_mut(),
-                |i, params| match &chain.stages[i] {
-                    Stage::Conv(conv) | Stage::Shared(conv, _) => {
-                        let (kernel, _) = conv.param_lens();
-                        conv.add_param_grads(grads, params.split_at(kernel))
-                    }
-                    Stage::Pool(_) => Ok(()),
-                },
-            )?;
+            chain.backward(&values, &grad_out, grad_x.as_deref_mut(), |i, params| {
+                chain.stages[i].add_param_grads(grads, params)
+            })?;
             if let Some(grad_x) = grad_x {
                 put_grad::<E>(grads.get_or_alloc_mut(&x)?, grad_x);
             }

@@ -5,7 +5,6 @@
 use super::plan::{segments, Plan, Segment, StageSize};
 use super::Stage;
 use crate::nn::buffer::Buffer;
-use crate::nn::conv::ConvGrads;
 use crate::nn::Float;
 use dfdx::prelude::*;
 use rayon::prelude::*;
@@ -323,21 +322,22 @@ impl<E: Float> SegmentBackward<'_, E> {
                 Some(grad) => &grad[..],
                 None => plan.part(self.grad_out, per_image(dims[i + 1]), chunk),
             };
-            let (kernel, bias) = stage.param_lens();
-            let (kernel_grad, rest) = params[offsets[j]..].split_at_mut(kernel);
+            let stage_params = &mut params[offsets[j]..][..stage.param_len()];
             let (mut stage_grad, fresh_input) = if i > segment.stages.start {
                 let (buffer, fresh) = chain.input_grad(i, images);
                 (Some(buffer), fresh)
             } else {
                 (None, fresh)
             };
-            let grads = ConvGrads {
-                input: stage_grad.as_deref_mut().or_else(|| grad_input.take()),
-                fresh_input,
-                kernel: kernel_grad,
-                bias: &mut rest[..bias],
-            };
-            stage.backward(dims[i], (input, output), grad_out, grads, threads);
+            let input_grad = stage_grad.as_deref_mut().or_else(|| grad_input.take());
+            stage.backward(
+                dims[i],
+                (input, output),
+                grad_out,
+                (input_grad, fresh_input),
+                stage_params,
+                threads,
+            );
             grad = stage_grad;
         }
     }
@@ -347,6 +347,7 @@ impl<E: Float> SegmentBackward<'_, E> {
 mod tests {
     use super::super::plan::{Plan, Segment};
     use super::*;
+    use crate::nn::chain::share;
     use crate::nn::conv::ConvStage;
     use crate::nn::inputs::MapMembers;
     use crate::nn::pool::GlobalPool;
@@ -462,37 +463,60 @@ mod tests {
 
     /// A first stage shared by the members of each observation (each reading the images in
     /// its own cell order) gives the results of the chain on every member's images, however
-    /// the batch is cut into chunks of whole observations (f64, to 1e-12).
+    /// the batch is cut into chunks of whole observations (f64, to 1e-12): with the 3x3
+    /// convolution after it run once per observation too when the orders are motions of
+    /// the 7x6 maps (turned by a half turn, flipped, kept), and without when one is not (a
+    /// shift that wraps around). The parameter gradients are compared all stages together,
+    /// as a shared stage holds two convolutions' parameters.
     #[test]
     fn a_shared_first_stage_gives_the_results_of_every_members_images() {
         let dev = Cpu::default();
         let (observations, cells) = (3, 7 * 6);
-        let orders = vec![(0..cells).rev().collect(), (0..cells).collect()];
-        let members = MapMembers::new(cells, orders);
-        let base = values(observations * cells * 3, 1);
-        let mut every = vec![0.0; 2 * base.len()];
-        members.gather(&base, 3, &mut every);
-        let batch = 2 * observations;
-        let want = run_on(stages(&dev), batch, &every, None, false);
-        let chunks = |stages, images, groups| Segment {
-            stages,
-            plan: Plan::of_chunks(batch, images, groups),
-        };
-        let cuts = [
-            None,
-            Some(vec![chunks(0..5, 2, 3)]),
-            Some(vec![chunks(0..2, 4, 2), chunks(2..5, 1, 6)]),
+        let flipped = (0..cells).map(|j| (j / 6) * 6 + 5 - j % 6).collect();
+        let shifted = (0..cells).map(|j| (j + 1) % cells).collect();
+        let cases: [(Vec<Vec<usize>>, bool); 2] = [
+            (
+                vec![(0..cells).rev().collect(), flipped, (0..cells).collect()],
+                true,
+            ),
+            (vec![(0..cells).rev().collect(), shifted], false),
         ];
-        for cut in cuts {
-            let what = format!("{cut:?}");
-            let mut shared = stages(&dev);
-            let first = shared.remove(0).shared_by(members.clone());
-            shared.insert(0, first);
-            let got = run_on(shared, batch, &base, cut, false);
-            for (got, want) in got.iter().zip(&want) {
-                assert_eq!(got.len(), want.len(), "{what}");
-                for (g, w) in got.iter().zip(want) {
-                    assert!((g - w).abs() < 1e-12, "{what}: {g} vs {w}");
+        for (orders, stacks) in cases {
+            let count = orders.len();
+            let members = MapMembers::new(cells, orders);
+            let base = values(observations * cells * 3, 1);
+            let mut every = vec![0.0; count * base.len()];
+            members.gather(&base, 3, &mut every);
+            let batch = count * observations;
+            let flat = |mut got: Vec<Vec<f64>>| {
+                let params = got.split_off(2).concat();
+                [got, vec![params]].concat()
+            };
+            let want = flat(run_on(stages(&dev), batch, &every, None, false));
+            let shared = share(stages(&dev), members.clone(), [7, 6]);
+            let Stage::Shared(first) = &shared[0] else {
+                panic!("the first stage is shared");
+            };
+            assert_eq!(first.stacks_next(), stacks);
+            let last = shared.len();
+            let chunks = |stages, images, groups| Segment {
+                stages,
+                plan: Plan::of_chunks(batch, images, groups),
+            };
+            let cuts = [
+                None,
+                Some(vec![chunks(0..last, count, 3)]),
+                Some(vec![chunks(0..2, 2 * count, 2), chunks(2..last, 1, 6)]),
+            ];
+            for cut in cuts {
+                let what = format!("{stacks} {cut:?}");
+                let shared = share(stages(&dev), members.clone(), [7, 6]);
+                let got = flat(run_on(shared, batch, &base, cut, false));
+                for (got, want) in got.iter().zip(&want) {
+                    assert_eq!(got.len(), want.len(), "{what}");
+                    for (g, w) in got.iter().zip(want) {
+                        assert!((g - w).abs() < 1e-12, "{what}: {g} vs {w}");
+                    }
                 }
             }
         }

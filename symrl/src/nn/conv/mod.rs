@@ -9,10 +9,13 @@
 //! that `[Kh*Kw*Cin, Cout]` matrix. The patches are never copied out: the products read
 //! them in place from the padded input (see [`kernels`]). A convolution runs as a stage of a
 //! chain ([`ConvStage`]), which spreads the images of a batch over the threads and passes
-//! the output to the next stage without a dfdx tensor in between.
+//! the output to the next stage without a dfdx tensor in between. The members of an
+//! ensemble batch whose maps are turned or flipped copies of one map run as one
+//! convolution of that map by their turned kernels side by side ([`StackedConv`]).
 
 mod geometry;
 mod kernels;
+mod stacked;
 mod winograd;
 
 pub use geometry::ConvGeometry;
@@ -26,6 +29,7 @@ use dfdx::prelude::*;
 pub(crate) use kernels::ConvGrads;
 use kernels::{ConvData, Tables};
 use serde::{Deserialize, Serialize};
+pub(crate) use stacked::{Motion, StackedConv};
 use std::sync::{Arc, Mutex, OnceLock};
 use winograd::Transformed;
 
@@ -105,8 +109,10 @@ pub(crate) struct ConvStage<E: Float> {
     /// The offset tables of each size of chunk seen (by images), made as needed.
     tables: Mutex<Vec<(usize, Arc<Tables>)>>,
     bias: Vec<E>,
-    kernel_grad: GradSlot<E>,
-    bias_grad: GradSlot<E>,
+    /// Where the gradients of the kernel and of the bias go; `None` for a convolution made
+    /// from another's parameters ([`StackedConv`]), whose gradients its maker folds
+    /// into its own.
+    grads: Option<[GradSlot<E>; 2]>,
 }
 
 impl<E: Float> ConvStage<E>
@@ -132,18 +138,37 @@ where
             kernel_dims[3],
             bias.shape().num_elements()
         );
+        ConvStage::of_values(
+            to_buffer(kernel),
+            kernel_dims,
+            to_vec(bias),
+            (spec, activation),
+            Some([grad_slot(kernel), grad_slot(bias)]),
+        )
+    }
+}
+
+impl<E: Float> ConvStage<E> {
+    /// The convolution by the values `kernel` (sizes `kernel_dims`) and `bias`, its
+    /// parameters' gradients going to `grads`.
+    fn of_values(
+        kernel: Buffer<E>,
+        kernel_dims: [usize; 4],
+        bias: Vec<E>,
+        (spec, activation): (ConvSpec, Activation),
+        grads: Option<[GradSlot<E>; 2]>,
+    ) -> Self {
         ConvStage {
             kernel_dims,
             spec,
             activation,
-            kernel: to_buffer(kernel),
+            kernel,
             flipped: OnceLock::new(),
             packed: Default::default(),
             transformed: Default::default(),
             tables: Mutex::new(Vec::new()),
-            bias: to_vec(bias),
-            kernel_grad: grad_slot(kernel),
-            bias_grad: grad_slot(bias),
+            bias,
+            grads,
         }
     }
 }
@@ -162,6 +187,11 @@ impl<E: Float> ConvStage<E> {
     pub(crate) fn is_pointwise(&self) -> bool {
         let [kh, kw, _, _] = self.kernel_dims;
         (kh, kw, self.spec.stride, self.activation) == (1, 1, 1, Activation::Linear)
+    }
+
+    /// The function it applies to its output.
+    pub(crate) fn activation(&self) -> Activation {
+        self.activation
     }
 
     /// Whether the backward pass reads the output (that of a relu).
@@ -255,12 +285,19 @@ impl<E: Float> ConvStage<E> {
     }
 
     /// Adds `kernel` and `bias` to the gradients of the parameters in `grads`.
+    ///
+    /// # Panics
+    /// For a convolution made from another's parameters ([`StackedConv`]).
     pub(crate) fn add_param_grads(
         &self,
         grads: &mut Gradients<E, Cpu>,
         (kernel, bias): (&[E], &[E]),
     ) -> Result<(), CpuError> {
-        for (slot, values) in [(&self.kernel_grad, kernel), (&self.bias_grad, bias)] {
+        let slots = self
+            .grads
+            .as_ref()
+            .expect("a stacked convolution's gradients are folded into its maker's");
+        for (slot, values) in slots.iter().zip([kernel, bias]) {
             for (g, v) in grad_values::<E>(slot(grads)?).iter_mut().zip(values) {
                 *g += *v;
             }
