@@ -381,10 +381,19 @@ fn check_pool<S: Shape>(
     reference: impl Fn(&[f64], MapShape) -> Vec<f64>,
 ) {
     let dev = Cpu::default();
-    for (i, shape) in [(1, 4, 4, 2), (2, 5, 6, 3), (1, 7, 5, 1), (3, 3, 2, 2)]
-        .into_iter()
-        .enumerate()
-    {
+    // Channels of every width the kernels copy at a time (1, 2, 4, 8) and several arrays of
+    // a width per cell (12, 16).
+    let shapes = [
+        (1, 4, 4, 2),
+        (2, 5, 6, 3),
+        (1, 7, 5, 1),
+        (3, 3, 2, 2),
+        (1, 4, 6, 8),
+        (2, 5, 4, 12),
+        (1, 2, 3, 16),
+        (1, 3, 3, 4),
+    ];
+    for (i, shape) in shapes.into_iter().enumerate() {
         let what = format!("{name} {shape:?}");
         let n = shape.0 * shape.1 * shape.2 * shape.3;
         let x = random_values(n, 500 + i as u64);

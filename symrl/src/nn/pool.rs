@@ -7,7 +7,7 @@
 //! first maximum in row-major order wins (a valid subgradient; TensorFlow splits the gradient
 //! among ties instead, which only differs on exactly equal inputs).
 
-use super::simd::vectorized;
+use super::simd::{by_width, vectorized};
 use super::Float;
 use serde::{Deserialize, Serialize};
 
@@ -198,13 +198,18 @@ fn first_max<E: Float>(v: [E; 4]) -> (E, E) {
 /// The 2x2 max pooling of one image of maps of sizes `dims`.
 #[inline(always)]
 fn max_2x2<E: Float>(dims: [usize; 4], input: &[E], out: &mut [E]) {
-    let c = dims[3];
+    by_width!(dims[3], C => max_2x2_in::<E, C>(dims, input, out));
+}
+
+/// [`max_2x2`] for channels a multiple of `C`, `C` at a time.
+#[inline(always)]
+fn max_2x2_in<E: Float, const C: usize>(dims: [usize; 4], input: &[E], out: &mut [E]) {
+    let units = dims[3] / C;
+    let (input, out) = (input.as_chunks::<C>().0, out.as_chunks_mut::<C>().0);
     for (window, at) in windows(dims) {
-        // Slices of exactly `c` values, so that the loop needs no bounds checks.
-        let [a, b, d, e] = window.map(|corner| &input[corner..][..c]);
-        let out = &mut out[at..][..c];
-        for i in 0..c {
-            out[i] = first_max([a[i], b[i], d[i], e[i]]).0;
+        for u in 0..units {
+            let [a, b, d, e] = window.map(|corner| input[corner / C + u]);
+            out[at / C + u] = std::array::from_fn(|i| first_max([a[i], b[i], d[i], e[i]]).0);
         }
     }
 }
@@ -218,24 +223,36 @@ fn max_2x2_backward<E: Float, const FRESH: bool>(
     grad_out: &[E],
     grad_input: &mut [E],
 ) {
-    let c = dims[3];
-    // Which cell of the window holds each channel's maximum, as a float.
-    let mut which = vec![E::zero(); c];
+    by_width!(dims[3], C => max_2x2_backward_in::<E, FRESH, C>(dims, input, grad_out, grad_input));
+}
+
+/// [`max_2x2_backward`] for channels a multiple of `C`, `C` at a time: on the small
+/// networks' 8 and 16 channels, a loop over a cell's channels cost more than its work.
+#[inline(always)]
+fn max_2x2_backward_in<E: Float, const FRESH: bool, const C: usize>(
+    dims: [usize; 4],
+    input: &[E],
+    grad_out: &[E],
+    grad_input: &mut [E],
+) {
+    let units = dims[3] / C;
+    let (input, grad_out) = (input.as_chunks::<C>().0, grad_out.as_chunks::<C>().0);
+    let grad_input = grad_input.as_chunks_mut::<C>().0;
     for (window, at) in windows(dims) {
-        let [a, b, d, e] = window.map(|corner| &input[corner..][..c]);
-        for (i, which) in which.iter_mut().enumerate() {
-            *which = first_max([a[i], b[i], d[i], e[i]]).1;
-        }
-        // One cell at a time: a loop that writes one slice vectorises.
-        let grad = &grad_out[at..][..c];
-        let mut cell = E::zero();
-        for corner in window {
-            let cell_grad = &mut grad_input[corner..][..c];
-            for ((d, &w), &g) in cell_grad.iter_mut().zip(&which).zip(grad) {
-                let value = if w == cell { g } else { E::zero() };
-                *d = if FRESH { value } else { *d + value };
+        for u in 0..units {
+            let [a, b, d, e] = window.map(|corner| input[corner / C + u]);
+            // Which cell of the window holds each channel's maximum, as a float.
+            let which: [E; C] = std::array::from_fn(|i| first_max([a[i], b[i], d[i], e[i]]).1);
+            let grad = grad_out[at / C + u];
+            let mut cell = E::zero();
+            for corner in window {
+                let cell_grad = &mut grad_input[corner / C + u];
+                for ((d, &w), &g) in cell_grad.iter_mut().zip(&which).zip(&grad) {
+                    let value = if w == cell { g } else { E::zero() };
+                    *d = if FRESH { value } else { *d + value };
+                }
+                cell += E::one();
             }
-            cell += E::one();
         }
     }
 }
