@@ -198,18 +198,13 @@ fn first_max<E: Float>(v: [E; 4]) -> (E, E) {
 /// The 2x2 max pooling of one image of maps of sizes `dims`.
 #[inline(always)]
 fn max_2x2<E: Float>(dims: [usize; 4], input: &[E], out: &mut [E]) {
-    by_width!(dims[3], C => max_2x2_in::<E, C>(dims, input, out));
-}
-
-/// [`max_2x2`] for channels a multiple of `C`, `C` at a time.
-#[inline(always)]
-fn max_2x2_in<E: Float, const C: usize>(dims: [usize; 4], input: &[E], out: &mut [E]) {
-    let units = dims[3] / C;
-    let (input, out) = (input.as_chunks::<C>().0, out.as_chunks_mut::<C>().0);
+    let c = dims[3];
     for (window, at) in windows(dims) {
-        for u in 0..units {
-            let [a, b, d, e] = window.map(|corner| input[corner / C + u]);
-            out[at / C + u] = std::array::from_fn(|i| first_max([a[i], b[i], d[i], e[i]]).0);
+        // Slices of exactly `c` values, so that the loop needs no bounds checks.
+        let [a, b, d, e] = window.map(|corner| &input[corner..][..c]);
+        let out = &mut out[at..][..c];
+        for i in 0..c {
+            out[i] = first_max([a[i], b[i], d[i], e[i]]).0;
         }
     }
 }
