@@ -226,6 +226,80 @@ mod tests {
         assert!(Motion::of_order(&[2, 1, 0], 1, 3).is_some());
     }
 
+    /// The held cell of member cell `(r, c)` under each rotation and reflection of an
+    /// `rows` x `cols` map that keeps its shape (all of D4 on a square map).
+    fn symmetries(rows: usize, cols: usize) -> Vec<Vec<usize>> {
+        let (h, w) = (rows - 1, cols - 1);
+        let mut moves: Vec<Box<dyn Fn(usize, usize) -> (usize, usize)>> = vec![
+            Box::new(|r, c| (r, c)),
+            Box::new(move |r, c| (h - r, c)),
+            Box::new(move |r, c| (r, w - c)),
+            Box::new(move |r, c| (h - r, w - c)),
+        ];
+        if rows == cols {
+            moves.push(Box::new(|r, c| (c, r)));
+            moves.push(Box::new(move |r, c| (c, w - r)));
+            moves.push(Box::new(move |r, c| (h - c, r)));
+            moves.push(Box::new(move |r, c| (h - c, w - r)));
+        }
+        moves.iter().map(|f| order(rows, cols, f)).collect()
+    }
+
+    /// For every rotation and reflection keeping the map's shape, kernels of odd sides (3x3,
+    /// 5x5, 1x3, 3x1) and maps square and not: block `m` of the stacked convolution of the
+    /// held maps, read in member `m`'s cell order, is the convolution of member `m`'s maps
+    /// (f64, to 1e-12); a kernel that is not square is refused with motions that swap the
+    /// axes.
+    #[test]
+    fn the_stacked_convolution_is_each_members_convolution_in_its_cell_order() {
+        let dev = dfdx::prelude::Cpu::default();
+        use dfdx::prelude::TensorFromVec;
+        let value = |i: usize, seed: f64| ((i as f64 + seed) * 0.7137).sin();
+        for (rows, cols) in [(5, 5), (4, 6)] {
+            let orders = symmetries(rows, cols);
+            let motions: Vec<Motion> = orders
+                .iter()
+                .map(|o| Motion::of_order(o, rows, cols).expect("a motion"))
+                .collect();
+            for [kh, kw, c, n] in [[3, 3, 2, 3], [5, 5, 2, 2], [1, 3, 2, 2], [3, 1, 1, 2]] {
+                let kernel: Vec<f64> = (0..kh * kw * c * n).map(|i| value(i, 1.0)).collect();
+                let bias: Vec<f64> = (0..n).map(|i| value(i, 2.0)).collect();
+                let conv = ConvStage::new(
+                    &dev.tensor_from_vec(kernel, (kh, kw, c, n)),
+                    &dev.tensor_from_vec(bias, (n,)),
+                    ConvSpec::SAME,
+                    Activation::Linear,
+                );
+                let Some(stacked) = StackedConv::new(&conv, &motions) else {
+                    assert!(kh != kw && rows == cols, "{kh}x{kw} on {rows}x{cols}");
+                    continue;
+                };
+                let (images, cells, m) = (2, rows * cols, motions.len());
+                let held: Vec<f64> = (0..images * cells * c).map(|i| value(i, 3.0)).collect();
+                let dims = [images, rows, cols, c];
+                let mut got = vec![0.0; images * cells * m * n];
+                let stacked = stacked.conv();
+                stacked.forward(&stacked.geometry(dims), &held, &mut got, 1);
+                for (member, order) in orders.iter().enumerate() {
+                    let moved: Vec<f64> = (0..images * cells * c)
+                        .map(|i| {
+                            let (b, j, ch) = (i / (cells * c), i / c % cells, i % c);
+                            held[(b * cells + order[j]) * c + ch]
+                        })
+                        .collect();
+                    let mut want = vec![0.0; images * cells * n];
+                    conv.forward(&conv.geometry(dims), &moved, &mut want, 1);
+                    for (i, want) in want.iter().enumerate() {
+                        let (b, j, ch) = (i / (cells * n), i / n % cells, i % n);
+                        let at = ((b * cells + order[j]) * m + member) * n + ch;
+                        let what = format!("{kh}x{kw} on {rows}x{cols}, member {member}, {i}");
+                        assert!((got[at] - want).abs() < 1e-12, "{what}");
+                    }
+                }
+            }
+        }
+    }
+
     /// `fold_stacked` is the adjoint of `stacked`: `<stacked(W), G> = <W, fold(G)>` for
     /// kernels and gradients of distinct values, under four motions of a 3x3 kernel.
     #[test]
