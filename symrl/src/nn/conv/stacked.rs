@@ -230,19 +230,21 @@ mod tests {
     /// `rows` x `cols` map that keeps its shape (all of D4 on a square map).
     fn symmetries(rows: usize, cols: usize) -> Vec<Vec<usize>> {
         let (h, w) = (rows - 1, cols - 1);
-        let mut moves: Vec<Box<dyn Fn(usize, usize) -> (usize, usize)>> = vec![
-            Box::new(|r, c| (r, c)),
-            Box::new(move |r, c| (h - r, c)),
-            Box::new(move |r, c| (r, w - c)),
-            Box::new(move |r, c| (h - r, w - c)),
-        ];
-        if rows == cols {
-            moves.push(Box::new(|r, c| (c, r)));
-            moves.push(Box::new(move |r, c| (c, w - r)));
-            moves.push(Box::new(move |r, c| (h - c, r)));
-            moves.push(Box::new(move |r, c| (h - c, w - r)));
-        }
-        moves.iter().map(|f| order(rows, cols, f)).collect()
+        let count = if rows == cols { 8 } else { 4 };
+        (0..count)
+            .map(|k| {
+                order(rows, cols, |r, c| match k {
+                    0 => (r, c),
+                    1 => (h - r, c),
+                    2 => (r, w - c),
+                    3 => (h - r, w - c),
+                    4 => (c, r),
+                    5 => (c, w - r),
+                    6 => (h - c, r),
+                    _ => (h - c, w - r),
+                })
+            })
+            .collect()
     }
 
     /// For every rotation and reflection keeping the map's shape, kernels of odd sides (3x3,
