@@ -23,7 +23,7 @@ mod run;
 mod shared;
 
 use super::buffer::Buffer;
-use super::conv::{ConvGrads, ConvStage};
+use super::conv::ConvStage;
 use super::inputs::MapMembers;
 use super::pool::Pooling;
 use super::tape::{put_grad, take_grad, to_buffer};
@@ -110,10 +110,7 @@ impl<E: Float> Stage<E> {
     /// The number of parameter values.
     fn param_len(&self) -> usize {
         match self {
-            Stage::Conv(conv) => {
-                let (kernel, bias) = conv.param_lens();
-                kernel + bias
-            }
+            Stage::Conv(conv) => conv.param_len(),
             Stage::Shared(shared) => shared.param_len(),
             Stage::Pool(_) => 0,
         }
@@ -121,7 +118,7 @@ impl<E: Float> Stage<E> {
 
     /// Whether the backward pass writes every value of the gradient of an input of sizes
     /// `input` (a convolution, some poolings), so that it can take a buffer with any values
-    /// and [`ConvGrads::fresh_input`].
+    /// and [`ConvGrads::fresh_input`](super::conv::ConvGrads::fresh_input).
     fn writes_input_grad(&self, input: [usize; 4]) -> bool {
         match self {
             Stage::Conv(_) | Stage::Shared(..) => true,
@@ -165,14 +162,7 @@ impl<E: Float> Stage<E> {
     ) {
         match self {
             Stage::Conv(conv) => {
-                let (kernel, _) = conv.param_lens();
-                let (kernel, bias) = params.split_at_mut(kernel);
-                let grads = ConvGrads {
-                    input,
-                    fresh_input,
-                    kernel,
-                    bias,
-                };
+                let grads = conv.grads((input, fresh_input), params);
                 conv.backward(&conv.geometry(dims), values, grad_out, grads, threads);
             }
             Stage::Shared(shared) => {
@@ -194,10 +184,7 @@ impl<E: Float> Stage<E> {
     /// `grads`.
     fn add_param_grads(&self, grads: &mut Gradients<E, Cpu>, params: &[E]) -> Result<(), CpuError> {
         match self {
-            Stage::Conv(conv) => {
-                let (kernel, _) = conv.param_lens();
-                conv.add_param_grads(grads, params.split_at(kernel))
-            }
+            Stage::Conv(conv) => conv.add_param_grads(grads, params),
             Stage::Shared(shared) => shared.add_param_grads(grads, params),
             Stage::Pool(_) => Ok(()),
         }

@@ -7,7 +7,7 @@
 
 use super::observations;
 use crate::nn::buffer::Buffer;
-use crate::nn::conv::{ConvGrads, ConvStage, StackedConv};
+use crate::nn::conv::{ConvStage, StackedConv};
 use crate::nn::inputs::MapMembers;
 use crate::nn::Float;
 use dfdx::prelude::*;
@@ -102,12 +102,7 @@ impl<E: Float> Shared<E> {
     /// The number of parameter values: the embedding's, then the next convolution's (each
     /// kernel then bias).
     pub(super) fn param_len(&self) -> usize {
-        self.convs()
-            .map(|conv| {
-                let (kernel, bias) = conv.param_lens();
-                kernel + bias
-            })
-            .sum()
+        self.convs().map(ConvStage::param_len).sum()
     }
 
     /// Whether the backward pass reads the output (that of a relu).
@@ -155,8 +150,7 @@ impl<E: Float> Shared<E> {
     ) {
         let held = observations(dims, &self.members);
         let g = self.embed.geometry(held);
-        let (kernel, bias) = self.embed.param_lens();
-        let (embed_params, next_params) = params.split_at_mut(kernel + bias);
+        let (embed_params, next_params) = params.split_at_mut(self.embed.param_len());
         let channels = g.output_shape().3;
         let grad = match &self.next {
             None => {
@@ -165,6 +159,9 @@ impl<E: Float> Shared<E> {
                 grad
             }
             Some(next) => {
+                // The embedding's output again (the chain keeps the members' values, not
+                // it): a pointwise product on the observations alone, a small part of
+                // the turned convolution's backward pass that reads it.
                 let (embedded, dims) = self.embedded(held, input, threads);
                 let mut grad = Buffer::reused(embedded.len());
                 let grads = (&mut grad[..], next_params);
@@ -178,13 +175,7 @@ impl<E: Float> Shared<E> {
                 grad
             }
         };
-        let (kernel_grad, bias_grad) = embed_params.split_at_mut(kernel);
-        let grads = ConvGrads {
-            input: None,
-            fresh_input: false,
-            kernel: kernel_grad,
-            bias: bias_grad,
-        };
+        let grads = self.embed.grads((None, false), embed_params);
         self.embed.backward(&g, (input, &[]), &grad, grads, threads);
     }
 
@@ -196,9 +187,8 @@ impl<E: Float> Shared<E> {
         mut params: &[E],
     ) -> Result<(), CpuError> {
         for conv in self.convs() {
-            let (kernel, bias) = conv.param_lens();
-            let (values, rest) = params.split_at(kernel + bias);
-            conv.add_param_grads(grads, values.split_at(kernel))?;
+            let (values, rest) = params.split_at(conv.param_len());
+            conv.add_param_grads(grads, values)?;
             params = rest;
         }
         Ok(())
@@ -222,18 +212,10 @@ impl<E: Float> Stacked<E> {
         let mut grad = Buffer::reused(g.gemm_rows() * g.output_shape().3);
         let activation = self.conv.activation();
         members.scatter_own((grad_out, out), channels, activation, &mut grad);
-        let (kernel, bias) = self.stacked.conv().param_lens();
-        let mut stacked_params = Buffer::zeros(kernel + bias);
-        let (kernel_grad, bias_grad) = stacked_params.split_at_mut(kernel);
-        let grads = ConvGrads {
-            input: Some(grad_input),
-            fresh_input: true,
-            kernel: kernel_grad,
-            bias: bias_grad,
-        };
-        self.stacked
-            .conv()
-            .backward(&g, (embedded, &[]), &grad, grads, threads);
+        let conv = self.stacked.conv();
+        let mut stacked_params = Buffer::zeros(conv.param_len());
+        let grads = conv.grads((Some(grad_input), true), &mut stacked_params);
+        conv.backward(&g, (embedded, &[]), &grad, grads, threads);
         self.stacked.fold(&stacked_params, params);
     }
 }

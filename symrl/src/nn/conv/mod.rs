@@ -199,9 +199,27 @@ impl<E: Float> ConvStage<E> {
         self.activation == Activation::Relu
     }
 
-    /// The number of kernel and of bias values.
-    pub(crate) fn param_lens(&self) -> (usize, usize) {
-        (self.kernel.len(), self.bias.len())
+    /// The number of parameter values (kernel then bias, the layout of the flat gradients
+    /// of [`Self::grads`] and [`Self::add_param_grads`]).
+    pub(crate) fn param_len(&self) -> usize {
+        self.kernel.len() + self.bias.len()
+    }
+
+    /// Where a backward pass puts its gradients: that of the input in `input` (written when
+    /// `fresh_input`, skipped without it), those of the parameters in `params` (flat, as
+    /// [`Self::param_len`] counts them).
+    pub(crate) fn grads<'a>(
+        &self,
+        (input, fresh_input): (Option<&'a mut [E]>, bool),
+        params: &'a mut [E],
+    ) -> ConvGrads<'a, E> {
+        let (kernel, bias) = params.split_at_mut(self.kernel.len());
+        ConvGrads {
+            input,
+            fresh_input,
+            kernel,
+            bias,
+        }
     }
 
     /// The offset tables of geometry `g` (a batch of this stage's input).
@@ -284,15 +302,17 @@ impl<E: Float> ConvStage<E> {
         }))
     }
 
-    /// Adds `kernel` and `bias` to the gradients of the parameters in `grads`.
+    /// Adds `params` (flat, as [`Self::param_len`] counts them) to the gradients of the
+    /// parameters in `grads`.
     ///
     /// # Panics
     /// For a convolution made from another's parameters ([`StackedConv`]).
     pub(crate) fn add_param_grads(
         &self,
         grads: &mut Gradients<E, Cpu>,
-        (kernel, bias): (&[E], &[E]),
+        params: &[E],
     ) -> Result<(), CpuError> {
+        let (kernel, bias) = params.split_at(self.kernel.len());
         let slots = self
             .grads
             .as_ref()

@@ -337,7 +337,7 @@ mod tests {
             },
         ];
         let stacked = StackedConv::new(&conv, &motions).expect("a 3x3 same convolution");
-        let (k, b) = stacked.conv().param_lens();
+        let (k, b) = (stacked.conv().kernel.len(), stacked.conv().bias.len());
         assert_eq!((k, b), (4 * len, 12));
         let grad: Vec<f64> = (0..k + b).map(|i| (i as f64 * 0.71).cos()).collect();
         let mut folded = vec![0.0; len + 3];
