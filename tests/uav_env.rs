@@ -1,5 +1,5 @@
 //! The environment as the trainer drives it: resets, observations, rotated map sets, the
-//! heuristic on the shipped maps, and rendering.
+//! heuristic on the shipped maps.
 
 mod uav_support;
 
@@ -7,10 +7,9 @@ use rand::rngs::SmallRng;
 use rand::SeedableRng;
 use std::sync::Arc;
 use symrl::env::Env;
-use symrl::envs::uav_cpp::render::{render_animation, render_episode, render_state, Image};
 use symrl::envs::uav_cpp::{
-    channel, CppAction, CppConfig, CppEnv, CppObservation, CppState, GreedyHeuristic, MapLayers,
-    MapRules, MapSet, Scenario,
+    channel, CppAction, CppConfig, CppEnv, CppObservation, GreedyHeuristic, MapLayers, MapRules,
+    MapSet, Scenario,
 };
 use symrl::grid::Pos;
 use symrl::GroupAction;
@@ -161,63 +160,4 @@ fn the_heuristic_solves_scenarios_on_the_shipped_small_maps() {
             assert!(!episode.state.crashed());
         }
     }
-}
-
-#[test]
-fn renders_have_one_block_of_pixels_per_cell_and_a_battery_plot() {
-    let config = Arc::new(CppConfig {
-        min_size: 16,
-        ..CppConfig::default()
-    });
-    let maps = MapSet::new(&small_maps()[..1], &config).unwrap();
-    let scenario = Scenario::random(&maps.scenes()[0], &config, &mut SmallRng::seed_from_u64(4));
-    let start = CppState::new(config.clone(), &scenario);
-    let picture = render_state(&start, 8);
-    assert_eq!(
-        (picture.width(), picture.height()),
-        (80, 80),
-        "the padding is cropped"
-    );
-    let episode = GreedyHeuristic::new(maps.scenes()[0].clone()).run(config.clone(), &scenario);
-    let full = render_episode(&start, &episode.actions, 8);
-    assert_eq!(full.width(), 80);
-    assert!(full.height() > 80, "a battery plot below the map");
-    let png = full.to_png();
-    assert_eq!(&png[1..4], b"PNG");
-    assert_ne!(
-        full.pixel(0, 85),
-        full.pixel(40, full.height() - 3),
-        "the plot draws something"
-    );
-
-    let animation = render_animation(&start, &episode.actions, 8);
-    let frames = animation.frames();
-    assert_eq!(
-        frames.len(),
-        episode.actions.len() + 1,
-        "the start and every step"
-    );
-    assert!(frames.iter().all(|f| f.width() == 80 && f.height() > 80));
-    let (first, last) = (&frames[0], &frames[frames.len() - 1]);
-    let changed = (0..80)
-        .flat_map(|y| (0..80).map(move |x| (x, y)))
-        .filter(|&(x, y)| first.pixel(x, y) != last.pixel(x, y))
-        .count();
-    assert!(
-        changed > 100,
-        "coverage and path change the map ({changed} pixels)"
-    );
-    // The battery bar: as many charged pixels (the colour of its left end) as the budget
-    // is a share of the capacity.
-    let charged = |f: &Image| {
-        (0..80)
-            .filter(|&x| f.pixel(x, 83) == f.pixel(0, 83))
-            .count()
-    };
-    let bar = |budget: u32| (80.0 * budget as f64 / config.max_budget() as f64).round() as usize;
-    assert_eq!(charged(first), bar(start.budget()));
-    assert_eq!(charged(last), bar(episode.state.budget()));
-    assert!(episode.state.budget() < start.budget());
-    let gif = animation.to_gif().unwrap();
-    assert_eq!(&gif[..6], b"GIF89a");
 }

@@ -20,7 +20,6 @@ mod bench_train;
 mod default_run;
 mod eval;
 mod maps;
-mod plots;
 mod render;
 mod replay;
 #[allow(dead_code)] // the study uses the palette and the curves; the other figures serve the other examples
@@ -29,6 +28,7 @@ mod rliable_plots;
 mod run_config;
 mod study;
 mod study_report;
+mod table2_figure;
 mod train;
 
 use clap::{Parser, Subcommand};
@@ -61,7 +61,7 @@ enum Command {
     /// Generate and check maps.
     #[command(subcommand)]
     Maps(maps::Maps),
-    /// Render episodes as PNG images.
+    /// Render episodes as PNG or SVG pictures and GIF animations.
     #[command(subcommand)]
     Render(render::Render),
 }

@@ -1,4 +1,5 @@
-//! `render`: pictures of episodes.
+//! `render`: pictures of episodes (PNG or SVG) and animations (GIF), each with a title,
+//! the outcome, a legend and the battery over time.
 
 use crate::run_config::with_group;
 use rand::rngs::SmallRng;
@@ -8,7 +9,7 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::sync::Arc;
 use symrl::envs::uav_cpp::render::{
-    render_animation, render_episode, DEFAULT_CELL_PIXELS, MAX_CELL_PIXELS,
+    render_animation, render_episode, Caption, DEFAULT_CELL_PIXELS, MAX_CELL_PIXELS,
 };
 use symrl::envs::uav_cpp::{
     CppAction, CppConfig, CppEnv, CppState, GreedyHeuristic, MapLayers, MapRules, MapSet, Scenario,
@@ -40,7 +41,8 @@ pub struct AgentArgs {
     /// Quarter turns (counter-clockwise) applied to the scenario.
     #[arg(long, default_value_t = 0)]
     rotate: u8,
-    /// Output file: a `.gif` is an animation of the episode, anything else a PNG picture.
+    /// Output file: a `.gif` is an animation of the episode, an `.svg` an SVG picture,
+    /// anything else a PNG picture.
     #[arg(long, default_value = "agent_episode.png")]
     out: PathBuf,
     /// Pixels per cell.
@@ -57,7 +59,8 @@ pub struct HeuristicArgs {
     /// Seed of the scenario (start cell, battery, targets).
     #[arg(long, default_value_t = 0)]
     seed: u64,
-    /// Output file: a `.gif` is an animation of the episode, anything else a PNG picture.
+    /// Output file: a `.gif` is an animation of the episode, an `.svg` an SVG picture,
+    /// anything else a PNG picture.
     #[arg(long, default_value = "heuristic_episode.png")]
     out: PathBuf,
     /// Pixels per cell.
@@ -94,10 +97,11 @@ pub fn run(render: Render) -> Result<ExitCode, Box<dyn Error>> {
 }
 
 /// Writes the episode from `start` through `actions` to `out`: an animation when its
-/// extension is `gif`, a picture otherwise.
+/// extension is `gif`, an SVG picture when it is `svg`, a PNG picture otherwise.
 fn save(
     start: &CppState,
     actions: &[CppAction],
+    caption: &Caption,
     cell_pixels: u32,
     out: &Path,
 ) -> Result<(), Box<dyn Error>> {
@@ -105,9 +109,9 @@ fn save(
         .extension()
         .is_some_and(|e| e.eq_ignore_ascii_case("gif"))
     {
-        render_animation(start, actions, cell_pixels).save(out)
+        render_animation(start, actions, caption, cell_pixels).save(out)
     } else {
-        render_episode(start, actions, cell_pixels).save(out)
+        render_episode(start, actions, caption, cell_pixels).save(out)
     };
     written.map_err(|e| format!("writing {}: {e}", out.display()).into())
 }
@@ -134,7 +138,13 @@ fn agent(args: AgentArgs) -> Result<ExitCode, Box<dyn Error>> {
     let stats = with_group!(config.group, G => ppo::evaluate::<_, G, _>(&nets, &mut envs, reset, choice, 0, record))?
         [0];
     let start = CppState::new(Arc::new(config.env.clone()), &scenario);
-    save(&start, &actions, args.cell_pixels, &args.out)?;
+    let caption = Caption::new(
+        map.name(),
+        args.seed,
+        &format!("agent {}", config.agent),
+        args.rotate,
+    );
+    save(&start, &actions, &caption, args.cell_pixels, &args.out)?;
     println!(
         "{} ({}): {} steps, solved: {}, coverage {:.3}; wrote {}",
         map.name(),
@@ -162,7 +172,14 @@ fn heuristic(args: HeuristicArgs) -> Result<ExitCode, Box<dyn Error>> {
     let scenario = Scenario::random(&scene, &config, &mut SmallRng::seed_from_u64(args.seed));
     let episode = GreedyHeuristic::new(scene).run(config.clone(), &scenario);
     let start = CppState::new(config, &scenario);
-    save(&start, &episode.actions, args.cell_pixels, &args.out)?;
+    let caption = Caption::new(map.name(), args.seed, "greedy heuristic", 0);
+    save(
+        &start,
+        &episode.actions,
+        &caption,
+        args.cell_pixels,
+        &args.out,
+    )?;
     println!(
         "{}: {} steps, solved: {}, coverage {:.3}; wrote {}",
         map.name(),

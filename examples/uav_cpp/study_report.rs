@@ -3,14 +3,15 @@
 //! the rotations of chosen states), training curves.
 
 use crate::eval::SetResult;
-use crate::plots::{self, BarPanel};
 use crate::rliable_plots::{self, Axes};
 use crate::run_config::{with_group, RunConfig};
 use crate::study::{Arm, Plan, RunResult};
+use crate::table2_figure::{self, ArmPolicies};
 use std::error::Error;
 use std::fmt::Write as _;
 use std::sync::Arc;
-use symrl::envs::uav_cpp::render::render_state;
+use symrl::ensemble::{Ensemble, Readout};
+use symrl::envs::uav_cpp::render::{render_state, Caption};
 use symrl::envs::uav_cpp::{
     CppAction, CppObservation, CppState, GreedyHeuristic, MapSet, Scenario,
 };
@@ -184,15 +185,9 @@ fn chosen_state(config: &RunConfig, maps: &MapSet, seed: u64, steps: usize) -> C
     );
     let episode = GreedyHeuristic::new(scene).run(env.clone(), &scenario);
     let mut state = CppState::new(env, &scenario);
-    let moves = [
-        CppAction::East,
-        CppAction::South,
-        CppAction::West,
-        CppAction::North,
-    ];
     for (i, &a) in episode.actions.iter().enumerate() {
         let mask = state.action_mask();
-        if i >= steps && !state.landed() && moves.iter().filter(|&&m| mask.allows(m)).count() >= 2 {
+        if i >= steps && !state.landed() && MOVES.iter().filter(|&&m| mask.allows(m)).count() >= 2 {
             break;
         }
         state.step(a);
@@ -200,19 +195,26 @@ fn chosen_state(config: &RunConfig, maps: &MapSet, seed: u64, steps: usize) -> C
     state
 }
 
+/// The four moves, in the order of Table II's probabilities.
+const MOVES: [CppAction; 4] = [
+    CppAction::East,
+    CppAction::South,
+    CppAction::West,
+    CppAction::North,
+];
+
+/// The probabilities of [`MOVES`] in a row of log-probabilities.
+fn move_probabilities(log_probs: &[f32]) -> [f64; 4] {
+    MOVES.map(|a| f64::from(log_probs[a.index()].exp()))
+}
+
 /// The agent's move probabilities on each rotation of `obs`, read back into the original
 /// frame, and its values' deviations from their mean over the rotations.
 fn rotations<G: GridSymmetry>(
     nets: &ActorCritic<MapNet>,
     obs: &CppObservation,
-) -> (Vec<Vec<f64>>, Vec<f64>) {
+) -> (Vec<[f64; 4]>, Vec<f64>) {
     let dev = dfdx::prelude::Cpu::default();
-    let moves = [
-        CppAction::East,
-        CppAction::South,
-        CppAction::West,
-        CppAction::North,
-    ];
     let mut probs = Vec::new();
     let mut values = Vec::new();
     for &g in C4::ELEMENTS {
@@ -220,12 +222,8 @@ fn rotations<G: GridSymmetry>(
         let inference = nets
             .infer::<G, _, CppAction>(&dev, std::slice::from_ref(&turned), turned.mask.flags())
             .expect("a UAV observation fits its networks");
-        probs.push(
-            moves
-                .iter()
-                .map(|a| f64::from(inference.row(0)[a.act(g).index()].exp()))
-                .collect(),
-        );
+        let read_back = inference.row(0);
+        probs.push(MOVES.map(|a| f64::from(read_back[a.act(g).index()].exp())));
         values.push(f64::from(inference.values[0]));
         debug_assert_eq!(turned.scalars, obs.scalars);
     }
@@ -233,7 +231,32 @@ fn rotations<G: GridSymmetry>(
     (probs, values.iter().map(|v| (v - mean).abs()).collect())
 }
 
-/// Table II for the first seed of each agent: Markdown, and an SVG and a PNG per state.
+/// Every member's move probabilities on `obs` (the network on each transformed state, read
+/// back into the original frame) and the ensemble's, their mean, whatever the agent acts
+/// with.
+fn members<G: GridSymmetry>(
+    nets: &ActorCritic<MapNet>,
+    obs: &CppObservation,
+) -> (Vec<[f64; 4]>, [f64; 4]) {
+    let dev = dfdx::prelude::Cpu::default();
+    let ensemble = Ensemble::<G>::full();
+    let inference = nets
+        .infer_with::<G, _, CppAction>(
+            &dev,
+            &ensemble,
+            Readout::Ensemble,
+            std::slice::from_ref(obs),
+            obs.mask.flags(),
+        )
+        .expect("a UAV observation fits its networks");
+    let members = (0..inference.members)
+        .map(|m| move_probabilities(inference.member_row(0, m)))
+        .collect();
+    (members, move_probabilities(inference.row(0)))
+}
+
+/// Table II for the first seed of each agent: Markdown, and a picture per state (SVG and
+/// PNG) of the state with each arm's member and ensemble probabilities.
 fn table_two(plan: &Plan, agents: &[Arm], runs: &[RunResult]) -> Result<String, Box<dyn Error>> {
     let first = &runs[0].config;
     let id = MapSet::new(&first.load_maps()?[2..3], &first.env)?;
@@ -247,13 +270,12 @@ fn table_two(plan: &Plan, agents: &[Arm], runs: &[RunResult]) -> Result<String, 
     .enumerate()
     {
         let state = chosen_state(first, maps, seed, 12);
-        let picture = plan.report.join(format!("table2_state{k}.png"));
-        render_state(&state, 16).save(&picture)?;
+        let map = maps.scenes()[0].name();
+        let caption = Caption::new(map, seed, &format!("{label}, heuristic's path"), 0);
         let obs = state.observe();
         let _ = writeln!(
             md,
-            "\n**State {k}** ({label}, map `{}`, {}; ![state {k}](table2_state{k}.png)): probabilities of east, south, west, north on each rotation of the state (0°, 90°, 180°, 270°) read back into the original frame, and `|V - mean V|` over the rotations.\n",
-            maps.scenes()[0].name(),
+            "\n**State {k}** ({label}, map `{map}`, {}): probabilities of east, south, west, north on each rotation of the state (0°, 90°, 180°, 270°) read back into the original frame, and `|V - mean V|` over the rotations.\n",
             if state.landed() { "landed" } else { "flying" }
         );
         md.push_str("| arm | 0° | 90° | 180° | 270° | abs(ΔV) |\n|---|---|---|---|---|---|\n");
@@ -263,7 +285,7 @@ fn table_two(plan: &Plan, agents: &[Arm], runs: &[RunResult]) -> Result<String, 
                 continue;
             };
             let (probs, dv) = with_group!(run.config.group, G => rotations::<G>(&run.nets, &obs));
-            let fmt = |p: &Vec<f64>| {
+            let fmt = |p: &[f64]| {
                 p.iter()
                     .map(|x| format!("{x:.2}"))
                     .collect::<Vec<_>>()
@@ -281,18 +303,24 @@ fn table_two(plan: &Plan, agents: &[Arm], runs: &[RunResult]) -> Result<String, 
                     .collect::<Vec<_>>()
                     .join(" ")
             );
-            panels.push(BarPanel {
-                title: agent.to_string(),
-                groups: probs,
+            let (members, ensemble) =
+                with_group!(run.config.group, G => members::<G>(&run.nets, &obs));
+            panels.push(ArmPolicies {
+                arm: agent.to_string(),
+                acts_with_ensemble: run.nets.kind.uses_ensemble(),
+                members,
+                ensemble,
+                value_deviation: dv,
             });
         }
-        let svg = plan.report.join(format!("table2_state{k}.svg"));
-        let names: Vec<String> = ["0°", "90°", "180°", "270°"]
-            .iter()
-            .map(|s| s.to_string())
-            .collect();
-        plots::bars(&svg, &panels, &names, &["east", "south", "west", "north"])?;
-        let _ = writeln!(md, "\n![Table II, state {k}](table2_state{k}.svg)");
+        let picture = table2_figure::figure(&render_state(&state, &caption, 16), &panels);
+        for ext in ["svg", "png"] {
+            picture.save(plan.report.join(format!("table2_state{k}.{ext}")))?;
+        }
+        let _ = writeln!(
+            md,
+            "\n![Table II, state {k}: the state, and per arm each member's and the ensemble's probabilities of the moves](table2_state{k}.png) ([SVG](table2_state{k}.svg))"
+        );
     }
     Ok(md)
 }
