@@ -1,0 +1,225 @@
+//! `uav_cpp render` as a user runs it: `render heuristic` and `render agent` write SVG
+//! pictures whose text holds the title, the outcome and the legend's labels, and PNG and
+//! GIF outputs with the same layout (a legend beside the map, a title above it).
+//!
+//! The program is the example binary that `cargo test` builds beside the test binaries
+//! (`target/<profile>/examples/uav_cpp`); a test run that does not build the examples finds
+//! it missing and these tests say that they skip.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+
+/// The example binary beside this test binary, if built.
+fn program() -> Option<PathBuf> {
+    let exe = std::env::current_exe().ok()?;
+    let bin = exe
+        .parent()?
+        .parent()?
+        .join("examples")
+        .join(format!("uav_cpp{}", std::env::consts::EXE_SUFFIX));
+    if bin.is_file() {
+        Some(bin)
+    } else {
+        eprintln!("skipped: {} is not built", bin.display());
+        None
+    }
+}
+
+/// Runs the program, asserts success and returns its standard output.
+fn succeeded(bin: &Path, args: &[&str]) -> String {
+    let out = Command::new(bin)
+        .args(args)
+        .stdin(Stdio::null())
+        .output()
+        .expect("the program starts");
+    assert!(
+        out.status.success(),
+        "{args:?} failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8_lossy(&out.stdout).into_owned()
+}
+
+/// A fresh scratch directory, removed when dropped.
+struct Scratch(PathBuf);
+
+impl Scratch {
+    fn new(name: &str) -> Self {
+        let dir = std::env::temp_dir().join(format!("symrl-render-{name}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        Scratch(dir)
+    }
+
+    fn file(&self, name: &str) -> String {
+        self.0.join(name).to_str().unwrap().to_owned()
+    }
+}
+
+impl Drop for Scratch {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
+
+fn small10() -> String {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("maps/small10.txt")
+        .to_str()
+        .unwrap()
+        .to_owned()
+}
+
+/// The texts of an SVG's `<text>` elements.
+fn svg_texts(path: &str) -> Vec<String> {
+    let svg = std::fs::read_to_string(path).unwrap();
+    assert!(svg.starts_with("<svg"), "{path} is not SVG");
+    svg.split("<text")
+        .skip(1)
+        .map(|t| t[t.find('>').unwrap() + 1..t.find("</text>").unwrap()].to_owned())
+        .collect()
+}
+
+/// The labels a picture of `small10` must carry: every kind of cell it has, its title and
+/// the battery axis.
+fn assert_explained(texts: &[String], title: &str) {
+    let all = texts.join("\n");
+    for label in [
+        title,
+        "steps, ",
+        "coverage",
+        "landing",
+        "charge step",
+        "target",
+        "covered",
+        "obstacle",
+        "landing zone",
+        "no-fly zone",
+        "battery",
+        "steps",
+    ] {
+        assert!(all.contains(label), "{label:?} missing from {all}");
+    }
+}
+
+/// Width, height and RGB pixels of a PNG file.
+fn read_png(path: &str) -> (u32, u32, Vec<u8>) {
+    let decoder = png::Decoder::new(std::fs::File::open(path).unwrap());
+    let mut reader = decoder.read_info().unwrap();
+    let mut pixels = vec![0; reader.output_buffer_size()];
+    let info = reader.next_frame(&mut pixels).unwrap();
+    assert_eq!(info.color_type, png::ColorType::Rgb);
+    pixels.truncate(info.buffer_size());
+    (info.width, info.height, pixels)
+}
+
+/// Pixels of `colour` right of the map (the columns after the last grid line's) and the
+/// first row of the map.
+fn legend_pixels(path: &str, colour: [u8; 3]) -> (usize, u32) {
+    let (w, h, pixels) = read_png(path);
+    let at = |x: u32, y: u32| {
+        let i = ((y * w + x) * 3) as usize;
+        [pixels[i], pixels[i + 1], pixels[i + 2]]
+    };
+    let grid = |x: u32, y: u32| at(x, y) == [200, 200, 200];
+    let right = (0..w)
+        .filter(|&x| (0..h).any(|y| grid(x, y)))
+        .max()
+        .unwrap();
+    let top = (0..h).find(|&y| (0..w).any(|x| grid(x, y))).unwrap();
+    let beside = (right + 1..w)
+        .flat_map(|x| (0..h).map(move |y| (x, y)))
+        .filter(|&(x, y)| at(x, y) == colour)
+        .count();
+    (beside, top)
+}
+
+#[test]
+fn render_heuristic_writes_explained_svg_png_and_gif() {
+    let Some(bin) = program() else { return };
+    let dir = Scratch::new("heuristic");
+    let map = small10();
+    let render = |out: &str| {
+        succeeded(
+            &bin,
+            &[
+                "render",
+                "heuristic",
+                "--map",
+                &map,
+                "--seed",
+                "3",
+                "--out",
+                out,
+            ],
+        )
+    };
+    let svg = dir.file("h.svg");
+    let said = render(&svg);
+    let texts = svg_texts(&svg);
+    assert_explained(&texts, "map small10, seed 3, greedy heuristic, rotation 0°");
+    // The outcome on the picture is the one the program prints.
+    let steps = said
+        .split(" steps")
+        .next()
+        .unwrap()
+        .rsplit(' ')
+        .next()
+        .unwrap();
+    assert!(
+        texts
+            .iter()
+            .any(|t| t.starts_with(&format!("{steps} steps, solved"))),
+        "{said} / {texts:?}"
+    );
+
+    let png = dir.file("h.png");
+    render(&png);
+    let (beside, top) = legend_pixels(&png, [230, 120, 120]);
+    assert!(beside >= 100, "no no-fly zone swatch beside the map");
+    assert!(
+        legend_pixels(&png, [0, 0, 0]).0 > 500,
+        "no labels beside the map"
+    );
+    assert!(top > 20, "no title above the map");
+
+    let gif = dir.file("h.gif");
+    render(&gif);
+    let bytes = std::fs::read(&gif).unwrap();
+    assert_eq!(&bytes[..6], b"GIF89a");
+    let (w, h, _) = read_png(&png);
+    let gif_width = u32::from(u16::from_le_bytes([bytes[6], bytes[7]]));
+    let gif_height = u32::from(u16::from_le_bytes([bytes[8], bytes[9]]));
+    assert_eq!(gif_width, w, "the GIF's frames are laid out as the PNG");
+    assert!(gif_height > h, "a line more for the step and the battery");
+}
+
+#[test]
+fn render_agent_writes_an_explained_svg_of_a_rotated_scenario() {
+    let Some(bin) = program() else { return };
+    let dir = Scratch::new("agent");
+    let config = dir.file("tiny.json");
+    std::fs::write(
+        &config,
+        r#"{"ppo": {"num_envs": 2, "rollout_steps": 64, "batch_size": 32, "epochs": 1,
+                    "total_steps": 128},
+            "net": {"kernels": 2, "blocks": 1, "hidden_size": 8, "hidden_layers": 1}}"#,
+    )
+    .unwrap();
+    let run = dir.file("run");
+    succeeded(
+        &bin,
+        &["train", "--config", &config, "--out", &run, "--quiet"],
+    );
+    let svg = dir.file("ep.svg");
+    succeeded(
+        &bin,
+        &[
+            "render", "agent", "--run", &run, "--seed", "2", "--rotate", "3", "--out", &svg,
+        ],
+    );
+    assert_explained(
+        &svg_texts(&svg),
+        "map small10, seed 2, agent ens-reg, rotation 270°",
+    );
+}
