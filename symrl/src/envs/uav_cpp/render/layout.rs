@@ -145,8 +145,8 @@ impl Track {
 enum Swatch {
     /// A cell of this colour.
     Cell(Rgb),
-    /// A zone's cell with a target's inner square.
-    TargetOnZone,
+    /// A zone's cell with a target's inner square of this colour.
+    TargetOnZone(Rgb),
     /// The trajectory, early to late.
     Path,
     /// A ring (first colour) on a cell (second colour).
@@ -203,7 +203,10 @@ fn legend(track: &Track, view: View) -> Vec<(Swatch, &'static str)> {
         (Swatch::Cell(BUILDING), "tall obstacle (no-fly)"),
         (Swatch::Cell(TARGET), "target, not yet seen"),
         (Swatch::Cell(SEEN), "covered target"),
-        (Swatch::TargetOnZone, "target on a zone (inner square)"),
+        (
+            Swatch::TargetOnZone(if kinds[5] { TARGET } else { SEEN }),
+            "target on a zone (inner square)",
+        ),
     ];
     let mut entries: Vec<_> = cells
         .into_iter()
@@ -528,9 +531,9 @@ impl Layout {
             let r = SWATCH as f64 / 2.0;
             match swatch {
                 Swatch::Cell(c) => p.rect(x, y, SWATCH, SWATCH, c),
-                Swatch::TargetOnZone => {
+                Swatch::TargetOnZone(c) => {
                     p.rect(x, y, SWATCH, SWATCH, LANDING);
-                    p.rect(x + 3, y + 3, SWATCH - 6, SWATCH - 6, TARGET);
+                    p.rect(x + 3, y + 3, SWATCH - 6, SWATCH - 6, c);
                 }
                 Swatch::Path => {
                     let mid = (x + SWATCH / 2) as f64;
