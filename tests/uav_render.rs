@@ -32,7 +32,7 @@ fn small10(seed: u64) -> (CppState, HeuristicEpisode) {
         ..CppConfig::default()
     });
     let map = MapLayers::find(
-        &uav_support::shipped_maps_dir(),
+        uav_support::shipped_maps_dir(),
         "small10",
         &MapRules::default(),
     )

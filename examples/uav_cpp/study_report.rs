@@ -271,7 +271,7 @@ fn table_two(plan: &Plan, agents: &[Arm], runs: &[RunResult]) -> Result<String, 
     {
         let state = chosen_state(first, maps, seed, 12);
         let map = maps.scenes()[0].name();
-        let caption = Caption::new(map, seed, &format!("{label}, heuristic's path"), 0);
+        let caption = Caption::new(map, seed, &format!("{label} state, heuristic's path"), 0);
         let obs = state.observe();
         let _ = writeln!(
             md,

@@ -65,7 +65,12 @@ pub fn figure(state: &Picture, arms: &[ArmPolicies]) -> Picture {
         .map(|a| Picture::text_width(&panel_title(a), SCALE) as i64)
         .max()
         .unwrap_or(0);
-    let width = panels_left + panel_width.max(titles) + MARGIN;
+    let moves_legend = Picture::text_width("moves: ", SCALE) as i64
+        + MOVES
+            .iter()
+            .map(|(_, name)| LINE + Picture::text_width(name, SCALE) as i64 + 12)
+            .sum::<i64>();
+    let width = panels_left + panel_width.max(titles).max(moves_legend) + MARGIN;
     let height =
         (i64::from(state.height())).max(MARGIN + LINE + arms.len() as i64 * panel_height + MARGIN);
     let mut p = Picture::new(width as u32, height as u32, WHITE);
