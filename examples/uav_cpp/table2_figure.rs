@@ -56,7 +56,13 @@ fn colour(k: usize) -> Rgb {
 /// under a legend of the moves' colours.
 pub fn figure(state: &Picture, arms: &[ArmPolicies]) -> Picture {
     let groups = arms.iter().map(|a| a.members.len() + 1).max().unwrap_or(1) as i64;
-    let group_width = 4 * BAR + GAP;
+    let widest_name = (0..groups as usize - 1)
+        .map(member_name)
+        .chain(["ensemble".to_owned()])
+        .map(|n| Picture::text_width(&n, 1) as i64)
+        .max()
+        .unwrap_or(0);
+    let group_width = (4 * BAR).max(widest_name) + GAP;
     let panel_width = AXIS_ROOM + groups * group_width;
     let panel_height = LINE + PLOT_HEIGHT + 4 + 2 * 10 + LINE + MARGIN;
     let panels_left = i64::from(state.width()) + MARGIN;
@@ -86,7 +92,7 @@ pub fn figure(state: &Picture, arms: &[ArmPolicies]) -> Picture {
     }
     for (i, arm) in arms.iter().enumerate() {
         let top = MARGIN + LINE + i as i64 * panel_height;
-        draw_panel(&mut p, arm, panels_left, top);
+        draw_panel(&mut p, arm, (panels_left, top), group_width);
     }
     p
 }
@@ -101,9 +107,9 @@ fn panel_title(arm: &ArmPolicies) -> String {
 }
 
 /// One arm's panel with its top left corner at `(left, top)`: its title, a group of bars
-/// per member and one for the ensemble, each bar's move under it and each group's name
-/// under the moves, then the value's deviations.
-fn draw_panel(p: &mut Picture, arm: &ArmPolicies, left: i64, top: i64) {
+/// per member and one for the ensemble (`group_width` apart), each bar's move under it and
+/// each group's name under the moves, then the value's deviations.
+fn draw_panel(p: &mut Picture, arm: &ArmPolicies, (left, top): (i64, i64), group_width: i64) {
     p.text(left, top + 4, panel_title(arm), SCALE, INK);
     let plot_top = top + LINE + 4;
     let bottom = plot_top + PLOT_HEIGHT;
@@ -131,7 +137,6 @@ fn draw_panel(p: &mut Picture, arm: &ArmPolicies, left: i64, top: i64) {
         .enumerate()
         .map(|(m, probs)| (member_name(m), probs))
         .chain(std::iter::once(("ensemble".to_owned(), &arm.ensemble)));
-    let group_width = 4 * BAR + GAP;
     let mut right = axis;
     for (g, (name, probs)) in groups.enumerate() {
         let x0 = left + AXIS_ROOM + g as i64 * group_width;
