@@ -10,7 +10,7 @@
 //! - [`CppEnv`]: the environment ([`crate::env::Env`]); [`CppState`] and [`Scenario`].
 //! - [`CppObservation`], [`CppAction`]: the symmetric observation and action types.
 //! - [`heuristic`]: the greedy planner that defines the RD metric.
-//! - [`render`]: PNG pictures of states and episodes.
+//! - [`render`]: pictures of states and episodes (PNG, SVG) and animations (GIF).
 
 mod action;
 pub mod bitgrid;
