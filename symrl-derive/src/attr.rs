@@ -4,8 +4,9 @@
 
 use proc_macro2::Span;
 use syn::meta::ParseNestedMeta;
+use syn::punctuated::Punctuated;
 use syn::spanned::Spanned;
-use syn::{Attribute, Error, Ident, LitInt, LitStr, Member, Path, Result};
+use syn::{Attribute, Error, Ident, LitInt, LitStr, Member, Path, Result, Token, TypeParamBound};
 
 /// The names of the field attribute: `act`, and `rotate`, its spelling for grid roles.
 const FIELD_ATTRS: [&str; 2] = ["act", "rotate"];
@@ -35,10 +36,12 @@ pub enum Role {
         /// The field it is exchanged with.
         with: Member,
     },
-    /// `#[act(with = path)]`: `path(&field, g)`.
+    /// `#[act(with = path)]` or `#[act(with = path, bound = Trait + ..)]`: `path(&field, g)`.
     With {
         /// The user's function.
         function: Path,
+        /// What the function asks of the group, when it is generic (`bound = GridSymmetry`).
+        bound: Option<Bounds>,
     },
 }
 
@@ -53,6 +56,9 @@ impl Role {
         matches!(self, Role::Negate | Role::Swap { .. })
     }
 }
+
+/// The bounds of `bound = GridSymmetry + Reflection`.
+pub type Bounds = Punctuated<TypeParamBound, Token![+]>;
 
 /// A field's role with the span of the option that set it (`None` when unannotated).
 pub struct FieldAttr {
@@ -105,6 +111,16 @@ pub fn field(attrs: &[Attribute]) -> Result<FieldAttr> {
     let mut role = None;
     let mut role_span = None;
     attr.parse_nested_meta(|meta| {
+        if meta.path.is_ident("bound") {
+            let Some(Role::With { bound, .. }) = &mut role else {
+                return Err(meta.error(
+                    "`bound` follows a `with` function: `#[act(with = path, bound = GridSymmetry)]`",
+                ));
+            };
+            meta.input.parse::<Token![=]>()?;
+            *bound = Some(Punctuated::parse_separated_nonempty(meta.input)?);
+            return Ok(());
+        }
         if role.is_some() {
             return Err(meta.error("a field takes exactly one `act` option"));
         }
@@ -128,6 +144,7 @@ pub fn field(attrs: &[Attribute]) -> Result<FieldAttr> {
         } else if meta.path.is_ident("with") {
             Role::With {
                 function: meta.value()?.parse::<Path>()?,
+                bound: None,
             }
         } else if meta.path.is_ident("groups") {
             return Err(meta

@@ -196,7 +196,17 @@ fn field_bounds<'a>(
 ) -> Vec<TokenStream> {
     let params: Vec<&Ident> = generics.type_params().map(|p| &p.ident).collect();
     let g = group_param();
+    let fields: Vec<&Field> = fields.collect();
+    // What generic `with` functions ask of the group.
+    let function_bounds = fields.iter().filter_map(|f| match &f.attr.role {
+        Role::With {
+            bound: Some(bound), ..
+        } => Some(quote_spanned!(bound.span()=> #g: #bound)),
+        _ => None,
+    });
+    let function_bounds: Vec<TokenStream> = function_bounds.collect();
     fields
+        .into_iter()
         .filter(|f| {
             mentions_any(f.ty.to_token_stream(), &params)
                 || needs.none() && matches!(f.attr.role, Role::Nested)
@@ -215,6 +225,7 @@ fn field_bounds<'a>(
             };
             Some(quote_spanned!(ty.span()=> #ty: #bound))
         })
+        .chain(function_bounds)
         .collect()
 }
 
@@ -270,7 +281,7 @@ fn field_image(
                 ::symrl::fields::Entries::moved(__entries, |__i| ::symrl::group::Permuting::entry(__g, __i, __len))
             }
         },
-        Role::With { function } => quote_spanned!(span=> #function(#place, __g)),
+        Role::With { function, .. } => quote_spanned!(span=> #function(#place, __g)),
     }
 }
 

@@ -22,11 +22,19 @@
 //! | `#[act(permute)]` | has its entries moved (`[T; N]`, `Vec<T>`) | `symrl::fields::Entries` | `Permuting` |
 //! | `#[act(swap = other)]` | exchanges its value with field `other` under reflections | `Clone` (same type as `other`) | `Reflection` |
 //! | `#[act(with = path)]` | becomes `path(&field, g)` | what `path` takes | what `path` takes |
+//! | `#[act(with = path, bound = GridSymmetry)]` | the same, `path` generic over the groups with that bound | what `path` takes | the bound (`Trait + Trait` for several) |
+//!
+//! The grid roles accept float 2-vectors too: `[f32; 2]` and `[f64; 2]` are
+//! `#[rotate(vector)]` (a force, a velocity) and `#[rotate(point)]` (a position in cell
+//! coordinates) fields under the library's convention.
 //!
 //! The impl is generic over every group with the capabilities the fields need (every
 //! group, when no field needs one), unless the type lists its groups with
 //! `#[act(groups(Mirror, C2))]`: one impl per listed group then (needed with `with = path`
-//! functions of one group).
+//! functions of one group). A `with` function generic over a group with a bound,
+//! `fn turn<G: GridSymmetry>(v: &[f32; 2], g: G) -> [f32; 2]`, needs the bound on the
+//! attribute, `#[act(with = turn, bound = GridSymmetry)]`; without it the compiler says
+//! that `__SymrlG` (the impl's group) is not a grid group, and names this fix.
 //!
 //! Action enums carry `#[permute(actions)]` and mark the variants that move:
 //! `#[dir(east)]`, `#[dir(north_west)]`, ... for a compass direction (grid groups; the
@@ -42,7 +50,9 @@
 //! For structs: the fields become a network's input. `#[input(map)]` marks the feature
 //! grid (a `Grid<f32>`, at most one), `#[input(skip)]` fields that the network does not
 //! read (the action mask); every other field is written into the feature vector in
-//! declaration order (`symrl::model::Features`). `#[input(normalize)]` marks a feature
+//! declaration order (`symrl::model::Features`). A struct without a map field is itself a
+//! feature: a field of such a type (a `Wind { dir: Dir, strength: f32 }` that derives
+//! `Observation`) is written into the outer feature vector in place. `#[input(normalize)]` marks a feature
 //! field of floating-point numbers that observation normalisation rescales
 //! (`Observation::map_normalized`). The input is a `symrl::nn::MapBatch` with
 //! a map field and a `symrl::tensor::Tensor2` without.

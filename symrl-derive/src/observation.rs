@@ -157,6 +157,19 @@ pub fn expand(model: &Model) -> TokenStream {
         }
         _ => None,
     };
+    // A struct of features alone is itself a feature, written in place where another
+    // observation holds it.
+    let features = model.map.is_none().then(|| {
+        quote! {
+            #[automatically_derived]
+            impl #impl_generics ::symrl::model::Features for #ident #ty_generics #where_clause {
+                fn write_features(&self, __features: &mut ::std::vec::Vec<f32>) {
+                    let __obs = self;
+                    #(#writes)*
+                }
+            }
+        }
+    });
     let builder = match &model.map {
         Some(_) => quote!(::symrl::model::MapBatchBuilder),
         None => quote!(::symrl::model::FeatureBatchBuilder),
@@ -181,5 +194,7 @@ pub fn expand(model: &Model) -> TokenStream {
 
             #map_normalized
         }
+
+        #features
     }
 }

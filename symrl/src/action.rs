@@ -371,7 +371,8 @@ pub trait ActionSpace: Clone + fmt::Debug + Send + Sync + 'static {
     fn from_record(record: &Self::Record) -> Option<Self>;
 
     /// A few actions that exercise the dynamics, for symmetry checks: every discrete
-    /// action; the bounds, the centre and points beyond the bounds of a box.
+    /// action; the bounds, the centre, points off every symmetry axis and points beyond
+    /// the bounds of a box.
     fn probes() -> Vec<Self>;
 }
 
@@ -470,30 +471,55 @@ macro_rules! continuous_action {
     };
 }
 
-/// The probes of a box: its corners `low` and `high`, its centre, a point inside off
-/// every symmetry axis, and a point beyond each bound (to exercise the clipping).
+/// The probes of a box: its corners `low` and `high`, its centre, points inside off every
+/// symmetry axis, and points beyond the bounds (to exercise the clipping).
+///
+/// The points off the axes are seeded draws whose components, measured from the centre in
+/// units of the half-widths, are nonzero and of pairwise distinct magnitudes, in varying
+/// orders and with varying signs: no sign flip, exchange or permutation of components maps
+/// one to itself, so they lie off the mirror axes and diagonals of every group the library
+/// ships (`D4` and its subgroups on a 2-D vector, `Mirror`, `Sym<N>`). An asymmetry that
+/// shows only when the components differ in size is exercised. Add probes of your own with
+/// [`check_symmetry_with`](crate::env::check_symmetry_with).
 #[doc(hidden)]
 pub fn box_probes<A: BoxAction>() -> Vec<A> {
+    use rand::seq::SliceRandom;
+    use rand::{Rng, SeedableRng};
     let (low, high) = (A::low(), A::high());
     let mix = |a: f32, b: f32| -> Vec<f32> {
         low.iter().zip(&high).map(|(l, h)| a * l + b * h).collect()
     };
-    let off_axis: Vec<f32> = low
-        .iter()
-        .zip(&high)
-        .enumerate()
-        .map(|(i, (l, h))| l + (h - l) * (0.2 + 0.6 * (i as f32 + 1.0) / (A::DIM as f32 + 1.0)))
-        .collect();
+    // Components at `centre + scale * sign * magnitude * half_width`, the magnitudes a
+    // shuffle of distinct levels in (0, 1) with a jitter smaller than their spacing.
+    let mut rng = rand::rngs::StdRng::seed_from_u64(0x5e7_0b5);
+    let spacing = 0.9 / A::DIM as f32;
+    let mut off_axis = |scale: f32| -> Vec<f32> {
+        let mut levels: Vec<f32> = (0..A::DIM)
+            .map(|j| 0.1 + spacing * (j as f32 + 0.5) + spacing * rng.gen_range(-0.25..0.25))
+            .collect();
+        levels.shuffle(&mut rng);
+        low.iter()
+            .zip(&high)
+            .zip(levels)
+            .map(|((l, h), level)| {
+                let sign = if rng.gen::<bool>() { 1.0 } else { -1.0 };
+                (l + h) / 2.0 + scale * sign * level * (h - l) / 2.0
+            })
+            .collect()
+    };
+    let inside: Vec<Vec<f32>> = (0..4).map(|_| off_axis(1.0)).collect();
+    let beyond: Vec<Vec<f32>> = (0..2).map(|_| off_axis(1.6)).collect();
     [
         low.clone(),
         high.clone(),
         mix(0.5, 0.5),
-        off_axis,
         mix(1.5, -0.5),
         mix(-0.5, 1.5),
     ]
-    .iter()
-    .map(|v| A::from_slice(v).expect("DIM entries"))
+    .into_iter()
+    .chain(inside)
+    .chain(beyond)
+    .map(|v| A::from_slice(&v).expect("DIM entries"))
     .collect()
 }
 

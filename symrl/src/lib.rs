@@ -54,6 +54,16 @@ extern crate self as symrl;
 #[doc = include_str!("../../README.md")]
 pub struct ReadmeDoctests;
 
+/// The examples of `docs/framework.md`, compiled and run as doc tests.
+#[cfg(doctest)]
+#[doc = include_str!("../../docs/framework.md")]
+pub struct FrameworkDoctests;
+
+/// The examples of `docs/continuous.md`, compiled and run as doc tests.
+#[cfg(doctest)]
+#[doc = include_str!("../../docs/continuous.md")]
+pub struct ContinuousDoctests;
+
 pub mod action;
 pub mod ensemble;
 pub mod env;

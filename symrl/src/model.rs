@@ -65,7 +65,7 @@
 use crate::action::{ActionMask, DiscreteAction, GroupAction};
 use crate::grid::{Dir, Grid, GridLike, Pos, Vec2};
 use crate::group::Group;
-use crate::nn::{GaussianHead, MapBatch, MapMembers, MapNet, Mlp, ShapeError};
+use crate::nn::{GaussianHead, MapBatch, MapMembers, MapNet, MapNetIo, Mlp, MlpIo, ShapeError};
 use crate::tensor::{Tensor0, Tensor2};
 use dfdx::nn::tensor_collection::TensorCollection;
 use dfdx::prelude::*;
@@ -159,6 +159,33 @@ pub trait Observation: Clone + Send + Sync + 'static {
     }
 }
 
+/// The [`MlpIo`] of a network that reads `obs` (and observations like it) and has
+/// `outputs` outputs: sizing an [`Mlp`] from an observation, without a batch by hand.
+///
+/// # Errors
+/// As [`Observation::batch`].
+pub fn mlp_io<O: Observation<Input = Tensor2>>(
+    obs: &O,
+    outputs: usize,
+) -> Result<MlpIo, InputError> {
+    Ok(MlpIo {
+        inputs: obs.input(&Cpu::default())?.shape().1,
+        outputs,
+    })
+}
+
+/// The [`MapNetIo`] of a network that reads `obs` (and observations like it) and has
+/// `outputs` outputs: sizing a [`MapNet`] from an observation, without a batch by hand.
+///
+/// # Errors
+/// As [`Observation::batch`].
+pub fn map_net_io<O: Observation<Input = MapBatch>>(
+    obs: &O,
+    outputs: usize,
+) -> Result<MapNetIo, InputError> {
+    Ok(MapNetIo::of(&obs.input(&Cpu::default())?, outputs))
+}
+
 /// Real values that observation normalisation may rescale, `#[input(normalize)]`.
 #[diagnostic::on_unimplemented(
     message = "`{Self}` cannot be normalised",
@@ -199,7 +226,7 @@ impl<T: Normalize> Normalize for Vec<T> {
 #[diagnostic::on_unimplemented(
     message = "`{Self}` cannot be written as input features",
     label = "fields of a `#[derive(Observation)]` struct are input features unless marked `#[input(map)]` or `#[input(skip)]`",
-    note = "numbers, `bool`, `Pos`, `Dir`, `Vec2`, `ActionMask`, and arrays / `Vec`s / pairs of them implement `symrl::model::Features`"
+    note = "numbers, `bool`, `Pos`, `Dir`, `Vec2`, `ActionMask`, map-less `#[derive(Observation)]` structs, and arrays / `Vec`s / pairs of them implement `symrl::model::Features`"
 )]
 pub trait Features {
     /// Appends the features of `self` to `out`.

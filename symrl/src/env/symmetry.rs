@@ -7,8 +7,9 @@ use crate::laws::LawViolation;
 use std::fmt::Debug;
 
 /// Checks that the dynamics of `env` commute with `G` in `state`, exactly: for every group
-/// element `g` and every action `a` (of a continuous action: the probes of
-/// [`ActionSpace::probes`], the bounds, the centre, points beyond the bounds),
+/// element `g` and every action `a` of [`ActionSpace::probes`] (every discrete action; of a
+/// box: the bounds, the centre, points off every symmetry axis, with components of distinct
+/// magnitudes, and points beyond the bounds),
 ///
 /// - the mask moves with the actions, `mask(g·s) = K_g mask(s)`;
 /// - the observation moves with the state, `obs(g·s) = L_g obs(s)`;
@@ -26,7 +27,16 @@ use std::fmt::Debug;
 /// check_symmetry::<Mirror, _>(&mut CartPole::new(), &state).unwrap();
 /// ```
 ///
-/// Use [`check_symmetry_by`] where rounding makes the images agree only approximately.
+/// Use [`check_symmetry_by`] where rounding makes the images agree only approximately, and
+/// [`check_symmetry_with`] to step with actions of your own.
+///
+/// # Truncation
+///
+/// [`StatefulEnv::set_state`] starts the episode's counters over, so a time limit is
+/// exercised only if the step counter is part of `State`: with the counter outside the
+/// state, every step starts at step 0 and a truncation that breaks the symmetry (or a
+/// time limit that is never reached) goes unnoticed. Keep the counter in the state (and
+/// check from states near the limit) where truncation matters.
 ///
 /// # Errors
 /// The first disagreement, naming the element, the action and the values.
@@ -39,7 +49,44 @@ where
     E::Action: GroupAction<G>,
     <E::Action as ActionSpace>::Mask: GroupAction<G>,
 {
-    check_symmetry_by::<G, E>(env, state, |a, b| a == b, |a, b| a == b, 0.0)
+    check_symmetry_with::<G, E>(env, state, &E::Action::probes())
+}
+
+/// [`check_symmetry`] with the actions given: every element of `G` and every action of
+/// `probes` (say, the actions where a user suspects an asymmetry, or draws of their own
+/// from a box), compared exactly.
+///
+/// ```
+/// use symrl::env::check_symmetry_with;
+/// use symrl::envs::pendulum::{Pendulum, PendulumState, Torque};
+/// use symrl::group::Trivial;
+///
+/// let state = PendulumState::new([0.3, -0.2]);
+/// let probes = [Torque::new(0.7), Torque::new(-1.9), Torque::new(2.5)];
+/// check_symmetry_with::<Trivial, _>(&mut Pendulum::new(), &state, &probes).unwrap();
+/// ```
+///
+/// # Errors
+/// The first disagreement, naming the element, the action and the values.
+pub fn check_symmetry_with<G, E>(
+    env: &mut E,
+    state: &E::State,
+    probes: &[E::Action],
+) -> Result<(), LawViolation>
+where
+    G: Group,
+    E: StatefulEnv,
+    E::State: GroupAction<G> + PartialEq + Debug,
+    E::Obs: GroupAction<G> + PartialEq + Debug,
+    E::Action: GroupAction<G>,
+    <E::Action as ActionSpace>::Mask: GroupAction<G>,
+{
+    let exact = Comparisons {
+        same_state: |a: &E::State, b: &E::State| a == b,
+        same_obs: |a: &E::Obs, b: &E::Obs| a == b,
+        reward_tolerance: 0.0,
+    };
+    check::<G, E>(env, state, probes, &exact)
 }
 
 /// [`check_symmetry`] with the comparisons given: `same_state` and `same_obs` decide when
@@ -62,6 +109,36 @@ where
     E::Action: GroupAction<G>,
     <E::Action as ActionSpace>::Mask: GroupAction<G>,
 {
+    let comparisons = Comparisons {
+        same_state,
+        same_obs,
+        reward_tolerance,
+    };
+    check::<G, E>(env, state, &E::Action::probes(), &comparisons)
+}
+
+/// When two states, observations and rewards agree.
+struct Comparisons<S, O> {
+    same_state: S,
+    same_obs: O,
+    reward_tolerance: f64,
+}
+
+/// The check behind the public functions: every element, every probe.
+fn check<G, E>(
+    env: &mut E,
+    state: &E::State,
+    probes: &[E::Action],
+    cmp: &Comparisons<impl Fn(&E::State, &E::State) -> bool, impl Fn(&E::Obs, &E::Obs) -> bool>,
+) -> Result<(), LawViolation>
+where
+    G: Group,
+    E: StatefulEnv,
+    E::State: GroupAction<G> + Debug,
+    E::Obs: GroupAction<G> + Debug,
+    E::Action: GroupAction<G>,
+    <E::Action as ActionSpace>::Mask: GroupAction<G>,
+{
     let fail = |law: &'static str, detail: String| Err(LawViolation { law, detail });
     env.set_state(state);
     let (obs, mask) = (env.observe(), env.action_mask());
@@ -75,7 +152,7 @@ where
             );
         }
         let moved_obs = env.observe();
-        if !same_obs(&moved_obs, &obs.act(g)) {
+        if !(cmp.same_obs)(&moved_obs, &obs.act(g)) {
             return fail(
                 "observation equivariance",
                 format!(
@@ -84,10 +161,10 @@ where
                 ),
             );
         }
-        for a in E::Action::probes() {
+        for a in probes {
             let (next, t) = step_from(env, state, a.clone());
             let (moved_next, moved_t) = step_from(env, &moved, a.act(g));
-            if !same_state(&moved_next, &next.act(g)) {
+            if !(cmp.same_state)(&moved_next, &next.act(g)) {
                 return fail(
                     "step equivariance",
                     format!(
@@ -96,7 +173,7 @@ where
                     ),
                 );
             }
-            if (t.reward - moved_t.reward).abs() > reward_tolerance
+            if (t.reward - moved_t.reward).abs() > cmp.reward_tolerance
                 || (t.terminated, t.truncated) != (moved_t.terminated, moved_t.truncated)
             {
                 return fail(

@@ -7,10 +7,13 @@
 //!   frame's shape) rather than `GroupAction`; [`Framed`] bundles it with its frame.
 //! - [`Dir`] (the eight compass directions) and [`Vec2`] (integer offsets): vectors,
 //!   independent of any frame.
+//! - Float 2-vectors `[f32; 2]` and `[f64; 2]`: vectors (a force, a velocity) under the
+//!   same convention, and points in a grid's cell coordinates.
 //!
 //! All of them act through [`D4`]; see the [`group`](crate::group) conventions.
 
 mod direction;
+mod float;
 mod framed;
 mod image;
 mod position;
@@ -39,7 +42,7 @@ pub trait GridLike: Sized {
 #[diagnostic::on_unimplemented(
     message = "`{Self}` is not a grid position",
     label = "`#[rotate(point)]` needs a field whose type implements `GridPoint`",
-    note = "use `symrl::grid::Pos` (or a Vec / Option / array of them)"
+    note = "use `symrl::grid::Pos` or a float `[f32; 2]` / `[f64; 2]` (or a Vec / Option / array of them)"
 )]
 pub trait GridPoint: Sized {
     /// The image under `g` of a point living in a grid of shape `frame`.
@@ -50,7 +53,7 @@ pub trait GridPoint: Sized {
 #[diagnostic::on_unimplemented(
     message = "`{Self}` is not a grid vector",
     label = "`#[rotate(vector)]` needs a field whose type implements `GridVector`",
-    note = "use `symrl::grid::Dir` or `symrl::grid::Vec2` (or a Vec / Option / array of them)"
+    note = "use `symrl::grid::Dir`, `symrl::grid::Vec2` or a float `[f32; 2]` / `[f64; 2]` (or a Vec / Option / array of them)"
 )]
 pub trait GridVector: Sized {
     /// The image under the linear part of `g`.

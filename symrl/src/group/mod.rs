@@ -86,6 +86,10 @@ pub trait Group: Copy + Eq + Hash + Debug + Send + Sync + 'static {
 /// `GroupAction` derive produces) acts through [`to_d4`](GridSymmetry::to_d4), so one
 /// implementation covers every grid group. `to_d4` must be an injective homomorphism:
 /// `to_d4(g ∘ h) == to_d4(g) ∘ to_d4(h)` (checked by [`crate::laws::check_grid_symmetry`]).
+#[diagnostic::on_unimplemented(
+    message = "`{Self}` is not a grid group (`GridSymmetry`)",
+    note = "in a `#[derive(GroupAction)]` impl the group is the parameter `__SymrlG`: give a generic `#[act(with = f)]` function's bound to the derive, `#[act(with = f, bound = GridSymmetry)]`, or list the groups, `#[act(groups(D4, FlipX))]`"
+)]
 pub trait GridSymmetry: Group {
     /// The element of `D4` this element stands for.
     fn to_d4(self) -> D4;
@@ -105,6 +109,10 @@ pub trait GridSymmetry: Group {
 /// `#[act(swap = other)]` exchange their values and action variants paired by `#[swap(..)]`
 /// exchange. Every grid group is one (its mirrors reflect); so are [`Mirror`] and [`Sym`]
 /// (odd permutations).
+#[diagnostic::on_unimplemented(
+    message = "`{Self}` is not a group with reflections (`Reflection`)",
+    note = "in a `#[derive(GroupAction)]` impl the group is the parameter `__SymrlG`: give a generic `#[act(with = f)]` function's bound to the derive, `#[act(with = f, bound = Reflection)]`, or list the groups, `#[act(groups(D4, FlipX))]`"
+)]
 pub trait Reflection: Group {
     /// Whether `self` reverses orientation.
     fn reflects(self) -> bool;
@@ -123,6 +131,10 @@ impl<G: GridSymmetry> Reflection for G {
 ///
 /// This is the action behind `#[act(permute)]` fields (arrays and `Vec`s of identical
 /// things: legs, objects, agents) and `#[entry(i)]` action variants.
+#[diagnostic::on_unimplemented(
+    message = "`{Self}` is not a group that permutes entries (`Permuting`)",
+    note = "in a `#[derive(GroupAction)]` impl the group is the parameter `__SymrlG`: give a generic `#[act(with = f)]` function's bound to the derive, `#[act(with = f, bound = Permuting)]`, or list the groups, `#[act(groups(D4, FlipX))]`"
+)]
 pub trait Permuting: Group {
     /// The position entry `index` of a `len`-entry sequence moves to.
     fn entry(self, index: usize, len: usize) -> usize;

@@ -62,6 +62,9 @@ pub trait PolicyFamily<G: Group>: 'static {
     /// The deterministic action: the most probable discrete action, the mixture's mean.
     fn greedy(dist: &Self::Dist) -> Self::Action;
 
+    /// The log-probability (discrete) or log-density (continuous) of `action` under `dist`.
+    fn log_prob(dist: &Self::Dist, action: &Self::Action) -> f32;
+
     /// The action the environment receives for a drawn one (continuous: clipped to the
     /// bounds; discrete: itself).
     fn applied(action: &Self::Action) -> Self::Action;
@@ -120,6 +123,10 @@ where
 
     fn greedy(dist: &Vec<f32>) -> A {
         A::from_index(greedy_action(dist)).expect("in range")
+    }
+
+    fn log_prob(dist: &Vec<f32>, action: &A) -> f32 {
+        dist[action.index()]
     }
 
     fn applied(action: &A) -> A {
@@ -197,6 +204,10 @@ where
 
     fn greedy(dist: &GaussianMixture) -> A {
         A::from_slice(&dist.mean()).expect("DIM entries")
+    }
+
+    fn log_prob(dist: &GaussianMixture, action: &A) -> f32 {
+        dist.log_prob(&action.to_vec())
     }
 
     fn applied(action: &A) -> A {

@@ -25,13 +25,13 @@ mod trainer;
 
 pub use agent::{AgentKind, UnknownAgent};
 pub use config::{CriticLoss, PpoConfig};
-pub use evaluate::{evaluate, ActionChoice};
+pub use evaluate::{evaluate, evaluate_policy, ActionChoice};
 pub use family::PolicyFamily;
 pub use loss::{actor_loss, clipped_objective, critic_loss, ActorStats, Targets};
 pub use normalize::{
     NormalizeError, NormalizedEnv, ObservationNormalizer, RewardNormalizer, RunningMeanStd,
 };
-pub use policy::{greedy_action, sample_action, ActorCritic, Inference};
+pub use policy::{greedy_action, sample_action, ActorCritic, Inference, Policy};
 pub use rollout::{gae, Rollout, StepEnd};
 pub use schedule::{DiscountSchedule, LrSchedule};
 pub use trainer::{

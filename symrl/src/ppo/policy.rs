@@ -1,4 +1,9 @@
 //! Actor and critic together, and inference with or without the ensemble.
+//!
+//! [`ActorCritic::policy`] is the one way to read a trained agent, for discrete and
+//! continuous actions: a [`Policy`] gives the greedy (mean) action, draws, log-densities
+//! and the value. [`ActorCritic::infer`] gives the raw log-probabilities of every member of
+//! a discrete policy, for diagnostics.
 
 use super::agent::AgentKind;
 use super::family::PolicyFamily;
@@ -84,14 +89,86 @@ impl<N: Network, C: Network<Input = N::Input>> ActorCritic<N, C> {
         O: Observation<Input = N::Input> + GroupAction<G>,
         F: PolicyFamily<G>,
     {
-        let ensemble = self.acting_ensemble::<G>();
+        self.forward::<G, O, F>(dev, &self.acting_ensemble::<G>(), obs, masks)
+    }
+
+    /// The policies and values of `obs` over `ensemble`'s members, read out as the
+    /// ensemble.
+    #[allow(clippy::type_complexity)]
+    fn forward<G, O, F>(
+        &self,
+        dev: &Cpu,
+        ensemble: &Ensemble<G>,
+        obs: &[O],
+        masks: &[<F::Action as ActionSpace>::Mask],
+    ) -> Result<(Vec<F::Dist>, Vec<f32>), InputError>
+    where
+        G: Group,
+        O: Observation<Input = N::Input> + GroupAction<G>,
+        F: PolicyFamily<G>,
+    {
         let input = O::batch_members(dev, obs, ensemble.elements())?;
         let outputs = self.actor.run(input.clone(), NoneTape)?;
         let values = ensemble.values(self.critic.run(input, NoneTape)?);
         Ok((
-            F::policies(&ensemble, outputs, masks, Readout::Ensemble),
+            F::policies(ensemble, outputs, masks, Readout::Ensemble),
             values.into_readout(Readout::Ensemble).as_vec(),
         ))
+    }
+
+    /// The policy and value of one observation, as the agent acts: the ensemble over `G`
+    /// when its kind uses one, the plain networks otherwise. For discrete and continuous
+    /// actions alike; see [`Policy`].
+    ///
+    /// # Errors
+    /// When the observation does not make an input of the networks.
+    pub fn policy<G, O, A>(
+        &self,
+        dev: &Cpu,
+        obs: &O,
+        mask: &A::Mask,
+    ) -> Result<Policy<G, A>, InputError>
+    where
+        G: Group,
+        O: Observation<Input = N::Input> + GroupAction<G>,
+        A: ActionSpace,
+        A::Kind: PolicyFamily<G, Action = A>,
+    {
+        let ensemble = self.acting_ensemble::<G>();
+        let mut policies = self.policies_with::<G, O, A>(
+            dev,
+            &ensemble,
+            std::slice::from_ref(obs),
+            std::slice::from_ref(mask),
+        )?;
+        Ok(policies.remove(0))
+    }
+
+    /// The policies and values of a batch of observations (one mask each) under any
+    /// ensemble: [`Ensemble::full`] for the equivariant ensemble over `G`,
+    /// [`Ensemble::identity`] for the plain networks, whatever the agent's kind.
+    ///
+    /// # Errors
+    /// When the observations do not make an input of the networks.
+    pub fn policies_with<G, O, A>(
+        &self,
+        dev: &Cpu,
+        ensemble: &Ensemble<G>,
+        obs: &[O],
+        masks: &[A::Mask],
+    ) -> Result<Vec<Policy<G, A>>, InputError>
+    where
+        G: Group,
+        O: Observation<Input = N::Input> + GroupAction<G>,
+        A: ActionSpace,
+        A::Kind: PolicyFamily<G, Action = A>,
+    {
+        let (dists, values) = self.forward::<G, O, A::Kind>(dev, ensemble, obs, masks)?;
+        Ok(dists
+            .into_iter()
+            .zip(values)
+            .map(|(dist, value)| Policy { dist, value })
+            .collect())
     }
 
     /// The behaviour policy and value: the full ensemble over `G` when the agent uses it,
@@ -146,6 +223,106 @@ impl<N: Network, C: Network<Input = N::Input>> ActorCritic<N, C> {
             log_probs: policies.into_readout(readout).as_vec(),
             values: values.into_readout(readout).as_vec(),
         })
+    }
+}
+
+/// The distribution of `A`'s policy family under `G`.
+type Dist<G, A> = <<A as ActionSpace>::Kind as PolicyFamily<G>>::Dist;
+
+/// What an agent makes of one observation, for discrete and continuous actions alike: its
+/// policy (a masked categorical distribution, or the Gaussian mixture of
+/// `docs/continuous.md`) and its value. [`ActorCritic::policy`] reads it.
+///
+/// ```
+/// use dfdx::prelude::*;
+/// use symrl::envs::pendulum::{PendulumObs, Torque};
+/// use symrl::nn::{GaussianHead, Mlp, MlpConfig};
+/// use symrl::ppo::{ActorCritic, AgentKind};
+/// use symrl::prelude::*;
+///
+/// let dev = Cpu::seed_from_u64(0);
+/// let obs = PendulumObs { cos: 1.0, sin: 0.0, theta_dot: 0.5 };
+/// let io = |outputs| symrl::model::mlp_io(&obs, outputs).unwrap();
+/// let config = MlpConfig::default();
+/// let nets = ActorCritic {
+///     actor: GaussianHead::new(&dev, Mlp::new(&dev, &config, io(1)), 1),
+///     critic: Mlp::new(&dev, &config, io(1)),
+///     kind: AgentKind::Ensemble,
+/// };
+/// let policy = nets.policy::<Mirror, _, Torque>(&dev, &obs, &symrl::action::Unmasked)?;
+/// let mean: Torque = policy.greedy();
+/// let draw = policy.sample(&mut rand::thread_rng());
+/// assert!(policy.log_prob(&mean) >= policy.log_prob(&Torque::new(mean.torque[0] + 3.0)));
+/// assert!(policy.log_prob(&draw).is_finite());
+/// assert!(policy.value().is_finite());
+/// // The mixture's members, read back into the original frame: their means and stds.
+/// assert_eq!(policy.distribution().members(), 2);
+/// # Ok::<(), symrl::model::InputError>(())
+/// ```
+pub struct Policy<G: Group, A: ActionSpace>
+where
+    A::Kind: PolicyFamily<G, Action = A>,
+{
+    dist: Dist<G, A>,
+    value: f32,
+}
+
+impl<G: Group, A: ActionSpace> Policy<G, A>
+where
+    A::Kind: PolicyFamily<G, Action = A>,
+{
+    /// The deterministic action: the most probable allowed action, or the mixture's mean
+    /// (unclipped: [`BoxAction::clip`](crate::action::BoxAction::clip) gives the applied
+    /// one).
+    pub fn greedy(&self) -> A {
+        A::Kind::greedy(&self.dist)
+    }
+
+    /// A draw from the policy (a continuous one unclipped).
+    pub fn sample(&self, rng: &mut impl Rng) -> A {
+        A::Kind::sample(&self.dist, rng).0
+    }
+
+    /// The log-probability (discrete; hugely negative for a masked action) or
+    /// log-density (continuous) of `action`.
+    pub fn log_prob(&self, action: &A) -> f32 {
+        A::Kind::log_prob(&self.dist, action)
+    }
+
+    /// The critic's value (the mean of the members' values for an ensemble).
+    pub fn value(&self) -> f32 {
+        self.value
+    }
+
+    /// The distribution itself: the log-probabilities of the actions (discrete), a
+    /// [`GaussianMixture`](crate::ensemble::GaussianMixture) of the members' read-back
+    /// Gaussians (continuous).
+    pub fn distribution(&self) -> &Dist<G, A> {
+        &self.dist
+    }
+}
+
+impl<G: Group, A: ActionSpace> Clone for Policy<G, A>
+where
+    A::Kind: PolicyFamily<G, Action = A>,
+{
+    fn clone(&self) -> Self {
+        Policy {
+            dist: self.dist.clone(),
+            value: self.value,
+        }
+    }
+}
+
+impl<G: Group, A: ActionSpace> std::fmt::Debug for Policy<G, A>
+where
+    A::Kind: PolicyFamily<G, Action = A>,
+{
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Policy")
+            .field("dist", &self.dist)
+            .field("value", &self.value)
+            .finish()
     }
 }
 
