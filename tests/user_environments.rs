@@ -500,12 +500,12 @@ struct Speeds {
     speeds: [f32; 3],
 }
 
-/// Three identical carts pushed by their thrusters; `third_clipped` plants a mistake in
-/// the third component only (its thrust clipped to half the bound).
+/// Three identical carts pushed by their thrusters; `third_dead_zone` plants a mistake in
+/// the third component only (a dead zone for weak thrusts, on the third thruster alone).
 #[derive(Clone, Debug)]
 struct Carts {
     speeds: [f32; 3],
-    third_clipped: bool,
+    third_dead_zone: bool,
 }
 
 impl Env for Carts {
@@ -516,15 +516,16 @@ impl Env for Carts {
     }
     fn step(&mut self, action: Thrust) -> Transition {
         for (i, f) in Thrust::clip(&action.to_vec()).into_iter().enumerate() {
-            let f = if self.third_clipped && i == 2 {
-                f.clamp(-0.5, 0.5)
+            let f = if self.third_dead_zone && i == 2 && f.abs() < 0.28 {
+                0.0
             } else {
                 f
             };
             self.speeds[i] += 0.1 * f;
         }
         Transition {
-            reward: -f64::from(self.speeds.iter().map(|s| s * s).sum::<f32>()),
+            // The largest speed: exact under any order of the carts.
+            reward: -f64::from(self.speeds.iter().fold(0.0f32, |m, s| m.max(s.abs()))),
             terminated: false,
             truncated: false,
         }
@@ -557,12 +558,12 @@ fn check_symmetry_catches_an_asymmetry_in_the_third_component_of_a_box() {
     let state = Speeds {
         speeds: [0.5, -0.25, 0.125],
     };
-    let carts = |third_clipped| Carts {
+    let carts = |third_dead_zone| Carts {
         speeds: [0.0; 3],
-        third_clipped,
+        third_dead_zone,
     };
     check_symmetry::<Sym<3>, _>(&mut carts(false), &state).unwrap();
-    // The old probes: equal components, or `[-0.3, 0, 0.3]` inside the half bound.
+    // The old probes: equal components, or `[-0.3, 0, 0.3]`: never a weak thrust.
     let old: Vec<Thrust> = [
         [-1.0; 3],
         [1.0; 3],

@@ -674,3 +674,65 @@ impl SignedPermutation {
             .collect()
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::group::{Mirror, Sym, D4};
+
+    /// Three identical entries under `Sym<3>` (and reversed by the mirror).
+    #[derive(Clone, Copy, Debug, PartialEq, crate::GroupAction)]
+    struct Three {
+        #[act(permute)]
+        v: [f32; 3],
+    }
+
+    /// A force in the plane, turned by the grid groups.
+    #[derive(Clone, Copy, Debug, PartialEq, crate::GroupAction)]
+    struct Plane {
+        #[rotate(vector)]
+        v: [f32; 2],
+    }
+
+    macro_rules! boxed {
+        ($t:ident, $dim:literal, $low:expr, $high:expr) => {
+            impl BoxAction for $t {
+                const DIM: usize = $dim;
+                fn low() -> Vec<f32> {
+                    $low
+                }
+                fn high() -> Vec<f32> {
+                    $high
+                }
+                fn to_vec(&self) -> Vec<f32> {
+                    self.v.to_vec()
+                }
+                fn from_slice(v: &[f32]) -> Option<Self> {
+                    Some($t {
+                        v: v.try_into().ok()?,
+                    })
+                }
+            }
+        };
+    }
+    boxed!(Three, 3, vec![-1.0; 3], vec![1.0; 3]);
+    boxed!(Plane, 2, vec![-2.0; 2], vec![2.0; 2]);
+
+    /// The probes that no element but the identity maps to themselves.
+    fn off_axis<G: Group, A: BoxAction + GroupAction<G> + PartialEq>() -> usize {
+        box_probes::<A>()
+            .iter()
+            .filter(|p| G::ELEMENTS[1..].iter().all(|&g| p.act(g) != **p))
+            .count()
+    }
+
+    #[test]
+    fn six_box_probes_lie_off_every_axis_of_the_shipped_groups() {
+        assert_eq!(off_axis::<D4, Plane>(), 6);
+        assert_eq!(off_axis::<Sym<3>, Three>(), 6);
+        assert_eq!(off_axis::<Mirror, Three>(), 6);
+        for p in box_probes::<Three>() {
+            assert!(p.v.iter().all(|x| x.abs() <= 1.6), "{p:?}");
+        }
+    }
+}

@@ -72,18 +72,16 @@ where
 /// are evaluated by the same code.
 ///
 /// ```
-/// use symrl::envs::cartpole::{CartPole, Push};
+/// use rand::rngs::StdRng;
+/// use rand::SeedableRng;
+/// use symrl::env::Env;
+/// use symrl::envs::cartpole::{CartPole, CartPoleObs, Push};
 /// use symrl::ppo::evaluate_policy;
 ///
 /// // Push towards the side the pole leans to.
-/// let lean = |obs: &symrl::envs::cartpole::CartPoleObs, _mask: &_| {
-///     if obs.values[2] > 0.0 { Push::Right } else { Push::Left }
-/// };
-/// let mut envs = vec![CartPole::new(); 3];
-/// let reset = |i: usize, env: &mut CartPole| {
-///     symrl::env::Env::reset(env, &mut <rand::rngs::StdRng as rand::SeedableRng>::seed_from_u64(i as u64))
-/// };
-/// let stats = evaluate_policy(&mut envs, reset, lean, |_, _, _| {});
+/// let lean = |obs: &CartPoleObs, _mask: &_| if obs.values[2] > 0.0 { Push::Right } else { Push::Left };
+/// let reset = |i: usize, env: &mut CartPole| env.reset(&mut StdRng::seed_from_u64(i as u64));
+/// let stats = evaluate_policy(&mut vec![CartPole::new(); 3], reset, lean, |_, _, _| {});
 /// assert!(stats.iter().all(|s| s.steps > 9));
 /// ```
 pub fn evaluate_policy<E: Env>(
