@@ -731,8 +731,11 @@ mod tests {
         assert_eq!(off_axis::<D4, Plane>(), 6);
         assert_eq!(off_axis::<Sym<3>, Three>(), 6);
         assert_eq!(off_axis::<Mirror, Three>(), 6);
-        for p in box_probes::<Three>() {
-            assert!(p.v.iter().all(|x| x.abs() <= 1.6), "{p:?}");
-        }
+        // The corners, the centre and four of the points off the axes lie in the box.
+        let inside = box_probes::<Three>()
+            .iter()
+            .filter(|p| p.v.iter().all(|x| x.abs() <= 1.0))
+            .count();
+        assert_eq!(inside, 7);
     }
 }

@@ -177,6 +177,26 @@ pub fn mlp_io<O: Observation<Input = Tensor2>>(
 /// The [`MapNetIo`] of a network that reads `obs` (and observations like it) and has
 /// `outputs` outputs: sizing a [`MapNet`] from an observation, without a batch by hand.
 ///
+/// ```
+/// use symrl::model::map_net_io;
+/// use symrl::prelude::*;
+///
+/// #[derive(Clone, Debug, GroupAction, Observation)]
+/// struct Seen {
+///     #[rotate(grid)]
+///     #[input(map)]
+///     map: Grid<f32>,
+///     #[rotate(vector)]
+///     wind: [f32; 2],
+///     battery: f32,
+/// }
+///
+/// let obs = Seen { map: Grid::filled(GridShape::square(5), 3, 0.0), wind: [0.5, 0.0], battery: 1.0 };
+/// let io = map_net_io(&obs, 4)?;
+/// assert_eq!((io.map_channels, io.scalars, io.outputs), (3, 3, 4));
+/// # Ok::<(), symrl::model::InputError>(())
+/// ```
+///
 /// # Errors
 /// As [`Observation::batch`].
 pub fn map_net_io<O: Observation<Input = MapBatch>>(
