@@ -142,9 +142,9 @@ impl Env for Reacher {
             force[0] += 0.05;
         }
         let s = &mut self.state;
-        for i in 0..2 {
-            s.vel[i] = 0.8 * s.vel[i] + 0.2 * force[i];
-            s.pos[i] = (s.pos[i] + 0.2 * s.vel[i]).clamp(-1.0, 1.0);
+        for ((v, p), f) in s.vel.iter_mut().zip(&mut s.pos).zip(force) {
+            *v = 0.8 * *v + 0.2 * f;
+            *p = (*p + 0.2 * *v).clamp(-1.0, 1.0);
         }
         s.steps += 1;
         let distance = self.distance();
