@@ -65,7 +65,7 @@
 use crate::action::{ActionMask, DiscreteAction, GroupAction};
 use crate::grid::{Dir, Grid, GridLike, Pos, Vec2};
 use crate::group::Group;
-use crate::nn::{GaussianHead, MapBatch, MapMembers, MapNet, Mlp, ShapeError};
+use crate::nn::{GaussianHead, MapBatch, MapMembers, MapNet, MapNetIo, Mlp, MlpIo, ShapeError};
 use crate::tensor::{Tensor0, Tensor2};
 use dfdx::nn::tensor_collection::TensorCollection;
 use dfdx::prelude::*;
@@ -159,6 +159,53 @@ pub trait Observation: Clone + Send + Sync + 'static {
     }
 }
 
+/// The [`MlpIo`] of a network that reads `obs` (and observations like it) and has
+/// `outputs` outputs: sizing an [`Mlp`] from an observation, without a batch by hand.
+///
+/// # Errors
+/// As [`Observation::batch`].
+pub fn mlp_io<O: Observation<Input = Tensor2>>(
+    obs: &O,
+    outputs: usize,
+) -> Result<MlpIo, InputError> {
+    Ok(MlpIo {
+        inputs: obs.input(&Cpu::default())?.shape().1,
+        outputs,
+    })
+}
+
+/// The [`MapNetIo`] of a network that reads `obs` (and observations like it) and has
+/// `outputs` outputs: sizing a [`MapNet`] from an observation, without a batch by hand.
+///
+/// ```
+/// use symrl::model::map_net_io;
+/// use symrl::prelude::*;
+///
+/// #[derive(Clone, Debug, GroupAction, Observation)]
+/// struct Seen {
+///     #[rotate(grid)]
+///     #[input(map)]
+///     map: Grid<f32>,
+///     #[rotate(vector)]
+///     wind: [f32; 2],
+///     battery: f32,
+/// }
+///
+/// let obs = Seen { map: Grid::filled(GridShape::square(5), 3, 0.0), wind: [0.5, 0.0], battery: 1.0 };
+/// let io = map_net_io(&obs, 4)?;
+/// assert_eq!((io.map_channels, io.scalars, io.outputs), (3, 3, 4));
+/// # Ok::<(), symrl::model::InputError>(())
+/// ```
+///
+/// # Errors
+/// As [`Observation::batch`].
+pub fn map_net_io<O: Observation<Input = MapBatch>>(
+    obs: &O,
+    outputs: usize,
+) -> Result<MapNetIo, InputError> {
+    Ok(MapNetIo::of(&obs.input(&Cpu::default())?, outputs))
+}
+
 /// Real values that observation normalisation may rescale, `#[input(normalize)]`.
 #[diagnostic::on_unimplemented(
     message = "`{Self}` cannot be normalised",
@@ -199,7 +246,7 @@ impl<T: Normalize> Normalize for Vec<T> {
 #[diagnostic::on_unimplemented(
     message = "`{Self}` cannot be written as input features",
     label = "fields of a `#[derive(Observation)]` struct are input features unless marked `#[input(map)]` or `#[input(skip)]`",
-    note = "numbers, `bool`, `Pos`, `Dir`, `Vec2`, `ActionMask`, and arrays / `Vec`s / pairs of them implement `symrl::model::Features`"
+    note = "numbers, `bool`, `Pos`, `Dir`, `Vec2`, `ActionMask`, map-less `#[derive(Observation)]` structs, and arrays / `Vec`s / pairs of them implement `symrl::model::Features`"
 )]
 pub trait Features {
     /// Appends the features of `self` to `out`.
