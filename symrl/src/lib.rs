@@ -63,6 +63,7 @@ pub mod grid;
 pub mod group;
 pub mod io;
 pub mod laws;
+pub mod logging;
 pub mod model;
 pub mod nn;
 pub mod optim;

@@ -100,6 +100,8 @@ mod tests {
             entropy: 1.2,
             clip_fraction: 0.1,
             approx_kl: 0.01,
+            policy_loss: -0.03,
+            value_loss: 0.38,
         }
     }
 

@@ -46,6 +46,9 @@ pub struct ActorStats {
     pub clip_fraction: f32,
     /// Mean of `old_log_prob - log_prob` (an estimate of the KL to the behaviour policy).
     pub approx_kl: f32,
+    /// The negated clipped objective without the entropy bonus, `-mean(w * min(r A,
+    /// clip(r) A))` (CleanRL's `pg_loss`).
+    pub policy_loss: f32,
 }
 
 /// The negated clipped PPO objective with entropy bonus, `-mean(w * (min(r A, clip(r) A) +
@@ -90,6 +93,7 @@ pub fn clipped_objective<A, T: Tape<f32, Cpu>>(
     let unclipped = ratio.with_empty_tape() * advantages.clone();
     let clipped = ratio.clamp(1.0 - clip_epsilon, 1.0 + clip_epsilon) * advantages;
     let surrogate = unclipped.minimum(clipped);
+    let surrogates = surrogate.as_vec();
     let entropy = entropy();
     let entropies = entropy.as_vec();
     let objective = (surrogate + entropy * entropy_coef) * vec1(targets.actor_weights);
@@ -102,6 +106,12 @@ pub fn clipped_objective<A, T: Tape<f32, Cpu>>(
             .count() as f32
             / n,
         approx_kl: ratios.iter().map(|r| -r.ln()).sum::<f32>() / n,
+        policy_loss: -surrogates
+            .iter()
+            .zip(targets.actor_weights)
+            .map(|(s, w)| s * w)
+            .sum::<f32>()
+            / n,
     };
     (objective.mean().negate(), stats)
 }
@@ -150,6 +160,7 @@ mod tests {
             loss.array()
         );
         assert_eq!(stats.clip_fraction, 0.5);
+        assert!((stats.policy_loss - -(1.2 - 1.0) / 2.0).abs() < 1e-6);
         assert!((stats.entropy - (h0 + h1) / 2.0).abs() < 1e-6);
     }
 

@@ -19,6 +19,7 @@ pub mod family;
 mod loss;
 mod normalize;
 mod policy;
+pub mod records;
 mod rollout;
 mod schedule;
 mod trainer;

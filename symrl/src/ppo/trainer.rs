@@ -5,11 +5,13 @@ use super::family::PolicyFamily;
 use super::loss::{critic_loss, Targets};
 use super::normalize::{NormalizeError, ObservationNormalizer, RewardNormalizer};
 use super::policy::ActorCritic;
+use super::records::TrainingLog;
 use super::rollout::{Rollout, StepEnd};
 use crate::action::{ActionSpace, GroupAction};
 use crate::ensemble::{Ensemble, Readout};
 use crate::env::{Env, EpisodeStats};
 use crate::group::Group;
+use crate::logging::{LogError, Logger};
 use crate::model::{self, InputError, Network, Observation};
 use crate::optim::{Adam, AdamState, StepError};
 use crate::regularize;
@@ -53,6 +55,12 @@ pub struct UpdateStats {
     pub clip_fraction: f32,
     /// Estimated KL to the behaviour policy.
     pub approx_kl: f32,
+    /// The clipped objective alone (negated; no entropy bonus, no regularizer).
+    #[serde(default)]
+    pub policy_loss: f32,
+    /// The critic's loss alone (no regularizer).
+    #[serde(default)]
+    pub value_loss: f32,
 }
 
 /// What one iteration did.
@@ -70,6 +78,11 @@ pub struct IterationReport {
     pub collect_seconds: f64,
     /// Seconds spent updating the networks.
     pub update_seconds: f64,
+    /// The share of the returns' variance that the rollout's values explain,
+    /// `1 - Var(returns - values) / Var(returns)`; `None` when the returns are constant.
+    pub explained_variance: Option<f32>,
+    /// The learning rates of the actor and of the critic in the update.
+    pub learning_rates: (f64, f64),
 }
 
 /// Why training stopped.
@@ -94,6 +107,9 @@ pub enum TrainError {
         /// The loss value.
         value: f32,
     },
+    /// The log could not be written.
+    #[error("{0}")]
+    Log(#[from] LogError),
     /// The optimiser refused a step.
     #[error("{network} update in iteration {iteration}: {error}")]
     Optimizer {
@@ -170,6 +186,7 @@ pub struct Trainer<E: Env, G, N: Network, C: Network = N> {
     seed: u64,
     dev: Cpu,
     group: PhantomData<fn() -> G>,
+    log: Option<TrainingLog>,
 }
 
 /// The RNG of one iteration: resuming at an iteration draws the same numbers.
@@ -316,7 +333,32 @@ where
             seed: state.seed,
             dev: Cpu::default(),
             group: PhantomData,
+            log: None,
         })
+    }
+
+    /// Logs every iteration from now on to `logger`:
+    /// `trainer.with_logger((JsonLines::new(&dir), TensorBoard::new(&dir)))?`. A resumed
+    /// run's logger keeps the records up to the run's step and drops the later ones (see
+    /// [`crate::logging`]); a new run's starts afresh. The records and their tags are
+    /// listed in `docs/training.md`.
+    ///
+    /// # Errors
+    /// When the logger cannot prepare its files.
+    pub fn with_logger(mut self, logger: impl Logger + 'static) -> Result<Self, TrainError> {
+        self.log = Some(TrainingLog::open(Box::new(logger), self.progress)?);
+        Ok(self)
+    }
+
+    /// Logs an evaluation's episodes at the run's current step (nothing without a logger).
+    ///
+    /// # Errors
+    /// When the log cannot be written.
+    pub fn log_evaluation(&mut self, episodes: &[EpisodeStats]) -> Result<(), TrainError> {
+        match &mut self.log {
+            Some(log) => Ok(log.evaluation(self.progress, episodes)?),
+            None => Ok(()),
+        }
     }
 
     /// The configuration.
@@ -369,16 +411,26 @@ where
         let collect_seconds = started.elapsed().as_secs_f64();
         let gamma = self.config.discount.gamma(self.progress.solved);
         let started = Instant::now();
-        let update = self.update(&rollout, &last_values, gamma as f32, &mut rng)?;
+        let (update, explained_variance) =
+            self.update(&rollout, &last_values, gamma as f32, &mut rng)?;
         self.progress.iteration += 1;
-        Ok(IterationReport {
+        let report = IterationReport {
             progress: self.progress,
             episodes,
             update,
             gamma,
             collect_seconds,
             update_seconds: started.elapsed().as_secs_f64(),
-        })
+            explained_variance,
+            learning_rates: (
+                self.config.actor_lr.at(self.progress.env_steps),
+                self.config.critic_lr.at(self.progress.env_steps),
+            ),
+        };
+        if let Some(log) = &mut self.log {
+            log.iteration(&report)?;
+        }
+        Ok(report)
     }
 
     /// Steps every environment `rollout_steps / num_envs` times with the behaviour policy.
@@ -475,16 +527,18 @@ where
         }
     }
 
-    /// `epochs` passes of minibatch updates over the rollout.
+    /// `epochs` passes of minibatch updates over the rollout; with the variance of the
+    /// returns that the values explain.
     fn update(
         &mut self,
         rollout: &Rollout<E::Obs, E::Action>,
         last_values: &[f32],
         gamma: f32,
         rng: &mut StdRng,
-    ) -> Result<UpdateStats, TrainError> {
+    ) -> Result<(UpdateStats, Option<f32>), TrainError> {
         let (mut advantages, returns) =
             rollout.advantages(last_values, gamma, self.config.gae_lambda);
+        let explained = explained_variance(&rollout.values, &returns);
         if self.config.normalize_advantages {
             normalize(&mut advantages);
         }
@@ -531,7 +585,7 @@ where
                 batches += 1;
             }
         }
-        Ok(scale(total, 1.0 / batches.max(1) as f32))
+        Ok((scale(total, 1.0 / batches.max(1) as f32), explained))
     }
 
     /// One optimiser step of the actor and of the critic on one minibatch.
@@ -594,6 +648,7 @@ where
             Family::<E>::actor_losses(ensemble, outputs, masks, targets, readout, &self.config);
         (stats.actor_reg, stats.entropy) = (reg.array(), s.entropy);
         (stats.clip_fraction, stats.approx_kl) = (s.clip_fraction, s.approx_kl);
+        stats.policy_loss = s.policy_loss;
         let loss = loss + reg * reg_weight;
         stats.actor_loss = loss.array();
         let iteration = self.progress.iteration;
@@ -623,7 +678,9 @@ where
         let (value, members) = values.into_readout_and_members(readout);
         let reg = regularize::critic(members, &target);
         stats.critic_reg = reg.array();
-        let loss = critic_loss(value, targets.returns, self.config.critic_loss) + reg * reg_weight;
+        let value_loss = critic_loss(value, targets.returns, self.config.critic_loss);
+        stats.value_loss = value_loss.array();
+        let loss = value_loss + reg * reg_weight;
         stats.critic_loss = loss.array();
         let iteration = self.progress.iteration;
         self.critic_grads = step(
@@ -716,6 +773,8 @@ fn accumulate(total: &mut UpdateStats, s: &UpdateStats) {
     total.entropy += s.entropy;
     total.clip_fraction += s.clip_fraction;
     total.approx_kl += s.approx_kl;
+    total.policy_loss += s.policy_loss;
+    total.value_loss += s.value_loss;
 }
 
 fn scale(s: UpdateStats, k: f32) -> UpdateStats {
@@ -727,5 +786,45 @@ fn scale(s: UpdateStats, k: f32) -> UpdateStats {
         entropy: s.entropy * k,
         clip_fraction: s.clip_fraction * k,
         approx_kl: s.approx_kl * k,
+        policy_loss: s.policy_loss * k,
+        value_loss: s.value_loss * k,
+    }
+}
+
+/// `1 - Var(returns - values) / Var(returns)` (CleanRL's `explained_variance`), in `f64`;
+/// `None` when the returns are constant.
+fn explained_variance(values: &[f32], returns: &[f32]) -> Option<f32> {
+    let of_returns = variance(returns.iter().map(|&r| f64::from(r)));
+    let residuals = variance(
+        returns
+            .iter()
+            .zip(values)
+            .map(|(&r, &v)| f64::from(r) - f64::from(v)),
+    );
+    (of_returns > 0.0).then(|| (1.0 - residuals / of_returns) as f32)
+}
+
+/// The population variance.
+fn variance(values: impl Iterator<Item = f64>) -> f64 {
+    let values: Vec<f64> = values.collect();
+    let n = values.len().max(1) as f64;
+    let mean = values.iter().sum::<f64>() / n;
+    values.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / n
+}
+
+#[cfg(test)]
+mod tests {
+    use super::explained_variance;
+
+    #[test]
+    fn explained_variance_as_cleanrl_computes_it() {
+        let returns = [1.0, 2.0, 3.0, 6.0];
+        assert_eq!(explained_variance(&returns, &returns), Some(1.0));
+        assert_eq!(explained_variance(&[0.0; 4], &returns), Some(0.0));
+        // Residuals (0, 1, 0, -1): variance 0.5 of the returns' 3.5.
+        let values = [1.0, 1.0, 3.0, 7.0];
+        let ev = explained_variance(&values, &returns).unwrap();
+        assert!((ev - (1.0 - 0.5 / 3.5)).abs() < 1e-6, "{ev}");
+        assert_eq!(explained_variance(&values, &[2.0; 4]), None);
     }
 }
