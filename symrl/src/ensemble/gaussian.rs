@@ -261,6 +261,25 @@ impl GaussianMixture {
             .collect()
     }
 
+    /// The mixture's standard deviations per entry: `sqrt(mean_m(s_m^2 + mu_m^2) -
+    /// mu^2)`, those of its moment-matched Gaussian (a single member's own).
+    pub fn std(&self) -> Vec<f32> {
+        let k = self.members() as f64;
+        let mean = self.mean();
+        (0..self.dim)
+            .map(|i| {
+                let second: f64 = (0..self.members())
+                    .map(|m| {
+                        let (mu, s) = (self.member_mean(m)[i], self.member_std(m)[i]);
+                        f64::from(s).powi(2) + f64::from(mu).powi(2)
+                    })
+                    .sum::<f64>()
+                    / k;
+                (second - f64::from(mean[i]).powi(2)).max(0.0).sqrt() as f32
+            })
+            .collect()
+    }
+
     /// A draw: a member uniformly, then its Gaussian. One member draws no index.
     pub fn sample(&self, rng: &mut impl Rng) -> Vec<f32> {
         let m = if self.members() > 1 {
@@ -301,4 +320,17 @@ fn standard_normal(rng: &mut impl Rng) -> f32 {
     let u: f64 = 1.0 - rng.gen::<f64>(); // in (0, 1]
     let v: f64 = rng.gen();
     ((-2.0 * u.ln()).sqrt() * (2.0 * std::f64::consts::PI * v).cos()) as f32
+}
+
+#[cfg(test)]
+mod tests {
+    use super::GaussianMixture;
+
+    #[test]
+    fn the_std_of_a_mixture_includes_the_spread_of_its_means() {
+        let one = GaussianMixture::new(2, vec![0.5, -1.0], vec![0.3, 2.0]);
+        assert_eq!(one.std(), [0.3, 2.0]);
+        let two = GaussianMixture::new(1, vec![-1.0, 1.0], vec![1.0, 1.0]);
+        assert!((two.std()[0] - 2f32.sqrt()).abs() < 1e-6, "{:?}", two.std());
+    }
 }

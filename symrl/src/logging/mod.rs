@@ -27,6 +27,7 @@ pub use tensorboard::{TensorBoard, EVENT_FILE};
 
 use std::io;
 use std::path::{Path, PathBuf};
+use std::time::{SystemTime, UNIX_EPOCH};
 
 /// The value of one scalar of a record.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -144,6 +145,13 @@ impl Record {
     pub fn scalars(&self) -> &[Scalar] {
         &self.scalars
     }
+}
+
+/// Seconds since the Unix epoch: the wall time of a record made now.
+pub fn unix_time() -> f64 {
+    SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .map_or(0.0, |d| d.as_secs_f64())
 }
 
 /// Why a log could not be written.

@@ -1,11 +1,10 @@
 //! The TensorBoard writer: one event file per run directory.
 
 use super::tfrecord::{frame, records, scalar_event, summary_step, version_event};
-use super::{read_existing, reopen, LogError, Logger, Record};
+use super::{read_existing, reopen, unix_time, LogError, Logger, Record};
 use std::fs::File;
 use std::io::Write;
 use std::path::{Path, PathBuf};
-use std::time::{SystemTime, UNIX_EPOCH};
 
 /// The name of the event file in the run directory (TensorBoard reads every file whose
 /// name holds `tfevents`). One fixed name per directory: a resumed run rewrites it rather
@@ -37,17 +36,10 @@ impl TensorBoard {
     }
 }
 
-/// Seconds since the Unix epoch.
-fn now() -> f64 {
-    SystemTime::now()
-        .duration_since(UNIX_EPOCH)
-        .map_or(0.0, |d| d.as_secs_f64())
-}
-
 impl Logger for TensorBoard {
     fn open(&mut self, resume_from: Option<u64>) -> Result<(), LogError> {
         let mut kept = Vec::new();
-        frame(&version_event(now()), &mut kept);
+        frame(&version_event(unix_time()), &mut kept);
         if let Some(step) = resume_from {
             let old = read_existing(&self.path)?;
             for (range, event) in records(&old) {

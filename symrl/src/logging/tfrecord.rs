@@ -50,13 +50,12 @@ pub fn records(bytes: &[u8]) -> Vec<(std::ops::Range<usize>, &[u8])> {
         let Some(end) = usize::try_from(length)
             .ok()
             .and_then(|n| (at + 12).checked_add(n))
+            .filter(|&end| end.checked_add(4).is_some_and(|e| e <= bytes.len()))
         else {
             break;
         };
-        let (Some(data), Some(crc)) = (bytes.get(at + 12..end), bytes.get(end..end + 4)) else {
-            break;
-        };
-        if masked_crc(data).to_le_bytes() != crc {
+        let data = &bytes[at + 12..end];
+        if masked_crc(data).to_le_bytes() != bytes[end..end + 4] {
             break;
         }
         found.push((at..end + 4, data));

@@ -69,6 +69,12 @@ pub trait PolicyFamily<G: Group>: 'static {
     /// The weight of a sample in the actor loss (0 where a mask leaves one action).
     fn actor_weight(mask: &<Self::Action as ActionSpace>::Mask) -> f32;
 
+    /// The standard deviations of a continuous policy per action entry (what the run's
+    /// log shows); none for discrete ones.
+    fn stds(_dist: &Self::Dist) -> Vec<f32> {
+        Vec::new()
+    }
+
     /// The actor's PPO loss and its (unweighted) regularizer on a minibatch, from the
     /// actor's taped outputs on the transformed batch; the policy is read out as
     /// `readout` says and the regularizer sees every member.
@@ -205,6 +211,10 @@ where
 
     fn actor_weight(_mask: &Unmasked) -> f32 {
         1.0
+    }
+
+    fn stds(dist: &GaussianMixture) -> Vec<f32> {
+        dist.std()
     }
 
     fn actor_losses<T: Tape<f32, Cpu>>(

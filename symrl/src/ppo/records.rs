@@ -20,6 +20,7 @@
 //! | `policy_loss`, `value_loss` | `losses/policy_loss`, `losses/value_loss` | the clipped objective and the critic's loss alone |
 //! | `explained_variance` | `losses/explained_variance` | of the returns by the rollout's values (absent when the returns are constant) |
 //! | `learning_rate`, `critic_learning_rate` | `charts/learning_rate`, `charts/critic_learning_rate` | the actor's and the critic's |
+//! | `action_std_0`, ... | `charts/action_std_0`, ... | continuous policies' standard deviations per action entry, means over the rollout |
 //!
 //! Evaluations ([`Trainer::log_evaluation`](super::Trainer::log_evaluation)) have
 //! `env_steps`, `episodes`, `mean_return`, `mean_length`, `solved_ratio` and
@@ -28,8 +29,8 @@
 
 use super::trainer::{IterationReport, Progress};
 use crate::env::EpisodeStats;
-use crate::logging::{LogError, Logger, Record, Stream, Value};
-use std::time::{Instant, SystemTime, UNIX_EPOCH};
+use crate::logging::{unix_time, LogError, Logger, Record, Stream, Value};
+use std::time::Instant;
 
 /// The record of one iteration, `wall_seconds` after the process began the run, at
 /// `steps_per_second` since then.
@@ -116,6 +117,13 @@ pub fn iteration_record(
         Some("charts/critic_learning_rate"),
         Value::Double(report.learning_rates.1),
     );
+    for (i, &std) in report.action_stds.iter().enumerate() {
+        r.push(
+            format!("action_std_{i}"),
+            Some(&format!("charts/action_std_{i}")),
+            Value::Single(std),
+        );
+    }
     r
 }
 
@@ -179,13 +187,6 @@ fn push_episodes(r: &mut Record, section: &str, episodes: &[EpisodeStats], short
 fn mean(values: impl Iterator<Item = f64>) -> Option<f64> {
     let (sum, n) = values.fold((0.0, 0usize), |(s, n), v| (s + v, n + 1));
     (n > 0).then(|| sum / n as f64)
-}
-
-/// Seconds since the Unix epoch.
-fn unix_time() -> f64 {
-    SystemTime::now()
-        .duration_since(UNIX_EPOCH)
-        .map_or(0.0, |d| d.as_secs_f64())
 }
 
 /// A trainer's logger with the clock of the run's steps per second.
@@ -253,6 +254,7 @@ mod tests {
             update_seconds: 2.0,
             explained_variance: Some(0.5),
             learning_rates: (1e-3, 2e-3),
+            action_stds: vec![0.5, 0.25],
         }
     }
 
@@ -299,6 +301,7 @@ mod tests {
         assert_eq!(value(&record, "mean_return"), Value::Missing);
         assert_eq!(value(&record, "solved_ratio"), Value::Double(0.0));
         assert_eq!(value(&record, "learning_rate"), Value::Double(1e-3));
+        assert_eq!(value(&record, "action_std_1"), Value::Single(0.25));
     }
 
     #[test]

@@ -83,6 +83,9 @@ pub struct IterationReport {
     pub explained_variance: Option<f32>,
     /// The learning rates of the actor and of the critic in the update.
     pub learning_rates: (f64, f64),
+    /// The behaviour policy's standard deviations per action entry, means over the
+    /// rollout (continuous actions; empty for discrete ones).
+    pub action_stds: Vec<f32>,
 }
 
 /// Why training stopped.
@@ -407,7 +410,7 @@ where
     pub fn iterate(&mut self) -> Result<IterationReport, TrainError> {
         let mut rng = iteration_rng(self.seed, self.progress.iteration);
         let started = Instant::now();
-        let (rollout, last_values, episodes) = self.collect(&mut rng)?;
+        let (rollout, last_values, episodes, action_stds) = self.collect(&mut rng)?;
         let collect_seconds = started.elapsed().as_secs_f64();
         let gamma = self.config.discount.gamma(self.progress.solved);
         let started = Instant::now();
@@ -426,6 +429,7 @@ where
                 self.config.actor_lr.at(self.progress.env_steps),
                 self.config.critic_lr.at(self.progress.env_steps),
             ),
+            action_stds,
         };
         if let Some(log) = &mut self.log {
             log.iteration(&report)?;
@@ -433,15 +437,26 @@ where
         Ok(report)
     }
 
-    /// Steps every environment `rollout_steps / num_envs` times with the behaviour policy.
+    /// Steps every environment `rollout_steps / num_envs` times with the behaviour policy;
+    /// with the last values, the finished episodes and the policies' mean standard
+    /// deviations.
     #[allow(clippy::type_complexity)]
     fn collect(
         &mut self,
         rng: &mut StdRng,
-    ) -> Result<(Rollout<E::Obs, E::Action>, Vec<f32>, Vec<EpisodeStats>), TrainError> {
+    ) -> Result<
+        (
+            Rollout<E::Obs, E::Action>,
+            Vec<f32>,
+            Vec<EpisodeStats>,
+            Vec<f32>,
+        ),
+        TrainError,
+    > {
         let n = self.envs.len();
         let mut rollout = Rollout::new(n);
         let mut finished = Vec::new();
+        let mut std_sums: Vec<f64> = Vec::new();
         for _ in 0..self.config.rollout_steps / n {
             let masks: Vec<Mask<E>> = self.envs.iter().map(Env::action_mask).collect();
             let (policies, values) = self
@@ -449,6 +464,11 @@ where
                 .behaviour::<G, E::Obs, Family<E>>(&self.dev, &self.obs, &masks)?;
             let mut truncated = Vec::new();
             for (e, mask) in masks.into_iter().enumerate() {
+                let stds = Family::<E>::stds(&policies[e]);
+                std_sums.resize(stds.len(), 0.0);
+                for (sum, s) in std_sums.iter_mut().zip(stds) {
+                    *sum += f64::from(s);
+                }
                 let (action, log_prob) = Family::<E>::sample(&policies[e], rng);
                 let applied = Family::<E>::applied(&action);
                 self.episodes[e].actions.push(applied.record());
@@ -506,7 +526,9 @@ where
         let (_, last_values) = self
             .nets
             .behaviour::<G, E::Obs, Family<E>>(&self.dev, &self.obs, &masks)?;
-        Ok((rollout, last_values, finished))
+        let samples = rollout.len().max(1) as f64;
+        let stds = std_sums.iter().map(|s| (s / samples) as f32).collect();
+        Ok((rollout, last_values, finished, stds))
     }
 
     /// The members a training minibatch is evaluated on.

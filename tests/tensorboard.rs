@@ -1,0 +1,259 @@
+//! The logs of a short real CartPole run, killed and resumed, read back by TensorBoard's
+//! own reader (`EventAccumulator` of the `tensorboard` Python package, through
+//! `tests/tensorboard_support/check_events.py`): every tag, step and value equals the
+//! JSON lines' at `f32` precision, with steps strictly increasing.
+//!
+//! Python is `$SYMRL_PYTHON`, or `python3`; without it or without the `tensorboard`
+//! package the reader's half of the test says that it skips, and why (`.ci/run` installs
+//! both).
+
+use dfdx::prelude::*;
+use rand::rngs::StdRng;
+use rand::SeedableRng;
+use std::collections::BTreeMap;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use symrl::env::Env;
+use symrl::envs::cartpole::CartPole;
+use symrl::envs::pendulum::Pendulum;
+use symrl::logging::{tfrecord, JsonLines, Record, TensorBoard, EVENT_FILE};
+use symrl::nn::{GaussianHead, Mlp, MlpConfig, MlpIo};
+use symrl::ppo::records::{evaluation_record, iteration_record};
+use symrl::ppo::{self, ActionChoice, ActorCritic, AgentKind, PpoConfig, Trainer};
+use symrl::prelude::*;
+
+type CartTrainer = Trainer<CartPole, Mirror, Mlp>;
+
+fn config() -> PpoConfig {
+    PpoConfig::classic_control(6 * 1024)
+}
+
+fn envs() -> Vec<CartPole> {
+    (0..8).map(|_| CartPole::new()).collect()
+}
+
+fn logged(trainer: CartTrainer, dir: &Path) -> CartTrainer {
+    trainer
+        .with_logger((JsonLines::new(dir), TensorBoard::new(dir)))
+        .unwrap()
+}
+
+/// Trains 3 iterations, "checkpoints", trains 2 more that the kill loses, tears the last
+/// event record, resumes from the checkpoint and trains to the end; then evaluates.
+fn killed_and_resumed_run(dir: &Path) -> CartTrainer {
+    let dev = Cpu::seed_from_u64(5);
+    let io = |outputs| MlpIo { inputs: 4, outputs };
+    let nets = ActorCritic {
+        actor: Mlp::new(&dev, &MlpConfig::default(), io(2)),
+        critic: Mlp::new(&dev, &MlpConfig::default(), io(1)),
+        kind: AgentKind::Regularized,
+    };
+    let mut trainer = logged(CartTrainer::new(config(), nets, envs(), 7).unwrap(), dir);
+    for _ in 0..3 {
+        trainer.iterate().unwrap();
+    }
+    let (state, nets) = (trainer.state(), trainer.nets().clone());
+    for _ in 0..2 {
+        trainer.iterate().unwrap();
+    }
+    drop(trainer);
+    // Killed while writing the next iteration's records: each file ends in a torn copy
+    // of its last record.
+    let events = dir.join(EVENT_FILE);
+    let bytes = std::fs::read(&events).unwrap();
+    let last = tfrecord::records(&bytes).last().unwrap().0.clone();
+    append(&events, &bytes[last.start..last.end - 5]);
+    let metrics = std::fs::read_to_string(dir.join("metrics.jsonl")).unwrap();
+    let line = metrics.lines().last().unwrap();
+    append(
+        &dir.join("metrics.jsonl"),
+        &line.as_bytes()[..line.len() / 2],
+    );
+
+    let mut trainer = logged(
+        CartTrainer::restore(config(), nets, envs(), state).unwrap(),
+        dir,
+    );
+    while !trainer.is_done() {
+        trainer.iterate().unwrap();
+    }
+    let mut eval_envs = envs();
+    let stats = ppo::evaluate::<_, Mirror, _>(
+        trainer.nets(),
+        &mut eval_envs,
+        |i, env| env.reset(&mut StdRng::seed_from_u64(100 + i as u64)),
+        ActionChoice::Greedy,
+        0,
+        |_, _, _| {},
+    )
+    .unwrap();
+    trainer.log_evaluation(&stats).unwrap();
+    trainer
+}
+
+fn append(path: &Path, bytes: &[u8]) {
+    let mut file = std::fs::OpenOptions::new().append(true).open(path).unwrap();
+    file.write_all(bytes).unwrap();
+}
+
+/// `tag -> [file, key]` of the records' tagged scalars.
+fn tag_map(records: &[(&str, Record)]) -> BTreeMap<String, (String, String)> {
+    let mut tags = BTreeMap::new();
+    for (file, record) in records {
+        for s in record.scalars() {
+            if let Some(tag) = s.tag() {
+                tags.insert(tag.to_owned(), (file.to_string(), s.key().to_owned()));
+            }
+        }
+    }
+    tags
+}
+
+fn python() -> String {
+    std::env::var("SYMRL_PYTHON").unwrap_or_else(|_| "python3".to_owned())
+}
+
+#[test]
+fn tensorboard_reads_the_curves_of_a_killed_and_resumed_run() {
+    let dir: PathBuf =
+        std::env::temp_dir().join(format!("symrl-tensorboard-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let trainer = killed_and_resumed_run(&dir);
+
+    // The JSON lines: one line per iteration, 1 to 6, and one evaluation at the end.
+    let metrics = std::fs::read_to_string(dir.join("metrics.jsonl")).unwrap();
+    let lines: Vec<serde_json::Value> = metrics
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    let iterations: Vec<u64> = lines
+        .iter()
+        .map(|l| l["iteration"].as_u64().unwrap())
+        .collect();
+    assert_eq!(
+        iterations,
+        (1..=6).collect::<Vec<_>>(),
+        "not one continuous run"
+    );
+    let steps: Vec<u64> = lines
+        .iter()
+        .map(|l| l["env_steps"].as_u64().unwrap())
+        .collect();
+    assert_eq!(steps, (1..=6).map(|i| i * 1024).collect::<Vec<_>>());
+    let evals = std::fs::read_to_string(dir.join("evaluations.jsonl")).unwrap();
+    assert_eq!(evals.lines().count(), 1);
+
+    // The tags CartPole has values of, CleanRL's names first.
+    let progress = trainer.progress();
+    let report = symrl::ppo::IterationReport {
+        progress,
+        episodes: Vec::new(),
+        update: Default::default(),
+        gamma: 0.99,
+        collect_seconds: 0.0,
+        update_seconds: 0.0,
+        explained_variance: None,
+        learning_rates: (0.0, 0.0),
+        action_stds: Vec::new(),
+    };
+    let tags = tag_map(&[
+        ("metrics.jsonl", iteration_record(&report, 0.0, 0.0)),
+        ("evaluations.jsonl", evaluation_record(progress, &[])),
+    ]);
+    for tag in [
+        "charts/episodic_return",
+        "charts/episodic_length",
+        "charts/learning_rate",
+        "charts/SPS",
+        "losses/value_loss",
+        "losses/policy_loss",
+        "losses/entropy",
+        "losses/approx_kl",
+        "losses/clipfrac",
+        "losses/explained_variance",
+        "losses/actor_regularizer",
+        "losses/critic_regularizer",
+        "charts/discount",
+        "charts/solved_ratio",
+        "charts/coverage_ratio",
+        "eval/episodic_return",
+    ] {
+        let (file, key) = tags
+            .get(tag)
+            .unwrap_or_else(|| panic!("no {tag} in {tags:?}"));
+        let text = std::fs::read_to_string(dir.join(file)).unwrap();
+        let present =
+            |l: &str| !serde_json::from_str::<serde_json::Value>(l).unwrap()[key].is_null();
+        assert!(
+            text.lines().any(present),
+            "{tag}: no value of {key} in {file}"
+        );
+    }
+    let tags_path = dir.join("tags.json");
+    std::fs::write(&tags_path, serde_json::to_string_pretty(&tags).unwrap()).unwrap();
+
+    let script =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/tensorboard_support/check_events.py");
+    let python = python();
+    let output = match Command::new(&python)
+        .arg(&script)
+        .arg(&dir)
+        .arg(&tags_path)
+        .output()
+    {
+        Ok(output) => output,
+        Err(e) => {
+            std::fs::remove_dir_all(&dir).unwrap();
+            eprintln!(
+                "SKIPPED the TensorBoard reader's check: no Python at `{python}` ({e}); set SYMRL_PYTHON to a Python with the `tensorboard` package (`.ci/run` makes one)"
+            );
+            return;
+        }
+    };
+    let text = format!(
+        "{}{}",
+        String::from_utf8_lossy(&output.stdout),
+        String::from_utf8_lossy(&output.stderr)
+    );
+    if output.status.code() == Some(3) {
+        std::fs::remove_dir_all(&dir).unwrap();
+        eprintln!(
+            "SKIPPED the TensorBoard reader's check: `{python}` has no `tensorboard` package ({}); set SYMRL_PYTHON to a Python with it (`.ci/run` makes one)",
+            text.trim()
+        );
+        return;
+    }
+    eprintln!("{text}");
+    assert!(
+        output.status.success(),
+        "TensorBoard's reader disagrees:\n{text}"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn continuous_policies_report_their_standard_deviations() {
+    let std_of = |kind| {
+        let dev = Cpu::seed_from_u64(2);
+        let io = |outputs| MlpIo { inputs: 3, outputs };
+        let nets = ActorCritic {
+            actor: GaussianHead::new(&dev, Mlp::new(&dev, &MlpConfig::default(), io(1)), 1),
+            critic: Mlp::new(&dev, &MlpConfig::default(), io(1)),
+            kind,
+        };
+        let envs = (0..8).map(|_| Pendulum::new()).collect();
+        let config = PpoConfig::classic_control_gaussian(2048);
+        let mut trainer = Trainer::<_, Mirror, _, _>::new(config, nets, envs, 3).unwrap();
+        let report = trainer.iterate().unwrap();
+        let record = iteration_record(&report, 1.0, 1.0);
+        let tags: Vec<&str> = record.scalars().iter().filter_map(|s| s.tag()).collect();
+        assert!(tags.contains(&"charts/action_std_0"), "{tags:?}");
+        report.action_stds
+    };
+    // The untrained head's log-std is 0: one member's std is 1 on every step; the mirrored
+    // members' mixture is wider by the spread of their means.
+    assert_eq!(std_of(AgentKind::Baseline), [1.0]);
+    let ensemble = std_of(AgentKind::Ensemble);
+    assert!(ensemble.len() == 1 && ensemble[0] > 1.0, "{ensemble:?}");
+}
