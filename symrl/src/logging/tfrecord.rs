@@ -167,10 +167,8 @@ mod tests {
     #[test]
     fn crc32c_of_the_standard_check_string() {
         assert_eq!(crc32c::crc32c(b"123456789"), 0xE306_9283);
-        // The mask of TFRecord, by hand: rotate right by 15, add the constant.
-        let crc = 0xE306_9283u32;
-        let masked = ((crc >> 15) | (crc << 17)).wrapping_add(0xa282_ead8);
-        assert_eq!(masked_crc(b"123456789"), masked);
+        // TFRecord's mask of it, as TensorBoard's `masked_crc32c` computes it.
+        assert_eq!(masked_crc(b"123456789"), 0xC78A_B0E5);
     }
 
     #[test]

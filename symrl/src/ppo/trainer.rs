@@ -344,7 +344,7 @@ where
     /// `trainer.with_logger((JsonLines::new(&dir), TensorBoard::new(&dir)))?`. A resumed
     /// run's logger keeps the records up to the run's step and drops the later ones (see
     /// [`crate::logging`]); a new run's starts afresh. The records and their tags are
-    /// listed in `docs/training.md`.
+    /// listed in [`records`](super::records).
     ///
     /// # Errors
     /// When the logger cannot prepare its files.
@@ -403,10 +403,11 @@ where
         self.observation_normalizer.as_ref()
     }
 
-    /// One rollout and one update.
+    /// One rollout and one update, logged when the trainer has a logger.
     ///
     /// # Errors
     /// When a loss or gradient is not finite; the networks keep their last good weights.
+    /// When the log cannot be written (the iteration is done).
     pub fn iterate(&mut self) -> Result<IterationReport, TrainError> {
         let mut rng = iteration_rng(self.seed, self.progress.iteration);
         let started = Instant::now();
