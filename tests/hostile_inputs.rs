@@ -420,6 +420,77 @@ fn config_errors_name_the_field() {
     assert!(err.contains("object of fields"), "{err}");
 }
 
+#[test]
+fn config_values_out_of_range_are_refused_naming_field_and_range() {
+    let cases = [
+        (
+            r#"{"ppo": {"critic_loss": {"huber": {"delta": -1}}}}"#,
+            "critic_loss.huber.delta",
+        ),
+        (
+            r#"{"ppo": {"actor_reg_weight": -100}}"#,
+            "actor_reg_weight` (-100) must lie in [0, inf)",
+        ),
+        (
+            r#"{"ppo": {"ensemble_subset": 99}}"#,
+            "ensemble_subset` (99) must lie in 1..=4",
+        ),
+        (
+            r#"{"ppo": {"discount": {"decay_rate": 10}}}"#,
+            "discount.decay_rate` (10) must lie in (0, 1]",
+        ),
+        (
+            r#"{"ppo": {"actor_lr": {"decay_rate": 10}}}"#,
+            "actor_lr.decay_rate",
+        ),
+        (r#"{"ppo": {"total_steps": 0}}"#, "total_steps"),
+    ];
+    for (text, message) in cases {
+        let config = RunConfig::from_text(text, FileFormat::Json).unwrap();
+        let err = config.validate().unwrap_err();
+        assert!(err.contains(message), "{text}: {err}");
+    }
+}
+
+// ---- Gymnasium traces ----
+
+/// The first episode of a Gymnasium reference trace, edited by `edit`, written to a file.
+fn gymnasium_line(trace: &str, name: &str, edit: impl FnOnce(&mut Value)) -> Option<PathBuf> {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/reference/gymnasium");
+    let text = std::fs::read_to_string(dir.join(trace)).ok()?;
+    let mut episode: Value = serde_json::from_str(text.lines().next()?).unwrap();
+    edit(&mut episode);
+    let path = scratch(name).join("trace.jsonl");
+    std::fs::write(&path, episode.to_string()).unwrap();
+    Some(path)
+}
+
+#[test]
+fn a_gymnasium_episode_that_stops_early_is_a_mismatch() {
+    use symrl::envs::gymnasium::replay;
+    let Some(path) = gymnasium_line("cartpole_v1.jsonl", "early", |e| {
+        e["steps"].as_array_mut().unwrap().truncate(3);
+    }) else {
+        return;
+    };
+    let report = replay(&mut symrl::envs::cartpole::CartPole::new(), &path).unwrap();
+    assert_eq!(report.mismatches.len(), 1, "{report}");
+    let m = report.mismatches[0].to_string();
+    assert!(m.contains("episode end") && m.contains("early"), "{m}");
+}
+
+#[test]
+fn a_trace_of_another_environment_is_named_as_such() {
+    use symrl::envs::gymnasium::replay;
+    let Some(path) = gymnasium_line("pendulum_v1.jsonl", "other-env", |_| {}) else {
+        return;
+    };
+    let err = replay(&mut symrl::envs::cartpole::CartPole::new(), &path)
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("this is a Pendulum-v1 trace"), "{err}");
+}
+
 // ---- arbitrary bytes ----
 
 /// Arbitrary JSON values, a few levels deep, with keys that a configuration or a trace

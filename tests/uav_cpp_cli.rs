@@ -14,83 +14,13 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
-/// The example binary beside this test binary (`target/<profile>/deps/..`), if built.
+mod cli_support;
+
+use cli_support::{refused, run, scratch, stderr, succeeded};
+
+/// The `uav_cpp` example binary, if built.
 fn program() -> Option<PathBuf> {
-    let exe = std::env::current_exe().ok()?;
-    let profile_dir = exe.parent()?.parent()?;
-    let bin = profile_dir
-        .join("examples")
-        .join(format!("uav_cpp{}", std::env::consts::EXE_SUFFIX));
-    if bin.is_file() {
-        Some(bin)
-    } else {
-        eprintln!(
-            "skipped: {} is not built (`cargo test --workspace` builds it)",
-            bin.display()
-        );
-        None
-    }
-}
-
-/// A fresh scratch directory for one test, removed when dropped.
-struct Scratch(PathBuf);
-
-impl std::ops::Deref for Scratch {
-    type Target = Path;
-
-    fn deref(&self) -> &Path {
-        &self.0
-    }
-}
-
-impl Drop for Scratch {
-    fn drop(&mut self) {
-        let _ = std::fs::remove_dir_all(&self.0);
-    }
-}
-
-fn scratch(name: &str) -> Scratch {
-    let dir = std::env::temp_dir().join(format!("symrl-cli-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    Scratch(dir)
-}
-
-fn run(bin: &Path, args: &[&str]) -> Output {
-    Command::new(bin)
-        .args(args)
-        .stdin(Stdio::null())
-        .output()
-        .expect("the program starts")
-}
-
-fn stderr(out: &Output) -> String {
-    String::from_utf8_lossy(&out.stderr).into_owned()
-}
-
-/// Asserts exit status 1, no panic, and every fragment in the error message; returns it.
-fn refused(out: &Output, fragments: &[&str]) -> String {
-    let text = stderr(out);
-    assert_eq!(
-        out.status.code(),
-        Some(1),
-        "status {:?}: {text}",
-        out.status
-    );
-    assert!(
-        !text.contains("panicked") && !text.contains("backtrace"),
-        "a panic: {text}"
-    );
-    for f in fragments {
-        assert!(text.contains(f), "{f:?} missing from: {text}");
-    }
-    text
-}
-
-/// Asserts success and returns standard output.
-fn succeeded(out: &Output) -> String {
-    assert!(out.status.success(), "failed: {}", stderr(out));
-    String::from_utf8_lossy(&out.stdout).into_owned()
+    cli_support::program("uav_cpp")
 }
 
 /// A run of four iterations of 64 steps on the shipped small maps with a tiny network
@@ -563,4 +493,53 @@ fn a_study_reuses_its_finished_runs_and_reports_some_arms_apart() {
     assert!(results.contains("| augment:d4 |") && !results.contains("| baseline |"));
 
     refused(&study(&["--agents", "ens-reg:c8"]), &["`c8`", "c4 or d4"]);
+}
+
+#[test]
+fn fresh_never_removes_a_users_files() {
+    let Some(bin) = program() else { return };
+    let dir = scratch("fresh-user");
+    std::fs::write(dir.join("notes.txt"), "mine").unwrap();
+    let config = write_json(&dir.join("tiny.json"), &tiny_config(json!({})));
+    let out = dir.display().to_string();
+    let args = [
+        "train", "--config", &config, "--out", &out, "--quiet", "--fresh",
+    ];
+    refused(&run(&bin, &args), &["notes.txt", "--out"]);
+    assert_eq!(
+        std::fs::read_to_string(dir.join("notes.txt")).unwrap(),
+        "mine"
+    );
+    assert!(dir.join("tiny.json").is_file());
+}
+
+#[test]
+fn counts_of_zero_and_misplaced_options_are_refused_before_any_work() {
+    let Some(bin) = program() else { return };
+    let dir = scratch("zero-counts");
+    let out = dir.join("study").display().to_string();
+    for (args, option) in [
+        (vec!["train", "--steps", "0"], "--steps"),
+        (vec!["study", "--seeds", "0", "--out", &out], "--seeds"),
+        (
+            vec!["study", "--episodes", "0", "--out", &out],
+            "--episodes",
+        ),
+        (vec!["study", "--steps", "0", "--out", &out], "--steps"),
+        (vec!["--out", &out, "train"], "--out"),
+    ] {
+        let started = Instant::now();
+        refused(&run(&bin, &args), &[option]);
+        assert!(
+            started.elapsed() < Duration::from_secs(10),
+            "{args:?} worked before refusing"
+        );
+    }
+    assert!(!dir.join("study/runs").exists(), "a run was started");
+    let bmp = dir.join("m.bmp").display().to_string();
+    refused(
+        &run(&bin, &["maps", "generate", "--side", "16", "--out", &bmp]),
+        &["m.bmp", ".png or .txt"],
+    );
+    assert!(!dir.join("m.bmp").exists());
 }

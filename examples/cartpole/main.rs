@@ -28,6 +28,7 @@ fn main() -> ExitCode {
         env: "CartPole-v1",
         threshold: 475.0,
         return_range: (0.0, 500.0),
+        return_bounds: (0.0, 500.0),
         replay_env: CartPole::new,
         train: train::train,
     }

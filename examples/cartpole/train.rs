@@ -63,27 +63,36 @@ pub fn train(args: &Args) -> Result<Evaluation, Box<dyn Error>> {
         .clone()
         .unwrap_or_else(|| PathBuf::from("runs/cartpole"));
     let config = RunConfig::of(args);
-    let resume = classic_run::prepare(&out, &config, args.fresh)?;
+    let run = classic_run::prepare(&out, &config, args.fresh)?;
     let mut nets = config.nets();
     let envs = (0..config.ppo.num_envs).map(|_| CartPole::new()).collect();
-    let mut trainer = match resume {
+    let mut trainer = match &run.resume {
         Some(ckpt) => {
-            checkpoint::load_nets(&ckpt, &mut nets)?;
-            let state = checkpoint::read_state(&ckpt)?;
+            checkpoint::load_nets(ckpt, &mut nets)?;
+            let state = checkpoint::read_state(ckpt)?;
             Trainer::<_, Mirror, _>::restore(config.ppo.clone(), nets, envs, state)?
         }
         None => Trainer::<_, Mirror, _>::new(config.ppo.clone(), nets, envs, config.seed)?,
     };
+    if trainer.is_done() {
+        if let Some(eval) = classic_run::finished(&out, args.quiet)? {
+            return Ok(eval);
+        }
+    }
     let trained_from = trainer.progress().env_steps;
     let started = Instant::now();
-    let mut log = Log::open(&out, trained_from, config.ppo.total_steps, args.quiet)?;
+    let mut log = Log::open(&out, trainer.progress(), config.ppo.total_steps, args.quiet)?;
     while !trainer.is_done() {
-        log.record(&trainer.iterate()?)?;
+        let report = trainer.iterate()?;
+        log.record(&report)?;
+        let every = args.checkpoint_every;
+        if classic_run::checkpoint_due(report.progress.iteration, every, trainer.is_done()) {
+            checkpoint::save(&out, trainer.nets(), &trainer.state(), &config, 2)?;
+        }
     }
     log.finish();
     let train_seconds = started.elapsed().as_secs_f64();
     let trained = trainer.progress().env_steps - trained_from;
-    checkpoint::save(&out, trainer.nets(), &trainer.state(), &config, 2)?;
     let (mean_return, mirrored_mean_return) = classic_run::mirrored_returns(
         trainer.nets(),
         CartPole::new,

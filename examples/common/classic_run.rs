@@ -17,11 +17,12 @@ use symrl::action::ActionSpace;
 use symrl::env::StatefulEnv;
 use symrl::envs::gymnasium::{self, Replay};
 use symrl::group::{Group, Mirror};
+use symrl::io::run_dir::{self, Layout, RunDir};
 use symrl::model::{Network, Observation};
 use symrl::ppo::divergence::{check_update, DivergenceLimits};
 use symrl::ppo::{
     self, checkpoint, ActionChoice, ActorCritic, AgentKind, IterationReport, NormalizedEnv,
-    ObservationNormalizer, PolicyFamily,
+    ObservationNormalizer, PolicyFamily, Progress,
 };
 use symrl::GroupAction;
 
@@ -62,9 +63,11 @@ pub struct Example<R> {
     pub threshold: f64,
     /// The range of returns, for the study's figures.
     pub return_range: (f64, f64),
+    /// The returns an episode can have, for checking a study's evaluations.
+    pub return_bounds: (f64, f64),
     /// A fresh environment, for replays.
     pub replay_env: fn() -> R,
-    /// Trains (or reuses) the run `args` describe.
+    /// Trains (or reports again) the run `args` describe.
     pub train: fn(&Args) -> Result<Evaluation, Box<dyn Error>>,
 }
 
@@ -78,23 +81,36 @@ impl<R: Replay> Example<R> {
             .get_matches();
         let cli = Cli::from_arg_matches(&matches).unwrap_or_else(|e| e.exit());
         let default_out = || PathBuf::from(format!("runs/{}", self.name));
-        let result = match cli.command {
-            None => self.run(&Args::defaults(cli.out.unwrap_or_else(default_out))),
-            Some(Command::Train(args)) => self.run(&args),
-            Some(Command::Study(args)) => classic_study::run_study(
+        let result = match (cli.command, cli.out) {
+            (None, out) => self.run(&Args::defaults(out.unwrap_or_else(default_out))),
+            (Some(Command::Train(mut args)), out) => match (&args.out, out) {
+                (Some(_), Some(_)) => Err("--out is given twice (before and after `train`)".into()),
+                (_, out) => {
+                    args.out = args.out.take().or(out);
+                    self.run(&args)
+                }
+            },
+            (Some(_), Some(_)) => Err(format!(
+                "--out before a subcommand is the default run's; `{} study` takes --root and \
+                 --report, `{} replay` writes nothing",
+                self.name, self.name
+            )
+            .into()),
+            (Some(Command::Study(args)), None) => classic_study::run_study(
                 &args,
                 self.name,
                 self.env,
                 self.threshold,
                 self.return_range,
+                self.return_bounds,
                 |agent, seed, steps, out| {
                     let mut args = Args::defaults(out.to_path_buf());
                     (args.agent, args.seed, args.steps, args.quiet) =
                         (agent, seed, Some(steps), true);
-                    (self.train)(&args).map(|_| ())
+                    (self.train)(&args)
                 },
             ),
-            Some(Command::Replay { trace }) => self.replay(&trace),
+            (Some(Command::Replay { trace }), None) => self.replay(&trace),
         };
         result.unwrap_or_else(|e| {
             eprintln!("error: {e}");
@@ -206,16 +222,20 @@ pub struct Args {
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
     /// Environment steps to train for (default: the example's).
-    #[arg(long)]
+    #[arg(long, value_parser = clap::value_parser!(u64).range(1..))]
     pub steps: Option<u64>,
-    /// Directory for the configuration, metrics, checkpoint and results; a finished run
-    /// of the same configuration there is evaluated again without training (default:
-    /// `runs/<example>`).
+    /// Directory for the configuration, metrics, checkpoints and results (nothing else:
+    /// a directory holding other files is refused); a finished run of the same
+    /// configuration there is reported again without training (default: `runs/<example>`).
     #[arg(long)]
     pub out: Option<PathBuf>,
-    /// Discard a run found in `--out` and start over.
+    /// Discard the run found in `--out` (only the files a run writes) and start over.
     #[arg(long)]
     pub fresh: bool,
+    /// Iterations between checkpoints (a run killed between them resumes, exactly, from
+    /// the last one).
+    #[arg(long, default_value_t = 25, value_parser = clap::value_parser!(u64).range(1..))]
+    pub checkpoint_every: u64,
     /// Normalise the observations by their running statistics, symmetrised over the
     /// mirror (`PpoConfig::normalize_observations`).
     #[arg(long)]
@@ -234,6 +254,7 @@ impl Args {
             steps: None,
             out: Some(out),
             fresh: false,
+            checkpoint_every: 25,
             normalize_observations: false,
             quiet: false,
         }
@@ -255,20 +276,35 @@ pub struct Evaluation {
     pub env_steps_per_second: f64,
 }
 
-/// Prepares the run directory `out` for `config`: removes it first with `fresh`, refuses a
-/// run of another configuration, writes `config.json`. Returns the checkpoint to resume
-/// from, if any.
+/// What a classic run writes into its directory.
+pub const LAYOUT: Layout = Layout::new(
+    "--out",
+    &["config.json", "metrics.jsonl", "eval.json"],
+    &["checkpoints"],
+);
+
+/// The run directory `out`, locked, prepared for `config`.
+pub struct Prepared {
+    // Held: the directory stays locked until this is dropped.
+    _dir: RunDir,
+    /// The checkpoint to resume from, if any.
+    pub resume: Option<PathBuf>,
+}
+
+/// Prepares the run directory `out` for `config`: locks it (refusing a directory that
+/// holds files no run writes, or that another process holds), clears the run found there
+/// with `fresh`, refuses a run of another configuration, writes `config.json`.
 ///
 /// # Errors
-/// File-system errors and a run of another configuration in `out`.
-pub fn prepare<C>(out: &Path, config: &C, fresh: bool) -> Result<Option<PathBuf>, Box<dyn Error>>
+/// File-system errors, a foreign or busy directory, a run of another configuration.
+pub fn prepare<C>(out: &Path, config: &C, fresh: bool) -> Result<Prepared, Box<dyn Error>>
 where
     C: Serialize + DeserializeOwned + PartialEq,
 {
-    if fresh && out.exists() {
-        fs::remove_dir_all(out).map_err(|e| format!("removing {}: {e}", out.display()))?;
+    let dir = RunDir::open(out, LAYOUT)?;
+    if fresh {
+        dir.clear()?;
     }
-    fs::create_dir_all(out).map_err(|e| format!("creating {}: {e}", out.display()))?;
     let resume = checkpoint::latest(out)?;
     if let Some(ckpt) = &resume {
         let found: C = checkpoint::read_sidecar(ckpt)?;
@@ -284,7 +320,31 @@ where
         &out.join("config.json"),
         &serde_json::to_vec_pretty(config)?,
     )?;
-    Ok(resume)
+    Ok(Prepared { _dir: dir, resume })
+}
+
+/// The evaluation of a finished run in `out`, as it was written when the run finished (a
+/// finished run is not evaluated again, so its timings stay those of its training).
+///
+/// # Errors
+/// An `eval.json` that cannot be read.
+pub fn finished(out: &Path, quiet: bool) -> Result<Option<Evaluation>, Box<dyn Error>> {
+    let path = out.join("eval.json");
+    let bytes = match fs::read(&path) {
+        Ok(bytes) => bytes,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
+        Err(e) => return Err(format!("reading {}: {e}", path.display()).into()),
+    };
+    let eval: Evaluation =
+        serde_json::from_slice(&bytes).map_err(|e| format!("{}: {e}", path.display()))?;
+    if !quiet {
+        println!(
+            "{} holds this run, finished: reporting it again",
+            out.display()
+        );
+        print_summary(out, &eval);
+    }
+    Ok(Some(eval))
 }
 
 /// One line of `metrics.jsonl`.
@@ -306,29 +366,36 @@ struct MetricsLine {
 /// the last 20 episodes.
 pub struct Log {
     file: fs::File,
+    path: PathBuf,
     bar: ProgressBar,
     recent: Vec<f64>,
 }
 
 impl Log {
-    /// Opens the log of the run in `out`, which has trained `trained_from` of `total`
-    /// steps. A run resumes from its checkpoint: the metrics of the iterations after it
-    /// were lost with the process, and a fresh run starts a fresh file.
+    /// Opens the log of the run in `out`, which has trained `from` (of `total` steps). A
+    /// run resumes from its checkpoint: the metrics of the iterations after it were lost
+    /// with the process (they are logged again), and a fresh run starts a fresh file.
     ///
     /// # Errors
     /// When `metrics.jsonl` cannot be opened.
     pub fn open(
         out: &Path,
-        trained_from: u64,
+        from: Progress,
         total: u64,
         quiet: bool,
     ) -> Result<Self, Box<dyn Error>> {
+        let trained_from = from.env_steps;
+        let path = out.join("metrics.jsonl");
+        if trained_from > 0 {
+            run_dir::truncate_log(&path, from.iteration)?;
+        }
         let file = fs::OpenOptions::new()
             .create(true)
             .append(trained_from > 0)
             .write(true)
             .truncate(trained_from == 0)
-            .open(out.join("metrics.jsonl"))?;
+            .open(&path)
+            .map_err(|e| format!("opening {}: {e}", path.display()))?;
         let bar = if quiet || !std::io::stderr().is_terminal() {
             ProgressBar::hidden()
         } else {
@@ -345,6 +412,7 @@ impl Log {
         bar.set_position(trained_from);
         Ok(Log {
             file,
+            path,
             bar,
             recent: Vec::new(),
         })
@@ -378,7 +446,8 @@ impl Log {
             entropy: u.entropy,
             approx_kl: u.approx_kl,
         };
-        writeln!(self.file, "{}", serde_json::to_string(&line)?)?;
+        writeln!(self.file, "{}", serde_json::to_string(&line)?)
+            .map_err(|e| format!("writing {}: {e}", self.path.display()))?;
         self.bar.set_position(report.progress.env_steps);
         self.bar
             .set_message(format!("return {:.1}", mean(&self.recent).unwrap_or(0.0)));
@@ -399,15 +468,25 @@ impl Log {
 pub fn report(out: &Path, eval: &Evaluation, quiet: bool) -> Result<(), Box<dyn Error>> {
     symrl::io::write_atomic(&out.join("eval.json"), &serde_json::to_vec_pretty(eval)?)?;
     if !quiet {
-        println!(
-            "trained at {:.0} steps/s; results in {}",
-            eval.env_steps_per_second,
-            out.display()
-        );
-        println!("mirrored_mean_return: {:.1}", eval.mirrored_mean_return);
-        println!("mean_return: {:.1}", eval.mean_return);
+        print_summary(out, eval);
     }
     Ok(())
+}
+
+/// Prints the summary lines of a run's evaluation.
+fn print_summary(out: &Path, eval: &Evaluation) {
+    println!(
+        "trained at {:.0} steps/s; results in {}",
+        eval.env_steps_per_second,
+        out.display()
+    );
+    println!("mirrored_mean_return: {:.1}", eval.mirrored_mean_return);
+    println!("mean_return: {:.1}", eval.mean_return);
+}
+
+/// Whether a run checkpoints after iteration `iteration` (every `every`-th, and the last).
+pub fn checkpoint_due(iteration: u64, every: u64, done: bool) -> bool {
+    done || iteration.is_multiple_of(every)
 }
 
 /// The mean, if there are values.

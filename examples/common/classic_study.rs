@@ -15,12 +15,15 @@
 //! - performance profiles of the final return and learning curves (IQM over seeds at each
 //!   iteration, with its interval).
 
+use crate::classic_run::Evaluation;
 use crate::rliable_plots::{self, Axes};
 use serde::Deserialize;
 use std::error::Error;
 use std::fmt::Write as _;
 use std::fs;
 use std::path::{Path, PathBuf};
+use symrl::io::run_dir::RunDirError;
+use symrl::io::LockError;
 use symrl::ppo::AgentKind;
 use symrl::stats::{self, Bootstrap, Interval, Scores};
 
@@ -28,15 +31,16 @@ use symrl::stats::{self, Bootstrap, Interval, Scores};
 #[derive(clap::Args, Clone, Debug)]
 pub struct StudyArgs {
     /// Seeds per agent.
-    #[arg(long, default_value_t = 20)]
+    #[arg(long, default_value_t = 20, value_parser = clap::value_parser!(u64).range(1..))]
     pub seeds: u64,
     /// Environment steps per run.
-    #[arg(long, default_value_t = 100_000)]
+    #[arg(long, default_value_t = 100_000, value_parser = clap::value_parser!(u64).range(1..))]
     pub steps: u64,
-    /// Where the runs live (default `runs/<env>-study`).
+    /// Where the runs live (default `runs/<example>-study`).
     #[arg(long)]
     pub root: Option<PathBuf>,
-    /// Where the report (table.md and the figures) goes (default `docs/results/<env>`).
+    /// Where the report (table.md and the figures) goes (default: `--root`). The figures
+    /// of the documentation are `docs/results/<example>`: pass it to refresh them.
     #[arg(long)]
     pub report: Option<PathBuf>,
 }
@@ -52,29 +56,38 @@ pub fn run_study(
     env: &'static str,
     threshold: f64,
     return_range: (f64, f64),
-    train: impl Fn(AgentKind, u64, u64, &Path) -> Result<(), Box<dyn Error>>,
+    return_bounds: (f64, f64),
+    train: impl Fn(AgentKind, u64, u64, &Path) -> Result<Evaluation, Box<dyn Error>>,
 ) -> Result<std::process::ExitCode, Box<dyn Error>> {
+    let root = args
+        .root
+        .clone()
+        .unwrap_or_else(|| PathBuf::from(format!("runs/{name}-study")));
     let study = Study {
         env,
         agents: AgentKind::ALL.to_vec(),
         seeds: args.seeds,
-        root: args
-            .root
-            .clone()
-            .unwrap_or_else(|| PathBuf::from(format!("runs/{name}-study"))),
+        steps: args.steps,
+        report: args.report.clone().unwrap_or_else(|| root.clone()),
+        root,
         threshold,
         return_range,
+        return_bounds,
     };
-    let report = args
-        .report
-        .clone()
-        .unwrap_or_else(|| PathBuf::from(format!("docs/results/{name}")));
-    let busy = study.run(|agent, seed, dir| train(agent, seed, args.steps, dir))?;
-    if busy > 0 {
-        println!("{busy} runs are still training in other processes; the last to finish reports");
+    study.check_report_dir()?;
+    study.run(|agent, seed, dir| train(agent, seed, args.steps, dir))?;
+    // Counted after this process's last run finished: of processes sharing the study, the
+    // one that finishes last finds nothing missing and reports.
+    let missing = study.unfinished()?;
+    if missing > 0 {
+        println!(
+            "{missing} runs are still training in other processes; the last to finish writes \
+             the report"
+        );
         return Ok(std::process::ExitCode::SUCCESS);
     }
-    print!("{}", study.report(&report)?);
+    let report = &study.report;
+    print!("{}", study.report(report)?);
     println!("report in {}", report.display());
     Ok(std::process::ExitCode::SUCCESS)
 }
@@ -87,20 +100,32 @@ pub struct Study {
     pub agents: Vec<AgentKind>,
     /// Seeds `0..seeds`.
     pub seeds: u64,
+    /// Environment steps of every run.
+    pub steps: u64,
     /// Where the runs live: `root/<agent>/seed-<k>/`.
     pub root: PathBuf,
+    /// Where the report goes.
+    pub report: PathBuf,
     /// The training return that counts as solved.
     pub threshold: f64,
     /// The range of returns, for the figures.
     pub return_range: (f64, f64),
+    /// The returns an episode can have: an evaluation outside them is refused.
+    pub return_bounds: (f64, f64),
 }
 
-/// What a finished run left, as `eval.json` holds it.
+/// What a run is, as its `config.json` says (the fields the study checks against its arm).
 #[derive(Deserialize)]
-struct Evaluation {
-    mean_return: f64,
-    mirrored_mean_return: f64,
-    train_seconds: f64,
+struct RunIdentity {
+    agent: AgentKind,
+    seed: u64,
+    ppo: Budget,
+}
+
+/// The budget part of a run's PPO configuration.
+#[derive(Deserialize)]
+struct Budget {
+    total_steps: u64,
 }
 
 /// One line of `metrics.jsonl`.
@@ -123,45 +148,98 @@ impl Study {
         self.root.join(agent.name()).join(format!("seed-{seed}"))
     }
 
-    /// Trains every run that has not finished (no `eval.json`), printing one line per run.
-    /// Each run is locked while it trains (`symrl::io::DirLock`), so several processes may
-    /// work through the same study: each skips the runs another holds, and a killed
-    /// process's lock goes with it.
+    /// Trains every run that has not finished, printing one line per run; a finished run
+    /// is reported again by `train` without training. Each run is locked while it trains
+    /// (by `train`, through its run directory), so several processes may work through the
+    /// same study: each skips the runs another holds, and a killed process's lock goes with
+    /// it. A run whose `config.json` is another arm's or another budget's is refused.
     ///
     /// # Errors
-    /// The first error of `train` or of a lock.
-    /// Returns the number of runs it left to other processes (0: the study is complete).
+    /// The first error of `train` (other than another process's lock) or of a run's files.
     pub fn run(
         &self,
-        train: impl Fn(AgentKind, u64, &Path) -> Result<(), Box<dyn Error>>,
-    ) -> Result<usize, Box<dyn Error>> {
-        let mut busy = 0;
+        train: impl Fn(AgentKind, u64, &Path) -> Result<Evaluation, Box<dyn Error>>,
+    ) -> Result<(), Box<dyn Error>> {
         for seed in 0..self.seeds {
             for &agent in &self.agents {
                 let dir = self.run_dir(agent, seed);
-                if dir.join("eval.json").exists() {
-                    continue;
+                self.check_arm(&dir, agent, seed)?;
+                match train(agent, seed, &dir) {
+                    Ok(eval) => println!(
+                        "{} seed {seed}: mean_return {:.1} (mirrored {:.1}) in {:.0} s",
+                        agent, eval.mean_return, eval.mirrored_mean_return, eval.train_seconds
+                    ),
+                    Err(e) if is_busy(e.as_ref()) => {}
+                    Err(e) => return Err(format!("{}: {e}", dir.display()).into()),
                 }
-                let _lock = match symrl::io::DirLock::acquire(&dir) {
-                    Ok(lock) => lock,
-                    Err(symrl::io::LockError::Busy { .. }) => {
-                        busy += 1;
-                        continue;
-                    }
-                    Err(e) => return Err(e.into()),
-                };
-                if dir.join("eval.json").exists() {
-                    continue; // finished by another process meanwhile
-                }
-                train(agent, seed, &dir)?;
-                let eval = read_eval(&dir)?;
-                println!(
-                    "{} seed {seed}: mean_return {:.1} (mirrored {:.1}) in {:.0} s",
-                    agent, eval.mean_return, eval.mirrored_mean_return, eval.train_seconds
-                );
             }
         }
-        Ok(busy)
+        Ok(())
+    }
+
+    /// The runs without an evaluation (still training in other processes).
+    ///
+    /// # Errors
+    /// A run of another arm or budget, an unreadable file.
+    pub fn unfinished(&self) -> Result<usize, Box<dyn Error>> {
+        let mut missing = 0;
+        for seed in 0..self.seeds {
+            for &agent in &self.agents {
+                let dir = self.run_dir(agent, seed);
+                self.check_arm(&dir, agent, seed)?;
+                if !dir.join("eval.json").exists() {
+                    missing += 1;
+                }
+            }
+        }
+        Ok(missing)
+    }
+
+    /// Refuses a run directory whose `config.json` is not `agent`'s run of `seed` for the
+    /// study's budget (a directory copied from elsewhere, a study re-run with other
+    /// `--steps`). A directory without `config.json` has not started.
+    fn check_arm(&self, dir: &Path, agent: AgentKind, seed: u64) -> Result<(), Box<dyn Error>> {
+        let path = dir.join("config.json");
+        let bytes = match fs::read(&path) {
+            Ok(bytes) => bytes,
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(()),
+            Err(e) => return Err(format!("reading {}: {e}", path.display()).into()),
+        };
+        let found: RunIdentity =
+            serde_json::from_slice(&bytes).map_err(|e| format!("{}: {e}", path.display()))?;
+        if found.agent != agent || found.seed != seed {
+            return Err(format!(
+                "{}: a run of {} seed {}, in the place of {agent} seed {seed}; move it back or \
+                 remove it",
+                path.display(),
+                found.agent,
+                found.seed
+            )
+            .into());
+        }
+        if found.ppo.total_steps != self.steps {
+            return Err(format!(
+                "{}: a run of {} steps, and this study asks for --steps {}; pass --steps {}, \
+                 choose another --root, or remove {}",
+                path.display(),
+                found.ppo.total_steps,
+                self.steps,
+                found.ppo.total_steps,
+                dir.display()
+            )
+            .into());
+        }
+        Ok(())
+    }
+
+    /// Refuses a report directory that cannot be written, before any run trains.
+    fn check_report_dir(&self) -> Result<(), Box<dyn Error>> {
+        let context = |e: std::io::Error| format!("--report {}: {e}", self.report.display());
+        fs::create_dir_all(&self.report).map_err(context)?;
+        let probe = self.report.join(".write-test");
+        fs::write(&probe, b"").map_err(context)?;
+        fs::remove_file(&probe).map_err(context)?;
+        Ok(())
     }
 
     /// Writes the report's tables and figures into `out` and returns the markdown.
@@ -169,12 +247,12 @@ impl Study {
     /// # Errors
     /// Missing or unreadable runs, statistics of empty inputs, file-system errors.
     pub fn report(&self, out: &Path) -> Result<String, Box<dyn Error>> {
-        fs::create_dir_all(out)?;
+        fs::create_dir_all(out).map_err(|e| format!("--report {}: {e}", out.display()))?;
         let boot = Bootstrap::new(2000, 0);
         let mut runs: Vec<(AgentKind, Vec<Run>)> = Vec::new();
         for &agent in &self.agents {
             let list = (0..self.seeds)
-                .map(|seed| read_run(&self.run_dir(agent, seed)))
+                .map(|seed| self.read_run(&self.run_dir(agent, seed)))
                 .collect::<Result<Vec<_>, _>>()?;
             runs.push((agent, list));
         }
@@ -310,7 +388,8 @@ impl Study {
             },
             &curves,
         )?;
-        fs::write(out.join("table.md"), &md)?;
+        let table = out.join("table.md");
+        fs::write(&table, &md).map_err(|e| format!("writing {}: {e}", table.display()))?;
         Ok(md)
     }
 }
@@ -351,24 +430,60 @@ fn show(i: &Interval, digits: usize) -> String {
     )
 }
 
-fn read_eval(dir: &Path) -> Result<Evaluation, Box<dyn Error>> {
-    let path = dir.join("eval.json");
-    let text = fs::read_to_string(&path).map_err(|e| format!("{}: {e}", path.display()))?;
-    Ok(serde_json::from_str(&text).map_err(|e| format!("{}: {e}", path.display()))?)
+/// Whether an error is another process's lock on a run directory.
+fn is_busy(e: &(dyn Error + 'static)) -> bool {
+    matches!(
+        e.downcast_ref::<RunDirError>(),
+        Some(RunDirError::Lock(LockError::Busy { .. }))
+    )
 }
 
-fn read_run(dir: &Path) -> Result<Run, Box<dyn Error>> {
-    let eval = read_eval(dir)?;
-    let path = dir.join("metrics.jsonl");
-    let text = fs::read_to_string(&path).map_err(|e| format!("{}: {e}", path.display()))?;
-    let curve = text
-        .lines()
-        .enumerate()
-        .map(|(i, line)| {
-            let m: Metrics = serde_json::from_str(line)
-                .map_err(|e| format!("{}:{}: {e}", path.display(), i + 1))?;
-            Ok((m.env_steps, m.mean_return))
-        })
-        .collect::<Result<Vec<_>, String>>()?;
-    Ok(Run { eval, curve })
+impl Study {
+    /// A run's `eval.json`, its values checked: finite returns inside the environment's
+    /// range, a non-negative training time.
+    fn read_eval(&self, dir: &Path) -> Result<Evaluation, Box<dyn Error>> {
+        let path = dir.join("eval.json");
+        let text = fs::read_to_string(&path).map_err(|e| format!("{}: {e}", path.display()))?;
+        let eval: Evaluation =
+            serde_json::from_str(&text).map_err(|e| format!("{}: {e}", path.display()))?;
+        let (lo, hi) = self.return_bounds;
+        for (field, value) in [
+            ("mean_return", eval.mean_return),
+            ("mirrored_mean_return", eval.mirrored_mean_return),
+        ] {
+            if !(lo..=hi).contains(&value) {
+                return Err(format!(
+                    "{}: `{field}` is {value:?}, outside {}'s returns [{lo}, {hi}]",
+                    path.display(),
+                    self.env
+                )
+                .into());
+            }
+        }
+        if !(eval.train_seconds.is_finite() && eval.train_seconds >= 0.0) {
+            return Err(format!(
+                "{}: `train_seconds` is {}, not a duration",
+                path.display(),
+                eval.train_seconds
+            )
+            .into());
+        }
+        Ok(eval)
+    }
+
+    fn read_run(&self, dir: &Path) -> Result<Run, Box<dyn Error>> {
+        let eval = self.read_eval(dir)?;
+        let path = dir.join("metrics.jsonl");
+        let text = fs::read_to_string(&path).map_err(|e| format!("{}: {e}", path.display()))?;
+        let curve = text
+            .lines()
+            .enumerate()
+            .map(|(i, line)| {
+                let m: Metrics = serde_json::from_str(line)
+                    .map_err(|e| format!("{}:{}: {e}", path.display(), i + 1))?;
+                Ok((m.env_steps, m.mean_return))
+            })
+            .collect::<Result<Vec<_>, String>>()?;
+        Ok(Run { eval, curve })
+    }
 }

@@ -26,12 +26,12 @@ use symrl::prelude::*;
 #[command(about = "PPO with and without equivariant ensembles on a D4-symmetric grid world")]
 struct Args {
     /// Environment steps per agent.
-    #[arg(long, default_value_t = 24_000)]
+    #[arg(long, default_value_t = 24_000, value_parser = clap::value_parser!(u64).range(1..))]
     steps: u64,
-    /// Side of the square room.
-    #[arg(long, default_value_t = 5)]
+    /// Side of the square room, 2 to 32.
+    #[arg(long, default_value_t = 5, value_parser = parse_size)]
     size: usize,
-    /// Wall cells per room.
+    /// Wall cells per room (at most all but two of the room's cells).
     #[arg(long, default_value_t = 2)]
     walls: usize,
     /// Agents to train, by name.
@@ -46,8 +46,28 @@ struct Args {
     seed: u64,
 }
 
+/// Parses `--size`: a side from 2 (a start and a goal) to 32.
+fn parse_size(text: &str) -> Result<usize, String> {
+    let size: usize = text.parse().map_err(|e| format!("{e}"))?;
+    if (2..=32).contains(&size) {
+        Ok(size)
+    } else {
+        Err(format!("{size} is not in 2..=32"))
+    }
+}
+
 fn main() {
     let args = Args::parse();
+    if args.walls + 2 > args.size * args.size {
+        eprintln!(
+            "error: --walls {} leaves a {s}x{s} room no two free cells for the start and the \
+             goal (at most {})",
+            args.walls,
+            args.size * args.size - 2,
+            s = args.size
+        );
+        std::process::exit(1);
+    }
     let time_limit = 4 * args.size as u32;
     let room = || GridWorld::new(args.size, args.walls, time_limit);
     let probe = room()

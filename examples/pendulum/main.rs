@@ -30,6 +30,8 @@ fn main() -> ExitCode {
         env: "Pendulum-v1",
         threshold: -250.0,
         return_range: (-1600.0, 0.0),
+        // A step costs at most pi^2 + 0.1 * 8^2 + 0.001 * 2^2, for 200 steps.
+        return_bounds: (-16.2736044 * 200.0, 0.0),
         replay_env: Pendulum::new,
         train: train::train,
     }

@@ -90,6 +90,12 @@ fn main() -> ExitCode {
     let Some(command) = cli.command else {
         return report(default_run::run(cli.out));
     };
+    if cli.out.is_some() {
+        eprintln!(
+            "error: --out before a subcommand is the default run's; write it after the subcommand"
+        );
+        return ExitCode::FAILURE;
+    }
     let result = match command {
         Command::Train(args) => train::run(args),
         Command::Eval(args) => eval::run(args),

@@ -60,13 +60,22 @@ pub fn run(maps: Maps) -> Result<ExitCode, Box<dyn Error>> {
                 landing_density: args.landing.unwrap_or(defaults.landing_density),
                 ..defaults
             };
+            let extension = args.out.extension().and_then(|e| e.to_str());
+            if !matches!(extension, Some("png" | "txt")) {
+                return Err(format!(
+                    "--out {}: a map file ends in .png or .txt (the formats `maps check` and \
+                     training read)",
+                    args.out.display()
+                )
+                .into());
+            }
             let name = args
                 .out
                 .file_stem()
                 .map(|s| s.to_string_lossy().into_owned())
                 .unwrap_or_default();
             let map = generate(&name, &config, args.seed, &rules)?;
-            let bytes = match args.out.extension().and_then(|e| e.to_str()) {
+            let bytes = match extension {
                 Some("txt") => map.to_text().into_bytes(),
                 _ => map.to_png(),
             };

@@ -24,6 +24,7 @@ use std::process::ExitCode;
 use std::str::FromStr;
 use std::time::Instant;
 use symrl::envs::uav_cpp::MapLayers;
+use symrl::io::run_dir::RunDirError;
 use symrl::io::{DirLock, LockError};
 use symrl::ppo::{ActionChoice, AgentKind};
 
@@ -143,9 +144,10 @@ pub struct Plan {
 }
 
 impl Plan {
-    fn new(args: &Args) -> Self {
+    /// The plan of `args`, every count checked before any work.
+    fn new(args: &Args) -> Result<Self, Box<dyn Error>> {
         let command = std::env::args().skip(1).collect::<Vec<_>>().join(" ");
-        Plan {
+        let plan = Plan {
             steps: args.steps.unwrap_or(if args.quick {
                 20_000
             } else {
@@ -164,7 +166,53 @@ impl Plan {
             out: args.out.clone(),
             report: args.report.clone().unwrap_or_else(|| args.out.clone()),
             command: format!("cargo run --release --example uav_cpp -- {command}"),
+        };
+        for (option, value) in [
+            ("--steps", plan.steps),
+            ("--seeds", plan.seeds),
+            ("--episodes", plan.episodes as u64),
+        ] {
+            if value == 0 {
+                return Err(format!("{option} must be at least 1").into());
+            }
         }
+        if plan.agents.is_empty() {
+            return Err("--agents names no arm".into());
+        }
+        Ok(plan)
+    }
+
+    /// Refuses a run directory whose `config.json` is not the run of `arm` and `seed`
+    /// (a directory copied from another arm's place), or, with `budget`, not trained for
+    /// the plan's steps.
+    fn check_arm(&self, (arm, seed): (Arm, u64), budget: bool) -> Result<(), Box<dyn Error>> {
+        let path = arm.run_dir(&self.out, seed).join("config.json");
+        if !path.exists() {
+            return Ok(());
+        }
+        let found = RunConfig::read(&path)?;
+        let expected = self.train_args(arm, seed).run_config()?;
+        if found.agent != expected.agent || found.group != expected.group || found.seed != seed {
+            return Err(format!(
+                "{}: a run of {} over {:?}, seed {}, in the place of {arm} seed {seed}; move \
+                 it back or remove it",
+                path.display(),
+                found.agent,
+                found.group,
+                found.seed
+            )
+            .into());
+        }
+        if budget && found.ppo.total_steps != self.steps {
+            return Err(format!(
+                "{}: a run of {} steps, and this study asks for --steps {}",
+                path.display(),
+                found.ppo.total_steps,
+                self.steps
+            )
+            .into());
+        }
+        Ok(())
     }
 
     /// `train`'s arguments for one run of the study.
@@ -276,6 +324,10 @@ fn eval_sets(args: &Args, config: &RunConfig) -> Result<Vec<EvalSet>, Box<dyn Er
 /// Whether an error is another process's lock on a directory.
 fn is_busy(e: &(dyn Error + 'static)) -> bool {
     matches!(e.downcast_ref::<LockError>(), Some(LockError::Busy { .. }))
+        || matches!(
+            e.downcast_ref::<RunDirError>(),
+            Some(RunDirError::Lock(LockError::Busy { .. }))
+        )
 }
 
 /// Trains and evaluates one run unless that is done already or another process holds it.
@@ -286,6 +338,7 @@ fn settle(
     (arm, seed): (Arm, u64),
     label: &str,
 ) -> Result<(), Box<dyn Error>> {
+    plan.check_arm((arm, seed), false)?;
     let dir = arm.run_dir(&plan.out, seed);
     let study_dir = dir.join("study");
     let _claim = match DirLock::acquire(&study_dir) {
@@ -341,11 +394,22 @@ fn settle(
 
 /// Reads a settled run back for the report.
 fn load(plan: &Plan, (arm, seed): (Arm, u64)) -> Result<RunResult, Box<dyn Error>> {
+    plan.check_arm((arm, seed), true)?;
     let dir = arm.run_dir(&plan.out, seed);
     let study_dir = dir.join("study");
     let evaluation = Evaluation::read(&study_dir)?
         .ok_or_else(|| format!("{} holds no evaluation", study_dir.display()))?;
     let (config, nets) = eval::load_run(&dir)?;
+    if evaluation.steps != plan.steps || config.ppo.total_steps != plan.steps {
+        return Err(format!(
+            "{}: evaluated after {} steps of a run of {}, and this study asks for --steps {}",
+            study_dir.join(Evaluation::FILE).display(),
+            evaluation.steps,
+            config.ppo.total_steps,
+            plan.steps
+        )
+        .into());
+    }
     Ok(RunResult {
         arm,
         seed,
@@ -358,10 +422,8 @@ fn load(plan: &Plan, (arm, seed): (Arm, u64)) -> Result<RunResult, Box<dyn Error
 
 /// Runs `study`.
 pub fn run(args: Args) -> Result<ExitCode, Box<dyn Error>> {
-    let plan = Plan::new(&args);
-    let Some(&first) = plan.agents.first() else {
-        return Err("--agents names no arm".into());
-    };
+    let plan = Plan::new(&args)?;
+    let first = plan.agents[0];
     let sets = eval_sets(&args, &plan.train_args(first, 0).run_config()?)?;
     // Seed by seed, so that an interrupted study has as many seeds of every arm.
     let runs: Vec<(Arm, u64)> = (0..plan.seeds)

@@ -12,7 +12,7 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::time::Instant;
 use symrl::envs::uav_cpp::{CppEnv, MapSet};
-use symrl::io::DirLock;
+use symrl::io::run_dir::{self, Layout, RunDir};
 use symrl::nn::MapNet;
 use symrl::ppo::divergence::{check_update, DivergenceLimits};
 use symrl::ppo::{checkpoint, ActorCritic, AgentKind, IterationReport, Trainer};
@@ -42,13 +42,14 @@ pub struct Args {
     #[arg(long)]
     pub seed: Option<u64>,
     /// Environment steps to train for.
-    #[arg(long)]
+    #[arg(long, value_parser = clap::value_parser!(u64).range(1..))]
     pub steps: Option<u64>,
-    /// Directory for the configuration, metrics, checkpoints and results. A run of the
-    /// same configuration found there is continued from its last checkpoint.
+    /// Directory for the configuration, metrics, checkpoints and results (nothing else: a
+    /// directory holding other files is refused). A run of the same configuration found
+    /// there is continued from its last checkpoint.
     #[arg(long, default_value = "runs/uav_cpp")]
     pub out: PathBuf,
-    /// Discard a run found in `--out` and start over.
+    /// Discard the run found in `--out` (only the files a run writes) and start over.
     #[arg(long)]
     pub fresh: bool,
     /// Draw no progress bar.
@@ -135,9 +136,9 @@ pub fn train(args: &Args) -> Result<Trained, Box<dyn Error>> {
     let config = args.run_config()?;
     // Everything that can be checked is, before the run directory is touched.
     let set = config.train_set(&config.load_maps()?)?;
-    let _lock = DirLock::acquire(&args.out)?;
+    let run = RunDir::open(&args.out, LAYOUT)?;
     if args.fresh {
-        clear_run(&args.out)?;
+        run.clear()?;
     }
     let resume_from = checkpoint::latest(&args.out)?;
     if let Some(ckpt) = &resume_from {
@@ -153,31 +154,24 @@ pub fn train(args: &Args) -> Result<Trained, Box<dyn Error>> {
             .into());
         }
     }
-    fs::create_dir_all(&args.out).map_err(|e| format!("creating {}: {e}", args.out.display()))?;
     symrl::io::write_atomic(
         &args.out.join("config.json"),
         &serde_json::to_vec_pretty(&config)?,
     )?;
-    with_group!(config.group, G => train_with::<G>(config, &set, &args.out, resume_from.as_deref(), args.quiet))
+    let previous = resume_from
+        .as_deref()
+        .map(checkpoint::read_sidecar::<RunConfig>)
+        .transpose()?;
+    with_group!(config.group, G => train_with::<G>(config, &set, &run, resume_from.as_deref(), previous.as_ref(), args.quiet))
 }
 
-/// Removes everything in the run directory `out` but its lock file.
-fn clear_run(out: &Path) -> Result<(), Box<dyn Error>> {
-    let context = |e: std::io::Error| format!("removing the old run in {}: {e}", out.display());
-    for entry in fs::read_dir(out).map_err(context)? {
-        let path = entry.map_err(context)?.path();
-        if path.file_name().is_some_and(|n| n == DirLock::FILE_NAME) {
-            continue;
-        }
-        if path.is_dir() {
-            fs::remove_dir_all(&path)
-        } else {
-            fs::remove_file(&path)
-        }
-        .map_err(context)?;
-    }
-    Ok(())
-}
+/// What a UAV run writes into its directory (`eval` writes its tables there too, and a
+/// study its evaluation into `study/`).
+pub const LAYOUT: Layout = Layout::new(
+    "--out",
+    &["config.json", "metrics.jsonl", "eval.csv", "eval.md"],
+    &["checkpoints", "study"],
+);
 
 /// One line of `metrics.jsonl`.
 #[derive(Serialize)]
@@ -238,24 +232,26 @@ fn metrics_line(report: &IterationReport, sps: f64, wall: f64) -> MetricsLine {
     }
 }
 
-/// Keeps the metrics of iterations up to `iteration` (the checkpoint a run resumes from).
-fn truncate_metrics(path: &Path, iteration: u64) -> Result<(), Box<dyn Error>> {
-    if !path.exists() {
-        return Ok(());
+/// Refuses to report a run that trained for more steps than `config` asks for as if it had
+/// trained for them (`previous` asked for more, and `trained` went past `config`'s).
+fn refuse_shorter(
+    out: &Path,
+    config: &RunConfig,
+    previous: Option<&RunConfig>,
+    trained: u64,
+) -> Result<(), Box<dyn Error>> {
+    let asked = config.ppo.total_steps;
+    match previous {
+        Some(p) if p.ppo.total_steps > asked && trained > asked => Err(format!(
+            "{} holds a run trained for {trained} steps (of {}), more than --steps {asked}; \
+             pass --steps {} or more, choose another --out, or pass --fresh",
+            out.display(),
+            p.ppo.total_steps,
+            p.ppo.total_steps
+        )
+        .into()),
+        _ => Ok(()),
     }
-    let text = fs::read_to_string(path)?;
-    let kept: String = text
-        .lines()
-        .filter(|line| {
-            serde_json::from_str::<serde_json::Value>(line)
-                .ok()
-                .and_then(|v| v["iteration"].as_u64())
-                .is_some_and(|i| i <= iteration)
-        })
-        .map(|line| format!("{line}\n"))
-        .collect();
-    symrl::io::write_atomic(path, kept.as_bytes())?;
-    Ok(())
 }
 
 fn progress_bar(total: u64, quiet: bool) -> ProgressBar {
@@ -273,20 +269,25 @@ fn progress_bar(total: u64, quiet: bool) -> ProgressBar {
     bar
 }
 
+/// Trains in the locked run directory `run`, resuming from `resume_from` (whose
+/// configuration is `previous`) when given.
 fn train_with<G: GridSymmetry>(
     config: RunConfig,
     set: &Arc<MapSet>,
-    out: &Path,
+    run: &RunDir,
     resume_from: Option<&Path>,
+    previous: Option<&RunConfig>,
     quiet: bool,
 ) -> Result<Trained, Box<dyn Error>> {
+    let out = run.path();
     let envs: Vec<CppEnv> = config.envs(set)?;
     let mut nets = config.nets(&envs[0]);
     let mut trainer = match resume_from {
         Some(ckpt) => {
             checkpoint::load_nets(ckpt, &mut nets)?;
             let state = checkpoint::read_state(ckpt)?;
-            truncate_metrics(&out.join("metrics.jsonl"), state.progress.iteration)?;
+            refuse_shorter(out, &config, previous, state.progress.env_steps)?;
+            run_dir::truncate_log(&out.join("metrics.jsonl"), state.progress.iteration)?;
             Trainer::<CppEnv, G, MapNet>::restore(config.ppo.clone(), nets, envs, state)?
         }
         None => {

@@ -1,10 +1,18 @@
 //! Files that are either fully written or not there: nothing half-written survives a crash;
-//! and a lock that gives one process at a time a directory.
+//! a lock that gives one process at a time a directory; and the rules of a run directory
+//! built on both ([`run_dir`]).
 
 use fs4::fs_std::FileExt;
 use std::fs;
 use std::io::{self, Read, Seek, Write};
 use std::path::{Path, PathBuf};
+
+pub mod run_dir;
+
+/// What follows a name in its temporaries' names (`.name.tmp-<pid>`).
+const TEMPORARY_MARK: &str = ".tmp-";
+/// What follows a name in the name of its aside copy (`.name.old`).
+const ASIDE_SUFFIX: &str = ".old";
 
 /// A sibling path of `path` for temporary data (same directory, so renames are atomic).
 fn temporary(path: &Path) -> PathBuf {
@@ -12,7 +20,16 @@ fn temporary(path: &Path) -> PathBuf {
         .file_name()
         .map(|n| n.to_string_lossy().into_owned())
         .unwrap_or_default();
-    path.with_file_name(format!(".{name}.tmp-{}", std::process::id()))
+    path.with_file_name(format!(".{name}{TEMPORARY_MARK}{}", std::process::id()))
+}
+
+/// The sibling path an older `path` is moved to while its replacement is renamed in.
+fn aside(path: &Path) -> PathBuf {
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    path.with_file_name(format!(".{name}{ASIDE_SUFFIX}"))
 }
 
 /// Writes `bytes` to `path` atomically: into a temporary file beside it, flushed to disk,
@@ -35,12 +52,17 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> io::Result<()> {
 }
 
 /// Creates the directory `dir` atomically: `fill` writes its contents into a temporary
-/// directory beside it, which is then renamed to `dir` (replacing an older `dir`).
+/// directory beside it, which is then renamed to `dir`. An older `dir` is first moved aside
+/// (to `.dir.old`) and removed only once the new one is in place, so that at every moment
+/// one complete copy exists under a known name: after a crash in between,
+/// [`run_dir::repair`] moves the old one back.
 ///
 /// # Errors
-/// Any error of `fill` or of the file system, with the path in its message.
+/// Any error of `fill` or of the file system, with the path in its message; the old `dir`
+/// is kept then.
 pub fn create_dir_atomic(dir: &Path, fill: impl FnOnce(&Path) -> io::Result<()>) -> io::Result<()> {
     let tmp = temporary(dir);
+    let old = aside(dir);
     let context =
         |e: io::Error| io::Error::new(e.kind(), format!("writing {}: {e}", dir.display()));
     if tmp.exists() {
@@ -48,12 +70,20 @@ pub fn create_dir_atomic(dir: &Path, fill: impl FnOnce(&Path) -> io::Result<()>)
     }
     fs::create_dir_all(&tmp).map_err(context)?;
     let result = fill(&tmp).and_then(|()| {
-        if dir.exists() {
-            fs::remove_dir_all(dir)?;
+        if !dir.exists() {
+            return fs::rename(&tmp, dir);
         }
-        fs::rename(&tmp, dir)
+        if old.exists() {
+            fs::remove_dir_all(&old)?;
+        }
+        fs::rename(dir, &old)?;
+        if let Err(e) = fs::rename(&tmp, dir) {
+            fs::rename(&old, dir)?;
+            return Err(e);
+        }
+        fs::remove_dir_all(&old)
     });
-    if result.is_err() {
+    if result.is_err() && tmp.exists() {
         let _ = fs::remove_dir_all(&tmp);
     }
     result.map_err(context)

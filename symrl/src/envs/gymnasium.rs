@@ -176,15 +176,18 @@ pub fn replay<R: Replay>(env: &mut R, path: &Path) -> Result<Report, TraceError>
             line,
             message,
         };
+        // The environment first: a trace of another one is named as such rather than
+        // failing on its actions' type.
+        if let Ok(EnvId { env: Some(id) }) = serde_json::from_str::<EnvId>(text) {
+            if id != R::ENV_ID {
+                return Err(at(format!(
+                    "this is a {id} trace (field `env`); this environment replays `{}`",
+                    R::ENV_ID
+                )));
+            }
+        }
         let episode: Episode<R::Action> =
             serde_json::from_str(text).map_err(|e| at(format!("not an episode: {e}")))?;
-        if episode.env != R::ENV_ID {
-            return Err(at(format!(
-                "field `env` is `{}`, this environment replays `{}`",
-                episode.env,
-                R::ENV_ID
-            )));
-        }
         let start = env
             .start(&episode.state)
             .map_err(|e| at(format!("field `state`: {e}")))?;
@@ -212,6 +215,19 @@ pub fn replay<R: Replay>(env: &mut R, path: &Path) -> Result<Report, TraceError>
                 Some(recorded),
             );
         }
+        let ended = episode
+            .steps
+            .last()
+            .is_some_and(|s| s.terminated || s.truncated);
+        if !ended {
+            report.mismatches.push(Mismatch {
+                line,
+                step: episode.steps.len(),
+                field: "episode end".into(),
+                expected: "terminated or truncated".into(),
+                found: "neither: the episode stops early".into(),
+            });
+        }
         report.episodes += 1;
         report.steps += episode.steps.len();
     }
@@ -221,6 +237,12 @@ pub fn replay<R: Replay>(env: &mut R, path: &Path) -> Result<Report, TraceError>
         });
     }
     Ok(report)
+}
+
+/// The environment id of a trace's line, read before the rest.
+#[derive(Deserialize)]
+struct EnvId {
+    env: Option<String>,
 }
 
 /// Appends every value of `outcome` that differs from the recorded ones.

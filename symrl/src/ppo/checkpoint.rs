@@ -229,7 +229,9 @@ fn read_verified(checkpoint: &Path, file: &str) -> Result<Vec<u8>, CheckpointErr
 /// The newest checkpoint of a run, or `None` when it has none.
 ///
 /// `checkpoints/LATEST` names it; when that file is missing, the complete checkpoint with
-/// the highest iteration is taken.
+/// the highest iteration is taken. When the checkpoint `LATEST` names is missing but a
+/// complete temporary of it is there (an interrupted replacement), the temporary is moved
+/// into place: call this only while holding the run's lock.
 ///
 /// # Errors
 /// When `LATEST` is unreadable or names a checkpoint that is not there or not complete, or
@@ -250,6 +252,10 @@ pub fn latest(run_dir: &Path) -> Result<Option<PathBuf>, CheckpointError> {
         ));
     }
     let dir = root.join(name);
+    // A replacement killed between removing the old copy and renaming the new one in (as
+    // older versions did) leaves the only copy in a temporary: adopt it.
+    crate::io::run_dir::adopt_temporary(&dir, |tmp| missing_file(tmp).is_none())
+        .map_err(|e| io::Error::other(e.to_string()))?;
     if let Some(file) = missing_file(&dir) {
         return Err(format_error(
             &pointer,

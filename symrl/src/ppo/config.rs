@@ -218,7 +218,47 @@ impl PpoConfig {
                 "`discount` needs 0 < base < 1 and positive decay_rate and decay_solved".into(),
             );
         }
+        // A rate above 1 grows what it should shrink: the learning rate explodes, the
+        // discount leaves [0, 1).
+        for (name, rate) in [
+            ("actor_lr.decay_rate", self.actor_lr.decay_rate),
+            ("critic_lr.decay_rate", self.critic_lr.decay_rate),
+            ("discount.decay_rate", d.decay_rate),
+        ] {
+            if rate > 1.0 {
+                return Err(format!("`{name}` ({rate}) must lie in (0, 1]"));
+            }
+        }
+        if let CriticLoss::Huber { delta } = self.critic_loss {
+            if !positive_finite(delta) {
+                return Err(format!(
+                    "`critic_loss.huber.delta` ({delta}) must be positive"
+                ));
+            }
+        }
+        for (name, weight) in [
+            ("actor_reg_weight", self.actor_reg_weight),
+            ("critic_reg_weight", self.critic_reg_weight),
+        ] {
+            if !(weight.is_finite() && weight >= 0.0) {
+                return Err(format!("`{name}` ({weight}) must lie in [0, inf)"));
+            }
+        }
         Ok(())
+    }
+
+    /// Checks the fields that depend on the group of the ensemble: `ensemble_subset` draws
+    /// at most the group's `order` members.
+    ///
+    /// # Errors
+    /// A message naming the field, its value and the allowed range.
+    pub fn validate_for_group(&self, order: usize) -> Result<(), String> {
+        match self.ensemble_subset {
+            Some(k) if k > order => Err(format!(
+                "`ensemble_subset` ({k}) must lie in 1..={order}, the group's elements"
+            )),
+            _ => Ok(()),
+        }
     }
 }
 
@@ -255,6 +295,47 @@ mod tests {
             ..PpoConfig::default()
         };
         assert!(bad.validate().unwrap_err().contains("gae_lambda"));
+    }
+
+    #[test]
+    fn ranges_of_the_loss_regularizer_and_schedules_are_checked() {
+        let mut lr = PpoConfig::default();
+        lr.actor_lr.decay_rate = 10.0;
+        let mut discount = PpoConfig::default();
+        discount.discount.decay_rate = 10.0;
+        let cases = [
+            (
+                PpoConfig {
+                    critic_loss: CriticLoss::Huber { delta: -1.0 },
+                    ..PpoConfig::default()
+                },
+                "critic_loss.huber.delta",
+            ),
+            (
+                PpoConfig {
+                    actor_reg_weight: -100.0,
+                    ..PpoConfig::default()
+                },
+                "actor_reg_weight",
+            ),
+            (lr, "actor_lr.decay_rate` (10) must lie in (0, 1]"),
+            (discount, "discount.decay_rate"),
+        ];
+        for (config, field) in cases {
+            let err = config.validate().unwrap_err();
+            assert!(err.contains(field), "{err}");
+        }
+        let subset = PpoConfig {
+            ensemble_subset: Some(99),
+            ..PpoConfig::default()
+        };
+        subset.validate().unwrap();
+        let err = subset.validate_for_group(4).unwrap_err();
+        assert!(
+            err.contains("ensemble_subset") && err.contains("1..=4"),
+            "{err}"
+        );
+        subset.validate_for_group(128).unwrap();
     }
 
     #[test]

@@ -1,0 +1,378 @@
+//! The rules of a run directory, shared by every program that trains: which files a run
+//! owns, one writer at a time, starting over without touching anything else, and repairing
+//! what an interrupted atomic replacement left.
+//!
+//! A run directory holds only what its run writes (the names a [`Layout`] lists, the lock
+//! file and the hidden temporaries of [`write_atomic`](super::write_atomic) and
+//! [`create_dir_atomic`](super::create_dir_atomic)). A directory that holds anything else
+//! is refused, naming the entry, so that no run ever writes over or deletes a user's file.
+
+use super::{DirLock, LockError, ASIDE_SUFFIX, TEMPORARY_MARK};
+use std::fs;
+use std::io;
+use std::path::{Path, PathBuf};
+
+/// Why a run directory could not be opened, cleared or repaired.
+#[derive(Debug, thiserror::Error)]
+pub enum RunDirError {
+    /// Another process holds the directory.
+    #[error(transparent)]
+    Lock(#[from] LockError),
+    /// The directory holds an entry no run writes.
+    #[error(
+        "{}: {} holds {}, which this run does not write; choose an empty or new directory \
+         (nothing in it was changed)",
+        option,
+        dir.display(),
+        entry.display()
+    )]
+    Foreign {
+        /// The option that named the directory (`--out`).
+        option: &'static str,
+        /// The directory.
+        dir: PathBuf,
+        /// The first entry it holds that no run writes.
+        entry: PathBuf,
+    },
+    /// The path exists and is not a directory.
+    #[error("{option}: {} is not a directory", dir.display())]
+    NotADirectory {
+        /// The option that named it.
+        option: &'static str,
+        /// The path.
+        dir: PathBuf,
+    },
+    /// File-system trouble.
+    #[error("{}: {source}", path.display())]
+    Io {
+        /// The path concerned.
+        path: PathBuf,
+        /// The error.
+        #[source]
+        source: io::Error,
+    },
+}
+
+fn io_error(path: &Path) -> impl FnOnce(io::Error) -> RunDirError + '_ {
+    move |source| RunDirError::Io {
+        path: path.to_path_buf(),
+        source,
+    }
+}
+
+/// What a run writes into its directory: the names of its files and subdirectories.
+#[derive(Clone, Copy, Debug)]
+pub struct Layout {
+    option: &'static str,
+    files: &'static [&'static str],
+    dirs: &'static [&'static str],
+}
+
+impl Layout {
+    /// A run that writes the files `files` and the directories `dirs` into the directory
+    /// the command-line option `option` names (for messages, such as `--out`).
+    pub const fn new(
+        option: &'static str,
+        files: &'static [&'static str],
+        dirs: &'static [&'static str],
+    ) -> Self {
+        Layout {
+            option,
+            files,
+            dirs,
+        }
+    }
+
+    /// Whether the run writes an entry of this name (its lock and temporaries included).
+    fn owns(&self, name: &str) -> bool {
+        name == DirLock::FILE_NAME
+            || is_leftover(name)
+            || self.files.contains(&name)
+            || self.dirs.contains(&name)
+    }
+}
+
+/// Whether `name` is a temporary or an aside copy of an atomic write (`.x.tmp-12`,
+/// `.x.old`).
+fn is_leftover(name: &str) -> bool {
+    name.starts_with('.') && (name.contains(TEMPORARY_MARK) || name.ends_with(ASIDE_SUFFIX))
+}
+
+/// A locked run directory: one process at a time writes it, until this is dropped.
+#[derive(Debug)]
+pub struct RunDir {
+    path: PathBuf,
+    layout: Layout,
+    _lock: DirLock,
+}
+
+impl RunDir {
+    /// Opens `path` as a run directory of `layout`: creates it if needed, refuses one that
+    /// holds anything the run does not write, locks it, and repairs what an interrupted
+    /// replacement left in it and its subdirectories ([`repair`]).
+    ///
+    /// # Errors
+    /// [`RunDirError::Foreign`] naming an entry the run does not write (nothing is
+    /// changed then), [`RunDirError::Lock`] when another process holds it, I/O errors.
+    pub fn open(path: &Path, layout: Layout) -> Result<Self, RunDirError> {
+        if path.exists() && !path.is_dir() {
+            return Err(RunDirError::NotADirectory {
+                option: layout.option,
+                dir: path.to_path_buf(),
+            });
+        }
+        if path.is_dir() {
+            check_owned(path, &layout)?;
+        }
+        let lock = DirLock::acquire(path)?;
+        // Checked again under the lock: nothing appeared meanwhile.
+        check_owned(path, &layout)?;
+        repair(path)?;
+        for dir in layout.dirs {
+            let sub = path.join(dir);
+            if sub.is_dir() {
+                repair(&sub)?;
+            }
+        }
+        Ok(RunDir {
+            path: path.to_path_buf(),
+            layout,
+            _lock: lock,
+        })
+    }
+
+    /// The directory.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// Removes what the run wrote (everything but the lock), to start over.
+    ///
+    /// # Errors
+    /// I/O errors, naming the entry.
+    pub fn clear(&self) -> Result<(), RunDirError> {
+        for entry in fs::read_dir(&self.path).map_err(io_error(&self.path))? {
+            let entry = entry.map_err(io_error(&self.path))?;
+            let name = entry.file_name();
+            let name = name.to_string_lossy();
+            if name == DirLock::FILE_NAME || !self.layout.owns(&name) {
+                continue;
+            }
+            let path = entry.path();
+            if path.is_dir() {
+                fs::remove_dir_all(&path)
+            } else {
+                fs::remove_file(&path)
+            }
+            .map_err(io_error(&path))?;
+        }
+        Ok(())
+    }
+}
+
+/// The first entry of `dir` the run does not own, as an error.
+fn check_owned(dir: &Path, layout: &Layout) -> Result<(), RunDirError> {
+    let mut names: Vec<String> = fs::read_dir(dir)
+        .map_err(io_error(dir))?
+        .map(|e| e.map(|e| e.file_name().to_string_lossy().into_owned()))
+        .collect::<io::Result<_>>()
+        .map_err(io_error(dir))?;
+    names.sort();
+    match names.into_iter().find(|n| !layout.owns(n)) {
+        None => Ok(()),
+        Some(name) => Err(RunDirError::Foreign {
+            option: layout.option,
+            dir: dir.to_path_buf(),
+            entry: dir.join(name),
+        }),
+    }
+}
+
+/// Repairs what an interrupted [`create_dir_atomic`](super::create_dir_atomic) or
+/// [`write_atomic`](super::write_atomic) left in `dir`: an aside copy (`.x.old`) whose
+/// replacement never arrived is moved back to `x`, one whose replacement did is removed,
+/// and temporaries (`.x.tmp-<pid>`) are removed unless `x` is missing (then they may hold
+/// the only copy: see [`adopt_temporary`]). Call it only while holding the directory's
+/// lock.
+///
+/// # Errors
+/// I/O errors, naming the entry.
+pub fn repair(dir: &Path) -> Result<(), RunDirError> {
+    let mut names: Vec<String> = fs::read_dir(dir)
+        .map_err(io_error(dir))?
+        .filter_map(|e| e.ok())
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .collect();
+    names.sort();
+    for name in names.iter().filter(|n| n.starts_with('.')) {
+        let path = dir.join(name);
+        if let Some(original) = name.strip_suffix(ASIDE_SUFFIX).map(|n| dir.join(&n[1..])) {
+            if original.exists() {
+                remove(&path)?;
+            } else {
+                fs::rename(&path, &original).map_err(io_error(&path))?;
+            }
+        }
+    }
+    for name in names.iter().filter(|n| n.starts_with('.')) {
+        let path = dir.join(name);
+        if let Some((original, _)) = name[1..].split_once(TEMPORARY_MARK) {
+            if dir.join(original).exists() && path.exists() {
+                remove(&path)?;
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Moves a temporary of the missing `target` into place when `is_complete` accepts it:
+/// what a replacement that removed the old copy before renaming the new one in (as older
+/// versions did) leaves when it is killed in between. Returns whether one was adopted.
+///
+/// # Errors
+/// I/O errors, naming the entry.
+pub fn adopt_temporary(
+    target: &Path,
+    is_complete: impl Fn(&Path) -> bool,
+) -> Result<bool, RunDirError> {
+    let (Some(dir), Some(name)) = (target.parent(), target.file_name()) else {
+        return Ok(false);
+    };
+    if target.exists() || !dir.is_dir() {
+        return Ok(false);
+    }
+    let prefix = format!(".{}{TEMPORARY_MARK}", name.to_string_lossy());
+    for entry in fs::read_dir(dir).map_err(io_error(dir))? {
+        let path = entry.map_err(io_error(dir))?.path();
+        let found = path
+            .file_name()
+            .is_some_and(|n| n.to_string_lossy().starts_with(&prefix));
+        if found && is_complete(&path) {
+            fs::rename(&path, target).map_err(io_error(&path))?;
+            return Ok(true);
+        }
+    }
+    Ok(false)
+}
+
+fn remove(path: &Path) -> Result<(), RunDirError> {
+    if path.is_dir() {
+        fs::remove_dir_all(path)
+    } else {
+        fs::remove_file(path)
+    }
+    .map_err(io_error(path))
+}
+
+/// Keeps the lines of the JSON-lines log `path` whose `iteration` is at most `iteration`:
+/// a run resumed from the checkpoint of that iteration logs the later ones again.
+///
+/// # Errors
+/// I/O errors, naming the file.
+pub fn truncate_log(path: &Path, iteration: u64) -> Result<(), RunDirError> {
+    let text = match fs::read_to_string(path) {
+        Ok(text) => text,
+        Err(e) if e.kind() == io::ErrorKind::NotFound => return Ok(()),
+        Err(e) => return Err(io_error(path)(e)),
+    };
+    let kept: String = text
+        .lines()
+        .filter(|line| {
+            serde_json::from_str::<serde_json::Value>(line)
+                .ok()
+                .and_then(|v| v["iteration"].as_u64())
+                .is_some_and(|i| i <= iteration)
+        })
+        .map(|line| format!("{line}\n"))
+        .collect();
+    if kept != text {
+        super::write_atomic(path, kept.as_bytes()).map_err(io_error(path))?;
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const LAYOUT: Layout = Layout::new("--out", &["config.json"], &["checkpoints"]);
+
+    fn scratch(name: &str) -> PathBuf {
+        let dir = std::env::temp_dir().join(format!("symrl-rundir-{name}-{}", std::process::id()));
+        let _ = fs::remove_dir_all(&dir);
+        dir
+    }
+
+    #[test]
+    fn a_directory_with_a_users_file_is_refused_and_left_alone() {
+        let dir = scratch("foreign");
+        fs::create_dir_all(&dir).unwrap();
+        fs::write(dir.join("notes.txt"), b"mine").unwrap();
+        fs::write(dir.join("config.json"), b"{}").unwrap();
+        let err = RunDir::open(&dir, LAYOUT).unwrap_err().to_string();
+        assert!(err.contains("notes.txt") && err.contains("--out"), "{err}");
+        assert_eq!(fs::read(dir.join("notes.txt")).unwrap(), b"mine");
+        assert!(!dir.join(DirLock::FILE_NAME).exists(), "not even locked");
+        fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn clear_removes_what_the_run_wrote_and_keeps_the_lock() {
+        let dir = scratch("clear");
+        let run = RunDir::open(&dir, LAYOUT).unwrap();
+        fs::write(dir.join("config.json"), b"{}").unwrap();
+        fs::create_dir_all(dir.join("checkpoints/iter-000001")).unwrap();
+        run.clear().unwrap();
+        let names: Vec<_> = fs::read_dir(&dir)
+            .unwrap()
+            .map(|e| e.unwrap().file_name())
+            .collect();
+        assert_eq!(names, [DirLock::FILE_NAME]);
+        assert!(matches!(
+            RunDir::open(&dir, LAYOUT),
+            Err(RunDirError::Lock(LockError::Busy { .. }))
+        ));
+        drop(run);
+        fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn repair_restores_an_aside_copy_and_removes_stale_temporaries() {
+        let dir = scratch("repair");
+        fs::create_dir_all(dir.join(".iter-2.old")).unwrap();
+        fs::write(dir.join(".iter-2.old/x"), b"old").unwrap();
+        fs::create_dir_all(dir.join(".iter-2.tmp-7")).unwrap();
+        fs::create_dir_all(dir.join("iter-1")).unwrap();
+        fs::create_dir_all(dir.join(".iter-1.old")).unwrap();
+        fs::create_dir_all(dir.join(".iter-3.tmp-9")).unwrap();
+        repair(&dir).unwrap();
+        assert_eq!(fs::read(dir.join("iter-2/x")).unwrap(), b"old");
+        assert!(!dir.join(".iter-2.tmp-7").exists());
+        assert!(!dir.join(".iter-1.old").exists());
+        assert!(
+            dir.join(".iter-3.tmp-9").exists(),
+            "the only copy of iter-3"
+        );
+        assert!(adopt_temporary(&dir.join("iter-3"), |p| p.is_dir()).unwrap());
+        assert!(dir.join("iter-3").is_dir());
+        fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn truncate_log_keeps_the_iterations_up_to_the_checkpoint() {
+        let dir = scratch("log");
+        fs::create_dir_all(&dir).unwrap();
+        let log = dir.join("metrics.jsonl");
+        fs::write(
+            &log,
+            "{\"iteration\":1}\n{\"iteration\":2}\n{\"iteration\":3}\n",
+        )
+        .unwrap();
+        truncate_log(&log, 2).unwrap();
+        assert_eq!(
+            fs::read_to_string(&log).unwrap(),
+            "{\"iteration\":1}\n{\"iteration\":2}\n"
+        );
+        fs::remove_dir_all(&dir).unwrap();
+    }
+}

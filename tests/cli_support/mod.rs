@@ -1,0 +1,91 @@
+//! What the tests that drive the example programs share: finding the binary, scratch
+//! directories, and checks of a refusal or a success.
+//!
+//! The programs are the example binaries that `cargo test` builds beside the test binaries
+//! (`target/<profile>/examples/<name>`). A test run that does not build the examples
+//! (`cargo test --test <name>`) finds them missing, and these tests say that they skip;
+//! `cargo test --workspace` always builds them first.
+#![allow(dead_code)] // each test binary uses a different subset
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output, Stdio};
+
+/// The example binary `name` beside this test binary (`target/<profile>/deps/..`), if
+/// built.
+pub fn program(name: &str) -> Option<PathBuf> {
+    let exe = std::env::current_exe().ok()?;
+    let profile_dir = exe.parent()?.parent()?;
+    let bin = profile_dir
+        .join("examples")
+        .join(format!("{name}{}", std::env::consts::EXE_SUFFIX));
+    if bin.is_file() {
+        Some(bin)
+    } else {
+        eprintln!(
+            "skipped: {} is not built (`cargo test --workspace` builds it)",
+            bin.display()
+        );
+        None
+    }
+}
+
+/// A fresh scratch directory for one test, removed when dropped.
+pub struct Scratch(PathBuf);
+
+impl std::ops::Deref for Scratch {
+    type Target = Path;
+
+    fn deref(&self) -> &Path {
+        &self.0
+    }
+}
+
+impl Drop for Scratch {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
+
+pub fn scratch(name: &str) -> Scratch {
+    let dir = std::env::temp_dir().join(format!("symrl-cli-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    Scratch(dir)
+}
+
+pub fn run(bin: &Path, args: &[&str]) -> Output {
+    Command::new(bin)
+        .args(args)
+        .stdin(Stdio::null())
+        .output()
+        .expect("the program starts")
+}
+
+pub fn stderr(out: &Output) -> String {
+    String::from_utf8_lossy(&out.stderr).into_owned()
+}
+
+/// Asserts exit status 1, no panic, and every fragment in the error message; returns it.
+pub fn refused(out: &Output, fragments: &[&str]) -> String {
+    let text = stderr(out);
+    assert_eq!(
+        out.status.code(),
+        Some(1),
+        "status {:?}: {text}",
+        out.status
+    );
+    assert!(
+        !text.contains("panicked") && !text.contains("backtrace"),
+        "a panic: {text}"
+    );
+    for f in fragments {
+        assert!(text.contains(f), "{f:?} missing from: {text}");
+    }
+    text
+}
+
+/// Asserts success and returns standard output.
+pub fn succeeded(out: &Output) -> String {
+    assert!(out.status.success(), "failed: {}", stderr(out));
+    String::from_utf8_lossy(&out.stdout).into_owned()
+}
