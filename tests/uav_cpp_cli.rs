@@ -326,12 +326,12 @@ fn a_diverging_run_stops_and_keeps_its_last_good_checkpoint() {
     refused(&out, &["training diverged in iteration 1", "ppo.actor_lr"]);
     assert!(!run_dir.join("checkpoints/LATEST").exists());
 
-    // Rates that grow 1e8-fold every 128 steps diverge after a good first iteration,
-    // whose checkpoint stays the run's newest and evaluates.
-    let growing = json!({"base": 1e-4, "decay_rate": 1e8, "decay_steps": 128.0});
+    // Rates of 4 diverge after a dozen good iterations (rates that grow are refused at
+    // load); the last good checkpoint stays the run's newest and evaluates.
+    let four = json!({"base": 4.0});
     let config = write_json(
         &dir.join("growing.json"),
-        &tiny_config(json!({"actor_lr": growing, "critic_lr": growing})),
+        &tiny_config(json!({"actor_lr": four, "critic_lr": four, "total_steps": 1024})),
     );
     let run_dir = dir.join("growing");
     let run_arg = run_dir.to_str().unwrap();
@@ -406,7 +406,7 @@ fn a_nested_partial_config_changes_only_its_fields() {
     let dir = scratch("nested");
     let config = write_json(
         &dir.join("nested.json"),
-        &json!({"ppo": {"actor_lr": {"base": 1e-4}}}),
+        &tiny_config(json!({"actor_lr": {"base": 1e-4}})),
     );
     let run_dir = dir.join("run");
     succeeded(&run(
@@ -418,7 +418,7 @@ fn a_nested_partial_config_changes_only_its_fields() {
             "--out",
             run_dir.to_str().unwrap(),
             "--steps",
-            "0",
+            "64",
             "--quiet",
         ],
     ));
