@@ -11,12 +11,12 @@
 
 use serde_json::{json, Value};
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output, Stdio};
+use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 mod cli_support;
 
-use cli_support::{refused, run, scratch, stderr, succeeded};
+use cli_support::{refused, run, scratch, succeeded};
 
 /// The `uav_cpp` example binary, if built.
 fn program() -> Option<PathBuf> {
@@ -542,4 +542,29 @@ fn counts_of_zero_and_misplaced_options_are_refused_before_any_work() {
         &["m.bmp", ".png or .txt"],
     );
     assert!(!dir.join("m.bmp").exists());
+}
+
+#[test]
+fn a_rollout_too_large_for_the_memory_is_refused_up_front() {
+    let Some(bin) = program() else { return };
+    let dir = scratch("memory");
+    let map = dir.join("city128.png").display().to_string();
+    let side = [
+        "maps", "generate", "--side", "128", "--seed", "1", "--out", &map,
+    ];
+    succeeded(&run(&bin, &side));
+    let out = dir.join("run").display().to_string();
+    // 1.2 GB of address space; the small preset's rollout on 128x128 frames needs 1.6.
+    let out = Command::new("sh")
+        .arg("-c")
+        .arg("ulimit -v 1200000 && exec \"$0\" train --maps \"$1\" --out \"$2\" --quiet")
+        .args([bin.as_os_str(), map.as_ref(), out.as_ref()])
+        .stdin(Stdio::null())
+        .output()
+        .unwrap();
+    refused(
+        &out,
+        &["1.6 GB", "1.2 GB are available", "ppo.rollout_steps"],
+    );
+    assert!(!dir.join("run").exists(), "the run directory was touched");
 }

@@ -136,6 +136,7 @@ pub fn train(args: &Args) -> Result<Trained, Box<dyn Error>> {
     let config = args.run_config()?;
     // Everything that can be checked is, before the run directory is touched.
     let set = config.train_set(&config.load_maps()?)?;
+    check_memory(&config, &set, available_memory())?;
     let run = RunDir::open(&args.out, LAYOUT)?;
     if args.fresh {
         run.clear()?;
@@ -163,6 +164,55 @@ pub fn train(args: &Args) -> Result<Trained, Box<dyn Error>> {
         .map(checkpoint::read_sidecar::<RunConfig>)
         .transpose()?;
     with_group!(config.group, G => train_with::<G>(config, &set, &run, resume_from.as_deref(), previous.as_ref(), args.quiet))
+}
+
+/// Refuses a run whose rollout alone (the observations of `ppo.rollout_steps` steps)
+/// needs more than `available` bytes, with the estimate and what to lower.
+fn check_memory(
+    config: &RunConfig,
+    set: &Arc<MapSet>,
+    available: Option<u64>,
+) -> Result<(), Box<dyn Error>> {
+    use symrl::env::Env;
+    let Some(available) = available else {
+        return Ok(());
+    };
+    let obs = CppEnv::new(config.env.clone(), set.clone())?.observe();
+    let floats = (obs.map.as_slice().len() + obs.scalars.len()) as u64;
+    let needed = config.ppo.rollout_steps as u64 * floats * 4;
+    if needed <= available {
+        return Ok(());
+    }
+    let gb = |bytes: u64| bytes as f64 / 1e9;
+    Err(format!(
+        "the rollout's observations alone need about {:.1} GB ({} steps of {floats} floats, \
+         {}x{} frames), and {:.1} GB are available; lower `ppo.rollout_steps` or train on \
+         smaller maps",
+        gb(needed),
+        config.ppo.rollout_steps,
+        set.side(),
+        set.side(),
+        gb(available)
+    )
+    .into())
+}
+
+/// The memory this process may still use, as far as Linux says: the least of the
+/// available memory, the address-space limit and the control group's limit (`None`
+/// elsewhere).
+fn available_memory() -> Option<u64> {
+    let read = |path: &str| fs::read_to_string(path).ok();
+    let meminfo = read("/proc/meminfo").and_then(|text| {
+        let line = text.lines().find(|l| l.starts_with("MemAvailable:"))?;
+        let kb: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
+        Some(kb * 1024)
+    });
+    let rlimit = read("/proc/self/limits").and_then(|text| {
+        let line = text.lines().find(|l| l.starts_with("Max address space"))?;
+        line.split_whitespace().nth(3)?.parse().ok()
+    });
+    let cgroup = read("/sys/fs/cgroup/memory.max").and_then(|t| t.trim().parse().ok());
+    [meminfo, rlimit, cgroup].into_iter().flatten().min()
 }
 
 /// What a UAV run writes into its directory (`eval` writes its tables there too, and a
