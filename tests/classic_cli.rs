@@ -277,7 +277,7 @@ fn of_two_study_processes_the_last_to_finish_reports() {
     // Another process holds the first run: this study skips it and trains the others.
     let held = root.join("baseline/seed-0");
     let lock = symrl::io::DirLock::acquire(&held).unwrap();
-    let mut other = Command::new(&bin)
+    let other = Command::new(&bin)
         .args(["study", "--seeds", "2", "--steps", "512", "--root"])
         .arg(&root)
         .stdin(Stdio::null())
@@ -299,4 +299,29 @@ fn of_two_study_processes_the_last_to_finish_reports() {
     let out = other.wait_with_output().unwrap();
     let text = succeeded(&out);
     assert!(root.join("table.md").is_file(), "no report: {text}");
+}
+
+#[test]
+fn a_full_disk_and_an_unwritable_report_name_their_file_and_option() {
+    let Some(bin) = cartpole() else { return };
+    let dir = scratch("full");
+    let out = dir.join("run");
+    std::fs::create_dir_all(&out).unwrap();
+    // `metrics.jsonl` on a device that is always full.
+    std::os::unix::fs::symlink("/dev/full", out.join("metrics.jsonl")).unwrap();
+    refused(
+        &train(&bin, &out, 1024, &[]),
+        &["metrics.jsonl", "No space left on device"],
+    );
+    std::fs::write(dir.join("file"), "").unwrap();
+    let report = dir.join("file/report").display().to_string();
+    let root = dir.join("root").display().to_string();
+    let args = [
+        "study", "--seeds", "1", "--steps", "512", "--root", &root, "--report", &report,
+    ];
+    refused(&run(&bin, &args), &["--report", "file/report"]);
+    assert!(
+        !dir.join("root").exists(),
+        "a run trained before the refusal"
+    );
 }

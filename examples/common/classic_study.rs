@@ -74,7 +74,7 @@ pub fn run_study(
         return_range,
         return_bounds,
     };
-    study.check_report_dir()?;
+    symrl::io::run_dir::check_writable(&study.report, "--report")?;
     study.run(|agent, seed, dir| train(agent, seed, args.steps, dir))?;
     // Counted after this process's last run finished: of processes sharing the study, the
     // one that finishes last finds nothing missing and reports.
@@ -229,16 +229,6 @@ impl Study {
             )
             .into());
         }
-        Ok(())
-    }
-
-    /// Refuses a report directory that cannot be written, before any run trains.
-    fn check_report_dir(&self) -> Result<(), Box<dyn Error>> {
-        let context = |e: std::io::Error| format!("--report {}: {e}", self.report.display());
-        fs::create_dir_all(&self.report).map_err(context)?;
-        let probe = self.report.join(".write-test");
-        fs::write(&probe, b"").map_err(context)?;
-        fs::remove_file(&probe).map_err(context)?;
         Ok(())
     }
 

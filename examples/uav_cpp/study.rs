@@ -423,6 +423,7 @@ fn load(plan: &Plan, (arm, seed): (Arm, u64)) -> Result<RunResult, Box<dyn Error
 /// Runs `study`.
 pub fn run(args: Args) -> Result<ExitCode, Box<dyn Error>> {
     let plan = Plan::new(&args)?;
+    symrl::io::run_dir::check_writable(&plan.report, "--report")?;
     let first = plan.agents[0];
     let sets = eval_sets(&args, &plan.train_args(first, 0).run_config()?)?;
     // Seed by seed, so that an interrupted study has as many seeds of every arm.

@@ -374,12 +374,10 @@ fn train_with<G: GridSymmetry>(
         }
         let solved = mean(recent.iter().map(|(s, _)| f64::from(u8::from(*s)))).unwrap_or(0.0);
         let coverage = mean(recent.iter().map(|(_, c)| *c)).unwrap_or(0.0);
-        writeln!(
-            metrics,
-            "{}",
-            serde_json::to_string(&metrics_line(&report, sps, wall))?
-        )?;
-        metrics.flush()?;
+        let line = serde_json::to_string(&metrics_line(&report, sps, wall))?;
+        writeln!(metrics, "{line}")
+            .and_then(|()| metrics.flush())
+            .map_err(|e| format!("writing {}: {e}", out.join("metrics.jsonl").display()))?;
         bar.set_position(report.progress.env_steps.min(total));
         bar.set_message(format!(
             "solved {solved:.2} | coverage {coverage:.2} | {} episodes",

@@ -42,6 +42,17 @@ pub enum RunDirError {
         /// The path.
         dir: PathBuf,
     },
+    /// A directory the program must write into cannot be written.
+    #[error("{option} {}: cannot write there: {source}", dir.display())]
+    Unwritable {
+        /// The option that named it.
+        option: &'static str,
+        /// The directory.
+        dir: PathBuf,
+        /// The error.
+        #[source]
+        source: io::Error,
+    },
     /// File-system trouble.
     #[error("{}: {source}", path.display())]
     Io {
@@ -253,6 +264,23 @@ pub fn adopt_temporary(
         }
     }
     Ok(false)
+}
+
+/// Checks that files can be written into `dir` (creating it), so that a program refuses
+/// an unwritable output directory before its work rather than after.
+///
+/// # Errors
+/// [`RunDirError::Unwritable`] naming `option` and the directory.
+pub fn check_writable(dir: &Path, option: &'static str) -> Result<(), RunDirError> {
+    let probe = dir.join(format!(".write-test{TEMPORARY_MARK}{}", std::process::id()));
+    fs::create_dir_all(dir)
+        .and_then(|()| fs::write(&probe, b""))
+        .and_then(|()| fs::remove_file(&probe))
+        .map_err(|source| RunDirError::Unwritable {
+            option,
+            dir: dir.to_path_buf(),
+            source,
+        })
 }
 
 fn remove(path: &Path) -> Result<(), RunDirError> {
