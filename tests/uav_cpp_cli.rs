@@ -440,11 +440,11 @@ fn a_study_reuses_its_finished_runs_and_reports_some_arms_apart() {
     let out = dir.join("study");
     let none = dir.join("no-reference-maps");
     // One iteration per run; `augment:d4` names the group of one arm only.
-    let study = |extra: &[&str]| {
+    let study_of = |steps: &str, extra: &[&str]| {
         let mut args = vec![
             "study",
             "--steps",
-            "4096",
+            steps,
             "--seeds",
             "1",
             "--episodes",
@@ -457,6 +457,7 @@ fn a_study_reuses_its_finished_runs_and_reports_some_arms_apart() {
         args.extend_from_slice(extra);
         run(&bin, &args)
     };
+    let study = |extra: &[&str]| study_of("4096", extra);
     let first = succeeded(&study(&["--agents", "baseline,augment:d4"]));
     assert!(first.contains("training baseline, seed 0"), "{first}");
     assert!(first.contains("training augment:d4, seed 0"), "{first}");
@@ -493,6 +494,27 @@ fn a_study_reuses_its_finished_runs_and_reports_some_arms_apart() {
     assert!(results.contains("| augment:d4 |") && !results.contains("| baseline |"));
 
     refused(&study(&["--agents", "ens-reg:c8"]), &["`c8`", "c4 or d4"]);
+
+    // A smaller budget is refused, not reported as if the runs had trained for it.
+    let both = ["--agents", "baseline,augment:d4"];
+    refused(
+        &study_of("2048", &both),
+        &["trained for 4096 steps", "--steps 2048"],
+    );
+    // The baseline's run copied into the place of augment:d4's is refused.
+    let (baseline, augment) = (out.join("runs/baseline-s0"), out.join("runs/augment-d4-s0"));
+    std::fs::remove_dir_all(&augment).unwrap();
+    let copied = Command::new("cp")
+        .arg("-r")
+        .arg(&baseline)
+        .arg(&augment)
+        .status()
+        .unwrap();
+    assert!(copied.success());
+    refused(
+        &study(&both),
+        &["a run of baseline", "in the place of augment:d4 seed 0"],
+    );
 }
 
 #[test]
