@@ -11,86 +11,16 @@
 
 use serde_json::{json, Value};
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output, Stdio};
+use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-/// The example binary beside this test binary (`target/<profile>/deps/..`), if built.
+mod cli_support;
+
+use cli_support::{refused, run, scratch, succeeded};
+
+/// The `uav_cpp` example binary, if built.
 fn program() -> Option<PathBuf> {
-    let exe = std::env::current_exe().ok()?;
-    let profile_dir = exe.parent()?.parent()?;
-    let bin = profile_dir
-        .join("examples")
-        .join(format!("uav_cpp{}", std::env::consts::EXE_SUFFIX));
-    if bin.is_file() {
-        Some(bin)
-    } else {
-        eprintln!(
-            "skipped: {} is not built (`cargo test --workspace` builds it)",
-            bin.display()
-        );
-        None
-    }
-}
-
-/// A fresh scratch directory for one test, removed when dropped.
-struct Scratch(PathBuf);
-
-impl std::ops::Deref for Scratch {
-    type Target = Path;
-
-    fn deref(&self) -> &Path {
-        &self.0
-    }
-}
-
-impl Drop for Scratch {
-    fn drop(&mut self) {
-        let _ = std::fs::remove_dir_all(&self.0);
-    }
-}
-
-fn scratch(name: &str) -> Scratch {
-    let dir = std::env::temp_dir().join(format!("symrl-cli-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    Scratch(dir)
-}
-
-fn run(bin: &Path, args: &[&str]) -> Output {
-    Command::new(bin)
-        .args(args)
-        .stdin(Stdio::null())
-        .output()
-        .expect("the program starts")
-}
-
-fn stderr(out: &Output) -> String {
-    String::from_utf8_lossy(&out.stderr).into_owned()
-}
-
-/// Asserts exit status 1, no panic, and every fragment in the error message; returns it.
-fn refused(out: &Output, fragments: &[&str]) -> String {
-    let text = stderr(out);
-    assert_eq!(
-        out.status.code(),
-        Some(1),
-        "status {:?}: {text}",
-        out.status
-    );
-    assert!(
-        !text.contains("panicked") && !text.contains("backtrace"),
-        "a panic: {text}"
-    );
-    for f in fragments {
-        assert!(text.contains(f), "{f:?} missing from: {text}");
-    }
-    text
-}
-
-/// Asserts success and returns standard output.
-fn succeeded(out: &Output) -> String {
-    assert!(out.status.success(), "failed: {}", stderr(out));
-    String::from_utf8_lossy(&out.stdout).into_owned()
+    cli_support::program("uav_cpp")
 }
 
 /// A run of four iterations of 64 steps on the shipped small maps with a tiny network
@@ -396,12 +326,12 @@ fn a_diverging_run_stops_and_keeps_its_last_good_checkpoint() {
     refused(&out, &["training diverged in iteration 1", "ppo.actor_lr"]);
     assert!(!run_dir.join("checkpoints/LATEST").exists());
 
-    // Rates that grow 1e8-fold every 128 steps diverge after a good first iteration,
-    // whose checkpoint stays the run's newest and evaluates.
-    let growing = json!({"base": 1e-4, "decay_rate": 1e8, "decay_steps": 128.0});
+    // Rates of 4 diverge after a dozen good iterations (rates that grow are refused at
+    // load); the last good checkpoint stays the run's newest and evaluates.
+    let four = json!({"base": 4.0});
     let config = write_json(
         &dir.join("growing.json"),
-        &tiny_config(json!({"actor_lr": growing, "critic_lr": growing})),
+        &tiny_config(json!({"actor_lr": four, "critic_lr": four, "total_steps": 1024})),
     );
     let run_dir = dir.join("growing");
     let run_arg = run_dir.to_str().unwrap();
@@ -476,7 +406,7 @@ fn a_nested_partial_config_changes_only_its_fields() {
     let dir = scratch("nested");
     let config = write_json(
         &dir.join("nested.json"),
-        &json!({"ppo": {"actor_lr": {"base": 1e-4}}}),
+        &tiny_config(json!({"actor_lr": {"base": 1e-4}})),
     );
     let run_dir = dir.join("run");
     succeeded(&run(
@@ -488,7 +418,7 @@ fn a_nested_partial_config_changes_only_its_fields() {
             "--out",
             run_dir.to_str().unwrap(),
             "--steps",
-            "0",
+            "64",
             "--quiet",
         ],
     ));
@@ -510,11 +440,11 @@ fn a_study_reuses_its_finished_runs_and_reports_some_arms_apart() {
     let out = dir.join("study");
     let none = dir.join("no-reference-maps");
     // One iteration per run; `augment:d4` names the group of one arm only.
-    let study = |extra: &[&str]| {
+    let study_of = |steps: &str, extra: &[&str]| {
         let mut args = vec![
             "study",
             "--steps",
-            "4096",
+            steps,
             "--seeds",
             "1",
             "--episodes",
@@ -527,6 +457,7 @@ fn a_study_reuses_its_finished_runs_and_reports_some_arms_apart() {
         args.extend_from_slice(extra);
         run(&bin, &args)
     };
+    let study = |extra: &[&str]| study_of("4096", extra);
     let first = succeeded(&study(&["--agents", "baseline,augment:d4"]));
     assert!(first.contains("training baseline, seed 0"), "{first}");
     assert!(first.contains("training augment:d4, seed 0"), "{first}");
@@ -563,4 +494,99 @@ fn a_study_reuses_its_finished_runs_and_reports_some_arms_apart() {
     assert!(results.contains("| augment:d4 |") && !results.contains("| baseline |"));
 
     refused(&study(&["--agents", "ens-reg:c8"]), &["`c8`", "c4 or d4"]);
+
+    // A smaller budget is refused, not reported as if the runs had trained for it.
+    let both = ["--agents", "baseline,augment:d4"];
+    refused(
+        &study_of("2048", &both),
+        &["trained for 4096 steps", "--steps 2048"],
+    );
+    // The baseline's run copied into the place of augment:d4's is refused.
+    let (baseline, augment) = (out.join("runs/baseline-s0"), out.join("runs/augment-d4-s0"));
+    std::fs::remove_dir_all(&augment).unwrap();
+    let copied = Command::new("cp")
+        .arg("-r")
+        .arg(&baseline)
+        .arg(&augment)
+        .status()
+        .unwrap();
+    assert!(copied.success());
+    refused(
+        &study(&both),
+        &["a run of baseline", "in the place of augment:d4 seed 0"],
+    );
+}
+
+#[test]
+fn fresh_never_removes_a_users_files() {
+    let Some(bin) = program() else { return };
+    let dir = scratch("fresh-user");
+    std::fs::write(dir.join("notes.txt"), "mine").unwrap();
+    let config = write_json(&dir.join("tiny.json"), &tiny_config(json!({})));
+    let out = dir.display().to_string();
+    let args = [
+        "train", "--config", &config, "--out", &out, "--quiet", "--fresh",
+    ];
+    refused(&run(&bin, &args), &["notes.txt", "--out"]);
+    assert_eq!(
+        std::fs::read_to_string(dir.join("notes.txt")).unwrap(),
+        "mine"
+    );
+    assert!(dir.join("tiny.json").is_file());
+}
+
+#[test]
+fn counts_of_zero_and_misplaced_options_are_refused_before_any_work() {
+    let Some(bin) = program() else { return };
+    let dir = scratch("zero-counts");
+    let out = dir.join("study").display().to_string();
+    for (args, option) in [
+        (vec!["train", "--steps", "0"], "--steps"),
+        (vec!["study", "--seeds", "0", "--out", &out], "--seeds"),
+        (
+            vec!["study", "--episodes", "0", "--out", &out],
+            "--episodes",
+        ),
+        (vec!["study", "--steps", "0", "--out", &out], "--steps"),
+        (vec!["--out", &out, "train"], "--out"),
+    ] {
+        let started = Instant::now();
+        refused(&run(&bin, &args), &[option]);
+        assert!(
+            started.elapsed() < Duration::from_secs(10),
+            "{args:?} worked before refusing"
+        );
+    }
+    assert!(!dir.join("study/runs").exists(), "a run was started");
+    let bmp = dir.join("m.bmp").display().to_string();
+    refused(
+        &run(&bin, &["maps", "generate", "--side", "16", "--out", &bmp]),
+        &["m.bmp", ".png or .txt"],
+    );
+    assert!(!dir.join("m.bmp").exists());
+}
+
+#[test]
+fn a_rollout_too_large_for_the_memory_is_refused_up_front() {
+    let Some(bin) = program() else { return };
+    let dir = scratch("memory");
+    let map = dir.join("city128.png").display().to_string();
+    let side = [
+        "maps", "generate", "--side", "128", "--seed", "1", "--out", &map,
+    ];
+    succeeded(&run(&bin, &side));
+    let out = dir.join("run").display().to_string();
+    // 1.2 GB of address space; the small preset's rollout on 128x128 frames needs 1.6.
+    let out = Command::new("sh")
+        .arg("-c")
+        .arg("ulimit -v 1200000 && exec \"$0\" train --maps \"$1\" --out \"$2\" --quiet")
+        .args([bin.as_os_str(), map.as_ref(), out.as_ref()])
+        .stdin(Stdio::null())
+        .output()
+        .unwrap();
+    refused(
+        &out,
+        &["1.6 GB", "1.2 GB are available", "ppo.rollout_steps"],
+    );
+    assert!(!dir.join("run").exists(), "the run directory was touched");
 }
