@@ -46,6 +46,8 @@
 //! symrl::laws::check_discrete_action::<D4, Move>().unwrap();
 //! ```
 
+#![forbid(unsafe_code)]
+
 // Lets the derive macros, which name `::symrl`, be used inside this crate too.
 extern crate self as symrl;
 

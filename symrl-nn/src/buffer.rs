@@ -72,7 +72,7 @@ impl<E: Float> Pool<E> {
 /// A slice of values whose memory comes from, and goes back to, the pool of its element
 /// type (see the module documentation).
 #[derive(Debug)]
-pub(crate) struct Buffer<E: Float> {
+pub struct Buffer<E: Float> {
     data: Vec<E>,
 }
 

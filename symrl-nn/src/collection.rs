@@ -2,7 +2,7 @@
 //!
 //! dfdx finds the parameters of a model through `TensorCollection::iter_tensors`, a static
 //! function that declares the fields of a module without the module at hand; its own modules
-//! fix their layer counts and strides in their types. The layers of [`crate::nn`] take those
+//! fix their layer counts and strides in their types. The layers of [this crate](crate) take those
 //! from a configuration at run time, so they read them through [`probe`].
 
 use dfdx::prelude::*;

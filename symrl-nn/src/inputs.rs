@@ -1,9 +1,8 @@
-//! Network inputs: batches of maps, action masks, and why an input does not fit.
+//! Network inputs: batches of maps, and why an input does not fit.
 
 use super::conv::Motion;
 use super::simd::by_width;
 use super::{Activation, Float, MapShape};
-use crate::action::{ActionMask, DiscreteAction};
 use dfdx::prelude::*;
 
 /// A batch of NHWC maps.
@@ -13,7 +12,7 @@ type Maps<E> = Tensor<MapShape, E, Cpu>;
 type Rows<E> = Tensor<(usize, usize), E, Cpu>;
 
 /// The input of a [`MapNet`](super::MapNet): a batch of feature maps as one NHWC tensor
-/// (laid out like [`crate::grid::Grid`], so observations are copied without transposing)
+/// (laid out like symrl's `Grid`, so observations are copied without transposing)
 /// and a feature vector per map, `[batch, features]`. `symrl::model::MapBatchBuilder`
 /// makes one from observations.
 ///
@@ -46,7 +45,7 @@ impl MapMembers {
     ///
     /// # Panics
     /// When there is no member, or an order is not a permutation of `0..cells`.
-    pub(crate) fn new(cells: usize, sources: Vec<Vec<usize>>) -> Self {
+    pub fn new(cells: usize, sources: Vec<Vec<usize>>) -> Self {
         assert!(!sources.is_empty(), "an ensemble batch needs a member");
         for order in &sources {
             let mut seen = vec![false; cells];
@@ -265,7 +264,7 @@ impl<E: Dtype> MapBatch<E> {
 
     /// The batch of the members of an ensemble: `maps` holds one map per observation, and
     /// `scalars` one row per member of each (`[batch * M, features]`).
-    pub(crate) fn of_members(maps: Maps<E>, scalars: Rows<E>, members: MapMembers) -> Self {
+    pub fn of_members(maps: Maps<E>, scalars: Rows<E>, members: MapMembers) -> Self {
         MapBatch {
             maps,
             scalars,
@@ -370,20 +369,6 @@ pub enum ShapeError {
         /// The smallest side the network accepts.
         min_side: usize,
     },
-}
-
-/// Action masks as a `[batch, A::COUNT]` tensor of flags (`true`: allowed), for
-/// [`masked_log_softmax`](super::masked_log_softmax).
-pub fn mask_tensor<'a, A: DiscreteAction>(
-    dev: &Cpu,
-    masks: impl IntoIterator<Item = &'a ActionMask<A>>,
-) -> Tensor<(usize, usize), bool, Cpu> {
-    let flags: Vec<bool> = masks
-        .into_iter()
-        .flat_map(|m| m.flags().iter().copied())
-        .collect();
-    let batch = flags.len() / A::COUNT;
-    dev.tensor_from_vec(flags, (batch, A::COUNT))
 }
 
 #[cfg(test)]

@@ -24,9 +24,9 @@ mod tiles;
 pub(super) use kernel::Transformed;
 
 use super::ConvGeometry;
-use crate::nn::buffer::Buffer;
-use crate::nn::simd::KernelPath;
-use crate::nn::Float;
+use crate::buffer::Buffer;
+use crate::simd::KernelPath;
+use crate::Float;
 use kernel::add_untransformed;
 use rayon::prelude::*;
 use tiles::Block;
@@ -283,9 +283,9 @@ mod tests {
     use super::super::kernels::tests::naive;
     use super::super::Activation;
     use super::*;
-    use crate::nn::simd::available_paths;
-    use crate::nn::test_values::values;
-    use crate::nn::ConvSpec;
+    use crate::simd::available_paths;
+    use crate::test_values::values;
+    use crate::ConvSpec;
 
     /// Square and not, odd and even sides (a last row and column of tiles half outside),
     /// channels in and out from 16, batches of one image and more, and a block of tiles
@@ -514,14 +514,14 @@ mod tests {
         assert!(!applies(&same([1000, 3, 3, 64], [3, 3, 64, 64])));
         assert!(!applies(&same([1, 8, 8, 64], [1, 1, 64, 64])));
         assert!(!applies(&same([1, 8, 8, 64], [5, 5, 64, 64])));
-        let spec = |stride, padding| crate::nn::ConvSpec { stride, padding };
-        let strided = spec(2, crate::nn::Padding::Same);
+        let spec = |stride, padding| crate::ConvSpec { stride, padding };
+        let strided = spec(2, crate::Padding::Same);
         assert!(!applies(&ConvGeometry::new(
             [1, 8, 8, 64],
             [3, 3, 64, 64],
             strided
         )));
-        let valid = spec(1, crate::nn::Padding::Valid);
+        let valid = spec(1, crate::Padding::Valid);
         assert!(!applies(&ConvGeometry::new(
             [1, 8, 8, 64],
             [3, 3, 64, 64],

@@ -286,7 +286,7 @@ where
     /// The outputs for `maps` and `scalars` recorded on `tape`, whose backward pass computes
     /// the gradients of the parameters alone: the maps are data, not on the tape, and get no
     /// gradient (which spares the embedding's input-gradient product and a gradient of the
-    /// maps' size per pass). What [`Network::run`](crate::model::Network::run) calls.
+    /// maps' size per pass). What symrl's `Network::run` calls.
     ///
     /// # Panics
     /// As [`Module::forward`]'s.

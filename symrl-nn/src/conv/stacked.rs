@@ -12,8 +12,8 @@
 //! `M` times the columns, and the patches are read once instead of `M` times.
 
 use super::{Activation, ConvSpec, ConvStage};
-use crate::nn::buffer::Buffer;
-use crate::nn::Float;
+use crate::buffer::Buffer;
+use crate::Float;
 
 /// How a member's cell order moves the cells of a map: the images of a step along the rows
 /// and of one along the columns (unit vectors `[rows, cols]`, one per axis), so that the

@@ -14,12 +14,12 @@
 
 use super::winograd::{self, Maps, Output, Transformed};
 use super::{Activation, ConvGeometry};
-use crate::nn::buffer::Buffer;
-use crate::nn::matmul::{
+use crate::buffer::Buffer;
+use crate::matmul::{
     gathered_matmul, gathered_matmul_rows, Gathered, MatMut, MatRef, Packed, RowsMut,
 };
-use crate::nn::simd::{vectorized, KernelPath};
-use crate::nn::Float;
+use crate::simd::{vectorized, KernelPath};
+use crate::Float;
 use std::ops::Range;
 use std::sync::OnceLock;
 
@@ -482,14 +482,14 @@ pub(crate) fn backward<E: Float>(
 pub(super) mod tests {
     use super::super::geometry::flip;
     use super::*;
-    use crate::nn::simd::available_paths;
-    use crate::nn::test_values::values;
-    use crate::nn::{ConvSpec, Padding};
+    use crate::simd::available_paths;
+    use crate::test_values::values;
+    use crate::{ConvSpec, Padding};
     use KernelPath::Portable;
 
     /// The reference loops: output, and gradients of input, kernel and bias for `grad_out`
     /// (of the output before the activation).
-    pub(in crate::nn::conv) fn naive(
+    pub(in crate::conv) fn naive(
         g: &ConvGeometry,
         x: &[f64],
         k: &[f64],

@@ -450,8 +450,8 @@ fn tiled<E: Float>(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::nn::simd::available_paths;
-    use crate::nn::test_values::values;
+    use crate::simd::available_paths;
+    use crate::test_values::values;
     use KernelPath::Portable;
 
     /// `a · b` for row-major `a` (`m x k`) and `b` (`k x n`).

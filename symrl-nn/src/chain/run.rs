@@ -4,8 +4,8 @@
 
 use super::plan::{segments, Plan, Segment, StageSize};
 use super::Stage;
-use crate::nn::buffer::Buffer;
-use crate::nn::Float;
+use crate::buffer::Buffer;
+use crate::Float;
 use dfdx::prelude::*;
 use rayon::prelude::*;
 use std::ops::Range;
@@ -21,18 +21,18 @@ pub(super) fn per_image([_, h, w, c]: [usize; 4]) -> usize {
 }
 
 /// The stages of a chain, the sizes of their inputs and outputs, and its segments.
-pub(super) struct Chain<E: Float> {
-    pub stages: Vec<Stage<E>>,
+pub struct Chain<E: Float> {
+    pub(super) stages: Vec<Stage<E>>,
     /// `dims[i]` are the sizes of the input of stage `i`, the last those of the output.
-    pub dims: Vec<[usize; 4]>,
+    pub(super) dims: Vec<[usize; 4]>,
     segments: Vec<Segment>,
 }
 
 /// The values a backward pass reads: the input of each stage, and the output of the last
 /// when it reads it (empty otherwise).
-pub(super) struct Values<'a, E> {
-    pub inputs: Vec<&'a [E]>,
-    pub output: &'a [E],
+pub struct Values<'a, E> {
+    pub(super) inputs: Vec<&'a [E]>,
+    pub(super) output: &'a [E],
 }
 
 impl<'a, E> Values<'a, E> {
@@ -343,17 +343,65 @@ impl<E: Float> SegmentBackward<'_, E> {
     }
 }
 
+/// The forward and backward passes of chains of `Self` values, as functions of this crate
+/// for `f32` and `f64`: the kernels under them are compiled and optimised once, here, rather
+/// than in every crate whose generic code runs a chain (a test binary, an example).
+pub trait Passes: Sized {
+    /// [`Chain::forward`].
+    fn forward(
+        chain: &Chain<Self>,
+        input: &[Self],
+        slots: &mut [Option<Buffer<Self>>],
+        out: &mut [Self],
+    ) where
+        Self: Float;
+
+    /// [`Chain::backward`].
+    fn backward(
+        chain: &Chain<Self>,
+        values: &Values<'_, Self>,
+        grad_out: &[Self],
+        grad_x: Option<&mut [Self]>,
+        add_params: &mut dyn FnMut(usize, &[Self]) -> Result<(), CpuError>,
+    ) -> Result<(), CpuError>
+    where
+        Self: Float;
+}
+
+/// [`Passes`] for each of the element types, by [`Chain`]'s own passes.
+macro_rules! passes {
+    ($($e:ty),*) => {$(
+        impl Passes for $e {
+            fn forward(chain: &Chain<$e>, input: &[$e], slots: &mut [Option<Buffer<$e>>], out: &mut [$e]) {
+                chain.forward(input, slots, out);
+            }
+
+            fn backward(
+                chain: &Chain<$e>,
+                values: &Values<'_, $e>,
+                grad_out: &[$e],
+                grad_x: Option<&mut [$e]>,
+                add_params: &mut dyn FnMut(usize, &[$e]) -> Result<(), CpuError>,
+            ) -> Result<(), CpuError> {
+                chain.backward(values, grad_out, grad_x, add_params)
+            }
+        }
+    )*};
+}
+
+passes!(f32, f64);
+
 #[cfg(test)]
 mod tests {
     use super::super::plan::{Plan, Segment};
     use super::*;
-    use crate::nn::chain::share;
-    use crate::nn::conv::ConvStage;
-    use crate::nn::inputs::MapMembers;
-    use crate::nn::pool::GlobalPool;
-    use crate::nn::pool::Pooling;
-    use crate::nn::test_values::values;
-    use crate::nn::{Activation, ConvSpec, Padding};
+    use crate::chain::share;
+    use crate::conv::ConvStage;
+    use crate::inputs::MapMembers;
+    use crate::pool::GlobalPool;
+    use crate::pool::Pooling;
+    use crate::test_values::values;
+    use crate::{Activation, ConvSpec, Padding};
 
     /// A chain of every kind of stage (convolutions with and without relu, strided and with
     /// a 1x1 kernel, 2x2 max pooling, global max pooling) on batches of 7x6 maps.

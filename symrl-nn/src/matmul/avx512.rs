@@ -19,45 +19,48 @@ use std::arch::x86_64::*;
 /// The CPU has AVX-512F; the block's rows, terms and columns lie inside `a`, `b` and `dst`.
 #[target_feature(enable = "avx512f")]
 unsafe fn kernel<const R: usize, const V: usize, const MASKED: bool>(block: &Block) {
-    let lanes = block.width - 16 * (V - 1);
-    let mask: __mmask16 = if MASKED { (1 << lanes) - 1 } else { !0 };
-    let masked = |v: usize| MASKED && v == V - 1;
-    let load = |at: *const f32, v: usize| {
-        if masked(v) {
-            _mm512_maskz_loadu_ps(mask, at)
-        } else {
-            _mm512_loadu_ps(at)
-        }
-    };
-    let rows: [*const f32; R] = std::array::from_fn(|r| block.a.add(*block.rows.add(r)));
-    let mut acc = [[_mm512_setzero_ps(); V]; R];
-    let mut b = block.b;
-    for t in 0..block.k {
-        let offset = *block.terms.add(t);
-        let mut bv = [_mm512_setzero_ps(); V];
-        for (v, bv) in bv.iter_mut().enumerate() {
-            *bv = load(b.add(v * block.b_group), v);
-        }
-        for (row, acc) in rows.iter().zip(&mut acc) {
-            let x = _mm512_set1_ps(*row.add(offset));
-            for (acc, &bv) in acc.iter_mut().zip(&bv) {
-                *acc = _mm512_fmadd_ps(x, bv, *acc);
-            }
-        }
-        b = b.add(block.b_row);
-    }
-    for (r, acc) in acc.iter().enumerate() {
-        for (v, &sum) in acc.iter().enumerate() {
-            let at = row_start(block, r).add(16 * v);
-            let sum = if block.accumulate {
-                _mm512_add_ps(sum, load(at, v))
-            } else {
-                sum
-            };
+    // SAFETY: the caller keeps this function's contract (its `# Safety` above).
+    unsafe {
+        let lanes = block.width - 16 * (V - 1);
+        let mask: __mmask16 = if MASKED { (1 << lanes) - 1 } else { !0 };
+        let masked = |v: usize| MASKED && v == V - 1;
+        let load = |at: *const f32, v: usize| {
             if masked(v) {
-                _mm512_mask_storeu_ps(at, mask, sum);
+                _mm512_maskz_loadu_ps(mask, at)
             } else {
-                _mm512_storeu_ps(at, sum);
+                _mm512_loadu_ps(at)
+            }
+        };
+        let rows: [*const f32; R] = std::array::from_fn(|r| block.a.add(*block.rows.add(r)));
+        let mut acc = [[_mm512_setzero_ps(); V]; R];
+        let mut b = block.b;
+        for t in 0..block.k {
+            let offset = *block.terms.add(t);
+            let mut bv = [_mm512_setzero_ps(); V];
+            for (v, bv) in bv.iter_mut().enumerate() {
+                *bv = load(b.add(v * block.b_group), v);
+            }
+            for (row, acc) in rows.iter().zip(&mut acc) {
+                let x = _mm512_set1_ps(*row.add(offset));
+                for (acc, &bv) in acc.iter_mut().zip(&bv) {
+                    *acc = _mm512_fmadd_ps(x, bv, *acc);
+                }
+            }
+            b = b.add(block.b_row);
+        }
+        for (r, acc) in acc.iter().enumerate() {
+            for (v, &sum) in acc.iter().enumerate() {
+                let at = row_start(block, r).add(16 * v);
+                let sum = if block.accumulate {
+                    _mm512_add_ps(sum, load(at, v))
+                } else {
+                    sum
+                };
+                if masked(v) {
+                    _mm512_mask_storeu_ps(at, mask, sum);
+                } else {
+                    _mm512_storeu_ps(at, sum);
+                }
             }
         }
     }
@@ -119,52 +122,55 @@ pub(super) fn kernels(width: usize) -> &'static [Kernel] {
 /// and `dst`.
 #[target_feature(enable = "avx512f")]
 unsafe fn grouped<const R: usize, const V: usize>(block: &Block) {
-    let rows: [*const f32; R] = std::array::from_fn(|r| block.a.add(*block.rows.add(r)));
-    let mut acc = [[_mm512_setzero_ps(); V]; R];
-    let mut b = block.b;
-    for g in 0..block.k / 4 {
-        let offset = *block.terms.add(4 * g);
-        let mut bv = [_mm512_setzero_ps(); V];
-        for (v, bv) in bv.iter_mut().enumerate() {
-            *bv = _mm512_loadu_ps(b.add(v * block.b_group));
-        }
-        for (row, acc) in rows.iter().zip(&mut acc) {
-            let x = _mm512_broadcast_f32x4(_mm_loadu_ps(row.add(offset)));
-            for (acc, &bv) in acc.iter_mut().zip(&bv) {
-                *acc = _mm512_fmadd_ps(x, bv, *acc);
+    // SAFETY: the caller keeps this function's contract (its `# Safety` above).
+    unsafe {
+        let rows: [*const f32; R] = std::array::from_fn(|r| block.a.add(*block.rows.add(r)));
+        let mut acc = [[_mm512_setzero_ps(); V]; R];
+        let mut b = block.b;
+        for g in 0..block.k / 4 {
+            let offset = *block.terms.add(4 * g);
+            let mut bv = [_mm512_setzero_ps(); V];
+            for (v, bv) in bv.iter_mut().enumerate() {
+                *bv = _mm512_loadu_ps(b.add(v * block.b_group));
             }
+            for (row, acc) in rows.iter().zip(&mut acc) {
+                let x = _mm512_broadcast_f32x4(_mm_loadu_ps(row.add(offset)));
+                for (acc, &bv) in acc.iter_mut().zip(&bv) {
+                    *acc = _mm512_fmadd_ps(x, bv, *acc);
+                }
+            }
+            b = b.add(block.b_row);
         }
-        b = b.add(block.b_row);
-    }
-    // The sums of vectors `v` and `v + 1` of a row (`v` again past the last): within each
-    // 128-bit block [x0 + x2, x1 + x3, y0 + y2, y1 + y3], then [X, X, Y, Y].
-    let pair = |acc: &[__m512; V], v: usize| {
-        let (x, y) = (acc[v], acc[(v + 1).min(V - 1)]);
-        let low = _mm512_shuffle_ps::<0b01_00_01_00>(x, y);
-        let high = _mm512_shuffle_ps::<0b11_10_11_10>(x, y);
-        let halves = _mm512_add_ps(low, high);
-        _mm512_add_ps(halves, _mm512_permute_ps::<0b10_11_00_01>(halves))
-    };
-    // The sums of four vectors (16 columns) in column order, from two pairs.
-    let order = _mm512_setr_epi32(0, 4, 8, 12, 2, 6, 10, 14, 16, 20, 24, 28, 18, 22, 26, 30);
-    for (r, acc) in acc.iter().enumerate() {
-        for first in (0..V).step_by(4) {
-            let low = pair(acc, first);
-            let high = if first + 2 < V {
-                pair(acc, first + 2)
-            } else {
-                low
-            };
-            let sums = _mm512_permutex2var_ps(low, order, high);
-            let cols = (block.width - 4 * first).min(16);
-            let mask = (u32::MAX >> (32 - cols)) as __mmask16;
-            let at = row_start(block, r).add(4 * first);
-            let sums = if block.accumulate {
-                _mm512_add_ps(sums, _mm512_maskz_loadu_ps(mask, at))
-            } else {
-                sums
-            };
-            _mm512_mask_storeu_ps(at, mask, sums);
+        // The sums of vectors `v` and `v + 1` of a row (`v` again past the last): within each
+        // 128-bit block [x0 + x2, x1 + x3, y0 + y2, y1 + y3], then [X, X, Y, Y].
+        let pair = |acc: &[__m512; V], v: usize| {
+            let (x, y) = (acc[v], acc[(v + 1).min(V - 1)]);
+            let low = _mm512_shuffle_ps::<0b01_00_01_00>(x, y);
+            let high = _mm512_shuffle_ps::<0b11_10_11_10>(x, y);
+            let halves = _mm512_add_ps(low, high);
+            _mm512_add_ps(halves, _mm512_permute_ps::<0b10_11_00_01>(halves))
+        };
+        // The sums of four vectors (16 columns) in column order, from two pairs.
+        let order = _mm512_setr_epi32(0, 4, 8, 12, 2, 6, 10, 14, 16, 20, 24, 28, 18, 22, 26, 30);
+        for (r, acc) in acc.iter().enumerate() {
+            for first in (0..V).step_by(4) {
+                let low = pair(acc, first);
+                let high = if first + 2 < V {
+                    pair(acc, first + 2)
+                } else {
+                    low
+                };
+                let sums = _mm512_permutex2var_ps(low, order, high);
+                let cols = (block.width - 4 * first).min(16);
+                let mask = (u32::MAX >> (32 - cols)) as __mmask16;
+                let at = row_start(block, r).add(4 * first);
+                let sums = if block.accumulate {
+                    _mm512_add_ps(sums, _mm512_maskz_loadu_ps(mask, at))
+                } else {
+                    sums
+                };
+                _mm512_mask_storeu_ps(at, mask, sums);
+            }
         }
     }
 }

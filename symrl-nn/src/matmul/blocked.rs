@@ -20,7 +20,7 @@
 //! a vector holding 4 columns by 4 terms, `b` packed in that order.
 
 use super::{Gathered, MatRef};
-use crate::nn::buffer::Buffer;
+use crate::buffer::Buffer;
 use std::ops::Range;
 
 /// One block of rows and columns of a product and where to find its operands.
@@ -55,10 +55,13 @@ pub(super) struct Block {
 /// The block has at least `r + 1` rows.
 #[inline(always)]
 pub(super) unsafe fn row_start(block: &Block, r: usize) -> *mut f32 {
-    if block.dst_rows.is_null() {
-        block.dst.add(r * block.dst_row)
-    } else {
-        block.dst.add(*block.dst_rows.add(r) * block.dst_row)
+    // SAFETY: the caller keeps this function's contract (its `# Safety` above).
+    unsafe {
+        if block.dst_rows.is_null() {
+            block.dst.add(r * block.dst_row)
+        } else {
+            block.dst.add(*block.dst_rows.add(r) * block.dst_row)
+        }
     }
 }
 
@@ -183,7 +186,8 @@ pub(super) unsafe fn matmul(
             };
             // A group of terms holds as many values of `b` as a term of a 64-column panel.
             let runs = Runs::new(k / 4, family.run_terms, 4);
-            blocks(&[panel], runs, (dst, dst_rows), accumulate, a, n);
+            // SAFETY: as this function's contract, for the packed values of `b`.
+            unsafe { blocks(&[panel], runs, (dst, dst_rows), accumulate, a, n) };
             return;
         }
     }
@@ -215,7 +219,8 @@ pub(super) unsafe fn matmul(
                     let group = (panel.start - cols.start) / 16;
                     (packed[group * k * 16..].as_ptr(), 16, k * 16)
                 }
-                None => (b.data.as_ptr().add(panel.start), n, 16),
+                // SAFETY: `cols`, and so the panel's first column, lies inside `b`'s columns.
+                None => (unsafe { b.data.as_ptr().add(panel.start) }, n, 16),
             };
             Panel {
                 kernels: (family.kernels)(panel.len()),
@@ -226,14 +231,18 @@ pub(super) unsafe fn matmul(
             }
         })
         .collect();
-    blocks(
-        &panels,
-        Runs::new(k, family.run_terms, 1),
-        (dst, dst_rows),
-        accumulate,
-        a,
-        n,
-    );
+    // SAFETY: as this function's contract, for the panels of `cols` (their values those of
+    // `b` or of its packed copy).
+    unsafe {
+        blocks(
+            &panels,
+            Runs::new(k, family.run_terms, 1),
+            (dst, dst_rows),
+            accumulate,
+            a,
+            n,
+        )
+    };
 }
 
 /// A panel of columns of a product: its kernels and where its values of `b` lie.
@@ -297,27 +306,31 @@ unsafe fn blocks(
                 let mut row = first_row;
                 for block in 0..blocks {
                     let rows = (first_row + tile_rows - row) / (blocks - block);
-                    let block = Block {
-                        a: a.data.as_ptr(),
-                        rows: a.rows.as_ptr().add(row),
-                        terms: a.cols.as_ptr().add(terms.start),
-                        k: terms.len(),
-                        b: panel.values.add(units.start * panel.b_row),
-                        b_row: panel.b_row,
-                        b_group: panel.b_group,
-                        dst: match dst_rows {
-                            Some(_) => dst.add(panel.cols.start),
-                            None => dst.add(row * n + panel.cols.start),
-                        },
-                        dst_row: n,
-                        dst_rows: dst_rows.map_or(std::ptr::null(), |r| r.as_ptr().add(row)),
-                        width: panel.cols.len(),
-                        accumulate,
+                    // SAFETY: the block's rows, terms and columns lie inside the matrices
+                    // (the caller's promise), so do the pointers to their first values.
+                    let block = unsafe {
+                        Block {
+                            a: a.data.as_ptr(),
+                            rows: a.rows.as_ptr().add(row),
+                            terms: a.cols.as_ptr().add(terms.start),
+                            k: terms.len(),
+                            b: panel.values.add(units.start * panel.b_row),
+                            b_row: panel.b_row,
+                            b_group: panel.b_group,
+                            dst: match dst_rows {
+                                Some(_) => dst.add(panel.cols.start),
+                                None => dst.add(row * n + panel.cols.start),
+                            },
+                            dst_row: n,
+                            dst_rows: dst_rows.map_or(std::ptr::null(), |r| r.as_ptr().add(row)),
+                            width: panel.cols.len(),
+                            accumulate,
+                        }
                     };
                     // SAFETY: the CPU has the kernels' instructions (the caller's promise);
                     // the block's rows, terms and columns lie inside the matrices, whose
                     // views checked that their elements lie inside their slices.
-                    kernels[rows - 1](&block);
+                    unsafe { kernels[rows - 1](&block) };
                     row += rows;
                 }
             }
@@ -328,7 +341,7 @@ unsafe fn blocks(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::nn::simd::KernelPath;
+    use crate::simd::KernelPath;
 
     #[test]
     fn terms_in_groups_are_runs_of_four_consecutive_offsets() {

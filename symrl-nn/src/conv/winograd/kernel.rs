@@ -2,15 +2,15 @@
 //! for the kernel gradient.
 
 use super::tiles::zip3;
-use crate::nn::buffer::Buffer;
-use crate::nn::matmul::{MatRef, Packed};
-use crate::nn::simd::vectorized;
-use crate::nn::{from_f32, Float};
+use crate::buffer::Buffer;
+use crate::matmul::{MatRef, Packed};
+use crate::simd::vectorized;
+use crate::{from_f32, Float};
 
 /// A 3x3 kernel transformed, `U[ξ] = (G g Gᵀ)[ξ]`: 16 `[in, out]` matrices, and where the
 /// products keep them packed.
 #[derive(Debug)]
-pub(in crate::nn::conv) struct Transformed<E: Float> {
+pub(in crate::conv) struct Transformed<E: Float> {
     values: Buffer<E>,
     channels: [usize; 2],
     packed: [Packed; 16],
@@ -21,7 +21,7 @@ impl<E: Float> Transformed<E> {
     ///
     /// # Panics
     /// When the kernel is not 3x3 or has another number of values.
-    pub(in crate::nn::conv) fn new(kernel: &[E], [kh, kw, c, n]: [usize; 4]) -> Self {
+    pub(in crate::conv) fn new(kernel: &[E], [kh, kw, c, n]: [usize; 4]) -> Self {
         assert_eq!([kh, kw], [3, 3], "F(2x2, 3x3) takes 3x3 kernels");
         assert_eq!(kernel.len(), 9 * c * n, "a kernel of the given sizes");
         let half = from_f32::<E>(0.5);

@@ -3,10 +3,10 @@
 //! kernel gradient).
 
 use super::{Maps, Output, Transformed};
-use crate::nn::buffer::Buffer;
-use crate::nn::matmul::{gathered_matmul, Gathered, MatMut, MatRef};
-use crate::nn::simd::{vectorized, KernelPath};
-use crate::nn::Float;
+use crate::buffer::Buffer;
+use crate::matmul::{gathered_matmul, Gathered, MatMut, MatRef};
+use crate::simd::{vectorized, KernelPath};
+use crate::Float;
 
 /// The transformed values of a block of tiles.
 pub(super) struct Block<E: Float> {

@@ -10,7 +10,7 @@ use rand::distributions::Uniform;
 /// `TensorOptions`, which code outside dfdx can only create for shapes made of compile-time
 /// dimensions (`ConstShape`). `ParamDim` satisfies that bound while carrying its size at run
 /// time. The compile-time size it declares (0, like its default) is read only when dfdx builds
-/// a module from nothing (`BuildModule`); the layers of [`crate::nn`] are built by their
+/// a module from nothing (`BuildModule`); the layers of [this crate](crate) are built by their
 /// constructors instead.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
 pub struct ParamDim(pub usize);

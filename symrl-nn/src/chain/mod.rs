@@ -2,7 +2,7 @@
 //!
 //! Between two stages of a chain the values stay in this module's [`Buffer`]s rather than in
 //! dfdx tensors: nothing is copied into and out of a tensor, dfdx allocates no gradient for
-//! them, and the memory of one call is reused by the next. Each op of [`crate::nn`] is a
+//! them, and the memory of one call is reused by the next. Each op of [this crate](crate) is a
 //! chain of one stage; [`MapNet`](super::MapNet) runs its whole trunk, from the maps to the
 //! pooled features, as one chain.
 //!
@@ -29,6 +29,7 @@ use super::pool::Pooling;
 use super::tape::{put_grad, take_grad, to_buffer};
 use super::{Float, MapShape};
 use dfdx::prelude::*;
+pub(crate) use run::Passes;
 use run::{len, per_image, Chain, Values};
 use shared::Shared;
 
@@ -237,7 +238,7 @@ where
     let output = chain.dims[chain.dims.len() - 1];
     let mut out = vec![E::zero(); len(output)];
     let mut slots = chain.output_slots(T::OWNS_TAPE);
-    chain.forward(&input, &mut slots, &mut out);
+    E::forward(&chain, &input, &mut slots, &mut out);
     let last = &chain.stages[chain.stages.len() - 1];
     let kept = (T::OWNS_TAPE && last.reads_output()).then(|| Buffer::copy_of(&out));
     let out = x.device().tensor_from_vec(out, shape(output));
@@ -259,9 +260,13 @@ where
                 inputs,
                 output: kept.as_deref().unwrap_or(&[]),
             };
-            chain.backward(&values, &grad_out, grad_x.as_deref_mut(), |i, params| {
-                chain.stages[i].add_param_grads(grads, params)
-            })?;
+            E::backward(
+                &chain,
+                &values,
+                &grad_out,
+                grad_x.as_deref_mut(),
+                &mut |i, params| chain.stages[i].add_param_grads(grads, params),
+            )?;
             if let Some(grad_x) = grad_x {
                 put_grad::<E>(grads.get_or_alloc_mut(&x)?, grad_x);
             }

@@ -6,10 +6,10 @@
 //! then gets its copy of the output in its cell order.
 
 use super::observations;
-use crate::nn::buffer::Buffer;
-use crate::nn::conv::{ConvStage, StackedConv};
-use crate::nn::inputs::MapMembers;
-use crate::nn::Float;
+use crate::buffer::Buffer;
+use crate::conv::{ConvStage, StackedConv};
+use crate::inputs::MapMembers;
+use crate::Float;
 use dfdx::prelude::*;
 
 /// The stages run once per observation, and the members they feed.

@@ -4,8 +4,8 @@
 //! gradient is a correlation like the forward pass.
 
 use super::{ConvSpec, Padding};
-use crate::nn::buffer::Buffer;
-use crate::nn::{Float, MapShape};
+use crate::buffer::Buffer;
+use crate::{Float, MapShape};
 use rayon::prelude::*;
 
 /// Every size of one convolution of a batch, resolved from the input and kernel shapes.
