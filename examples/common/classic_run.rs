@@ -13,15 +13,14 @@ use std::fs;
 use std::io::{IsTerminal, Write};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
-use symrl::action::ActionSpace;
 use symrl::env::StatefulEnv;
 use symrl::envs::gymnasium::{self, Replay};
 use symrl::group::{Group, Mirror};
-use symrl::model::{Network, Observation};
+use symrl::model::Network;
 use symrl::ppo::divergence::{check_update, DivergenceLimits};
 use symrl::ppo::{
     self, checkpoint, ActionChoice, ActorCritic, AgentKind, IterationReport, NormalizedEnv,
-    ObservationNormalizer, PolicyFamily,
+    ObservationNormalizer, SymmetricEnv,
 };
 use symrl::GroupAction;
 
@@ -137,11 +136,8 @@ pub fn mirrored_returns<E, N, C>(
     normalizer: Option<&ObservationNormalizer>,
 ) -> Result<(f64, f64), Box<dyn Error>>
 where
-    E: StatefulEnv,
+    E: StatefulEnv + SymmetricEnv<Mirror, N, C>,
     E::State: GroupAction<Mirror>,
-    E::Obs: GroupAction<Mirror> + Observation<Input = N::Input>,
-    E::Action: GroupAction<Mirror>,
-    <E::Action as ActionSpace>::Kind: PolicyFamily<Mirror, Action = E::Action>,
     N: Network,
     C: Network<Input = N::Input>,
 {
@@ -161,11 +157,8 @@ fn returns_from_fixed_starts<E, N, C>(
     new_env: impl Fn() -> E,
 ) -> Result<(f64, f64), Box<dyn Error>>
 where
-    E: StatefulEnv,
+    E: StatefulEnv + SymmetricEnv<Mirror, N, C>,
     E::State: GroupAction<Mirror>,
-    E::Obs: GroupAction<Mirror> + Observation<Input = N::Input>,
-    E::Action: GroupAction<Mirror>,
-    <E::Action as ActionSpace>::Kind: PolicyFamily<Mirror, Action = E::Action>,
     N: Network,
     C: Network<Input = N::Input>,
 {

@@ -505,6 +505,11 @@ impl MapBatchBuilder {
 /// A trainable network over batches of observations: an actor (one logit, mean or other
 /// parameter per output) or a critic (one value). Any such network can be wrapped in an
 /// [`Ensemble`](crate::ensemble::Ensemble) and trained by [`crate::ppo`].
+#[diagnostic::on_unimplemented(
+    message = "`{Self}` is not a network that symrl can train",
+    label = "needs `symrl::model::Network`",
+    note = "`MapNet<f32>` (maps, an `#[input(map)]` field), `Mlp<f32>` (feature vectors) and `GaussianHead<N>` (continuous actions) implement it; for a network of your own, implement `Network` and dfdx's `TensorCollection`"
+)]
 pub trait Network: TensorCollection<f32, Cpu> + Clone + Send {
     /// What it reads: [`Tensor2`] features, a [`MapBatch`], or a type of your own.
     type Input: Clone + Send;

@@ -30,6 +30,11 @@ use rand::Rng;
 use std::fmt::Debug;
 
 /// The policy family of an action space `Self::Action` under the group `G`.
+#[diagnostic::on_unimplemented(
+    message = "`{Self}` is not a policy family under the group `{G}`",
+    label = "an action space's `ActionSpace::Kind` names its policy family",
+    note = "`Discrete<A>` is one for actions with `#[derive(DiscreteAction, GroupAction)]`, `Continuous<A>` for actions that implement `BoxAction` and `GroupAction`"
+)]
 pub trait PolicyFamily<G: Group>: 'static {
     /// The action space.
     type Action: ActionSpace + GroupAction<G>;

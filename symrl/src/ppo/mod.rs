@@ -21,6 +21,7 @@ mod normalize;
 mod policy;
 mod rollout;
 mod schedule;
+mod symmetric_env;
 mod trainer;
 
 pub use agent::{AgentKind, UnknownAgent};
@@ -34,6 +35,7 @@ pub use normalize::{
 pub use policy::{greedy_action, sample_action, ActorCritic, Inference};
 pub use rollout::{gae, Rollout, StepEnd};
 pub use schedule::{DiscountSchedule, LrSchedule};
+pub use symmetric_env::SymmetricEnv;
 pub use trainer::{
     EpisodeRecord, IterationReport, Progress, TrainError, Trainer, TrainerState, UpdateStats,
 };

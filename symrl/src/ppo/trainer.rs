@@ -6,6 +6,7 @@ use super::loss::{critic_loss, Targets};
 use super::normalize::{NormalizeError, ObservationNormalizer, RewardNormalizer};
 use super::policy::ActorCritic;
 use super::rollout::{Rollout, StepEnd};
+use super::symmetric_env::SymmetricEnv;
 use crate::action::{ActionSpace, GroupAction};
 use crate::ensemble::{Ensemble, Readout};
 use crate::env::{Env, EpisodeStats};
@@ -150,7 +151,8 @@ type Record<E> = <<E as Env>::Action as ActionSpace>::Record;
 
 /// PPO over a vector of environments with a symmetry group `G`, for any observations and
 /// networks that fit each other (`E::Obs: Observation<Input = N::Input>`), and discrete or
-/// continuous actions alike (the policy family of `E::Action`, [`PolicyFamily`]).
+/// continuous actions alike (the policy family of `E::Action`, [`PolicyFamily`]): every
+/// environment that is a [`SymmetricEnv<G, N, C>`](SymmetricEnv).
 ///
 /// The critic's type `C` defaults to the actor's `N`.
 pub struct Trainer<E: Env, G, N: Network, C: Network = N> {
@@ -179,11 +181,8 @@ fn iteration_rng(seed: u64, iteration: u64) -> StdRng {
 
 impl<E, G, N, C> Trainer<E, G, N, C>
 where
-    E: Env,
+    E: SymmetricEnv<G, N, C>,
     G: Group,
-    E::Obs: GroupAction<G> + Observation<Input = N::Input>,
-    E::Action: GroupAction<G>,
-    Family<E>: PolicyFamily<G, Action = E::Action>,
     N: Network,
     C: Network<Input = N::Input>,
 {
