@@ -343,6 +343,10 @@ impl<E: Float> SegmentBackward<'_, E> {
     }
 }
 
+/// What [`Passes::backward`] calls with the parameter gradients of each stage that has
+/// some (see [`Chain::backward`]).
+pub type AddParams<'a, E> = &'a mut dyn FnMut(usize, &[E]) -> Result<(), CpuError>;
+
 /// The forward and backward passes of chains of `Self` values, as functions of this crate
 /// for `f32` and `f64`: the kernels under them are compiled and optimised once, here, rather
 /// than in every crate whose generic code runs a chain (a test binary, an example).
@@ -362,7 +366,7 @@ pub trait Passes: Sized {
         values: &Values<'_, Self>,
         grad_out: &[Self],
         grad_x: Option<&mut [Self]>,
-        add_params: &mut dyn FnMut(usize, &[Self]) -> Result<(), CpuError>,
+        add_params: AddParams<'_, Self>,
     ) -> Result<(), CpuError>
     where
         Self: Float;
@@ -381,7 +385,7 @@ macro_rules! passes {
                 values: &Values<'_, $e>,
                 grad_out: &[$e],
                 grad_x: Option<&mut [$e]>,
-                add_params: &mut dyn FnMut(usize, &[$e]) -> Result<(), CpuError>,
+                add_params: AddParams<'_, $e>,
             ) -> Result<(), CpuError> {
                 chain.backward(values, grad_out, grad_x, add_params)
             }

@@ -236,6 +236,7 @@ struct SharedDst(*mut f32);
 // SAFETY: the threads it is shared with access disjoint elements (see its use).
 #[cfg(target_arch = "x86_64")]
 unsafe impl Send for SharedDst {}
+// SAFETY: as for `Send`: the threads access disjoint elements.
 #[cfg(target_arch = "x86_64")]
 unsafe impl Sync for SharedDst {}
 
