@@ -22,6 +22,7 @@ mod policy;
 pub mod records;
 mod rollout;
 mod schedule;
+mod symmetric_env;
 mod trainer;
 
 pub use agent::{AgentKind, UnknownAgent};
@@ -35,6 +36,7 @@ pub use normalize::{
 pub use policy::{greedy_action, sample_action, ActorCritic, Inference, Policy};
 pub use rollout::{gae, Rollout, StepEnd};
 pub use schedule::{DiscountSchedule, LrSchedule};
+pub use symmetric_env::SymmetricEnv;
 pub use trainer::{
     EpisodeRecord, IterationReport, Progress, TrainError, Trainer, TrainerState, UpdateStats,
 };

@@ -236,6 +236,7 @@ struct SharedDst(*mut f32);
 // SAFETY: the threads it is shared with access disjoint elements (see its use).
 #[cfg(target_arch = "x86_64")]
 unsafe impl Send for SharedDst {}
+// SAFETY: as for `Send`: the threads access disjoint elements.
 #[cfg(target_arch = "x86_64")]
 unsafe impl Sync for SharedDst {}
 
@@ -450,8 +451,8 @@ fn tiled<E: Float>(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::nn::simd::available_paths;
-    use crate::nn::test_values::values;
+    use crate::simd::available_paths;
+    use crate::test_values::values;
     use KernelPath::Portable;
 
     /// `a · b` for row-major `a` (`m x k`) and `b` (`k x n`).
