@@ -38,6 +38,26 @@ fn read(path: &Path) -> String {
     std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
 }
 
+/// The lines of a run's `metrics.jsonl` without the fields that time it.
+fn untimed_metrics(run: &Path) -> Vec<serde_json::Value> {
+    read(&run.join("metrics.jsonl"))
+        .lines()
+        .map(|l| {
+            let mut line: serde_json::Value = serde_json::from_str(l).unwrap();
+            let fields = line.as_object_mut().unwrap();
+            for timing in [
+                "steps_per_second",
+                "collect_seconds",
+                "update_seconds",
+                "wall_seconds",
+            ] {
+                assert!(fields.remove(timing).is_some(), "no {timing} in {l}");
+            }
+            line
+        })
+        .collect()
+}
+
 #[test]
 fn fresh_refuses_a_directory_holding_a_users_files_and_keeps_them() {
     for name in ["cartpole", "pendulum"] {
@@ -152,10 +172,7 @@ fn a_run_killed_between_checkpoints_resumes_exactly() {
     std::fs::write(ckpts.join("LATEST"), "iter-000003").unwrap();
     std::fs::remove_file(cut.join("eval.json")).unwrap();
     succeeded(&train(&bin, &cut, 4096, &[]));
-    assert_eq!(
-        read(&cut.join("metrics.jsonl")),
-        read(&whole.join("metrics.jsonl"))
-    );
+    assert_eq!(untimed_metrics(&cut), untimed_metrics(&whole));
     let returns = |d: &Path| {
         let v: serde_json::Value = serde_json::from_str(&read(&d.join("eval.json"))).unwrap();
         (v["mean_return"].clone(), v["mirrored_mean_return"].clone())

@@ -66,7 +66,7 @@ pub fn train(args: &Args) -> Result<Evaluation, Box<dyn Error>> {
     let run = classic_run::prepare(&out, &config, args.fresh)?;
     let mut nets = config.nets();
     let envs = (0..config.ppo.num_envs).map(|_| CartPole::new()).collect();
-    let mut trainer = match &run.resume {
+    let trainer = match &run.resume {
         Some(ckpt) => {
             checkpoint::load_nets(ckpt, &mut nets)?;
             let state = checkpoint::read_state(ckpt)?;
@@ -81,7 +81,8 @@ pub fn train(args: &Args) -> Result<Evaluation, Box<dyn Error>> {
     }
     let trained_from = trainer.progress().env_steps;
     let started = Instant::now();
-    let mut log = Log::open(&out, trainer.progress(), config.ppo.total_steps, args.quiet)?;
+    let mut trainer = trainer.with_logger(classic_run::logger(&out))?;
+    let mut log = Log::open(trained_from, config.ppo.total_steps, args.quiet);
     while !trainer.is_done() {
         let report = trainer.iterate()?;
         log.record(&report)?;

@@ -10,19 +10,20 @@ use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
 use std::error::Error;
 use std::fs;
-use std::io::{IsTerminal, Write};
+use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use symrl::action::ActionSpace;
 use symrl::env::StatefulEnv;
 use symrl::envs::gymnasium::{self, Replay};
 use symrl::group::{Group, Mirror};
-use symrl::io::run_dir::{self, Layout, RunDir};
+use symrl::io::run_dir::{Layout, RunDir};
+use symrl::logging::{JsonLines, Logger, TensorBoard, EVALUATIONS_FILE, EVENT_FILE, METRICS_FILE};
 use symrl::model::{Network, Observation};
 use symrl::ppo::divergence::{check_update, DivergenceLimits};
 use symrl::ppo::{
     self, checkpoint, ActionChoice, ActorCritic, AgentKind, IterationReport, NormalizedEnv,
-    ObservationNormalizer, PolicyFamily, Progress,
+    ObservationNormalizer, PolicyFamily,
 };
 use symrl::GroupAction;
 
@@ -276,10 +277,17 @@ pub struct Evaluation {
     pub env_steps_per_second: f64,
 }
 
-/// What a classic run writes into its directory.
+/// What a classic run writes into its directory: its curves as JSON lines and a
+/// TensorBoard event file among them.
 pub const LAYOUT: Layout = Layout::new(
     "--out",
-    &["config.json", "metrics.jsonl", "eval.json"],
+    &[
+        "config.json",
+        METRICS_FILE,
+        EVALUATIONS_FILE,
+        EVENT_FILE,
+        "eval.json",
+    ],
     &["checkpoints"],
 );
 
@@ -347,55 +355,16 @@ pub fn finished(out: &Path, quiet: bool) -> Result<Option<Evaluation>, Box<dyn E
     Ok(Some(eval))
 }
 
-/// One line of `metrics.jsonl`.
-#[derive(Serialize)]
-struct MetricsLine {
-    iteration: u64,
-    env_steps: u64,
-    episodes: usize,
-    mean_return: Option<f64>,
-    actor_loss: f32,
-    critic_loss: f32,
-    actor_reg: f32,
-    critic_reg: f32,
-    entropy: f32,
-    approx_kl: f32,
-}
-
-/// The training loop's log: `metrics.jsonl`, and the progress bar with the mean return of
-/// the last 20 episodes.
+/// The training loop's progress bar, with the mean return of the last 20 episodes (the
+/// trainer's logger writes the curves: `metrics.jsonl` and the TensorBoard event file).
 pub struct Log {
-    file: fs::File,
-    path: PathBuf,
     bar: ProgressBar,
     recent: Vec<f64>,
 }
 
 impl Log {
-    /// Opens the log of the run in `out`, which has trained `from` (of `total` steps). A
-    /// run resumes from its checkpoint: the metrics of the iterations after it were lost
-    /// with the process (they are logged again), and a fresh run starts a fresh file.
-    ///
-    /// # Errors
-    /// When `metrics.jsonl` cannot be opened.
-    pub fn open(
-        out: &Path,
-        from: Progress,
-        total: u64,
-        quiet: bool,
-    ) -> Result<Self, Box<dyn Error>> {
-        let trained_from = from.env_steps;
-        let path = out.join("metrics.jsonl");
-        if trained_from > 0 {
-            run_dir::truncate_log(&path, from.iteration)?;
-        }
-        let file = fs::OpenOptions::new()
-            .create(true)
-            .append(trained_from > 0)
-            .write(true)
-            .truncate(trained_from == 0)
-            .open(&path)
-            .map_err(|e| format!("opening {}: {e}", path.display()))?;
+    /// The progress bar of a run that has trained `from` of `total` steps.
+    pub fn open(from: u64, total: u64, quiet: bool) -> Self {
         let bar = if quiet || !std::io::stderr().is_terminal() {
             ProgressBar::hidden()
         } else {
@@ -409,20 +378,18 @@ impl Log {
             );
             bar
         };
-        bar.set_position(trained_from);
-        Ok(Log {
-            file,
-            path,
+        bar.set_position(from);
+        Log {
             bar,
             recent: Vec::new(),
-        })
+        }
     }
 
     /// Checks an iteration for divergence (a diverged run stops before its checkpoint, so
-    /// the previous one stays the newest), then logs it.
+    /// the previous one stays the newest), then shows it.
     ///
     /// # Errors
-    /// A diverged update, or when the line cannot be written.
+    /// A diverged update.
     pub fn record(&mut self, report: &IterationReport) -> Result<(), Box<dyn Error>> {
         check_update(
             &report.update,
@@ -433,21 +400,6 @@ impl Log {
         self.recent.extend(&returns);
         let keep = self.recent.len().saturating_sub(20);
         self.recent.drain(..keep);
-        let u = &report.update;
-        let line = MetricsLine {
-            iteration: report.progress.iteration,
-            env_steps: report.progress.env_steps,
-            episodes: returns.len(),
-            mean_return: mean(&returns),
-            actor_loss: u.actor_loss,
-            critic_loss: u.critic_loss,
-            actor_reg: u.actor_reg,
-            critic_reg: u.critic_reg,
-            entropy: u.entropy,
-            approx_kl: u.approx_kl,
-        };
-        writeln!(self.file, "{}", serde_json::to_string(&line)?)
-            .map_err(|e| format!("writing {}: {e}", self.path.display()))?;
         self.bar.set_position(report.progress.env_steps);
         self.bar
             .set_message(format!("return {:.1}", mean(&self.recent).unwrap_or(0.0)));
@@ -482,6 +434,12 @@ fn print_summary(out: &Path, eval: &Evaluation) {
     );
     println!("mirrored_mean_return: {:.1}", eval.mirrored_mean_return);
     println!("mean_return: {:.1}", eval.mean_return);
+}
+
+/// The logger of the run in `out`: `metrics.jsonl`, `evaluations.jsonl` and the
+/// TensorBoard event file.
+pub fn logger(out: &Path) -> impl Logger {
+    (JsonLines::new(out), TensorBoard::new(out))
 }
 
 /// Whether a run checkpoints after iteration `iteration` (every `every`-th, and the last).

@@ -5,6 +5,11 @@
 //! cargo run --release --example grid_world -- --steps 24000
 //! ```
 //!
+//! Each agent's curves (`metrics.jsonl` and a TensorBoard event file) go into
+//! `--out`/`<agent>` (default `runs/grid_world/baseline`, ...): `tensorboard --logdir
+//! runs/grid_world` shows the agents side by side. A second run into the same directory
+//! starts them afresh.
+//!
 //! `env.rs` is the file to copy when adding symmetries to your own environment.
 
 #[allow(dead_code)] // the state accessors serve the tests of the MDP's symmetry
@@ -15,8 +20,11 @@ use dfdx::prelude::*;
 use env::{GridWorld, Move};
 use rand::rngs::StdRng;
 use rand::SeedableRng;
+use std::path::PathBuf;
 use std::time::Instant;
 use symrl::env::Env;
+use symrl::io::run_dir::{Layout, RunDir};
+use symrl::logging::{JsonLines, TensorBoard, EVALUATIONS_FILE, EVENT_FILE, METRICS_FILE};
 use symrl::nn::{MapNet, MapNetConfig, MapNetIo};
 use symrl::ppo::{self, ActionChoice, ActorCritic, AgentKind, PpoConfig, Trainer};
 use symrl::prelude::*;
@@ -44,6 +52,19 @@ struct Args {
     /// Seed of the run.
     #[arg(long, default_value_t = 0)]
     seed: u64,
+    /// Directory of the agents' curves, one subdirectory per agent (nothing else: a
+    /// subdirectory holding other files is refused).
+    #[arg(long, default_value = "runs/grid_world")]
+    out: PathBuf,
+}
+
+/// What a grid-world run writes into its directory: its curves.
+const LAYOUT: Layout = Layout::new("--out", &[METRICS_FILE, EVALUATIONS_FILE, EVENT_FILE], &[]);
+
+/// Prints `error` and exits with status `code`.
+fn fail(error: impl std::fmt::Display, code: i32) -> ! {
+    eprintln!("error: {error}");
+    std::process::exit(code)
 }
 
 /// Parses `--size`: a side from 2 (a start and a goal) to 32.
@@ -99,15 +120,16 @@ fn main() {
         };
         let envs = (0..config.num_envs).map(|_| room()).collect();
         let started = Instant::now();
-        let mut trainer =
-            Trainer::<_, D4, _>::new(config, nets, envs, args.seed).unwrap_or_else(|e| {
-                eprintln!("error: {e}");
-                std::process::exit(2)
-            });
+        let dir = args.out.join(kind.to_string());
+        // Held: the directory stays locked while the agent trains.
+        let _run = RunDir::open(&dir, LAYOUT).unwrap_or_else(|e| fail(e, 1));
+        let mut trainer = Trainer::<_, D4, _>::new(config, nets, envs, args.seed)
+            .unwrap_or_else(|e| fail(e, 2))
+            .with_logger((JsonLines::new(&dir), TensorBoard::new(&dir)))
+            .unwrap_or_else(|e| fail(e, 1));
         while !trainer.is_done() {
             if let Err(e) = trainer.iterate() {
-                eprintln!("error: {e}");
-                std::process::exit(1);
+                fail(e, 1);
             }
         }
         let seconds = started.elapsed().as_secs_f64();

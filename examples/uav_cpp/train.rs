@@ -3,19 +3,19 @@
 
 use crate::run_config::{with_group, GroupChoice, Preset, RunConfig};
 use indicatif::{ProgressBar, ProgressStyle};
-use serde::Serialize;
 use std::collections::VecDeque;
 use std::error::Error;
 use std::fs;
-use std::io::{IsTerminal, Write};
+use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::time::Instant;
 use symrl::envs::uav_cpp::{CppEnv, MapSet};
-use symrl::io::run_dir::{self, Layout, RunDir};
+use symrl::io::run_dir::{Layout, RunDir};
+use symrl::logging::{JsonLines, TensorBoard, EVALUATIONS_FILE, EVENT_FILE, METRICS_FILE};
 use symrl::nn::MapNet;
 use symrl::ppo::divergence::{check_update, DivergenceLimits};
-use symrl::ppo::{checkpoint, ActorCritic, AgentKind, IterationReport, Trainer};
+use symrl::ppo::{checkpoint, ActorCritic, AgentKind, Trainer};
 use symrl::prelude::*;
 
 /// Arguments of `train`.
@@ -215,71 +215,26 @@ fn available_memory() -> Option<u64> {
     [meminfo, rlimit, cgroup].into_iter().flatten().min()
 }
 
-/// What a UAV run writes into its directory (`eval` writes its tables there too, and a
-/// study its evaluation into `study/`).
+/// What a UAV run writes into its directory: its curves as JSON lines and a TensorBoard
+/// event file among them (`eval` writes its tables there too, and a study its evaluation
+/// into `study/`).
 pub const LAYOUT: Layout = Layout::new(
     "--out",
-    &["config.json", "metrics.jsonl", "eval.csv", "eval.md"],
+    &[
+        "config.json",
+        METRICS_FILE,
+        EVALUATIONS_FILE,
+        EVENT_FILE,
+        "eval.csv",
+        "eval.md",
+    ],
     &["checkpoints", "study"],
 );
 
-/// One line of `metrics.jsonl`.
-#[derive(Serialize)]
-struct MetricsLine {
-    iteration: u64,
-    env_steps: u64,
-    episodes: u64,
-    /// Episodes finished in this iteration.
-    rollout_episodes: usize,
-    /// Share of them solved.
-    solved_ratio: f64,
-    /// Their mean coverage ratio.
-    coverage_ratio: f64,
-    /// Mean length of the solved ones.
-    steps_to_solve: Option<f64>,
-    gamma: f64,
-    actor_loss: f32,
-    critic_loss: f32,
-    actor_reg: f32,
-    critic_reg: f32,
-    entropy: f32,
-    approx_kl: f32,
-    clip_fraction: f32,
-    steps_per_second: f64,
-    collect_seconds: f64,
-    update_seconds: f64,
-    wall_seconds: f64,
-}
-
+/// The mean, if there are values.
 fn mean(values: impl Iterator<Item = f64>) -> Option<f64> {
     let (sum, n) = values.fold((0.0, 0usize), |(s, n), v| (s + v, n + 1));
     (n > 0).then(|| sum / n as f64)
-}
-
-fn metrics_line(report: &IterationReport, sps: f64, wall: f64) -> MetricsLine {
-    let eps = &report.episodes;
-    let u = &report.update;
-    MetricsLine {
-        iteration: report.progress.iteration,
-        env_steps: report.progress.env_steps,
-        episodes: report.progress.episodes,
-        rollout_episodes: eps.len(),
-        solved_ratio: mean(eps.iter().map(|e| f64::from(u8::from(e.solved)))).unwrap_or(0.0),
-        coverage_ratio: mean(eps.iter().map(|e| e.progress)).unwrap_or(0.0),
-        steps_to_solve: mean(eps.iter().filter(|e| e.solved).map(|e| f64::from(e.steps))),
-        gamma: report.gamma,
-        actor_loss: u.actor_loss,
-        critic_loss: u.critic_loss,
-        actor_reg: u.actor_reg,
-        critic_reg: u.critic_reg,
-        entropy: u.entropy,
-        approx_kl: u.approx_kl,
-        clip_fraction: u.clip_fraction,
-        steps_per_second: sps,
-        collect_seconds: report.collect_seconds,
-        update_seconds: report.update_seconds,
-        wall_seconds: wall,
-    }
 }
 
 /// Refuses to report a run that trained for more steps than `config` asks for as if it had
@@ -337,19 +292,12 @@ fn train_with<G: GridSymmetry>(
             checkpoint::load_nets(ckpt, &mut nets)?;
             let state = checkpoint::read_state(ckpt)?;
             refuse_shorter(out, &config, previous, state.progress.env_steps)?;
-            run_dir::truncate_log(&out.join("metrics.jsonl"), state.progress.iteration)?;
             Trainer::<CppEnv, G, MapNet>::restore(config.ppo.clone(), nets, envs, state)?
         }
-        None => {
-            let _ = fs::remove_file(out.join("metrics.jsonl"));
-            Trainer::<CppEnv, G, MapNet>::new(config.ppo.clone(), nets, envs, config.seed)?
-        }
-    };
-    let mut metrics = fs::OpenOptions::new()
-        .create(true)
-        .append(true)
-        .open(out.join("metrics.jsonl"))
-        .map_err(|e| format!("opening {}: {e}", out.join("metrics.jsonl").display()))?;
+        None => Trainer::<CppEnv, G, MapNet>::new(config.ppo.clone(), nets, envs, config.seed)?,
+    }
+    // A resumed run's logs keep what they hold up to its checkpoint.
+    .with_logger((JsonLines::new(out), TensorBoard::new(out)))?;
     let total = config.ppo.total_steps;
     let bar = progress_bar(total, quiet);
     let start_steps = trainer.progress().env_steps;
@@ -374,10 +322,6 @@ fn train_with<G: GridSymmetry>(
         }
         let solved = mean(recent.iter().map(|(s, _)| f64::from(u8::from(*s)))).unwrap_or(0.0);
         let coverage = mean(recent.iter().map(|(_, c)| *c)).unwrap_or(0.0);
-        let line = serde_json::to_string(&metrics_line(&report, sps, wall))?;
-        writeln!(metrics, "{line}")
-            .and_then(|()| metrics.flush())
-            .map_err(|e| format!("writing {}: {e}", out.join("metrics.jsonl").display()))?;
         bar.set_position(report.progress.env_steps.min(total));
         bar.set_message(format!(
             "solved {solved:.2} | coverage {coverage:.2} | {} episodes",

@@ -292,33 +292,6 @@ fn remove(path: &Path) -> Result<(), RunDirError> {
     .map_err(io_error(path))
 }
 
-/// Keeps the lines of the JSON-lines log `path` whose `iteration` is at most `iteration`:
-/// a run resumed from the checkpoint of that iteration logs the later ones again.
-///
-/// # Errors
-/// I/O errors, naming the file.
-pub fn truncate_log(path: &Path, iteration: u64) -> Result<(), RunDirError> {
-    let text = match fs::read_to_string(path) {
-        Ok(text) => text,
-        Err(e) if e.kind() == io::ErrorKind::NotFound => return Ok(()),
-        Err(e) => return Err(io_error(path)(e)),
-    };
-    let kept: String = text
-        .lines()
-        .filter(|line| {
-            serde_json::from_str::<serde_json::Value>(line)
-                .ok()
-                .and_then(|v| v["iteration"].as_u64())
-                .is_some_and(|i| i <= iteration)
-        })
-        .map(|line| format!("{line}\n"))
-        .collect();
-    if kept != text {
-        super::write_atomic(path, kept.as_bytes()).map_err(io_error(path))?;
-    }
-    Ok(())
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -383,24 +356,6 @@ mod tests {
         );
         assert!(adopt_temporary(&dir.join("iter-3"), |p| p.is_dir()).unwrap());
         assert!(dir.join("iter-3").is_dir());
-        fs::remove_dir_all(&dir).unwrap();
-    }
-
-    #[test]
-    fn truncate_log_keeps_the_iterations_up_to_the_checkpoint() {
-        let dir = scratch("log");
-        fs::create_dir_all(&dir).unwrap();
-        let log = dir.join("metrics.jsonl");
-        fs::write(
-            &log,
-            "{\"iteration\":1}\n{\"iteration\":2}\n{\"iteration\":3}\n",
-        )
-        .unwrap();
-        truncate_log(&log, 2).unwrap();
-        assert_eq!(
-            fs::read_to_string(&log).unwrap(),
-            "{\"iteration\":1}\n{\"iteration\":2}\n"
-        );
         fs::remove_dir_all(&dir).unwrap();
     }
 }

@@ -5,6 +5,12 @@ use std::fs::File;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
+/// The file of the iterations' lines in the run directory.
+pub const METRICS_FILE: &str = "metrics.jsonl";
+
+/// The file of the evaluations' lines in the run directory.
+pub const EVALUATIONS_FILE: &str = "evaluations.jsonl";
+
 /// The JSON field of every record that holds its step.
 pub const STEP_KEY: &str = "env_steps";
 
@@ -33,8 +39,8 @@ impl JsonLines {
             file: None,
         };
         JsonLines {
-            iterations: lines("metrics.jsonl"),
-            evaluations: lines("evaluations.jsonl"),
+            iterations: lines(METRICS_FILE),
+            evaluations: lines(EVALUATIONS_FILE),
         }
     }
 
@@ -63,7 +69,7 @@ impl Lines {
                 }
             }
         }
-        self.file = Some(reopen(&self.path, kept.as_bytes())?);
+        self.file = Some(reopen(&self.path, kept.as_bytes(), resume_from.is_some())?);
         Ok(())
     }
 

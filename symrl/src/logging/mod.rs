@@ -22,7 +22,7 @@ mod jsonl;
 mod tensorboard;
 pub mod tfrecord;
 
-pub use jsonl::JsonLines;
+pub use jsonl::{JsonLines, EVALUATIONS_FILE, METRICS_FILE};
 pub use tensorboard::{TensorBoard, EVENT_FILE};
 
 use std::io;
@@ -234,17 +234,27 @@ impl<A: Logger, B: Logger> Logger for (A, B) {
     }
 }
 
-/// Rewrites `path` atomically with `kept` (the records a resumed run keeps; nothing, or
-/// the file's header, for a new run), then opens it for appending.
-fn reopen(path: &Path, kept: &[u8]) -> Result<std::fs::File, LogError> {
+/// Starts `path` with `kept` and opens it for appending. A resumed run rewrites it
+/// atomically (a kill in the middle leaves the old file whole); a new run (`kept` is
+/// nothing, or the file's header) truncates it in place, writing through a link as any
+/// later record does.
+fn reopen(path: &Path, kept: &[u8], resuming: bool) -> Result<std::fs::File, LogError> {
+    use std::io::Write;
     if let Some(dir) = path.parent() {
         std::fs::create_dir_all(dir).map_err(|e| LogError::io(dir, &e))?;
     }
-    crate::io::write_atomic(path, kept).map_err(|e| LogError::io(path, &e))?;
-    std::fs::OpenOptions::new()
-        .append(true)
-        .open(path)
-        .map_err(|e| LogError::io(path, &e))
+    if resuming {
+        crate::io::write_atomic(path, kept).map_err(|e| LogError::io(path, &e))?;
+        return std::fs::OpenOptions::new()
+            .append(true)
+            .open(path)
+            .map_err(|e| LogError::io(path, &e));
+    }
+    let mut file = std::fs::File::create(path).map_err(|e| LogError::io(path, &e))?;
+    file.write_all(kept)
+        .and_then(|()| file.flush())
+        .map_err(|e| LogError::io(path, &e))?;
+    Ok(file)
 }
 
 /// The contents of `path`, empty when it does not exist.

@@ -48,7 +48,7 @@ impl Logger for TensorBoard {
                 }
             }
         }
-        self.file = Some(reopen(&self.path, &kept)?);
+        self.file = Some(reopen(&self.path, &kept, resume_from.is_some())?);
         Ok(())
     }
 
