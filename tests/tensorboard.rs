@@ -10,18 +10,19 @@
 use dfdx::prelude::*;
 use rand::rngs::StdRng;
 use rand::SeedableRng;
-use std::collections::BTreeMap;
 use std::io::Write;
 use std::path::{Path, PathBuf};
-use std::process::Command;
 use symrl::env::Env;
 use symrl::envs::cartpole::CartPole;
 use symrl::envs::pendulum::Pendulum;
-use symrl::logging::{tfrecord, JsonLines, Record, TensorBoard, EVENT_FILE};
+use symrl::logging::{tfrecord, JsonLines, TensorBoard, EVENT_FILE};
 use symrl::nn::{GaussianHead, Mlp, MlpConfig, MlpIo};
-use symrl::ppo::records::{evaluation_record, iteration_record};
+use symrl::ppo::records::iteration_record;
 use symrl::ppo::{self, ActionChoice, ActorCritic, AgentKind, PpoConfig, Trainer};
 use symrl::prelude::*;
+use tensorboard_support::{assert_curves, CLEANRL_AND_SYMRL_TAGS};
+
+mod tensorboard_support;
 
 type CartTrainer = Trainer<CartPole, Mirror, Mlp>;
 
@@ -41,7 +42,7 @@ fn logged(trainer: CartTrainer, dir: &Path) -> CartTrainer {
 
 /// Trains 3 iterations, "checkpoints", trains 2 more that the kill loses, tears the last
 /// event record, resumes from the checkpoint and trains to the end; then evaluates.
-fn killed_and_resumed_run(dir: &Path) -> CartTrainer {
+fn killed_and_resumed_run(dir: &Path) {
     let dev = Cpu::seed_from_u64(5);
     let io = |outputs| MlpIo { inputs: 4, outputs };
     let nets = ActorCritic {
@@ -89,7 +90,6 @@ fn killed_and_resumed_run(dir: &Path) -> CartTrainer {
     )
     .unwrap();
     trainer.log_evaluation(&stats).unwrap();
-    trainer
 }
 
 fn append(path: &Path, bytes: &[u8]) {
@@ -97,29 +97,12 @@ fn append(path: &Path, bytes: &[u8]) {
     file.write_all(bytes).unwrap();
 }
 
-/// `tag -> [file, key]` of the records' tagged scalars.
-fn tag_map(records: &[(&str, Record)]) -> BTreeMap<String, (String, String)> {
-    let mut tags = BTreeMap::new();
-    for (file, record) in records {
-        for s in record.scalars() {
-            if let Some(tag) = s.tag() {
-                tags.insert(tag.to_owned(), (file.to_string(), s.key().to_owned()));
-            }
-        }
-    }
-    tags
-}
-
-fn python() -> String {
-    std::env::var("SYMRL_PYTHON").unwrap_or_else(|_| "python3".to_owned())
-}
-
 #[test]
 fn tensorboard_reads_the_curves_of_a_killed_and_resumed_run() {
     let dir: PathBuf =
         std::env::temp_dir().join(format!("symrl-tensorboard-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
-    let trainer = killed_and_resumed_run(&dir);
+    killed_and_resumed_run(&dir);
 
     // The JSON lines: one line per iteration, 1 to 6, and one evaluation at the end.
     let metrics = std::fs::read_to_string(dir.join("metrics.jsonl")).unwrap();
@@ -145,42 +128,11 @@ fn tensorboard_reads_the_curves_of_a_killed_and_resumed_run() {
     assert_eq!(evals.lines().count(), 1);
 
     // The tags CartPole has values of, CleanRL's names first.
-    let progress = trainer.progress();
-    let report = symrl::ppo::IterationReport {
-        progress,
-        episodes: Vec::new(),
-        update: Default::default(),
-        gamma: 0.99,
-        collect_seconds: 0.0,
-        update_seconds: 0.0,
-        explained_variance: None,
-        learning_rates: (0.0, 0.0),
-        action_stds: Vec::new(),
-    };
-    let tags = tag_map(&[
-        ("metrics.jsonl", iteration_record(&report, 0.0, 0.0)),
-        ("evaluations.jsonl", evaluation_record(progress, &[])),
-    ]);
-    for tag in [
-        "charts/episodic_return",
-        "charts/episodic_length",
-        "charts/learning_rate",
-        "charts/SPS",
-        "losses/value_loss",
-        "losses/policy_loss",
-        "losses/entropy",
-        "losses/approx_kl",
-        "losses/clipfrac",
-        "losses/explained_variance",
-        "losses/actor_regularizer",
-        "losses/critic_regularizer",
-        "charts/discount",
-        "charts/solved_ratio",
-        "charts/coverage_ratio",
-        "eval/episodic_return",
-    ] {
+    let tags = tensorboard_support::trainer_tags(0);
+    let evaluated = ["eval/episodic_return"];
+    for tag in CLEANRL_AND_SYMRL_TAGS.iter().chain(&evaluated) {
         let (file, key) = tags
-            .get(tag)
+            .get(*tag)
             .unwrap_or_else(|| panic!("no {tag} in {tags:?}"));
         let text = std::fs::read_to_string(dir.join(file)).unwrap();
         let present =
@@ -190,45 +142,10 @@ fn tensorboard_reads_the_curves_of_a_killed_and_resumed_run() {
             "{tag}: no value of {key} in {file}"
         );
     }
-    let tags_path = dir.join("tags.json");
-    std::fs::write(&tags_path, serde_json::to_string_pretty(&tags).unwrap()).unwrap();
-
-    let script =
-        Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/tensorboard_support/check_events.py");
-    let python = python();
-    let output = match Command::new(&python)
-        .arg(&script)
-        .arg(&dir)
-        .arg(&tags_path)
-        .output()
-    {
-        Ok(output) => output,
-        Err(e) => {
-            std::fs::remove_dir_all(&dir).unwrap();
-            eprintln!(
-                "SKIPPED the TensorBoard reader's check: no Python at `{python}` ({e}); set SYMRL_PYTHON to a Python with the `tensorboard` package (`.ci/run` makes one)"
-            );
-            return;
-        }
-    };
-    let text = format!(
-        "{}{}",
-        String::from_utf8_lossy(&output.stdout),
-        String::from_utf8_lossy(&output.stderr)
-    );
-    if output.status.code() == Some(3) {
-        std::fs::remove_dir_all(&dir).unwrap();
-        eprintln!(
-            "SKIPPED the TensorBoard reader's check: `{python}` has no `tensorboard` package ({}); set SYMRL_PYTHON to a Python with it (`.ci/run` makes one)",
-            text.trim()
-        );
-        return;
+    if let Some(report) = tensorboard_support::check_events(&dir, &tags) {
+        assert_curves(&report, &CLEANRL_AND_SYMRL_TAGS);
+        assert_curves(&report, &evaluated);
     }
-    eprintln!("{text}");
-    assert!(
-        output.status.success(),
-        "TensorBoard's reader disagrees:\n{text}"
-    );
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
