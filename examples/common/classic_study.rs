@@ -14,9 +14,14 @@
 //! - the probability of improvement of each pair of agents on the final return;
 //! - performance profiles of the final return and learning curves (IQM over seeds at each
 //!   iteration, with its interval).
+//!
+//! The report holds nothing but what the runs' files say (no wall times), so a study split
+//! into the shards of a job array (`--shard I/N`, then `--report-only`: see
+//! [`crate::shard`]) reports byte for byte as one process would.
 
 use crate::classic_run::Evaluation;
 use crate::rliable_plots::{self, Axes};
+use crate::shard::Sharding;
 use serde::Deserialize;
 use std::error::Error;
 use std::fmt::Write as _;
@@ -43,6 +48,9 @@ pub struct StudyArgs {
     /// of the documentation are `docs/results/<example>`: pass it to refresh them.
     #[arg(long)]
     pub report: Option<PathBuf>,
+    /// Which of the runs this process trains.
+    #[command(flatten)]
+    pub sharding: Sharding,
 }
 
 /// Runs the five agents over `args.seeds` seeds with `train(agent, seed, steps, dir)`
@@ -75,14 +83,27 @@ pub fn run_study(
         return_bounds,
     };
     symrl::io::run_dir::check_writable(&study.report, "--report")?;
-    study.run(|agent, seed, dir| train(agent, seed, args.steps, dir))?;
+    let sharding = &args.sharding;
+    let mine: Vec<(AgentKind, u64)> = study
+        .runs()
+        .into_iter()
+        .enumerate()
+        .filter_map(|(k, run)| sharding.trains(k).then_some(run))
+        .collect();
+    if let Some(shard) = sharding.shard {
+        println!("shard {shard}: {} of the study's runs", mine.len());
+    }
+    study.run(&mine, |agent, seed, dir| {
+        train(agent, seed, args.steps, dir)
+    })?;
     // Counted after this process's last run finished: of processes sharing the study, the
     // one that finishes last finds nothing missing and reports.
     let missing = study.unfinished()?;
-    if missing > 0 {
+    if !missing.is_empty() && !sharding.report_only {
         println!(
-            "{missing} runs are still training in other processes; the last to finish writes \
-             the report"
+            "{} runs are still training in other processes or shards; the last to finish \
+             writes the report",
+            missing.len()
         );
         return Ok(std::process::ExitCode::SUCCESS);
     }
@@ -148,48 +169,55 @@ impl Study {
         self.root.join(agent.name()).join(format!("seed-{seed}"))
     }
 
-    /// Trains every run that has not finished, printing one line per run; a finished run
-    /// is reported again by `train` without training. Each run is locked while it trains
-    /// (by `train`, through its run directory), so several processes may work through the
-    /// same study: each skips the runs another holds, and a killed process's lock goes with
-    /// it. A run whose `config.json` is another arm's or another budget's is refused.
+    /// The study's runs in the order it trains them: seed by seed, in each seed the agents
+    /// in order (the order that `--shard` partitions).
+    pub fn runs(&self) -> Vec<(AgentKind, u64)> {
+        (0..self.seeds)
+            .flat_map(|seed| self.agents.iter().map(move |&agent| (agent, seed)))
+            .collect()
+    }
+
+    /// Trains every run of `runs` that has not finished, printing one line per run; a
+    /// finished run is reported again by `train` without training. Each run is locked while
+    /// it trains (by `train`, through its run directory), so several processes may work
+    /// through the same study: each skips the runs another holds, and a killed process's
+    /// lock goes with it. A run whose `config.json` is another arm's or another budget's is
+    /// refused.
     ///
     /// # Errors
     /// The first error of `train` (other than another process's lock) or of a run's files.
     pub fn run(
         &self,
+        runs: &[(AgentKind, u64)],
         train: impl Fn(AgentKind, u64, &Path) -> Result<Evaluation, Box<dyn Error>>,
     ) -> Result<(), Box<dyn Error>> {
-        for seed in 0..self.seeds {
-            for &agent in &self.agents {
-                let dir = self.run_dir(agent, seed);
-                self.check_arm(&dir, agent, seed)?;
-                match train(agent, seed, &dir) {
-                    Ok(eval) => println!(
-                        "{} seed {seed}: mean_return {:.1} (mirrored {:.1}) in {:.0} s",
-                        agent, eval.mean_return, eval.mirrored_mean_return, eval.train_seconds
-                    ),
-                    Err(e) if is_busy(e.as_ref()) => {}
-                    Err(e) => return Err(format!("{}: {e}", dir.display()).into()),
-                }
+        for &(agent, seed) in runs {
+            let dir = self.run_dir(agent, seed);
+            self.check_arm(&dir, agent, seed)?;
+            match train(agent, seed, &dir) {
+                Ok(eval) => println!(
+                    "{} seed {seed}: mean_return {:.1} (mirrored {:.1}) in {:.0} s",
+                    agent, eval.mean_return, eval.mirrored_mean_return, eval.train_seconds
+                ),
+                Err(e) if is_busy(e.as_ref()) => {}
+                Err(e) => return Err(format!("{}: {e}", dir.display()).into()),
             }
         }
         Ok(())
     }
 
-    /// The runs without an evaluation (still training in other processes).
+    /// The runs without an evaluation (still training in other processes or shards, or
+    /// not started), in the study's order.
     ///
     /// # Errors
     /// A run of another arm or budget, an unreadable file.
-    pub fn unfinished(&self) -> Result<usize, Box<dyn Error>> {
-        let mut missing = 0;
-        for seed in 0..self.seeds {
-            for &agent in &self.agents {
-                let dir = self.run_dir(agent, seed);
-                self.check_arm(&dir, agent, seed)?;
-                if !dir.join("eval.json").exists() {
-                    missing += 1;
-                }
+    pub fn unfinished(&self) -> Result<Vec<(AgentKind, u64)>, Box<dyn Error>> {
+        let mut missing = Vec::new();
+        for (agent, seed) in self.runs() {
+            let dir = self.run_dir(agent, seed);
+            self.check_arm(&dir, agent, seed)?;
+            if !dir.join("eval.json").exists() {
+                missing.push((agent, seed));
             }
         }
         Ok(missing)
@@ -232,19 +260,33 @@ impl Study {
         Ok(())
     }
 
-    /// Writes the report's tables and figures into `out` and returns the markdown.
+    /// Writes the report of the finished runs (an agent without one is left out) into
+    /// `out` and returns the markdown; the table ends naming the runs that are missing.
+    /// The report depends on nothing but the runs' files, so that the shards of a study
+    /// report as one process would.
     ///
     /// # Errors
-    /// Missing or unreadable runs, statistics of empty inputs, file-system errors.
+    /// No finished run, unreadable runs, file-system errors.
     pub fn report(&self, out: &Path) -> Result<String, Box<dyn Error>> {
+        let missing = self.unfinished()?;
+        if missing.len() == self.runs().len() {
+            return Err(format!(
+                "no run of the study in {} has finished: nothing to report",
+                self.root.display()
+            )
+            .into());
+        }
         fs::create_dir_all(out).map_err(|e| format!("--report {}: {e}", out.display()))?;
         let boot = Bootstrap::new(2000, 0);
         let mut runs: Vec<(AgentKind, Vec<Run>)> = Vec::new();
         for &agent in &self.agents {
             let list = (0..self.seeds)
+                .filter(|&seed| !missing.contains(&(agent, seed)))
                 .map(|seed| self.read_run(&self.run_dir(agent, seed)))
                 .collect::<Result<Vec<_>, _>>()?;
-            runs.push((agent, list));
+            if !list.is_empty() {
+                runs.push((agent, list));
+            }
         }
         let budget = runs
             .iter()
@@ -283,10 +325,10 @@ impl Study {
         let mut md = String::new();
         writeln!(
             md,
-            "| agent | final return, IQM [95% CI] | mirrored starts, IQM [95% CI] | steps to {:.0}, IQM [95% CI] | runs reaching {:.0} | train s (mean) |",
+            "| agent | final return, IQM [95% CI] | mirrored starts, IQM [95% CI] | steps to {:.0}, IQM [95% CI] | runs reaching {:.0} |",
             self.threshold, self.threshold
         )?;
-        writeln!(md, "|---|---|---|---|---|---|")?;
+        writeln!(md, "|---|---|---|---|---|")?;
         let mut rows = (Vec::new(), Vec::new());
         for (i, (agent, list)) in runs.iter().enumerate() {
             let f = boot.interval(&finals[i].1, stats::iqm)?;
@@ -296,11 +338,9 @@ impl Study {
                 .iter()
                 .filter(|r| to_threshold(r) < budget as f64)
                 .count();
-            let seconds =
-                list.iter().map(|r| r.eval.train_seconds).sum::<f64>() / list.len() as f64;
             writeln!(
                 md,
-                "| {agent} | {} | {} | {} | {reached} of {} | {seconds:.1} |",
+                "| {agent} | {} | {} | {} | {reached} of {} |",
                 show(&f, 1),
                 show(&m, 1),
                 show(&s, 0),
@@ -378,6 +418,19 @@ impl Study {
             },
             &curves,
         )?;
+        if !missing.is_empty() {
+            let names: Vec<String> = missing
+                .iter()
+                .map(|(agent, seed)| format!("{agent} seed {seed}"))
+                .collect();
+            writeln!(
+                md,
+                "\nMissing: {} of the study's {} runs had not finished and are left out: {}.",
+                missing.len(),
+                self.runs().len(),
+                names.join(", ")
+            )?;
+        }
         let table = out.join("table.md");
         fs::write(&table, &md).map_err(|e| format!("writing {}: {e}", table.display()))?;
         Ok(md)

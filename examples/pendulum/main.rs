@@ -18,6 +18,8 @@ mod classic_run;
 mod classic_study;
 #[path = "../common/rliable_plots.rs"]
 mod rliable_plots;
+#[path = "../common/shard.rs"]
+mod shard;
 mod train;
 
 use std::process::ExitCode;

@@ -26,6 +26,8 @@ mod replay;
 #[path = "../common/rliable_plots.rs"]
 mod rliable_plots;
 mod run_config;
+#[path = "../common/shard.rs"]
+mod shard;
 mod study;
 mod study_report;
 mod table2_figure;

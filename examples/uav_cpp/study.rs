@@ -11,14 +11,21 @@
 //! evaluates them again). Several processes may work through one study at once: each claims a run by
 //! locking `<run>/study/` (`symrl::io::DirLock`), skips the runs others hold, and only a
 //! process that found every run evaluated writes the report.
+//!
+//! On a cluster the study is a job array instead: `--shard I/N` trains and evaluates the
+//! runs of one shard (see [`crate::shard`]), and `--report-only` then writes the report of
+//! whatever has finished, naming the runs that are missing. The report holds nothing that
+//! depends on which process wrote it or how long the runs took (the compute they took is
+//! printed, not written), so the shards report byte for byte as one process would.
 
 use crate::eval::{self, EvalSet, SetResult};
 use crate::run_config::{self, GroupChoice, RunConfig};
+use crate::shard::Sharding;
 use crate::study_report;
 use crate::train::{self, Args as TrainArgs};
 use serde::{Deserialize, Serialize};
 use std::error::Error;
-use std::fmt;
+use std::fmt::{self, Write as _};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::str::FromStr;
@@ -118,6 +125,9 @@ pub struct Args {
     /// report on some of a study's arms, such as `ens-reg,ens-reg:d4`, beside the main one.
     #[arg(long)]
     pub report: Option<PathBuf>,
+    /// Which of the runs this process trains.
+    #[command(flatten)]
+    pub sharding: Sharding,
 }
 
 /// uavSim's out-of-distribution maps (the paper's Figure "Out-of-distribution maps").
@@ -126,6 +136,7 @@ const REFERENCE_OOD: [&str; 10] = [
 ];
 
 /// The study's settings after defaults.
+#[derive(Clone)]
 pub struct Plan {
     /// Steps per run.
     pub steps: u64,
@@ -139,15 +150,15 @@ pub struct Plan {
     pub out: PathBuf,
     /// Where the results go.
     pub report: PathBuf,
-    /// The command line that reproduces the study.
+    /// The command line that reproduces the study's runs and tables (its settings after
+    /// defaults, without the directories).
     pub command: String,
 }
 
 impl Plan {
     /// The plan of `args`, every count checked before any work.
     fn new(args: &Args) -> Result<Self, Box<dyn Error>> {
-        let command = std::env::args().skip(1).collect::<Vec<_>>().join(" ");
-        let plan = Plan {
+        let mut plan = Plan {
             steps: args.steps.unwrap_or(if args.quick {
                 20_000
             } else {
@@ -165,7 +176,7 @@ impl Plan {
             episodes: args.episodes.unwrap_or(if args.quick { 2 } else { 20 }),
             out: args.out.clone(),
             report: args.report.clone().unwrap_or_else(|| args.out.clone()),
-            command: format!("cargo run --release --example uav_cpp -- {command}"),
+            command: String::new(),
         };
         for (option, value) in [
             ("--steps", plan.steps),
@@ -178,6 +189,21 @@ impl Plan {
         }
         if plan.agents.is_empty() {
             return Err("--agents names no arm".into());
+        }
+        let arms: Vec<String> = plan.agents.iter().map(Arm::to_string).collect();
+        plan.command = format!(
+            "cargo run --release --example uav_cpp -- study --steps {} --seeds {} --episodes {} \
+             --agents {}",
+            plan.steps,
+            plan.seeds,
+            plan.episodes,
+            arms.join(",")
+        );
+        if args.sampled {
+            plan.command.push_str(" --sampled");
+        }
+        if let Some(dir) = &args.reference_maps {
+            let _ = write!(plan.command, " --reference-maps {}", dir.display());
         }
         Ok(plan)
     }
@@ -420,49 +446,73 @@ fn load(plan: &Plan, (arm, seed): (Arm, u64)) -> Result<RunResult, Box<dyn Error
     })
 }
 
-/// Runs `study`.
+/// Runs `study`: trains and evaluates the runs this process is given (all of them, or a
+/// shard's, or none with `--report-only`), then writes the report when every run is
+/// evaluated, or with `--report-only` of those that are.
 pub fn run(args: Args) -> Result<ExitCode, Box<dyn Error>> {
     let plan = Plan::new(&args)?;
     symrl::io::run_dir::check_writable(&plan.report, "--report")?;
-    let first = plan.agents[0];
-    let sets = eval_sets(&args, &plan.train_args(first, 0).run_config()?)?;
     // Seed by seed, so that an interrupted study has as many seeds of every arm.
     let runs: Vec<(Arm, u64)> = (0..plan.seeds)
         .flat_map(|seed| plan.agents.iter().map(move |&arm| (arm, seed)))
         .collect();
-    for (k, &run) in runs.iter().enumerate() {
-        settle(
-            &plan,
-            &sets,
-            args.sampled,
-            run,
-            &format!("{}/{}", k + 1, runs.len()),
-        )?;
+    let sharding = &args.sharding;
+    if !sharding.report_only {
+        let first = plan.agents[0];
+        let sets = eval_sets(&args, &plan.train_args(first, 0).run_config()?)?;
+        if let Some(shard) = sharding.shard {
+            let mine = (0..runs.len()).filter(|&k| shard.holds(k)).count();
+            println!("shard {shard}: {mine} of the study's {} runs", runs.len());
+        }
+        for (k, &run) in runs.iter().enumerate() {
+            if sharding.trains(k) {
+                let label = format!("{}/{}", k + 1, runs.len());
+                settle(&plan, &sets, args.sampled, run, &label)?;
+            }
+        }
     }
     // Counted after this process's last evaluation was written: of processes sharing the
     // study, the one that finishes last finds nothing missing and reports.
-    let mut missing = 0;
+    let mut missing = Vec::new();
     for &(arm, seed) in &runs {
         let study_dir = arm.run_dir(&plan.out, seed).join("study");
         if !Evaluation::read(&study_dir)?.is_some_and(|e| e.serves(&plan, args.sampled)) {
-            missing += 1;
+            missing.push((arm, seed));
         }
     }
-    if missing > 0 {
+    if !missing.is_empty() && !sharding.report_only {
         println!(
-            "{missing} runs are being trained or evaluated by other processes; the last process \
-             to finish writes the report"
+            "{} runs are being trained or evaluated by other processes or shards; the last \
+             process to finish writes the report",
+            missing.len()
         );
         return Ok(ExitCode::SUCCESS);
     }
     let results = runs
         .iter()
+        .filter(|run| !missing.contains(run))
         .map(|&run| load(&plan, run))
         .collect::<Result<Vec<_>, _>>()?;
+    if results.is_empty() {
+        return Err(format!(
+            "no run of the study in {} has been evaluated: nothing to report",
+            plan.out.display()
+        )
+        .into());
+    }
+    // An arm without a finished run is left out of the tables (and named missing).
+    let agents = plan
+        .agents
+        .iter()
+        .copied()
+        .filter(|&arm| results.iter().any(|r| r.arm == arm))
+        .collect();
+    let plan = Plan { agents, ..plan };
     std::fs::create_dir_all(&plan.report)
         .map_err(|e| format!("creating {}: {e}", plan.report.display()))?;
-    let report = study_report::write(&plan, &results)?;
+    let report = study_report::write(&plan, &results, &missing)?;
     print!("{report}");
+    println!("{}", study_report::compute(&results));
     println!("wrote {}", plan.report.join("results.md").display());
     Ok(ExitCode::SUCCESS)
 }

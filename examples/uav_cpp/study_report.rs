@@ -611,17 +611,45 @@ fn rliable_section(plan: &Plan, runs: &[Scored], suffix: &str) -> Result<String,
     Ok(md)
 }
 
-/// The compute the study's runs took, in seconds: training (every iteration, across
-/// resumptions) and evaluation.
-fn compute_seconds(runs: &[RunResult]) -> (f64, f64) {
-    runs.iter().fold((0.0, 0.0), |(train, eval), r| {
+/// The compute the study's runs took, summed over runs: training (every iteration, across
+/// resumptions) and evaluation. Printed, not written into the report, which depends only
+/// on what the runs computed.
+pub fn compute(runs: &[RunResult]) -> String {
+    let (train, eval) = runs.iter().fold((0.0, 0.0), |(train, eval), r| {
         let t: f64 = metrics(r).iter().map(|m| m.seconds).sum();
         (train + t, eval + r.evaluation.seconds)
-    })
+    });
+    format!(
+        "Compute: {train:.0} s of training and {eval:.0} s of evaluation ({:.1} h), summed over \
+         runs.",
+        (train + eval) / 3600.0
+    )
 }
 
-/// Writes every table and figure and `results.md`; returns its Markdown.
-pub fn write(plan: &Plan, runs: &[RunResult]) -> Result<String, Box<dyn Error>> {
+/// The report's note on the runs of the study that had not been evaluated when it was
+/// written (empty when none).
+fn missing_note(missing: &[(Arm, u64)]) -> String {
+    if missing.is_empty() {
+        return String::new();
+    }
+    let names: Vec<String> = missing
+        .iter()
+        .map(|(arm, seed)| format!("{arm} seed {seed}"))
+        .collect();
+    format!(
+        "\n**Missing**: {} runs had not been evaluated and are left out: {}.\n",
+        missing.len(),
+        names.join(", ")
+    )
+}
+
+/// Writes every table and figure and `results.md` of the evaluated `runs` (`missing`: the
+/// study's runs that are not, named in the report); returns its Markdown.
+pub fn write(
+    plan: &Plan,
+    runs: &[RunResult],
+    missing: &[(Arm, u64)],
+) -> Result<String, Box<dyn Error>> {
     let agents = &plan.agents;
     let greedy = scored(runs, false).expect("every run has a greedy evaluation");
     let (t1, t1_csv) = table_one(agents, &greedy);
@@ -662,17 +690,14 @@ pub fn write(plan: &Plan, runs: &[RunResult]) -> Result<String, Box<dyn Error>> 
         })?,
     )?;
     let plateau = plateau_table(plan, runs)?;
-    let (train_s, eval_s) = compute_seconds(runs);
+    let missing_md = missing_note(missing);
     let mut md = format!(
-        "# Study results\n\nCommand: `{}`\n\n{} arms x {} seeds x {} environment steps, {} scenarios per map. Compute: {:.0} s of training and {:.0} s of evaluation ({:.1} h), summed over runs.\n\n## Table I\n\nMedian over seeds ± the largest deviation from it. Solved ratio and RD (relative deviation of the episode length from the greedy heuristic, solved episodes only) on the training maps and on the same scenarios turned by 90°, 180° and 270° (pooled by episode); coverage ratio (CR) on maps no agent trained on.\n\n{t1}\n## Interquartile means and probabilities of improvement\n\nIQM over seeds with 95% stratified-bootstrap intervals (rliable; pooled by episode over the rotations).\n\n{rliable}\n![IQM](iqm.svg)\n\n![P(X > Y)](probability_of_improvement.svg)\n\n![profiles](performance_profiles.svg)\n{sampled_md}\n## Table II\n{t2}\n## Training curves\n\nIQM over seeds per {}-step bin with its 95% stratified-bootstrap interval; per rollout, as the agents trained (sampled actions).\n\n![solved](curve_solved.svg)\n\n![steps](curve_steps.svg)\n\n### Plateau\n\n{plateau}",
+        "# Study results\n\nCommand: `{}`\n\n{} arms x {} seeds x {} environment steps, {} scenarios per map.\n{missing_md}\n## Table I\n\nMedian over seeds ± the largest deviation from it. Solved ratio and RD (relative deviation of the episode length from the greedy heuristic, solved episodes only) on the training maps and on the same scenarios turned by 90°, 180° and 270° (pooled by episode); coverage ratio (CR) on maps no agent trained on.\n\n{t1}\n## Interquartile means and probabilities of improvement\n\nIQM over seeds with 95% stratified-bootstrap intervals (rliable; pooled by episode over the rotations).\n\n{rliable}\n![IQM](iqm.svg)\n\n![P(X > Y)](probability_of_improvement.svg)\n\n![profiles](performance_profiles.svg)\n{sampled_md}\n## Table II\n{t2}\n## Training curves\n\nIQM over seeds per {}-step bin with its 95% stratified-bootstrap interval; per rollout, as the agents trained (sampled actions).\n\n![solved](curve_solved.svg)\n\n![steps](curve_steps.svg)\n\n### Plateau\n\n{plateau}",
         plan.command,
         agents.len(),
         plan.seeds,
         plan.steps,
         plan.episodes,
-        train_s,
-        eval_s,
-        (train_s + eval_s) / 3600.0,
         plan.steps / BINS as u64,
     );
     md.push_str("\n## Per run\n\n");
