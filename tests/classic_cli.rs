@@ -2,11 +2,12 @@
 //! a user drives them: `--fresh` and `--out` never delete or overwrite a file no run wrote,
 //! one writer per run directory, periodic checkpoints that resume exactly, an interrupted
 //! checkpoint replacement that is repaired, finished runs that keep their figures, and
-//! studies that report only the runs they asked for. Every budget is a few iterations.
+//! studies that report only the runs they asked for, also when split into the shards of a
+//! job array. Every budget is a few iterations.
 
 mod cli_support;
 
-use cli_support::{refused, run, scratch, stderr, succeeded};
+use cli_support::{assert_same_report, refused, run, scratch, stderr, succeeded};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
@@ -324,4 +325,92 @@ fn a_full_disk_and_an_unwritable_report_name_their_file_and_option() {
         !dir.join("root").exists(),
         "a run trained before the refusal"
     );
+}
+
+/// A CartPole study of two seeds and two iterations per run in `root`, with `extra`.
+fn two_seed_study(bin: &Path, root: &Path, extra: &[&str]) -> std::process::Output {
+    let root = root.display().to_string();
+    let mut args = vec!["study", "--seeds", "2", "--steps", "2048", "--root", &root];
+    args.extend_from_slice(extra);
+    run(bin, &args)
+}
+
+#[test]
+fn a_study_in_three_shards_reports_as_one_process_and_names_its_missing_runs() {
+    let Some(bin) = cartpole() else { return };
+    let dir = scratch("shards");
+    let (whole, split) = (dir.join("whole"), dir.join("split"));
+    succeeded(&two_seed_study(&bin, &whole, &[]));
+    refused(
+        &two_seed_study(&bin, &split, &["--report-only"]),
+        &["no run", "nothing to report"],
+    );
+    // Shard 0 of 3 holds runs 0, 3, 6 and 9 of the study's order (seed by seed, the
+    // agents in order), and nothing else is trained.
+    let first = succeeded(&two_seed_study(&bin, &split, &["--shard", "0/3"]));
+    assert!(
+        first.contains("shard 0/3: 4 of the study's runs"),
+        "{first}"
+    );
+    assert!(!split.join("table.md").exists(), "a shard reported early");
+    let trained = |agent: &str, seed: u64| {
+        split
+            .join(format!("{agent}/seed-{seed}/eval.json"))
+            .is_file()
+    };
+    let agents = ["baseline", "augment", "ensemble", "regularized", "ens-reg"];
+    for k in 0..10 {
+        let (agent, seed) = (agents[k % 5], (k / 5) as u64);
+        assert_eq!(trained(agent, seed), k % 3 == 0, "{agent} seed {seed}");
+    }
+    let partial = succeeded(&two_seed_study(&bin, &split, &["--report-only"]));
+    let missing = "Missing: 6 of the study's 10 runs had not finished and are left out: \
+                   augment seed 0, ensemble seed 0, ens-reg seed 0, baseline seed 1, \
+                   ensemble seed 1, regularized seed 1.";
+    assert!(partial.contains(missing), "{partial}");
+    let table = std::fs::read_to_string(split.join("table.md")).unwrap();
+    assert!(table.contains(missing), "{table}");
+    // The other shards, as separate processes: the last reports.
+    succeeded(&two_seed_study(&bin, &split, &["--shard", "1/3"]));
+    let last = succeeded(&two_seed_study(&bin, &split, &["--shard", "2/3"]));
+    assert!(last.contains("report in"), "{last}");
+    let names = assert_same_report(&whole, &split);
+    assert!(
+        names.contains(&"learning_curves.svg".to_string()),
+        "{names:?}"
+    );
+    // The report job after the array writes the same report again.
+    succeeded(&two_seed_study(&bin, &split, &["--report-only"]));
+    assert_same_report(&whole, &split);
+    assert!(!std::fs::read_to_string(split.join("table.md"))
+        .unwrap()
+        .contains("Missing"));
+}
+
+#[test]
+fn a_shard_that_is_not_one_of_n_is_refused_naming_the_option() {
+    let Some(bin) = cartpole() else { return };
+    let dir = scratch("bad-shard");
+    let root = dir.join("root");
+    for (shard, why) in [
+        ("0/0", "at least 1"),
+        ("3/2", "0 to 1"),
+        ("2/2", "0 to 1"),
+        ("a/b", "is not I/N"),
+        ("1", "is not I/N"),
+    ] {
+        let out = two_seed_study(&bin, &root, &["--shard", shard]);
+        assert!(!out.status.success(), "--shard {shard} accepted");
+        let text = stderr(&out);
+        for fragment in ["--shard", shard, why] {
+            assert!(text.contains(fragment), "{fragment:?} missing from: {text}");
+        }
+    }
+    let out = two_seed_study(&bin, &root, &["--shard", "0/2", "--report-only"]);
+    assert!(
+        stderr(&out).contains("cannot be used with"),
+        "{}",
+        stderr(&out)
+    );
+    assert!(!root.exists(), "a run was started");
 }

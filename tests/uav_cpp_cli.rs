@@ -2,7 +2,7 @@
 //! input ends with exit status 1 and a message naming the file, field or value, never a
 //! panic; damaged or edited checkpoints are refused; a diverging run stops; a second
 //! `train` on a locked run directory is refused. And a small `study` that resumes without
-//! training or evaluating again.
+//! training or evaluating again, and that reports as one process when split into shards.
 //!
 //! The program is the example binary that `cargo test` builds beside the test binaries
 //! (`target/<profile>/examples/uav_cpp`). A test run that does not build the examples
@@ -16,7 +16,7 @@ use std::time::{Duration, Instant};
 
 mod cli_support;
 
-use cli_support::{refused, run, scratch, succeeded};
+use cli_support::{assert_same_report, refused, run, scratch, succeeded};
 
 /// The `uav_cpp` example binary, if built.
 fn program() -> Option<PathBuf> {
@@ -589,4 +589,59 @@ fn a_rollout_too_large_for_the_memory_is_refused_up_front() {
         &["1.6 GB", "1.2 GB are available", "ppo.rollout_steps"],
     );
     assert!(!dir.join("run").exists(), "the run directory was touched");
+}
+
+#[test]
+fn a_study_in_two_shards_reports_as_one_process_and_names_its_missing_run() {
+    let Some(bin) = program() else { return };
+    let dir = scratch("shards");
+    let none = dir.join("no-reference-maps");
+    // Two arms of one seed, one iteration per run.
+    let study = |out: &Path, extra: &[&str]| {
+        let mut args = vec![
+            "study",
+            "--steps",
+            "4096",
+            "--seeds",
+            "1",
+            "--episodes",
+            "1",
+            "--agents",
+            "baseline,augment",
+            "--reference-maps",
+            none.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ];
+        args.extend_from_slice(extra);
+        run(&bin, &args)
+    };
+    let (whole, split) = (dir.join("whole"), dir.join("split"));
+    succeeded(&study(&whole, &[]));
+    let first = succeeded(&study(&split, &["--shard", "0/2"]));
+    assert!(first.contains("training baseline, seed 0"), "{first}");
+    assert!(!first.contains("training augment"), "{first}");
+    assert!(!split.join("results.md").exists(), "a shard reported early");
+    succeeded(&study(&split, &["--report-only"]));
+    let partial = std::fs::read_to_string(split.join("results.md")).unwrap();
+    assert!(
+        partial.contains("1 runs had not been evaluated and are left out: augment seed 0."),
+        "{partial}"
+    );
+    assert!(partial.contains("| baseline |") && !partial.contains("| augment |"));
+    let last = succeeded(&study(&split, &["--shard", "1/2"]));
+    assert!(!last.contains("training baseline"), "{last}");
+    assert!(last.contains("wrote"), "{last}");
+    let names = assert_same_report(&whole, &split);
+    for name in [
+        "results.md",
+        "table1.csv",
+        "table2_state0.png",
+        "curve_solved.svg",
+    ] {
+        assert!(
+            names.contains(&name.to_string()),
+            "{name} missing: {names:?}"
+        );
+    }
 }

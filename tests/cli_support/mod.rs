@@ -89,3 +89,32 @@ pub fn succeeded(out: &Output) -> String {
     assert!(out.status.success(), "failed: {}", stderr(out));
     String::from_utf8_lossy(&out.stdout).into_owned()
 }
+
+/// The files directly in `dir` (a study's report beside its runs' directories), by name:
+/// what two reports of the same runs must hold byte for byte.
+pub fn report_files(dir: &Path) -> std::collections::BTreeMap<String, Vec<u8>> {
+    std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.is_file())
+        .map(|p| {
+            let name = p.file_name().unwrap().to_string_lossy().into_owned();
+            (name, std::fs::read(&p).unwrap())
+        })
+        .collect()
+}
+
+/// Asserts that the reports in `a` and `b` hold the same files, byte for byte, naming the
+/// first that differs; returns their names.
+pub fn assert_same_report(a: &Path, b: &Path) -> Vec<String> {
+    let (a, b) = (report_files(a), report_files(b));
+    assert_eq!(
+        a.keys().collect::<Vec<_>>(),
+        b.keys().collect::<Vec<_>>(),
+        "the reports hold other files"
+    );
+    for (name, bytes) in &a {
+        assert!(bytes == &b[name], "{name} differs between the reports");
+    }
+    a.into_keys().collect()
+}
