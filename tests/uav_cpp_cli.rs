@@ -625,7 +625,9 @@ fn a_study_in_two_shards_reports_as_one_process_and_names_its_missing_run() {
     succeeded(&study(&split, &["--report-only"]));
     let partial = std::fs::read_to_string(split.join("results.md")).unwrap();
     assert!(
-        partial.contains("1 runs had not been evaluated and are left out: augment seed 0."),
+        partial.contains(
+            "1 of the study's 2 runs had not been evaluated and are left out: augment seed 0."
+        ),
         "{partial}"
     );
     assert!(partial.contains("| baseline |") && !partial.contains("| augment |"));

@@ -626,9 +626,9 @@ pub fn compute(runs: &[RunResult]) -> String {
     )
 }
 
-/// The report's note on the runs of the study that had not been evaluated when it was
-/// written (empty when none).
-fn missing_note(missing: &[(Arm, u64)]) -> String {
+/// The report's note on the runs of the study's `total` that had not been evaluated when it
+/// was written (empty when none).
+fn missing_note(missing: &[(Arm, u64)], total: usize) -> String {
     if missing.is_empty() {
         return String::new();
     }
@@ -637,7 +637,8 @@ fn missing_note(missing: &[(Arm, u64)]) -> String {
         .map(|(arm, seed)| format!("{arm} seed {seed}"))
         .collect();
     format!(
-        "\n**Missing**: {} runs had not been evaluated and are left out: {}.\n",
+        "\n**Missing**: {} of the study's {total} runs had not been evaluated and are left \
+         out: {}.\n",
         missing.len(),
         names.join(", ")
     )
@@ -690,7 +691,7 @@ pub fn write(
         })?,
     )?;
     let plateau = plateau_table(plan, runs)?;
-    let missing_md = missing_note(missing);
+    let missing_md = missing_note(missing, runs.len() + missing.len());
     let mut md = format!(
         "# Study results\n\nCommand: `{}`\n\n{} arms x {} seeds x {} environment steps, {} scenarios per map.\n{missing_md}\n## Table I\n\nMedian over seeds ± the largest deviation from it. Solved ratio and RD (relative deviation of the episode length from the greedy heuristic, solved episodes only) on the training maps and on the same scenarios turned by 90°, 180° and 270° (pooled by episode); coverage ratio (CR) on maps no agent trained on.\n\n{t1}\n## Interquartile means and probabilities of improvement\n\nIQM over seeds with 95% stratified-bootstrap intervals (rliable; pooled by episode over the rotations).\n\n{rliable}\n![IQM](iqm.svg)\n\n![P(X > Y)](probability_of_improvement.svg)\n\n![profiles](performance_profiles.svg)\n{sampled_md}\n## Table II\n{t2}\n## Training curves\n\nIQM over seeds per {}-step bin with its 95% stratified-bootstrap interval; per rollout, as the agents trained (sampled actions).\n\n![solved](curve_solved.svg)\n\n![steps](curve_steps.svg)\n\n### Plateau\n\n{plateau}",
         plan.command,
