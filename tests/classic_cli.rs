@@ -349,7 +349,7 @@ fn a_study_in_three_shards_reports_as_one_process_and_names_its_missing_runs() {
     // agents in order), and nothing else is trained.
     let first = succeeded(&two_seed_study(&bin, &split, &["--shard", "0/3"]));
     assert!(
-        first.contains("shard 0/3: 4 of the study's runs"),
+        first.contains("shard 0/3: 4 of the study's 10 runs"),
         "{first}"
     );
     assert!(!split.join("table.md").exists(), "a shard reported early");

@@ -84,14 +84,19 @@ pub fn run_study(
     };
     symrl::io::run_dir::check_writable(&study.report, "--report")?;
     let sharding = &args.sharding;
-    let mine: Vec<(AgentKind, u64)> = study
-        .runs()
-        .into_iter()
+    let runs = study.runs();
+    let mine: Vec<(AgentKind, u64)> = runs
+        .iter()
+        .copied()
         .enumerate()
         .filter_map(|(k, run)| sharding.trains(k).then_some(run))
         .collect();
     if let Some(shard) = sharding.shard {
-        println!("shard {shard}: {} of the study's runs", mine.len());
+        println!(
+            "shard {shard}: {} of the study's {} runs",
+            mine.len(),
+            runs.len()
+        );
     }
     study.run(&mine, |agent, seed, dir| {
         train(agent, seed, args.steps, dir)

@@ -136,7 +136,6 @@ const REFERENCE_OOD: [&str; 10] = [
 ];
 
 /// The study's settings after defaults.
-#[derive(Clone)]
 pub struct Plan {
     /// Steps per run.
     pub steps: u64,
