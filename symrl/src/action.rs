@@ -604,6 +604,19 @@ impl SignedPermutation {
         Ok(rho)
     }
 
+    /// Entry `i` moves to `perm.apply(i)` with the sign `signs[i]`.
+    ///
+    /// # Panics
+    /// When `signs` has another length than `perm` or a sign is not `1` or `-1`.
+    pub fn new(perm: Permutation, signs: Vec<f32>) -> Self {
+        assert_eq!(signs.len(), perm.len(), "one sign per permuted entry");
+        assert!(
+            signs.iter().all(|s| s.abs() == 1.0),
+            "signs must be 1 or -1: {signs:?}"
+        );
+        SignedPermutation { perm, signs }
+    }
+
     /// The identity of `0..n`.
     pub fn identity(n: usize) -> Self {
         SignedPermutation {

@@ -69,6 +69,7 @@ pub mod optim;
 pub mod ppo;
 pub mod regularize;
 pub mod stats;
+pub mod tables;
 pub mod tensor;
 #[cfg(feature = "testing")]
 pub mod testing;

@@ -1,0 +1,780 @@
+//! `symrl.Agent`: symrl's PPO agents on a Gymnasium environment stepped in Python.
+
+use crate::actions::{ActionTables, ActiveTables, TableBox, TableDiscrete, MAX_BOX, MAX_DISCRETE};
+use crate::gym::{flat_observation, ErrorSlot, GymEnv, PyActionSpace, TableObs};
+use crate::symmetry::{ElementActions, GroupId, PySymmetry, SymmetrySpec};
+use pyo3::exceptions::{PyRuntimeError, PyTypeError, PyValueError};
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+use rand::rngs::StdRng;
+use rand::SeedableRng;
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use symrl::action::ActionSpace;
+use symrl::dfdx::prelude::Cpu;
+use symrl::env::{Env, EpisodeStats};
+use symrl::group::Group;
+use symrl::nn::{Mlp, MlpConfig, MlpIo};
+use symrl::ppo::family::PolicyFamily;
+use symrl::ppo::{
+    checkpoint, evaluate, ActionChoice, ActorCritic, AgentKind, IterationReport, NormalizedEnv,
+    PpoConfig, Progress, Trainer,
+};
+use symrl::{GroupAction, SignedPermutation};
+
+/// Everything that defines a run, saved beside its checkpoints.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct AgentSpec {
+    /// The configuration.
+    pub agent: AgentKind,
+    /// The symmetry, as given.
+    pub symmetry: SymmetrySpec,
+    /// The hidden layers of actor and critic.
+    pub hidden: Vec<usize>,
+    /// PPO's hyperparameters.
+    pub ppo: PpoConfig,
+    /// The seed.
+    pub seed: u64,
+    /// The environment's spaces.
+    pub space: Space,
+}
+
+/// The environment's spaces as symrl sees them.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Space {
+    /// Entries of the (flattened) observation.
+    pub observation: usize,
+    /// The actions.
+    pub action: ActionBounds,
+}
+
+/// A Gymnasium action space.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ActionBounds {
+    /// `Discrete(n)`.
+    Discrete(usize),
+    /// A `Box` of one dimension.
+    Box {
+        /// Lower bounds.
+        low: Vec<f32>,
+        /// Upper bounds.
+        high: Vec<f32>,
+    },
+}
+
+impl ActionBounds {
+    fn len(&self) -> usize {
+        match self {
+            ActionBounds::Discrete(n) => *n,
+            ActionBounds::Box { low, .. } => low.len(),
+        }
+    }
+}
+
+/// The spaces of a Gymnasium environment.
+///
+/// # Errors
+/// `TypeError` for a space symrl does not train on.
+pub fn space_of(env: &Bound<'_, PyAny>) -> PyResult<Space> {
+    let kind =
+        |space: &Bound<'_, PyAny>| -> PyResult<String> { Ok(space.get_type().name()?.to_string()) };
+    let obs_space = env.getattr("observation_space")?;
+    let observation = match kind(&obs_space)?.as_str() {
+        "Box" => {
+            let shape: Vec<usize> = obs_space.getattr("shape")?.extract()?;
+            shape.iter().product()
+        }
+        other => {
+            return Err(PyTypeError::new_err(format!(
+                "observation space {other} is not supported: symrl trains on Box observations \
+                 (wrap a Dict or Tuple space in gymnasium.wrappers.FlattenObservation)"
+            )))
+        }
+    };
+    let act_space = env.getattr("action_space")?;
+    let action = match kind(&act_space)?.as_str() {
+        "Discrete" => {
+            let n: usize = act_space.getattr("n")?.extract()?;
+            let start: i64 = act_space.getattr("start")?.extract()?;
+            if start != 0 || !(2..=MAX_DISCRETE).contains(&n) {
+                return Err(PyTypeError::new_err(format!(
+                    "action space Discrete({n}, start={start}) is not supported: symrl trains on \
+                     Discrete(n) with start 0 and 2 <= n <= {MAX_DISCRETE}"
+                )));
+            }
+            ActionBounds::Discrete(n)
+        }
+        "Box" => {
+            let shape: Vec<usize> = act_space.getattr("shape")?.extract()?;
+            let low: Vec<f32> = act_space
+                .getattr("low")?
+                .call_method0("tolist")?
+                .extract()?;
+            let high: Vec<f32> = act_space
+                .getattr("high")?
+                .call_method0("tolist")?
+                .extract()?;
+            if shape.len() != 1 || !(1..=MAX_BOX).contains(&shape[0]) {
+                return Err(PyTypeError::new_err(format!(
+                    "action space Box of shape {shape:?} is not supported: symrl trains on \
+                     one-dimensional boxes of 1 to {MAX_BOX} entries"
+                )));
+            }
+            if low.iter().chain(&high).any(|v| !v.is_finite()) {
+                return Err(PyTypeError::new_err(
+                    "action space Box with infinite bounds is not supported: symrl clips actions to the box",
+                ));
+            }
+            ActionBounds::Box { low, high }
+        }
+        other => {
+            return Err(PyTypeError::new_err(format!(
+                "action space {other} is not supported: symrl trains on Discrete or Box actions"
+            )))
+        }
+    };
+    Ok(Space {
+        observation,
+        action,
+    })
+}
+
+/// Whether `symmetry` fits `space`.
+fn check_fit(symmetry: &PySymmetry, space: &Space) -> PyResult<()> {
+    let checked = symmetry.checked();
+    let obs = checked
+        .observation()
+        .first()
+        .map_or(0, SignedPermutation::len);
+    if obs != space.observation {
+        return Err(PyValueError::new_err(format!(
+            "the symmetry's observation tables have {obs} entries, the environment's observations {}",
+            space.observation
+        )));
+    }
+    match (checked.actions(), &space.action) {
+        (ElementActions::Discrete(p), ActionBounds::Discrete(n)) if p[0].len() == *n => Ok(()),
+        (ElementActions::Box(t), ActionBounds::Box { low, .. }) if t[0].len() == low.len() => Ok(()),
+        (ElementActions::Discrete(p), _) => Err(PyValueError::new_err(format!(
+            "the symmetry permutes {} discrete actions; the environment's action space has {} {}",
+            p[0].len(),
+            space.action.len(),
+            if matches!(space.action, ActionBounds::Box { .. }) { "continuous entries" } else { "actions" }
+        ))),
+        (ElementActions::Box(t), _) => Err(PyValueError::new_err(format!(
+            "the symmetry moves a continuous action of {} entries; the environment's action space has {} {}",
+            t[0].len(),
+            space.action.len(),
+            if matches!(space.action, ActionBounds::Discrete(_)) { "discrete actions" } else { "entries" }
+        ))),
+    }
+}
+
+/// A run of one group and action type behind a uniform face.
+trait Run: Send + Sync {
+    fn iterate(&mut self) -> PyResult<IterationReport>;
+    fn is_done(&self) -> bool;
+    fn progress(&self) -> Progress;
+    fn save(&self, run_dir: &Path, spec: &AgentSpec) -> PyResult<PathBuf>;
+    fn evaluate(&self, envs: Vec<Py<PyAny>>, seed: u64) -> PyResult<Vec<EpisodeStats>>;
+    fn act(
+        &self,
+        py: Python<'_>,
+        obs: &Bound<'_, PyAny>,
+        greedy: bool,
+        seed: u64,
+    ) -> PyResult<PyObject>;
+}
+
+/// The run of group `G` with actions `A`.
+struct Typed<G: Group, A: PyActionSpace> {
+    trainer: Trainer<GymEnv<A>, G, Mlp>,
+    tables: Arc<[SignedPermutation]>,
+    mask: A::Mask,
+    errors: ErrorSlot,
+}
+
+type Family<A> = <A as ActionSpace>::Kind;
+
+fn run_error(e: impl std::fmt::Display) -> PyErr {
+    PyRuntimeError::new_err(e.to_string())
+}
+
+/// Resets environment `i` from the seed `seed + i`.
+fn seeded<E: Env>(seed: u64) -> impl FnMut(usize, &mut E) {
+    move |i, env| env.reset(&mut StdRng::seed_from_u64(seed.wrapping_add(i as u64)))
+}
+
+impl<G, A> Typed<G, A>
+where
+    G: Group,
+    A: PyActionSpace + GroupAction<G>,
+    Family<A>: PolicyFamily<G, Action = A>,
+{
+    /// A new run, or the continuation of the checkpoint `resume`.
+    fn start(
+        spec: &AgentSpec,
+        envs: Vec<Py<PyAny>>,
+        tables: Arc<[SignedPermutation]>,
+        resume: Option<&Path>,
+    ) -> PyResult<Self> {
+        let errors = ErrorSlot::default();
+        let mask = A::mask(spec.space.action.len());
+        let envs = envs
+            .into_iter()
+            .map(|e| GymEnv::new(e, tables.clone(), mask.clone(), errors.clone()))
+            .collect();
+        let dev = Cpu::seed_from_u64(spec.seed);
+        let net = MlpConfig {
+            hidden: spec.hidden.clone(),
+            ..MlpConfig::default()
+        };
+        let io = |outputs| MlpIo {
+            inputs: spec.space.observation,
+            outputs,
+        };
+        let mut nets = ActorCritic {
+            actor: Mlp::new(&dev, &net, io(Family::<A>::actor_outputs())),
+            critic: Mlp::new(&dev, &net, io(1)),
+            kind: spec.agent,
+        };
+        let trainer = match resume {
+            None => Trainer::new(spec.ppo.clone(), nets, envs, spec.seed),
+            Some(ckpt) => {
+                checkpoint::load_nets(ckpt, &mut nets).map_err(run_error)?;
+                let state = checkpoint::read_state(ckpt).map_err(run_error)?;
+                Trainer::restore(spec.ppo.clone(), nets, envs, state)
+            }
+        };
+        let trainer = raise_kept(
+            &errors,
+            trainer.map_err(|e| PyValueError::new_err(e.to_string())),
+        )?;
+        Ok(Typed {
+            trainer,
+            tables,
+            mask,
+            errors,
+        })
+    }
+}
+
+/// `result`, unless the Python environment raised meanwhile: then its exception.
+fn raise_kept<T>(errors: &ErrorSlot, result: PyResult<T>) -> PyResult<T> {
+    match errors.take() {
+        Some(err) => Err(err),
+        None => result,
+    }
+}
+
+impl<G, A> Run for Typed<G, A>
+where
+    G: Group,
+    A: PyActionSpace + GroupAction<G>,
+    Family<A>: PolicyFamily<G, Action = A>,
+{
+    fn iterate(&mut self) -> PyResult<IterationReport> {
+        let report = self.trainer.iterate().map_err(run_error);
+        raise_kept(&self.errors, report)
+    }
+
+    fn is_done(&self) -> bool {
+        self.trainer.is_done()
+    }
+
+    fn progress(&self) -> Progress {
+        self.trainer.progress()
+    }
+
+    fn save(&self, run_dir: &Path, spec: &AgentSpec) -> PyResult<PathBuf> {
+        checkpoint::save(run_dir, self.trainer.nets(), &self.trainer.state(), spec, 2)
+            .map_err(run_error)
+    }
+
+    fn evaluate(&self, envs: Vec<Py<PyAny>>, seed: u64) -> PyResult<Vec<EpisodeStats>> {
+        let mut envs: Vec<GymEnv<A>> = envs
+            .into_iter()
+            .map(|e| {
+                GymEnv::new(
+                    e,
+                    self.tables.clone(),
+                    self.mask.clone(),
+                    self.errors.clone(),
+                )
+            })
+            .collect();
+        let nets = self.trainer.nets();
+        let stats = match self.trainer.observation_normalizer() {
+            None => evaluate::<_, G, _>(
+                nets,
+                &mut envs,
+                seeded(seed),
+                ActionChoice::Greedy,
+                seed,
+                |_, _, _| {},
+            ),
+            Some(normalizer) => {
+                let mut envs = envs
+                    .into_iter()
+                    .map(|e| NormalizedEnv::new(e, normalizer.clone()))
+                    .collect::<Result<Vec<_>, _>>()
+                    .map_err(run_error)?;
+                evaluate::<_, G, _>(
+                    nets,
+                    &mut envs,
+                    seeded(seed),
+                    ActionChoice::Greedy,
+                    seed,
+                    |_, _, _| {},
+                )
+            }
+        };
+        raise_kept(&self.errors, stats.map_err(run_error))
+    }
+
+    fn act(
+        &self,
+        py: Python<'_>,
+        obs: &Bound<'_, PyAny>,
+        greedy: bool,
+        seed: u64,
+    ) -> PyResult<PyObject> {
+        let n = self.tables.first().map_or(0, SignedPermutation::len);
+        let mut o = TableObs::new(flat_observation(obs, n)?, self.tables.clone());
+        if let Some(normalizer) = self.trainer.observation_normalizer() {
+            normalizer.normalize(&mut o).map_err(run_error)?;
+        }
+        let (dists, _) = self
+            .trainer
+            .nets()
+            .behaviour::<G, TableObs, Family<A>>(
+                &Cpu::default(),
+                std::slice::from_ref(&o),
+                std::slice::from_ref(&self.mask),
+            )
+            .map_err(run_error)?;
+        let action = if greedy {
+            Family::<A>::greedy(&dists[0])
+        } else {
+            Family::<A>::sample(&dists[0], &mut StdRng::seed_from_u64(seed)).0
+        };
+        Family::<A>::applied(&action).to_python(py)
+    }
+}
+
+/// Runs `$body` with `$d` the const entries of a continuous action of `$n` entries.
+macro_rules! with_dim {
+    ($n:expr, $d:ident => $body:expr) => {
+        match $n {
+            1 => {
+                const $d: usize = 1;
+                $body
+            }
+            2 => {
+                const $d: usize = 2;
+                $body
+            }
+            3 => {
+                const $d: usize = 3;
+                $body
+            }
+            4 => {
+                const $d: usize = 4;
+                $body
+            }
+            5 => {
+                const $d: usize = 5;
+                $body
+            }
+            6 => {
+                const $d: usize = 6;
+                $body
+            }
+            7 => {
+                const $d: usize = 7;
+                $body
+            }
+            8 => {
+                const $d: usize = 8;
+                $body
+            }
+            n => Err(PyTypeError::new_err(format!(
+                "a continuous action of {n} entries; symrl supports 1 to {MAX_BOX}"
+            ))),
+        }
+    };
+}
+
+/// The groups symrl trains with from Python.
+const TRAINED_GROUPS: [GroupId; 5] = [
+    GroupId::Mirror,
+    GroupId::C4,
+    GroupId::D4,
+    GroupId::FlipX,
+    GroupId::Sym3,
+];
+
+/// Starts the run of `spec`'s group and action type.
+fn start_run(
+    spec: &AgentSpec,
+    envs: Vec<Py<PyAny>>,
+    symmetry: &PySymmetry,
+    resume: Option<&Path>,
+) -> PyResult<Box<dyn Run>> {
+    let tables = symmetry.checked().observation().clone();
+    let id = spec.symmetry.group;
+    let unsupported = || {
+        let names: Vec<&str> = TRAINED_GROUPS.iter().map(|g| g.name()).collect();
+        Err(PyValueError::new_err(format!(
+            "symrl trains from Python with the groups {} (discrete actions) and Mirror (continuous actions), not {id}",
+            names.join(", ")
+        )))
+    };
+    match &spec.space.action {
+        ActionBounds::Discrete(_) => match id {
+            GroupId::Mirror => {
+                boxed::<symrl::group::Mirror, TableDiscrete>(spec, envs, tables, resume)
+            }
+            GroupId::C4 => boxed::<symrl::group::C4, TableDiscrete>(spec, envs, tables, resume),
+            GroupId::D4 => boxed::<symrl::group::D4, TableDiscrete>(spec, envs, tables, resume),
+            GroupId::FlipX => {
+                boxed::<symrl::group::FlipX, TableDiscrete>(spec, envs, tables, resume)
+            }
+            GroupId::Sym3 => {
+                boxed::<symrl::group::Sym<3>, TableDiscrete>(spec, envs, tables, resume)
+            }
+            _ => unsupported(),
+        },
+        ActionBounds::Box { low, .. } => match id {
+            GroupId::Mirror => {
+                with_dim!(low.len(), D => boxed::<symrl::group::Mirror, TableBox<D>>(spec, envs, tables, resume))
+            }
+            _ => unsupported(),
+        },
+    }
+}
+
+fn boxed<G, A>(
+    spec: &AgentSpec,
+    envs: Vec<Py<PyAny>>,
+    tables: Arc<[SignedPermutation]>,
+    resume: Option<&Path>,
+) -> PyResult<Box<dyn Run>>
+where
+    G: Group,
+    A: PyActionSpace + GroupAction<G>,
+    Family<A>: PolicyFamily<G, Action = A>,
+{
+    Ok(Box::new(Typed::<G, A>::start(spec, envs, tables, resume)?))
+}
+
+/// A callable that makes one environment: `env` itself, or `gymnasium.make(env)` for an id.
+fn env_factory(py: Python<'_>, env: &Bound<'_, PyAny>) -> PyResult<Py<PyAny>> {
+    if let Ok(id) = env.extract::<String>() {
+        let make = py.import("gymnasium")?.getattr("make")?;
+        return Ok(py
+            .import("functools")?
+            .getattr("partial")?
+            .call1((make, id))?
+            .unbind());
+    }
+    if env.is_callable() {
+        Ok(env.clone().unbind())
+    } else {
+        Err(PyTypeError::new_err(
+            "env must be a Gymnasium id (a str) or a callable that makes an environment",
+        ))
+    }
+}
+
+/// `n` environments from `factory`.
+fn make_envs(py: Python<'_>, factory: &Py<PyAny>, n: usize) -> PyResult<Vec<Py<PyAny>>> {
+    (0..n)
+        .map(|_| Ok(factory.bind(py).call0()?.unbind()))
+        .collect()
+}
+
+/// A JSON value as a Python object.
+fn to_python(py: Python<'_>, value: &impl Serialize) -> PyResult<PyObject> {
+    let text = serde_json::to_string(value).map_err(run_error)?;
+    Ok(py.import("json")?.call_method1("loads", (text,))?.unbind())
+}
+
+/// `defaults` with the entries of the Python dict `overrides`.
+///
+/// # Errors
+/// `ValueError` for a key that is not a field of `PpoConfig`, or a value of the wrong type.
+fn ppo_config(
+    py: Python<'_>,
+    defaults: PpoConfig,
+    overrides: Option<&Bound<'_, PyDict>>,
+) -> PyResult<PpoConfig> {
+    let Some(overrides) = overrides else {
+        return Ok(defaults);
+    };
+    let text: String = py
+        .import("json")?
+        .call_method1("dumps", (overrides,))?
+        .extract()?;
+    let given: serde_json::Map<String, serde_json::Value> =
+        serde_json::from_str(&text).map_err(|e| PyValueError::new_err(format!("ppo: {e}")))?;
+    let serde_json::Value::Object(mut fields) =
+        serde_json::to_value(&defaults).map_err(run_error)?
+    else {
+        unreachable!("a config is a JSON object")
+    };
+    for (key, value) in given {
+        if !fields.contains_key(&key) {
+            let known: Vec<&String> = fields.keys().collect();
+            return Err(PyValueError::new_err(format!(
+                "ppo: unknown setting {key:?}; the settings are {known:?}"
+            )));
+        }
+        fields.insert(key, value);
+    }
+    serde_json::from_value(serde_json::Value::Object(fields))
+        .map_err(|e| PyValueError::new_err(format!("ppo: {e}")))
+}
+
+/// One of symrl's five PPO agents on a Gymnasium environment with ``Box`` observations and
+/// ``Discrete`` or ``Box`` actions, with its symmetry given as tables.
+///
+/// ``env`` is a Gymnasium id or a callable that makes one environment (called once per
+/// parallel environment and per evaluation episode); ``symmetry`` a :class:`Symmetry`
+/// that fits its spaces; ``agent`` one of ``baseline``, ``augment``, ``ensemble``,
+/// ``regularized``, ``ens-reg``. PPO's settings default to CleanRL's for classic control
+/// (discrete actions) or its ``ppo_continuous_action`` (continuous), scaled to
+/// ``total_steps``; ``ppo`` overrides any of them by name (``{"num_envs": 4,
+/// "normalize_observations": True}``). Discrete actions use a categorical policy whose
+/// ensemble averages probabilities; continuous ones a diagonal Gaussian whose ensemble is
+/// the mixture of the members.
+///
+/// Example::
+///
+///     agent = symrl.Agent("CartPole-v1", sym, "ensemble", total_steps=150_000)
+///     agent.train()
+///     print(agent.evaluate()["mean_return"])
+#[pyclass(module = "symrl", name = "Agent")]
+pub struct PyAgent {
+    spec: AgentSpec,
+    symmetry: PySymmetry,
+    factory: Py<PyAny>,
+    actions: Arc<ActionTables>,
+    run: Box<dyn Run>,
+}
+
+impl PyAgent {
+    /// Starts (or resumes from `resume`) the run of `spec`.
+    fn start(
+        py: Python<'_>,
+        spec: AgentSpec,
+        symmetry: PySymmetry,
+        factory: Py<PyAny>,
+        first: Option<Py<PyAny>>,
+        resume: Option<&Path>,
+    ) -> PyResult<Self> {
+        let bounds = match &spec.space.action {
+            ActionBounds::Box { low, high } => Some((low.clone(), high.clone())),
+            ActionBounds::Discrete(_) => None,
+        };
+        let actions = Arc::new(symmetry.checked().action_tables(bounds));
+        let mut envs: Vec<Py<PyAny>> = first.into_iter().collect();
+        envs.extend(make_envs(
+            py,
+            &factory,
+            spec.ppo.num_envs.saturating_sub(envs.len()),
+        )?);
+        let run = ActiveTables::install(&actions, || start_run(&spec, envs, &symmetry, resume))??;
+        Ok(PyAgent {
+            spec,
+            symmetry,
+            factory,
+            actions,
+            run,
+        })
+    }
+
+    fn with_tables<R>(&self, f: impl FnOnce(&dyn Run) -> PyResult<R>) -> PyResult<R> {
+        ActiveTables::install(&self.actions, || f(self.run.as_ref()))?
+    }
+}
+
+#[pymethods]
+impl PyAgent {
+    #[new]
+    #[pyo3(signature = (env, symmetry, agent = "ensemble", *, total_steps = None, seed = 0, hidden = vec![64, 64], ppo = None))]
+    #[allow(clippy::too_many_arguments)]
+    fn new(
+        py: Python<'_>,
+        env: &Bound<'_, PyAny>,
+        symmetry: PySymmetry,
+        agent: &str,
+        total_steps: Option<u64>,
+        seed: u64,
+        hidden: Vec<usize>,
+        ppo: Option<&Bound<'_, PyDict>>,
+    ) -> PyResult<Self> {
+        let agent: AgentKind = agent
+            .parse()
+            .map_err(|e: symrl::ppo::UnknownAgent| PyValueError::new_err(e.to_string()))?;
+        let factory = env_factory(py, env)?;
+        let first = factory.bind(py).call0()?;
+        let space = space_of(&first)?;
+        check_fit(&symmetry, &space)?;
+        let defaults = match space.action {
+            ActionBounds::Discrete(_) => PpoConfig::classic_control(total_steps.unwrap_or(150_000)),
+            ActionBounds::Box { .. } => {
+                PpoConfig::classic_control_gaussian(total_steps.unwrap_or(300_000))
+            }
+        };
+        let ppo = ppo_config(py, defaults, ppo)?;
+        ppo.validate()
+            .map_err(|e| PyValueError::new_err(format!("ppo: {e}")))?;
+        let spec = AgentSpec {
+            agent,
+            symmetry: symmetry.checked().spec().clone(),
+            hidden,
+            ppo,
+            seed,
+            space,
+        };
+        Self::start(py, spec, symmetry, factory, Some(first.unbind()), None)
+    }
+
+    /// Continues the run saved in ``run_dir`` (its latest checkpoint) exactly where it
+    /// stopped: the networks, the optimiser, the normalisers and every environment's
+    /// running episode (replayed from its seed and actions). ``env`` makes the
+    /// environments, as for the constructor.
+    #[staticmethod]
+    fn load(py: Python<'_>, run_dir: PathBuf, env: &Bound<'_, PyAny>) -> PyResult<Self> {
+        let ckpt = checkpoint::latest(&run_dir)
+            .map_err(run_error)?
+            .ok_or_else(|| {
+                PyValueError::new_err(format!("{} holds no checkpoint", run_dir.display()))
+            })?;
+        let spec: AgentSpec = checkpoint::read_sidecar(&ckpt).map_err(run_error)?;
+        let symmetry = PySymmetry::from_spec(spec.symmetry.clone())?;
+        let factory = env_factory(py, env)?;
+        let first = factory.bind(py).call0()?;
+        let space = space_of(&first)?;
+        if space != spec.space {
+            return Err(PyValueError::new_err(format!(
+                "the environment's spaces {space:?} differ from the checkpoint's {:?}",
+                spec.space
+            )));
+        }
+        Self::start(
+            py,
+            spec,
+            symmetry,
+            factory,
+            Some(first.unbind()),
+            Some(&ckpt),
+        )
+    }
+
+    /// Trains until ``total_steps`` environment steps (or for ``iterations`` more
+    /// rollout-and-update iterations); returns one dict per iteration (``iteration``,
+    /// ``env_steps``, ``episodes``, ``mean_return`` of the episodes it finished,
+    /// ``actor_loss``, ``critic_loss``, ``entropy``, ``approx_kl``, ``seconds``).
+    #[pyo3(signature = (iterations = None))]
+    fn train(&mut self, py: Python<'_>, iterations: Option<u64>) -> PyResult<Vec<PyObject>> {
+        let mut reports = Vec::new();
+        let actions = self.actions.clone();
+        while !self.run.is_done() && iterations.is_none_or(|n| (reports.len() as u64) < n) {
+            py.check_signals()?;
+            let r = ActiveTables::install(&actions, || self.run.iterate())??;
+            let returns: Vec<f64> = r.episodes.iter().map(|e| e.total_reward).collect();
+            let mean = if returns.is_empty() {
+                f64::NAN
+            } else {
+                returns.iter().sum::<f64>() / returns.len() as f64
+            };
+            let d = PyDict::new(py);
+            d.set_item("iteration", r.progress.iteration)?;
+            d.set_item("env_steps", r.progress.env_steps)?;
+            d.set_item("episodes", returns.len())?;
+            d.set_item("mean_return", mean)?;
+            d.set_item("actor_loss", r.update.actor_loss)?;
+            d.set_item("critic_loss", r.update.critic_loss)?;
+            d.set_item("entropy", r.update.entropy)?;
+            d.set_item("approx_kl", r.update.approx_kl)?;
+            d.set_item("seconds", r.collect_seconds + r.update_seconds)?;
+            reports.push(d.into_any().unbind());
+        }
+        Ok(reports)
+    }
+
+    /// Runs ``episodes`` greedy episodes (the most probable action; a Gaussian's mean) on
+    /// fresh environments reset with the seeds ``seed, seed + 1, ...``, through the saved
+    /// observation normaliser when the run normalises; returns ``mean_return``,
+    /// ``returns`` and ``lengths``.
+    #[pyo3(signature = (episodes = 20, seed = 1_000_000))]
+    fn evaluate(&self, py: Python<'_>, episodes: usize, seed: u64) -> PyResult<PyObject> {
+        let envs = make_envs(py, &self.factory, episodes)?;
+        let stats = self.with_tables(|run| run.evaluate(envs, seed))?;
+        let returns: Vec<f64> = stats.iter().map(|s| s.total_reward).collect();
+        let d = PyDict::new(py);
+        d.set_item(
+            "mean_return",
+            returns.iter().sum::<f64>() / returns.len().max(1) as f64,
+        )?;
+        d.set_item("returns", returns)?;
+        d.set_item("lengths", stats.iter().map(|s| s.steps).collect::<Vec<_>>())?;
+        Ok(d.into_any().unbind())
+    }
+
+    /// The action for one observation (normalised as in training): the most probable one
+    /// (``greedy``), or a draw seeded by ``seed``.
+    #[pyo3(signature = (obs, greedy = true, seed = 0))]
+    fn act(
+        &self,
+        py: Python<'_>,
+        obs: &Bound<'_, PyAny>,
+        greedy: bool,
+        seed: u64,
+    ) -> PyResult<PyObject> {
+        self.with_tables(|run| run.act(py, obs, greedy, seed))
+    }
+
+    /// Writes a checkpoint (networks, optimiser, normalisers, the running episodes, this
+    /// configuration) into ``run_dir/checkpoints/`` and returns its path; the newest two
+    /// are kept.
+    fn save(&self, run_dir: PathBuf) -> PyResult<PathBuf> {
+        self.with_tables(|run| run.save(&run_dir, &self.spec))
+    }
+
+    /// The counters: ``iteration``, ``env_steps``, ``episodes``, ``solved``.
+    #[getter]
+    fn progress(&self, py: Python<'_>) -> PyResult<PyObject> {
+        to_python(py, &self.run.progress())
+    }
+
+    /// PPO's settings, as a dict.
+    #[getter]
+    fn config(&self, py: Python<'_>) -> PyResult<PyObject> {
+        to_python(py, &self.spec.ppo)
+    }
+
+    /// The agent configuration's name.
+    #[getter]
+    fn agent(&self) -> &'static str {
+        self.spec.agent.name()
+    }
+
+    /// The symmetry.
+    #[getter]
+    fn symmetry(&self) -> PySymmetry {
+        self.symmetry.clone()
+    }
+
+    fn __repr__(&self) -> String {
+        let p = self.run.progress();
+        format!(
+            "Agent({}, {}, {} of {} steps)",
+            self.spec.agent, self.spec.symmetry.group, p.env_steps, self.spec.ppo.total_steps
+        )
+    }
+}

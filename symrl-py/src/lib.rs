@@ -1,0 +1,25 @@
+//! The Python face of symrl (the `symrl` package's native module, `symrl._symrl`).
+//!
+//! - [`symmetry`]: `symrl.Symmetry`, a group of the library with tables on a Python
+//!   environment's observations and actions, checked when given (the core is
+//!   [`symrl::tables`]);
+//! - [`agent`]: `symrl.Agent`, symrl's five PPO agents on a Gymnasium environment stepped in
+//!   Python ([`gym`] adapts it to [`symrl::env::Env`], [`actions`] holds its action types);
+//!
+//! Every error a Python caller can cause is raised as a Python exception (`ValueError`,
+//! `TypeError`, `RuntimeError`), never a panic.
+
+pub mod actions;
+pub mod agent;
+pub mod gym;
+pub mod symmetry;
+
+use pyo3::prelude::*;
+
+/// symrl's native module.
+#[pymodule]
+fn _symrl(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<symmetry::PySymmetry>()?;
+    m.add_class::<agent::PyAgent>()?;
+    Ok(())
+}
