@@ -5,6 +5,7 @@
 //!   [`symrl::tables`]);
 //! - [`agent`]: `symrl.Agent`, symrl's five PPO agents on a Gymnasium environment stepped in
 //!   Python ([`gym`] adapts it to [`symrl::env::Env`], [`actions`] holds its action types);
+//! - [`vector`]: symrl's own environments stepped in batches from Python.
 //!
 //! Every error a Python caller can cause is raised as a Python exception (`ValueError`,
 //! `TypeError`, `RuntimeError`), never a panic.
@@ -13,6 +14,7 @@ pub mod actions;
 pub mod agent;
 pub mod gym;
 pub mod symmetry;
+pub mod vector;
 
 use pyo3::prelude::*;
 
@@ -21,5 +23,8 @@ use pyo3::prelude::*;
 fn _symrl(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<symmetry::PySymmetry>()?;
     m.add_class::<agent::PyAgent>()?;
+    m.add_class::<vector::CartPoleVec>()?;
+    m.add_class::<vector::PendulumVec>()?;
+    m.add_class::<vector::UavCppVec>()?;
     Ok(())
 }

@@ -5,10 +5,25 @@
 - :class:`Agent`: symrl's five PPO agents (``baseline``, ``augment``, ``ensemble``,
   ``regularized``, ``ens-reg``) on any Gymnasium environment with ``Box`` observations and
   ``Discrete`` or ``Box`` actions;
-- :func:`check_symmetry`: whether an environment's dynamics commute with a symmetry.
+- :func:`check_symmetry`: whether an environment's dynamics commute with a symmetry;
+- symrl's own environments, registered with Gymnasium as ``symrl/CartPole-v1``,
+  ``symrl/Pendulum-v1`` and ``symrl/UavCpp-v0``, and stepped in batches from Rust by
+  :class:`CartPoleVec`, :class:`PendulumVec`, :class:`UavCppVec`.
 """
 
-from symrl._symrl import Agent, Symmetry
+from symrl import envs
+from symrl._symrl import Agent, CartPoleVec, PendulumVec, Symmetry, UavCppVec
 from symrl.check import SymmetryViolation, check_symmetry
 
-__all__ = ["Agent", "Symmetry", "SymmetryViolation", "check_symmetry"]
+envs.register()
+
+__all__ = [
+    "Agent",
+    "CartPoleVec",
+    "PendulumVec",
+    "Symmetry",
+    "SymmetryViolation",
+    "UavCppVec",
+    "check_symmetry",
+    "envs",
+]
