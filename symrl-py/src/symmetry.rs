@@ -198,9 +198,7 @@ pub struct CheckedSymmetry {
 
 /// A table error as Python sees it, saying which part was wrong.
 fn refused(part: &str, group: GroupId, e: TableError) -> PyErr {
-    PyValueError::new_err(format!(
-        "the {part} table is not a symmetry of {group}: {e}"
-    ))
+    PyValueError::new_err(format!("the {part} table of {group}: {e}"))
 }
 
 /// Extends and checks one generator table per generator of `G`.
