@@ -205,3 +205,56 @@ impl<G: Group, const D: usize> GroupAction<G> for TableBox<D> {
         })
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use symrl::group::{Mirror, C4};
+
+    fn mirror_tables() -> Arc<ActionTables> {
+        let swap = Permutation::from_images(vec![1, 0, 2]).unwrap();
+        Arc::new(ActionTables::Discrete(vec![Permutation::identity(3), swap]))
+    }
+
+    #[test]
+    fn discrete_actions_move_by_the_installed_tables_and_beyond_n_stay() {
+        let moved = ActiveTables::install(&mirror_tables(), || {
+            (0..5)
+                .map(|i| TableDiscrete::new(i).unwrap().act(Mirror::Reflect).index())
+                .collect::<Vec<_>>()
+        })
+        .unwrap();
+        assert_eq!(moved, [1, 0, 2, 3, 4]);
+        let mask = TableDiscrete::mask(3);
+        assert_eq!(mask.count_allowed(), 3);
+        assert!(!mask.allows(TableDiscrete::new(3).unwrap()));
+        assert_eq!(TableDiscrete::new(MAX_DISCRETE), None);
+    }
+
+    #[test]
+    fn one_call_runs_at_a_time() {
+        let tables = mirror_tables();
+        let nested =
+            ActiveTables::install(&tables, || ActiveTables::install(&tables, || ()).is_err());
+        assert_eq!(nested.ok(), Some(true));
+    }
+
+    #[test]
+    fn boxes_take_the_installed_bounds_and_signed_permutations() {
+        let turn = symrl::tables::signed_from_gather(&[1, 0], &[-1.0, 1.0]).unwrap();
+        let c4 = symrl::tables::GroupTables::<C4, _>::from_generators(vec![turn]).unwrap();
+        let tables = Arc::new(ActionTables::Box {
+            tables: c4.tables().to_vec(),
+            low: vec![-1.0; 2],
+            high: vec![1.0; 2],
+        });
+        let (moved, low) = ActiveTables::install(&tables, || {
+            let a = TableBox::<2>::from_slice(&[0.5, 0.25]).unwrap();
+            (a.act(C4::new(1)).to_vec(), TableBox::<2>::low())
+        })
+        .unwrap();
+        assert_eq!(moved, [-0.25, 0.5]);
+        assert_eq!(low, [-1.0, -1.0]);
+        assert_eq!(tables.len(), 2);
+    }
+}

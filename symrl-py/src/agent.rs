@@ -551,11 +551,13 @@ fn ppo_config(
 /// ensemble averages probabilities; continuous ones a diagonal Gaussian whose ensemble is
 /// the mixture of the members.
 ///
-/// Example::
+/// Example:
 ///
-///     agent = symrl.Agent("CartPole-v1", sym, "ensemble", total_steps=150_000)
-///     agent.train()
-///     print(agent.evaluate()["mean_return"])
+/// ```python
+/// agent = symrl.Agent("CartPole-v1", sym, "ensemble", total_steps=150_000)
+/// agent.train()
+/// print(agent.evaluate()["mean_return"])
+/// ```
 #[pyclass(module = "symrl", name = "Agent")]
 pub struct PyAgent {
     spec: AgentSpec,

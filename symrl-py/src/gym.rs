@@ -311,3 +311,46 @@ impl<A: PyActionSpace> Env for GymEnv<A> {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use symrl::group::Mirror;
+    use symrl::tables::signed_from_gather;
+
+    fn tables() -> Arc<[SignedPermutation]> {
+        let mirror = signed_from_gather(&[1, 0, 2], &[1.0, 1.0, -1.0]).unwrap();
+        vec![SignedPermutation::identity(3), mirror].into()
+    }
+
+    #[test]
+    fn table_observations_move_batch_and_normalise() {
+        let obs = TableObs::new(vec![1.0, 2.0, 3.0], tables());
+        assert_eq!(obs.act(Mirror::Reflect).values(), [2.0, 1.0, -3.0]);
+        assert_eq!(obs.act(Mirror::Identity), obs);
+        let batch =
+            TableObs::batch(&Cpu::default(), &[obs.clone(), obs.act(Mirror::Reflect)]).unwrap();
+        assert_eq!(batch.as_vec(), [1.0, 2.0, 3.0, 2.0, 1.0, -3.0]);
+        let mut halved = obs.clone();
+        halved.map_normalized(&mut |x| x / 2.0);
+        assert_eq!(halved.values(), [0.5, 1.0, 1.5]);
+    }
+
+    #[test]
+    fn batches_of_ragged_or_no_observations_are_refused() {
+        let short = TableObs::new(vec![1.0], tables());
+        let long = TableObs::new(vec![1.0, 2.0, 3.0], tables());
+        assert_eq!(
+            TableObs::batch(&Cpu::default(), &[long, short]).unwrap_err(),
+            InputError::Features {
+                index: 1,
+                expected: 3,
+                found: 1
+            }
+        );
+        assert_eq!(
+            TableObs::batch(&Cpu::default(), &[]).unwrap_err(),
+            InputError::Empty
+        );
+    }
+}

@@ -457,9 +457,11 @@ fn generator_count(id: GroupId) -> usize {
 /// (``L(g h) = L(g) L(h)``): a table that is not is refused with the first failing pair
 /// and entry.
 ///
-/// Example (CartPole: the mirror negates the four values and swaps the two pushes)::
+/// Example (CartPole: the mirror negates the four values and swaps the two pushes):
 ///
-///     sym = symrl.Symmetry("Mirror", observation=([0, 1, 2, 3], [-1, -1, -1, -1]), action=[1, 0])
+/// ```python
+/// sym = symrl.Symmetry("Mirror", observation=([0, 1, 2, 3], [-1, -1, -1, -1]), action=[1, 0])
+/// ```
 #[pyclass(module = "symrl", name = "Symmetry", frozen)]
 #[derive(Clone)]
 pub struct PySymmetry {
