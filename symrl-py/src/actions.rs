@@ -41,16 +41,6 @@ pub enum ActionTables {
     },
 }
 
-impl ActionTables {
-    /// The number of discrete actions, or of a box's entries.
-    pub fn len(&self) -> usize {
-        match self {
-            ActionTables::Discrete(tables) => tables.first().map_or(0, Permutation::len),
-            ActionTables::Box { low, .. } => low.len(),
-        }
-    }
-}
-
 /// The tables of the run in progress.
 static ACTIVE: RwLock<Option<Arc<ActionTables>>> = RwLock::new(None);
 /// Held while a run is in progress.
@@ -97,7 +87,7 @@ pub struct TableDiscrete(u8);
 impl TableDiscrete {
     /// The action `index`, if below [`MAX_DISCRETE`].
     pub fn new(index: usize) -> Option<Self> {
-        (index < MAX_DISCRETE).then(|| TableDiscrete(index as u8))
+        (index < MAX_DISCRETE).then_some(TableDiscrete(index as u8))
     }
 
     /// The mask of a `Discrete(n)` space: the first `n` actions.
@@ -255,6 +245,5 @@ mod tests {
         .unwrap();
         assert_eq!(moved, [-0.25, 0.5]);
         assert_eq!(low, [-1.0, -1.0]);
-        assert_eq!(tables.len(), 2);
     }
 }

@@ -666,7 +666,7 @@ impl PySymmetry {
             .getattr("dtype")
             .ok()
             .and_then(|d| d.str().ok())
-            .is_some_and(|d| d.to_string() == "float64");
+            .is_some_and(|d| d.to_cow().is_ok_and(|d| d == "float64"));
         if is_f64 {
             Ok(moved.into_any())
         } else {

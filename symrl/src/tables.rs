@@ -193,6 +193,11 @@ pub trait Transform: Clone + Debug + PartialEq + Send + Sync + 'static {
     /// Number of entries acted on.
     fn len(&self) -> usize;
 
+    /// Whether it acts on no entries.
+    fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
     /// `self ∘ other`: `other` first.
     fn compose(&self, other: &Self) -> Self;
 
