@@ -154,21 +154,21 @@ fn check_fit(symmetry: &PySymmetry, space: &Space) -> PyResult<()> {
             space.observation
         )));
     }
-    match (checked.actions(), &space.action) {
-        (ElementActions::Discrete(p), ActionBounds::Discrete(n)) if p[0].len() == *n => Ok(()),
-        (ElementActions::Box(t), ActionBounds::Box { low, .. }) if t[0].len() == low.len() => Ok(()),
-        (ElementActions::Discrete(p), _) => Err(PyValueError::new_err(format!(
-            "the symmetry permutes {} discrete actions; the environment's action space has {} {}",
-            p[0].len(),
-            space.action.len(),
-            if matches!(space.action, ActionBounds::Box { .. }) { "continuous entries" } else { "actions" }
-        ))),
-        (ElementActions::Box(t), _) => Err(PyValueError::new_err(format!(
-            "the symmetry moves a continuous action of {} entries; the environment's action space has {} {}",
-            t[0].len(),
-            space.action.len(),
-            if matches!(space.action, ActionBounds::Discrete(_)) { "discrete actions" } else { "entries" }
-        ))),
+    let (kind, tables) = match checked.actions() {
+        ElementActions::Discrete(p) => ("discrete", p[0].len()),
+        ElementActions::Box(t) => ("continuous", t[0].len()),
+    };
+    let (space_kind, space_len) = match &space.action {
+        ActionBounds::Discrete(n) => ("discrete", *n),
+        ActionBounds::Box { low, .. } => ("continuous", low.len()),
+    };
+    if (kind, tables) == (space_kind, space_len) {
+        Ok(())
+    } else {
+        Err(PyValueError::new_err(format!(
+            "the symmetry's action tables move {tables} {kind} entries; the environment's action \
+             space has {space_len} {space_kind} ones"
+        )))
     }
 }
 

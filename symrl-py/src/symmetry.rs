@@ -98,7 +98,6 @@ impl FromStr for GroupId {
 }
 
 /// Runs `$body` with `$g` the type of the group `$id`.
-#[macro_export]
 macro_rules! with_group {
     ($id:expr, $g:ident => $body:expr) => {{
         use symrl::group::*;

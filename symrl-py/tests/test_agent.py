@@ -106,7 +106,7 @@ def test_bad_setups_are_refused_with_a_clear_message(cartpole_mirror):
         symrl.Agent("CartPole-v1", cartpole_mirror, ppo={"learning_rate": 1e-3})
     with pytest.raises(ValueError, match="3 entries, the environment's observations 4"):
         symrl.Agent("CartPole-v1", pendulum_mirror())
-    with pytest.raises(ValueError, match="permutes 2 discrete actions; the environment's action space has 1"):
+    with pytest.raises(ValueError, match="move 2 discrete entries; the environment's action space has 1 continuous"):
         symrl.Agent("Pendulum-v1", symrl.Symmetry("Mirror", observation=([0, 1, 2], [1, -1, -1]), action=[1, 0]))
     with pytest.raises(TypeError, match="observation space Discrete is not supported"):
         symrl.Agent("FrozenLake-v1", cartpole_mirror)
