@@ -19,7 +19,7 @@ use symrl::{Permutation, SignedPermutation};
 /// A group of the library, chosen at run time.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
 pub enum GroupId {
-    /// [`Mirror`].
+    /// [`Mirror`](symrl::group::Mirror).
     Mirror,
     /// [`C2`].
     C2,

@@ -10,7 +10,7 @@
 //! - a discrete action moves by a **permutation**, action `a` becoming `images[a]`
 //!   ([`Permutation::from_images`]);
 //! - an image observation (`rows x cols x channels`, row-major) turns as a
-//!   [`Grid`](crate::grid::Grid) does under the grid groups ([`image_tables`]).
+//!   [`Grid`] does under the grid groups ([`image_tables`]).
 //!
 //! Tables are given per **generator** of the group ([`Generated::generators`]: the
 //! mirror's reflection, `C4`'s quarter turn, `S_n`'s adjacent swaps) and extended to every
