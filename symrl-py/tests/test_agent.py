@@ -129,3 +129,33 @@ def test_a_box_that_the_mirror_does_not_keep_is_refused():
 
     with pytest.raises(ValueError, match="does not map onto itself"):
         symrl.Agent(Shifted, pendulum_mirror())
+
+
+class Compass(gym.Env):
+    """A 3x3 image with one lit edge cell; the right action names its direction
+    (east, south, west, north). Symmetric under C4: turning the image turns the answer."""
+
+    observation_space = gym.spaces.Box(0.0, 1.0, (3, 3, 1), np.float32)
+    action_space = gym.spaces.Discrete(4)
+    CELLS = [(1, 2), (2, 1), (1, 0), (0, 1)]  # east, south, west, north as (row, col)
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        self.goal = int(self.np_random.integers(4))
+        image = np.zeros((3, 3, 1), np.float32)
+        image[self.CELLS[self.goal]] = 1.0
+        return image, {}
+
+    def step(self, action):
+        return np.zeros((3, 3, 1), np.float32), float(action == self.goal), True, False, {}
+
+
+def test_a_c4_ensemble_on_images_is_equivariant():
+    # The quarter turn counter-clockwise: east -> north, south -> east, west -> south, north -> west.
+    sym = symrl.Symmetry("C4", image=(3, 3, 1), action=[3, 0, 1, 2])
+    agent = symrl.Agent(Compass, sym, "ensemble", total_steps=1024, seed=0)
+    agent.train()
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        image = rng.random((3, 3, 1), dtype=np.float32)
+        assert agent.act(np.rot90(image)) == sym.transform_action(agent.act(image), 1)
