@@ -1,0 +1,29 @@
+"""symrl: reinforcement learning that exploits symmetry, for Gymnasium environments.
+
+- :class:`Symmetry`: a group (``Mirror``, ``C4``, ``D4``, ``Sym(n)``, ...) with tables on an
+  environment's observations and actions, checked when given;
+- :class:`Agent`: symrl's five PPO agents (``baseline``, ``augment``, ``ensemble``,
+  ``regularized``, ``ens-reg``) on any Gymnasium environment with ``Box`` observations and
+  ``Discrete`` or ``Box`` actions;
+- :func:`check_symmetry`: whether an environment's dynamics commute with a symmetry;
+- symrl's own environments, registered with Gymnasium as ``symrl/CartPole-v1``,
+  ``symrl/Pendulum-v1`` and ``symrl/UavCpp-v0``, and stepped in batches from Rust by
+  :class:`CartPoleVec`, :class:`PendulumVec`, :class:`UavCppVec`.
+"""
+
+from symrl import envs
+from symrl._symrl import Agent, CartPoleVec, PendulumVec, Symmetry, UavCppVec
+from symrl.check import SymmetryViolation, check_symmetry
+
+envs.register()
+
+__all__ = [
+    "Agent",
+    "CartPoleVec",
+    "PendulumVec",
+    "Symmetry",
+    "SymmetryViolation",
+    "UavCppVec",
+    "check_symmetry",
+    "envs",
+]
