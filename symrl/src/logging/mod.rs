@@ -184,7 +184,7 @@ impl LogError {
 }
 
 /// Receives the records of a run.
-pub trait Logger: Send {
+pub trait Logger: Send + Sync {
     /// Prepares the files before the first record: a new run (`resume_from: None`) starts
     /// them afresh; a run resumed at `Some(step)` keeps the records at or before `step`
     /// and drops the later ones and a truncated last record.
