@@ -280,14 +280,16 @@ impl RunConfig {
 
     /// Checks the parts against each other.
     pub fn validate(&self) -> Result<(), String> {
-        self.ppo.validate()?;
+        self.ppo.validate().map_err(|e| e.to_string())?;
         if self.ppo.total_steps == 0 {
             return Err("`ppo.total_steps` must be at least 1".into());
         }
-        self.ppo.validate_for_group(match self.group {
-            GroupChoice::C4 => 4,
-            GroupChoice::D4 => 8,
-        })?;
+        self.ppo
+            .validate_for_group(match self.group {
+                GroupChoice::C4 => 4,
+                GroupChoice::D4 => 8,
+            })
+            .map_err(|e| e.to_string())?;
         self.env.validate().map_err(|e| e.to_string())?;
         if self.maps.is_empty() {
             return Err("`maps` lists no training maps".into());

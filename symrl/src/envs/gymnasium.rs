@@ -67,13 +67,48 @@ pub trait Replay {
     ///
     /// # Errors
     /// When `state` is not a state of this environment (another length, say).
-    fn start(&mut self, state: &[f64]) -> Result<Outcome, String>;
+    fn start(&mut self, state: &[f64]) -> Result<Outcome, RecordError>;
 
     /// Takes the recorded `action`.
     ///
     /// # Errors
     /// When the action is not one of this environment's.
-    fn take(&mut self, action: &Self::Action) -> Result<Outcome, String>;
+    fn take(&mut self, action: &Self::Action) -> Result<Outcome, RecordError>;
+}
+
+/// Why an environment refuses a recorded state or action.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+pub enum RecordError {
+    /// The state has another number of values.
+    #[error("a {env} state has {expected} values, not {got}")]
+    StateLength {
+        /// The environment, such as `CartPole`.
+        env: &'static str,
+        /// The values of its state.
+        expected: usize,
+        /// The values recorded.
+        got: usize,
+    },
+    /// A discrete action's index is out of range.
+    #[error("{env}'s actions are 0..{count}, not {got}")]
+    ActionIndex {
+        /// The environment.
+        env: &'static str,
+        /// Its number of actions.
+        count: usize,
+        /// The index recorded.
+        got: u64,
+    },
+    /// A continuous action has another number of entries.
+    #[error("a {env} action has {expected} {}, not {got}", if *expected == 1 { "value" } else { "values" })]
+    ActionLength {
+        /// The environment.
+        env: &'static str,
+        /// The entries of its action.
+        expected: usize,
+        /// The entries recorded.
+        got: usize,
+    },
 }
 
 /// Why a trace could not be replayed.

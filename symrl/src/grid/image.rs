@@ -5,6 +5,15 @@ use crate::action::GroupAction;
 use crate::group::{GridSymmetry, D4};
 use serde::{Deserialize, Serialize};
 
+/// Why values do not make a [`Grid`]: their number is not the cells times the channels.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+#[error("a {shape} grid with {channels} channels needs {} values, got {got}", shape.cells() * channels)]
+pub struct GridSizeError {
+    shape: GridShape,
+    channels: usize,
+    got: usize,
+}
+
 /// A `rows x cols x channels` grid of values, row-major, the channels of one cell
 /// contiguous (`data[(y * cols + x) * channels + c]`).
 ///
@@ -46,14 +55,18 @@ impl<T> Grid<T> {
     /// A grid over existing data, laid out as documented on [`Grid`].
     ///
     /// # Errors
-    /// When `data.len() != shape.cells() * channels`.
-    pub fn from_vec(shape: GridShape, channels: usize, data: Vec<T>) -> Result<Self, String> {
-        let want = shape.cells() * channels;
-        if data.len() != want {
-            return Err(format!(
-                "a {shape} grid with {channels} channels needs {want} values, got {}",
-                data.len()
-            ));
+    /// [`GridSizeError`] when `data.len() != shape.cells() * channels`.
+    pub fn from_vec(
+        shape: GridShape,
+        channels: usize,
+        data: Vec<T>,
+    ) -> Result<Self, GridSizeError> {
+        if data.len() != shape.cells() * channels {
+            return Err(GridSizeError {
+                shape,
+                channels,
+                got: data.len(),
+            });
         }
         Ok(Grid {
             shape,

@@ -20,7 +20,7 @@ mod position;
 
 pub use direction::{Dir, Directional, Vec2};
 pub use framed::Framed;
-pub use image::Grid;
+pub use image::{Grid, GridSizeError};
 pub use position::{GridShape, Pos};
 
 use crate::group::D4;

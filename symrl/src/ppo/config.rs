@@ -3,6 +3,7 @@
 use super::schedule::{DiscountSchedule, LrSchedule};
 use crate::regularize::Divergence;
 use serde::{Deserialize, Serialize};
+use std::fmt;
 
 /// The loss of the critic against its return targets.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -165,83 +166,83 @@ impl PpoConfig {
     }
 
     /// Checks that the values fit together, naming the offending field.
-    pub fn validate(&self) -> Result<(), String> {
+    ///
+    /// # Errors
+    /// The first field out of its range, with its value and the range.
+    pub fn validate(&self) -> Result<(), ConfigError> {
         let positive = [
             ("num_envs", self.num_envs),
             ("rollout_steps", self.rollout_steps),
             ("epochs", self.epochs),
             ("batch_size", self.batch_size),
         ];
-        if let Some((name, _)) = positive.iter().find(|(_, v)| *v == 0) {
-            return Err(format!("`{name}` must be at least 1"));
+        if let Some(&(field, _)) = positive.iter().find(|(_, v)| *v == 0) {
+            return Err(ConfigError::Zero { field });
         }
         if !self.rollout_steps.is_multiple_of(self.num_envs) {
-            return Err(format!(
-                "`rollout_steps` ({}) must be a multiple of `num_envs` ({})",
-                self.rollout_steps, self.num_envs
-            ));
+            return Err(ConfigError::RolloutNotMultiple {
+                rollout_steps: self.rollout_steps,
+                num_envs: self.num_envs,
+            });
         }
         if self.batch_size > self.rollout_steps {
-            return Err(format!(
-                "`batch_size` ({}) exceeds `rollout_steps` ({})",
-                self.batch_size, self.rollout_steps
-            ));
+            return Err(ConfigError::BatchTooLarge {
+                batch_size: self.batch_size,
+                rollout_steps: self.rollout_steps,
+            });
         }
+        let out_of = |field, value, range| ConfigError::OutOfRange {
+            field,
+            value,
+            range,
+        };
         if !(0.0..=1.0).contains(&self.gae_lambda) {
-            return Err(format!(
-                "`gae_lambda` ({}) must lie in [0, 1]",
-                self.gae_lambda
-            ));
+            return Err(out_of("gae_lambda", self.gae_lambda, Range::Unit));
         }
-        if !positive_finite(self.clip_epsilon) {
-            return Err(format!(
-                "`clip_epsilon` ({}) must be positive",
-                self.clip_epsilon
-            ));
-        }
-        if !positive_finite(self.grad_clip) {
-            return Err(format!("`grad_clip` ({}) must be positive", self.grad_clip));
+        for (field, value) in [
+            ("clip_epsilon", self.clip_epsilon),
+            ("grad_clip", self.grad_clip),
+        ] {
+            if !positive_finite(value) {
+                return Err(out_of(field, value, Range::Positive));
+            }
         }
         if self.ensemble_subset == Some(0) {
-            return Err("`ensemble_subset` must be at least 1".into());
+            return Err(ConfigError::Zero {
+                field: "ensemble_subset",
+            });
         }
-        for (name, lr) in [("actor_lr", &self.actor_lr), ("critic_lr", &self.critic_lr)] {
+        for (field, lr) in [("actor_lr", &self.actor_lr), ("critic_lr", &self.critic_lr)] {
             if !(lr.base > 0.0 && lr.decay_steps > 0.0 && lr.decay_rate > 0.0) {
-                return Err(format!(
-                    "`{name}` needs a positive base, decay_rate and decay_steps"
-                ));
+                return Err(ConfigError::LrSchedule { field });
             }
         }
         let d = &self.discount;
         if !(d.base > 0.0 && d.base < 1.0 && d.decay_rate > 0.0 && d.decay_solved > 0.0) {
-            return Err(
-                "`discount` needs 0 < base < 1 and positive decay_rate and decay_solved".into(),
-            );
+            return Err(ConfigError::DiscountSchedule);
         }
         // A rate above 1 grows what it should shrink: the learning rate explodes, the
         // discount leaves [0, 1).
-        for (name, rate) in [
+        for (field, value) in [
             ("actor_lr.decay_rate", self.actor_lr.decay_rate),
             ("critic_lr.decay_rate", self.critic_lr.decay_rate),
             ("discount.decay_rate", d.decay_rate),
         ] {
-            if rate > 1.0 {
-                return Err(format!("`{name}` ({rate}) must lie in (0, 1]"));
+            if value > 1.0 {
+                return Err(ConfigError::RateAboveOne { field, value });
             }
         }
         if let CriticLoss::Huber { delta } = self.critic_loss {
             if !positive_finite(delta) {
-                return Err(format!(
-                    "`critic_loss.huber.delta` ({delta}) must be positive"
-                ));
+                return Err(out_of("critic_loss.huber.delta", delta, Range::Positive));
             }
         }
-        for (name, weight) in [
+        for (field, weight) in [
             ("actor_reg_weight", self.actor_reg_weight),
             ("critic_reg_weight", self.critic_reg_weight),
         ] {
             if !(weight.is_finite() && weight >= 0.0) {
-                return Err(format!("`{name}` ({weight}) must lie in [0, inf)"));
+                return Err(out_of(field, weight, Range::NonNegative));
             }
         }
         Ok(())
@@ -251,15 +252,96 @@ impl PpoConfig {
     /// at most the group's `order` members.
     ///
     /// # Errors
-    /// A message naming the field, its value and the allowed range.
-    pub fn validate_for_group(&self, order: usize) -> Result<(), String> {
+    /// [`ConfigError::SubsetTooLarge`], naming the value and the allowed range.
+    pub fn validate_for_group(&self, order: usize) -> Result<(), ConfigError> {
         match self.ensemble_subset {
-            Some(k) if k > order => Err(format!(
-                "`ensemble_subset` ({k}) must lie in 1..={order}, the group's elements"
-            )),
+            Some(subset) if subset > order => Err(ConfigError::SubsetTooLarge { subset, order }),
             _ => Ok(()),
         }
     }
+}
+
+/// The range a number of a [`PpoConfig`] must lie in.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Range {
+    /// `[0, 1]`.
+    Unit,
+    /// `(0, inf)`, finite.
+    Positive,
+    /// `[0, inf)`, finite.
+    NonNegative,
+}
+
+impl fmt::Display for Range {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(match self {
+            Range::Unit => "[0, 1]",
+            Range::Positive => "(0, inf)",
+            Range::NonNegative => "[0, inf)",
+        })
+    }
+}
+
+/// Why a [`PpoConfig`] is refused: the field, its value and what it may be.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum ConfigError {
+    /// A count is zero.
+    #[error("`{field}` must be at least 1")]
+    Zero {
+        /// The field.
+        field: &'static str,
+    },
+    /// The rollout does not split evenly over the environments.
+    #[error("`rollout_steps` ({rollout_steps}) must be a multiple of `num_envs` ({num_envs})")]
+    RolloutNotMultiple {
+        /// `rollout_steps`.
+        rollout_steps: usize,
+        /// `num_envs`.
+        num_envs: usize,
+    },
+    /// A minibatch is larger than the rollout it is drawn from.
+    #[error("`batch_size` ({batch_size}) exceeds `rollout_steps` ({rollout_steps})")]
+    BatchTooLarge {
+        /// `batch_size`.
+        batch_size: usize,
+        /// `rollout_steps`.
+        rollout_steps: usize,
+    },
+    /// A number lies outside its range (NaN lies outside every range).
+    #[error("`{field}` ({value}) must lie in {range}")]
+    OutOfRange {
+        /// The field, such as `gae_lambda` or `actor_lr.decay_rate`.
+        field: &'static str,
+        /// Its value.
+        value: f32,
+        /// Where it must lie.
+        range: Range,
+    },
+    /// A decay rate above 1: it would grow what it should shrink.
+    #[error("`{field}` ({value}) must lie in (0, 1]")]
+    RateAboveOne {
+        /// The field, such as `actor_lr.decay_rate`.
+        field: &'static str,
+        /// Its value.
+        value: f64,
+    },
+    /// A learning-rate schedule has a part that is not positive.
+    #[error("`{field}` needs a positive base, decay_rate and decay_steps")]
+    LrSchedule {
+        /// `actor_lr` or `critic_lr`.
+        field: &'static str,
+    },
+    /// The discount schedule leaves `(0, 1)`.
+    #[error("`discount` needs 0 < base < 1 and positive decay_rate and decay_solved")]
+    DiscountSchedule,
+    /// `ensemble_subset` asks for more members than the group has elements.
+    #[error("`ensemble_subset` ({subset}) must lie in 1..={order}, the group's elements")]
+    SubsetTooLarge {
+        /// `ensemble_subset`.
+        subset: usize,
+        /// The group's order.
+        order: usize,
+    },
 }
 
 /// `x > 0` and finite (NaN is not).
@@ -289,12 +371,19 @@ mod tests {
             num_envs: 3,
             ..PpoConfig::default()
         };
-        assert!(bad.validate().unwrap_err().contains("rollout_steps"));
+        assert_eq!(
+            bad.validate().unwrap_err(),
+            ConfigError::RolloutNotMultiple {
+                rollout_steps: 1000,
+                num_envs: 3
+            }
+        );
         let bad = PpoConfig {
             gae_lambda: 1.5,
             ..PpoConfig::default()
         };
-        assert!(bad.validate().unwrap_err().contains("gae_lambda"));
+        let err = bad.validate().unwrap_err();
+        assert_eq!(err.to_string(), "`gae_lambda` (1.5) must lie in [0, 1]");
     }
 
     #[test]
@@ -322,7 +411,7 @@ mod tests {
             (discount, "discount.decay_rate"),
         ];
         for (config, field) in cases {
-            let err = config.validate().unwrap_err();
+            let err = config.validate().unwrap_err().to_string();
             assert!(err.contains(field), "{err}");
         }
         let subset = PpoConfig {
@@ -330,7 +419,7 @@ mod tests {
             ..PpoConfig::default()
         };
         subset.validate().unwrap();
-        let err = subset.validate_for_group(4).unwrap_err();
+        let err = subset.validate_for_group(4).unwrap_err().to_string();
         assert!(
             err.contains("ensemble_subset") && err.contains("1..=4"),
             "{err}"

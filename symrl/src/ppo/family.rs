@@ -19,8 +19,9 @@ use super::config::PpoConfig;
 use super::loss::{actor_loss, clipped_objective, ActorStats, Targets};
 use super::policy::{greedy_action, sample_action};
 use crate::action::{
-    ActionMask, ActionSpace, BoxAction, Continuous, Discrete, DiscreteAction, GroupAction, Unmasked,
+    ActionMask, ActionSpace, BoxAction, Continuous, Discrete, DiscreteAction, Unmasked,
 };
+use crate::action::{GroupAction, NotSignedPermutation};
 use crate::ensemble::{read_entropies, read_log_probs, Ensemble, GaussianMixture, Readout};
 use crate::group::Group;
 use crate::regularize;
@@ -44,8 +45,9 @@ pub trait PolicyFamily<G: Group>: 'static {
     /// for continuous actions).
     ///
     /// # Errors
-    /// A message naming the element and the action type.
-    fn check_group() -> Result<(), String>;
+    /// The element, the action type and the unit vector the element does not map to a
+    /// signed unit vector.
+    fn check_group() -> Result<(), NotSignedPermutation>;
 
     /// The policies of a batch from the actor's outputs on the transformed batch
     /// (`[B * M, outputs]`, no tape), read out as `readout` says.
@@ -104,7 +106,7 @@ where
         A::COUNT
     }
 
-    fn check_group() -> Result<(), String> {
+    fn check_group() -> Result<(), NotSignedPermutation> {
         Ok(())
     }
 
@@ -186,11 +188,8 @@ where
         2 * A::DIM
     }
 
-    fn check_group() -> Result<(), String> {
-        Ensemble::<G>::full()
-            .action_maps::<A>()
-            .map(|_| ())
-            .map_err(|e| e.to_string())
+    fn check_group() -> Result<(), NotSignedPermutation> {
+        Ensemble::<G>::full().action_maps::<A>().map(|_| ())
     }
 
     fn policies(

@@ -25,7 +25,7 @@ mod schedule;
 mod trainer;
 
 pub use agent::{AgentKind, UnknownAgent};
-pub use config::{CriticLoss, PpoConfig};
+pub use config::{ConfigError, CriticLoss, PpoConfig, Range};
 pub use evaluate::{evaluate, evaluate_policy, ActionChoice};
 pub use family::PolicyFamily;
 pub use loss::{actor_loss, clipped_objective, critic_loss, ActorStats, Targets};

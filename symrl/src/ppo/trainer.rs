@@ -1,13 +1,14 @@
 //! The PPO training loop: vectorised rollouts, GAE, minibatch updates.
 
-use super::config::PpoConfig;
+use super::config::{ConfigError, PpoConfig};
 use super::family::PolicyFamily;
 use super::loss::{critic_loss, Targets};
 use super::normalize::{NormalizeError, ObservationNormalizer, RewardNormalizer};
 use super::policy::ActorCritic;
 use super::records::TrainingLog;
 use super::rollout::{Rollout, StepEnd};
-use crate::action::{ActionSpace, GroupAction};
+use crate::action::ActionSpace;
+use crate::action::{GroupAction, NotSignedPermutation};
 use crate::ensemble::{Ensemble, Readout};
 use crate::env::{Env, EpisodeStats};
 use crate::group::Group;
@@ -91,9 +92,44 @@ pub struct IterationReport {
 /// Why training stopped.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum TrainError {
-    /// The configuration is inconsistent.
+    /// A field of the configuration is out of its range.
     #[error("invalid configuration: {0}")]
-    Config(String),
+    Config(#[from] ConfigError),
+    /// The number of environments or of saved episodes is not `num_envs`.
+    #[error("invalid configuration: num_envs is {num_envs}, but there are {envs} environments and {episodes} saved episodes")]
+    EnvCount {
+        /// `num_envs` of the configuration.
+        num_envs: usize,
+        /// The environments given.
+        envs: usize,
+        /// The episodes of the saved state.
+        episodes: usize,
+    },
+    /// A saved episode records an action the action space does not make.
+    #[error("invalid configuration: saved action {action} is not an action")]
+    SavedAction {
+        /// The record, as `Debug` writes it.
+        action: String,
+    },
+    /// A normalisation flag of the configuration differs from the saved state's.
+    #[error("invalid configuration: `{field}` differs from the saved state's")]
+    StateMismatch {
+        /// `normalize_rewards` or `normalize_observations`.
+        field: &'static str,
+    },
+    /// The group does not act on the actions as the policy family needs.
+    #[error("invalid configuration: {0}")]
+    Group(#[from] NotSignedPermutation),
+    /// The networks' output widths do not fit the action space.
+    #[error("invalid configuration: the actor has {actor} outputs for {actions} actions and the critic {critic} for one value")]
+    Outputs {
+        /// The actor's outputs.
+        actor: usize,
+        /// The outputs the action space needs of the actor.
+        actions: usize,
+        /// The critic's outputs (one is needed).
+        critic: usize,
+    },
     /// The observations do not make an input of the networks.
     #[error("the observations do not fit the networks: {0}")]
     Input(#[from] InputError),
@@ -276,35 +312,34 @@ where
         mut state: TrainerState<Record<E>>,
         fresh: bool,
     ) -> Result<Self, TrainError> {
-        config.validate().map_err(TrainError::Config)?;
+        config.validate()?;
         if envs.len() != config.num_envs || state.episodes.len() != envs.len() {
-            return Err(TrainError::Config(format!(
-                "num_envs is {}, but there are {} environments and {} saved episodes",
-                config.num_envs,
-                envs.len(),
-                state.episodes.len()
-            )));
+            return Err(TrainError::EnvCount {
+                num_envs: config.num_envs,
+                envs: envs.len(),
+                episodes: state.episodes.len(),
+            });
         }
         for (env, record) in envs.iter_mut().zip(&state.episodes) {
             env.reset(&mut StdRng::seed_from_u64(record.seed));
             for a in &record.actions {
-                let action = E::Action::from_record(a).ok_or_else(|| {
-                    TrainError::Config(format!("saved action {a:?} is not an action"))
+                let action = E::Action::from_record(a).ok_or_else(|| TrainError::SavedAction {
+                    action: format!("{a:?}"),
                 })?;
                 env.step(action);
             }
         }
         if config.normalize_rewards != state.reward_normalizer.is_some() {
-            return Err(TrainError::Config(
-                "`normalize_rewards` differs from the saved state's".into(),
-            ));
+            return Err(TrainError::StateMismatch {
+                field: "normalize_rewards",
+            });
         }
         if config.normalize_observations != state.observation_normalizer.is_some() {
-            return Err(TrainError::Config(
-                "`normalize_observations` differs from the saved state's".into(),
-            ));
+            return Err(TrainError::StateMismatch {
+                field: "normalize_observations",
+            });
         }
-        Family::<E>::check_group().map_err(TrainError::Config)?;
+        Family::<E>::check_group()?;
         let mut obs: Vec<E::Obs> = envs.iter().map(Env::observe).collect();
         match &mut state.observation_normalizer {
             Some(normalizer) if fresh => normalizer.observe::<G, _>(&mut obs)?,
@@ -744,9 +779,11 @@ where
     let logits = nets.actor.run(input.clone(), NoneTape)?.shape().1;
     let values = nets.critic.run(input, NoneTape)?.shape().1;
     if (logits, values) != (actions, 1) {
-        return Err(TrainError::Config(format!(
-            "the actor has {logits} outputs for {actions} actions and the critic {values} for one value"
-        )));
+        return Err(TrainError::Outputs {
+            actor: logits,
+            actions,
+            critic: values,
+        });
     }
     Ok(())
 }

@@ -30,7 +30,7 @@ pub use dynamics::{CartPoleState, Physics};
 
 use crate::action::ActionMask;
 use crate::env::{Env, EpisodeStats, StatefulEnv, Transition};
-use crate::envs::gymnasium::Outcome;
+use crate::envs::gymnasium::{Outcome, RecordError};
 use crate::{DiscreteAction, GroupAction, Observation};
 use rand::{Rng, RngCore};
 
@@ -162,17 +162,22 @@ impl crate::envs::gymnasium::Replay for CartPole {
     type Action = u32;
     const ENV_ID: &'static str = "CartPole-v1";
 
-    fn start(&mut self, state: &[f64]) -> Result<Outcome, String> {
-        let values: [f64; 4] = state
-            .try_into()
-            .map_err(|_| format!("a CartPole state has 4 values, not {}", state.len()))?;
+    fn start(&mut self, state: &[f64]) -> Result<Outcome, RecordError> {
+        let values: [f64; 4] = state.try_into().map_err(|_| RecordError::StateLength {
+            env: "CartPole",
+            expected: 4,
+            got: state.len(),
+        })?;
         self.set_state(&CartPoleState::new(values));
         Ok(self.outcome(None))
     }
 
-    fn take(&mut self, action: &u32) -> Result<Outcome, String> {
-        let push = Push::from_index(*action as usize)
-            .ok_or_else(|| format!("CartPole's actions are 0 and 1, not {action}"))?;
+    fn take(&mut self, action: &u32) -> Result<Outcome, RecordError> {
+        let push = Push::from_index(*action as usize).ok_or_else(|| RecordError::ActionIndex {
+            env: "CartPole",
+            count: Push::COUNT,
+            got: u64::from(*action),
+        })?;
         let t = self.step(push);
         Ok(self.outcome(Some((t.reward, t.terminated, t.truncated))))
     }

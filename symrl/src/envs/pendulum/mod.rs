@@ -44,7 +44,7 @@ pub use dynamics::{angle_normalize, PendulumState, Physics};
 
 use crate::action::{BoxAction, Unmasked};
 use crate::env::{Env, EpisodeStats, StatefulEnv, Transition};
-use crate::envs::gymnasium::Outcome;
+use crate::envs::gymnasium::{Outcome, RecordError};
 use crate::{GroupAction, Observation};
 use rand::{Rng, RngCore};
 
@@ -221,17 +221,22 @@ impl crate::envs::gymnasium::Replay for Pendulum {
     type Action = Vec<f32>;
     const ENV_ID: &'static str = "Pendulum-v1";
 
-    fn start(&mut self, state: &[f64]) -> Result<Outcome, String> {
-        let values: [f64; 2] = state
-            .try_into()
-            .map_err(|_| format!("a Pendulum state has 2 values, not {}", state.len()))?;
+    fn start(&mut self, state: &[f64]) -> Result<Outcome, RecordError> {
+        let values: [f64; 2] = state.try_into().map_err(|_| RecordError::StateLength {
+            env: "Pendulum",
+            expected: 2,
+            got: state.len(),
+        })?;
         self.set_state(&PendulumState::new(values));
         Ok(self.outcome(None))
     }
 
-    fn take(&mut self, action: &Vec<f32>) -> Result<Outcome, String> {
-        let torque = Torque::from_slice(action)
-            .ok_or_else(|| format!("a Pendulum action has 1 value, not {}", action.len()))?;
+    fn take(&mut self, action: &Vec<f32>) -> Result<Outcome, RecordError> {
+        let torque = Torque::from_slice(action).ok_or_else(|| RecordError::ActionLength {
+            env: "Pendulum",
+            expected: Torque::DIM,
+            got: action.len(),
+        })?;
         let t = self.step(torque);
         Ok(self.outcome(Some((t.reward, t.terminated, t.truncated))))
     }
