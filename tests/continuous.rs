@@ -7,7 +7,7 @@ mod common;
 
 use dfdx::prelude::*;
 use proptest::prelude::*;
-use symrl::action::{Continuous, Discrete, NotSignedPermutation, SignedPermutation};
+use symrl::action::{NotSignedPermutation, SignedPermutation};
 use symrl::ensemble::{read_log_probs, Ensemble, GaussianMixture, GaussianTarget, Readout};
 use symrl::envs::cartpole::Push;
 use symrl::envs::pendulum::{PendulumObs, Torque};
@@ -15,6 +15,7 @@ use symrl::nn::{GaussianHead, Mlp, MlpConfig, MlpIo, Nonlinearity};
 use symrl::ppo::{ActorCritic, AgentKind, CriticLoss, PolicyFamily, PpoConfig, Targets};
 use symrl::prelude::*;
 use symrl::regularize::{self, Divergence};
+use symrl::space::{Continuous, Discrete};
 use symrl::tensor::{Tensor0, Tensor2};
 
 /// Three identical thrusters: their forces permute with the objects they push.
@@ -207,9 +208,9 @@ where
     N: Network,
     C: Network<Input = N::Input>,
     O: Observation<Input = N::Input> + GroupAction<G>,
-    A: BoxAction + ActionSpace<Mask = symrl::action::Unmasked> + GroupAction<G>,
+    A: BoxAction + ActionSpace<Mask = symrl::space::Unmasked> + GroupAction<G>,
 {
-    let masks = vec![symrl::action::Unmasked; obs.len()];
+    let masks = vec![symrl::space::Unmasked; obs.len()];
     nets.behaviour::<G, O, Continuous<A>>(&Cpu::default(), obs, &masks)
         .expect("the observations fit")
 }
@@ -226,7 +227,7 @@ where
     N: Network,
     C: Network<Input = N::Input>,
     O: Observation<Input = N::Input> + GroupAction<G>,
-    A: BoxAction + ActionSpace<Mask = symrl::action::Unmasked> + GroupAction<G>,
+    A: BoxAction + ActionSpace<Mask = symrl::space::Unmasked> + GroupAction<G>,
 {
     let (base, values) = behaviour::<G, N, C, O, A>(nets, obs);
     for &h in G::ELEMENTS {
@@ -474,7 +475,7 @@ fn the_gaussian_actor_loss_has_the_taped_gradient() {
     let x: Tensor2 = dev.tensor_from_vec(values(4 * 2 * 2, 2, 0.8), (8, 2));
     for readout in [Readout::Ensemble, Readout::Member(0)] {
         let f = FamilyLoss::<Continuous<Torque>> {
-            masks: vec![symrl::action::Unmasked; 4],
+            masks: vec![symrl::space::Unmasked; 4],
             actions: [0.3, -1.1, 0.8, 2.5].map(Torque::new).to_vec(),
             old: vec![-1.0, -1.6, -0.9, -3.5],
             advantages: vec![1.0, -0.5, 2.0, -1.5],

@@ -10,7 +10,6 @@ use rand::rngs::StdRng;
 use rand::{Rng, RngCore, SeedableRng};
 use std::fmt::Debug;
 use std::path::PathBuf;
-use symrl::action::{ActionSpace, Unmasked};
 use symrl::dfdx::nn::{LoadFromSafetensors, SaveToSafetensors};
 use symrl::dfdx::prelude::*;
 use symrl::env::{check_symmetry, check_symmetry_with, Env, EpisodeStats, StatefulEnv, Transition};
@@ -22,6 +21,7 @@ use symrl::ppo::{
     PpoConfig, Trainer,
 };
 use symrl::prelude::*;
+use symrl::space::{ActionSpace, Unmasked};
 
 // ---------------------------------------------------------------- the reacher, under D4
 

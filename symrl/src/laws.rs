@@ -12,8 +12,9 @@
 //! laws::check_action::<D4, _>(&grid).unwrap();
 //! ```
 
-use crate::action::{DiscreteAction, GroupAction, Permutation};
+use crate::action::{GroupAction, Permutation};
 use crate::group::{GridSymmetry, Group, Permuting, Reflection};
+use crate::space::DiscreteAction;
 use std::fmt::Debug;
 
 /// A law that does not hold, with the elements and values that show it.

@@ -79,24 +79,21 @@ pub mod nn;
 pub mod optim;
 pub mod ppo;
 pub mod regularize;
+pub mod space;
 pub mod stats;
 pub mod tensor;
 #[cfg(feature = "testing")]
 pub mod testing;
 
-pub use action::{
-    ActionMask, ActionSpace, BoxAction, DiscreteAction, GroupAction, Permutation, SignedPermutation,
-};
+pub use action::{GroupAction, Permutation, SignedPermutation};
 /// dfdx, the tensor and autodiff library symrl builds on, at the version symrl uses.
 pub use dfdx;
+pub use space::{ActionMask, ActionSpace, BoxAction, DiscreteAction};
 pub use symrl_derive::{DiscreteAction, GroupAction, Observation};
 
 /// The traits, groups and spatial types most programs need.
 pub mod prelude {
-    pub use crate::action::{
-        ActionMask, ActionSpace, BoxAction, DiscreteAction, GroupAction, Permutation,
-        SignedPermutation,
-    };
+    pub use crate::action::{GroupAction, Permutation, SignedPermutation};
     pub use crate::grid::{
         Dir, Directional, Framed, Grid, GridLike, GridPoint, GridShape, GridVector, Pos, Vec2,
     };
@@ -105,5 +102,6 @@ pub mod prelude {
         Sym, Trivial, C2, C4, D4,
     };
     pub use crate::model::{Network, Observation};
+    pub use crate::space::{ActionMask, ActionSpace, BoxAction, DiscreteAction};
     pub use symrl_derive::{DiscreteAction, GroupAction, Observation};
 }

@@ -62,10 +62,11 @@
 //! # Ok::<(), InputError>(())
 //! ```
 
-use crate::action::{ActionMask, DiscreteAction, GroupAction};
+use crate::action::GroupAction;
 use crate::grid::{Dir, Grid, GridLike, Pos, Vec2};
 use crate::group::Group;
 use crate::nn::{GaussianHead, MapBatch, MapMembers, MapNet, MapNetIo, Mlp, MlpIo, ShapeError};
+use crate::space::{ActionMask, DiscreteAction};
 use crate::tensor::{Tensor0, Tensor2};
 use dfdx::nn::tensor_collection::TensorCollection;
 use dfdx::prelude::*;

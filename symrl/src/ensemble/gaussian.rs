@@ -17,8 +17,9 @@
 //! `g -> g h` permutes the members.
 
 use super::Readout;
-use crate::action::{BoxAction, GroupAction, SignedPermutation};
+use crate::action::{GroupAction, SignedPermutation};
 use crate::group::Group;
+use crate::space::BoxAction;
 use crate::tensor::{Tensor1, Tensor2, Tensor3};
 use dfdx::prelude::*;
 use rand::Rng;

@@ -30,9 +30,10 @@ pub use gaussian::{
 };
 pub use members::{MemberPolicies, MemberValues, Readout};
 
-use crate::action::{DiscreteAction, GroupAction, Permutation};
+use crate::action::{GroupAction, Permutation};
 use crate::group::Group;
 use crate::nn::masked_log_softmax;
+use crate::space::DiscreteAction;
 use crate::tensor::Tensor2;
 use dfdx::prelude::*;
 use rand::seq::index::sample;

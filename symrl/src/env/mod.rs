@@ -10,8 +10,8 @@ mod symmetry;
 
 pub use symmetry::{check_symmetry, check_symmetry_by, check_symmetry_with};
 
-use crate::action::ActionSpace;
 use crate::model::Observation;
+use crate::space::ActionSpace;
 use rand::RngCore;
 
 /// What one step of an environment returns.
@@ -50,7 +50,7 @@ pub trait Env: Send {
     /// The observation type.
     type Obs: Observation;
     /// The action type: a [`DiscreteAction`](crate::DiscreteAction), or a
-    /// [`BoxAction`](crate::action::BoxAction) made an action space by
+    /// [`BoxAction`](crate::space::BoxAction) made an action space by
     /// [`continuous_action!`](crate::continuous_action).
     type Action: ActionSpace;
 
@@ -71,7 +71,7 @@ pub trait Env: Send {
 
     /// The actions allowed in the current state: an
     /// [`ActionMask`](crate::ActionMask) for discrete actions,
-    /// [`Unmasked`](crate::action::Unmasked) for continuous ones.
+    /// [`Unmasked`](crate::space::Unmasked) for continuous ones.
     fn action_mask(&self) -> <Self::Action as ActionSpace>::Mask;
 
     /// Statistics of the current episode.

@@ -1,9 +1,10 @@
 //! Checking that an environment's dynamics commute with its group.
 
 use super::{StatefulEnv, Transition};
-use crate::action::{ActionSpace, GroupAction};
+use crate::action::GroupAction;
 use crate::group::Group;
 use crate::laws::LawViolation;
+use crate::space::ActionSpace;
 use std::fmt::Debug;
 
 /// Checks that the dynamics of `env` commute with `G` in `state`, exactly: for every group

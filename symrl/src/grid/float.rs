@@ -12,7 +12,8 @@
 //! whose signed permutation comes from the derive:
 //!
 //! ```
-//! use symrl::action::{BoxAction, SignedPermutation};
+//! use symrl::action::SignedPermutation;
+//! use symrl::space::BoxAction;
 //! use symrl::prelude::*;
 //!
 //! #[derive(Clone, Copy, Debug, PartialEq, GroupAction)]

@@ -2,10 +2,11 @@
 
 use super::family::PolicyFamily;
 use super::policy::ActorCritic;
-use crate::action::{ActionSpace, GroupAction};
+use crate::action::GroupAction;
 use crate::env::{Env, EpisodeStats};
 use crate::group::Group;
 use crate::model::{InputError, Network, Observation};
+use crate::space::ActionSpace;
 use dfdx::prelude::Cpu;
 use rand::rngs::StdRng;
 use rand::SeedableRng;

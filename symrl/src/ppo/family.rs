@@ -18,13 +18,13 @@
 use super::config::PpoConfig;
 use super::loss::{actor_loss, clipped_objective, ActorStats, Targets};
 use super::policy::{greedy_action, sample_action};
-use crate::action::{
-    ActionMask, ActionSpace, BoxAction, Continuous, Discrete, DiscreteAction, Unmasked,
-};
 use crate::action::{GroupAction, NotSignedPermutation};
 use crate::ensemble::{read_entropies, read_log_probs, Ensemble, GaussianMixture, Readout};
 use crate::group::Group;
 use crate::regularize;
+use crate::space::{
+    ActionMask, ActionSpace, BoxAction, Continuous, Discrete, DiscreteAction, Unmasked,
+};
 use crate::tensor::{Tensor0, Tensor2};
 use dfdx::prelude::*;
 use rand::Rng;

@@ -3,10 +3,11 @@
 //! divided by the running standard deviation of the discounted return; each normalised
 //! observation value is centred and scaled by its running statistics, then clipped.
 
-use crate::action::{ActionSpace, GroupAction};
+use crate::action::GroupAction;
 use crate::env::{Env, EpisodeStats, StatefulEnv, Transition};
 use crate::group::Group;
 use crate::model::Observation;
+use crate::space::ActionSpace;
 use rand::RngCore;
 use serde::{Deserialize, Serialize};
 

@@ -7,10 +7,11 @@
 
 use super::agent::AgentKind;
 use super::family::PolicyFamily;
-use crate::action::{ActionSpace, DiscreteAction, GroupAction};
+use crate::action::GroupAction;
 use crate::ensemble::{Ensemble, Readout};
 use crate::group::Group;
 use crate::model::{InputError, Network, Observation};
+use crate::space::{ActionSpace, DiscreteAction};
 use dfdx::prelude::*;
 use rand::Rng;
 
@@ -249,7 +250,7 @@ type Dist<G, A> = <<A as ActionSpace>::Kind as PolicyFamily<G>>::Dist;
 ///     critic: Mlp::new(&dev, &config, io(1)),
 ///     kind: AgentKind::Ensemble,
 /// };
-/// let policy = nets.policy::<Mirror, _, Torque>(&dev, &obs, &symrl::action::Unmasked)?;
+/// let policy = nets.policy::<Mirror, _, Torque>(&dev, &obs, &symrl::space::Unmasked)?;
 /// let mean: Torque = policy.greedy();
 /// let draw = policy.sample(&mut rand::thread_rng());
 /// assert!(policy.log_prob(&mean) >= policy.log_prob(&Torque::new(mean.torque[0] + 3.0)));
@@ -272,7 +273,7 @@ where
     A::Kind: PolicyFamily<G, Action = A>,
 {
     /// The deterministic action: the most probable allowed action, or the mixture's mean
-    /// (unclipped: [`BoxAction::clip`](crate::action::BoxAction::clip) gives the applied
+    /// (unclipped: [`BoxAction::clip`](crate::space::BoxAction::clip) gives the applied
     /// one).
     pub fn greedy(&self) -> A {
         A::Kind::greedy(&self.dist)

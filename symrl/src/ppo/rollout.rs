@@ -1,6 +1,6 @@
 //! Storage of one rollout and generalized advantage estimation.
 
-use crate::action::ActionSpace;
+use crate::space::ActionSpace;
 
 /// How the episode of an environment stands after a step.
 #[derive(Clone, Copy, Debug, PartialEq)]

@@ -28,9 +28,9 @@ mod dynamics;
 
 pub use dynamics::{CartPoleState, Physics};
 
-use crate::action::ActionMask;
 use crate::env::{Env, EpisodeStats, StatefulEnv, Transition};
 use crate::envs::gymnasium::{Outcome, RecordError};
+use crate::space::ActionMask;
 use crate::{DiscreteAction, GroupAction, Observation};
 use rand::{Rng, RngCore};
 

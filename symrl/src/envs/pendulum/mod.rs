@@ -42,9 +42,9 @@ mod dynamics;
 
 pub use dynamics::{angle_normalize, PendulumState, Physics};
 
-use crate::action::{BoxAction, Unmasked};
 use crate::env::{Env, EpisodeStats, StatefulEnv, Transition};
 use crate::envs::gymnasium::{Outcome, RecordError};
+use crate::space::{BoxAction, Unmasked};
 use crate::{GroupAction, Observation};
 use rand::{Rng, RngCore};
 

@@ -2,8 +2,8 @@
 
 use super::action::CppAction;
 use super::state::CppState;
-use crate::action::ActionMask;
 use crate::grid::Pos;
+use crate::space::ActionMask;
 use crate::DiscreteAction;
 
 /// What one step did.

@@ -2,8 +2,8 @@
 
 use super::action::CppAction;
 use super::state::CppState;
-use crate::action::ActionMask;
 use crate::grid::Grid;
+use crate::space::ActionMask;
 use crate::{DiscreteAction, GroupAction, Observation};
 
 /// The channels of the observation's map, in order.
