@@ -1,10 +1,11 @@
 //! The parsed model of a derive input: structure plus attributes, nothing checked yet
 //! beyond what parsing needs.
 
-use crate::attr::{self, FieldAttr, Permute, Role};
+use crate::attr::{self, FieldAttr, InputRole, Permute, Role};
+use crate::ctxt::Ctxt;
 use proc_macro2::Span;
 use syn::spanned::Spanned;
-use syn::{Data, DeriveInput, Error, Generics, Ident, LitStr, Member, Path, Result, Type};
+use syn::{Data, DeriveInput, Error, Generics, Ident, LitStr, Member, Path, Type};
 
 /// A type deriving `GroupAction`.
 pub struct Input<'a> {
@@ -56,12 +57,13 @@ pub struct Variant<'a> {
 }
 
 impl<'a> Input<'a> {
-    /// Parses the input of `#[derive(GroupAction)]`.
-    pub fn from_syn(input: &'a DeriveInput) -> Result<Self> {
-        let permute = attr::permute(&input.attrs)?;
-        let groups = attr::type_groups(&input.attrs)?;
+    /// Parses the input of `#[derive(GroupAction)]`, recording misuse in `cx` and going
+    /// on where it can; `None` for a union, which has nothing to go on with.
+    pub fn from_syn(cx: &Ctxt, input: &'a DeriveInput) -> Option<Self> {
+        let permute = cx.ok(attr::permute(&input.attrs)).flatten();
+        let groups = cx.ok(attr::type_groups(&input.attrs)).flatten();
         if let (Some(p), Some(_)) = (&permute, &groups) {
-            return Err(Error::new(
+            cx.push(Error::new(
                 p.span,
                 "list the groups of an action enum in `#[permute(actions, groups(..))]`, not in `#[act(groups(..))]`",
             ));
@@ -69,37 +71,36 @@ impl<'a> Input<'a> {
         let body = match &input.data {
             Data::Struct(data) => {
                 if let Some(p) = permute {
-                    return Err(Error::new(
+                    cx.push(Error::new(
                         p.span,
                         "`#[permute(actions)]` belongs on an enum of actions, not on a struct",
                     ));
                 }
-                Body::Struct(Fields::from_syn(&data.fields)?)
+                Body::Struct(Fields::from_syn(cx, &data.fields))
             }
             Data::Enum(data) => Body::Enum {
                 permute,
                 variants: data
                     .variants
                     .iter()
-                    .map(|v| {
-                        Ok(Variant {
-                            ident: &v.ident,
-                            fields: Fields::from_syn(&v.fields)?,
-                            dir: attr::dir(&v.attrs)?,
-                            swap: attr::swap(&v.attrs)?,
-                            entry: attr::entry(&v.attrs)?,
-                        })
+                    .map(|v| Variant {
+                        ident: &v.ident,
+                        fields: Fields::from_syn(cx, &v.fields),
+                        dir: cx.ok(attr::dir(&v.attrs)).flatten(),
+                        swap: cx.ok(attr::swap(&v.attrs)).flatten(),
+                        entry: cx.ok(attr::entry(&v.attrs)).flatten(),
                     })
-                    .collect::<Result<_>>()?,
+                    .collect(),
             },
             Data::Union(data) => {
-                return Err(Error::new_spanned(
+                cx.push(Error::new_spanned(
                     data.union_token,
                     "`GroupAction` cannot be derived for unions",
-                ))
+                ));
+                return None;
             }
         };
-        Ok(Input {
+        Some(Input {
             ident: &input.ident,
             generics: &input.generics,
             groups,
@@ -109,7 +110,9 @@ impl<'a> Input<'a> {
 }
 
 impl<'a> Fields<'a> {
-    fn from_syn(fields: &'a syn::Fields) -> Result<Self> {
+    /// The fields with their attributes; a field whose attribute does not parse is
+    /// recorded in `cx` and taken as invariant, so that it adds no further error.
+    fn from_syn(cx: &Ctxt, fields: &'a syn::Fields) -> Self {
         let style = match fields {
             syn::Fields::Named(_) => Style::Named,
             syn::Fields::Unnamed(_) => Style::Tuple,
@@ -118,21 +121,22 @@ impl<'a> Fields<'a> {
         let fields = fields
             .iter()
             .enumerate()
-            .map(|(i, f)| {
-                Ok(Field {
-                    member: match &f.ident {
-                        Some(ident) => Member::Named(ident.clone()),
-                        None => Member::Unnamed(syn::Index {
-                            index: i as u32,
-                            span: f.ty.span(),
-                        }),
-                    },
-                    ty: &f.ty,
-                    attr: attr::field(&f.attrs)?,
-                })
+            .map(|(i, f)| Field {
+                member: match &f.ident {
+                    Some(ident) => Member::Named(ident.clone()),
+                    None => Member::Unnamed(syn::Index {
+                        index: i as u32,
+                        span: f.ty.span(),
+                    }),
+                },
+                ty: &f.ty,
+                attr: cx.ok(attr::field(&f.attrs)).unwrap_or(FieldAttr {
+                    role: Role::Invariant,
+                    span: Some(f.span()),
+                }),
             })
-            .collect::<Result<_>>()?;
-        Ok(Fields { style, fields })
+            .collect();
+        Fields { style, fields }
     }
 
     /// The grid field a `#[rotate(point)]` field lives in: the one named by `in = ..`, or
@@ -176,58 +180,142 @@ pub fn show(member: &Member) -> String {
     }
 }
 
-/// A field-less enum deriving `DiscreteAction`.
+/// An enum deriving `DiscreteAction`.
 pub struct ActionEnum<'a> {
     pub ident: &'a Ident,
     pub generics: &'a Generics,
-    /// The variants in declaration order, with their action names.
-    pub variants: Vec<(&'a Ident, LitStr)>,
+    /// The variants in declaration order.
+    pub variants: Vec<ActionVariant<'a>>,
+}
+
+/// One variant of an [`ActionEnum`] with its action name.
+pub struct ActionVariant<'a> {
+    pub ident: &'a Ident,
+    /// Its fields, which `validate` refuses.
+    pub fields: &'a syn::Fields,
+    /// `#[action(name = "..")]`, or the variant's name in snake case.
+    pub name: LitStr,
 }
 
 impl<'a> ActionEnum<'a> {
-    /// Parses (and checks) the input of `#[derive(DiscreteAction)]`.
-    pub fn from_syn(input: &'a DeriveInput) -> Result<Self> {
+    /// Parses the input of `#[derive(DiscreteAction)]`, recording misuse in `cx`; `None`
+    /// for a struct or union.
+    pub fn from_syn(cx: &Ctxt, input: &'a DeriveInput) -> Option<Self> {
         let Data::Enum(data) = &input.data else {
-            return Err(Error::new_spanned(
+            cx.push(Error::new_spanned(
                 &input.ident,
                 "`DiscreteAction` can only be derived for enums with field-less variants",
             ));
+            return None;
         };
-        if data.variants.is_empty() {
-            return Err(Error::new_spanned(
-                &input.ident,
-                "`DiscreteAction` needs at least one variant",
-            ));
-        }
-        let mut variants = Vec::new();
-        for v in &data.variants {
-            if !matches!(v.fields, syn::Fields::Unit) {
-                return Err(Error::new_spanned(
-                    &v.fields,
-                    "`DiscreteAction` variants carry no fields",
-                ));
-            }
-            let name = attr::action_name(&v.attrs)?
-                .unwrap_or_else(|| LitStr::new(&snake_case(&v.ident.to_string()), v.ident.span()));
-            if let Some((other, _)) = variants
-                .iter()
-                .find(|(_, n): &&(&Ident, LitStr)| n.value() == name.value())
-            {
-                return Err(Error::new_spanned(
-                    &v.ident,
-                    format!(
-                        "action name \"{}\" is already used by `{other}`",
-                        name.value()
-                    ),
-                ));
-            }
-            variants.push((&v.ident, name));
-        }
-        Ok(ActionEnum {
+        let variants = data
+            .variants
+            .iter()
+            .map(|v| ActionVariant {
+                ident: &v.ident,
+                fields: &v.fields,
+                name: cx
+                    .ok(attr::action_name(&v.attrs))
+                    .flatten()
+                    .unwrap_or_else(|| {
+                        LitStr::new(&snake_case(&v.ident.to_string()), v.ident.span())
+                    }),
+            })
+            .collect();
+        Some(ActionEnum {
             ident: &input.ident,
             generics: &input.generics,
             variants,
         })
+    }
+}
+
+/// A struct deriving `Observation`.
+pub struct ObservationInput<'a> {
+    pub ident: &'a Ident,
+    pub generics: &'a Generics,
+    /// The fields in declaration order, with their `#[input(..)]` roles.
+    pub fields: Vec<InputField<'a>>,
+    /// Whether the (first) map field turns as a grid (`#[rotate(grid)]`, read from the
+    /// `GroupAction` derive's attribute), so that ensembles may hold it once.
+    pub map_turns: bool,
+}
+
+/// One field of an [`ObservationInput`].
+pub struct InputField<'a> {
+    pub member: Member,
+    pub ty: &'a Type,
+    pub role: InputRole,
+    /// The `#[input(..)]` option, or the field when it has none.
+    pub span: Span,
+}
+
+impl<'a> ObservationInput<'a> {
+    /// Parses the input of `#[derive(Observation)]`, recording misuse in `cx`; `None`
+    /// for an enum or union. A field whose attribute does not parse is left out.
+    pub fn from_syn(cx: &Ctxt, input: &'a DeriveInput) -> Option<Self> {
+        let Data::Struct(data) = &input.data else {
+            cx.push(Error::new_spanned(
+                &input.ident,
+                "`Observation` can only be derived for structs: the fields become the network's input",
+            ));
+            return None;
+        };
+        let fields: Vec<InputField> = data
+            .fields
+            .iter()
+            .enumerate()
+            .filter_map(|(i, field)| {
+                let (role, span) = cx.ok(attr::input(&field.attrs))?;
+                Some(InputField {
+                    member: match &field.ident {
+                        Some(ident) => Member::Named(ident.clone()),
+                        None => Member::Unnamed(syn::Index {
+                            index: i as u32,
+                            span: field.ty.span(),
+                        }),
+                    },
+                    ty: &field.ty,
+                    role,
+                    span: span.unwrap_or_else(|| field.span()),
+                })
+            })
+            .collect();
+        // The map's attribute errors are the `GroupAction` derive's to report. A type
+        // whose derived actions are limited to some groups (`#[act(groups(..))]`) may act
+        // otherwise for the others, by hand: it is left to the default.
+        let limited = input.attrs.iter().any(|a| a.path().is_ident("act"));
+        let map_turns = !limited
+            && data
+                .fields
+                .iter()
+                .find(|f| matches!(attr::input(&f.attrs), Ok((InputRole::Map, _))))
+                .is_some_and(|f| attr::field(&f.attrs).is_ok_and(|a| matches!(a.role, Role::Grid)));
+        Some(ObservationInput {
+            ident: &input.ident,
+            generics: &input.generics,
+            fields,
+            map_turns,
+        })
+    }
+
+    /// The `#[input(map)]` field, if any (the first: `validate` refuses a second).
+    pub fn map(&self) -> Option<&InputField<'a>> {
+        self.fields.iter().find(|f| f.role == InputRole::Map)
+    }
+
+    /// The fields written into the feature vector, in declaration order.
+    pub fn features(&self) -> impl Iterator<Item = &InputField<'a>> {
+        self.fields
+            .iter()
+            .filter(|f| matches!(f.role, InputRole::Features | InputRole::Normalized))
+    }
+
+    /// The feature fields that observation normalisation rescales, in declaration order.
+    pub fn normalized(&self) -> impl Iterator<Item = &InputField<'a>> {
+        self.fields
+            .iter()
+            .filter(|f| f.role == InputRole::Normalized)
     }
 }
 

@@ -1,6 +1,6 @@
 //! Code generation for validated inputs.
 
-use crate::ast::{show, ActionEnum, Body, Field, Fields, Input, Style, Variant};
+use crate::ast::{show, ActionEnum, Body, Field, Fields, Input, ObservationInput, Style, Variant};
 use crate::attr::{Permute, Role};
 use crate::dirs;
 use proc_macro2::{Ident, Span, TokenStream, TokenTree};
@@ -454,10 +454,10 @@ pub fn discrete_action(input: &ActionEnum) -> TokenStream {
     let ident = input.ident;
     let (impl_generics, ty_generics, where_clause) = input.generics.split_for_impl();
     let count = input.variants.len();
-    let idents: Vec<&Ident> = input.variants.iter().map(|(i, _)| *i).collect();
+    let idents: Vec<&Ident> = input.variants.iter().map(|v| v.ident).collect();
     let indices = 0..count;
     let indices2 = 0..count;
-    let names = input.variants.iter().map(|(_, n)| n);
+    let names = input.variants.iter().map(|v| &v.name);
     quote! {
         #[automatically_derived]
         impl #impl_generics ::symrl::DiscreteAction for #ident #ty_generics #where_clause {
@@ -480,5 +480,108 @@ pub fn discrete_action(input: &ActionEnum) -> TokenStream {
                 &[#(#names),*]
             }
         }
+    }
+}
+
+/// Generates `impl Observation for ..`.
+pub fn observation(model: &ObservationInput) -> TokenStream {
+    let ident = model.ident;
+    let (impl_generics, ty_generics, where_clause) = model.generics.split_for_impl();
+    let writes = model.features().map(|f| {
+        let member = &f.member;
+        quote_spanned!(f.ty.span()=> ::symrl::model::Features::write_features(&__obs.#member, __features);)
+    }).collect::<Vec<_>>();
+    let (input, push) = match model.map() {
+        Some(map) => {
+            let member = &map.member;
+            let grid =
+                quote_spanned!(map.ty.span()=> ::symrl::model::AsMap::as_map(&__obs.#member));
+            (
+                quote!(::symrl::nn::MapBatch),
+                quote!(__batch.push_map(#grid, |__features| { #(#writes)* })?;),
+            )
+        }
+        None => (
+            quote!(::symrl::tensor::Tensor2),
+            quote!(__batch.push(|__features| { #(#writes)* })?;),
+        ),
+    };
+    let normalized = model.normalized().map(|f| {
+        let member = &f.member;
+        quote_spanned!(f.ty.span()=> ::symrl::model::Normalize::map_values(&mut self.#member, __f);)
+    });
+    let map_normalized = model.normalized().next().is_some().then(|| {
+        quote! {
+            fn map_normalized(&mut self, __f: &mut dyn FnMut(f64) -> f64) {
+                #(#normalized)*
+            }
+        }
+    });
+    // Ensembles hold a map that turns as a grid once, with the members' cell orders.
+    let batch_members = match model.map() {
+        Some(map) if model.map_turns => {
+            let member = &map.member;
+            let grid =
+                quote_spanned!(map.ty.span()=> ::symrl::model::AsMap::as_map(&__obs.#member));
+            Some(quote! {
+                fn batch_members<'__a, __G: ::symrl::group::Group>(
+                    __dev: &::symrl::dfdx::prelude::Cpu,
+                    __observations: impl ::core::iter::IntoIterator<Item = &'__a Self>,
+                    __elements: &[__G],
+                ) -> ::core::result::Result<Self::Input, ::symrl::model::InputError>
+                where
+                    Self: ::symrl::action::GroupAction<__G>,
+                {
+                    ::symrl::model::batch_grid_members(
+                        __dev,
+                        __observations,
+                        __elements,
+                        |__obs: &Self| #grid,
+                        |__obs: &Self, __features: &mut ::std::vec::Vec<f32>| { #(#writes)* },
+                    )
+                }
+            })
+        }
+        _ => None,
+    };
+    // A struct of features alone is itself a feature, written in place where another
+    // observation holds it.
+    let features = model.map().is_none().then(|| {
+        quote! {
+            #[automatically_derived]
+            impl #impl_generics ::symrl::model::Features for #ident #ty_generics #where_clause {
+                fn write_features(&self, __features: &mut ::std::vec::Vec<f32>) {
+                    let __obs = self;
+                    #(#writes)*
+                }
+            }
+        }
+    });
+    let builder = match model.map() {
+        Some(_) => quote!(::symrl::model::MapBatchBuilder),
+        None => quote!(::symrl::model::FeatureBatchBuilder),
+    };
+    quote! {
+        #[automatically_derived]
+        impl #impl_generics ::symrl::model::Observation for #ident #ty_generics #where_clause {
+            type Input = #input;
+
+            fn batch(
+                __dev: &::symrl::dfdx::prelude::Cpu,
+                __observations: &[Self],
+            ) -> ::core::result::Result<Self::Input, ::symrl::model::InputError> {
+                let mut __batch = #builder::with_capacity(__observations.len());
+                for __obs in __observations {
+                    #push
+                }
+                __batch.finish(__dev)
+            }
+
+            #batch_members
+
+            #map_normalized
+        }
+
+        #features
     }
 }

@@ -4,7 +4,9 @@
 //!
 //! Each derive runs in three steps, as serde_derive and thiserror do: `ast` parses the
 //! input and its attributes into a small model, `validate` checks the model and reports
-//! misuse at the offending tokens, and `expand` generates the impl.
+//! misuse at the offending tokens, and `expand` generates the impl. Parsing and
+//! validation record their errors in one `ctxt::Ctxt` and go on, so that the compiler
+//! reports every misuse of a type at once, attribute syntax and meaning alike.
 //!
 //! # `#[derive(GroupAction)]`
 //!
@@ -64,36 +66,59 @@
 
 mod ast;
 mod attr;
+mod ctxt;
 mod dirs;
 mod expand;
-mod observation;
 mod validate;
 
+use ctxt::Ctxt;
 use proc_macro::TokenStream;
 use syn::{parse_macro_input, DeriveInput};
+
+/// Parses with `parse`, checks with `validate` and, when neither recorded an error,
+/// expands with `expand`; otherwise the recorded errors, all of them.
+fn derive<'a, M>(
+    input: &'a DeriveInput,
+    parse: impl FnOnce(&Ctxt, &'a DeriveInput) -> Option<M>,
+    validate: impl FnOnce(&Ctxt, &M),
+    expand: impl FnOnce(&M) -> proc_macro2::TokenStream,
+) -> TokenStream {
+    let cx = Ctxt::default();
+    let model = parse(&cx, input);
+    if let Some(model) = &model {
+        validate(&cx, model);
+    }
+    match (cx.check(), model) {
+        (Ok(()), Some(model)) => expand(&model),
+        (Err(errors), _) => errors.into_compile_error(),
+        (Ok(()), None) => unreachable!("a parse without a model records why"),
+    }
+    .into()
+}
 
 /// Derives `symrl::GroupAction<G>` for every group `G` that can move the fields or variants
 /// as marked (or for the listed groups); see the crate docs.
 #[proc_macro_derive(GroupAction, attributes(act, rotate, permute, dir, swap, entry))]
 pub fn derive_group_action(input: TokenStream) -> TokenStream {
     let input = parse_macro_input!(input as DeriveInput);
-    ast::Input::from_syn(&input)
-        .and_then(|model| {
-            validate::group_action(&model)?;
-            Ok(expand::group_action(&model))
-        })
-        .unwrap_or_else(syn::Error::into_compile_error)
-        .into()
+    derive(
+        &input,
+        ast::Input::from_syn,
+        validate::group_action,
+        expand::group_action,
+    )
 }
 
 /// Derives `symrl::DiscreteAction` for a field-less enum; see the crate docs.
 #[proc_macro_derive(DiscreteAction, attributes(action))]
 pub fn derive_discrete_action(input: TokenStream) -> TokenStream {
     let input = parse_macro_input!(input as DeriveInput);
-    ast::ActionEnum::from_syn(&input)
-        .map(|model| expand::discrete_action(&model))
-        .unwrap_or_else(syn::Error::into_compile_error)
-        .into()
+    derive(
+        &input,
+        ast::ActionEnum::from_syn,
+        validate::discrete_action,
+        expand::discrete_action,
+    )
 }
 
 /// Derives `symrl::model::Observation`: the fields of a struct become a network's input;
@@ -101,8 +126,10 @@ pub fn derive_discrete_action(input: TokenStream) -> TokenStream {
 #[proc_macro_derive(Observation, attributes(input))]
 pub fn derive_observation(input: TokenStream) -> TokenStream {
     let input = parse_macro_input!(input as DeriveInput);
-    observation::parse(&input)
-        .map(|model| observation::expand(&model))
-        .unwrap_or_else(syn::Error::into_compile_error)
-        .into()
+    derive(
+        &input,
+        ast::ObservationInput::from_syn,
+        validate::observation,
+        expand::observation,
+    )
 }

@@ -1,9 +1,12 @@
-//! Checks of a parsed [`Input`]; each error points at the offending tokens.
+//! Checks of the parsed inputs of the three derives; each error points at the offending
+//! tokens and is recorded in the [`Ctxt`], beside those of parsing.
 
-use crate::ast::{show, Body, Field, Fields, Input, Variant};
+use crate::ast::{show, ActionEnum, Body, Field, Fields, Input, ObservationInput, Variant};
+use crate::attr::InputRole;
 use crate::attr::{Permute, Role};
+use crate::ctxt::Ctxt;
 use crate::dirs;
-use syn::{Error, Member, Result, Type};
+use syn::{Error, Member, Type};
 
 /// Spatial types of symrl that are almost certainly not meant to stay unchanged.
 /// Containers that act entry by entry, so that a spatial type inside them is spatial too.
@@ -17,28 +20,10 @@ const SPATIAL_TYPES: [(&str, &str); 5] = [
     ("ActionMask", "nested"),
 ];
 
-/// Collects errors so that one run of the compiler reports all of them.
-#[derive(Default)]
-struct Errors(Option<Error>);
-
-impl Errors {
-    fn push(&mut self, error: Error) {
-        match &mut self.0 {
-            Some(all) => all.combine(error),
-            None => self.0 = Some(error),
-        }
-    }
-
-    fn finish(self) -> Result<()> {
-        self.0.map_or(Ok(()), Err)
-    }
-}
-
 /// Checks a `#[derive(GroupAction)]` input.
-pub fn group_action(input: &Input) -> Result<()> {
-    let mut errors = Errors::default();
+pub fn group_action(errors: &Ctxt, input: &Input) {
     match &input.body {
-        Body::Struct(fields) => check_fields(fields, &mut errors),
+        Body::Struct(fields) => check_fields(fields, errors),
         Body::Enum {
             permute: None,
             variants,
@@ -50,18 +35,17 @@ pub fn group_action(input: &Input) -> Result<()> {
                         "`#[dir(..)]` marks an action variant: put `#[permute(actions)]` on the enum",
                     ));
                 }
-                check_fields(&v.fields, &mut errors);
+                check_fields(&v.fields, errors);
             }
         }
         Body::Enum {
             permute: Some(permute),
             variants,
-        } => check_actions(permute, variants, &mut errors),
+        } => check_actions(permute, variants, errors),
     }
-    errors.finish()
 }
 
-fn check_fields(fields: &Fields, errors: &mut Errors) {
+fn check_fields(fields: &Fields, errors: &Ctxt) {
     let mut swapped: Vec<&Member> = Vec::new();
     for field in &fields.fields {
         match (&field.attr.role, field.attr.span) {
@@ -150,7 +134,7 @@ fn spatial_type(ty: &Type) -> Option<(&'static str, &'static str)> {
     }
 }
 
-fn check_actions(permute: &Permute, variants: &[Variant], errors: &mut Errors) {
+fn check_actions(permute: &Permute, variants: &[Variant], errors: &Ctxt) {
     for v in variants {
         if !v.fields.fields.is_empty() {
             errors.push(Error::new_spanned(
@@ -180,7 +164,7 @@ fn check_actions(permute: &Permute, variants: &[Variant], errors: &mut Errors) {
 }
 
 /// The direction variants: distinct, and closed under the grid groups they serve.
-fn check_directions(permute: &Permute, variants: &[Variant], errors: &mut Errors) {
+fn check_directions(permute: &Permute, variants: &[Variant], errors: &Ctxt) {
     let mut carried: Vec<(&str, &Variant)> = Vec::new();
     for v in variants {
         let Some((name, span)) = &v.dir else { continue };
@@ -262,7 +246,7 @@ fn check_directions(permute: &Permute, variants: &[Variant], errors: &mut Errors
 
 /// The swapped pairs: each names another, unmarked or pointing back, variant, and a
 /// variant is in one pair at most.
-fn check_swaps(variants: &[Variant], errors: &mut Errors) {
+fn check_swaps(variants: &[Variant], errors: &Ctxt) {
     let mut paired: Vec<&syn::Ident> = Vec::new();
     for v in variants {
         let Some(with) = &v.swap else { continue };
@@ -307,7 +291,7 @@ fn check_swaps(variants: &[Variant], errors: &mut Errors) {
 }
 
 /// The entry variants: their indices are `0..n`, each once.
-fn check_entries(variants: &[Variant], errors: &mut Errors) {
+fn check_entries(variants: &[Variant], errors: &Ctxt) {
     let entries: Vec<(usize, proc_macro2::Span, &syn::Ident)> = variants
         .iter()
         .filter_map(|v| v.entry.map(|(i, span)| (i, span, v.ident)))
@@ -338,5 +322,49 @@ fn describe((turns, flip): (u8, bool)) -> String {
         (1, true) => "the transpose".into(),
         (3, true) => "the anti-transpose".into(),
         (k, _) => format!("the rotation by {} degrees", 90 * k as u32),
+    }
+}
+
+/// Checks a `#[derive(DiscreteAction)]` input: at least one variant, none with fields,
+/// distinct action names.
+pub fn discrete_action(errors: &Ctxt, input: &ActionEnum) {
+    if input.variants.is_empty() {
+        errors.push(Error::new_spanned(
+            input.ident,
+            "`DiscreteAction` needs at least one variant",
+        ));
+    }
+    for (i, v) in input.variants.iter().enumerate() {
+        if !matches!(v.fields, syn::Fields::Unit) {
+            errors.push(Error::new_spanned(
+                v.fields,
+                "`DiscreteAction` variants carry no fields",
+            ));
+        }
+        if let Some(other) = input.variants[..i]
+            .iter()
+            .find(|o| o.name.value() == v.name.value())
+        {
+            errors.push(Error::new_spanned(
+                v.ident,
+                format!(
+                    "action name \"{}\" is already used by `{}`",
+                    v.name.value(),
+                    other.ident
+                ),
+            ));
+        }
+    }
+}
+
+/// Checks a `#[derive(Observation)]` input: at most one map field.
+pub fn observation(errors: &Ctxt, input: &ObservationInput) {
+    let maps = input.fields.iter().filter(|f| f.role == InputRole::Map);
+    for second in maps.skip(1) {
+        errors.push(Error::new(
+            second.span,
+            "a second `#[input(map)]` field: an observation has one feature grid \
+             (stack the channels of several maps in one grid)",
+        ));
     }
 }
