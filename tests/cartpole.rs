@@ -44,7 +44,12 @@ fn a_changed_trace_shows_mismatches_and_broken_traces_are_errors() {
     let path = dir.join("flipped.jsonl");
     std::fs::write(&path, &flipped).unwrap();
     let report = gymnasium::replay(&mut CartPole::new(), &path).unwrap();
-    assert_eq!(report.mismatches[0].step, 1, "{}", report.mismatches[0]);
+    assert_eq!(
+        report.mismatches[0].step,
+        Some(1),
+        "{}",
+        report.mismatches[0]
+    );
     std::fs::write(&path, "").unwrap();
     assert!(matches!(
         gymnasium::replay(&mut CartPole::new(), &path),

@@ -48,7 +48,12 @@ fn a_changed_torque_shows_mismatches_and_broken_traces_are_errors() {
     let path = dir.join("changed.jsonl");
     std::fs::write(&path, &changed).unwrap();
     let report = gymnasium::replay(&mut Pendulum::new(), &path).unwrap();
-    assert_eq!(report.mismatches[0].step, 1, "{}", report.mismatches[0]);
+    assert_eq!(
+        report.mismatches[0].step,
+        Some(1),
+        "{}",
+        report.mismatches[0]
+    );
     let two = format!("{}1.0, 2.0{}", &first[..start], &first[end..]);
     std::fs::write(&path, two).unwrap();
     let err = gymnasium::replay(&mut Pendulum::new(), &path)

@@ -5,8 +5,9 @@ mod uav_support;
 
 use serde_json::Value;
 use std::path::{Path, PathBuf};
+use symrl::envs::replay::Report;
 use symrl::envs::uav_cpp::layers::{landing_distances, reference_view_masks, ViewWindow};
-use symrl::envs::uav_cpp::replay::{default_maps_dir, replay_file, ReplaySummary};
+use symrl::envs::uav_cpp::replay::{default_maps_dir, replay_file};
 use symrl::envs::uav_cpp::{MapLayers, MapRules};
 use symrl::grid::Pos;
 
@@ -30,7 +31,7 @@ fn every_trace_and_heuristic_run_replays_exactly() {
     let mut files = jsonl_files(&reference.join("traces"));
     files.extend(jsonl_files(&reference.join("heuristic")));
     files.push(reference.join("edge_cases.jsonl"));
-    let mut total = ReplaySummary::default();
+    let mut total = Report::default();
     for file in &files {
         let summary = replay_file(file, &default_maps_dir(file)).unwrap_or_else(|e| panic!("{e}"));
         total.absorb(summary);

@@ -3,7 +3,8 @@
 use std::error::Error;
 use std::path::PathBuf;
 use std::process::ExitCode;
-use symrl::envs::uav_cpp::replay::{default_maps_dir, replay_file, ReplaySummary};
+use symrl::envs::replay::Report;
+use symrl::envs::uav_cpp::replay::{default_maps_dir, replay_file};
 
 /// Arguments of `replay`.
 #[derive(clap::Args)]
@@ -20,7 +21,7 @@ pub struct Args {
 /// Replays every file, prints the first mismatch of each episode and the summary line;
 /// fails when anything mismatched.
 pub fn run(args: Args) -> Result<ExitCode, Box<dyn Error>> {
-    let mut total = ReplaySummary::default();
+    let mut total = Report::default();
     for trace in &args.trace {
         let maps = args.maps.clone().unwrap_or_else(|| default_maps_dir(trace));
         let summary = replay_file(trace, &maps)?;

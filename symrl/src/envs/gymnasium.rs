@@ -7,9 +7,9 @@
 //! `reference/gymnasium/README.md` beside the project). [`replay`] starts each episode from
 //! its recorded state, applies the recorded actions and compares every value bit for bit.
 
+use super::replay::{Mismatch, Report};
 use serde::de::DeserializeOwned;
 use serde::Deserialize;
-use std::fmt;
 use std::path::{Path, PathBuf};
 
 /// One recorded episode.
@@ -140,55 +140,6 @@ pub enum TraceError {
     },
 }
 
-/// One value that differs from the trace.
-#[derive(Clone, Debug, PartialEq)]
-pub struct Mismatch {
-    /// The line of the episode in the trace, from 1.
-    pub line: usize,
-    /// The step, from 1 (0: after the reset).
-    pub step: usize,
-    /// The field, such as `state[2]` or `reward`.
-    pub field: String,
-    /// The recorded value.
-    pub expected: String,
-    /// The value this environment produced.
-    pub found: String,
-}
-
-impl fmt::Display for Mismatch {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(
-            f,
-            "line {} step {}: {} is {}, the trace says {}",
-            self.line, self.step, self.field, self.found, self.expected
-        )
-    }
-}
-
-/// The result of a replay.
-#[derive(Clone, Debug, Default, PartialEq)]
-pub struct Report {
-    /// Episodes replayed.
-    pub episodes: usize,
-    /// Steps replayed.
-    pub steps: usize,
-    /// Every value that differs.
-    pub mismatches: Vec<Mismatch>,
-}
-
-impl fmt::Display for Report {
-    /// `replay: N episodes, M steps, K mismatches`.
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(
-            f,
-            "replay: {} episodes, {} steps, {} mismatches",
-            self.episodes,
-            self.steps,
-            self.mismatches.len()
-        )
-    }
-}
-
 /// Replays every episode of the trace at `path` in `env`.
 ///
 /// # Errors
@@ -257,7 +208,8 @@ pub fn replay<R: Replay>(env: &mut R, path: &Path) -> Result<Report, TraceError>
         if !ended {
             report.mismatches.push(Mismatch {
                 line,
-                step: episode.steps.len(),
+                episode: None,
+                step: Some(episode.steps.len()),
                 field: "episode end".into(),
                 expected: "terminated or truncated".into(),
                 found: "neither: the episode stops early".into(),
@@ -294,7 +246,8 @@ fn compare(
         if expected != found {
             out.push(Mismatch {
                 line,
-                step,
+                episode: None,
+                step: Some(step),
                 field,
                 expected,
                 found,

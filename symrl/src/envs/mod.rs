@@ -5,5 +5,6 @@
 pub mod cartpole;
 pub mod gymnasium;
 pub mod pendulum;
+pub mod replay;
 #[cfg(feature = "uav-cpp")]
 pub mod uav_cpp;

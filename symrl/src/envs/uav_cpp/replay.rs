@@ -17,77 +17,13 @@ use super::env::MapSet;
 use super::heuristic::GreedyHeuristic;
 use super::map::{MapError, MapLayers, MapRules, MAX_MAP_SIDE};
 use super::state::{CppState, Scenario};
+use crate::envs::replay::{Mismatch, Report};
 use crate::grid::Pos;
 use crate::DiscreteAction;
 use serde_json::{json, Map, Value};
 use std::collections::HashMap;
-use std::fmt;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
-
-/// A recorded value that our environment does not reproduce.
-#[derive(Clone, Debug, PartialEq)]
-pub struct Mismatch {
-    /// The 1-based line of the episode in the trace file.
-    pub line: usize,
-    /// The map of the episode.
-    pub map: String,
-    /// The step (0-based) of the mismatch, `None` for the init or the final block.
-    pub step: Option<usize>,
-    /// The field, as named in the trace (`final.budget` for the final block).
-    pub field: String,
-    /// The recorded value.
-    pub expected: String,
-    /// Our value.
-    pub got: String,
-}
-
-impl fmt::Display for Mismatch {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        let at = match self.step {
-            Some(s) => format!("step {s}"),
-            None => "episode".to_owned(),
-        };
-        write!(
-            f,
-            "line {} ({}): {at}: field {}: expected {}, got {}",
-            self.line, self.map, self.field, self.expected, self.got
-        )
-    }
-}
-
-/// The result of replaying a trace file.
-#[derive(Clone, Debug, Default, PartialEq)]
-pub struct ReplaySummary {
-    /// Episodes replayed.
-    pub episodes: usize,
-    /// Steps replayed.
-    pub steps: usize,
-    /// The first mismatch of each episode that has one.
-    pub mismatches: Vec<Mismatch>,
-}
-
-impl ReplaySummary {
-    /// Adds the counts and mismatches of `other`.
-    pub fn absorb(&mut self, other: ReplaySummary) {
-        self.episodes += other.episodes;
-        self.steps += other.steps;
-        self.mismatches.extend(other.mismatches);
-    }
-}
-
-impl fmt::Display for ReplaySummary {
-    /// `replay: N episodes, M steps, K mismatches`.
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(
-            f,
-            "replay: {} episodes, {} steps, {} mismatches",
-            self.episodes,
-            self.steps,
-            self.mismatches.len()
-        )
-    }
-}
 
 /// Why a trace file cannot be replayed at all.
 #[derive(Debug, thiserror::Error)]
@@ -138,7 +74,7 @@ pub fn default_maps_dir(trace: &Path) -> PathBuf {
 /// # Errors
 /// When the file cannot be read or holds no episode, a line is malformed (a field missing
 /// or out of range), or an episode names a map that cannot be loaded.
-pub fn replay_file(trace: &Path, maps_dir: &Path) -> Result<ReplaySummary, ReplayError> {
+pub fn replay_file(trace: &Path, maps_dir: &Path) -> Result<Report, ReplayError> {
     let text = std::fs::read_to_string(trace).map_err(|e| ReplayError::Io(trace.to_owned(), e))?;
     replay_text(&text, trace, maps_dir)
 }
@@ -148,13 +84,9 @@ pub fn replay_file(trace: &Path, maps_dir: &Path) -> Result<ReplaySummary, Repla
 ///
 /// # Errors
 /// As [`replay_file`].
-pub fn replay_text(
-    text: &str,
-    trace: &Path,
-    maps_dir: &Path,
-) -> Result<ReplaySummary, ReplayError> {
+pub fn replay_text(text: &str, trace: &Path, maps_dir: &Path) -> Result<Report, ReplayError> {
     let mut maps = MapCache::new(maps_dir);
-    let mut summary = ReplaySummary::default();
+    let mut summary = Report::default();
     for (i, line) in text
         .lines()
         .enumerate()
@@ -178,7 +110,7 @@ pub fn replay_text(
         summary.steps += result.steps;
         if let Some(mut m) = result.mismatch {
             m.line = line_no;
-            m.map = episode.map.clone();
+            m.episode = Some(episode.map.clone());
             summary.mismatches.push(m);
         }
     }
@@ -439,11 +371,11 @@ impl Checker {
         if self.first.is_none() && !same(&expected, &got) {
             self.first = Some(Mismatch {
                 line: 0,
-                map: String::new(),
+                episode: None,
                 step,
                 field: field.to_owned(),
                 expected: expected.to_string(),
-                got: got.to_string(),
+                found: got.to_string(),
             });
         }
     }
