@@ -232,7 +232,7 @@ impl crate::envs::gymnasium::Replay for Pendulum {
     }
 
     fn take(&mut self, action: &Vec<f32>) -> Result<Outcome, RecordError> {
-        let torque = Torque::from_slice(action).ok_or_else(|| RecordError::ActionLength {
+        let torque = Torque::from_slice(action).ok_or(RecordError::ActionLength {
             env: "Pendulum",
             expected: Torque::DIM,
             got: action.len(),
