@@ -15,7 +15,7 @@ use pyo3::exceptions::PyRuntimeError;
 use pyo3::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::sync::{Arc, Mutex, PoisonError, RwLock};
-use symrl::action::{box_probes, ActionSpace, BoxAction, Continuous, Unmasked};
+use symrl::space::{box_probes, ActionSpace, BoxAction, Continuous, Unmasked};
 use symrl::group::Group;
 use symrl::{ActionMask, DiscreteAction, GroupAction, Permutation, SignedPermutation};
 

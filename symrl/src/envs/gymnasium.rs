@@ -7,9 +7,9 @@
 //! `reference/gymnasium/README.md` beside the project). [`replay`] starts each episode from
 //! its recorded state, applies the recorded actions and compares every value bit for bit.
 
+use super::replay::{Mismatch, Report};
 use serde::de::DeserializeOwned;
 use serde::Deserialize;
-use std::fmt;
 use std::path::{Path, PathBuf};
 
 /// One recorded episode.
@@ -67,13 +67,48 @@ pub trait Replay {
     ///
     /// # Errors
     /// When `state` is not a state of this environment (another length, say).
-    fn start(&mut self, state: &[f64]) -> Result<Outcome, String>;
+    fn start(&mut self, state: &[f64]) -> Result<Outcome, RecordError>;
 
     /// Takes the recorded `action`.
     ///
     /// # Errors
     /// When the action is not one of this environment's.
-    fn take(&mut self, action: &Self::Action) -> Result<Outcome, String>;
+    fn take(&mut self, action: &Self::Action) -> Result<Outcome, RecordError>;
+}
+
+/// Why an environment refuses a recorded state or action.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+pub enum RecordError {
+    /// The state has another number of values.
+    #[error("a {env} state has {expected} values, not {got}")]
+    StateLength {
+        /// The environment, such as `CartPole`.
+        env: &'static str,
+        /// The values of its state.
+        expected: usize,
+        /// The values recorded.
+        got: usize,
+    },
+    /// A discrete action's index is out of range.
+    #[error("{env}'s actions are 0..{count}, not {got}")]
+    ActionIndex {
+        /// The environment.
+        env: &'static str,
+        /// Its number of actions.
+        count: usize,
+        /// The index recorded.
+        got: u64,
+    },
+    /// A continuous action has another number of entries.
+    #[error("a {env} action has {expected} {}, not {got}", if *expected == 1 { "value" } else { "values" })]
+    ActionLength {
+        /// The environment.
+        env: &'static str,
+        /// The entries of its action.
+        expected: usize,
+        /// The entries recorded.
+        got: usize,
+    },
 }
 
 /// Why a trace could not be replayed.
@@ -103,55 +138,6 @@ pub enum TraceError {
         /// The trace.
         path: PathBuf,
     },
-}
-
-/// One value that differs from the trace.
-#[derive(Clone, Debug, PartialEq)]
-pub struct Mismatch {
-    /// The line of the episode in the trace, from 1.
-    pub line: usize,
-    /// The step, from 1 (0: after the reset).
-    pub step: usize,
-    /// The field, such as `state[2]` or `reward`.
-    pub field: String,
-    /// The recorded value.
-    pub expected: String,
-    /// The value this environment produced.
-    pub found: String,
-}
-
-impl fmt::Display for Mismatch {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(
-            f,
-            "line {} step {}: {} is {}, the trace says {}",
-            self.line, self.step, self.field, self.found, self.expected
-        )
-    }
-}
-
-/// The result of a replay.
-#[derive(Clone, Debug, Default, PartialEq)]
-pub struct Report {
-    /// Episodes replayed.
-    pub episodes: usize,
-    /// Steps replayed.
-    pub steps: usize,
-    /// Every value that differs.
-    pub mismatches: Vec<Mismatch>,
-}
-
-impl fmt::Display for Report {
-    /// `replay: N episodes, M steps, K mismatches`.
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(
-            f,
-            "replay: {} episodes, {} steps, {} mismatches",
-            self.episodes,
-            self.steps,
-            self.mismatches.len()
-        )
-    }
 }
 
 /// Replays every episode of the trace at `path` in `env`.
@@ -222,7 +208,8 @@ pub fn replay<R: Replay>(env: &mut R, path: &Path) -> Result<Report, TraceError>
         if !ended {
             report.mismatches.push(Mismatch {
                 line,
-                step: episode.steps.len(),
+                episode: None,
+                step: Some(episode.steps.len()),
                 field: "episode end".into(),
                 expected: "terminated or truncated".into(),
                 found: "neither: the episode stops early".into(),
@@ -259,7 +246,8 @@ fn compare(
         if expected != found {
             out.push(Mismatch {
                 line,
-                step,
+                episode: None,
+                step: Some(step),
                 field,
                 expected,
                 found,

@@ -26,7 +26,7 @@ mod symmetric_env;
 mod trainer;
 
 pub use agent::{AgentKind, UnknownAgent};
-pub use config::{CriticLoss, PpoConfig};
+pub use config::{ConfigError, CriticLoss, PpoConfig, Range};
 pub use evaluate::{evaluate, evaluate_policy, ActionChoice};
 pub use family::PolicyFamily;
 pub use loss::{actor_loss, clipped_objective, critic_loss, ActorStats, Targets};
