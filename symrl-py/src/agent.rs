@@ -3,7 +3,7 @@
 use crate::actions::{ActionTables, ActiveTables, TableBox, TableDiscrete, MAX_BOX, MAX_DISCRETE};
 use crate::gym::{flat_observation, ErrorSlot, GymEnv, PyActionSpace, TableObs};
 use crate::symmetry::{ElementActions, GroupId, PySymmetry, SymmetrySpec};
-use pyo3::exceptions::{PyRuntimeError, PyTypeError, PyValueError};
+use pyo3::exceptions::{PyOSError, PyRuntimeError, PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use rand::rngs::StdRng;
@@ -15,6 +15,7 @@ use symrl::action::ActionSpace;
 use symrl::dfdx::prelude::Cpu;
 use symrl::env::{Env, EpisodeStats};
 use symrl::group::Group;
+use symrl::logging::{JsonLines, TensorBoard};
 use symrl::nn::{Mlp, MlpConfig, MlpIo};
 use symrl::ppo::family::PolicyFamily;
 use symrl::ppo::{
@@ -188,6 +189,16 @@ trait Run: Send + Sync {
     ) -> PyResult<PyObject>;
 }
 
+/// Where a run reads and writes files.
+#[derive(Clone, Copy, Debug)]
+struct RunFiles<'a> {
+    /// The checkpoint the run continues, `None` for a new run.
+    resume: Option<&'a Path>,
+    /// Where it writes its curves (`metrics.jsonl` and a TensorBoard event file), `None`
+    /// for no logs.
+    log_dir: Option<&'a Path>,
+}
+
 /// The run of group `G` with actions `A`.
 struct Typed<G: Group, A: PyActionSpace> {
     trainer: Trainer<GymEnv<A>, G, Mlp>,
@@ -213,12 +224,13 @@ where
     A: PyActionSpace + GroupAction<G>,
     Family<A>: PolicyFamily<G, Action = A>,
 {
-    /// A new run, or the continuation of the checkpoint `resume`.
+    /// A new run, or the continuation of the checkpoint `files.resume`, logging to
+    /// `files.log_dir` when given.
     fn start(
         spec: &AgentSpec,
         envs: Vec<Py<PyAny>>,
         tables: Arc<[SignedPermutation]>,
-        resume: Option<&Path>,
+        files: RunFiles<'_>,
     ) -> PyResult<Self> {
         let errors = ErrorSlot::default();
         let mask = A::mask(spec.space.action.len());
@@ -240,7 +252,7 @@ where
             critic: Mlp::new(&dev, &net, io(1)),
             kind: spec.agent,
         };
-        let trainer = match resume {
+        let trainer = match files.resume {
             None => Trainer::new(spec.ppo.clone(), nets, envs, spec.seed),
             Some(ckpt) => {
                 checkpoint::load_nets(ckpt, &mut nets).map_err(run_error)?;
@@ -248,10 +260,15 @@ where
                 Trainer::restore(spec.ppo.clone(), nets, envs, state)
             }
         };
-        let trainer = raise_kept(
+        let mut trainer = raise_kept(
             &errors,
             trainer.map_err(|e| PyValueError::new_err(e.to_string())),
         )?;
+        if let Some(dir) = files.log_dir {
+            trainer = trainer
+                .with_logger((JsonLines::new(dir), TensorBoard::new(dir)))
+                .map_err(|e| PyOSError::new_err(e.to_string()))?;
+        }
         Ok(Typed {
             trainer,
             tables,
@@ -421,7 +438,7 @@ fn start_run(
     spec: &AgentSpec,
     envs: Vec<Py<PyAny>>,
     symmetry: &PySymmetry,
-    resume: Option<&Path>,
+    files: RunFiles<'_>,
 ) -> PyResult<Box<dyn Run>> {
     let tables = symmetry.checked().observation().clone();
     let id = spec.symmetry.group;
@@ -435,21 +452,21 @@ fn start_run(
     match &spec.space.action {
         ActionBounds::Discrete(_) => match id {
             GroupId::Mirror => {
-                boxed::<symrl::group::Mirror, TableDiscrete>(spec, envs, tables, resume)
+                boxed::<symrl::group::Mirror, TableDiscrete>(spec, envs, tables, files)
             }
-            GroupId::C4 => boxed::<symrl::group::C4, TableDiscrete>(spec, envs, tables, resume),
-            GroupId::D4 => boxed::<symrl::group::D4, TableDiscrete>(spec, envs, tables, resume),
+            GroupId::C4 => boxed::<symrl::group::C4, TableDiscrete>(spec, envs, tables, files),
+            GroupId::D4 => boxed::<symrl::group::D4, TableDiscrete>(spec, envs, tables, files),
             GroupId::FlipX => {
-                boxed::<symrl::group::FlipX, TableDiscrete>(spec, envs, tables, resume)
+                boxed::<symrl::group::FlipX, TableDiscrete>(spec, envs, tables, files)
             }
             GroupId::Sym3 => {
-                boxed::<symrl::group::Sym<3>, TableDiscrete>(spec, envs, tables, resume)
+                boxed::<symrl::group::Sym<3>, TableDiscrete>(spec, envs, tables, files)
             }
             _ => unsupported(),
         },
         ActionBounds::Box { low, .. } => match id {
             GroupId::Mirror => {
-                with_dim!(low.len(), D => boxed::<symrl::group::Mirror, TableBox<D>>(spec, envs, tables, resume))
+                with_dim!(low.len(), D => boxed::<symrl::group::Mirror, TableBox<D>>(spec, envs, tables, files))
             }
             _ => unsupported(),
         },
@@ -460,14 +477,14 @@ fn boxed<G, A>(
     spec: &AgentSpec,
     envs: Vec<Py<PyAny>>,
     tables: Arc<[SignedPermutation]>,
-    resume: Option<&Path>,
+    files: RunFiles<'_>,
 ) -> PyResult<Box<dyn Run>>
 where
     G: Group,
     A: PyActionSpace + GroupAction<G>,
     Family<A>: PolicyFamily<G, Action = A>,
 {
-    Ok(Box::new(Typed::<G, A>::start(spec, envs, tables, resume)?))
+    Ok(Box::new(Typed::<G, A>::start(spec, envs, tables, files)?))
 }
 
 /// A callable that makes one environment: `env` itself, or `gymnasium.make(env)` for an id.
@@ -551,6 +568,11 @@ fn ppo_config(
 /// ensemble averages probabilities; continuous ones a diagonal Gaussian whose ensemble is
 /// the mixture of the members.
 ///
+/// With ``log_dir`` every training iteration is logged there as the Rust examples log it:
+/// one line of ``metrics.jsonl`` and the scalars of a TensorBoard event file
+/// (``charts/SPS``, ``losses/approx_kl``, ...; ``tensorboard --logdir DIR`` draws them),
+/// all against environment steps. A new run starts those files afresh.
+///
 /// Example:
 ///
 /// ```python
@@ -568,14 +590,14 @@ pub struct PyAgent {
 }
 
 impl PyAgent {
-    /// Starts (or resumes from `resume`) the run of `spec`.
+    /// Starts (or resumes from `files.resume`) the run of `spec`.
     fn start(
         py: Python<'_>,
         spec: AgentSpec,
         symmetry: PySymmetry,
         factory: Py<PyAny>,
         first: Option<Py<PyAny>>,
-        resume: Option<&Path>,
+        files: RunFiles<'_>,
     ) -> PyResult<Self> {
         let bounds = match &spec.space.action {
             ActionBounds::Box { low, high } => Some((low.clone(), high.clone())),
@@ -588,7 +610,7 @@ impl PyAgent {
             &factory,
             spec.ppo.num_envs.saturating_sub(envs.len()),
         )?);
-        let run = ActiveTables::install(&actions, || start_run(&spec, envs, &symmetry, resume))??;
+        let run = ActiveTables::install(&actions, || start_run(&spec, envs, &symmetry, files))??;
         Ok(PyAgent {
             spec,
             symmetry,
@@ -606,7 +628,7 @@ impl PyAgent {
 #[pymethods]
 impl PyAgent {
     #[new]
-    #[pyo3(signature = (env, symmetry, agent = "ensemble", *, total_steps = None, seed = 0, hidden = vec![64, 64], ppo = None))]
+    #[pyo3(signature = (env, symmetry, agent = "ensemble", *, total_steps = None, seed = 0, hidden = vec![64, 64], ppo = None, log_dir = None))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         py: Python<'_>,
@@ -617,6 +639,7 @@ impl PyAgent {
         seed: u64,
         hidden: Vec<usize>,
         ppo: Option<&Bound<'_, PyDict>>,
+        log_dir: Option<PathBuf>,
     ) -> PyResult<Self> {
         let agent: AgentKind = agent
             .parse()
@@ -642,15 +665,28 @@ impl PyAgent {
             seed,
             space,
         };
-        Self::start(py, spec, symmetry, factory, Some(first.unbind()), None)
+        let files = RunFiles {
+            resume: None,
+            log_dir: log_dir.as_deref(),
+        };
+        Self::start(py, spec, symmetry, factory, Some(first.unbind()), files)
     }
 
     /// Continues the run saved in ``run_dir`` (its latest checkpoint) exactly where it
     /// stopped: the networks, the optimiser, the normalisers and every environment's
     /// running episode (replayed from its seed and actions). ``env`` makes the
-    /// environments, as for the constructor.
+    /// environments, as for the constructor. With ``log_dir`` the run logs its curves
+    /// there: give the run's own ``log_dir`` and they continue where the checkpoint
+    /// stopped (records the first run wrote after its last checkpoint are dropped, so no
+    /// step appears twice); without it the resumed run writes no logs.
     #[staticmethod]
-    fn load(py: Python<'_>, run_dir: PathBuf, env: &Bound<'_, PyAny>) -> PyResult<Self> {
+    #[pyo3(signature = (run_dir, env, *, log_dir = None))]
+    fn load(
+        py: Python<'_>,
+        run_dir: PathBuf,
+        env: &Bound<'_, PyAny>,
+        log_dir: Option<PathBuf>,
+    ) -> PyResult<Self> {
         let ckpt = checkpoint::latest(&run_dir)
             .map_err(run_error)?
             .ok_or_else(|| {
@@ -673,7 +709,10 @@ impl PyAgent {
             symmetry,
             factory,
             Some(first.unbind()),
-            Some(&ckpt),
+            RunFiles {
+                resume: Some(&ckpt),
+                log_dir: log_dir.as_deref(),
+            },
         )
     }
 
