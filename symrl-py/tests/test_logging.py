@@ -8,6 +8,8 @@ import pytest
 import symrl
 
 EVENT_FILE_PREFIX = "events.out.tfevents"
+# Iterations of 256 steps.
+TINY_PPO = {"num_envs": 2, "rollout_steps": 256, "batch_size": 64}
 
 
 def logged_steps(log_dir):
@@ -17,8 +19,9 @@ def logged_steps(log_dir):
 
 def test_a_resumed_run_continues_one_curve_in_both_logs(tmp_path, cartpole_mirror):
     run_dir, log_dir = tmp_path / "run", tmp_path / "logs"
-    config = dict(total_steps=6 * 256, seed=2, ppo={"num_envs": 2, "rollout_steps": 256, "batch_size": 64})
-    first = symrl.Agent("CartPole-v1", cartpole_mirror, "ensemble", log_dir=log_dir, **config)
+    first = symrl.Agent(
+        "CartPole-v1", cartpole_mirror, total_steps=6 * 256, seed=2, ppo=TINY_PPO, log_dir=log_dir
+    )
     first.train(iterations=2)
     first.save(run_dir)
     # Logged after the checkpoint: the resumed run drops it and logs its step again.
@@ -44,7 +47,7 @@ def test_a_resumed_run_continues_one_curve_in_both_logs(tmp_path, cartpole_mirro
 
 def test_without_log_dir_an_agent_writes_no_logs(tmp_path, cartpole_mirror, monkeypatch):
     monkeypatch.chdir(tmp_path)
-    agent = symrl.Agent("CartPole-v1", cartpole_mirror, total_steps=256, ppo={"num_envs": 2, "rollout_steps": 256, "batch_size": 64})
+    agent = symrl.Agent("CartPole-v1", cartpole_mirror, total_steps=256, ppo=TINY_PPO)
     agent.train()
     agent.save(tmp_path / "run")
     symrl.Agent.load(tmp_path / "run", "CartPole-v1").train(iterations=0)
