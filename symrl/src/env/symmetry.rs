@@ -6,6 +6,28 @@ use crate::group::Group;
 use crate::laws::LawViolation;
 use std::fmt::Debug;
 
+/// An environment the group `G` acts on throughout: on its states, observations, actions
+/// and action masks (each printable, for the messages of a failed check). What
+/// [`check_symmetry`] and its variants need of an environment; implemented for every
+/// [`StatefulEnv`] whose types act so, usually through the derive macro.
+pub trait SymmetricEnv<G: Group>:
+    StatefulEnv<
+    State: GroupAction<G> + Debug,
+    Obs: GroupAction<G> + Debug,
+    Action: GroupAction<G> + ActionSpace<Mask: GroupAction<G>>,
+>
+{
+}
+
+impl<G: Group, E> SymmetricEnv<G> for E where
+    E: StatefulEnv<
+        State: GroupAction<G> + Debug,
+        Obs: GroupAction<G> + Debug,
+        Action: GroupAction<G> + ActionSpace<Mask: GroupAction<G>>,
+    >
+{
+}
+
 /// Checks that the dynamics of `env` commute with `G` in `state`, exactly: for every group
 /// element `g` and every action `a` of [`ActionSpace::probes`] (every discrete action; of a
 /// box: the bounds, the centre, points off every symmetry axis, with components of distinct
@@ -43,11 +65,9 @@ use std::fmt::Debug;
 pub fn check_symmetry<G, E>(env: &mut E, state: &E::State) -> Result<(), LawViolation>
 where
     G: Group,
-    E: StatefulEnv,
-    E::State: GroupAction<G> + PartialEq + Debug,
-    E::Obs: GroupAction<G> + PartialEq + Debug,
-    E::Action: GroupAction<G>,
-    <E::Action as ActionSpace>::Mask: GroupAction<G>,
+    E: SymmetricEnv<G>,
+    E::State: PartialEq,
+    E::Obs: PartialEq,
 {
     check_symmetry_with::<G, E>(env, state, &E::Action::probes())
 }
@@ -75,11 +95,9 @@ pub fn check_symmetry_with<G, E>(
 ) -> Result<(), LawViolation>
 where
     G: Group,
-    E: StatefulEnv,
-    E::State: GroupAction<G> + PartialEq + Debug,
-    E::Obs: GroupAction<G> + PartialEq + Debug,
-    E::Action: GroupAction<G>,
-    <E::Action as ActionSpace>::Mask: GroupAction<G>,
+    E: SymmetricEnv<G>,
+    E::State: PartialEq,
+    E::Obs: PartialEq,
 {
     let exact = Comparisons {
         same_state: |a: &E::State, b: &E::State| a == b,
@@ -103,11 +121,7 @@ pub fn check_symmetry_by<G, E>(
 ) -> Result<(), LawViolation>
 where
     G: Group,
-    E: StatefulEnv,
-    E::State: GroupAction<G> + Debug,
-    E::Obs: GroupAction<G> + Debug,
-    E::Action: GroupAction<G>,
-    <E::Action as ActionSpace>::Mask: GroupAction<G>,
+    E: SymmetricEnv<G>,
 {
     let comparisons = Comparisons {
         same_state,
@@ -133,11 +147,7 @@ fn check<G, E>(
 ) -> Result<(), LawViolation>
 where
     G: Group,
-    E: StatefulEnv,
-    E::State: GroupAction<G> + Debug,
-    E::Obs: GroupAction<G> + Debug,
-    E::Action: GroupAction<G>,
-    <E::Action as ActionSpace>::Mask: GroupAction<G>,
+    E: SymmetricEnv<G>,
 {
     let fail = |law: &'static str, detail: String| Err(LawViolation { law, detail });
     env.set_state(state);
