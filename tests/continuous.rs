@@ -210,7 +210,8 @@ where
     A: BoxAction + ActionSpace<Mask = symrl::action::Unmasked> + GroupAction<G>,
 {
     let masks = vec![symrl::action::Unmasked; obs.len()];
-    nets.behaviour::<G, O, Continuous<A>>(&Cpu::default(), obs, &masks)
+    let acting = nets.acting_ensemble::<G>();
+    nets.behaviour::<G, O, Continuous<A>>(&Cpu::default(), &acting, obs, &masks)
         .expect("the observations fit")
 }
 

@@ -51,8 +51,9 @@ where
 {
     let dev = Cpu::default();
     let mut rng = StdRng::seed_from_u64(sampling_seed);
+    let acting = nets.acting_ensemble::<G>();
     let decide = |obs: &[E::Obs], masks: &[Mask<E>]| {
-        let (policies, _) = nets.behaviour::<G, E::Obs, Family<E>>(&dev, obs, masks)?;
+        let (policies, _) = nets.behaviour::<G, E::Obs, Family<E>>(&dev, &acting, obs, masks)?;
         Ok(policies
             .iter()
             .map(|policy| {

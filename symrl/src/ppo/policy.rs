@@ -71,31 +71,16 @@ impl<N: Network, C: Network<Input = N::Input>> ActorCritic<N, C> {
         }
     }
 
-    /// The behaviour policy of every observation and its value, for any action space
-    /// (the policy family `F`): the full ensemble over `G` when the agent uses it, the
-    /// plain networks otherwise. `masks` holds one mask per observation.
+    /// The policy of every observation and its value over `ensemble`'s members, read out
+    /// as the ensemble, for any action space (the policy family `F`). With
+    /// [`acting_ensemble`](Self::acting_ensemble) this is the behaviour policy: the full
+    /// ensemble over `G` when the agent uses it, the plain networks otherwise. `masks` holds
+    /// one mask per observation.
     ///
     /// # Errors
     /// When the observations do not make an input of the networks.
     #[allow(clippy::type_complexity)]
     pub fn behaviour<G, O, F>(
-        &self,
-        dev: &Cpu,
-        obs: &[O],
-        masks: &[<F::Action as ActionSpace>::Mask],
-    ) -> Result<(Vec<F::Dist>, Vec<f32>), InputError>
-    where
-        G: Group,
-        O: Observation<Input = N::Input> + GroupAction<G>,
-        F: PolicyFamily<G>,
-    {
-        self.forward::<G, O, F>(dev, &self.acting_ensemble::<G>(), obs, masks)
-    }
-
-    /// The policies and values of `obs` over `ensemble`'s members, read out as the
-    /// ensemble.
-    #[allow(clippy::type_complexity)]
-    fn forward<G, O, F>(
         &self,
         dev: &Cpu,
         ensemble: &Ensemble<G>,
@@ -163,7 +148,7 @@ impl<N: Network, C: Network<Input = N::Input>> ActorCritic<N, C> {
         A: ActionSpace,
         A::Kind: PolicyFamily<G, Action = A>,
     {
-        let (dists, values) = self.forward::<G, O, A::Kind>(dev, ensemble, obs, masks)?;
+        let (dists, values) = self.behaviour::<G, O, A::Kind>(dev, ensemble, obs, masks)?;
         Ok(dists
             .into_iter()
             .zip(values)

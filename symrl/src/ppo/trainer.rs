@@ -457,11 +457,12 @@ where
         let mut rollout = Rollout::new(n);
         let mut finished = Vec::new();
         let mut std_sums: Vec<f64> = Vec::new();
+        let acting = self.nets.acting_ensemble::<G>();
         for _ in 0..self.config.rollout_steps / n {
             let masks: Vec<Mask<E>> = self.envs.iter().map(Env::action_mask).collect();
             let (policies, values) = self
                 .nets
-                .behaviour::<G, E::Obs, Family<E>>(&self.dev, &self.obs, &masks)?;
+                .behaviour::<G, E::Obs, Family<E>>(&self.dev, &acting, &self.obs, &masks)?;
             let mut truncated = Vec::new();
             for (e, mask) in masks.into_iter().enumerate() {
                 let stds = Family::<E>::stds(&policies[e]);
@@ -513,6 +514,7 @@ where
                     index.iter().map(|&i| rollout.mask(i).clone()).collect();
                 let (_, values) = self.nets.behaviour::<G, E::Obs, Family<E>>(
                     &self.dev,
+                    &acting,
                     &final_obs,
                     &final_masks,
                 )?;
@@ -525,7 +527,7 @@ where
         let masks: Vec<Mask<E>> = self.envs.iter().map(Env::action_mask).collect();
         let (_, last_values) = self
             .nets
-            .behaviour::<G, E::Obs, Family<E>>(&self.dev, &self.obs, &masks)?;
+            .behaviour::<G, E::Obs, Family<E>>(&self.dev, &acting, &self.obs, &masks)?;
         let samples = rollout.len().max(1) as f64;
         let stds = std_sums.iter().map(|s| (s / samples) as f32).collect();
         Ok((rollout, last_values, finished, stds))
