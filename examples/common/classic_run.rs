@@ -17,7 +17,7 @@ use symrl::env::StatefulEnv;
 use symrl::envs::gymnasium::{self, Replay};
 use symrl::group::{Group, Mirror};
 use symrl::io::run_dir::{Layout, RunDir};
-use symrl::logging::{JsonLines, Logger, TensorBoard, EVALUATIONS_FILE, EVENT_FILE, METRICS_FILE};
+use symrl::logging::{JsonLines, Logger, TensorBoard, CURVE_FILES};
 use symrl::model::Network;
 use symrl::ppo::divergence::{check_update, DivergenceLimits};
 use symrl::ppo::{
@@ -272,17 +272,8 @@ pub struct Evaluation {
 
 /// What a classic run writes into its directory: its curves as JSON lines and a
 /// TensorBoard event file among them.
-pub const LAYOUT: Layout = Layout::new(
-    "--out",
-    &[
-        "config.json",
-        METRICS_FILE,
-        EVALUATIONS_FILE,
-        EVENT_FILE,
-        "eval.json",
-    ],
-    &["checkpoints"],
-);
+pub const LAYOUT: Layout =
+    Layout::new("--out", &["config.json", "eval.json"], &["checkpoints"]).with_files(CURVE_FILES);
 
 /// The run directory `out`, locked, prepared for `config`.
 pub struct Prepared {

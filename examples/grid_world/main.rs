@@ -24,7 +24,7 @@ use std::path::PathBuf;
 use std::time::Instant;
 use symrl::env::Env;
 use symrl::io::run_dir::{Layout, RunDir};
-use symrl::logging::{JsonLines, TensorBoard, EVALUATIONS_FILE, EVENT_FILE, METRICS_FILE};
+use symrl::logging::{JsonLines, TensorBoard, CURVE_FILES};
 use symrl::nn::{MapNet, MapNetConfig, MapNetIo};
 use symrl::ppo::{self, ActionChoice, ActorCritic, AgentKind, PpoConfig, Trainer};
 use symrl::prelude::*;
@@ -59,7 +59,7 @@ struct Args {
 }
 
 /// What a grid-world run writes into its directory: its curves.
-const LAYOUT: Layout = Layout::new("--out", &[METRICS_FILE, EVALUATIONS_FILE, EVENT_FILE], &[]);
+const LAYOUT: Layout = Layout::new("--out", CURVE_FILES, &[]);
 
 /// Prints `error` and exits with status `code`.
 fn fail(error: impl std::fmt::Display, code: i32) -> ! {

@@ -12,7 +12,7 @@ use std::sync::Arc;
 use std::time::Instant;
 use symrl::envs::uav_cpp::{CppEnv, MapSet};
 use symrl::io::run_dir::{Layout, RunDir};
-use symrl::logging::{JsonLines, TensorBoard, EVALUATIONS_FILE, EVENT_FILE, METRICS_FILE};
+use symrl::logging::{JsonLines, TensorBoard, CURVE_FILES};
 use symrl::nn::MapNet;
 use symrl::ppo::divergence::{check_update, DivergenceLimits};
 use symrl::ppo::{checkpoint, ActorCritic, AgentKind, Trainer};
@@ -220,16 +220,10 @@ fn available_memory() -> Option<u64> {
 /// into `study/`).
 pub const LAYOUT: Layout = Layout::new(
     "--out",
-    &[
-        "config.json",
-        METRICS_FILE,
-        EVALUATIONS_FILE,
-        EVENT_FILE,
-        "eval.csv",
-        "eval.md",
-    ],
+    &["config.json", "eval.csv", "eval.md"],
     &["checkpoints", "study"],
-);
+)
+.with_files(CURVE_FILES);
 
 /// The mean, if there are values.
 fn mean(values: impl Iterator<Item = f64>) -> Option<f64> {

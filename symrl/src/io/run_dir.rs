@@ -76,6 +76,7 @@ fn io_error(path: &Path) -> impl FnOnce(io::Error) -> RunDirError + '_ {
 pub struct Layout {
     option: &'static str,
     files: &'static [&'static str],
+    more_files: &'static [&'static str],
     dirs: &'static [&'static str],
 }
 
@@ -90,7 +91,18 @@ impl Layout {
         Layout {
             option,
             files,
+            more_files: &[],
             dirs,
+        }
+    }
+
+    /// This layout with the files `more` besides (a list shared by several programs, such
+    /// as [`CURVE_FILES`](crate::logging::CURVE_FILES)); a second call replaces the list
+    /// of the first.
+    pub const fn with_files(self, more: &'static [&'static str]) -> Self {
+        Layout {
+            more_files: more,
+            ..self
         }
     }
 
@@ -99,6 +111,7 @@ impl Layout {
         name == DirLock::FILE_NAME
             || is_leftover(name)
             || self.files.contains(&name)
+            || self.more_files.contains(&name)
             || self.dirs.contains(&name)
     }
 }

@@ -25,6 +25,10 @@ pub mod tfrecord;
 pub use jsonl::{JsonLines, EVALUATIONS_FILE, METRICS_FILE};
 pub use tensorboard::{TensorBoard, EVENT_FILE};
 
+/// The files a run's curves are written to: [`METRICS_FILE`], [`EVALUATIONS_FILE`] and
+/// [`EVENT_FILE`] (for [`Layout::with_files`](crate::io::run_dir::Layout::with_files)).
+pub const CURVE_FILES: &[&str] = &[METRICS_FILE, EVALUATIONS_FILE, EVENT_FILE];
+
 use std::io;
 use std::path::{Path, PathBuf};
 use std::time::{SystemTime, UNIX_EPOCH};
