@@ -8,7 +8,7 @@
 
 mod symmetry;
 
-pub use symmetry::{check_symmetry, check_symmetry_by, check_symmetry_with, SymmetricEnv};
+pub use symmetry::{check_symmetry, check_symmetry_by, check_symmetry_with, CheckableEnv};
 
 use crate::action::ActionSpace;
 use crate::model::Observation;

@@ -10,7 +10,7 @@ use std::fmt::Debug;
 /// and action masks (each printable, for the messages of a failed check). What
 /// [`check_symmetry`] and its variants need of an environment; implemented for every
 /// [`StatefulEnv`] whose types act so, usually through the derive macro.
-pub trait SymmetricEnv<G: Group>:
+pub trait CheckableEnv<G: Group>:
     StatefulEnv<
     State: GroupAction<G> + Debug,
     Obs: GroupAction<G> + Debug,
@@ -19,7 +19,7 @@ pub trait SymmetricEnv<G: Group>:
 {
 }
 
-impl<G: Group, E> SymmetricEnv<G> for E where
+impl<G: Group, E> CheckableEnv<G> for E where
     E: StatefulEnv<
         State: GroupAction<G> + Debug,
         Obs: GroupAction<G> + Debug,
@@ -65,7 +65,7 @@ impl<G: Group, E> SymmetricEnv<G> for E where
 pub fn check_symmetry<G, E>(env: &mut E, state: &E::State) -> Result<(), LawViolation>
 where
     G: Group,
-    E: SymmetricEnv<G>,
+    E: CheckableEnv<G>,
     E::State: PartialEq,
     E::Obs: PartialEq,
 {
@@ -95,7 +95,7 @@ pub fn check_symmetry_with<G, E>(
 ) -> Result<(), LawViolation>
 where
     G: Group,
-    E: SymmetricEnv<G>,
+    E: CheckableEnv<G>,
     E::State: PartialEq,
     E::Obs: PartialEq,
 {
@@ -121,7 +121,7 @@ pub fn check_symmetry_by<G, E>(
 ) -> Result<(), LawViolation>
 where
     G: Group,
-    E: SymmetricEnv<G>,
+    E: CheckableEnv<G>,
 {
     let comparisons = Comparisons {
         same_state,
@@ -147,7 +147,7 @@ fn check<G, E>(
 ) -> Result<(), LawViolation>
 where
     G: Group,
-    E: SymmetricEnv<G>,
+    E: CheckableEnv<G>,
 {
     let fail = |law: &'static str, detail: String| Err(LawViolation { law, detail });
     env.set_state(state);
