@@ -5,6 +5,8 @@
 
 mod common;
 
+use common::thrust::Thrust;
+
 use dfdx::prelude::*;
 use proptest::prelude::*;
 use symrl::action::{Continuous, Discrete, NotSignedPermutation, SignedPermutation};
@@ -16,32 +18,6 @@ use symrl::ppo::{ActorCritic, AgentKind, CriticLoss, PolicyFamily, PpoConfig, Ta
 use symrl::prelude::*;
 use symrl::regularize::{self, Divergence};
 use symrl::tensor::{Tensor0, Tensor2};
-
-/// Three identical thrusters: their forces permute with the objects they push.
-#[derive(Clone, Copy, Debug, PartialEq, GroupAction)]
-struct Thrust {
-    #[act(permute)]
-    forces: [f32; 3],
-}
-
-impl BoxAction for Thrust {
-    const DIM: usize = 3;
-    fn low() -> Vec<f32> {
-        vec![-1.0; 3]
-    }
-    fn high() -> Vec<f32> {
-        vec![1.0; 3]
-    }
-    fn to_vec(&self) -> Vec<f32> {
-        self.forces.to_vec()
-    }
-    fn from_slice(v: &[f32]) -> Option<Self> {
-        Some(Thrust {
-            forces: v.try_into().ok()?,
-        })
-    }
-}
-symrl::continuous_action!(Thrust);
 
 /// Three objects, two features each, plus the time.
 #[derive(Clone, Debug, PartialEq, GroupAction, Observation)]

@@ -6,6 +6,9 @@
 //! off every axis the old probes lay on), a short ensemble training, the evaluation of a
 //! heuristic beside the agent, and an exact resume through a checkpoint.
 
+mod common;
+
+use common::thrust::Thrust;
 use rand::rngs::StdRng;
 use rand::{Rng, RngCore, SeedableRng};
 use std::fmt::Debug;
@@ -468,31 +471,7 @@ fn the_bins_obey_the_laws_and_check_symmetry_catches_the_leaky_mask() {
 }
 
 // ------------------------------------------- three thrusters: a 3-D box under Sym<3>
-
-#[derive(Clone, Copy, Debug, PartialEq, GroupAction)]
-struct Thrust {
-    #[act(permute)]
-    forces: [f32; 3],
-}
-
-impl BoxAction for Thrust {
-    const DIM: usize = 3;
-    fn low() -> Vec<f32> {
-        vec![-1.0; 3]
-    }
-    fn high() -> Vec<f32> {
-        vec![1.0; 3]
-    }
-    fn to_vec(&self) -> Vec<f32> {
-        self.forces.to_vec()
-    }
-    fn from_slice(v: &[f32]) -> Option<Self> {
-        Some(Thrust {
-            forces: v.try_into().ok()?,
-        })
-    }
-}
-symrl::continuous_action!(Thrust);
+// (`Thrust`, the action, is in `common::thrust`)
 
 #[derive(Clone, Debug, PartialEq, GroupAction, Observation)]
 struct Speeds {

@@ -2,6 +2,8 @@
 //! the grid groups.
 #![allow(dead_code)] // each test binary uses a different subset
 
+pub mod thrust;
+
 #[allow(unused_imports)] // each test binary uses a different subset
 pub use symrl::testing::{config, dir, grid, grid_and_pos, pos_in, vec2};
 
