@@ -22,7 +22,7 @@ use symrl::model::{mlp_io, Network, Observation};
 use symrl::nn::{GaussianHead, Mlp, MlpConfig};
 use symrl::ppo::{
     self, checkpoint, evaluate_policy, ActionChoice, ActorCritic, AgentKind, PolicyFamily,
-    PpoConfig, Trainer,
+    PpoConfig, SymmetricEnv, Trainer,
 };
 use symrl::prelude::*;
 
