@@ -11,7 +11,7 @@
 
 use serde_json::{json, Value};
 use std::path::{Path, PathBuf};
-use std::process::{Command, Stdio};
+use std::process::{Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
 mod cli_support;
@@ -21,6 +21,26 @@ use cli_support::{assert_same_report, refused, run, scratch, succeeded};
 /// The `uav_cpp` example binary, if built.
 fn program() -> Option<PathBuf> {
     cli_support::program("uav_cpp")
+}
+
+/// Runs `study` for `steps` environment steps, one seed and one evaluation episode, with
+/// the reference maps of `maps` (a missing folder: none), into `out`, with `extra` after.
+fn run_study(bin: &Path, steps: &str, maps: &Path, out: &Path, extra: &[&str]) -> Output {
+    let mut args = vec![
+        "study",
+        "--steps",
+        steps,
+        "--seeds",
+        "1",
+        "--episodes",
+        "1",
+        "--reference-maps",
+        maps.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    args.extend_from_slice(extra);
+    run(bin, &args)
 }
 
 /// A run of four iterations of 64 steps on the shipped small maps with a tiny network
@@ -440,23 +460,7 @@ fn a_study_reuses_its_finished_runs_and_reports_some_arms_apart() {
     let out = dir.join("study");
     let none = dir.join("no-reference-maps");
     // One iteration per run; `augment:d4` names the group of one arm only.
-    let study_of = |steps: &str, extra: &[&str]| {
-        let mut args = vec![
-            "study",
-            "--steps",
-            steps,
-            "--seeds",
-            "1",
-            "--episodes",
-            "1",
-            "--reference-maps",
-            none.to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-        ];
-        args.extend_from_slice(extra);
-        run(&bin, &args)
-    };
+    let study_of = |steps: &str, extra: &[&str]| run_study(&bin, steps, &none, &out, extra);
     let study = |extra: &[&str]| study_of("4096", extra);
     let first = succeeded(&study(&["--agents", "baseline,augment:d4"]));
     assert!(first.contains("training baseline, seed 0"), "{first}");
@@ -598,23 +602,8 @@ fn a_study_in_two_shards_reports_as_one_process_and_names_its_missing_run() {
     let none = dir.join("no-reference-maps");
     // Two arms of one seed, one iteration per run.
     let study = |out: &Path, extra: &[&str]| {
-        let mut args = vec![
-            "study",
-            "--steps",
-            "4096",
-            "--seeds",
-            "1",
-            "--episodes",
-            "1",
-            "--agents",
-            "baseline,augment",
-            "--reference-maps",
-            none.to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-        ];
-        args.extend_from_slice(extra);
-        run(&bin, &args)
+        let agents = ["--agents", "baseline,augment"];
+        run_study(&bin, "4096", &none, out, &[&agents, extra].concat())
     };
     let (whole, split) = (dir.join("whole"), dir.join("split"));
     succeeded(&study(&whole, &[]));
