@@ -106,6 +106,12 @@ fn panel_title(arm: &ArmPolicies) -> String {
     format!("{} (acts with {acts})", arm.arm)
 }
 
+/// A one-pixel axis line from `from` to `to` (pixels).
+fn rule(p: &mut Picture, from: (i64, i64), to: (i64, i64)) {
+    let point = |(x, y): (i64, i64)| (x as f64, y as f64);
+    p.line(point(from), point(to), 1.0, AXIS);
+}
+
 /// One arm's panel with its top left corner at `(left, top)`: its title, a group of bars
 /// per member and one for the ensemble (`group_width` apart), each bar's move under it and
 /// each group's name under the moves, then the value's deviations.
@@ -118,19 +124,9 @@ fn draw_panel(p: &mut Picture, arm: &ArmPolicies, (left, top): (i64, i64), group
         let y = bottom - (value * PLOT_HEIGHT as f64).round() as i64;
         let x = axis - 3 - Picture::text_width(label, 1) as i64;
         p.text(x, y - 3, label, 1, SUBTEXT);
-        p.line(
-            (axis as f64 - 2.0, y as f64),
-            (axis as f64, y as f64),
-            1.0,
-            AXIS,
-        );
+        rule(p, (axis - 2, y), (axis, y));
     }
-    p.line(
-        (axis as f64, plot_top as f64),
-        (axis as f64, bottom as f64),
-        1.0,
-        AXIS,
-    );
+    rule(p, (axis, plot_top), (axis, bottom));
     let groups = arm
         .members
         .iter()
@@ -141,8 +137,8 @@ fn draw_panel(p: &mut Picture, arm: &ArmPolicies, (left, top): (i64, i64), group
     for (g, (name, probs)) in groups.enumerate() {
         let x0 = left + AXIS_ROOM + g as i64 * group_width;
         if g == arm.members.len() {
-            let x = (x0 - GAP / 2) as f64;
-            p.line((x, plot_top as f64), (x, bottom as f64), 1.0, AXIS);
+            let x = x0 - GAP / 2;
+            rule(p, (x, plot_top), (x, bottom));
         }
         for (k, &prob) in probs.iter().enumerate() {
             let h = (prob.clamp(0.0, 1.0) * PLOT_HEIGHT as f64).round() as i64;
@@ -154,12 +150,7 @@ fn draw_panel(p: &mut Picture, arm: &ArmPolicies, (left, top): (i64, i64), group
         p.text(centre, bottom + 14, name, 1, INK);
         right = x0 + 4 * BAR;
     }
-    p.line(
-        (axis as f64, bottom as f64),
-        (right as f64, bottom as f64),
-        1.0,
-        AXIS,
-    );
+    rule(p, (axis, bottom), (right, bottom));
     let deviations = arm
         .value_deviation
         .iter()
