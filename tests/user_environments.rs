@@ -771,11 +771,8 @@ fn train_and_resume<E, G, N, C>(
     iterations: usize,
 ) -> Trainer<E, G, N, C>
 where
-    E: Env,
+    E: SymmetricEnv<G, N, C>,
     G: Group,
-    E::Obs: GroupAction<G> + Observation<Input = N::Input>,
-    E::Action: GroupAction<G>,
-    <E::Action as ActionSpace>::Kind: PolicyFamily<G, Action = E::Action>,
     N: Network + SaveToSafetensors<f32, Cpu> + LoadFromSafetensors<f32, Cpu>,
     C: Network<Input = N::Input> + SaveToSafetensors<f32, Cpu> + LoadFromSafetensors<f32, Cpu>,
 {

@@ -2,6 +2,7 @@
 
 use super::family::PolicyFamily;
 use super::policy::ActorCritic;
+use super::symmetric_env::SymmetricEnv;
 use crate::action::{ActionSpace, GroupAction};
 use crate::env::{Env, EpisodeStats};
 use crate::group::Group;
@@ -42,11 +43,8 @@ pub fn evaluate<E, G, N>(
     on_step: impl FnMut(usize, &E, E::Action),
 ) -> Result<Vec<EpisodeStats>, InputError>
 where
-    E: Env,
+    E: SymmetricEnv<G, N>,
     G: Group,
-    E::Obs: GroupAction<G> + Observation<Input = N::Input>,
-    E::Action: GroupAction<G>,
-    <E::Action as ActionSpace>::Kind: PolicyFamily<G, Action = E::Action>,
     N: Network,
 {
     let dev = Cpu::default();
