@@ -3,10 +3,10 @@
 use super::family::PolicyFamily;
 use super::policy::ActorCritic;
 use super::symmetric_env::SymmetricEnv;
-use crate::action::{ActionSpace, GroupAction};
+use crate::action::ActionSpace;
 use crate::env::{Env, EpisodeStats};
 use crate::group::Group;
-use crate::model::{InputError, Network, Observation};
+use crate::model::{InputError, Network};
 use dfdx::prelude::Cpu;
 use rand::rngs::StdRng;
 use rand::SeedableRng;
