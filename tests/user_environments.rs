@@ -21,8 +21,8 @@ use symrl::laws;
 use symrl::model::{mlp_io, Network, Observation};
 use symrl::nn::{GaussianHead, Mlp, MlpConfig};
 use symrl::ppo::{
-    self, checkpoint, evaluate_policy, ActionChoice, ActorCritic, AgentKind, PolicyFamily,
-    PpoConfig, SymmetricEnv, Trainer,
+    self, checkpoint, evaluate_policy, ActionChoice, ActorCritic, AgentKind, PpoConfig,
+    SymmetricEnv, Trainer,
 };
 use symrl::prelude::*;
 
