@@ -5,6 +5,8 @@
 
 mod common;
 
+use common::thrust::Thrust;
+
 use dfdx::prelude::*;
 use proptest::prelude::*;
 use symrl::action::{NotSignedPermutation, SignedPermutation};
@@ -17,32 +19,6 @@ use symrl::prelude::*;
 use symrl::regularize::{self, Divergence};
 use symrl::space::{Continuous, Discrete};
 use symrl::tensor::{Tensor0, Tensor2};
-
-/// Three identical thrusters: their forces permute with the objects they push.
-#[derive(Clone, Copy, Debug, PartialEq, GroupAction)]
-struct Thrust {
-    #[act(permute)]
-    forces: [f32; 3],
-}
-
-impl BoxAction for Thrust {
-    const DIM: usize = 3;
-    fn low() -> Vec<f32> {
-        vec![-1.0; 3]
-    }
-    fn high() -> Vec<f32> {
-        vec![1.0; 3]
-    }
-    fn to_vec(&self) -> Vec<f32> {
-        self.forces.to_vec()
-    }
-    fn from_slice(v: &[f32]) -> Option<Self> {
-        Some(Thrust {
-            forces: v.try_into().ok()?,
-        })
-    }
-}
-symrl::continuous_action!(Thrust);
 
 /// Three objects, two features each, plus the time.
 #[derive(Clone, Debug, PartialEq, GroupAction, Observation)]
@@ -211,7 +187,8 @@ where
     A: BoxAction + ActionSpace<Mask = symrl::space::Unmasked> + GroupAction<G>,
 {
     let masks = vec![symrl::space::Unmasked; obs.len()];
-    nets.behaviour::<G, O, Continuous<A>>(&Cpu::default(), obs, &masks)
+    let acting = nets.acting_ensemble::<G>();
+    nets.behaviour::<G, O, Continuous<A>>(&Cpu::default(), &acting, obs, &masks)
         .expect("the observations fit")
 }
 

@@ -15,8 +15,8 @@ use pyo3::exceptions::PyRuntimeError;
 use pyo3::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::sync::{Arc, Mutex, PoisonError, RwLock};
-use symrl::space::{box_probes, ActionSpace, BoxAction, Continuous, Unmasked};
 use symrl::group::Group;
+use symrl::space::{box_probes, ActionSpace, BoxAction, Continuous, Unmasked};
 use symrl::{ActionMask, DiscreteAction, GroupAction, Permutation, SignedPermutation};
 
 /// The most discrete actions a Python environment may have.

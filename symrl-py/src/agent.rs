@@ -363,11 +363,11 @@ where
         if let Some(normalizer) = self.trainer.observation_normalizer() {
             normalizer.normalize(&mut o).map_err(run_error)?;
         }
-        let (dists, _) = self
-            .trainer
-            .nets()
+        let nets = self.trainer.nets();
+        let (dists, _) = nets
             .behaviour::<G, TableObs, Family<A>>(
                 &Cpu::default(),
+                &nets.acting_ensemble::<G>(),
                 std::slice::from_ref(&o),
                 std::slice::from_ref(&self.mask),
             )

@@ -8,7 +8,7 @@
 
 mod symmetry;
 
-pub use symmetry::{check_symmetry, check_symmetry_by, check_symmetry_with};
+pub use symmetry::{check_symmetry, check_symmetry_by, check_symmetry_with, CheckableEnv};
 
 use crate::model::Observation;
 use crate::space::ActionSpace;

@@ -2,10 +2,10 @@
 
 use super::family::PolicyFamily;
 use super::policy::ActorCritic;
-use crate::action::GroupAction;
+use super::symmetric_env::SymmetricEnv;
 use crate::env::{Env, EpisodeStats};
 use crate::group::Group;
-use crate::model::{InputError, Network, Observation};
+use crate::model::{InputError, Network};
 use crate::space::ActionSpace;
 use dfdx::prelude::Cpu;
 use rand::rngs::StdRng;
@@ -43,17 +43,15 @@ pub fn evaluate<E, G, N>(
     on_step: impl FnMut(usize, &E, E::Action),
 ) -> Result<Vec<EpisodeStats>, InputError>
 where
-    E: Env,
+    E: SymmetricEnv<G, N>,
     G: Group,
-    E::Obs: GroupAction<G> + Observation<Input = N::Input>,
-    E::Action: GroupAction<G>,
-    <E::Action as ActionSpace>::Kind: PolicyFamily<G, Action = E::Action>,
     N: Network,
 {
     let dev = Cpu::default();
     let mut rng = StdRng::seed_from_u64(sampling_seed);
+    let acting = nets.acting_ensemble::<G>();
     let decide = |obs: &[E::Obs], masks: &[Mask<E>]| {
-        let (policies, _) = nets.behaviour::<G, E::Obs, Family<E>>(&dev, obs, masks)?;
+        let (policies, _) = nets.behaviour::<G, E::Obs, Family<E>>(&dev, &acting, obs, masks)?;
         Ok(policies
             .iter()
             .map(|policy| {
