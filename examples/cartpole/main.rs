@@ -10,15 +10,9 @@
 //! actor and critic), evaluates it greedily on 20 episodes and ends with `mean_return: X`
 //! and `wall_s: Y`; everything it writes goes to `--out` (`runs/cartpole`).
 
-#[path = "../common/classic_run.rs"]
-mod classic_run;
-#[path = "../common/classic_study.rs"]
-mod classic_study;
-#[path = "../common/rliable_plots.rs"]
-mod rliable_plots;
-#[path = "../common/shard.rs"]
-mod shard;
 mod train;
+
+use symrl_examples::classic_run;
 
 use std::process::ExitCode;
 use symrl::envs::cartpole::CartPole;

@@ -1,7 +1,6 @@
 //! `train`: PPO on CartPole-v1 with a progress bar, metrics, a checkpoint, and a greedy
 //! evaluation on 20 episodes (and on their mirror images).
 
-use crate::classic_run::{self, Args, Evaluation, Log, EVAL_EPISODES};
 use dfdx::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::error::Error;
@@ -11,6 +10,7 @@ use symrl::envs::cartpole::CartPole;
 use symrl::nn::{Mlp, MlpConfig, MlpIo};
 use symrl::ppo::{checkpoint, ActorCritic, AgentKind, PpoConfig, Trainer};
 use symrl::prelude::*;
+use symrl_examples::classic_run::{self, Args, Evaluation, Log, EVAL_EPISODES};
 
 /// Everything that defines a run, written to `config.json` and beside the checkpoint.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

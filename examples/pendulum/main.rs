@@ -12,15 +12,9 @@
 //! mixture's mean action) on 20 episodes and ends with `mean_return: X` and `wall_s: Y`;
 //! everything it writes goes to `--out` (`runs/pendulum`).
 
-#[path = "../common/classic_run.rs"]
-mod classic_run;
-#[path = "../common/classic_study.rs"]
-mod classic_study;
-#[path = "../common/rliable_plots.rs"]
-mod rliable_plots;
-#[path = "../common/shard.rs"]
-mod shard;
 mod train;
+
+use symrl_examples::classic_run;
 
 use std::process::ExitCode;
 use symrl::envs::pendulum::Pendulum;

@@ -2,7 +2,6 @@
 //! checkpoint, and a deterministic evaluation (the mean action) on 20 episodes (and on
 //! their mirror images).
 
-use crate::classic_run::{self, Args, Evaluation, Log, EVAL_EPISODES};
 use dfdx::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::error::Error;
@@ -13,6 +12,7 @@ use symrl::envs::pendulum::Pendulum;
 use symrl::nn::{GaussianHead, Mlp, MlpConfig, MlpIo};
 use symrl::ppo::{checkpoint, ActorCritic, AgentKind, PpoConfig, Trainer};
 use symrl::prelude::*;
+use symrl_examples::classic_run::{self, Args, Evaluation, Log, EVAL_EPISODES};
 
 /// The networks: a Gaussian actor with state-independent log-stds, an MLP critic.
 pub type Nets = ActorCritic<GaussianHead<Mlp>, Mlp>;

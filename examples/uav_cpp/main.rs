@@ -22,12 +22,7 @@ mod eval;
 mod maps;
 mod render;
 mod replay;
-#[allow(dead_code)] // the study uses the palette and the curves; the other figures serve the other examples
-#[path = "../common/rliable_plots.rs"]
-mod rliable_plots;
 mod run_config;
-#[path = "../common/shard.rs"]
-mod shard;
 mod study;
 mod study_report;
 mod table2_figure;

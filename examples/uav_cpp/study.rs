@@ -13,14 +13,13 @@
 //! process that found every run evaluated writes the report.
 //!
 //! On a cluster the study is a job array instead: `--shard I/N` trains and evaluates the
-//! runs of one shard (see [`crate::shard`]), and `--report-only` then writes the report of
+//! runs of one shard (see [`symrl_examples::shard`]), and `--report-only` then writes the report of
 //! whatever has finished, naming the runs that are missing. The report holds nothing that
 //! depends on which process wrote it or how long the runs took (the compute they took is
 //! printed, not written), so the shards report byte for byte as one process would.
 
 use crate::eval::{self, EvalSet, SetResult};
 use crate::run_config::{self, GroupChoice, RunConfig};
-use crate::shard::Sharding;
 use crate::study_report;
 use crate::train::{self, Args as TrainArgs};
 use serde::{Deserialize, Serialize};
@@ -34,6 +33,7 @@ use symrl::envs::uav_cpp::MapLayers;
 use symrl::io::run_dir::RunDirError;
 use symrl::io::{DirLock, LockError};
 use symrl::ppo::{ActionChoice, AgentKind};
+use symrl_examples::shard::Sharding;
 
 /// One arm of a study: an agent configuration and the group its ensemble and regularizer
 /// use (the study's `--group`, or the preset's C4, unless named). Written `ens-reg` or

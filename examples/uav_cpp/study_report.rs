@@ -3,7 +3,6 @@
 //! the rotations of chosen states), training curves.
 
 use crate::eval::SetResult;
-use crate::rliable_plots::{self, Axes};
 use crate::run_config::{with_group, RunConfig};
 use crate::study::{Arm, Plan, RunResult};
 use crate::table2_figure::{self, ArmPolicies};
@@ -19,6 +18,7 @@ use symrl::nn::MapNet;
 use symrl::ppo::ActorCritic;
 use symrl::prelude::*;
 use symrl::stats::{self, Bootstrap, Scores};
+use symrl_examples::rliable_plots::{self, Axes};
 
 /// One evaluation of a run (greedy or sampled actions): the rows of its Table I.
 struct Scored<'a> {
