@@ -21,10 +21,12 @@ def test_the_registered_environments_pass_gymnasiums_checker(env_id):
 
 @pytest.mark.parametrize("env_id", IDS)
 def test_the_registered_environments_pass_stable_baselines3s_checker(env_id):
-    sb3 = pytest.importorskip("stable_baselines3", reason="Stable-Baselines3 is not installed")
+    checker = pytest.importorskip(
+        "stable_baselines3.common.env_checker", reason="Stable-Baselines3 is not installed"
+    )
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        sb3.common.env_checker.check_env(gym.make(env_id).unwrapped)
+        checker.check_env(gym.make(env_id).unwrapped)
 
 
 def test_maskable_ppo_reads_the_uav_action_mask():
