@@ -384,39 +384,14 @@ where
 /// Runs `$body` with `$d` the const entries of a continuous action of `$n` entries.
 macro_rules! with_dim {
     ($n:expr, $d:ident => $body:expr) => {
+        with_dim!(@arms $n, $d, $body; 1 2 3 4 5 6 7 8)
+    };
+    (@arms $n:expr, $d:ident, $body:expr; $($k:literal)*) => {
         match $n {
-            1 => {
-                const $d: usize = 1;
+            $($k => {
+                const $d: usize = $k;
                 $body
-            }
-            2 => {
-                const $d: usize = 2;
-                $body
-            }
-            3 => {
-                const $d: usize = 3;
-                $body
-            }
-            4 => {
-                const $d: usize = 4;
-                $body
-            }
-            5 => {
-                const $d: usize = 5;
-                $body
-            }
-            6 => {
-                const $d: usize = 6;
-                $body
-            }
-            7 => {
-                const $d: usize = 7;
-                $body
-            }
-            8 => {
-                const $d: usize = 8;
-                $body
-            }
+            })*
             n => Err(PyTypeError::new_err(format!(
                 "a continuous action of {n} entries; symrl supports 1 to {MAX_BOX}"
             ))),
