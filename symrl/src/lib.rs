@@ -87,6 +87,7 @@ pub mod tables;
 pub mod tensor;
 #[cfg(feature = "testing")]
 pub mod testing;
+pub mod workers;
 
 pub use action::{GroupAction, Permutation, SignedPermutation};
 /// dfdx, the tensor and autodiff library symrl builds on, at the version symrl uses.

@@ -24,6 +24,8 @@ pub fn trainer_tags(action_stds: usize) -> BTreeMap<String, (String, String)> {
         explained_variance: None,
         learning_rates: (0.0, 0.0),
         action_stds: vec![1.0; action_stds],
+        reduced_bytes: 0,
+        exchange_seconds: 0.0,
     };
     let mut tags = BTreeMap::new();
     for (file, record) in [

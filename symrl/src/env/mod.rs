@@ -33,7 +33,7 @@ impl Transition {
 }
 
 /// Summary of a finished (or running) episode, for logs and metrics.
-#[derive(Clone, Copy, Debug, PartialEq, Default)]
+#[derive(Clone, Copy, Debug, PartialEq, Default, serde::Serialize, serde::Deserialize)]
 pub struct EpisodeStats {
     /// Steps taken so far.
     pub steps: u32,

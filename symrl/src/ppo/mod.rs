@@ -13,6 +13,7 @@
 mod agent;
 pub mod checkpoint;
 mod config;
+mod data_parallel;
 pub mod divergence;
 mod evaluate;
 pub mod family;

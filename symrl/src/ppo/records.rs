@@ -255,6 +255,8 @@ mod tests {
             explained_variance: Some(0.5),
             learning_rates: (1e-3, 2e-3),
             action_stds: vec![0.5, 0.25],
+            reduced_bytes: 0,
+            exchange_seconds: 0.0,
         }
     }
 

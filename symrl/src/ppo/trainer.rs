@@ -1,6 +1,7 @@
 //! The PPO training loop: vectorised rollouts, GAE, minibatch updates.
 
 use super::config::{ConfigError, PpoConfig};
+use super::data_parallel::{self, EnvShare};
 use super::family::PolicyFamily;
 use super::loss::{critic_loss, Targets};
 use super::normalize::{NormalizeError, ObservationNormalizer, RewardNormalizer};
@@ -17,6 +18,7 @@ use crate::model::{self, InputError, Network, Observation};
 use crate::optim::{Adam, AdamState, StepError};
 use crate::regularize;
 use crate::space::ActionSpace;
+use crate::workers::{Single, WorkerError, Workers};
 use dfdx::prelude::*;
 use rand::rngs::StdRng;
 use rand::seq::SliceRandom;
@@ -88,6 +90,12 @@ pub struct IterationReport {
     /// The behaviour policy's standard deviations per action entry, means over the
     /// rollout (continuous actions; empty for discrete ones).
     pub action_stds: Vec<f32>,
+    /// The gradient bytes this worker summed with the other workers' in the update (0 in
+    /// a one-process run).
+    pub reduced_bytes: u64,
+    /// Seconds this worker spent exchanging with the others (gradients, statistics,
+    /// episodes, the weight check), part of `collect_seconds` and `update_seconds`.
+    pub exchange_seconds: f64,
 }
 
 /// Why training stopped.
@@ -106,6 +114,27 @@ pub enum TrainError {
         /// The episodes of the saved state.
         episodes: usize,
     },
+    /// A worker's environments are not its share of `num_envs`.
+    #[error("invalid configuration: num_envs is {num_envs} over {workers} workers, but this worker has {envs} environments (each worker steps num_envs / workers, and workers must divide num_envs) and the state {episodes} saved episodes (num_envs)")]
+    WorkerShare {
+        /// `num_envs` of the configuration: every worker's environments together.
+        num_envs: usize,
+        /// The number of workers.
+        workers: usize,
+        /// This worker's environments.
+        envs: usize,
+        /// The episodes of the saved state.
+        episodes: usize,
+    },
+    /// A setting that a run over several workers cannot honour yet.
+    #[error("invalid configuration: `{field}` is not supported over several workers (its running statistics are updated one environment after the other); turn it off or train in one process")]
+    NotParallel {
+        /// The setting.
+        field: &'static str,
+    },
+    /// An exchange between the workers failed, or they disagree.
+    #[error("{0}")]
+    Workers(#[from] WorkerError),
     /// A saved episode records an action the action space does not make.
     #[error("invalid configuration: saved action {action} is not an action")]
     SavedAction {
@@ -228,11 +257,29 @@ pub struct Trainer<E: Env, G, N: Network, C: Network = N> {
     dev: Cpu,
     group: PhantomData<fn() -> G>,
     log: Option<TrainingLog>,
+    workers: Box<dyn Workers>,
+    share: EnvShare,
+    /// Bytes and seconds of this iteration's exchanges so far.
+    exchanged: (u64, f64),
 }
 
-/// The RNG of one iteration: resuming at an iteration draws the same numbers.
+/// The RNG of one iteration's update (minibatch order, ensemble subsets), the same in
+/// every worker: resuming at an iteration draws the same numbers.
 fn iteration_rng(seed: u64, iteration: u64) -> StdRng {
     StdRng::seed_from_u64(seed ^ iteration.wrapping_mul(0x9E37_79B9_7F4A_7C15))
+}
+
+/// The RNG of global environment `env` in one iteration's rollout (its actions and the
+/// seeds of its next episodes): one stream per environment, so that the run is the same
+/// however its environments are split over workers.
+fn environment_rng(seed: u64, iteration: u64, env: usize) -> StdRng {
+    let mix = |h: u64, x: u64| {
+        let mut z = (h ^ x).wrapping_add(0x9E37_79B9_7F4A_7C15);
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^ (z >> 31)
+    };
+    StdRng::seed_from_u64(mix(mix(seed, iteration), env as u64))
 }
 
 impl<E, G, N, C> Trainer<E, G, N, C>
@@ -257,12 +304,37 @@ where
     pub fn new(
         config: PpoConfig,
         nets: ActorCritic<N, C>,
+        envs: Vec<E>,
+        seed: u64,
+    ) -> Result<Self, TrainError> {
+        Self::new_worker(Box::new(Single), config, nets, envs, seed)
+    }
+
+    /// One worker of a new data-parallel run over `workers`: `envs` are this worker's
+    /// share, `config.num_envs / workers.count()` of the run's `config.num_envs`, and every
+    /// worker is given the same configuration, networks and seed. The run trains as one
+    /// process with all `config.num_envs` environments would (to the rounding of sums
+    /// taken in another order): each worker steps its environments, computes the gradients
+    /// of its part of every minibatch, and the gradients are summed over the workers
+    /// before every worker applies the same optimiser step. After every iteration the
+    /// workers check that their weights are identical.
+    ///
+    /// Every worker's [`state`](Self::state) is the whole run's (save it from one worker);
+    /// only worker 0 logs ([`with_logger`](Self::with_logger) is ignored elsewhere).
+    ///
+    /// # Errors
+    /// As [`Trainer::new`]; when the workers do not divide `num_envs` or `envs` is not this
+    /// worker's share; when `normalize_rewards` or `normalize_observations` is on over
+    /// several workers.
+    pub fn new_worker(
+        workers: Box<dyn Workers>,
+        config: PpoConfig,
+        nets: ActorCritic<N, C>,
         mut envs: Vec<E>,
         seed: u64,
     ) -> Result<Self, TrainError> {
         let mut rng = StdRng::seed_from_u64(seed);
-        let episodes: Vec<EpisodeRecord<Record<E>>> = envs
-            .iter()
+        let episodes: Vec<EpisodeRecord<Record<E>>> = (0..config.num_envs)
             .map(|_| EpisodeRecord {
                 seed: rng.gen(),
                 actions: Vec::new(),
@@ -286,7 +358,7 @@ where
             observation_normalizer,
             episodes,
         };
-        Self::start(config, nets, envs, state, true)
+        Self::start(workers, config, nets, envs, state, true)
     }
 
     /// Continues a run from its saved state: replays every environment's running episode.
@@ -299,12 +371,31 @@ where
         envs: Vec<E>,
         state: TrainerState<Record<E>>,
     ) -> Result<Self, TrainError> {
-        Self::start(config, nets, envs, state, false)
+        Self::start(Box::new(Single), config, nets, envs, state, false)
+    }
+
+    /// One worker of a data-parallel run continued from its saved state (the whole run's,
+    /// as every worker's [`state`](Self::state) is; a one-process run's state serves as
+    /// well, and the other way round): `envs` are this worker's share, as for
+    /// [`Trainer::new_worker`].
+    ///
+    /// # Errors
+    /// As [`Trainer::new_worker`], and when the state holds another number of
+    /// environments than `config.num_envs`.
+    pub fn restore_worker(
+        workers: Box<dyn Workers>,
+        config: PpoConfig,
+        nets: ActorCritic<N, C>,
+        envs: Vec<E>,
+        state: TrainerState<Record<E>>,
+    ) -> Result<Self, TrainError> {
+        Self::start(workers, config, nets, envs, state, false)
     }
 
     /// A run from `state`; `fresh`: the first observations are new to the observation
     /// statistics (a new run), rather than already in them (a resumed one).
     fn start(
+        workers: Box<dyn Workers>,
         config: PpoConfig,
         nets: ActorCritic<N, C>,
         mut envs: Vec<E>,
@@ -312,14 +403,38 @@ where
         fresh: bool,
     ) -> Result<Self, TrainError> {
         config.validate()?;
-        if envs.len() != config.num_envs || state.episodes.len() != envs.len() {
+        let count = workers.count();
+        if count == 1 && (envs.len() != config.num_envs || state.episodes.len() != envs.len()) {
             return Err(TrainError::EnvCount {
                 num_envs: config.num_envs,
                 envs: envs.len(),
                 episodes: state.episodes.len(),
             });
         }
-        for (env, record) in envs.iter_mut().zip(&state.episodes) {
+        if !config.num_envs.is_multiple_of(count)
+            || envs.len() != config.num_envs / count
+            || state.episodes.len() != config.num_envs
+        {
+            return Err(TrainError::WorkerShare {
+                num_envs: config.num_envs,
+                workers: count,
+                envs: envs.len(),
+                episodes: state.episodes.len(),
+            });
+        }
+        if count > 1 {
+            for (on, field) in [
+                (config.normalize_rewards, "normalize_rewards"),
+                (config.normalize_observations, "normalize_observations"),
+            ] {
+                if on {
+                    return Err(TrainError::NotParallel { field });
+                }
+            }
+        }
+        let share = EnvShare::new(workers.rank(), count, config.num_envs);
+        let records = &state.episodes[share.first()..share.first() + envs.len()];
+        for (env, record) in envs.iter_mut().zip(records) {
             env.reset(&mut StdRng::seed_from_u64(record.seed));
             for a in &record.actions {
                 let action = E::Action::from_record(a).ok_or_else(|| TrainError::SavedAction {
@@ -371,6 +486,9 @@ where
             dev: Cpu::default(),
             group: PhantomData,
             log: None,
+            workers,
+            share,
+            exchanged: (0, 0.0),
         })
     }
 
@@ -382,8 +500,13 @@ where
     ///
     /// # Errors
     /// When the logger cannot prepare its files.
+    ///
+    /// In a run over several workers only worker 0 logs: elsewhere the logger is dropped
+    /// unopened.
     pub fn with_logger(mut self, logger: impl Logger + 'static) -> Result<Self, TrainError> {
-        self.log = Some(TrainingLog::open(Box::new(logger), self.progress)?);
+        if self.workers.rank() == 0 {
+            self.log = Some(TrainingLog::open(Box::new(logger), self.progress)?);
+        }
         Ok(self)
     }
 
@@ -441,17 +564,25 @@ where
     ///
     /// # Errors
     /// When a loss or gradient is not finite; the networks keep their last good weights.
-    /// When the log cannot be written (the iteration is done).
+    /// When the log cannot be written (the iteration is done). Over several workers, when
+    /// an exchange fails or the workers' weights differ after the update.
     pub fn iterate(&mut self) -> Result<IterationReport, TrainError> {
         let mut rng = iteration_rng(self.seed, self.progress.iteration);
+        self.exchanged = (0, 0.0);
         let started = Instant::now();
-        let (rollout, last_values, episodes, action_stds) = self.collect(&mut rng)?;
+        let (rollout, last_values, episodes, action_stds) = self.collect()?;
         let collect_seconds = started.elapsed().as_secs_f64();
         let gamma = self.config.discount.gamma(self.progress.solved);
         let started = Instant::now();
         let (update, explained_variance) =
             self.update(&rollout, &last_values, gamma as f32, &mut rng)?;
         self.progress.iteration += 1;
+        if self.workers.count() > 1 {
+            let hash = data_parallel::weights_hash(&self.nets.actor, data_parallel::HASH_START);
+            let hash = data_parallel::weights_hash(&self.nets.critic, hash);
+            let iteration = self.progress.iteration;
+            self.exchange(|w| data_parallel::check_same_weights(hash, iteration, w))?;
+        }
         let report = IterationReport {
             progress: self.progress,
             episodes,
@@ -465,6 +596,8 @@ where
                 self.config.critic_lr.at(self.progress.env_steps),
             ),
             action_stds,
+            reduced_bytes: self.exchanged.0,
+            exchange_seconds: self.exchanged.1,
         };
         if let Some(log) = &mut self.log {
             log.iteration(&report)?;
@@ -472,13 +605,24 @@ where
         Ok(report)
     }
 
-    /// Steps every environment `rollout_steps / num_envs` times with the behaviour policy;
-    /// with the last values, the finished episodes and the policies' mean standard
-    /// deviations.
+    /// Runs `f` on the workers, timing it into this iteration's exchanges.
+    fn exchange<T>(
+        &mut self,
+        f: impl FnOnce(&mut dyn Workers) -> Result<T, WorkerError>,
+    ) -> Result<T, TrainError> {
+        let started = Instant::now();
+        let result = f(self.workers.as_mut());
+        self.exchanged.1 += started.elapsed().as_secs_f64();
+        Ok(result?)
+    }
+
+    /// Steps this worker's environments `rollout_steps / num_envs` times with the
+    /// behaviour policy, each environment drawing from its own stream; with the last
+    /// values, every worker's finished episodes (in the order of one process: by step,
+    /// then by environment) and the policies' mean standard deviations over every worker.
     #[allow(clippy::type_complexity)]
     fn collect(
         &mut self,
-        rng: &mut StdRng,
     ) -> Result<
         (
             Rollout<E::Obs, E::Action>,
@@ -489,11 +633,16 @@ where
         TrainError,
     > {
         let n = self.envs.len();
+        let first = self.share.first();
+        let iteration = self.progress.iteration;
+        let mut rngs: Vec<StdRng> = (0..n)
+            .map(|e| environment_rng(self.seed, iteration, first + e))
+            .collect();
         let mut rollout = Rollout::new(n);
         let mut finished = Vec::new();
         let mut std_sums: Vec<f64> = Vec::new();
         let acting = self.nets.acting_ensemble::<G>();
-        for _ in 0..self.config.rollout_steps / n {
+        for step in 0..self.config.rollout_steps / self.config.num_envs {
             let masks: Vec<Mask<E>> = self.envs.iter().map(Env::action_mask).collect();
             let (policies, values) = self
                 .nets
@@ -505,9 +654,9 @@ where
                 for (sum, s) in std_sums.iter_mut().zip(stds) {
                     *sum += f64::from(s);
                 }
-                let (action, log_prob) = Family::<E>::sample(&policies[e], rng);
+                let (action, log_prob) = Family::<E>::sample(&policies[e], &mut rngs[e]);
                 let applied = Family::<E>::applied(&action);
-                self.episodes[e].actions.push(applied.record());
+                self.episodes[first + e].actions.push(applied.record());
                 let t = self.envs[e].step(applied);
                 let end = if t.terminated {
                     StepEnd::Terminated
@@ -524,13 +673,10 @@ where
                 let obs = std::mem::replace(&mut self.obs[e], self.envs[e].observe());
                 rollout.push(obs, mask, action, log_prob, values[e], reward, end);
                 if t.done() {
-                    let stats = self.envs[e].stats();
-                    self.progress.episodes += 1;
-                    self.progress.solved += u64::from(stats.solved);
-                    finished.push(stats);
-                    let seed = rng.gen();
+                    finished.push((step, first + e, self.envs[e].stats()));
+                    let seed = rngs[e].gen();
                     self.envs[e].reset(&mut StdRng::seed_from_u64(seed));
-                    self.episodes[e] = EpisodeRecord {
+                    self.episodes[first + e] = EpisodeRecord {
                         seed,
                         actions: Vec::new(),
                     };
@@ -557,15 +703,57 @@ where
                     rollout.ends[i] = StepEnd::Truncated { bootstrap: v };
                 }
             }
-            self.progress.env_steps += n as u64;
+            self.progress.env_steps += self.config.num_envs as u64;
         }
         let masks: Vec<Mask<E>> = self.envs.iter().map(Env::action_mask).collect();
         let (_, last_values) = self
             .nets
             .behaviour::<G, E::Obs, Family<E>>(&self.dev, &acting, &self.obs, &masks)?;
-        let samples = rollout.len().max(1) as f64;
+        let finished = self.share_episodes(finished)?;
+        self.progress.episodes += finished.len() as u64;
+        self.progress.solved += finished.iter().filter(|s| s.solved).count() as u64;
+        std_sums.push(rollout.len() as f64);
+        self.exchange(|w| w.sum_f64(&mut std_sums))?;
+        let samples = std_sums.pop().unwrap_or_default().max(1.0);
         let stds = std_sums.iter().map(|s| (s / samples) as f32).collect();
         Ok((rollout, last_values, finished, stds))
+    }
+
+    /// Every worker's finished episodes, ordered by `(step, environment)`, and every
+    /// worker's running episodes in `self.episodes` (the whole run's state in each worker).
+    fn share_episodes(
+        &mut self,
+        mut finished: Vec<(usize, usize, EpisodeStats)>,
+    ) -> Result<Vec<EpisodeStats>, TrainError> {
+        if self.workers.count() > 1 {
+            let local = self.share.first()..self.share.first() + self.envs.len();
+            let mine = serde_json::to_vec(&(&finished, &self.episodes[local]))
+                .expect("episodes serialise");
+            let parts = self.exchange(|w| w.gather(&mine))?;
+            let mut episodes = Vec::with_capacity(self.episodes.len());
+            finished.clear();
+            for (rank, part) in parts.iter().enumerate() {
+                let (done, running): (Vec<(usize, usize, EpisodeStats)>, Vec<_>) =
+                    serde_json::from_slice(part).map_err(|e| {
+                        WorkerError::Disagree(format!(
+                            "worker {rank} sent unreadable episodes: {e}"
+                        ))
+                    })?;
+                finished.extend(done);
+                episodes.extend(running);
+            }
+            if episodes.len() != self.episodes.len() {
+                return Err(WorkerError::Disagree(format!(
+                    "the workers hold {} running episodes for {} environments",
+                    episodes.len(),
+                    self.episodes.len()
+                ))
+                .into());
+            }
+            self.episodes = episodes;
+            finished.sort_by_key(|&(step, env, _)| (step, env));
+        }
+        Ok(finished.into_iter().map(|(_, _, stats)| stats).collect())
     }
 
     /// The members a training minibatch is evaluated on.
@@ -586,8 +774,9 @@ where
         }
     }
 
-    /// `epochs` passes of minibatch updates over the rollout; with the variance of the
-    /// returns that the values explain.
+    /// `epochs` passes of minibatch updates over the run's rollout (every worker's), each
+    /// worker computing the gradients of its part of each minibatch; with the variance of
+    /// the returns that the values explain.
     fn update(
         &mut self,
         rollout: &Rollout<E::Obs, E::Action>,
@@ -597,9 +786,10 @@ where
     ) -> Result<(UpdateStats, Option<f32>), TrainError> {
         let (mut advantages, returns) =
             rollout.advantages(last_values, gamma, self.config.gae_lambda);
-        let explained = explained_variance(&rollout.values, &returns);
+        let explained =
+            self.exchange(|w| data_parallel::explained_variance(&rollout.values, &returns, w))?;
         if self.config.normalize_advantages {
-            normalize(&mut advantages);
+            self.exchange(|w| data_parallel::normalize(&mut advantages, w))?;
         }
         let weights: Vec<f32> = rollout
             .masks
@@ -612,10 +802,16 @@ where
             .set_lr(self.config.critic_lr.at(self.progress.env_steps));
         let mut total = UpdateStats::default();
         let mut batches = 0;
-        let mut order: Vec<usize> = (0..rollout.len()).collect();
+        let batch_size = self.config.batch_size;
+        let samples = rollout.len() * self.workers.count();
+        let mut order: Vec<usize> = (0..samples).collect();
         for _ in 0..self.config.epochs {
             order.shuffle(rng);
-            for idx in order.chunks_exact(self.config.batch_size) {
+            for batch in order.chunks_exact(batch_size) {
+                let idx: Vec<usize> = batch
+                    .iter()
+                    .filter_map(|&g| self.share.local_sample(g))
+                    .collect();
                 let pick = |v: &[f32]| idx.iter().map(|&i| v[i]).collect::<Vec<f32>>();
                 let actions: Vec<E::Action> =
                     idx.iter().map(|&i| rollout.actions[i].clone()).collect();
@@ -634,20 +830,31 @@ where
                 };
                 let masks: Vec<Mask<E>> = idx.iter().map(|&i| rollout.mask(i).clone()).collect();
                 let ensemble = self.train_ensemble(rng);
+                let part = idx.len() as f32 / batch_size as f32;
                 let stats = self.minibatch(
                     &ensemble,
                     idx.iter().map(|&i| &rollout.observations[i]),
                     &masks,
                     &targets,
+                    part,
                 )?;
-                accumulate(&mut total, &stats);
+                accumulate(&mut total, &scale(stats, part));
                 batches += 1;
             }
         }
-        Ok((scale(total, 1.0 / batches.max(1) as f32), explained))
+        let mut sums = to_array(&total);
+        self.exchange(|w| w.sum_f32(&mut sums))?;
+        Ok((
+            scale(from_array(sums), 1.0 / batches.max(1) as f32),
+            explained,
+        ))
     }
 
-    /// One optimiser step of the actor and of the critic on one minibatch.
+    /// One optimiser step of the actor and of the critic on one minibatch, of which this
+    /// worker holds the samples in `targets`, the share `part` of the minibatch (1 in one
+    /// process): the losses are scaled by `part`, so that the gradients summed over the
+    /// workers are those of the whole minibatch's mean loss. The statistics are this
+    /// worker's samples' means.
     ///
     /// One path for every agent: the members' outputs are read out as the agent's policy
     /// and value (the ensemble, or the identity member), and the regularizers are measured
@@ -659,10 +866,23 @@ where
         obs: impl IntoIterator<Item = &'a E::Obs>,
         masks: &[Mask<E>],
         targets: &Targets<E::Action>,
+        part: f32,
     ) -> Result<UpdateStats, TrainError>
     where
         E::Obs: 'a,
     {
+        let mut stats = UpdateStats::default();
+        if targets.actions.is_empty() {
+            // None of the minibatch is here: this worker adds zero gradients to the others'.
+            let actor = Part::Empty(std::mem::replace(&mut self.actor_grads, Gradients::leaky()));
+            self.actor_grads = self.step_actor(actor)?;
+            let critic = Part::Empty(std::mem::replace(
+                &mut self.critic_grads,
+                Gradients::leaky(),
+            ));
+            self.critic_grads = self.step_critic(critic)?;
+            return Ok(stats);
+        }
         let kind = self.nets.kind;
         let readout = if kind.uses_ensemble() {
             Readout::Ensemble
@@ -675,8 +895,7 @@ where
             (0.0, 0.0)
         };
         let input = E::Obs::batch_members(&self.dev, obs, ensemble.elements())?;
-        let mut stats = UpdateStats::default();
-        self.actor_step(
+        let loss = self.actor_loss(
             input.clone(),
             ensemble,
             readout,
@@ -685,13 +904,16 @@ where
             actor_weight,
             &mut stats,
         )?;
-        self.critic_step(input, ensemble, readout, targets, critic_weight, &mut stats)?;
+        self.actor_grads = self.step_actor(Part::Loss(loss * part))?;
+        let loss =
+            self.critic_loss(input, ensemble, readout, targets, critic_weight, &mut stats)?;
+        self.critic_grads = self.step_critic(Part::Loss(loss * part))?;
         Ok(stats)
     }
 
-    /// The actor's step: the clipped objective of the policy plus the weighted regularizer.
+    /// The actor's loss: the clipped objective of the policy plus the weighted regularizer.
     #[allow(clippy::too_many_arguments)]
-    fn actor_step(
+    fn actor_loss(
         &mut self,
         input: N::Input,
         ensemble: &Ensemble<G>,
@@ -700,7 +922,7 @@ where
         targets: &Targets<E::Action>,
         reg_weight: f32,
         stats: &mut UpdateStats,
-    ) -> Result<(), TrainError> {
+    ) -> Result<Loss, TrainError> {
         let grads = std::mem::replace(&mut self.actor_grads, Gradients::leaky());
         let outputs = self.nets.actor.run(input, model::tape(&self.dev, grads))?;
         let (loss, reg, s) =
@@ -710,19 +932,11 @@ where
         stats.policy_loss = s.policy_loss;
         let loss = loss + reg * reg_weight;
         stats.actor_loss = loss.array();
-        let iteration = self.progress.iteration;
-        self.actor_grads = step(
-            &mut self.nets.actor,
-            &mut self.actor_opt,
-            loss,
-            "actor",
-            iteration,
-        )?;
-        Ok(())
+        Ok(loss)
     }
 
-    /// The critic's step: the value loss of the agent's value plus the weighted regularizer.
-    fn critic_step(
+    /// The critic's loss: the value loss of the agent's value plus the weighted regularizer.
+    fn critic_loss(
         &mut self,
         input: N::Input,
         ensemble: &Ensemble<G>,
@@ -730,7 +944,7 @@ where
         targets: &Targets<E::Action>,
         reg_weight: f32,
         stats: &mut UpdateStats,
-    ) -> Result<(), TrainError> {
+    ) -> Result<Loss, TrainError> {
         let grads = std::mem::replace(&mut self.critic_grads, Gradients::leaky());
         let values = ensemble.values(self.nets.critic.run(input, model::tape(&self.dev, grads))?);
         let target = values.ensemble_detached();
@@ -741,15 +955,88 @@ where
         stats.value_loss = value_loss.array();
         let loss = value_loss + reg * reg_weight;
         stats.critic_loss = loss.array();
-        let iteration = self.progress.iteration;
-        self.critic_grads = step(
-            &mut self.nets.critic,
-            &mut self.critic_opt,
-            loss,
-            "critic",
-            iteration,
-        )?;
-        Ok(())
+        Ok(loss)
+    }
+
+    /// The actor's optimiser step on `part`; returns the zeroed gradients for reuse.
+    fn step_actor(&mut self, part: Part) -> Result<Gradients<f32, Cpu>, TrainError> {
+        let mut step = OptimiserStep {
+            workers: self.workers.as_mut(),
+            exchanged: &mut self.exchanged,
+            network: "actor",
+            iteration: self.progress.iteration,
+        };
+        step.apply(&mut self.nets.actor, &mut self.actor_opt, part)
+    }
+
+    /// The critic's optimiser step on `part`; returns the zeroed gradients for reuse.
+    fn step_critic(&mut self, part: Part) -> Result<Gradients<f32, Cpu>, TrainError> {
+        let mut step = OptimiserStep {
+            workers: self.workers.as_mut(),
+            exchanged: &mut self.exchanged,
+            network: "critic",
+            iteration: self.progress.iteration,
+        };
+        step.apply(&mut self.nets.critic, &mut self.critic_opt, part)
+    }
+}
+
+/// A loss with its tape.
+type Loss = crate::tensor::Tensor0<OwnedTape<f32, Cpu>>;
+
+/// What a worker's part of a minibatch gives an optimiser step.
+enum Part {
+    /// The loss of the worker's samples, scaled by their share of the minibatch.
+    Loss(Loss),
+    /// No samples: the (zeroed) gradients to add to the other workers'.
+    Empty(Gradients<f32, Cpu>),
+}
+
+/// One optimiser step of one network, its gradients summed over the workers first.
+struct OptimiserStep<'a> {
+    workers: &'a mut dyn Workers,
+    exchanged: &'a mut (u64, f64),
+    network: &'static str,
+    iteration: u64,
+}
+
+impl OptimiserStep<'_> {
+    /// Backpropagates `part`'s loss, sums the gradients over the workers and steps the
+    /// optimiser; returns the zeroed gradients for reuse.
+    fn apply<M: Network>(
+        &mut self,
+        net: &mut M,
+        opt: &mut Adam,
+        part: Part,
+    ) -> Result<Gradients<f32, Cpu>, TrainError> {
+        let (network, iteration) = (self.network, self.iteration);
+        let mut grads = match part {
+            Part::Loss(loss) => {
+                let value = loss.array();
+                if !value.is_finite() {
+                    return Err(TrainError::NonFiniteLoss {
+                        network,
+                        iteration,
+                        value,
+                    });
+                }
+                loss.backward()
+            }
+            Part::Empty(grads) => grads,
+        };
+        if self.workers.count() > 1 {
+            let started = Instant::now();
+            self.exchanged.0 += data_parallel::sum_gradients(net, &mut grads, self.workers)?;
+            self.exchanged.1 += started.elapsed().as_secs_f64();
+        }
+        opt.step(net, &mut grads)
+            .map_err(|error| TrainError::Optimizer {
+                network,
+                iteration,
+                error,
+            })?;
+        net.zero_grads(&mut grads);
+        Ok(grads)
     }
 }
 
@@ -789,103 +1076,46 @@ where
     Ok(())
 }
 
-/// Backpropagates `loss` and steps the optimiser; returns the zeroed gradients for reuse.
-fn step<N: Network>(
-    net: &mut N,
-    opt: &mut Adam,
-    loss: crate::tensor::Tensor0<OwnedTape<f32, Cpu>>,
-    network: &'static str,
-    iteration: u64,
-) -> Result<Gradients<f32, Cpu>, TrainError> {
-    let value = loss.array();
-    if !value.is_finite() {
-        return Err(TrainError::NonFiniteLoss {
-            network,
-            iteration,
-            value,
-        });
-    }
-    let mut grads = loss.backward();
-    opt.step(net, &mut grads)
-        .map_err(|error| TrainError::Optimizer {
-            network,
-            iteration,
-            error,
-        })?;
-    net.zero_grads(&mut grads);
-    Ok(grads)
-}
-
-/// Shifts and scales to mean 0 and standard deviation 1.
-fn normalize(values: &mut [f32]) {
-    let n = values.len().max(1) as f32;
-    let mean = values.iter().sum::<f32>() / n;
-    let std = (values.iter().map(|v| (v - mean).powi(2)).sum::<f32>() / n).sqrt();
-    for v in values.iter_mut() {
-        *v = (*v - mean) / (std + 1e-8);
-    }
-}
-
 fn accumulate(total: &mut UpdateStats, s: &UpdateStats) {
-    total.actor_loss += s.actor_loss;
-    total.critic_loss += s.critic_loss;
-    total.actor_reg += s.actor_reg;
-    total.critic_reg += s.critic_reg;
-    total.entropy += s.entropy;
-    total.clip_fraction += s.clip_fraction;
-    total.approx_kl += s.approx_kl;
-    total.policy_loss += s.policy_loss;
-    total.value_loss += s.value_loss;
+    let mut sums = to_array(total);
+    for (t, v) in sums.iter_mut().zip(to_array(s)) {
+        *t += v;
+    }
+    *total = from_array(sums);
 }
 
 fn scale(s: UpdateStats, k: f32) -> UpdateStats {
+    from_array(to_array(&s).map(|v| v * k))
+}
+
+/// The statistics as an array, in the order of their fields.
+fn to_array(s: &UpdateStats) -> [f32; 9] {
+    [
+        s.actor_loss,
+        s.critic_loss,
+        s.actor_reg,
+        s.critic_reg,
+        s.entropy,
+        s.clip_fraction,
+        s.approx_kl,
+        s.policy_loss,
+        s.value_loss,
+    ]
+}
+
+/// The inverse of [`to_array`].
+fn from_array(a: [f32; 9]) -> UpdateStats {
+    let [actor_loss, critic_loss, actor_reg, critic_reg, entropy, clip_fraction, approx_kl, policy_loss, value_loss] =
+        a;
     UpdateStats {
-        actor_loss: s.actor_loss * k,
-        critic_loss: s.critic_loss * k,
-        actor_reg: s.actor_reg * k,
-        critic_reg: s.critic_reg * k,
-        entropy: s.entropy * k,
-        clip_fraction: s.clip_fraction * k,
-        approx_kl: s.approx_kl * k,
-        policy_loss: s.policy_loss * k,
-        value_loss: s.value_loss * k,
-    }
-}
-
-/// `1 - Var(returns - values) / Var(returns)` (CleanRL's `explained_variance`), in `f64`;
-/// `None` when the returns are constant.
-fn explained_variance(values: &[f32], returns: &[f32]) -> Option<f32> {
-    let of_returns = variance(returns.iter().map(|&r| f64::from(r)));
-    let residuals = variance(
-        returns
-            .iter()
-            .zip(values)
-            .map(|(&r, &v)| f64::from(r) - f64::from(v)),
-    );
-    (of_returns > 0.0).then(|| (1.0 - residuals / of_returns) as f32)
-}
-
-/// The population variance.
-fn variance(values: impl Iterator<Item = f64>) -> f64 {
-    let values: Vec<f64> = values.collect();
-    let n = values.len().max(1) as f64;
-    let mean = values.iter().sum::<f64>() / n;
-    values.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / n
-}
-
-#[cfg(test)]
-mod tests {
-    use super::explained_variance;
-
-    #[test]
-    fn explained_variance_as_cleanrl_computes_it() {
-        let returns = [1.0, 2.0, 3.0, 6.0];
-        assert_eq!(explained_variance(&returns, &returns), Some(1.0));
-        assert_eq!(explained_variance(&[0.0; 4], &returns), Some(0.0));
-        // Residuals (0, 1, 0, -1): variance 0.5 of the returns' 3.5.
-        let values = [1.0, 1.0, 3.0, 7.0];
-        let ev = explained_variance(&values, &returns).unwrap();
-        assert!((ev - (1.0 - 0.5 / 3.5)).abs() < 1e-6, "{ev}");
-        assert_eq!(explained_variance(&values, &[2.0; 4]), None);
+        actor_loss,
+        critic_loss,
+        actor_reg,
+        critic_reg,
+        entropy,
+        clip_fraction,
+        approx_kl,
+        policy_loss,
+        value_loss,
     }
 }
