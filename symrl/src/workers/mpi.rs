@@ -14,12 +14,20 @@ use ::mpi::Count;
 /// MPI's default error handler ends the whole job when a collective fails, and `mpirun`
 /// stops every process when one dies, so a worker that is killed stops the run; resume it
 /// from its last checkpoint.
-#[derive(Debug)]
 pub struct Mpi {
     // Held for its drop, which finalises MPI.
     _universe: Universe,
     rank: usize,
     count: usize,
+}
+
+impl std::fmt::Debug for Mpi {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Mpi")
+            .field("rank", &self.rank)
+            .field("count", &self.count)
+            .finish()
+    }
 }
 
 impl Mpi {
