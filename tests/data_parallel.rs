@@ -5,10 +5,21 @@
 //!
 //! Tolerance: the workers sum their parts of each minibatch's gradient where one process
 //! sums the whole minibatch in one matrix product, so the gradients agree to `f32`
-//! rounding (about 1e-7 relative), not bit for bit, and Adam's step `m / (sqrt(v) + eps)`
-//! carries such differences into the weights at the same relative size. Over the few
-//! iterations compared here that stays far below 1e-4 relative (loss statistics, policy
-//! probabilities and values); every sampled action and so every episode is the same.
+//! rounding (about 1e-7 relative), not bit for bit. Every sampled action, and so every
+//! episode, is the same; the workers' weights are identical bit for bit.
+//!
+//! - Agents whose loss sees every parameter (baseline, regularized): Adam's step carries
+//!   the rounding into the weights at the same relative size, and the statistics, policies
+//!   and values agree to 1e-4 relative (measured: 1e-5 at most).
+//! - Ensemble agents: the ensemble averages its members, so the weights that only make
+//!   the members disagree (the mirror-odd part of the actor's output bias, say) have a
+//!   gradient of exactly zero in exact arithmetic and of `f32` rounding noise in each run;
+//!   Adam's step `m / (sqrt(v) + eps)` turns noise of the size of `eps` into steps of up to
+//!   the learning rate, in either run alike. The ensemble's own losses agree to about 1e-3
+//!   relative, the readings of the members' disagreement (the regularizers, about 1e-5 to
+//!   1e-3) only in absolute terms: 1e-2 relative plus 1e-4 absolute over the three
+//!   iterations compared here. Those readings of an agent that does not train them
+//!   (`ensemble`) random-walk on that noise and part further over more iterations.
 
 use dfdx::prelude::*;
 use rand::rngs::StdRng;
@@ -27,8 +38,38 @@ type CartTrainer = Trainer<CartPole, Mirror, Mlp>;
 
 const ENVS: usize = 8;
 const SEED: u64 = 11;
-/// The relative tolerance of statistics and outputs (see the module's docs).
-const TOLERANCE: f64 = 1e-4;
+/// How close two runs' figures must be: `|a - b| <= relative * max(|a|, |b|) + absolute`.
+#[derive(Clone, Copy, Debug)]
+struct Tolerance {
+    relative: f64,
+    absolute: f64,
+}
+
+/// The tolerance of `kind`'s figures (see the module's docs).
+fn tolerance(kind: AgentKind) -> Tolerance {
+    if kind.uses_ensemble() {
+        Tolerance {
+            relative: 1e-2,
+            absolute: 1e-4,
+        }
+    } else {
+        Tolerance {
+            relative: 1e-4,
+            absolute: 0.0,
+        }
+    }
+}
+
+impl Tolerance {
+    fn assert_close(self, a: f32, b: f32, what: &str) {
+        let (a, b) = (f64::from(a), f64::from(b));
+        let allowed = self.relative * a.abs().max(b.abs()) + self.absolute;
+        assert!(
+            (a - b).abs() <= allowed,
+            "{what}: {a} vs {b} (tolerance {self:?})"
+        );
+    }
+}
 
 fn config() -> PpoConfig {
     PpoConfig {
@@ -36,7 +77,6 @@ fn config() -> PpoConfig {
         rollout_steps: 512,
         batch_size: 64,
         epochs: 2,
-        ensemble_subset: Some(1),
         ..PpoConfig::classic_control(100_000)
     }
 }
@@ -99,10 +139,6 @@ fn on_threads(
     handles.into_iter().map(|h| h.join().unwrap()).collect()
 }
 
-fn close(a: f64, b: f64) -> bool {
-    (a - b).abs() <= TOLERANCE * a.abs().max(b.abs()).max(1e-3)
-}
-
 fn stats(u: &UpdateStats) -> [f32; 9] {
     [
         u.actor_loss,
@@ -118,7 +154,7 @@ fn stats(u: &UpdateStats) -> [f32; 9] {
 }
 
 /// Same counters and episodes, statistics within the tolerance.
-fn assert_same_iterations(one: &[IterationReport], workers: &[IterationReport]) {
+fn assert_same_iterations(one: &[IterationReport], workers: &[IterationReport], tol: Tolerance) {
     assert_eq!(one.len(), workers.len());
     for (i, (a, b)) in one.iter().zip(workers).enumerate() {
         assert_eq!(a.progress, b.progress, "iteration {i}");
@@ -129,21 +165,15 @@ fn assert_same_iterations(one: &[IterationReport], workers: &[IterationReport]) 
             .zip(stats(&b.update))
             .enumerate()
         {
-            assert!(
-                close(x.into(), y.into()),
-                "iteration {i}, statistic {k}: {x} vs {y}"
-            );
+            tol.assert_close(x, y, &format!("iteration {i}, statistic {k}"));
         }
         let (x, y) = (a.explained_variance.unwrap(), b.explained_variance.unwrap());
-        assert!(
-            close(x.into(), y.into()),
-            "iteration {i}: explained variance {x} vs {y}"
-        );
+        tol.assert_close(x, y, &format!("iteration {i}, explained variance"));
     }
 }
 
 /// Policies and values on CartPole states along a random walk, within the tolerance.
-fn assert_same_networks(a: &ActorCritic<Mlp>, b: &ActorCritic<Mlp>) {
+fn assert_same_networks(a: &ActorCritic<Mlp>, b: &ActorCritic<Mlp>, tol: Tolerance) {
     let dev = Cpu::default();
     let mut env = CartPole::new();
     let mut rng = StdRng::seed_from_u64(2);
@@ -152,15 +182,10 @@ fn assert_same_networks(a: &ActorCritic<Mlp>, b: &ActorCritic<Mlp>) {
         let (obs, mask) = (env.observe(), env.action_mask());
         let p = a.policy::<Mirror, _, Push>(&dev, &obs, &mask).unwrap();
         let q = b.policy::<Mirror, _, Push>(&dev, &obs, &mask).unwrap();
-        assert!(
-            close(p.value().into(), q.value().into()),
-            "{} vs {}",
-            p.value(),
-            q.value()
-        );
+        tol.assert_close(p.value(), q.value(), "value");
         for action in [Push::Left, Push::Right] {
             let (x, y) = (p.log_prob(&action), q.log_prob(&action));
-            assert!(close(x.into(), y.into()), "{x} vs {y}");
+            tol.assert_close(x, y, "log-probability");
         }
         let push = if rng.gen() { Push::Left } else { Push::Right };
         if env.step(push).done() {
@@ -183,7 +208,12 @@ fn bits(nets: &ActorCritic<Mlp>) -> Vec<u32> {
 
 #[test]
 fn two_workers_train_as_one_process_with_all_environments() {
-    for kind in [AgentKind::EnsReg, AgentKind::Baseline] {
+    for kind in [
+        AgentKind::Baseline,
+        AgentKind::Regularized,
+        AgentKind::Ensemble,
+        AgentKind::EnsReg,
+    ] {
         let one = iterate(
             CartTrainer::new(config(), nets(kind), envs(ENVS), SEED).unwrap(),
             3,
@@ -193,14 +223,14 @@ fn two_workers_train_as_one_process_with_all_environments() {
         // The workers agree bit for bit with each other, and with one process to rounding.
         assert_eq!(bits(&workers[0].nets), bits(&workers[1].nets));
         for w in &workers {
-            assert_same_iterations(&one.reports, &w.reports);
+            assert_same_iterations(&one.reports, &w.reports, tolerance(kind));
             assert_eq!(
                 w.state, workers[0].state,
                 "every worker holds the whole run's state"
             );
             assert_eq!(w.state.episodes, one.state.episodes);
             assert_eq!(w.state.progress, one.state.progress);
-            assert_same_networks(&one.nets, &w.nets);
+            assert_same_networks(&one.nets, &w.nets, tolerance(kind));
         }
         assert!(workers[0].reports.iter().all(|r| r.reduced_bytes > 0));
         assert!(one.reports.iter().all(|r| r.reduced_bytes == 0));
@@ -209,10 +239,11 @@ fn two_workers_train_as_one_process_with_all_environments() {
 
 #[test]
 fn four_workers_of_two_environments_train_as_two_workers_of_four() {
-    let two = on_threads(2, AgentKind::Ensemble, None, 2);
-    let four = on_threads(4, AgentKind::Ensemble, None, 2);
-    assert_same_iterations(&two[0].reports, &four[3].reports);
-    assert_same_networks(&two[0].nets, &four[3].nets);
+    let two = on_threads(2, AgentKind::Regularized, None, 2);
+    let four = on_threads(4, AgentKind::Regularized, None, 2);
+    let tol = tolerance(AgentKind::Regularized);
+    assert_same_iterations(&two[0].reports, &four[3].reports, tol);
+    assert_same_networks(&two[0].nets, &four[3].nets, tol);
     assert_eq!(two[0].state.episodes, four[2].state.episodes);
 }
 
@@ -240,11 +271,11 @@ fn a_one_process_state_resumes_over_workers_and_back() {
         })
         .collect();
     let rest_workers: Vec<Run> = handles.into_iter().map(|h| h.join().unwrap()).collect();
-    assert_same_iterations(&rest_one.reports, &rest_workers[0].reports);
+    assert_same_iterations(&rest_one.reports, &rest_workers[0].reports, tolerance(kind));
     // And the workers' state resumes in one process.
     let back = iterate(restore_one(&rest_workers[1]), 1).unwrap();
     let straight = iterate(restore_one(&rest_one), 1).unwrap();
-    assert_same_iterations(&straight.reports, &back.reports);
+    assert_same_iterations(&straight.reports, &back.reports, tolerance(kind));
 }
 
 #[test]

@@ -12,7 +12,7 @@
 
 mod train;
 
-use symrl_examples::classic_run;
+use symrl_examples::{classic_run, classic_train};
 
 use std::process::ExitCode;
 use symrl::envs::cartpole::CartPole;
@@ -26,7 +26,7 @@ fn main() -> ExitCode {
         return_range: (0.0, 500.0),
         return_bounds: (0.0, 500.0),
         replay_env: CartPole::new,
-        train: train::train,
+        train: classic_train::train::<train::RunConfig>,
     }
     .main()
 }

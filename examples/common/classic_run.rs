@@ -4,6 +4,7 @@
 //! networks, the hyperparameters and the evaluation.
 
 use crate::classic_study::{self, StudyArgs};
+use crate::launch::Launch;
 use clap::{CommandFactory, FromArgMatches, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
 use serde::de::DeserializeOwned;
@@ -67,9 +68,13 @@ pub struct Example<R> {
     pub return_bounds: (f64, f64),
     /// A fresh environment, for replays.
     pub replay_env: fn() -> R,
-    /// Trains (or reports again) the run `args` describe.
-    pub train: fn(&Args) -> Result<Evaluation, Box<dyn Error>>,
+    /// Trains (or reports again) the run `args` describe, in one process or as one of
+    /// the workers of [`Launch`] (`None` on the workers but the leader).
+    pub train: TrainFn,
 }
+
+/// How a program trains the run `args` describe (`None` on the workers but the leader).
+pub type TrainFn = fn(&Args, &mut Launch) -> Result<Option<Evaluation>, Box<dyn Error>>;
 
 impl<R: Replay> Example<R> {
     /// Parses the command line and runs it: without a subcommand the default run (train,
@@ -107,7 +112,8 @@ impl<R: Replay> Example<R> {
                     let mut args = Args::defaults(out.to_path_buf());
                     (args.agent, args.seed, args.steps, args.quiet) =
                         (agent, seed, Some(steps), true);
-                    (self.train)(&args)
+                    (self.train)(&args, &mut Launch::single())?
+                        .ok_or_else(|| "one process evaluates its run".into())
                 },
             ),
             (Some(Command::Replay { trace }), None) => self.replay(&trace),
@@ -121,8 +127,9 @@ impl<R: Replay> Example<R> {
     /// Trains and evaluates, then prints the wall time.
     fn run(&self, args: &Args) -> Result<ExitCode, Box<dyn Error>> {
         let started = std::time::Instant::now();
-        (self.train)(args)?;
-        println!("wall_s: {:.1}", started.elapsed().as_secs_f64());
+        if (self.train)(args, &mut Launch::this_process()?)?.is_some() {
+            println!("wall_s: {:.1}", started.elapsed().as_secs_f64());
+        }
         Ok(ExitCode::SUCCESS)
     }
 

@@ -14,7 +14,7 @@
 
 mod train;
 
-use symrl_examples::classic_run;
+use symrl_examples::{classic_run, classic_train};
 
 use std::process::ExitCode;
 use symrl::envs::pendulum::Pendulum;
@@ -29,7 +29,7 @@ fn main() -> ExitCode {
         // A step costs at most pi^2 + 0.1 * 8^2 + 0.001 * 2^2, for 200 steps.
         return_bounds: (-16.2736044 * 200.0, 0.0),
         replay_env: Pendulum::new,
-        train: train::train,
+        train: classic_train::train::<train::RunConfig>,
     }
     .main()
 }

@@ -7,6 +7,7 @@ use std::collections::VecDeque;
 use std::error::Error;
 use std::fs;
 use std::io::IsTerminal;
+use std::ops::Range;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::time::Instant;
@@ -17,6 +18,7 @@ use symrl::nn::MapNet;
 use symrl::ppo::divergence::{check_update, DivergenceLimits};
 use symrl::ppo::{checkpoint, ActorCritic, AgentKind, Trainer};
 use symrl::prelude::*;
+use symrl_examples::launch::Launch;
 
 /// Arguments of `train`.
 #[derive(clap::Args, Clone, Debug)]
@@ -107,16 +109,18 @@ pub struct Trained {
     pub steps_per_second: f64,
 }
 
-/// Runs `train`.
+/// Runs `train`: in one process, or as one of the MPI processes `mpirun` started (built
+/// with the `mpi` feature), each stepping its share of the environments.
 pub fn run(args: Args) -> Result<std::process::ExitCode, Box<dyn Error>> {
-    let trained = train(&args)?;
-    println!(
-        "trained {} for {} steps in {:.0} s; results in {}",
-        trained.config.agent,
-        trained.config.ppo.total_steps,
-        trained.seconds,
-        args.out.display()
-    );
+    if let Some(trained) = train_on(&args, &mut Launch::this_process()?)? {
+        println!(
+            "trained {} for {} steps in {:.0} s; results in {}",
+            trained.config.agent,
+            trained.config.ppo.total_steps,
+            trained.seconds,
+            args.out.display()
+        );
+    }
     Ok(std::process::ExitCode::SUCCESS)
 }
 
@@ -127,16 +131,46 @@ fn same_run(a: &RunConfig, b: &RunConfig) -> bool {
     *a == b
 }
 
-/// Trains as `args` say: a new run, or the continuation of the run of the same
-/// configuration in `args.out` (nothing is lost when a run is interrupted).
+/// Trains as `args` say in this process: a new run, or the continuation of the run of
+/// the same configuration in `args.out` (nothing is lost when a run is interrupted).
 ///
 /// The run directory is locked for as long as this runs: a second `train` on the same
 /// `--out` is refused (the lock dies with its process, however it ends).
 pub fn train(args: &Args) -> Result<Trained, Box<dyn Error>> {
+    train_on(args, &mut Launch::single())?.ok_or_else(|| "one process trains the whole run".into())
+}
+
+/// What the leader found in the run directory, for every worker.
+#[derive(serde::Serialize, serde::Deserialize)]
+struct Found {
+    /// The checkpoint to resume from.
+    resume_from: Option<PathBuf>,
+    /// Its configuration.
+    previous: Option<RunConfig>,
+}
+
+/// [`train`] as one of the workers of `launch` (the leader, worker 0, locks and prepares
+/// the run directory, checkpoints and returns the trained run; the others return `None`).
+fn train_on(args: &Args, launch: &mut Launch) -> Result<Option<Trained>, Box<dyn Error>> {
     let config = args.run_config()?;
     // Everything that can be checked is, before the run directory is touched.
     let set = config.train_set(&config.load_maps()?)?;
     check_memory(&config, &set, available_memory())?;
+    let envs = launch.envs(config.ppo.num_envs)?;
+    let (run, found) = launch.lead(
+        || prepare(args, &config),
+        |(_, found): &(RunDir, Found)| Found {
+            resume_from: found.resume_from.clone(),
+            previous: found.previous.clone(),
+        },
+    )?;
+    // Held: the leader's lock on the run directory.
+    let _run = run.map(|(run, _)| run);
+    with_group!(config.group, G => train_with::<G>(config, &set, args, &found, launch, envs))
+}
+
+/// Locks and prepares the run directory of `args` for `config`: what it holds to resume.
+fn prepare(args: &Args, config: &RunConfig) -> Result<(RunDir, Found), Box<dyn Error>> {
     let run = RunDir::open(&args.out, LAYOUT)?;
     if args.fresh {
         run.clear()?;
@@ -144,7 +178,7 @@ pub fn train(args: &Args) -> Result<Trained, Box<dyn Error>> {
     let resume_from = checkpoint::latest(&args.out)?;
     if let Some(ckpt) = &resume_from {
         let found: RunConfig = checkpoint::read_sidecar(ckpt)?;
-        if !same_run(&config, &found) {
+        if !same_run(config, &found) {
             return Err(format!(
                 "{} holds a run of another configuration ({} on {} maps); choose another --out, \
                  or pass --fresh to discard it",
@@ -157,13 +191,19 @@ pub fn train(args: &Args) -> Result<Trained, Box<dyn Error>> {
     }
     symrl::io::write_atomic(
         &args.out.join("config.json"),
-        &serde_json::to_vec_pretty(&config)?,
+        &serde_json::to_vec_pretty(config)?,
     )?;
     let previous = resume_from
         .as_deref()
         .map(checkpoint::read_sidecar::<RunConfig>)
         .transpose()?;
-    with_group!(config.group, G => train_with::<G>(config, &set, &run, resume_from.as_deref(), previous.as_ref(), args.quiet))
+    Ok((
+        run,
+        Found {
+            resume_from,
+            previous,
+        },
+    ))
 }
 
 /// Refuses a run whose rollout alone (the observations of `ppo.rollout_steps` steps)
@@ -268,30 +308,38 @@ fn progress_bar(total: u64, quiet: bool) -> ProgressBar {
     bar
 }
 
-/// Trains in the locked run directory `run`, resuming from `resume_from` (whose
-/// configuration is `previous`) when given.
+/// Trains this worker's environments `envs` of the run, resuming from what the leader
+/// `found` in the run directory.
 fn train_with<G: GridSymmetry>(
     config: RunConfig,
     set: &Arc<MapSet>,
-    run: &RunDir,
-    resume_from: Option<&Path>,
-    previous: Option<&RunConfig>,
-    quiet: bool,
-) -> Result<Trained, Box<dyn Error>> {
-    let out = run.path();
-    let envs: Vec<CppEnv> = config.envs(set)?;
-    let mut nets = config.nets(&envs[0]);
-    let mut trainer = match resume_from {
+    args: &Args,
+    found: &Found,
+    launch: &mut Launch,
+    envs: Range<usize>,
+) -> Result<Option<Trained>, Box<dyn Error>> {
+    let out = args.out.as_path();
+    let all: Vec<CppEnv> = config.envs(set)?;
+    let mut nets = config.nets(&all[0]);
+    let envs: Vec<CppEnv> = all.into_iter().take(envs.end).skip(envs.start).collect();
+    let (ppo, workers) = (config.ppo.clone(), launch.workers());
+    let mut trainer = match &found.resume_from {
         Some(ckpt) => {
             checkpoint::load_nets(ckpt, &mut nets)?;
             let state = checkpoint::read_state(ckpt)?;
-            refuse_shorter(out, &config, previous, state.progress.env_steps)?;
-            Trainer::<CppEnv, G, MapNet>::restore(config.ppo.clone(), nets, envs, state)?
+            refuse_shorter(
+                out,
+                &config,
+                found.previous.as_ref(),
+                state.progress.env_steps,
+            )?;
+            Trainer::<CppEnv, G, MapNet>::restore_worker(workers, ppo, nets, envs, state)?
         }
-        None => Trainer::<CppEnv, G, MapNet>::new(config.ppo.clone(), nets, envs, config.seed)?,
+        None => Trainer::<CppEnv, G, MapNet>::new_worker(workers, ppo, nets, envs, config.seed)?,
     }
     // A resumed run's logs keep what they hold up to its checkpoint.
     .with_logger((JsonLines::new(out), TensorBoard::new(out)))?;
+    let quiet = args.quiet || !launch.is_leader();
     let total = config.ppo.total_steps;
     let bar = progress_bar(total, quiet);
     let start_steps = trainer.progress().env_steps;
@@ -328,17 +376,21 @@ fn train_with<G: GridSymmetry>(
                 report.progress.env_steps
             );
         }
-        if report.progress.iteration % config.checkpoint_every == 0 || trainer.is_done() {
+        let due = report.progress.iteration % config.checkpoint_every == 0 || trainer.is_done();
+        if due && launch.is_leader() {
             checkpoint::save(out, trainer.nets(), &trainer.state(), &config, 2)?;
         }
     }
     bar.finish_and_clear();
+    if !launch.is_leader() {
+        return Ok(None);
+    }
     let seconds = started.elapsed().as_secs_f64();
     let steps = trainer.progress().env_steps - start_steps;
-    Ok(Trained {
+    Ok(Some(Trained {
         nets: trainer.nets().clone(),
         config,
         seconds,
         steps_per_second: steps as f64 / seconds.max(1e-9),
-    })
+    }))
 }
