@@ -346,13 +346,16 @@ fn a_diverging_run_stops_and_keeps_its_last_good_checkpoint() {
     refused(&out, &["training diverged in iteration 1", "ppo.actor_lr"]);
     assert!(!run_dir.join("checkpoints/LATEST").exists());
 
-    // Rates of 4 diverge after a dozen good iterations (rates that grow are refused at
-    // load); the last good checkpoint stays the run's newest and evaluates.
-    let four = json!({"base": 4.0});
-    let config = write_json(
-        &dir.join("growing.json"),
-        &tiny_config(json!({"actor_lr": four, "critic_lr": four, "total_steps": 1024})),
-    );
+    // A critic rate of 1.6 diverges after seven good iterations (with this seed; rates
+    // that grow are refused at load); the last good checkpoint stays the run's newest and
+    // evaluates.
+    let mut growing = tiny_config(json!({
+        "actor_lr": {"base": 0.01},
+        "critic_lr": {"base": 1.6},
+        "total_steps": 4096
+    }));
+    growing["seed"] = json!(3);
+    let config = write_json(&dir.join("growing.json"), &growing);
     let run_dir = dir.join("growing");
     let run_arg = run_dir.to_str().unwrap();
     let out = run(

@@ -10,6 +10,7 @@
 //! cargo run --release --example uav_cpp -- render agent --run runs/baseline --out episode.png
 //! cargo run --release --example uav_cpp -- replay --trace ../shared/reference/uavsim/traces/manhattan32.jsonl
 //! cargo run --release --example uav_cpp -- bench env
+//! mpirun -n 2 target/release/examples/uav_cpp bench workers   # built with --features mpi
 //! cargo run --release --example uav_cpp -- render heuristic --map maps/small12.txt --out episode.png
 //! cargo run --release --example uav_cpp -- maps generate --side 32 --seed 1 --out city32.png
 //! ```
@@ -17,6 +18,7 @@
 mod bench_env;
 mod bench_nn;
 mod bench_train;
+mod bench_workers;
 mod default_run;
 mod eval;
 mod maps;
@@ -71,6 +73,9 @@ enum Bench {
     Nn(bench_nn::Args),
     /// Training throughput (environment steps per second, learning included) per agent.
     Train(bench_train::Args),
+    /// One data-parallel iteration's cost and all-reduced bytes, in this process or on each
+    /// of the processes of `mpirun -n K` (the `mpi` feature).
+    Workers(bench_workers::Args),
 }
 
 fn main() -> ExitCode {
@@ -101,6 +106,7 @@ fn main() -> ExitCode {
         Command::Bench(Bench::Env(args)) => bench_env::run(args),
         Command::Bench(Bench::Nn(args)) => bench_nn(args),
         Command::Bench(Bench::Train(args)) => bench_train::run(args),
+        Command::Bench(Bench::Workers(args)) => bench_workers::run(args),
         Command::Maps(m) => maps::run(m),
         Command::Render(r) => render::run(r),
     };

@@ -43,7 +43,7 @@ pub enum WorkerError {
 /// Only [`gather`](Workers::gather) is required; the sums are built on it (adding the
 /// workers' values in rank order, so that every worker gets the same bits), and a transport
 /// with a native all-reduce overrides them.
-pub trait Workers: Send {
+pub trait Workers: Send + Sync {
     /// This worker's rank, `0..count()`.
     fn rank(&self) -> usize;
 
