@@ -62,12 +62,18 @@ impl Drop for Scratch {
     }
 }
 
-fn small10() -> String {
+/// The path of the shipped map `file`.
+fn shipped(file: &str) -> String {
     Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("maps/small10.txt")
+        .join("maps")
+        .join(file)
         .to_str()
         .unwrap()
         .to_owned()
+}
+
+fn small10() -> String {
+    shipped("small10.txt")
 }
 
 /// The texts of an SVG's `<text>` elements.
@@ -222,4 +228,55 @@ fn render_agent_writes_an_explained_svg_of_a_rotated_scenario() {
         &svg_texts(&svg),
         "map small10, seed 2, agent ens-reg, rotation 270°",
     );
+}
+
+#[test]
+fn maps_preview_writes_an_explained_picture_per_map() {
+    let Some(bin) = program() else { return };
+    let dir = Scratch::new("preview");
+    let out = dir.file("previews");
+    let (map, city) = (small10(), shipped("city32.png"));
+    let preview = |extra: &[&str]| {
+        let mut args = vec!["maps", "preview", &map, &city, "--out", &out];
+        args.extend_from_slice(extra);
+        succeeded(&bin, &args)
+    };
+    let said = preview(&["--format", "svg"]);
+    assert!(said.contains("small10.svg (10x10)"), "{said}");
+    let all = svg_texts(&format!("{out}/small10.svg")).join("\n");
+    for label in [
+        "map small10, 10x10 cells",
+        "4 start cells",
+        "free cell",
+        "landing zone",
+        "no-fly zone",
+        "low obstacle",
+        "tall obstacle",
+    ] {
+        assert!(all.contains(label), "{label:?} missing from {all}");
+    }
+    for absent in ["target", "drone", "battery"] {
+        assert!(!all.contains(absent), "{absent:?} in {all}");
+    }
+    let city_texts = svg_texts(&format!("{out}/city32.svg")).join("\n");
+    assert!(
+        city_texts.contains("map city32, 32x32 cells"),
+        "{city_texts}"
+    );
+
+    preview(&[]);
+    let png = format!("{out}/small10.png");
+    let (beside, top) = legend_pixels(&png, [230, 120, 120]);
+    assert!(beside >= 100, "no no-fly zone swatch beside the map");
+    assert!(top > 20, "no title above the map");
+    assert!(std::path::Path::new(&format!("{out}/city32.png")).is_file());
+
+    // Two files of one map name would overwrite each other's preview: refused.
+    let twice = Command::new(&bin)
+        .args(["maps", "preview", &map, &map, "--out", &out])
+        .output()
+        .unwrap();
+    assert!(!twice.status.success());
+    let err = String::from_utf8_lossy(&twice.stderr);
+    assert!(err.contains("both map small10"), "{err}");
 }

@@ -9,10 +9,11 @@ use rand::rngs::SmallRng;
 use rand::SeedableRng;
 use std::sync::Arc;
 use symrl::envs::uav_cpp::render::{
-    render_animation, render_episode, render_state, Caption, Image, Picture, Rgb,
+    render_animation, render_episode, render_map, render_state, Caption, Image, Picture, Rgb,
 };
 use symrl::envs::uav_cpp::{
     CppConfig, CppState, GreedyHeuristic, HeuristicEpisode, MapLayers, MapRules, MapSet, Scenario,
+    Scene,
 };
 
 /// The colours the module documents for the cells of `small10`.
@@ -197,4 +198,47 @@ fn every_frame_shows_its_step_and_battery_and_the_last_looks_like_the_picture() 
     );
     let gif = animation.to_gif().unwrap();
     assert_eq!(&gif[..6], b"GIF89a");
+}
+
+#[test]
+fn a_map_preview_names_the_map_and_lists_exactly_the_cell_kinds_it_holds() {
+    let rules = MapRules::default();
+    let small10 = MapLayers::find(uav_support::shipped_maps_dir(), "small10", &rules).unwrap();
+    let picture = render_map(&Scene::new(&small10, 10, &CppConfig::default()).unwrap(), 8);
+    let written = text(&picture);
+    for expected in ["map small10, 10x10 cells", "4 start cells", "free cell"]
+        .into_iter()
+        .chain(ZONES[..4].iter().map(|z| z.0))
+    {
+        assert!(
+            written.contains(expected),
+            "{expected:?} missing from {written}"
+        );
+    }
+    for absent in ["target", "drone", "path", "battery"] {
+        assert!(!written.contains(absent), "{absent:?} in {written}");
+    }
+    let image = picture.to_image();
+    let right = map_right(&image);
+    for (label, colour) in &ZONES[..4] {
+        let beside = (right + 1..image.width())
+            .flat_map(|x| (0..image.height()).map(move |y| (x, y)))
+            .filter(|&(x, y)| image.pixel(x, y) == *colour)
+            .count();
+        assert!(beside >= 100, "no swatch of {label} beside the map");
+    }
+    assert!(map_top(&image) > 20, "no title above the map");
+
+    // A map of free cells and one landing zone: the legend has those two kinds only.
+    let open = MapLayers::from_text("open6", "LL....\n......\n", &rules).unwrap();
+    let written = text(&render_map(
+        &Scene::new(&open, 6, &CppConfig::default()).unwrap(),
+        8,
+    ));
+    assert!(written.contains("map open6, 6x2 cells"), "{written}");
+    assert!(written.contains("2 start cells"), "{written}");
+    assert!(written.contains("landing zone") && written.contains("free cell"));
+    for absent in ["no-fly zone", "obstacle"] {
+        assert!(!written.contains(absent), "{absent:?} in {written}");
+    }
 }

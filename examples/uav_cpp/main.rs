@@ -12,6 +12,7 @@
 //! cargo run --release --example uav_cpp -- bench env
 //! cargo run --release --example uav_cpp -- render heuristic --map maps/small12.txt --out episode.png
 //! cargo run --release --example uav_cpp -- maps generate --side 32 --seed 1 --out city32.png
+//! cargo run --release --example uav_cpp -- maps preview maps/small10.txt --out previews
 //! ```
 
 mod bench_env;
@@ -55,7 +56,7 @@ enum Command {
     /// Benchmarks.
     #[command(subcommand)]
     Bench(Bench),
-    /// Generate and check maps.
+    /// Generate, check and preview maps.
     #[command(subcommand)]
     Maps(maps::Maps),
     /// Render episodes as PNG or SVG pictures and GIF animations.

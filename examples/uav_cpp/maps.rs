@@ -1,11 +1,14 @@
-//! `maps`: generate and check maps.
+//! `maps`: generate, check and preview maps.
 
+use crate::render::{cell_pixels, check_image_size};
+use std::collections::HashMap;
 use std::error::Error;
 use std::path::PathBuf;
 use std::process::ExitCode;
 use symrl::envs::uav_cpp::generator::{generate, GeneratorConfig};
 use symrl::envs::uav_cpp::map::MAX_MAP_SIDE;
-use symrl::envs::uav_cpp::{MapLayers, MapRules};
+use symrl::envs::uav_cpp::render::{render_map, DEFAULT_CELL_PIXELS};
+use symrl::envs::uav_cpp::{CppConfig, MapLayers, MapRules, Scene};
 
 /// Map tools.
 #[derive(clap::Subcommand)]
@@ -18,6 +21,42 @@ pub enum Maps {
         #[arg(required = true)]
         files: Vec<PathBuf>,
     },
+    /// Draw each map as a picture titled with its name and size, with a legend of its cell
+    /// kinds: `<out>/<map name>.png` (or `.svg`).
+    Preview(PreviewArgs),
+}
+
+/// Arguments of `maps preview`.
+#[derive(clap::Args)]
+pub struct PreviewArgs {
+    /// Map files (`.png` or `.txt`).
+    #[arg(required = true)]
+    files: Vec<PathBuf>,
+    /// Directory of the pictures (created if missing).
+    #[arg(long)]
+    out: PathBuf,
+    /// Format of the pictures.
+    #[arg(long, value_enum, default_value_t = PictureFormat::Png)]
+    format: PictureFormat,
+    /// Pixels per cell.
+    #[arg(long, default_value_t = DEFAULT_CELL_PIXELS, value_parser = cell_pixels())]
+    cell_pixels: u32,
+}
+
+/// The format of `maps preview`'s pictures.
+#[derive(Clone, Copy, clap::ValueEnum)]
+enum PictureFormat {
+    Png,
+    Svg,
+}
+
+impl PictureFormat {
+    fn extension(self) -> &'static str {
+        match self {
+            PictureFormat::Png => "png",
+            PictureFormat::Svg => "svg",
+        }
+    }
 }
 
 /// Arguments of `maps generate`.
@@ -96,6 +135,43 @@ pub fn run(maps: Maps) -> Result<ExitCode, Box<dyn Error>> {
                 );
             }
         }
+        Maps::Preview(args) => preview(args, &rules)?,
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// `maps preview`: every map loaded (and checked) before any picture is written, so that a
+/// bad file or two maps of one name write nothing.
+fn preview(args: PreviewArgs, rules: &MapRules) -> Result<(), Box<dyn Error>> {
+    let mut named: HashMap<String, &PathBuf> = HashMap::new();
+    let mut scenes = Vec::with_capacity(args.files.len());
+    for file in &args.files {
+        let map = MapLayers::load(file, rules)?;
+        if let Some(other) = named.insert(map.name().to_owned(), file) {
+            return Err(format!(
+                "{} and {} are both map {}: their previews would be one file",
+                other.display(),
+                file.display(),
+                map.name()
+            )
+            .into());
+        }
+        let shape = map.shape();
+        let side = shape.rows.max(shape.cols);
+        check_image_size(side, args.cell_pixels)?;
+        scenes.push(Scene::new(&map, side, &CppConfig::default())?);
+    }
+    std::fs::create_dir_all(&args.out)
+        .map_err(|e| format!("creating {}: {e}", args.out.display()))?;
+    for scene in &scenes {
+        let path = args
+            .out
+            .join(format!("{}.{}", scene.name(), args.format.extension()));
+        render_map(scene, args.cell_pixels)
+            .save(&path)
+            .map_err(|e| format!("writing {}: {e}", path.display()))?;
+        let (_, shape) = scene.region();
+        println!("wrote {} ({}x{})", path.display(), shape.cols, shape.rows);
+    }
+    Ok(())
 }

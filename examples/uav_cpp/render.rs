@@ -69,7 +69,7 @@ pub struct HeuristicArgs {
 }
 
 /// `--cell-pixels`: 1 to [`MAX_CELL_PIXELS`].
-fn cell_pixels() -> clap::builder::RangedU64ValueParser<u32> {
+pub fn cell_pixels() -> clap::builder::RangedU64ValueParser<u32> {
     clap::builder::RangedU64ValueParser::new().range(1..=u64::from(MAX_CELL_PIXELS))
 }
 

@@ -1,12 +1,13 @@
 //! Where the parts of a picture go (header, map, legend, battery plot) and how each is
-//! drawn onto a [`Picture`].
+//! drawn onto a [`Picture`]: of an episode's track, or of a map alone.
 
 use super::font::{GLYPH_HEIGHT, LINE_HEIGHT};
 use super::picture::Picture;
 use super::{Rgb, BUILDING, CRASH, FREE, GRID_LINE, LANDING, LOW_OBSTACLE, NFZ, SEEN, TARGET};
 use crate::envs::uav_cpp::action::CppAction;
+use crate::envs::uav_cpp::scene::{Scene, SceneLayers};
 use crate::envs::uav_cpp::state::CppState;
-use crate::grid::Pos;
+use crate::grid::{GridShape, Pos};
 
 const WHITE: Rgb = [255, 255, 255];
 const INK: Rgb = [0, 0, 0];
@@ -36,9 +37,83 @@ fn mix(a: Rgb, b: Rgb, t: f64) -> Rgb {
 }
 
 /// `n` and `thing`, plural unless `n` is 1.
-fn counted(n: usize, thing: &str) -> String {
+pub(super) fn counted(n: usize, thing: &str) -> String {
     let s = if n == 1 { "" } else { "s" };
     format!("{n} {thing}{s}")
+}
+
+/// What a map holds at a cell, as the pictures colour it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Terrain {
+    Free,
+    Landing,
+    NoFly,
+    LowObstacle,
+    TallObstacle,
+}
+
+impl Terrain {
+    /// Every kind, in the legend's order.
+    const ALL: [Terrain; 5] = [
+        Terrain::Free,
+        Terrain::Landing,
+        Terrain::NoFly,
+        Terrain::LowObstacle,
+        Terrain::TallObstacle,
+    ];
+
+    /// The terrain of `layers` at `pos`.
+    fn at(layers: &SceneLayers, pos: Pos) -> Self {
+        match (layers.nfz.get(pos), layers.obstacle.get(pos)) {
+            (true, true) => Terrain::TallObstacle,
+            (false, true) => Terrain::LowObstacle,
+            (true, false) => Terrain::NoFly,
+            (false, false) if layers.landing.get(pos) => Terrain::Landing,
+            _ => Terrain::Free,
+        }
+    }
+
+    fn colour(self) -> Rgb {
+        match self {
+            Terrain::Free => FREE,
+            Terrain::Landing => LANDING,
+            Terrain::NoFly => NFZ,
+            Terrain::LowObstacle => LOW_OBSTACLE,
+            Terrain::TallObstacle => BUILDING,
+        }
+    }
+
+    /// Its legend's label.
+    fn label(self) -> &'static str {
+        match self {
+            Terrain::Free => "free cell",
+            Terrain::Landing => "landing zone (start, charge)",
+            Terrain::NoFly => "no-fly zone",
+            Terrain::LowObstacle => "low obstacle (blocks view)",
+            Terrain::TallObstacle => "tall obstacle (no-fly)",
+        }
+    }
+}
+
+/// The cells of `scene`'s map: each one's place in the map and in the scene's frame.
+fn map_cells(scene: &Scene) -> impl Iterator<Item = (Pos, Pos)> {
+    let (origin, shape) = scene.region();
+    shape
+        .positions()
+        .map(move |local| (local, local.offset(origin.x, origin.y)))
+}
+
+/// The legend's entries of the terrain kinds on `scene`'s map.
+fn terrain_legend(scene: &Scene) -> Vec<(Swatch, &'static str)> {
+    let mut present = [false; Terrain::ALL.len()];
+    for (_, pos) in map_cells(scene) {
+        present[Terrain::at(scene.layers(), pos) as usize] = true;
+    }
+    Terrain::ALL
+        .into_iter()
+        .filter(|&t| present[t as usize])
+        .map(|t| (Swatch::Cell(t.colour()), t.label()))
+        .collect()
 }
 
 /// One recorded state of an episode.
@@ -175,44 +250,30 @@ pub(super) enum View {
 fn legend(track: &Track, view: View) -> Vec<(Swatch, &'static str)> {
     let episode = view != View::State;
     let scene = track.start.scene();
-    let (origin, shape) = scene.region();
-    let layers = scene.layers();
-    let mut kinds = [false; 8];
-    for local in shape.positions() {
-        let p = local.offset(origin.x, origin.y);
-        let kind = match (layers.nfz.get(p), layers.obstacle.get(p)) {
-            (true, true) => 4,
-            (false, true) => 3,
-            (true, false) => 2,
-            (false, false) if layers.landing.get(p) => 1,
-            _ => 0,
-        };
-        kinds[kind] = true;
-        if track.start.target().get(p) {
-            let unseen_at_start = view == View::Animation && track.start.remaining().get(p);
-            kinds[5] |= track.last.remaining().get(p) || unseen_at_start;
-            kinds[6] |= !track.last.remaining().get(p);
-            kinds[7] |= kind != 0;
-        }
+    let mut entries = terrain_legend(scene);
+    let (mut unseen, mut covered, mut on_zone) = (false, false, false);
+    for (_, p) in map_cells(scene).filter(|&(_, p)| track.start.target().get(p)) {
+        let unseen_at_start = view == View::Animation && track.start.remaining().get(p);
+        unseen |= track.last.remaining().get(p) || unseen_at_start;
+        covered |= !track.last.remaining().get(p);
+        on_zone |= Terrain::at(scene.layers(), p) != Terrain::Free;
     }
-    let cells = [
-        (Swatch::Cell(FREE), "free cell"),
-        (Swatch::Cell(LANDING), "landing zone (start, charge)"),
-        (Swatch::Cell(NFZ), "no-fly zone"),
-        (Swatch::Cell(LOW_OBSTACLE), "low obstacle (blocks view)"),
-        (Swatch::Cell(BUILDING), "tall obstacle (no-fly)"),
-        (Swatch::Cell(TARGET), "target, not yet seen"),
-        (Swatch::Cell(SEEN), "covered target"),
+    let targets = [
+        (unseen, (Swatch::Cell(TARGET), "target, not yet seen")),
+        (covered, (Swatch::Cell(SEEN), "covered target")),
         (
-            Swatch::TargetOnZone(if kinds[5] { TARGET } else { SEEN }),
-            "target on a zone (inner square)",
+            on_zone,
+            (
+                Swatch::TargetOnZone(if unseen { TARGET } else { SEEN }),
+                "target on a zone (inner square)",
+            ),
         ),
     ];
-    let mut entries: Vec<_> = cells
-        .into_iter()
-        .zip(kinds)
-        .filter_map(|(entry, shown)| shown.then_some(entry))
-        .collect();
+    entries.extend(
+        targets
+            .into_iter()
+            .filter_map(|(shown, entry)| shown.then_some(entry)),
+    );
     let ever_landed = track.frames.iter().skip(1).any(|f| f.landed);
     let crashed = track.last.crashed();
     if episode {
@@ -261,18 +322,41 @@ impl Layout {
     /// The layout of `view`s of `track`, with room above the map for each of `headers`
     /// (one per picture; their lines are the same in number).
     pub(super) fn new(track: &Track, headers: &[Vec<String>], view: View, cell: u32) -> Self {
-        let episode = view != View::State;
-        let cell = cell.max(2);
         let (_, shape) = track.start.scene().region();
+        let battery_top = (view != View::State).then(|| track.capacity().to_string());
+        Layout::place(
+            shape,
+            legend(track, view),
+            headers,
+            battery_top.as_deref(),
+            cell,
+        )
+    }
+
+    /// The layout of a picture of `scene`'s map alone, with `header` above it.
+    pub(super) fn of_map(scene: &Scene, header: &[String], cell: u32) -> Self {
+        let (_, shape) = scene.region();
+        Layout::place(shape, terrain_legend(scene), &[header.to_vec()], None, cell)
+    }
+
+    /// Places the headers' lines, a map of `shape`, `legend` beside it and, when
+    /// `battery_top` gives the label of the battery's top tick, the battery plot below.
+    fn place(
+        shape: GridShape,
+        legend: Vec<(Swatch, &'static str)>,
+        headers: &[Vec<String>],
+        battery_top: Option<&str>,
+        cell: u32,
+    ) -> Self {
+        let episode = battery_top.is_some();
+        let cell = cell.max(2);
         let (map_width, map_height) = (
             shape.cols as i64 * i64::from(cell),
             shape.rows as i64 * i64::from(cell),
         );
-        let capacity = track.capacity().to_string();
-        let left = if episode {
-            MARGIN + Picture::text_width(&capacity, SCALE) as i64 + 6
-        } else {
-            MARGIN
+        let left = match battery_top {
+            Some(label) => MARGIN + Picture::text_width(label, SCALE) as i64 + 6,
+            None => MARGIN,
         };
         let header_lines = headers.iter().map(Vec::len).max().unwrap_or(0) as i64;
         let header_width = headers
@@ -294,7 +378,6 @@ impl Layout {
         } else {
             map_top + map_height
         };
-        let legend = legend(track, view);
         let legend_left = left + map_width.max(plot_width) + 2 * MARGIN;
         let legend_width = legend
             .iter()
@@ -331,6 +414,28 @@ impl Layout {
         state: &CppState,
         step: usize,
     ) -> Picture {
+        let mut p = self.canvas(header);
+        self.draw_map(&mut p, state.scene(), Some(state));
+        let frames = &track.frames[..=step];
+        if self.battery {
+            self.draw_path(&mut p, track, frames);
+            self.draw_battery(&mut p, track, frames);
+        }
+        self.draw_drone(&mut p, state);
+        self.draw_legend(&mut p);
+        p
+    }
+
+    /// The picture of `scene`'s map alone (no targets, no drone), with `header` above it.
+    pub(super) fn draw_scene(&self, header: &[String], scene: &Scene) -> Picture {
+        let mut p = self.canvas(header);
+        self.draw_map(&mut p, scene, None);
+        self.draw_legend(&mut p);
+        p
+    }
+
+    /// A blank picture with `header`'s lines at its top (the first as the title).
+    fn canvas(&self, header: &[String]) -> Picture {
         let mut p = Picture::new(self.width, self.height, WHITE);
         for (i, line) in header.iter().enumerate() {
             let colour = if i == 0 { INK } else { SUBTEXT };
@@ -342,14 +447,6 @@ impl Layout {
                 colour,
             );
         }
-        self.draw_map(&mut p, state);
-        let frames = &track.frames[..=step];
-        if self.battery {
-            self.draw_path(&mut p, track, frames);
-            self.draw_battery(&mut p, track, frames);
-        }
-        self.draw_drone(&mut p, state);
-        self.draw_legend(&mut p);
         p
     }
 
@@ -362,10 +459,9 @@ impl Layout {
         )
     }
 
-    /// Terrain and targets of `state`, cropped to the original map.
-    fn draw_map(&self, p: &mut Picture, state: &CppState) {
-        let scene = state.scene();
-        let (origin, shape) = scene.region();
+    /// The terrain of `scene`, cropped to the original map, and the targets of `targets`
+    /// (a state on that scene) when given.
+    fn draw_map(&self, p: &mut Picture, scene: &Scene, targets: Option<&CppState>) {
         let layers = scene.layers();
         p.rect(
             self.left,
@@ -376,29 +472,23 @@ impl Layout {
         );
         let cell = i64::from(self.cell);
         let inset = i64::from(self.cell > 4);
-        for local in shape.positions() {
-            let pos = local.offset(origin.x, origin.y);
-            let zone = match (layers.nfz.get(pos), layers.obstacle.get(pos)) {
-                (true, true) => BUILDING,
-                (false, true) => LOW_OBSTACLE,
-                (true, false) => NFZ,
-                (false, false) if layers.landing.get(pos) => LANDING,
-                _ => FREE,
-            };
+        for (local, pos) in map_cells(scene) {
+            let terrain = Terrain::at(layers, pos);
+            let zone = terrain.colour();
             let (x, y) = (
                 self.left + local.x as i64 * cell + inset,
                 self.map_top + local.y as i64 * cell + inset,
             );
             let side = cell - inset;
-            let target = state.target().get(pos).then(|| {
-                if state.remaining().get(pos) {
+            let target = targets.filter(|s| s.target().get(pos)).map(|s| {
+                if s.remaining().get(pos) {
                     TARGET
                 } else {
                     SEEN
                 }
             });
             match target {
-                Some(t) if zone == FREE => p.rect(x, y, side, side, t),
+                Some(t) if terrain == Terrain::Free => p.rect(x, y, side, side, t),
                 Some(t) => {
                     p.rect(x, y, side, side, zone);
                     let q = (side / 4).max(1);

@@ -1,4 +1,5 @@
-//! Pictures of a state or of a whole episode (PNG or SVG), and GIF animations of an episode.
+//! Pictures of a state, of a whole episode or of a map alone (PNG or SVG), and GIF
+//! animations of an episode.
 //!
 //! Every picture explains itself: a title line (map, scenario seed, who flies, rotation),
 //! the outcome (steps, solved, coverage, landings and charge steps), the map, a legend of
@@ -10,7 +11,8 @@
 //! where the drone landed, a black ring at the start) and the battery below the map (black
 //! line; shaded while landed; a red bar marks a crash). An animation
 //! ([`render_animation`]) shows the same picture after every step, with the step and the
-//! battery in its header.
+//! battery in its header. A map's preview ([`render_map`]) shows its cells alone, titled
+//! with its name and size, with the legend of the cell kinds it holds.
 //!
 //! A render is a [`Picture`], written as PNG or SVG by [`Picture::save`]; text is drawn in
 //! a bitmap font the module carries, so that the PNG and GIF forms need no system font.
@@ -26,8 +28,9 @@ pub use image::Image;
 pub use picture::Picture;
 
 use super::action::CppAction;
+use super::scene::Scene;
 use super::state::CppState;
-use layout::{Layout, Track, View};
+use layout::{counted, Layout, Track, View};
 
 /// A colour: red, green, blue.
 pub type Rgb = [u8; 3];
@@ -144,4 +147,19 @@ pub fn render_animation(
         frames.push(layout.draw(header, &track, &state, step));
     }
     Animation::new(frames)
+}
+
+/// The preview of `scene`'s map: its cells (cropped to the map, without targets or drone),
+/// a title line with the map's name and size (`map <name>, <cols>x<rows> cells`), its start
+/// cells counted, and a legend of every cell kind the map holds.
+pub fn render_map(scene: &Scene, cell_pixels: u32) -> Picture {
+    let (_, shape) = scene.region();
+    let header = vec![
+        format!("map {}, {}x{} cells", scene.name(), shape.cols, shape.rows),
+        format!(
+            "{} (landing zones, where episodes start)",
+            counted(scene.start_cells().len(), "start cell")
+        ),
+    ];
+    Layout::of_map(scene, &header, cell_pixels).draw_scene(&header, scene)
 }
