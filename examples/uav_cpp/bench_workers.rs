@@ -96,18 +96,15 @@ fn print(
     let update = mean(|r| r.update_seconds);
     let exchange = mean(|r| r.exchange_seconds);
     let bytes = mean(|r| r.reduced_bytes as f64);
-    // Two networks per minibatch: the actor's and the critic's gradients.
-    let per_minibatch = if workers > 1 {
-        bytes / minibatches as f64
-    } else {
-        f64::NAN
-    };
+    // Two networks per minibatch: the actor's and the critic's gradients (nothing is
+    // all-reduced in one process).
+    let per_minibatch = bytes / minibatches as f64;
     println!(
         "| preset | workers | minibatches | collect s | update s | exchange s | MB all-reduced | MB per minibatch |"
     );
     println!("|---|---|---|---|---|---|---|---|");
     println!(
-        "| {:?} | {workers} | {minibatches} | {collect:.3} | {update:.3} | {exchange:.3} | {:.1} | {:.2} |",
+        "| {:?} | {workers} | {minibatches} | {collect:.3} | {update:.3} | {exchange:.3} | {:.2} | {:.4} |",
         args.preset,
         bytes / 1e6,
         per_minibatch / 1e6,
@@ -119,12 +116,13 @@ fn print(
         let per_reduce = 2.0 * (k - 1.0) / k * per_minibatch / link;
         println!(
             "prediction at {} workers over {} Gbit/s (ring all-reduce, bandwidth alone): \
-             {:.1} ms per minibatch, {:.0} s per iteration of the preset ({full_minibatches} \
-             minibatches)",
+             {:.3} ms per minibatch, {:.2} s per iteration of the preset ({full_minibatches} \
+             minibatches of {:.4} MB)",
             args.predict_workers,
             args.gbits,
             1e3 * per_reduce,
-            per_reduce * full_minibatches as f64
+            per_reduce * full_minibatches as f64,
+            per_minibatch / 1e6
         );
     }
     println!(
