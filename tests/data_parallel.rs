@@ -10,7 +10,8 @@
 //!
 //! - Agents whose loss sees every parameter (baseline, regularized): Adam's step carries
 //!   the rounding into the weights at the same relative size, and the statistics, policies
-//!   and values agree to 1e-4 relative (measured: 1e-5 at most).
+//!   and values agree to 1e-4 relative (measured: 1e-5 at most), plus 1e-6 absolute for
+//!   the means that nearly cancel (the policy loss, the KL estimate).
 //! - Ensemble agents: the ensemble averages its members, so the weights that only make
 //!   the members disagree (the mirror-odd part of the actor's output bias, say) have a
 //!   gradient of exactly zero in exact arithmetic and of `f32` rounding noise in each run;
@@ -53,9 +54,11 @@ fn tolerance(kind: AgentKind) -> Tolerance {
             absolute: 1e-4,
         }
     } else {
+        // The policy loss and the KL estimate are means of terms of size 1 that nearly
+        // cancel: their rounding is the terms', about 1e-7, whatever their value.
         Tolerance {
             relative: 1e-4,
-            absolute: 0.0,
+            absolute: 1e-6,
         }
     }
 }

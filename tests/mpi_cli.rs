@@ -1,12 +1,14 @@
 //! One training run over two MPI processes (`mpirun -n 2`, the `mpi` feature): the
 //! examples train as one process with all the environments, and a killed worker stops the
-//! run, which then resumes from its last checkpoint.
+//! run, which then resumes from its last checkpoint exactly.
 //!
 //! Built only with the feature (`cargo build --features mpi --examples && cargo test
 //! --features mpi --test mpi_cli`; `.ci/run` installs OpenMPI and runs it). Without
 //! `mpirun` on the `PATH` the tests say that they skip. The agent is `baseline`, whose
-//! figures agree with one process to 1e-4 relative (tests/data_parallel.rs says why the
-//! ensembles' agree less closely).
+//! figures agree with one process to 1e-4 relative over a few iterations
+//! (tests/data_parallel.rs says why the ensembles' agree less closely). Over tens of
+//! iterations the rounding differences grow, so the long run is compared with an
+//! uninterrupted run over two workers, which it equals bit for bit.
 #![cfg(feature = "mpi")]
 
 mod cli_support;
@@ -19,6 +21,10 @@ use std::time::{Duration, Instant};
 
 /// The relative tolerance of the losses (tests/data_parallel.rs).
 const TOLERANCE: f64 = 1e-4;
+/// The absolute tolerance of the losses: the policy loss and the KL estimate are means of
+/// terms of size 1 that nearly cancel (the advantages have mean 0), so their rounding is
+/// that of the terms, about 1e-7, whatever their value.
+const ABSOLUTE: f64 = 1e-6;
 
 /// `mpirun`, if installed.
 fn mpirun() -> Option<PathBuf> {
@@ -82,9 +88,9 @@ fn metrics(run: &Path) -> Vec<Value> {
         .collect()
 }
 
-/// The same iterations, counts and episodes exactly, losses within the tolerance, timings
-/// ignored.
-fn assert_same_metrics(one: &[Value], two: &[Value]) {
+/// The same iterations, counts and episodes exactly, losses within `tolerance` relative
+/// (0: exactly; otherwise plus [`ABSOLUTE`]), timings ignored.
+fn assert_same_metrics(one: &[Value], two: &[Value], tolerance: f64) {
     assert_eq!(one.len(), two.len(), "iterations");
     let timings = [
         "steps_per_second",
@@ -104,7 +110,8 @@ fn assert_same_metrics(one: &[Value], two: &[Value]) {
             match (x.as_f64(), y.as_f64()) {
                 _ if timings.contains(&key.as_str()) => {}
                 (Some(x), Some(y)) if x.fract() != 0.0 || y.fract() != 0.0 => {
-                    let allowed = TOLERANCE * x.abs().max(y.abs());
+                    let floor = if tolerance > 0.0 { ABSOLUTE } else { 0.0 };
+                    let allowed = tolerance * x.abs().max(y.abs()) + floor;
                     assert!((x - y).abs() <= allowed, "{key}: {x} vs {y} in {a:?}");
                 }
                 _ => assert_eq!(x, y, "{key}"),
@@ -129,8 +136,8 @@ fn two_processes_train_cartpole_as_one_process_with_all_environments() {
     ));
     let stdout = succeeded(&out);
     // The leader alone evaluates and reports.
-    assert_eq!(stdout.matches("mean_return:").count(), 1, "{stdout}");
-    assert_same_metrics(&metrics(&one), &metrics(&two));
+    assert_eq!(stdout.matches("wall_s:").count(), 1, "{stdout}");
+    assert_same_metrics(&metrics(&one), &metrics(&two), TOLERANCE);
     let eval = |run: &Path| -> Value {
         serde_json::from_slice(&std::fs::read(run.join("eval.json")).unwrap()).unwrap()
     };
@@ -181,7 +188,7 @@ fn two_processes_train_the_uav_agent_as_one_process() {
         &strs(&args(&two)),
         "uav",
     )));
-    assert_same_metrics(&metrics(&one), &metrics(&two));
+    assert_same_metrics(&metrics(&one), &metrics(&two), TOLERANCE);
 }
 
 /// The processes whose environment holds `SYMRL_MPI_TEST=tag` and MPI rank `rank`.
@@ -217,12 +224,15 @@ fn a_killed_worker_stops_the_run_and_a_resume_continues_from_the_checkpoint() {
     let dir = scratch("mpi-kill");
     let (straight, killed) = (dir.join("straight"), dir.join("killed"));
     let steps = 60 * 1024;
-    succeeded(&cli_support::run(
-        &bin,
-        &strs(&cartpole_args(&straight, steps)),
-    ));
-    let args = cartpole_args(&killed, steps);
     let tag = format!("kill-{}", std::process::id());
+    let uninterrupted = cartpole_args(&straight, steps);
+    succeeded(&output(two_workers(
+        &mpirun,
+        &bin,
+        &strs(&uninterrupted),
+        &tag,
+    )));
+    let args = cartpole_args(&killed, steps);
     let mut cmd = two_workers(&mpirun, &bin, &strs(&args), &tag);
     let mut job = cmd
         .stdout(Stdio::piped())
@@ -262,8 +272,8 @@ fn a_killed_worker_stops_the_run_and_a_resume_continues_from_the_checkpoint() {
         "checkpoint {stopped_at}"
     );
     // The resume, over two workers again, continues from the checkpoint to the end, and
-    // its curve is the uninterrupted run's.
+    // its curve is the uninterrupted run's, exactly.
     succeeded(&output(two_workers(&mpirun, &bin, &strs(&args), &tag)));
     assert_eq!(latest_checkpoint(&killed), Some(60));
-    assert_same_metrics(&metrics(&straight), &metrics(&killed));
+    assert_same_metrics(&metrics(&straight), &metrics(&killed), 0.0);
 }
