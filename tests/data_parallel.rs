@@ -75,7 +75,13 @@ impl Tolerance {
 }
 
 fn config() -> PpoConfig {
+    base_config(false)
+}
+
+/// The configuration, with the rewards normalised or not.
+fn base_config(normalize_rewards: bool) -> PpoConfig {
     PpoConfig {
+        normalize_rewards,
         num_envs: ENVS,
         rollout_steps: 512,
         batch_size: 64,
@@ -120,19 +126,20 @@ fn iterate(mut trainer: CartTrainer, iterations: usize) -> Result<Run, TrainErro
 fn on_threads(
     workers: usize,
     kind: AgentKind,
+    config: PpoConfig,
     start: Option<TrainerState>,
     iterations: usize,
 ) -> Vec<Run> {
     let handles: Vec<_> = Threads::team(workers)
         .into_iter()
         .map(|w| {
-            let start = start.clone();
+            let (start, config) = (start.clone(), config.clone());
             std::thread::spawn(move || {
                 let share = envs(ENVS / w.count());
                 let trainer = match start {
-                    None => CartTrainer::new_worker(Box::new(w), config(), nets(kind), share, SEED),
+                    None => CartTrainer::new_worker(Box::new(w), config, nets(kind), share, SEED),
                     Some(state) => {
-                        CartTrainer::restore_worker(Box::new(w), config(), nets(kind), share, state)
+                        CartTrainer::restore_worker(Box::new(w), config, nets(kind), share, state)
                     }
                 };
                 iterate(trainer.unwrap(), iterations).unwrap()
@@ -222,7 +229,7 @@ fn two_workers_train_as_one_process_with_all_environments() {
             3,
         )
         .unwrap();
-        let workers = on_threads(2, kind, None, 3);
+        let workers = on_threads(2, kind, config(), None, 3);
         // The workers agree bit for bit with each other, and with one process to rounding.
         assert_eq!(bits(&workers[0].nets), bits(&workers[1].nets));
         for w in &workers {
@@ -241,9 +248,24 @@ fn two_workers_train_as_one_process_with_all_environments() {
 }
 
 #[test]
+fn rewards_are_normalised_over_every_workers_rewards_as_in_one_process() {
+    let kind = AgentKind::Baseline;
+    let config = base_config(true);
+    let one = CartTrainer::new(config.clone(), nets(kind), envs(ENVS), SEED).unwrap();
+    let one = iterate(one, 3).unwrap();
+    let workers = on_threads(2, kind, config, None, 3);
+    assert!(one.state.reward_normalizer.is_some());
+    for w in &workers {
+        assert_same_iterations(&one.reports, &w.reports, tolerance(kind));
+        // The same rewards folded in the same order: the statistics agree bit for bit.
+        assert_eq!(w.state.reward_normalizer, one.state.reward_normalizer);
+    }
+}
+
+#[test]
 fn four_workers_of_two_environments_train_as_two_workers_of_four() {
-    let two = on_threads(2, AgentKind::Regularized, None, 2);
-    let four = on_threads(4, AgentKind::Regularized, None, 2);
+    let two = on_threads(2, AgentKind::Regularized, config(), None, 2);
+    let four = on_threads(4, AgentKind::Regularized, config(), None, 2);
     let tol = tolerance(AgentKind::Regularized);
     assert_same_iterations(&two[0].reports, &four[3].reports, tol);
     assert_same_networks(&two[0].nets, &four[3].nets, tol);
@@ -326,14 +348,14 @@ fn shares_and_settings_that_cannot_split_are_refused_naming_them() {
         "{err}"
     );
     let normalized = PpoConfig {
-        normalize_rewards: true,
+        normalize_observations: true,
         ..config()
     };
     let err = new(team.pop().unwrap(), normalized, 4).unwrap();
     assert_eq!(
         err,
         TrainError::NotParallel {
-            field: "normalize_rewards"
+            field: "normalize_observations"
         }
     );
     // One worker is the one-process run.

@@ -57,7 +57,9 @@ fn output(mut cmd: Command) -> Output {
     cmd.output().expect("the program starts")
 }
 
-fn cartpole_args(out: &Path, steps: u64) -> Vec<String> {
+/// `train` of a classic-control program (`cartpole`, `pendulum`): the baseline agent, a
+/// checkpoint after every iteration.
+fn classic_args(out: &Path, steps: u64) -> Vec<String> {
     [
         "train",
         "--agent",
@@ -127,11 +129,11 @@ fn two_processes_train_cartpole_as_one_process_with_all_environments() {
     };
     let dir = scratch("mpi-cartpole");
     let (one, two) = (dir.join("one"), dir.join("two"));
-    succeeded(&cli_support::run(&bin, &strs(&cartpole_args(&one, 6144))));
+    succeeded(&cli_support::run(&bin, &strs(&classic_args(&one, 6144))));
     let out = output(two_workers(
         &mpirun,
         &bin,
-        &strs(&cartpole_args(&two, 6144)),
+        &strs(&classic_args(&two, 6144)),
         "same",
     ));
     let stdout = succeeded(&out);
@@ -158,6 +160,19 @@ fn two_processes_train_cartpole_as_one_process_with_all_environments() {
         names(&one.join("checkpoints")),
         names(&two.join("checkpoints"))
     );
+}
+
+#[test]
+fn two_processes_train_pendulum_with_normalised_rewards_as_one_process() {
+    let (Some(mpirun), Some(bin)) = (mpirun(), program("pendulum")) else {
+        return;
+    };
+    let dir = scratch("mpi-pendulum");
+    let (one, two) = (dir.join("one"), dir.join("two"));
+    succeeded(&cli_support::run(&bin, &strs(&classic_args(&one, 4096))));
+    let args = classic_args(&two, 4096);
+    succeeded(&output(two_workers(&mpirun, &bin, &strs(&args), "pendulum")));
+    assert_same_metrics(&metrics(&one), &metrics(&two), TOLERANCE);
 }
 
 #[test]
@@ -225,14 +240,14 @@ fn a_killed_worker_stops_the_run_and_a_resume_continues_from_the_checkpoint() {
     let (straight, killed) = (dir.join("straight"), dir.join("killed"));
     let steps = 60 * 1024;
     let tag = format!("kill-{}", std::process::id());
-    let uninterrupted = cartpole_args(&straight, steps);
+    let uninterrupted = classic_args(&straight, steps);
     succeeded(&output(two_workers(
         &mpirun,
         &bin,
         &strs(&uninterrupted),
         &tag,
     )));
-    let args = cartpole_args(&killed, steps);
+    let args = classic_args(&killed, steps);
     let mut cmd = two_workers(&mpirun, &bin, &strs(&args), &tag);
     let mut job = cmd
         .stdout(Stdio::piped())

@@ -127,7 +127,7 @@ pub enum TrainError {
         episodes: usize,
     },
     /// A setting that a run over several workers cannot honour yet.
-    #[error("invalid configuration: `{field}` is not supported over several workers (its running statistics are updated one environment after the other); turn it off or train in one process")]
+    #[error("invalid configuration: `{field}` is not supported over several workers (its running statistics fold in every observation and its images one after the other); turn it off or train in one process")]
     NotParallel {
         /// The setting.
         field: &'static str,
@@ -324,8 +324,7 @@ where
     ///
     /// # Errors
     /// As [`Trainer::new`]; when the workers do not divide `num_envs` or `envs` is not this
-    /// worker's share; when `normalize_rewards` or `normalize_observations` is on over
-    /// several workers.
+    /// worker's share; when `normalize_observations` is on over several workers.
     pub fn new_worker(
         workers: Box<dyn Workers>,
         config: PpoConfig,
@@ -354,7 +353,7 @@ where
             critic_optimizer: AdamState::default(),
             reward_normalizer: config
                 .normalize_rewards
-                .then(|| RewardNormalizer::new(envs.len(), config.discount.base)),
+                .then(|| RewardNormalizer::new(config.num_envs, config.discount.base)),
             observation_normalizer,
             episodes,
         };
@@ -422,15 +421,10 @@ where
                 episodes: state.episodes.len(),
             });
         }
-        if count > 1 {
-            for (on, field) in [
-                (config.normalize_rewards, "normalize_rewards"),
-                (config.normalize_observations, "normalize_observations"),
-            ] {
-                if on {
-                    return Err(TrainError::NotParallel { field });
-                }
-            }
+        if count > 1 && config.normalize_observations {
+            return Err(TrainError::NotParallel {
+                field: "normalize_observations",
+            });
         }
         let share = EnvShare::new(workers.rank(), count, config.num_envs);
         let records = &state.episodes[share.first()..share.first() + envs.len()];
@@ -648,6 +642,8 @@ where
                 .nets
                 .behaviour::<G, E::Obs, Family<E>>(&self.dev, &acting, &self.obs, &masks)?;
             let mut truncated = Vec::new();
+            let mut step_rewards = Vec::with_capacity(n);
+            let step_start = rollout.len();
             for (e, mask) in masks.into_iter().enumerate() {
                 let stds = Family::<E>::stds(&policies[e]);
                 std_sums.resize(stds.len(), 0.0);
@@ -666,12 +662,10 @@ where
                 } else {
                     StepEnd::Continues
                 };
-                let reward = match &mut self.reward_normalizer {
-                    Some(normalizer) => normalizer.scale(e, t.reward, t.done()) as f32,
-                    None => t.reward as f32,
-                };
+                // Scaled below, once every worker's rewards of the step are known.
+                step_rewards.push((t.reward, t.done()));
                 let obs = std::mem::replace(&mut self.obs[e], self.envs[e].observe());
-                rollout.push(obs, mask, action, log_prob, values[e], reward, end);
+                rollout.push(obs, mask, action, log_prob, values[e], t.reward as f32, end);
                 if t.done() {
                     finished.push((step, first + e, self.envs[e].stats()));
                     let seed = rngs[e].gen();
@@ -682,6 +676,10 @@ where
                     };
                     self.envs[e].observe_into(&mut self.obs[e]);
                 }
+            }
+            if self.reward_normalizer.is_some() {
+                let scaled = self.scale_rewards(&step_rewards)?;
+                rollout.rewards[step_start..].copy_from_slice(&scaled);
             }
             // The step's new observations (and the final ones of truncated episodes), as
             // the agent sees them.
@@ -717,6 +715,52 @@ where
         let samples = std_sums.pop().unwrap_or_default().max(1.0);
         let stds = std_sums.iter().map(|s| (s / samples) as f32).collect();
         Ok((rollout, last_values, finished, stds))
+    }
+
+    /// This worker's rewards of one step (with whether each ended its episode), scaled by
+    /// the reward normaliser, which folds in every worker's rewards of the step in the
+    /// order of the environments, as one process does (each worker keeps the whole run's
+    /// normaliser).
+    fn scale_rewards(&mut self, local: &[(f64, bool)]) -> Result<Vec<f32>, TrainError> {
+        let all = if self.workers.count() > 1 {
+            let mine: Vec<u8> = local
+                .iter()
+                .flat_map(|&(r, done)| r.to_le_bytes().into_iter().chain([u8::from(done)]))
+                .collect();
+            let parts = self.exchange(|w| w.gather(&mine))?;
+            let all: Vec<(f64, bool)> = parts
+                .concat()
+                .chunks_exact(9)
+                .map(|c| {
+                    (
+                        f64::from_le_bytes(c[..8].try_into().expect("8 bytes")),
+                        c[8] == 1,
+                    )
+                })
+                .collect();
+            if all.len() != self.config.num_envs {
+                return Err(WorkerError::Disagree(format!(
+                    "the workers stepped {} environments of {}",
+                    all.len(),
+                    self.config.num_envs
+                ))
+                .into());
+            }
+            all
+        } else {
+            local.to_vec()
+        };
+        let normalizer = self
+            .reward_normalizer
+            .as_mut()
+            .expect("rewards are normalised");
+        let scaled: Vec<f32> = all
+            .iter()
+            .enumerate()
+            .map(|(env, &(reward, done))| normalizer.scale(env, reward, done) as f32)
+            .collect();
+        let first = self.share.first();
+        Ok(scaled[first..first + local.len()].to_vec())
     }
 
     /// Every worker's finished episodes, ordered by `(step, environment)`, and every
