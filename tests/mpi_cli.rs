@@ -171,7 +171,12 @@ fn two_processes_train_pendulum_with_normalised_rewards_as_one_process() {
     let (one, two) = (dir.join("one"), dir.join("two"));
     succeeded(&cli_support::run(&bin, &strs(&classic_args(&one, 4096))));
     let args = classic_args(&two, 4096);
-    succeeded(&output(two_workers(&mpirun, &bin, &strs(&args), "pendulum")));
+    succeeded(&output(two_workers(
+        &mpirun,
+        &bin,
+        &strs(&args),
+        "pendulum",
+    )));
     assert_same_metrics(&metrics(&one), &metrics(&two), TOLERANCE);
 }
 
