@@ -78,10 +78,11 @@ fn config() -> PpoConfig {
     base_config(false)
 }
 
-/// The configuration, with the rewards normalised or not.
-fn base_config(normalize_rewards: bool) -> PpoConfig {
+/// The configuration, with the rewards and the observations normalised or not.
+fn base_config(normalize: bool) -> PpoConfig {
     PpoConfig {
-        normalize_rewards,
+        normalize_rewards: normalize,
+        normalize_observations: normalize,
         num_envs: ENVS,
         rollout_steps: 512,
         batch_size: 64,
@@ -248,17 +249,22 @@ fn two_workers_train_as_one_process_with_all_environments() {
 }
 
 #[test]
-fn rewards_are_normalised_over_every_workers_rewards_as_in_one_process() {
+fn rewards_and_observations_are_normalised_over_every_worker_as_in_one_process() {
     let kind = AgentKind::Baseline;
     let config = base_config(true);
     let one = CartTrainer::new(config.clone(), nets(kind), envs(ENVS), SEED).unwrap();
     let one = iterate(one, 3).unwrap();
     let workers = on_threads(2, kind, config, None, 3);
-    assert!(one.state.reward_normalizer.is_some());
+    assert!(one.state.reward_normalizer.is_some() && one.state.observation_normalizer.is_some());
     for w in &workers {
         assert_same_iterations(&one.reports, &w.reports, tolerance(kind));
-        // The same rewards folded in the same order: the statistics agree bit for bit.
+        // The same rewards and observations folded in the same order: the statistics
+        // agree bit for bit.
         assert_eq!(w.state.reward_normalizer, one.state.reward_normalizer);
+        assert_eq!(
+            w.state.observation_normalizer,
+            one.state.observation_normalizer
+        );
     }
 }
 
@@ -346,17 +352,6 @@ fn shares_and_settings_that_cannot_split_are_refused_naming_them() {
     assert!(
         err.to_string().contains("this worker has 3 environments"),
         "{err}"
-    );
-    let normalized = PpoConfig {
-        normalize_observations: true,
-        ..config()
-    };
-    let err = new(team.pop().unwrap(), normalized, 4).unwrap();
-    assert_eq!(
-        err,
-        TrainError::NotParallel {
-            field: "normalize_observations"
-        }
     );
     // One worker is the one-process run.
     assert!(CartTrainer::new_worker(

@@ -259,3 +259,52 @@ fn a_run_resumed_from_a_checkpoint_continues_exactly() {
     assert_eq!(out(straight.nets()), out(resumed.nets()));
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn two_workers_fold_every_observation_and_reward_as_one_process() {
+    use symrl::workers::{Threads, Workers};
+    // Both normalisers on; 256 steps per environment, so every environment's episode is
+    // truncated at step 200 within the iteration (its final observation is folded in too).
+    let cfg = PpoConfig {
+        epochs: 1,
+        normalize_observations: true,
+        ..config(20_000)
+    };
+    let kind = AgentKind::Baseline;
+    let envs = |n: usize| (0..n).map(|_| Pendulum::new()).collect::<Vec<_>>();
+    let mut one = Trainer::<_, Mirror, _, _>::new(cfg.clone(), nets(5, kind), envs(8), 5).unwrap();
+    let report = one.iterate().unwrap();
+    assert!(report.episodes.len() == 8, "every episode truncated once");
+    let handles: Vec<_> = Threads::team(2)
+        .into_iter()
+        .map(|w| {
+            let cfg = cfg.clone();
+            std::thread::spawn(move || {
+                let share = envs(8 / w.count());
+                let mut t = Trainer::<_, Mirror, _, _>::new_worker(
+                    Box::new(w),
+                    cfg,
+                    nets(5, kind),
+                    share,
+                    5,
+                )
+                .unwrap();
+                (t.iterate().unwrap(), t.state())
+            })
+        })
+        .collect();
+    for h in handles {
+        let (r, state) = h.join().unwrap();
+        // The first rollout's actions are the same (the same weights), so are the
+        // observations and rewards, folded in the same order: the statistics agree bit
+        // for bit. The update agrees to rounding.
+        assert_eq!(
+            state.observation_normalizer,
+            one.state().observation_normalizer
+        );
+        assert_eq!(state.reward_normalizer, one.state().reward_normalizer);
+        assert_eq!(r.episodes, report.episodes);
+        let (a, b) = (r.update.value_loss, report.update.value_loss);
+        assert!((a - b).abs() <= 1e-4 * a.abs().max(b.abs()), "{a} vs {b}");
+    }
+}

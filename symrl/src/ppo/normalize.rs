@@ -146,10 +146,53 @@ impl ObservationNormalizer {
         &mut self,
         obs: &O,
     ) -> Result<(), NormalizeError> {
-        for &g in G::ELEMENTS {
-            let image = values(&obs.act(g));
-            self.check(image.len())?;
-            for (stat, x) in self.stats.iter_mut().zip(image) {
+        let values = self.images::<G, O>([obs])?;
+        self.fold(&values)
+    }
+
+    /// What [`update`](Self::update) folds into the statistics for each of `observations`,
+    /// in order: the normalised values of its image under every element of `G`. Workers
+    /// of one run exchange these and [`fold`](Self::fold) every worker's, so that their
+    /// statistics stay those of one process.
+    ///
+    /// # Errors
+    /// [`NormalizeError::Length`] when an observation has another number of normalised
+    /// values.
+    pub fn images<'a, G, O>(
+        &self,
+        observations: impl IntoIterator<Item = &'a O>,
+    ) -> Result<Vec<f64>, NormalizeError>
+    where
+        G: Group,
+        O: Observation + GroupAction<G> + 'a,
+    {
+        let mut out = Vec::new();
+        for obs in observations {
+            for &g in G::ELEMENTS {
+                let image = values(&obs.act(g));
+                self.check(image.len())?;
+                out.extend(image);
+            }
+        }
+        Ok(out)
+    }
+
+    /// Folds `values` (made by [`images`](Self::images)) into the statistics, one
+    /// normalised value after the other.
+    ///
+    /// # Errors
+    /// [`NormalizeError::Length`] when `values` is not a whole number of observations'
+    /// values; the statistics are then left as they were.
+    pub fn fold(&mut self, values: &[f64]) -> Result<(), NormalizeError> {
+        let n = self.stats.len();
+        if !values.len().is_multiple_of(n) {
+            return Err(NormalizeError::Length {
+                expected: n,
+                found: values.len() % n,
+            });
+        }
+        for chunk in values.chunks_exact(n) {
+            for (stat, &x) in self.stats.iter_mut().zip(chunk) {
                 stat.update(x);
             }
         }
@@ -187,12 +230,8 @@ impl ObservationNormalizer {
         O: Observation + GroupAction<G> + 'a,
     {
         let mut observations: Vec<&mut O> = observations.into_iter().collect();
-        for obs in &observations {
-            self.check(values(&**obs).len())?;
-        }
-        for obs in &observations {
-            self.update::<G, O>(obs)?;
-        }
+        let values = self.images::<G, O>(observations.iter().map(|o| &**o))?;
+        self.fold(&values)?;
         for obs in &mut observations {
             self.normalize(&mut **obs)?;
         }

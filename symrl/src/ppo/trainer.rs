@@ -126,12 +126,6 @@ pub enum TrainError {
         /// The episodes of the saved state.
         episodes: usize,
     },
-    /// A setting that a run over several workers cannot honour yet.
-    #[error("invalid configuration: `{field}` is not supported over several workers (its running statistics fold in every observation and its images one after the other); turn it off or train in one process")]
-    NotParallel {
-        /// The setting.
-        field: &'static str,
-    },
     /// An exchange between the workers failed, or they disagree.
     #[error("{0}")]
     Workers(#[from] WorkerError),
@@ -324,7 +318,7 @@ where
     ///
     /// # Errors
     /// As [`Trainer::new`]; when the workers do not divide `num_envs` or `envs` is not this
-    /// worker's share; when `normalize_observations` is on over several workers.
+    /// worker's share.
     pub fn new_worker(
         workers: Box<dyn Workers>,
         config: PpoConfig,
@@ -398,7 +392,7 @@ where
         config: PpoConfig,
         nets: ActorCritic<N, C>,
         mut envs: Vec<E>,
-        mut state: TrainerState<Record<E>>,
+        state: TrainerState<Record<E>>,
         fresh: bool,
     ) -> Result<Self, TrainError> {
         config.validate()?;
@@ -419,11 +413,6 @@ where
                 workers: count,
                 envs: envs.len(),
                 episodes: state.episodes.len(),
-            });
-        }
-        if count > 1 && config.normalize_observations {
-            return Err(TrainError::NotParallel {
-                field: "normalize_observations",
             });
         }
         let share = EnvShare::new(workers.rank(), count, config.num_envs);
@@ -449,21 +438,18 @@ where
         }
         Family::<E>::check_group()?;
         let mut obs: Vec<E::Obs> = envs.iter().map(Env::observe).collect();
-        match &mut state.observation_normalizer {
-            Some(normalizer) if fresh => normalizer.observe::<G, _>(&mut obs)?,
-            Some(normalizer) => {
-                for o in &mut obs {
-                    normalizer.normalize(o)?;
-                }
+        // A resumed run's statistics hold its current observations already.
+        if let (Some(normalizer), false) = (&state.observation_normalizer, fresh) {
+            for o in &mut obs {
+                normalizer.normalize(o)?;
             }
-            None => {}
         }
         check_fit::<G, _, _, _>(&nets, &obs, Family::<E>::actor_outputs())?;
         let mut actor_opt = Adam::new(config.actor_lr.base, Some(config.grad_clip));
         actor_opt.set_state(state.actor_optimizer);
         let mut critic_opt = Adam::new(config.critic_lr.base, Some(config.grad_clip));
         critic_opt.set_state(state.critic_optimizer);
-        Ok(Trainer {
+        let mut trainer = Trainer {
             actor_grads: nets.actor.alloc_grads(),
             critic_grads: nets.critic.alloc_grads(),
             config,
@@ -483,7 +469,11 @@ where
             workers,
             share,
             exchanged: (0, 0.0),
-        })
+        };
+        if fresh {
+            trainer.observe_step(&mut [])?;
+        }
+        Ok(trainer)
     }
 
     /// Logs every iteration from now on to `logger`:
@@ -683,12 +673,9 @@ where
             }
             // The step's new observations (and the final ones of truncated episodes), as
             // the agent sees them.
-            if let Some(normalizer) = &mut self.observation_normalizer {
-                let finals = truncated.iter_mut().map(|(_, obs)| obs);
-                normalizer.observe::<G, _>(finals.chain(self.obs.iter_mut()))?;
-            }
-            if !truncated.is_empty() {
-                let (index, final_obs): (Vec<usize>, Vec<E::Obs>) = truncated.into_iter().unzip();
+            let (index, mut final_obs): (Vec<usize>, Vec<E::Obs>) = truncated.into_iter().unzip();
+            self.observe_step(&mut final_obs)?;
+            if !index.is_empty() {
                 let final_masks: Vec<Mask<E>> =
                     index.iter().map(|&i| rollout.mask(i).clone()).collect();
                 let (_, values) = self.nets.behaviour::<G, E::Obs, Family<E>>(
@@ -715,6 +702,44 @@ where
         let samples = std_sums.pop().unwrap_or_default().max(1.0);
         let stds = std_sums.iter().map(|s| (s / samples) as f32).collect();
         Ok((rollout, last_values, finished, stds))
+    }
+
+    /// Folds one step's observations of every worker into the observation statistics, in
+    /// the order of one process (the final observations of the episodes truncated in the
+    /// step, then the current ones, each by environment), then normalises this worker's:
+    /// `finals` and its current observations. Nothing without observation normalisation.
+    fn observe_step(&mut self, finals: &mut [E::Obs]) -> Result<(), TrainError> {
+        let Some(normalizer) = &self.observation_normalizer else {
+            return Ok(());
+        };
+        let mine = [
+            normalizer.images::<G, _>(finals.iter())?,
+            normalizer.images::<G, _>(self.obs.iter())?,
+        ];
+        let [all_finals, all_current] = if self.workers.count() > 1 {
+            let bytes = serde_json::to_vec(&mine).expect("numbers serialise");
+            let parts = self.exchange(|w| w.gather(&bytes))?;
+            let mut all = [Vec::new(), Vec::new()];
+            for (rank, part) in parts.iter().enumerate() {
+                let [f, c]: [Vec<f64>; 2] = serde_json::from_slice(part).map_err(|e| {
+                    WorkerError::Disagree(format!(
+                        "worker {rank} sent unreadable observation values: {e}"
+                    ))
+                })?;
+                all[0].extend(f);
+                all[1].extend(c);
+            }
+            all
+        } else {
+            mine
+        };
+        let normalizer = self.observation_normalizer.as_mut().expect("checked above");
+        normalizer.fold(&all_finals)?;
+        normalizer.fold(&all_current)?;
+        for o in finals.iter_mut().chain(self.obs.iter_mut()) {
+            normalizer.normalize(o)?;
+        }
+        Ok(())
     }
 
     /// This worker's rewards of one step (with whether each ended its episode), scaled by
