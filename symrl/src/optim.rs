@@ -87,21 +87,23 @@ impl Adam {
         model: &mut M,
         grads: &mut Gradients<f32, Cpu>,
     ) -> Result<(), StepError> {
-        let mut check = Prepare {
-            grads,
-            clip: self.clip,
-            sizes: Vec::new(),
-            non_finite: None,
-        };
-        M::iter_tensors(&mut RecursiveWalker {
-            m: &*model,
-            f: &mut check,
-        })
-        .expect("the CPU device does not fail");
-        if let Some(tensor) = check.non_finite {
+        // First pass: clip the gradients in place, record their sizes, find non-finite
+        // elements.
+        let (clip, mut sizes, mut non_finite) = (self.clip, Vec::new(), None);
+        for_each_gradient(&*model, grads, |grad| {
+            if non_finite.is_none() && grad.iter().any(|g| !g.is_finite()) {
+                non_finite = Some(sizes.len());
+            }
+            if let Some(c) = clip {
+                for g in grad.iter_mut() {
+                    *g = g.clamp(-c, c);
+                }
+            }
+            sizes.push(grad.len());
+        });
+        if let Some(tensor) = non_finite {
             return Err(StepError::NonFiniteGradient { tensor });
         }
-        let sizes = check.sizes;
         if self.state.m.is_empty() {
             self.state.m = sizes.iter().map(|&n| vec![0.0; n]).collect();
             self.state.v = self.state.m.clone();
@@ -121,7 +123,7 @@ impl Adam {
             cfg: &self.cfg,
             t: self.state.t,
             state: &mut self.state,
-            grads: &*check.grads,
+            grads: &*grads,
             index: 0,
         };
         M::iter_tensors(&mut RecursiveWalker {
@@ -133,40 +135,39 @@ impl Adam {
     }
 }
 
-/// First pass: clip gradients in place, record sizes, find non-finite elements.
-struct Prepare<'a> {
-    grads: &'a mut Gradients<f32, Cpu>,
-    clip: Option<f32>,
-    sizes: Vec<usize>,
-    non_finite: Option<usize>,
-}
-
-impl TensorVisitor<f32, Cpu> for Prepare<'_> {
-    type Viewer = ViewTensorRef;
-    type Err = <Cpu as HasErr>::Err;
-    type E2 = f32;
-    type D2 = Cpu;
-
-    fn visit<S: Shape>(
-        &mut self,
-        opts: TensorOptions<S, f32, Cpu>,
-        t: &Tensor<S, f32, Cpu>,
-    ) -> Result<Option<Tensor<S, f32, Cpu>>, Self::Err> {
-        if !opts.do_gradient_update {
-            return Ok(None);
-        }
-        let grad = self.grads.get_or_alloc_mut(t)?;
-        if self.non_finite.is_none() && grad.iter().any(|g| !g.is_finite()) {
-            self.non_finite = Some(self.sizes.len());
-        }
-        if let Some(c) = self.clip {
-            for g in grad.iter_mut() {
-                *g = g.clamp(-c, c);
-            }
-        }
-        self.sizes.push(grad.len());
-        Ok(None)
+/// Calls `f` on the gradient in `grads` of each trained tensor of `model`, in visiting
+/// order (zeros are allocated for a tensor that has none).
+pub(crate) fn for_each_gradient<M: TensorCollection<f32, Cpu>>(
+    model: &M,
+    grads: &mut Gradients<f32, Cpu>,
+    f: impl FnMut(&mut [f32]),
+) {
+    struct Visit<'a, F> {
+        grads: &'a mut Gradients<f32, Cpu>,
+        f: F,
     }
+    impl<F: FnMut(&mut [f32])> TensorVisitor<f32, Cpu> for Visit<'_, F> {
+        type Viewer = ViewTensorRef;
+        type Err = <Cpu as HasErr>::Err;
+        type E2 = f32;
+        type D2 = Cpu;
+
+        fn visit<S: Shape>(
+            &mut self,
+            opts: TensorOptions<S, f32, Cpu>,
+            t: &Tensor<S, f32, Cpu>,
+        ) -> Result<Option<Tensor<S, f32, Cpu>>, Self::Err> {
+            if opts.do_gradient_update {
+                (self.f)(self.grads.get_or_alloc_mut(t)?);
+            }
+            Ok(None)
+        }
+    }
+    M::iter_tensors(&mut RecursiveWalker {
+        m: model,
+        f: &mut Visit { grads, f },
+    })
+    .expect("the CPU device does not fail");
 }
 
 /// Second pass: the Adam update with dfdx's kernel and our moments.

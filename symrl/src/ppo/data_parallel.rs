@@ -5,6 +5,7 @@
 //! With one worker ([`Single`](crate::workers::Single)) every exchange is the identity and
 //! the run is the one-process run.
 
+use crate::optim::for_each_gradient;
 use crate::workers::{WorkerError, Workers};
 use dfdx::nn::tensor_collection::{
     RecursiveWalker, TensorCollection, TensorOptions, TensorVisitor, ViewTensorRef,
@@ -102,48 +103,14 @@ pub(super) fn sum_gradients<M: TensorCollection<f32, Cpu>>(
     workers: &mut dyn Workers,
 ) -> Result<u64, WorkerError> {
     let mut flat = Vec::new();
-    visit_gradients(model, grads, |g| flat.extend_from_slice(g));
+    for_each_gradient(model, grads, |g| flat.extend_from_slice(g));
     workers.sum_f32(&mut flat)?;
     let mut at = 0;
-    visit_gradients(model, grads, |g| {
+    for_each_gradient(model, grads, |g| {
         g.copy_from_slice(&flat[at..at + g.len()]);
         at += g.len();
     });
     Ok(4 * flat.len() as u64)
-}
-
-/// Calls `f` on the gradient of each trained tensor of `model`, in visiting order.
-fn visit_gradients<M: TensorCollection<f32, Cpu>>(
-    model: &M,
-    grads: &mut Gradients<f32, Cpu>,
-    f: impl FnMut(&mut [f32]),
-) {
-    struct Visit<'a, F> {
-        grads: &'a mut Gradients<f32, Cpu>,
-        f: F,
-    }
-    impl<F: FnMut(&mut [f32])> TensorVisitor<f32, Cpu> for Visit<'_, F> {
-        type Viewer = ViewTensorRef;
-        type Err = <Cpu as HasErr>::Err;
-        type E2 = f32;
-        type D2 = Cpu;
-
-        fn visit<S: Shape>(
-            &mut self,
-            opts: TensorOptions<S, f32, Cpu>,
-            t: &Tensor<S, f32, Cpu>,
-        ) -> Result<Option<Tensor<S, f32, Cpu>>, Self::Err> {
-            if opts.do_gradient_update {
-                (self.f)(self.grads.get_or_alloc_mut(t)?);
-            }
-            Ok(None)
-        }
-    }
-    M::iter_tensors(&mut RecursiveWalker {
-        m: model,
-        f: &mut Visit { grads, f },
-    })
-    .expect("the CPU device does not fail");
 }
 
 /// Where [`weights_hash`] starts (FNV-1a's offset basis).
