@@ -39,7 +39,9 @@ struct Legs {
 }
 
 impl BoxAction for Legs {
-    const DIM: usize = 3;
+    fn dim() -> usize {
+        3
+    }
     fn low() -> Vec<f32> {
         vec![-1.0, -1.0, -0.5]
     }
@@ -71,7 +73,9 @@ impl GroupAction<Mirror> for Scaled {
 }
 
 impl BoxAction for Scaled {
-    const DIM: usize = 1;
+    fn dim() -> usize {
+        1
+    }
     fn low() -> Vec<f32> {
         vec![-1.0]
     }
@@ -94,7 +98,9 @@ struct Lopsided {
 }
 
 impl BoxAction for Lopsided {
-    const DIM: usize = 1;
+    fn dim() -> usize {
+        1
+    }
     fn low() -> Vec<f32> {
         vec![-1.0]
     }
@@ -121,7 +127,7 @@ fn rho_is_read_off_the_derived_group_action() {
         legs.apply_inverse(&legs.apply(&[0.1, 0.2, 0.3])),
         vec![0.1, 0.2, 0.3]
     );
-    for &g in Sym::<3>::ELEMENTS {
+    for &g in Sym::<3>::elements() {
         let rho = SignedPermutation::of_actions::<Sym<3>, Thrust>(g).unwrap();
         let v = [0.5, -0.25, 1.0];
         let moved = Thrust { forces: v }.act(g).to_vec();
@@ -207,7 +213,7 @@ where
     A: BoxAction + ActionSpace<Mask = symrl::space::Unmasked> + GroupAction<G>,
 {
     let (base, values) = behaviour::<G, N, C, O, A>(nets, obs);
-    for &h in G::ELEMENTS {
+    for &h in G::elements() {
         let rho = SignedPermutation::of_actions::<G, A>(h).unwrap();
         let moved_obs: Vec<O> = obs.iter().map(|o| o.act(h)).collect();
         let (moved, moved_values) = behaviour::<G, N, C, O, A>(nets, &moved_obs);

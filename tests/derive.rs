@@ -105,7 +105,7 @@ enum Slide {
 }
 
 fn lift() -> impl Strategy<Value = Lift> {
-    (0..Lift::COUNT).prop_map(|i| Lift::from_index(i).unwrap())
+    (0..Lift::count()).prop_map(|i| Lift::from_index(i).unwrap())
 }
 
 fn warehouse() -> impl Strategy<Value = WarehouseObs> {
@@ -118,7 +118,7 @@ fn warehouse() -> impl Strategy<Value = WarehouseObs> {
                 proptest::collection::vec(common::pos_in(shape), 0..4),
                 common::dir(),
                 proptest::option::of(lift()),
-                proptest::collection::vec(any::<bool>(), Lift::COUNT),
+                proptest::collection::vec(any::<bool>(), Lift::count()),
                 any::<f32>().prop_filter("comparable", |x| !x.is_nan()),
             )
         })
@@ -149,7 +149,7 @@ proptest! {
     #[test]
     fn derived_struct_moves_each_field_as_its_attribute_says(obs in warehouse()) {
         let shape = obs.shelves.shape();
-        for &g in D4::ELEMENTS {
+        for &g in D4::elements() {
             let t = obs.act(g);
             prop_assert_eq!(&t.shelves, &obs.shelves.act(g));
             prop_assert_eq!(t.robot, obs.robot.act_in(g, shape));
@@ -188,7 +188,7 @@ proptest! {
     ) {
         let image = Grid::from_vec(grid.shape(), grid.channels(), grid.as_slice().iter().map(|&v| v as u8).collect()).unwrap();
         let camera = Sensor::Camera { image: image.clone(), focus: pos };
-        for &g in D4::ELEMENTS {
+        for &g in D4::elements() {
             match camera.act(g) {
                 Sensor::Camera { image: turned, focus } => {
                     prop_assert_eq!(turned.cell(focus), image.cell(pos));
@@ -222,7 +222,7 @@ fn derived_action_permutations_follow_the_directions() {
     assert_eq!(Lift::North.direction(), Some(Dir::North));
     assert_eq!(Lift::PickUp.direction(), None);
     assert_eq!(King::Sw.direction(), Some(Dir::SouthWest));
-    for &g in D4::ELEMENTS {
+    for &g in D4::elements() {
         let k = Permutation::of_actions::<D4, Lift>(g);
         for a in Lift::all() {
             let image = Lift::from_index(k.apply(a.index())).unwrap();
@@ -244,7 +244,7 @@ fn derived_action_permutations_follow_the_directions() {
 
 #[test]
 fn derived_discrete_action_indexes_and_names() {
-    assert_eq!(Lift::COUNT, 6);
+    assert_eq!(Lift::count(), 6);
     assert_eq!(
         Lift::names(),
         &["east", "north", "west", "south", "pick", "drop"]

@@ -121,16 +121,18 @@ fn observations(side: usize, count: usize) -> impl Strategy<Value = Vec<HeatObs>
 }
 
 fn masks(count: usize) -> impl Strategy<Value = Vec<ActionMask<Fly>>> {
-    proptest::collection::vec(proptest::collection::vec(any::<bool>(), Fly::COUNT), count).prop_map(
-        |v| {
-            v.into_iter()
-                .map(|mut flags| {
-                    flags[Fly::COUNT - 1] = true; // at least one action allowed
-                    ActionMask::from_flags(&flags)
-                })
-                .collect()
-        },
+    proptest::collection::vec(
+        proptest::collection::vec(any::<bool>(), Fly::count()),
+        count,
     )
+    .prop_map(|v| {
+        v.into_iter()
+            .map(|mut flags| {
+                flags[Fly::count() - 1] = true; // at least one action allowed
+                ActionMask::from_flags(&flags)
+            })
+            .collect()
+    })
 }
 
 fn nets(seed: u64, kind: AgentKind, pool: GlobalPool) -> ActorCritic<MapNet> {
@@ -149,7 +151,7 @@ fn nets(seed: u64, kind: AgentKind, pool: GlobalPool) -> ActorCritic<MapNet> {
         outputs,
     };
     ActorCritic {
-        actor: MapNet::new(&dev, &config, io(Fly::COUNT)),
+        actor: MapNet::new(&dev, &config, io(Fly::count())),
         critic: MapNet::new(&dev, &config, io(1)),
         kind,
     }
@@ -200,7 +202,7 @@ proptest! {
         let input = obs[0].input(&dev).unwrap();
         assert_eq!(input.scalars().shape().1, 4);
         let nets = ActorCritic {
-            actor: MapNet::new(&dev, &config, MapNetIo::of(&input, Fly::COUNT)),
+            actor: MapNet::new(&dev, &config, MapNetIo::of(&input, Fly::count())),
             critic: MapNet::new(&dev, &config, MapNetIo::of(&input, 1)),
             kind: AgentKind::Ensemble,
         };
@@ -214,7 +216,7 @@ proptest! {
         let dev = Cpu::seed_from_u64(net_seed);
         let config = MapNetConfig { kernels: 4, hidden_size: 16, hidden_layers: 1, ..MapNetConfig::default() };
         let nets = ActorCritic {
-            actor: MapNet::new(&dev, &config, MapNetIo::of(&obs[0].input(&dev).unwrap(), CppAction::COUNT)),
+            actor: MapNet::new(&dev, &config, MapNetIo::of(&obs[0].input(&dev).unwrap(), CppAction::count())),
             critic: MapNet::new(&dev, &config, MapNetIo::of(&obs[0].input(&dev).unwrap(), 1)),
             kind: AgentKind::EnsReg,
         };

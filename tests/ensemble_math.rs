@@ -207,7 +207,7 @@ fn random_subsets_are_the_full_ensemble_in_expectation() {
                 continue;
             }
             let chosen: Vec<usize> = (0..8).filter(|i| bits & (1 << i) != 0).collect();
-            let ens = Ensemble::over(chosen.iter().map(|&i| D4::ELEMENTS[i]).collect());
+            let ens = Ensemble::over(chosen.iter().map(|&i| D4::elements()[i]).collect());
             let rows: Vec<f32> = (0..batch)
                 .flat_map(|b| {
                     chosen

@@ -28,7 +28,7 @@ proptest! {
     #[test]
     fn positions_move_with_their_grid((grid, pos) in common::grid_and_pos()) {
         let before = grid.cell(pos).unwrap().to_vec();
-        for &g in D4::ELEMENTS {
+        for &g in D4::elements() {
             let turned = grid.act(g);
             prop_assert_eq!(turned.shape(), grid.shape().act(g));
             let moved = pos.act_in(g, grid.shape());
@@ -39,7 +39,7 @@ proptest! {
 
     #[test]
     fn shape_preserving_groups_keep_non_square_shapes(grid in common::grid()) {
-        for &g in Klein4::ELEMENTS {
+        for &g in Klein4::elements() {
             prop_assert_eq!(grid.act(g).shape(), grid.shape());
         }
     }
@@ -50,7 +50,7 @@ proptest! {
             laws::check_action::<G, _>(&d).map_err(|e| TestCaseError::fail(e.to_string()))?;
             laws::check_action::<G, _>(&v).map_err(|e| TestCaseError::fail(e.to_string()))?;
         });
-        for &g in D4::ELEMENTS {
+        for &g in D4::elements() {
             prop_assert_eq!(d.act(g).offset(), d.offset().act(g));
         }
     }
@@ -60,7 +60,7 @@ proptest! {
         let shape = grid.shape();
         let step = d.offset();
         let target = pos.offset(step.dx, step.dy);
-        for &g in D4::ELEMENTS {
+        for &g in D4::elements() {
             let turned_step = d.act(g).offset();
             let from = pos.act_in(g, shape);
             prop_assert_eq!(from.offset(turned_step.dx, turned_step.dy), target.act_in(g, shape));

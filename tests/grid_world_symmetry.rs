@@ -16,7 +16,7 @@ proptest! {
     #![proptest_config(common::config("grid_world_symmetry", 200))]
 
     #[test]
-    fn stepping_commutes_with_d4(seed in any::<u64>(), walk in proptest::collection::vec(0..Move::COUNT, 0..12), action in 0..Move::COUNT) {
+    fn stepping_commutes_with_d4(seed in any::<u64>(), walk in proptest::collection::vec(0..Move::count(), 0..12), action in 0..Move::count()) {
         let mut rng = rand::rngs::StdRng::seed_from_u64(seed);
         let mut env = GridWorld::new(6, 5, 30);
         env.reset(&mut rng);
@@ -29,7 +29,7 @@ proptest! {
         let mask = env.action_mask();
         let mut after = env.clone();
         let transition = after.step(action);
-        for &g in D4::ELEMENTS {
+        for &g in D4::elements() {
             let mut turned = env.clone();
             turned.set_state(state.act(g));
             prop_assert_eq!(turned.observe(), obs.act(g));

@@ -11,7 +11,7 @@ fn every_grid_group_satisfies_the_axioms_and_embeds_into_d4() {
         laws::check_grid_symmetry::<G>()
             .unwrap_or_else(|e| panic!("{}: {e}", std::any::type_name::<G>()));
         // Each says which element of D4 it is to code generic over any group.
-        for &g in G::ELEMENTS {
+        for &g in G::elements() {
             assert_eq!(g.grid_symmetry(), Some(g.to_d4()));
         }
     });
@@ -23,7 +23,9 @@ fn a_grid_group_that_names_another_element_of_d4_is_reported() {
     #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
     struct Half(bool);
     impl Group for Half {
-        const ELEMENTS: &'static [Self] = &[Half(false), Half(true)];
+        fn elements() -> &'static [Self] {
+            &[Half(false), Half(true)]
+        }
         fn identity() -> Self {
             Half(false)
         }
@@ -94,7 +96,9 @@ fn a_broken_group_is_reported() {
     #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
     struct Broken(u8);
     impl Group for Broken {
-        const ELEMENTS: &'static [Self] = &[Broken(0), Broken(1), Broken(2)];
+        fn elements() -> &'static [Self] {
+            &[Broken(0), Broken(1), Broken(2)]
+        }
         fn identity() -> Self {
             Broken(0)
         }
@@ -137,12 +141,12 @@ fn the_mirror_and_the_symmetric_groups_satisfy_the_axioms_and_their_sign_and_ent
     assert_eq!(Sym::<6>::order(), 720);
     // Half of every S_n (n >= 2) is odd; the grid groups reflect exactly their mirrors.
     assert_eq!(
-        Sym::<4>::ELEMENTS.iter().filter(|g| g.reflects()).count(),
+        Sym::<4>::elements().iter().filter(|g| g.reflects()).count(),
         12
     );
     for_each_group!(G => {
         laws::check_reflection::<G>().unwrap();
-        for &g in G::ELEMENTS {
+        for &g in G::elements() {
             assert_eq!(g.reflects(), g.to_d4().is_reflection());
         }
     });
@@ -156,7 +160,7 @@ fn symmetric_group_elements_are_checked_permutations() {
     assert!(Sym::<3>::swap(0, 2).is_odd());
     assert_eq!(cycle.compose(cycle.inverse()), Sym::IDENTITY);
     assert_eq!(cycle.compose(cycle), Sym::new([2, 0, 1]).unwrap());
-    assert_eq!(Sym::<3>::ELEMENTS[0], Sym::IDENTITY);
+    assert_eq!(Sym::<3>::elements()[0], Sym::IDENTITY);
     let err = Sym::<3>::new([0, 0, 1]).unwrap_err();
     assert_eq!(err.to_string(), "[0, 0, 1] is not a permutation of 0..3");
     assert!(Sym::<3>::new([0, 1, 3]).is_err());
@@ -168,7 +172,9 @@ fn a_broken_reflection_and_a_broken_entry_action_are_reported() {
     #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
     struct Odd(u8);
     impl Group for Odd {
-        const ELEMENTS: &'static [Self] = &[Odd(0), Odd(1), Odd(2), Odd(3)];
+        fn elements() -> &'static [Self] {
+            &[Odd(0), Odd(1), Odd(2), Odd(3)]
+        }
         fn identity() -> Self {
             Odd(0)
         }

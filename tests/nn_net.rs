@@ -616,7 +616,9 @@ enum Move {
 }
 
 impl DiscreteAction for Move {
-    const COUNT: usize = 3;
+    fn count() -> usize {
+        3
+    }
     fn index(self) -> usize {
         self as usize
     }

@@ -244,7 +244,7 @@ proptest! {
             n.normalize(&mut normalized_first).unwrap();
             (values(&turned_first), values(&normalized_first.act(g)))
         };
-        for &g in Mirror::ELEMENTS {
+        for &g in Mirror::elements() {
             let (a, b) = image(&symmetric, g, pendulum(probe.0, probe.1, probe.2));
             prop_assert!(close(&a, &b), "{:?}: {:?} vs {:?}", g, a, b);
         }
@@ -267,7 +267,7 @@ proptest! {
             n.update::<Sym<3>, _>(o).unwrap();
         }
         let probe = mixed(probe.0, probe.1);
-        for &g in Sym::<3>::ELEMENTS {
+        for &g in Sym::<3>::elements() {
             let (mut turned_first, mut normalized_first) = (probe.act(g), probe.clone());
             n.normalize(&mut turned_first).unwrap();
             n.normalize(&mut normalized_first).unwrap();

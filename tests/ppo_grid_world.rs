@@ -26,7 +26,7 @@ fn nets(kind: AgentKind, seed: u64) -> ActorCritic<MapNet> {
         ..MapNetConfig::default()
     };
     ActorCritic {
-        actor: MapNet::new(&dev, &config, MapNetIo::of(&obs, Move::COUNT)),
+        actor: MapNet::new(&dev, &config, MapNetIo::of(&obs, Move::count())),
         critic: MapNet::new(&dev, &config, MapNetIo::of(&obs, 1)),
         kind,
     }
@@ -153,7 +153,7 @@ fn a_resumed_run_reproduces_an_uninterrupted_one() {
         &wide,
         MapNetIo::of(
             &GridWorld::new(5, 2, 20).observe().input(&dev).unwrap(),
-            Move::COUNT,
+            Move::count(),
         ),
     );
     let err = ppo::checkpoint::load_nets(&checkpoint, &mut other)

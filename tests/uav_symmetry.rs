@@ -53,7 +53,7 @@ fn check_commutes<G: GridSymmetry>(
             .map(|i| {
                 // Mostly valid moves, sometimes any action (infeasible ones crash).
                 let a = if i + 1 == steps || rng.gen_bool(0.1) {
-                    CppAction::from_index(rng.gen_range(0..CppAction::COUNT)).unwrap()
+                    CppAction::from_index(rng.gen_range(0..CppAction::count())).unwrap()
                 } else {
                     random_allowed(probe.mask_bits(), rng)
                 };
@@ -62,7 +62,7 @@ fn check_commutes<G: GridSymmetry>(
             })
             .collect()
     };
-    for &g in G::ELEMENTS {
+    for &g in G::elements() {
         let mut s = state.clone();
         let mut t = state.act(g);
         prop_assert_eq!(t.observe(), s.observe().act(g), "observation under {:?}", g);

@@ -36,7 +36,9 @@ struct Force {
 }
 
 impl BoxAction for Force {
-    const DIM: usize = 2;
+    fn dim() -> usize {
+        2
+    }
     fn low() -> Vec<f32> {
         vec![-1.0; 2]
     }
@@ -260,7 +262,7 @@ fn the_reacher_s_types_obey_the_laws_and_its_force_is_a_signed_permutation() {
         Force { force: [1.0, 0.0] }.act(D4::rotation(1)).force,
         [0.0, -1.0]
     );
-    for &g in D4::ELEMENTS {
+    for &g in D4::elements() {
         let rho = symrl::action::SignedPermutation::of_actions::<D4, Force>(g).unwrap();
         assert_eq!(
             rho.apply(&[0.5, 0.25]),
@@ -567,7 +569,9 @@ fn check_symmetry_catches_an_asymmetry_in_the_third_component_of_a_box() {
 struct C3(u8);
 
 impl Group for C3 {
-    const ELEMENTS: &'static [C3] = &[C3(0), C3(1), C3(2)];
+    fn elements() -> &'static [C3] {
+        &[C3(0), C3(1), C3(2)]
+    }
     fn identity() -> C3 {
         C3(0)
     }
@@ -868,7 +872,7 @@ fn the_reacher_trains_with_the_d4_ensemble_and_reads_back_as_a_continuous_policy
     };
     let p = agent.policy::<D4, _, Force>(&dev, &o, &Unmasked).unwrap();
     let a = Force { force: [0.4, -0.1] };
-    for &g in D4::ELEMENTS {
+    for &g in D4::elements() {
         let q = agent
             .policy::<D4, _, Force>(&dev, &o.act(g), &Unmasked)
             .unwrap();
@@ -896,7 +900,7 @@ fn the_bins_train_with_the_s3_ensemble_beside_a_heuristic() {
     let nets = |seed| {
         let dev = Cpu::seed_from_u64(seed);
         ActorCritic {
-            actor: mlp(&dev, &obs, Put::COUNT),
+            actor: mlp(&dev, &obs, Put::count()),
             critic: mlp(&dev, &obs, 1),
             kind: AgentKind::Ensemble,
         }
@@ -939,7 +943,7 @@ fn the_ring_trains_with_the_ensemble_of_a_user_group() {
     let nets = |seed| {
         let dev = Cpu::seed_from_u64(seed);
         ActorCritic {
-            actor: mlp(&dev, &obs, Switch::COUNT),
+            actor: mlp(&dev, &obs, Switch::count()),
             critic: mlp(&dev, &obs, 1),
             kind: AgentKind::Ensemble,
         }
@@ -958,7 +962,7 @@ fn the_ring_trains_with_the_ensemble_of_a_user_group() {
     let p = agent
         .policy::<C3, _, Switch>(&dev, &o, &ActionMask::all_allowed())
         .unwrap();
-    for &g in C3::ELEMENTS {
+    for &g in C3::elements() {
         let q = agent
             .policy::<C3, _, Switch>(&dev, &o.act(g), &ActionMask::all_allowed())
             .unwrap();

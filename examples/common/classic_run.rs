@@ -195,7 +195,7 @@ where
         })
         .collect();
     let mut returns = [0.0; 2];
-    for (k, mirror) in Mirror::ELEMENTS.iter().enumerate() {
+    for (k, mirror) in Mirror::elements().iter().enumerate() {
         let mut envs: Vec<E> = (0..EVAL_EPISODES).map(|_| new_env()).collect();
         let stats = ppo::evaluate::<_, Mirror, _>(
             nets,

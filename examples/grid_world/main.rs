@@ -107,7 +107,7 @@ fn main() {
     for kind in args.agents {
         let dev = Cpu::seed_from_u64(args.seed);
         let nets = ActorCritic {
-            actor: MapNet::new(&dev, &net, MapNetIo::of(&probe, Move::COUNT)),
+            actor: MapNet::new(&dev, &net, MapNetIo::of(&probe, Move::count())),
             critic: MapNet::new(&dev, &net, MapNetIo::of(&probe, 1)),
             kind,
         };

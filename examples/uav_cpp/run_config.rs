@@ -356,7 +356,7 @@ impl RunConfig {
             actor: MapNet::new(
                 &dev,
                 &self.net,
-                MapNetIo::of(&input, symrl::envs::uav_cpp::CppAction::COUNT),
+                MapNetIo::of(&input, symrl::envs::uav_cpp::CppAction::count()),
             ),
             critic: MapNet::new(&dev, &self.net, MapNetIo::of(&input, 1)),
             kind: self.agent,

@@ -217,7 +217,7 @@ fn rotations<G: GridSymmetry>(
     let dev = dfdx::prelude::Cpu::default();
     let mut probs = Vec::new();
     let mut values = Vec::new();
-    for &g in C4::ELEMENTS {
+    for &g in C4::elements() {
         let turned = obs.act(g);
         let inference = nets
             .infer::<G, _, CppAction>(&dev, std::slice::from_ref(&turned), turned.mask.flags())

@@ -461,7 +461,9 @@ pub fn discrete_action(input: &ActionEnum) -> TokenStream {
     quote! {
         #[automatically_derived]
         impl #impl_generics ::symrl::DiscreteAction for #ident #ty_generics #where_clause {
-            const COUNT: usize = #count;
+            fn count() -> usize {
+                #count
+            }
 
             fn index(self) -> usize {
                 match self {

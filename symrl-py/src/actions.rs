@@ -1,7 +1,7 @@
 //! The action types of Python environments, acted on by tables.
 //!
 //! symrl's action traits fix the number of actions at compile time
-//! ([`DiscreteAction::COUNT`], [`BoxAction::DIM`]), and `GroupAction::act` sees no value
+//! ([`DiscreteAction::count`], [`BoxAction::dim`]), and `GroupAction::act` sees no value
 //! but the action. A Python environment's actions arrive at run time, so:
 //!
 //! - a `Discrete(n)` space becomes [`TableDiscrete`]: [`MAX_DISCRETE`] actions of which
@@ -97,7 +97,9 @@ impl TableDiscrete {
 }
 
 impl DiscreteAction for TableDiscrete {
-    const COUNT: usize = MAX_DISCRETE;
+    fn count() -> usize {
+        MAX_DISCRETE
+    }
 
     fn index(self) -> usize {
         usize::from(self.0)
@@ -147,7 +149,9 @@ impl<const D: usize> TableBox<D> {
 }
 
 impl<const D: usize> BoxAction for TableBox<D> {
-    const DIM: usize = D;
+    fn dim() -> usize {
+        D
+    }
 
     fn low() -> Vec<f32> {
         Self::bounds().0

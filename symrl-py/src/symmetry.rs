@@ -277,7 +277,7 @@ impl CheckedSymmetry {
             )?),
         };
         Ok(CheckedSymmetry {
-            elements: G::ELEMENTS.iter().map(|g| format!("{g:?}")).collect(),
+            elements: G::elements().iter().map(|g| format!("{g:?}")).collect(),
             spec,
             observation: observation.into(),
             actions,

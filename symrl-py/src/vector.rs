@@ -27,7 +27,7 @@ use symrl::{ActionMask, DiscreteAction, GroupAction};
 
 /// Elements' names, in the group's order.
 fn element_names<G: Group>() -> Vec<String> {
-    G::ELEMENTS.iter().map(|g| format!("{g:?}")).collect()
+    G::elements().iter().map(|g| format!("{g:?}")).collect()
 }
 
 /// One of symrl's environments as a vectorised Python environment sees it.
@@ -296,7 +296,7 @@ where
     }
 
     fn element(&self, g: usize) -> PyResult<E::G> {
-        E::G::ELEMENTS.get(g).copied().ok_or_else(|| {
+        E::G::elements().get(g).copied().ok_or_else(|| {
             PyValueError::new_err(format!(
                 "element {g} of a group of {} elements",
                 E::G::order()
@@ -483,7 +483,7 @@ vector_class!(
         /// SB3-contrib's ``MaskablePPO`` reads through ``action_masks()``).
         fn action_masks(&self, py: Python<'_>) -> PyResult<PyObject> {
             let flags: Vec<bool> = self.batch.envs.iter().flat_map(|e| e.action_mask().flags().to_vec()).collect();
-            let shape = [self.batch.envs.len(), CppAction::COUNT];
+            let shape = [self.batch.envs.len(), CppAction::count()];
             Ok(flags.into_pyarray(py).reshape(shape)?.into_any().unbind())
         }
 

@@ -8,7 +8,7 @@
 //!
 //! # Continuous actions
 //!
-//! A [`BoxAction`] is a vector of `DIM` floats with bounds. The group acts on it linearly,
+//! A [`BoxAction`] is a vector of `dim()` floats with bounds. The group acts on it linearly,
 //! by a signed permutation `rho(g)` (a torque that changes sign, a left and a right joint
 //! that swap), and that too is read off the type's derived `GroupAction`:
 //! [`SignedPermutation::of_actions`] acts on the unit vectors and fails unless their
@@ -29,7 +29,9 @@
 //! }
 //!
 //! impl BoxAction for Legs {
-//!     const DIM: usize = 3;
+//!     fn dim() -> usize {
+//!         3
+//!     }
 //!     fn low() -> Vec<f32> { vec![-1.0; 3] }
 //!     fn high() -> Vec<f32> { vec![1.0; 3] }
 //!     fn to_vec(&self) -> Vec<f32> { vec![self.left, self.right, self.yaw] }
@@ -303,18 +305,18 @@ impl SignedPermutation {
     ) -> Result<Self, NotSignedPermutation> {
         let action = std::any::type_name::<A>();
         let element = format!("{g:?}");
-        let mut image = Vec::with_capacity(A::DIM);
-        let mut signs = Vec::with_capacity(A::DIM);
-        for index in 0..A::DIM {
-            let mut unit = vec![0.0; A::DIM];
+        let mut image = Vec::with_capacity(A::dim());
+        let mut signs = Vec::with_capacity(A::dim());
+        for index in 0..A::dim() {
+            let mut unit = vec![0.0; A::dim()];
             unit[index] = 1.0;
             let moved = A::from_slice(&unit)
-                .expect("DIM entries make an action")
+                .expect("dim() entries make an action")
                 .act(g)
                 .to_vec();
             let nonzero: Vec<usize> = (0..moved.len()).filter(|&j| moved[j] != 0.0).collect();
             match nonzero[..] {
-                [j] if moved[j].abs() == 1.0 && moved.len() == A::DIM => {
+                [j] if moved[j].abs() == 1.0 && moved.len() == A::dim() => {
                     image.push(j);
                     signs.push(moved[j]);
                 }

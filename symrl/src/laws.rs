@@ -31,16 +31,16 @@ fn violation(law: &'static str, detail: String) -> Result<(), LawViolation> {
     Err(LawViolation { law, detail })
 }
 
-/// Checks that `G` is a group: `ELEMENTS` lists distinct elements with the identity first,
+/// Checks that `G` is a group: `elements` lists distinct elements with the identity first,
 /// composition is closed and associative, the identity is neutral and inverses are
 /// two-sided.
 pub fn check_group<G: Group>() -> Result<(), LawViolation> {
-    let elements = G::ELEMENTS;
+    let elements = G::elements();
     let e = G::identity();
     if elements.first() != Some(&e) {
         return violation(
             "identity first",
-            format!("ELEMENTS starts with {:?}, not {e:?}", elements.first()),
+            format!("elements() starts with {:?}, not {e:?}", elements.first()),
         );
     }
     for (i, a) in elements.iter().enumerate() {
@@ -59,7 +59,7 @@ pub fn check_group<G: Group>() -> Result<(), LawViolation> {
         if !elements.contains(&inv) {
             return violation(
                 "closure",
-                format!("the inverse {inv:?} of {a:?} is not in ELEMENTS"),
+                format!("the inverse {inv:?} of {a:?} is not in elements()"),
             );
         }
         if a.compose(inv) != e || inv.compose(a) != e {
@@ -70,7 +70,7 @@ pub fn check_group<G: Group>() -> Result<(), LawViolation> {
             if !elements.contains(&ab) {
                 return violation(
                     "closure",
-                    format!("{a:?} ∘ {b:?} = {ab:?} is not in ELEMENTS"),
+                    format!("{a:?} ∘ {b:?} = {ab:?} is not in elements()"),
                 );
             }
             for &c in elements {
@@ -91,8 +91,8 @@ pub fn check_group<G: Group>() -> Result<(), LawViolation> {
 /// none).
 pub fn check_grid_symmetry<G: GridSymmetry>() -> Result<(), LawViolation> {
     check_group::<G>()?;
-    for (i, &a) in G::ELEMENTS.iter().enumerate() {
-        for &b in &G::ELEMENTS[..i] {
+    for (i, &a) in G::elements().iter().enumerate() {
+        for &b in &G::elements()[..i] {
             if a.to_d4() == b.to_d4() {
                 return violation(
                     "injective embedding",
@@ -110,7 +110,7 @@ pub fn check_grid_symmetry<G: GridSymmetry>() -> Result<(), LawViolation> {
                 ),
             );
         }
-        for &b in G::ELEMENTS {
+        for &b in G::elements() {
             let lhs = a.compose(b).to_d4();
             let rhs = crate::group::D4::compose(a.to_d4(), b.to_d4());
             if lhs != rhs {
@@ -138,9 +138,9 @@ pub fn check_action<G: Group, T: GroupAction<G> + PartialEq + Debug>(
             format!("acting by the identity changed {x:?} into {fixed:?}"),
         );
     }
-    for &h in G::ELEMENTS {
+    for &h in G::elements() {
         let xh = x.act(h);
-        for &g in G::ELEMENTS {
+        for &g in G::elements() {
             let stepwise = xh.act(g);
             let composed = x.act(g.compose(h));
             if stepwise != composed {
@@ -154,29 +154,29 @@ pub fn check_action<G: Group, T: GroupAction<G> + PartialEq + Debug>(
     Ok(())
 }
 
-/// Checks a discrete action type: indices round-trip, the names match `COUNT`, every `K_g`
+/// Checks a discrete action type: indices round-trip, the names match `count()`, every `K_g`
 /// is a permutation, and `K_{g∘h} = K_g ∘ K_h` (the action laws on every action).
 pub fn check_discrete_action<G: Group, A: DiscreteAction + GroupAction<G>>(
 ) -> Result<(), LawViolation> {
-    if A::names().len() != A::COUNT {
+    if A::names().len() != A::count() {
         return violation(
             "names",
-            format!("{} names for {} actions", A::names().len(), A::COUNT),
+            format!("{} names for {} actions", A::names().len(), A::count()),
         );
     }
-    for i in 0..A::COUNT {
+    for i in 0..A::count() {
         match A::from_index(i) {
             Some(a) if a.index() == i => {}
             other => return violation("index round trip", format!("from_index({i}) = {other:?}")),
         }
     }
-    if A::from_index(A::COUNT).is_some() {
+    if A::from_index(A::count()).is_some() {
         return violation(
             "index range",
-            format!("from_index({}) is not None", A::COUNT),
+            format!("from_index({}) is not None", A::count()),
         );
     }
-    for &g in G::ELEMENTS {
+    for &g in G::elements() {
         let images = A::all().map(|a| a.act(g).index()).collect();
         if let Err(e) = Permutation::from_images(images) {
             return violation("permutation", format!("K_{g:?} is not a permutation: {e}"));
@@ -195,8 +195,8 @@ pub fn check_reflection<G: Reflection>() -> Result<(), LawViolation> {
     if G::identity().reflects() {
         return violation("identity keeps orientation", "the identity reflects".into());
     }
-    for &g in G::ELEMENTS {
-        for &h in G::ELEMENTS {
+    for &g in G::elements() {
+        for &h in G::elements() {
             if g.compose(h).reflects() != (g.reflects() != h.reflects()) {
                 return violation(
                     "sign homomorphism",
@@ -218,7 +218,7 @@ pub fn check_reflection<G: Reflection>() -> Result<(), LawViolation> {
 /// entry(g, entry(h, i))`.
 pub fn check_permuting<G: Permuting>(len: usize) -> Result<(), LawViolation> {
     check_group::<G>()?;
-    for &g in G::ELEMENTS {
+    for &g in G::elements() {
         let images: Vec<usize> = (0..len).map(|i| g.entry(i, len)).collect();
         if let Err(e) = Permutation::from_images(images) {
             return violation(
@@ -226,7 +226,7 @@ pub fn check_permuting<G: Permuting>(len: usize) -> Result<(), LawViolation> {
                 format!("{g:?} does not permute {len} entries: {e}"),
             );
         }
-        for &h in G::ELEMENTS {
+        for &h in G::elements() {
             for i in 0..len {
                 let (composed, stepwise) =
                     (g.compose(h).entry(i, len), g.entry(h.entry(i, len), len));

@@ -20,13 +20,15 @@ use std::marker::PhantomData;
 /// `#[derive(DiscreteAction)]` implements it for field-less enums, indexing the variants in
 /// declaration order.
 pub trait DiscreteAction: Copy + Eq + fmt::Debug + 'static {
-    /// Number of actions.
-    const COUNT: usize;
+    /// Number of actions. A type's number is fixed; a derived action type returns a
+    /// constant, an action type whose number comes with a run's tables (symrl-py's) reads it
+    /// from them.
+    fn count() -> usize;
 
-    /// Index of this action, in `0..COUNT`.
+    /// Index of this action, in `0..count()`.
     fn index(self) -> usize;
 
-    /// The action with the given index, or `None` when `index >= COUNT`.
+    /// The action with the given index, or `None` when `index >= count()`.
     fn from_index(index: usize) -> Option<Self>;
 
     /// Human-readable names, indexed like the actions.
@@ -39,7 +41,7 @@ pub trait DiscreteAction: Copy + Eq + fmt::Debug + 'static {
 
     /// Every action, in index order.
     fn all() -> impl Iterator<Item = Self> {
-        (0..Self::COUNT).map(|i| Self::from_index(i).expect("index below COUNT"))
+        (0..Self::count()).map(|i| Self::from_index(i).expect("index below count()"))
     }
 }
 
@@ -70,9 +72,9 @@ impl<A: DiscreteAction> ActionMask<A> {
     /// A mask from one flag per action index.
     ///
     /// # Panics
-    /// When `flags.len() != A::COUNT`.
+    /// When `flags.len() != A::count()`.
     pub fn from_flags(flags: &[bool]) -> Self {
-        assert_eq!(flags.len(), A::COUNT, "a mask needs one flag per action");
+        assert_eq!(flags.len(), A::count(), "a mask needs one flag per action");
         ActionMask {
             allowed: flags.to_vec(),
             actions: PhantomData,
@@ -113,7 +115,7 @@ impl<A: DiscreteAction> fmt::Debug for ActionMask<A> {
 
 impl<G: Group, A: DiscreteAction + GroupAction<G>> GroupAction<G> for ActionMask<A> {
     fn act(&self, g: G) -> Self {
-        let mut allowed = vec![false; A::COUNT];
+        let mut allowed = vec![false; A::count()];
         for a in self.allowed_actions() {
             allowed[a.act(g).index()] = true;
         }
@@ -188,26 +190,26 @@ impl<G: Group> GroupAction<G> for Unmasked {
     }
 }
 
-/// A bounded vector of `DIM` floats: a continuous action (Gymnasium's `Box`).
+/// A bounded vector of `dim()` floats: a continuous action (Gymnasium's `Box`).
 ///
 /// The group acts on it through its `GroupAction`, which must be a signed permutation of
 /// the entries ([`SignedPermutation::of_actions`](crate::action::SignedPermutation::of_actions) checks) that maps the box
 /// `[low, high]` onto itself. Make it an [`ActionSpace`] with
 /// [`continuous_action!`](crate::continuous_action).
 pub trait BoxAction: Clone + fmt::Debug + Send + Sync + 'static {
-    /// Number of entries.
-    const DIM: usize;
+    /// Number of entries (fixed for the type, like [`DiscreteAction::count`]).
+    fn dim() -> usize;
 
-    /// The lower bounds, `DIM` entries.
+    /// The lower bounds, `dim()` entries.
     fn low() -> Vec<f32>;
 
-    /// The upper bounds, `DIM` entries.
+    /// The upper bounds, `dim()` entries.
     fn high() -> Vec<f32>;
 
-    /// The entries, `DIM` of them.
+    /// The entries, `dim()` of them.
     fn to_vec(&self) -> Vec<f32>;
 
-    /// The action with the given entries, or `None` when there are not `DIM` of them.
+    /// The action with the given entries, or `None` when there are not `dim()` of them.
     fn from_slice(values: &[f32]) -> Option<Self>;
 
     /// `values` clipped to the bounds, entry by entry.
@@ -267,9 +269,9 @@ pub fn box_probes<A: BoxAction>() -> Vec<A> {
     // Components at `centre + scale * sign * magnitude * half_width`, the magnitudes a
     // shuffle of distinct levels in (0, 1) with a jitter smaller than their spacing.
     let mut rng = rand::rngs::StdRng::seed_from_u64(0x5e7_0b5);
-    let spacing = 0.9 / A::DIM as f32;
+    let spacing = 0.9 / A::dim() as f32;
     let mut off_axis = |scale: f32| -> Vec<f32> {
-        let mut levels: Vec<f32> = (0..A::DIM)
+        let mut levels: Vec<f32> = (0..A::dim())
             .map(|j| 0.1 + spacing * (j as f32 + 0.5) + spacing * rng.gen_range(-0.25..0.25))
             .collect();
         levels.shuffle(&mut rng);
@@ -294,7 +296,7 @@ pub fn box_probes<A: BoxAction>() -> Vec<A> {
     .into_iter()
     .chain(inside)
     .chain(beyond)
-    .map(|v| A::from_slice(&v).expect("DIM entries"))
+    .map(|v| A::from_slice(&v).expect("dim() entries"))
     .collect()
 }
 
@@ -320,7 +322,9 @@ mod tests {
     macro_rules! boxed {
         ($t:ident, $dim:literal, $low:expr, $high:expr) => {
             impl BoxAction for $t {
-                const DIM: usize = $dim;
+                fn dim() -> usize {
+                    $dim
+                }
                 fn low() -> Vec<f32> {
                     $low
                 }
@@ -345,7 +349,7 @@ mod tests {
     fn off_axis<G: Group, A: BoxAction + GroupAction<G> + PartialEq>() -> usize {
         box_probes::<A>()
             .iter()
-            .filter(|p| G::ELEMENTS[1..].iter().all(|&g| p.act(g) != **p))
+            .filter(|p| G::elements()[1..].iter().all(|&g| p.act(g) != **p))
             .count()
     }
 

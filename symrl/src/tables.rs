@@ -288,7 +288,7 @@ pub fn signed_to_gather(table: &SignedPermutation) -> (Vec<usize>, Vec<f32>) {
     (indices, signs)
 }
 
-/// One table per element of `G`, in the order of [`Group::ELEMENTS`], checked to be an
+/// One table per element of `G`, in the order of [`Group::elements`], checked to be an
 /// action: the identity's table is the identity and `L_{g∘h} = L_g L_h` for every pair.
 #[derive(Clone, Debug, PartialEq)]
 pub struct GroupTables<G, T> {
@@ -338,7 +338,7 @@ impl<G: Generated, T: Transform> GroupTables<G, T> {
         Self::checked(tables)
     }
 
-    /// The tables of every element, in the order of [`Group::ELEMENTS`].
+    /// The tables of every element, in the order of [`Group::elements`].
     ///
     /// # Errors
     /// When there is not one table per element, the tables differ in length, or they are
@@ -347,13 +347,13 @@ impl<G: Generated, T: Transform> GroupTables<G, T> {
         if tables.len() != G::order() {
             return Err(TableError::GeneratorCount {
                 group: group_name::<G>(),
-                generators: format!("every element: {:?}", G::ELEMENTS),
+                generators: format!("every element: {:?}", G::elements()),
                 expected: G::order(),
                 found: tables.len(),
             });
         }
         let len = tables.first().map_or(0, Transform::len);
-        for (g, table) in G::ELEMENTS.iter().zip(&tables) {
+        for (g, table) in G::elements().iter().zip(&tables) {
             check_length(*g, table, len)?;
         }
         Self::checked(tables)
@@ -367,8 +367,8 @@ impl<G: Generated, T: Transform> GroupTables<G, T> {
         {
             return Err(TableError::Identity { index });
         }
-        for &g in G::ELEMENTS {
-            for &h in G::ELEMENTS {
+        for &g in G::elements() {
+            for &h in G::elements() {
                 let composed = tables[g.element_index()].compose(&tables[h.element_index()]);
                 if let Some(index) =
                     tables[g.compose(h).element_index()].first_difference(&composed)
@@ -395,7 +395,7 @@ impl<G: Group, T: Transform> GroupTables<G, T> {
         &self.tables[g.element_index()]
     }
 
-    /// Every element's table, in the order of [`Group::ELEMENTS`].
+    /// Every element's table, in the order of [`Group::elements`].
     pub fn tables(&self) -> &[T] {
         &self.tables
     }
@@ -444,7 +444,7 @@ pub fn image_tables<G: GridSymmetry>(
     let indices = Grid::from_fn(shape, channels, |pos, c| {
         (pos.y as usize * cols + pos.x as usize) * channels + c
     });
-    let tables = G::ELEMENTS
+    let tables = G::elements()
         .iter()
         .map(|&g| {
             let moved = indices.act_grid(g.to_d4());
@@ -554,12 +554,12 @@ mod tests {
                 })
                 .collect();
             let tables = GroupTables::<Sym<4>, _>::from_generators(swaps).unwrap();
-            for &g in Sym::<4>::ELEMENTS {
+            for &g in Sym::<4>::elements() {
                 let moved = tables.apply(g, &v);
                 for (i, x) in v.iter().enumerate() {
                     prop_assert_eq!(moved[g.image(i)], *x);
                 }
-                for &h in Sym::<4>::ELEMENTS {
+                for &h in Sym::<4>::elements() {
                     prop_assert_eq!(tables.apply(g.compose(h), &v), tables.apply(g, &tables.apply(h, &v)));
                 }
             }
@@ -573,7 +573,7 @@ mod tests {
             let data: Vec<f32> = (0..n * n * channels).map(|i| (seed.wrapping_mul(i as u64 + 1) % 97) as f32).collect();
             let grid = Grid::from_vec(GridShape::square(n), channels, data.clone()).unwrap();
             let tables = image_tables::<D4>(n, n, channels).unwrap();
-            for &g in D4::ELEMENTS {
+            for &g in D4::elements() {
                 prop_assert_eq!(tables.apply(g, &data), grid.act(g).as_slice().to_vec());
             }
         }

@@ -50,7 +50,7 @@ pub fn config(name: &str, cases: u32) -> ProptestConfig {
 
 /// Any element of `G`.
 pub fn element<G: Group>() -> impl Strategy<Value = G> {
-    proptest::sample::select(G::ELEMENTS.to_vec())
+    proptest::sample::select(G::elements().to_vec())
 }
 
 /// Grid shapes from 1x1 to 7x9, square and not.

@@ -12,7 +12,9 @@ pub struct Thrust {
 }
 
 impl BoxAction for Thrust {
-    const DIM: usize = 3;
+    fn dim() -> usize {
+        3
+    }
     fn low() -> Vec<f32> {
         vec![-1.0; 3]
     }

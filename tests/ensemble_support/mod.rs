@@ -38,7 +38,7 @@ where
 {
     let base = infer::<G, N, O, A>(nets, obs, masks);
     let mut worst = 0.0f32;
-    for &h in G::ELEMENTS {
+    for &h in G::elements() {
         let moved_obs: Vec<O> = obs.iter().map(|o| o.act(h)).collect();
         let moved_masks: Vec<ActionMask<A>> = masks.iter().map(|m| m.act(h)).collect();
         let moved = infer::<G, N, O, A>(nets, &moved_obs, &moved_masks);

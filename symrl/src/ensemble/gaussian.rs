@@ -55,7 +55,7 @@ impl<G: Group> super::Ensemble<G> {
     /// by [`transform`](Self::transform)) back into the original frame.
     ///
     /// # Panics
-    /// When the shapes disagree with `A::DIM` and `M`, or a member does not act on `A` as
+    /// When the shapes disagree with `A::dim()` and `M`, or a member does not act on `A` as
     /// a signed permutation (the trainer checks this when it is built).
     pub fn gaussians<A, T>(&self, outputs: Tensor2<T>) -> MemberGaussians<T>
     where
@@ -63,7 +63,7 @@ impl<G: Group> super::Ensemble<G> {
         T: Tape<f32, Cpu>,
     {
         let (rows, cols) = *outputs.shape();
-        let (m, d) = (self.size(), A::DIM);
+        let (m, d) = (self.size(), A::dim());
         assert_eq!(
             cols,
             2 * d,

@@ -49,7 +49,7 @@ impl<G: Group> Ensemble<G> {
     /// The ensemble over the whole group, as in the paper.
     pub fn full() -> Self {
         Ensemble {
-            elements: G::ELEMENTS.to_vec(),
+            elements: G::elements().to_vec(),
         }
     }
 
@@ -80,7 +80,7 @@ impl<G: Group> Ensemble<G> {
         }
         let elements = sample(rng, n, k.max(1))
             .into_iter()
-            .map(|i| G::ELEMENTS[i])
+            .map(|i| G::elements()[i])
             .collect();
         Ensemble { elements }
     }
@@ -119,7 +119,7 @@ impl<G: Group> Ensemble<G> {
     /// original masks (`B * A` flags, row-major) and normalises each member.
     ///
     /// # Panics
-    /// When the shapes disagree with `A::COUNT`, `M` and the mask length.
+    /// When the shapes disagree with `A::count()`, `M` and the mask length.
     pub fn policies<A, T>(&self, logits: Tensor2<T>, masks: &[bool]) -> MemberPolicies<T>
     where
         A: DiscreteAction + GroupAction<G>,
@@ -129,9 +129,9 @@ impl<G: Group> Ensemble<G> {
         let m = self.size();
         assert_eq!(
             actions,
-            A::COUNT,
+            A::count(),
             "logits have {actions} columns for {} actions",
-            A::COUNT
+            A::count()
         );
         assert_eq!(
             rows % m,

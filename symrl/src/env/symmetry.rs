@@ -153,7 +153,7 @@ where
     let fail = |law: &'static str, detail: String| Err(LawViolation { law, detail });
     env.set_state(state);
     let (obs, mask) = (env.observe(), env.action_mask());
-    for &g in G::ELEMENTS {
+    for &g in G::elements() {
         let moved = state.act(g);
         env.set_state(&moved);
         if env.action_mask() != mask.act(g) {

@@ -23,7 +23,9 @@
 //! }
 //!
 //! impl BoxAction for Force {
-//!     const DIM: usize = 2;
+//!     fn dim() -> usize {
+//!         2
+//!     }
 //!     fn low() -> Vec<f32> { vec![-1.0; 2] }
 //!     fn high() -> Vec<f32> { vec![1.0; 2] }
 //!     fn to_vec(&self) -> Vec<f32> { self.force.to_vec() }
@@ -93,7 +95,7 @@ mod tests {
         /// The float and integer vectors turn alike under every element of `D4`.
         #[test]
         fn float_vectors_turn_as_integer_vectors(dx in -50i32..50, dy in -50i32..50) {
-            for &g in D4::ELEMENTS {
+            for &g in D4::elements() {
                 let Vec2 { dx: ex, dy: ey } = Vec2::new(dx, dy).act_vector(g);
                 prop_assert_eq!([dx as f32, dy as f32].act_vector(g), [ex as f32, ey as f32]);
                 prop_assert_eq!([dx as f64, dy as f64].act_vector(g), [ex as f64, ey as f64]);
@@ -106,7 +108,7 @@ mod tests {
             rows in 1usize..9, cols in 1usize..9, x in -3i32..12, y in -3i32..12,
         ) {
             let frame = GridShape::new(rows, cols);
-            for &g in D4::ELEMENTS {
+            for &g in D4::elements() {
                 let moved = Pos::new(x, y).act_in(g, frame);
                 let expected = [moved.x as f64, moved.y as f64];
                 prop_assert_eq!([x as f64, y as f64].act_in(g, frame), expected);

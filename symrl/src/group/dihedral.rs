@@ -95,16 +95,19 @@ impl fmt::Display for D4 {
 }
 
 impl Group for D4 {
-    const ELEMENTS: &'static [Self] = &[
-        D4::new(0, false),
-        D4::new(1, false),
-        D4::new(2, false),
-        D4::new(3, false),
-        D4::new(0, true),
-        D4::new(1, true),
-        D4::new(2, true),
-        D4::new(3, true),
-    ];
+    fn elements() -> &'static [Self] {
+        const ELEMENTS: &[D4] = &[
+            D4::new(0, false),
+            D4::new(1, false),
+            D4::new(2, false),
+            D4::new(3, false),
+            D4::new(0, true),
+            D4::new(1, true),
+            D4::new(2, true),
+            D4::new(3, true),
+        ];
+        ELEMENTS
+    }
 
     fn identity() -> Self {
         Self::IDENTITY

@@ -18,7 +18,9 @@ pub enum Mirror {
 }
 
 impl Group for Mirror {
-    const ELEMENTS: &'static [Self] = &[Mirror::Identity, Mirror::Reflect];
+    fn elements() -> &'static [Self] {
+        &[Mirror::Identity, Mirror::Reflect]
+    }
     fn identity() -> Self {
         Mirror::Identity
     }

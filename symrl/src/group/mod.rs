@@ -42,10 +42,15 @@ use std::hash::Hash;
 /// The laws (checked for any implementation by [`crate::laws::check_group`]):
 /// closure, associativity of [`compose`](Group::compose), [`identity`](Group::identity) as
 /// neutral element, [`inverse`](Group::inverse) as two-sided inverse, and
-/// [`ELEMENTS`](Group::ELEMENTS) listing every element exactly once, identity first.
+/// [`elements`](Group::elements) listing every element exactly once, identity first.
+///
+/// A compiled group lists its elements in a constant ([`D4`], [`Mirror`], ...); a group
+/// built at run time from tables ([`Generated`](crate::group::Generated)) reads them from the
+/// table it was built with. Either way the list is `'static`, so that code generic over any
+/// group iterates it without allocating.
 pub trait Group: Copy + Eq + Hash + Debug + Send + Sync + 'static {
     /// Every element of the group, each exactly once, the identity first.
-    const ELEMENTS: &'static [Self];
+    fn elements() -> &'static [Self];
 
     /// The neutral element.
     fn identity() -> Self;
@@ -58,7 +63,7 @@ pub trait Group: Copy + Eq + Hash + Debug + Send + Sync + 'static {
 
     /// Number of elements, `|G|`.
     fn order() -> usize {
-        Self::ELEMENTS.len()
+        Self::elements().len()
     }
 
     /// The element of [`D4`] this element stands for when the group is a [`GridSymmetry`]
@@ -71,12 +76,12 @@ pub trait Group: Copy + Eq + Hash + Debug + Send + Sync + 'static {
         None
     }
 
-    /// Position of `self` in [`ELEMENTS`](Group::ELEMENTS).
+    /// Position of `self` in [`elements`](Group::elements).
     fn element_index(self) -> usize {
-        Self::ELEMENTS
+        Self::elements()
             .iter()
             .position(|&e| e == self)
-            .expect("Group::ELEMENTS must list every element")
+            .expect("Group::elements() must list every element")
     }
 }
 
@@ -97,7 +102,7 @@ pub trait GridSymmetry: Group {
     /// Whether every element keeps the grid's shape (no quarter turns or diagonal flips),
     /// so that the group acts on non-square grids without swapping rows and columns.
     fn preserves_shape() -> bool {
-        Self::ELEMENTS.iter().all(|g| !g.to_d4().swaps_axes())
+        Self::elements().iter().all(|g| !g.to_d4().swaps_axes())
     }
 }
 

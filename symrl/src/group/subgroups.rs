@@ -10,7 +10,9 @@ use super::{GridSymmetry, Group, D4};
 pub struct Trivial;
 
 impl Group for Trivial {
-    const ELEMENTS: &'static [Self] = &[Trivial];
+    fn elements() -> &'static [Self] {
+        &[Trivial]
+    }
     fn identity() -> Self {
         Trivial
     }
@@ -53,7 +55,10 @@ impl C4 {
 }
 
 impl Group for C4 {
-    const ELEMENTS: &'static [Self] = &[C4::new(0), C4::new(1), C4::new(2), C4::new(3)];
+    fn elements() -> &'static [Self] {
+        const ELEMENTS: &[C4] = &[C4::new(0), C4::new(1), C4::new(2), C4::new(3)];
+        ELEMENTS
+    }
     fn identity() -> Self {
         C4::new(0)
     }
@@ -91,7 +96,9 @@ macro_rules! involution_group {
         }
 
         impl Group for $name {
-            const ELEMENTS: &'static [Self] = &[$name { active: false }, $name { active: true }];
+            fn elements() -> &'static [Self] {
+                &[$name { active: false }, $name { active: true }]
+            }
             fn identity() -> Self {
                 $name { active: false }
             }
@@ -152,24 +159,27 @@ pub struct Klein4 {
 }
 
 impl Group for Klein4 {
-    const ELEMENTS: &'static [Self] = &[
-        Klein4 {
-            flip_x: false,
-            flip_y: false,
-        },
-        Klein4 {
-            flip_x: true,
-            flip_y: false,
-        },
-        Klein4 {
-            flip_x: false,
-            flip_y: true,
-        },
-        Klein4 {
-            flip_x: true,
-            flip_y: true,
-        },
-    ];
+    fn elements() -> &'static [Self] {
+        const ELEMENTS: &[Klein4] = &[
+            Klein4 {
+                flip_x: false,
+                flip_y: false,
+            },
+            Klein4 {
+                flip_x: true,
+                flip_y: false,
+            },
+            Klein4 {
+                flip_x: false,
+                flip_y: true,
+            },
+            Klein4 {
+                flip_x: true,
+                flip_y: true,
+            },
+        ];
+        ELEMENTS
+    }
     fn identity() -> Self {
         Klein4::default()
     }

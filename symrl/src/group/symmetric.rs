@@ -150,7 +150,10 @@ impl<const N: usize> fmt::Debug for Sym<N> {
 macro_rules! symmetric_groups {
     ($($n:literal => $factorial:literal),*) => {$(
         impl Group for Sym<$n> {
-            const ELEMENTS: &'static [Self] = &Sym::<$n>::all::<$factorial>();
+            fn elements() -> &'static [Self] {
+                const ELEMENTS: &[Sym<$n>] = &Sym::<$n>::all::<$factorial>();
+                ELEMENTS
+            }
             fn identity() -> Self {
                 Self::IDENTITY
             }

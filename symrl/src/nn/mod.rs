@@ -10,7 +10,7 @@ pub use symrl_nn::*;
 use crate::action::{ActionMask, DiscreteAction};
 use dfdx::prelude::*;
 
-/// Action masks as a `[batch, A::COUNT]` tensor of flags (`true`: allowed), for
+/// Action masks as a `[batch, A::count()]` tensor of flags (`true`: allowed), for
 /// [`masked_log_softmax`].
 pub fn mask_tensor<'a, A: DiscreteAction>(
     dev: &Cpu,
@@ -20,6 +20,6 @@ pub fn mask_tensor<'a, A: DiscreteAction>(
         .into_iter()
         .flat_map(|m| m.flags().iter().copied())
         .collect();
-    let batch = flags.len() / A::COUNT;
-    dev.tensor_from_vec(flags, (batch, A::COUNT))
+    let batch = flags.len() / A::count();
+    dev.tensor_from_vec(flags, (batch, A::count()))
 }

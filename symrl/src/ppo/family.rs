@@ -6,7 +6,7 @@
 //! - [`Discrete<A>`]: a masked categorical policy, one logit per action; the ensemble
 //!   averages the members' probabilities; the regularizer compares categorical
 //!   distributions ([`regularize::actor`]).
-//! - [`Continuous<A>`]: a diagonal Gaussian, `2 * DIM` outputs (means, then log-stds);
+//! - [`Continuous<A>`]: a diagonal Gaussian, `2 * dim()` outputs (means, then log-stds);
 //!   the ensemble is the mixture of the read-back members; the entropy bonus is the mean
 //!   of the members' entropies (a lower bound of the mixture's, see
 //!   [`read_entropies`]); the regularizer is the closed-form KL to the moment-matched
@@ -108,7 +108,7 @@ where
     type Dist = Vec<f32>;
 
     fn actor_outputs() -> usize {
-        A::COUNT
+        A::count()
     }
 
     fn check_group() -> Result<(), NotSignedPermutation> {
@@ -126,7 +126,7 @@ where
             .policies::<A, _>(outputs, &flags)
             .into_readout(readout)
             .as_vec();
-        log_probs.chunks(A::COUNT).map(<[f32]>::to_vec).collect()
+        log_probs.chunks(A::count()).map(<[f32]>::to_vec).collect()
     }
 
     fn sample(dist: &Vec<f32>, rng: &mut impl Rng) -> (A, f32) {
@@ -190,7 +190,7 @@ where
     type Dist = GaussianMixture;
 
     fn actor_outputs() -> usize {
-        2 * A::DIM
+        2 * A::dim()
     }
 
     fn check_group() -> Result<(), NotSignedPermutation> {
@@ -209,11 +209,11 @@ where
     fn sample(dist: &GaussianMixture, rng: &mut impl Rng) -> (A, f32) {
         let a = dist.sample(rng);
         let log_prob = dist.log_prob(&a);
-        (A::from_slice(&a).expect("DIM entries"), log_prob)
+        (A::from_slice(&a).expect("dim() entries"), log_prob)
     }
 
     fn greedy(dist: &GaussianMixture) -> A {
-        A::from_slice(&dist.mean()).expect("DIM entries")
+        A::from_slice(&dist.mean()).expect("dim() entries")
     }
 
     fn log_prob(dist: &GaussianMixture, action: &A) -> f32 {
@@ -221,7 +221,7 @@ where
     }
 
     fn applied(action: &A) -> A {
-        A::from_slice(&A::clip(&action.to_vec())).expect("DIM entries")
+        A::from_slice(&A::clip(&action.to_vec())).expect("dim() entries")
     }
 
     fn actor_weight(_mask: &Unmasked) -> f32 {
@@ -247,7 +247,7 @@ where
         let reg = regularize::gaussian_actor(members, &target, config.divergence);
         let (for_density, for_entropy) = policy.into_twins();
         let actions: Vec<f32> = targets.actions.iter().flat_map(BoxAction::to_vec).collect();
-        let actions = dev.tensor_from_vec(actions, (targets.actions.len(), A::DIM));
+        let actions = dev.tensor_from_vec(actions, (targets.actions.len(), A::dim()));
         let taken = read_log_probs(for_density.log_probs(&actions), readout);
         let entropy = move || read_entropies(for_entropy.entropies(), readout);
         let (loss, stats) = clipped_objective(

@@ -168,7 +168,7 @@ impl ObservationNormalizer {
     {
         let mut out = Vec::new();
         for obs in observations {
-            for &g in G::ELEMENTS {
+            for &g in G::elements() {
                 let image = values(&obs.act(g));
                 self.check(image.len())?;
                 out.extend(image);

@@ -158,7 +158,7 @@ impl<N: Network, C: Network<Input = N::Input>> ActorCritic<N, C> {
     }
 
     /// The behaviour policy and value: the full ensemble over `G` when the agent uses it,
-    /// the plain networks otherwise. `masks` holds `A::COUNT` flags per observation.
+    /// the plain networks otherwise. `masks` holds `A::count()` flags per observation.
     ///
     /// # Errors
     /// When the observations do not make an input of the networks.
@@ -203,7 +203,7 @@ impl<N: Network, C: Network<Input = N::Input>> ActorCritic<N, C> {
         Ok(Inference {
             batch: obs.len(),
             members: ensemble.size(),
-            actions: A::COUNT,
+            actions: A::count(),
             member_log_probs: policies.detached().as_vec(),
             member_values: values.detached().as_vec(),
             log_probs: policies.into_readout(readout).as_vec(),

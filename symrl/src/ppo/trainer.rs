@@ -834,7 +834,7 @@ where
             (true, Some(k)) if kind.uses_ensemble() => Ensemble::random_subset(k, rng),
             // The regularized agent's policy is the identity member: keep it first.
             (true, Some(k)) => {
-                let others: Vec<G> = G::ELEMENTS[1..]
+                let others: Vec<G> = G::elements()[1..]
                     .choose_multiple(rng, k.saturating_sub(1))
                     .copied()
                     .collect();

@@ -175,7 +175,7 @@ impl crate::envs::gymnasium::Replay for CartPole {
     fn take(&mut self, action: &u32) -> Result<Outcome, RecordError> {
         let push = Push::from_index(*action as usize).ok_or_else(|| RecordError::ActionIndex {
             env: "CartPole",
-            count: Push::COUNT,
+            count: Push::count(),
             got: u64::from(*action),
         })?;
         let t = self.step(push);

@@ -65,7 +65,9 @@ impl Torque {
 }
 
 impl BoxAction for Torque {
-    const DIM: usize = 1;
+    fn dim() -> usize {
+        1
+    }
 
     fn low() -> Vec<f32> {
         vec![-2.0]
@@ -234,7 +236,7 @@ impl crate::envs::gymnasium::Replay for Pendulum {
     fn take(&mut self, action: &Vec<f32>) -> Result<Outcome, RecordError> {
         let torque = Torque::from_slice(action).ok_or(RecordError::ActionLength {
             env: "Pendulum",
-            expected: Torque::DIM,
+            expected: Torque::dim(),
             got: action.len(),
         })?;
         let t = self.step(torque);

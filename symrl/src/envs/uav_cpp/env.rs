@@ -63,7 +63,7 @@ impl MapSet {
         let scenes = self
             .scenes
             .iter()
-            .flat_map(|s| G::ELEMENTS.iter().map(move |&g| transform_scene(s, g)))
+            .flat_map(|s| G::elements().iter().map(move |&g| transform_scene(s, g)))
             .collect();
         MapSet {
             side: self.side,

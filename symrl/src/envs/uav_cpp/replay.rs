@@ -401,7 +401,7 @@ fn xy(p: Pos) -> Value {
 }
 
 fn mask_json(bits: u8) -> Value {
-    json!((0..CppAction::COUNT)
+    json!((0..CppAction::count())
         .map(|i| (bits >> i) & 1)
         .collect::<Vec<_>>())
 }

@@ -134,7 +134,7 @@ fn walk(obstacle: &BitGrid, window: ViewWindow, s: Pos, e: Pos) -> u64 {
 pub fn symmetric_view_masks(obstacle: &BitGrid, window: ViewWindow) -> Vec<u64> {
     let shape = obstacle.shape();
     let mut out = vec![0u64; shape.cells()];
-    for &g in D4::ELEMENTS {
+    for &g in D4::elements() {
         let turned: BitGrid = obstacle.act(g);
         let turned_shape: GridShape = turned.shape();
         let masks = reference_view_masks(&turned, window);
