@@ -1,10 +1,12 @@
-//! For random `Mlp` networks, random vector observations and every `h` of the mirror group
-//! and of `S_3`: the ensemble's policy is equivariant and its value invariant, to 1e-5
-//! relative; a plain network is not.
+//! For random `Mlp` networks, random vector observations and every `h` of the mirror group,
+//! of `S_3` and of a group generated at run time from tables (a quadruped's two mirrors):
+//! the ensemble's policy is equivariant and its value invariant, to 1e-5 relative; a plain
+//! network is not.
 
 mod common;
 mod ensemble_support;
 
+use common::quadruped::{self, Lift, QuadObs, K4};
 use dfdx::prelude::*;
 use ensemble_support::{check_equivariance, infer};
 use proptest::prelude::*;
@@ -83,6 +85,29 @@ proptest! {
         let masks = vec![ActionMask::<Push>::all_allowed(); obs.len()];
         for kind in [AgentKind::Ensemble, AgentKind::EnsReg] {
             check_equivariance::<Mirror, _, _, _>(&nets(seed, 4, 2, kind, relu), &obs, &masks)
+                .map_err(TestCaseError::fail)?;
+        }
+    }
+
+    #[test]
+    fn mlp_ensembles_are_equivariant_under_a_generated_group(
+        seed in any::<u64>(),
+        values in proptest::collection::vec(proptest::array::uniform6(-2.0f32..2.0), 4),
+        flags in proptest::collection::vec(proptest::array::uniform4(any::<bool>()), 4),
+        relu in any::<bool>(),
+    ) {
+        quadruped::install();
+        let obs: Vec<QuadObs> = values.into_iter().map(|values| QuadObs { values }).collect();
+        let masks: Vec<ActionMask<Lift>> = flags
+            .iter()
+            .map(|f| {
+                let mut f = *f;
+                f[3] |= !f.iter().any(|&a| a); // at least one action allowed
+                ActionMask::from_flags(&f)
+            })
+            .collect();
+        for kind in [AgentKind::Ensemble, AgentKind::EnsReg] {
+            check_equivariance::<K4, _, _, _>(&nets(seed, 6, 4, kind, relu), &obs, &masks)
                 .map_err(TestCaseError::fail)?;
         }
     }

@@ -261,6 +261,7 @@ fn state(iteration: u64) -> TrainerState {
         episodes: Vec::new(),
         reward_normalizer: None,
         observation_normalizer: None,
+        group: None,
     }
 }
 

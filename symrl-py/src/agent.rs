@@ -1,8 +1,10 @@
 //! `symrl.Agent`: symrl's PPO agents on a Gymnasium environment stepped in Python.
 
-use crate::actions::{ActionTables, ActiveTables, TableBox, TableDiscrete, MAX_BOX, MAX_DISCRETE};
+use crate::actions::{
+    ActiveTables, PyElement, RunTables, TableBox, TableDiscrete, MAX_BOX, MAX_DISCRETE,
+};
 use crate::gym::{flat_observation, ErrorSlot, GymEnv, PyActionSpace, TableObs};
-use crate::symmetry::{ElementActions, GroupId, PySymmetry, SymmetrySpec};
+use crate::symmetry::{ElementActions, PySymmetry, SymmetrySpec};
 use pyo3::exceptions::{PyOSError, PyRuntimeError, PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
@@ -14,7 +16,6 @@ use std::sync::Arc;
 use symrl::action::ActionSpace;
 use symrl::dfdx::prelude::Cpu;
 use symrl::env::{Env, EpisodeStats};
-use symrl::group::Group;
 use symrl::logging::{JsonLines, TensorBoard};
 use symrl::nn::{Mlp, MlpConfig, MlpIo};
 use symrl::ppo::family::PolicyFamily;
@@ -65,15 +66,6 @@ pub enum ActionBounds {
     },
 }
 
-impl ActionBounds {
-    fn len(&self) -> usize {
-        match self {
-            ActionBounds::Discrete(n) => *n,
-            ActionBounds::Box { low, .. } => low.len(),
-        }
-    }
-}
-
 /// The spaces of a Gymnasium environment.
 ///
 /// # Errors
@@ -85,7 +77,13 @@ pub fn space_of(env: &Bound<'_, PyAny>) -> PyResult<Space> {
     let observation = match kind(&obs_space)?.as_str() {
         "Box" => {
             let shape: Vec<usize> = obs_space.getattr("shape")?.extract()?;
-            shape.iter().product()
+            let n: usize = shape.iter().product();
+            if n == 0 {
+                return Err(PyValueError::new_err(format!(
+                    "observation space Box of shape {shape:?} has no entries: symrl needs at least one"
+                )));
+            }
+            n
         }
         other => {
             return Err(PyTypeError::new_err(format!(
@@ -97,32 +95,29 @@ pub fn space_of(env: &Bound<'_, PyAny>) -> PyResult<Space> {
     let act_space = env.getattr("action_space")?;
     let action = match kind(&act_space)?.as_str() {
         "Discrete" => {
-            let n: usize = act_space.getattr("n")?.extract()?;
+            let n: i64 = act_space.getattr("n")?.extract()?;
             let start: i64 = act_space.getattr("start")?.extract()?;
-            if start != 0 || !(2..=MAX_DISCRETE).contains(&n) {
+            let max = MAX_DISCRETE as i64;
+            if start != 0 || !(2..=max).contains(&n) {
                 return Err(PyTypeError::new_err(format!(
                     "action space Discrete({n}, start={start}) is not supported: symrl trains on \
                      Discrete(n) with start 0 and 2 <= n <= {MAX_DISCRETE}"
                 )));
             }
-            ActionBounds::Discrete(n)
+            ActionBounds::Discrete(n as usize)
         }
         "Box" => {
             let shape: Vec<usize> = act_space.getattr("shape")?.extract()?;
-            let low: Vec<f32> = act_space
-                .getattr("low")?
-                .call_method0("tolist")?
-                .extract()?;
-            let high: Vec<f32> = act_space
-                .getattr("high")?
-                .call_method0("tolist")?
-                .extract()?;
             if shape.len() != 1 || !(1..=MAX_BOX).contains(&shape[0]) {
                 return Err(PyTypeError::new_err(format!(
                     "action space Box of shape {shape:?} is not supported: symrl trains on \
-                     one-dimensional boxes of 1 to {MAX_BOX} entries"
+                     one-dimensional boxes of 1 to {MAX_BOX} entries (flatten the action)"
                 )));
             }
+            let bound = |name: &str| -> PyResult<Vec<f32>> {
+                act_space.getattr(name)?.call_method0("tolist")?.extract()
+            };
+            let (low, high) = (bound("low")?, bound("high")?);
             if low.iter().chain(&high).any(|v| !v.is_finite()) {
                 return Err(PyTypeError::new_err(
                     "action space Box with infinite bounds is not supported: symrl clips actions to the box",
@@ -199,9 +194,9 @@ struct RunFiles<'a> {
     log_dir: Option<&'a Path>,
 }
 
-/// The run of group `G` with actions `A`.
-struct Typed<G: Group, A: PyActionSpace> {
-    trainer: Trainer<GymEnv<A>, G, Mlp>,
+/// The run with actions `A`, under the group installed for each call ([`PyElement`]).
+struct Typed<A: PyActionSpace> {
+    trainer: Trainer<GymEnv<A>, PyElement, Mlp>,
     tables: Arc<[SignedPermutation]>,
     mask: A::Mask,
     errors: ErrorSlot,
@@ -218,11 +213,10 @@ fn seeded<E: Env>(seed: u64) -> impl FnMut(usize, &mut E) {
     move |i, env| env.reset(&mut StdRng::seed_from_u64(seed.wrapping_add(i as u64)))
 }
 
-impl<G, A> Typed<G, A>
+impl<A> Typed<A>
 where
-    G: Group,
-    A: PyActionSpace + GroupAction<G>,
-    Family<A>: PolicyFamily<G, Action = A>,
+    A: PyActionSpace + GroupAction<PyElement>,
+    Family<A>: PolicyFamily<PyElement, Action = A>,
 {
     /// A new run, or the continuation of the checkpoint `files.resume`, logging to
     /// `files.log_dir` when given.
@@ -233,7 +227,7 @@ where
         files: RunFiles<'_>,
     ) -> PyResult<Self> {
         let errors = ErrorSlot::default();
-        let mask = A::mask(spec.space.action.len());
+        let mask = A::mask();
         let envs = envs
             .into_iter()
             .map(|e| GymEnv::new(e, tables.clone(), mask.clone(), errors.clone()))
@@ -286,11 +280,10 @@ fn raise_kept<T>(errors: &ErrorSlot, result: PyResult<T>) -> PyResult<T> {
     }
 }
 
-impl<G, A> Run for Typed<G, A>
+impl<A> Run for Typed<A>
 where
-    G: Group,
-    A: PyActionSpace + GroupAction<G>,
-    Family<A>: PolicyFamily<G, Action = A>,
+    A: PyActionSpace + GroupAction<PyElement>,
+    Family<A>: PolicyFamily<PyElement, Action = A>,
 {
     fn iterate(&mut self) -> PyResult<IterationReport> {
         let report = self.trainer.iterate().map_err(run_error);
@@ -324,7 +317,7 @@ where
             .collect();
         let nets = self.trainer.nets();
         let stats = match self.trainer.observation_normalizer() {
-            None => evaluate::<_, G, _>(
+            None => evaluate::<_, PyElement, _>(
                 nets,
                 &mut envs,
                 seeded(seed),
@@ -338,7 +331,7 @@ where
                     .map(|e| NormalizedEnv::new(e, normalizer.clone()))
                     .collect::<Result<Vec<_>, _>>()
                     .map_err(run_error)?;
-                evaluate::<_, G, _>(
+                evaluate::<_, PyElement, _>(
                     nets,
                     &mut envs,
                     seeded(seed),
@@ -365,9 +358,9 @@ where
         }
         let nets = self.trainer.nets();
         let (dists, _) = nets
-            .behaviour::<G, TableObs, Family<A>>(
+            .behaviour::<PyElement, TableObs, Family<A>>(
                 &Cpu::default(),
-                &nets.acting_ensemble::<G>(),
+                &nets.acting_ensemble::<PyElement>(),
                 std::slice::from_ref(&o),
                 std::slice::from_ref(&self.mask),
             )
@@ -381,34 +374,7 @@ where
     }
 }
 
-/// Runs `$body` with `$d` the const entries of a continuous action of `$n` entries.
-macro_rules! with_dim {
-    ($n:expr, $d:ident => $body:expr) => {
-        with_dim!(@arms $n, $d, $body; 1 2 3 4 5 6 7 8)
-    };
-    (@arms $n:expr, $d:ident, $body:expr; $($k:literal)*) => {
-        match $n {
-            $($k => {
-                const $d: usize = $k;
-                $body
-            })*
-            n => Err(PyTypeError::new_err(format!(
-                "a continuous action of {n} entries; symrl supports 1 to {MAX_BOX}"
-            ))),
-        }
-    };
-}
-
-/// The groups symrl trains with from Python.
-const TRAINED_GROUPS: [GroupId; 5] = [
-    GroupId::Mirror,
-    GroupId::C4,
-    GroupId::D4,
-    GroupId::FlipX,
-    GroupId::Sym3,
-];
-
-/// Starts the run of `spec`'s group and action type.
+/// Starts the run of `spec`'s action type, under the group installed for the call.
 fn start_run(
     spec: &AgentSpec,
     envs: Vec<Py<PyAny>>,
@@ -416,50 +382,12 @@ fn start_run(
     files: RunFiles<'_>,
 ) -> PyResult<Box<dyn Run>> {
     let tables = symmetry.checked().observation().clone();
-    let id = spec.symmetry.group;
-    let unsupported = || {
-        let names: Vec<&str> = TRAINED_GROUPS.iter().map(|g| g.name()).collect();
-        Err(PyValueError::new_err(format!(
-            "symrl trains from Python with the groups {} (discrete actions) and Mirror (continuous actions), not {id}",
-            names.join(", ")
-        )))
-    };
-    match &spec.space.action {
-        ActionBounds::Discrete(_) => match id {
-            GroupId::Mirror => {
-                boxed::<symrl::group::Mirror, TableDiscrete>(spec, envs, tables, files)
-            }
-            GroupId::C4 => boxed::<symrl::group::C4, TableDiscrete>(spec, envs, tables, files),
-            GroupId::D4 => boxed::<symrl::group::D4, TableDiscrete>(spec, envs, tables, files),
-            GroupId::FlipX => {
-                boxed::<symrl::group::FlipX, TableDiscrete>(spec, envs, tables, files)
-            }
-            GroupId::Sym3 => {
-                boxed::<symrl::group::Sym<3>, TableDiscrete>(spec, envs, tables, files)
-            }
-            _ => unsupported(),
-        },
-        ActionBounds::Box { low, .. } => match id {
-            GroupId::Mirror => {
-                with_dim!(low.len(), D => boxed::<symrl::group::Mirror, TableBox<D>>(spec, envs, tables, files))
-            }
-            _ => unsupported(),
-        },
-    }
-}
-
-fn boxed<G, A>(
-    spec: &AgentSpec,
-    envs: Vec<Py<PyAny>>,
-    tables: Arc<[SignedPermutation]>,
-    files: RunFiles<'_>,
-) -> PyResult<Box<dyn Run>>
-where
-    G: Group,
-    A: PyActionSpace + GroupAction<G>,
-    Family<A>: PolicyFamily<G, Action = A>,
-{
-    Ok(Box::new(Typed::<G, A>::start(spec, envs, tables, files)?))
+    Ok(match &spec.space.action {
+        ActionBounds::Discrete(_) => {
+            Box::new(Typed::<TableDiscrete>::start(spec, envs, tables, files)?)
+        }
+        ActionBounds::Box { .. } => Box::new(Typed::<TableBox>::start(spec, envs, tables, files)?),
+    })
 }
 
 /// A callable that makes one environment: `env` itself, or `gymnasium.make(env)` for an id.
@@ -488,6 +416,34 @@ fn make_envs(py: Python<'_>, factory: &Py<PyAny>, n: usize) -> PyResult<Vec<Py<P
         .collect()
 }
 
+/// A non-negative int argument, named in the error when it is not one.
+///
+/// # Errors
+/// `TypeError` when `value` is not an int, `ValueError` when it is out of `0..2^64`.
+fn uint_arg(value: &Bound<'_, PyAny>, name: &str) -> PyResult<u64> {
+    let repr = || value.repr().map(|r| r.to_string()).unwrap_or_default();
+    if !value.is_instance_of::<pyo3::types::PyInt>() {
+        return Err(PyTypeError::new_err(format!(
+            "{name} must be an int, got {}",
+            repr()
+        )));
+    }
+    value.extract::<u64>().map_err(|_| {
+        PyValueError::new_err(format!(
+            "{name} must be an int from 0 to 2**64 - 1, got {}",
+            repr()
+        ))
+    })
+}
+
+/// An optional non-negative int argument (`None` stays `None`).
+fn opt_uint_arg(value: Option<&Bound<'_, PyAny>>, name: &str) -> PyResult<Option<u64>> {
+    value
+        .filter(|v| !v.is_none())
+        .map(|v| uint_arg(v, name))
+        .transpose()
+}
+
 /// A JSON value as a Python object.
 fn to_python(py: Python<'_>, value: &impl Serialize) -> PyResult<PyObject> {
     let text = serde_json::to_string(value).map_err(run_error)?;
@@ -506,12 +462,27 @@ fn ppo_config(
     let Some(overrides) = overrides else {
         return Ok(defaults);
     };
-    let text: String = py
-        .import("json")?
-        .call_method1("dumps", (overrides,))?
-        .extract()?;
-    let given: serde_json::Map<String, serde_json::Value> =
-        serde_json::from_str(&text).map_err(|e| PyValueError::new_err(format!("ppo: {e}")))?;
+    let json = py.import("json")?;
+    let kwargs = PyDict::new(py);
+    kwargs.set_item("allow_nan", false)?;
+    let mut given = serde_json::Map::new();
+    for (key, value) in overrides.iter() {
+        let key: String = key
+            .extract()
+            .map_err(|_| PyTypeError::new_err(format!("ppo: the key {key} is not a str")))?;
+        let text: String = json
+            .call_method("dumps", (&value,), Some(&kwargs))
+            .map_err(|_| {
+                PyValueError::new_err(format!(
+                    "ppo: {key} = {}: a setting is a finite number, a bool, a str, a list or a dict of them",
+                    value.repr().map(|r| r.to_string()).unwrap_or_default()
+                ))
+            })?
+            .extract()?;
+        let value = serde_json::from_str(&text)
+            .map_err(|e| PyValueError::new_err(format!("ppo: {key}: {e}")))?;
+        given.insert(key, value);
+    }
     let serde_json::Value::Object(mut fields) =
         serde_json::to_value(&defaults).map_err(run_error)?
     else {
@@ -526,8 +497,8 @@ fn ppo_config(
         }
         fields.insert(key, value);
     }
-    serde_json::from_value(serde_json::Value::Object(fields))
-        .map_err(|e| PyValueError::new_err(format!("ppo: {e}")))
+    serde_path_to_error::deserialize(serde_json::Value::Object(fields))
+        .map_err(|e| PyValueError::new_err(format!("ppo: {}: {}", e.path(), e.inner())))
 }
 
 /// One of symrl's five PPO agents on a Gymnasium environment with ``Box`` observations and
@@ -560,7 +531,7 @@ pub struct PyAgent {
     spec: AgentSpec,
     symmetry: PySymmetry,
     factory: Py<PyAny>,
-    actions: Arc<ActionTables>,
+    tables: Arc<RunTables>,
     run: Box<dyn Run>,
 }
 
@@ -578,44 +549,58 @@ impl PyAgent {
             ActionBounds::Box { low, high } => Some((low.clone(), high.clone())),
             ActionBounds::Discrete(_) => None,
         };
-        let actions = Arc::new(symmetry.checked().action_tables(bounds));
+        let tables = Arc::new(RunTables {
+            group: symmetry.checked().group().clone(),
+            actions: symmetry.checked().action_tables(bounds),
+        });
         let mut envs: Vec<Py<PyAny>> = first.into_iter().collect();
         envs.extend(make_envs(
             py,
             &factory,
             spec.ppo.num_envs.saturating_sub(envs.len()),
         )?);
-        let run = ActiveTables::install(&actions, || start_run(&spec, envs, &symmetry, files))??;
+        let run = ActiveTables::install(&tables, || start_run(&spec, envs, &symmetry, files))??;
         Ok(PyAgent {
             spec,
             symmetry,
             factory,
-            actions,
+            tables,
             run,
         })
     }
 
     fn with_tables<R>(&self, f: impl FnOnce(&dyn Run) -> PyResult<R>) -> PyResult<R> {
-        ActiveTables::install(&self.actions, || f(self.run.as_ref()))?
+        ActiveTables::install(&self.tables, || f(self.run.as_ref()))?
     }
 }
 
 #[pymethods]
 impl PyAgent {
     #[new]
-    #[pyo3(signature = (env, symmetry, agent = "ensemble", *, total_steps = None, seed = 0, hidden = vec![64, 64], ppo = None, log_dir = None))]
+    #[pyo3(signature = (env, symmetry, agent = "ensemble", *, total_steps = None, seed = None, hidden = vec![64, 64], ppo = None, log_dir = None))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         py: Python<'_>,
         env: &Bound<'_, PyAny>,
         symmetry: PySymmetry,
         agent: &str,
-        total_steps: Option<u64>,
-        seed: u64,
-        hidden: Vec<usize>,
+        total_steps: Option<&Bound<'_, PyAny>>,
+        seed: Option<&Bound<'_, PyAny>>,
+        hidden: Vec<i64>,
         ppo: Option<&Bound<'_, PyDict>>,
         log_dir: Option<PathBuf>,
     ) -> PyResult<Self> {
+        let total_steps = opt_uint_arg(total_steps, "total_steps")?;
+        let seed = opt_uint_arg(seed, "seed")?.unwrap_or(0);
+        let hidden = hidden
+            .iter()
+            .map(|&h| usize::try_from(h).ok().filter(|&h| h > 0))
+            .collect::<Option<Vec<usize>>>()
+            .ok_or_else(|| {
+                PyValueError::new_err(format!(
+                    "hidden is {hidden:?}: every hidden layer needs at least one unit"
+                ))
+            })?;
         let agent: AgentKind = agent
             .parse()
             .map_err(|e: symrl::ppo::UnknownAgent| PyValueError::new_err(e.to_string()))?;
@@ -631,6 +616,7 @@ impl PyAgent {
         };
         let ppo = ppo_config(py, defaults, ppo)?;
         ppo.validate()
+            .and_then(|()| ppo.validate_for_group(symmetry.checked().group().order()))
             .map_err(|e| PyValueError::new_err(format!("ppo: {e}")))?;
         let spec = AgentSpec {
             agent,
@@ -654,13 +640,17 @@ impl PyAgent {
     /// there: give the run's own ``log_dir`` and they continue where the checkpoint
     /// stopped (records the first run wrote after its last checkpoint are dropped, so no
     /// step appears twice); without it the resumed run writes no logs.
+    ///
+    /// With ``symmetry``, the checkpoint's symmetry must be that one (the same group and
+    /// tables); a checkpoint of another is refused. Its tables are checked again either way.
     #[staticmethod]
-    #[pyo3(signature = (run_dir, env, *, log_dir = None))]
+    #[pyo3(signature = (run_dir, env, *, log_dir = None, symmetry = None))]
     fn load(
         py: Python<'_>,
         run_dir: PathBuf,
         env: &Bound<'_, PyAny>,
         log_dir: Option<PathBuf>,
+        symmetry: Option<PySymmetry>,
     ) -> PyResult<Self> {
         let ckpt = checkpoint::latest(&run_dir)
             .map_err(run_error)?
@@ -668,7 +658,17 @@ impl PyAgent {
                 PyValueError::new_err(format!("{} holds no checkpoint", run_dir.display()))
             })?;
         let spec: AgentSpec = checkpoint::read_sidecar(&ckpt).map_err(run_error)?;
-        let symmetry = PySymmetry::from_spec(spec.symmetry.clone())?;
+        let saved = PySymmetry::from_spec(spec.symmetry.clone())?;
+        if let Some(given) = symmetry.filter(|given| *given != saved) {
+            return Err(PyValueError::new_err(format!(
+                "the checkpoint {} was trained under another symmetry: {} with other tables \
+                 than the given {}",
+                ckpt.display(),
+                saved.checked().spec().group,
+                given.checked().spec().group,
+            )));
+        }
+        let symmetry = saved;
         let factory = env_factory(py, env)?;
         let first = factory.bind(py).call0()?;
         let space = space_of(&first)?;
@@ -696,12 +696,17 @@ impl PyAgent {
     /// ``env_steps``, ``episodes``, ``mean_return`` of the episodes it finished,
     /// ``actor_loss``, ``critic_loss``, ``entropy``, ``approx_kl``, ``seconds``).
     #[pyo3(signature = (iterations = None))]
-    fn train(&mut self, py: Python<'_>, iterations: Option<u64>) -> PyResult<Vec<PyObject>> {
+    fn train(
+        &mut self,
+        py: Python<'_>,
+        iterations: Option<&Bound<'_, PyAny>>,
+    ) -> PyResult<Vec<PyObject>> {
+        let iterations = opt_uint_arg(iterations, "iterations")?;
         let mut reports = Vec::new();
-        let actions = self.actions.clone();
+        let tables = self.tables.clone();
         while !self.run.is_done() && iterations.is_none_or(|n| (reports.len() as u64) < n) {
             py.check_signals()?;
-            let r = ActiveTables::install(&actions, || self.run.iterate())??;
+            let r = ActiveTables::install(&tables, || self.run.iterate())??;
             let returns: Vec<f64> = r.episodes.iter().map(|e| e.total_reward).collect();
             let mean = if returns.is_empty() {
                 f64::NAN
@@ -727,9 +732,21 @@ impl PyAgent {
     /// fresh environments reset with the seeds ``seed, seed + 1, ...``, through the saved
     /// observation normaliser when the run normalises; returns ``mean_return``,
     /// ``returns`` and ``lengths``.
-    #[pyo3(signature = (episodes = 20, seed = 1_000_000))]
-    fn evaluate(&self, py: Python<'_>, episodes: usize, seed: u64) -> PyResult<PyObject> {
-        let envs = make_envs(py, &self.factory, episodes)?;
+    #[pyo3(signature = (episodes = None, seed = None))]
+    fn evaluate(
+        &self,
+        py: Python<'_>,
+        episodes: Option<&Bound<'_, PyAny>>,
+        seed: Option<&Bound<'_, PyAny>>,
+    ) -> PyResult<PyObject> {
+        let episodes = opt_uint_arg(episodes, "episodes")?.unwrap_or(20);
+        let seed = opt_uint_arg(seed, "seed")?.unwrap_or(1_000_000);
+        if episodes == 0 || episodes > 1_000_000 {
+            return Err(PyValueError::new_err(format!(
+                "episodes is {episodes}; evaluate runs 1 to 1000000 episodes"
+            )));
+        }
+        let envs = make_envs(py, &self.factory, episodes as usize)?;
         let stats = self.with_tables(|run| run.evaluate(envs, seed))?;
         let returns: Vec<f64> = stats.iter().map(|s| s.total_reward).collect();
         let d = PyDict::new(py);
@@ -744,14 +761,15 @@ impl PyAgent {
 
     /// The action for one observation (normalised as in training): the most probable one
     /// (``greedy``), or a draw seeded by ``seed``.
-    #[pyo3(signature = (obs, greedy = true, seed = 0))]
+    #[pyo3(signature = (obs, greedy = true, seed = None))]
     fn act(
         &self,
         py: Python<'_>,
         obs: &Bound<'_, PyAny>,
         greedy: bool,
-        seed: u64,
+        seed: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<PyObject> {
+        let seed = opt_uint_arg(seed, "seed")?.unwrap_or(0);
         self.with_tables(|run| run.act(py, obs, greedy, seed))
     }
 

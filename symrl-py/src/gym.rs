@@ -79,8 +79,8 @@ pub trait PyActionSpace: ActionSpace + Sized {
     /// The action from a Python value (a policy's input from user code).
     fn from_python(value: &Bound<'_, PyAny>) -> PyResult<Self>;
 
-    /// The mask of a space of `n` actions (discrete), or none (continuous).
-    fn mask(n: usize) -> Self::Mask;
+    /// The mask of the run's space: every action allowed (discrete), or none (continuous).
+    fn mask() -> Self::Mask;
 }
 
 impl PyActionSpace for TableDiscrete {
@@ -92,17 +92,26 @@ impl PyActionSpace for TableDiscrete {
     }
 
     fn from_python(value: &Bound<'_, PyAny>) -> PyResult<Self> {
-        let index: usize = value.extract()?;
-        TableDiscrete::new(index)
-            .ok_or_else(|| PyValueError::new_err(format!("action {index} is out of range")))
+        let index: i64 = value
+            .extract()
+            .map_err(|_| PyTypeError::new_err("a discrete action is an int"))?;
+        usize::try_from(index)
+            .ok()
+            .and_then(<TableDiscrete as symrl::DiscreteAction>::from_index)
+            .ok_or_else(|| {
+                PyValueError::new_err(format!(
+                    "action {index} is out of range: the space has actions 0 to {}",
+                    <TableDiscrete as symrl::DiscreteAction>::count() - 1
+                ))
+            })
     }
 
-    fn mask(n: usize) -> ActionMask<Self> {
-        TableDiscrete::mask(n)
+    fn mask() -> ActionMask<Self> {
+        TableDiscrete::mask()
     }
 }
 
-impl<const D: usize> PyActionSpace for TableBox<D> {
+impl PyActionSpace for TableBox {
     fn to_python(&self, py: Python<'_>) -> PyResult<PyObject> {
         use symrl::action::BoxAction;
         Ok(self.to_vec().into_pyarray(py).into_any().unbind())
@@ -114,13 +123,14 @@ impl<const D: usize> PyActionSpace for TableBox<D> {
         let values: Vec<f32> = array.as_array().iter().copied().collect();
         TableBox::from_slice(&values).ok_or_else(|| {
             PyValueError::new_err(format!(
-                "an action of {} entries, the space has {D}",
-                values.len()
+                "an action of {} entries, the space has {}",
+                values.len(),
+                TableBox::dim()
             ))
         })
     }
 
-    fn mask(_n: usize) -> Unmasked {
+    fn mask() -> Unmasked {
         Unmasked
     }
 }
@@ -200,6 +210,32 @@ impl<A: PyActionSpace> GymEnv<A> {
     }
 }
 
+/// Checks that `method` returned a tuple of `count` values, as Gymnasium's API has it.
+///
+/// # Errors
+/// `TypeError` naming what it returned (an environment of the old Gym API returns 4 values
+/// from `step` and the observation alone from `reset`).
+fn check_returned(out: &Bound<'_, PyAny>, method: &str, count: usize, what: &str) -> PyResult<()> {
+    let len = out.downcast::<pyo3::types::PyTuple>().map(|t| t.len()).ok();
+    if len == Some(count) {
+        return Ok(());
+    }
+    let got = match len {
+        Some(n) => format!("{n} values"),
+        None => format!(
+            "a {}",
+            out.get_type()
+                .name()
+                .map(|n| n.to_string())
+                .unwrap_or_default()
+        ),
+    };
+    Err(PyTypeError::new_err(format!(
+        "the environment's {method}() returned {got}; Gymnasium's API returns {count}: {what} \
+         (an environment of the old Gym API needs gymnasium's compatibility wrapper)"
+    )))
+}
+
 /// The entries of an observation, checked: `len` of them, all finite.
 ///
 /// # Errors
@@ -241,6 +277,7 @@ impl<A: PyActionSpace> Env for GymEnv<A> {
             let kwargs = PyDict::new(py);
             kwargs.set_item("seed", seed)?;
             let out = self.env.bind(py).call_method("reset", (), Some(&kwargs))?;
+            check_returned(&out, "reset", 2, "(observation, info)")?;
             let obs = out.get_item(0)?;
             self.read_obs(&obs)
         });
@@ -263,6 +300,12 @@ impl<A: PyActionSpace> Env for GymEnv<A> {
                 .env
                 .bind(py)
                 .call_method1("step", (action.to_python(py)?,))?;
+            check_returned(
+                &out,
+                "step",
+                5,
+                "(observation, reward, terminated, truncated, info)",
+            )?;
             let obs = out.get_item(0)?;
             self.read_obs(&obs)?;
             let reward: f64 = out.get_item(1)?.extract()?;

@@ -22,6 +22,7 @@ use pyo3::prelude::*;
 #[pymodule]
 fn _symrl(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<symmetry::PySymmetry>()?;
+    m.add_function(wrap_pyfunction!(symmetry::names::table_from_names, m)?)?;
     m.add_class::<agent::PyAgent>()?;
     m.add_class::<vector::CartPoleVec>()?;
     m.add_class::<vector::PendulumVec>()?;

@@ -435,10 +435,13 @@ vector_class!(
     }
 );
 
+/// The largest side of a generated map.
+const MAX_SIDE: usize = 64;
+
 vector_class!(
     /// ``num_envs`` copies of symrl's UAV coverage path planning environment, stepped in
     /// one call; symmetric under ``D4``. Maps are ``map_files`` (PNG or text maps), or
-    /// ``maps`` random maps of ``side x side`` cells drawn from ``map_seed``. Observations
+    /// ``maps`` random maps of ``side x side`` cells (at most 64) drawn from ``map_seed``. Observations
     /// are dicts of ``map`` (``side x side x 6``) and ``features`` (``[budget / capacity,
     /// landed]``); ``action_masks()`` gives the allowed actions.
     UavCppVec, "UavCppVec", CppEnv, {
@@ -454,6 +457,13 @@ vector_class!(
             map_seed: u64,
             map_files: Option<Vec<std::path::PathBuf>>,
         ) -> PyResult<Self> {
+            if map_files.is_none() && !(1..=MAX_SIDE).contains(&side) {
+                return Err(PyValueError::new_err(format!(
+                    "side is {side}; UavCppVec generates maps of side 1 to {MAX_SIDE} \
+                     (each map's camera views are precomputed for every cell, which takes \
+                     minutes beyond that)"
+                )));
+            }
             let rules = MapRules::default();
             let layers: Vec<MapLayers> = match map_files {
                 Some(files) => files

@@ -112,9 +112,8 @@ def test_bad_setups_are_refused_with_a_clear_message(cartpole_mirror):
         symrl.Agent("FrozenLake-v1", cartpole_mirror)
     with pytest.raises(TypeError, match="a Gymnasium id"):
         symrl.Agent(42, cartpole_mirror)
-    sym4 = symrl.Symmetry("Sym(4)", observation=[([0, 1, 2, 3], [1, 1, 1, 1])] * 3, action=[[0, 1]] * 3)
-    with pytest.raises(ValueError, match="trains from Python with the groups"):
-        symrl.Agent("CartPole-v1", sym4)
+    with pytest.raises(ValueError, match="ensemble_subset is 3 .*2 elements|ensemble_subset"):
+        symrl.Agent("CartPole-v1", cartpole_mirror, ppo={"ensemble_subset": 3})
 
 
 def test_a_box_that_the_mirror_does_not_keep_is_refused():

@@ -2,6 +2,7 @@
 //! the grid groups.
 #![allow(dead_code)] // each test binary uses a different subset
 
+pub mod quadruped;
 pub mod thrust;
 
 #[allow(unused_imports)] // each test binary uses a different subset

@@ -1,7 +1,9 @@
 """symrl: reinforcement learning that exploits symmetry, for Gymnasium environments.
 
-- :class:`Symmetry`: a group (``Mirror``, ``C4``, ``D4``, ``Sym(n)``, ...) with tables on an
-  environment's observations and actions, checked when given;
+- :class:`Symmetry`: a group (``Mirror``, ``C4``, ``D4``, ``Sym(n)``, ..., or any finite
+  group generated from tables: ``Symmetry.generated``) with tables on an environment's
+  observations, actions and state, checked when given; :func:`table_from_names` builds a
+  mirror's table from the entries' names;
 - :class:`Agent`: symrl's five PPO agents (``baseline``, ``augment``, ``ensemble``,
   ``regularized``, ``ens-reg``) on any Gymnasium environment with ``Box`` observations and
   ``Discrete`` or ``Box`` actions;
@@ -12,7 +14,7 @@
 """
 
 from symrl import envs
-from symrl._symrl import Agent, CartPoleVec, PendulumVec, Symmetry, UavCppVec
+from symrl._symrl import Agent, CartPoleVec, PendulumVec, Symmetry, UavCppVec, table_from_names
 from symrl.check import SymmetryViolation, check_symmetry
 
 envs.register()
@@ -26,4 +28,5 @@ __all__ = [
     "UavCppVec",
     "check_symmetry",
     "envs",
+    "table_from_names",
 ]

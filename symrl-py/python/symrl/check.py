@@ -107,8 +107,8 @@ def check_symmetry(
     ``g`` and every probe action ``a``, stepping from the moved state ``L_g s`` with the
     moved action ``K_g a`` gives the moved outcome of stepping from ``s`` with ``a``:
 
-    - the next state is ``L_g s'`` (by ``state_symmetry``'s observation tables), and the
-      next observation ``L_g o'``;
+    - the next state is ``L_g s'`` (by ``state_symmetry``'s observation tables; by default
+      the symmetry's own state tables when it has them), and the next observation ``L_g o'``;
     - the reward, the termination and the truncation are the same.
 
     States are set through the environment: ``set_state(qpos, qvel)`` for MuJoCo (the state
@@ -125,7 +125,7 @@ def check_symmetry(
     the element, the action, the state and the entry.
     """
     access = state or state_access(env)
-    state_symmetry = state_symmetry or symmetry
+    state_symmetry = state_symmetry or symmetry.state_symmetry or symmetry
     unwrapped = env.unwrapped
     probes = list(actions) if actions is not None else _probe_actions(env.action_space)
     if states is None:

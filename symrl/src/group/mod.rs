@@ -23,14 +23,26 @@
 //! and the exchanges of `swap`) and [`Permuting`] (how elements move the entries of a
 //! sequence: `#[act(permute)]`, `#[entry(i)]` actions). Ready-made: [`Mirror`] (the
 //! two-element mirror group) and [`Sym`] (the symmetric groups `S_n`).
+//!
+//! # Groups built at run time
+//!
+//! A [`FiniteGroup`] is a group known by its multiplication table: closed from generator
+//! tables ([`crate::tables::Closure`]) or copied from a compiled group. Installed in the
+//! [`Slot`] of a type declared with [`group_slot!`](crate::group_slot), its [`Element`]s are
+//! a [`Group`] like the compiled ones.
 
 mod dihedral;
+mod finite;
 mod mirror;
+mod slot;
 mod subgroups;
 mod symmetric;
 
 pub use dihedral::D4;
+pub(crate) use finite::{check_generator_names, word_name};
+pub use finite::{FiniteGroup, FiniteGroupError, MAX_ORDER};
 pub use mirror::Mirror;
+pub use slot::{Element, GroupSlot, Slot, SlotError};
 pub use subgroups::{FlipDiagonal, FlipX, FlipY, Klein4, Trivial, C2, C4};
 pub use symmetric::{NotAPermutation, Sym};
 
@@ -45,7 +57,7 @@ use std::hash::Hash;
 /// [`elements`](Group::elements) listing every element exactly once, identity first.
 ///
 /// A compiled group lists its elements in a constant ([`D4`], [`Mirror`], ...); a group
-/// built at run time from tables ([`Generated`](crate::group::Generated)) reads them from the
+/// built at run time from tables ([`Element`]) reads them from the
 /// table it was built with. Either way the list is `'static`, so that code generic over any
 /// group iterates it without allocating.
 pub trait Group: Copy + Eq + Hash + Debug + Send + Sync + 'static {
@@ -74,6 +86,13 @@ pub trait Group: Copy + Eq + Hash + Debug + Send + Sync + 'static {
     /// correct, only without that saving.
     fn grid_symmetry(self) -> Option<D4> {
         None
+    }
+
+    /// What a checkpoint records of the group, so that a run resumed under another group
+    /// is refused: by default the type's name and its elements' names; a group built at run
+    /// time ([`Element`]) adds the tables it was built from.
+    fn signature() -> String {
+        format!("{}: {:?}", std::any::type_name::<Self>(), Self::elements())
     }
 
     /// Position of `self` in [`elements`](Group::elements).

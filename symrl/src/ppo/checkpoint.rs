@@ -87,6 +87,8 @@ struct StateFile<R> {
     reward_normalizer: Option<RewardNormalizer>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     observation_normalizer: Option<ObservationNormalizer>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    group: Option<String>,
 }
 
 const LATEST: &str = "LATEST";
@@ -147,6 +149,7 @@ where
             episodes: state.episodes.clone(),
             reward_normalizer: state.reward_normalizer.clone(),
             observation_normalizer: state.observation_normalizer.clone(),
+            group: state.group.clone(),
         };
         fs::write(tmp.join(STATE), json(&file)?)?;
         fs::write(tmp.join(RUN), json(sidecar)?)?;
@@ -352,6 +355,7 @@ pub fn read_state<R: DeserializeOwned>(
         episodes: file.episodes,
         reward_normalizer: file.reward_normalizer,
         observation_normalizer: file.observation_normalizer,
+        group: file.group,
     })
 }
 

@@ -141,6 +141,14 @@ pub enum TrainError {
         /// `normalize_rewards` or `normalize_observations`.
         field: &'static str,
     },
+    /// The saved state is of a run under another group, or a group built from other tables.
+    #[error("the saved state is of a run under another symmetry group ({saved}), not this run's ({current})")]
+    GroupMismatch {
+        /// The saved state's group signature.
+        saved: String,
+        /// This run's.
+        current: String,
+    },
     /// The group does not act on the actions as the policy family needs.
     #[error("invalid configuration: {0}")]
     Group(#[from] NotSignedPermutation),
@@ -218,6 +226,11 @@ pub struct TrainerState<R = u32> {
     /// The observation normaliser's statistics, when the run normalises observations.
     #[serde(default)]
     pub observation_normalizer: Option<ObservationNormalizer>,
+    /// The symmetry group's [`signature`](Group::signature): a run restored under another
+    /// group (or a group built from other tables) is refused. `None` in states saved before
+    /// runs recorded it.
+    #[serde(default)]
+    pub group: Option<String>,
 }
 
 /// The policy family of an environment's actions.
@@ -350,6 +363,7 @@ where
                 .then(|| RewardNormalizer::new(config.num_envs, config.discount.base)),
             observation_normalizer,
             episodes,
+            group: Some(G::signature()),
         };
         Self::start(workers, config, nets, envs, state, true)
     }
@@ -396,6 +410,7 @@ where
         fresh: bool,
     ) -> Result<Self, TrainError> {
         config.validate()?;
+        config.validate_for_group(G::order())?;
         let count = workers.count();
         if count == 1 && (envs.len() != config.num_envs || state.episodes.len() != envs.len()) {
             return Err(TrainError::EnvCount {
@@ -434,6 +449,12 @@ where
         if config.normalize_observations != state.observation_normalizer.is_some() {
             return Err(TrainError::StateMismatch {
                 field: "normalize_observations",
+            });
+        }
+        if let Some(saved) = state.group.as_ref().filter(|&g| *g != G::signature()) {
+            return Err(TrainError::GroupMismatch {
+                saved: saved.clone(),
+                current: G::signature(),
             });
         }
         Family::<E>::check_group()?;
@@ -535,6 +556,7 @@ where
             episodes: self.episodes.clone(),
             reward_normalizer: self.reward_normalizer.clone(),
             observation_normalizer: self.observation_normalizer.clone(),
+            group: Some(G::signature()),
         }
     }
 

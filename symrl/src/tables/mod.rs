@@ -36,10 +36,17 @@
 //! # Ok::<(), symrl::tables::TableError>(())
 //! ```
 
+mod closure;
+mod names;
+
+pub use closure::{Closure, ClosureError, Representation, TableKind};
+pub use names::{table_from_names, NamesError};
+
 use crate::action::{Permutation, PermutationError, SignedPermutation};
 use crate::grid::{Grid, GridLike, GridShape};
 use crate::group::{
-    FlipDiagonal, FlipX, FlipY, GridSymmetry, Group, Mirror, Sym, Trivial, C2, C4, D4,
+    Element, FlipDiagonal, FlipX, FlipY, GridSymmetry, Group, GroupSlot, Mirror, Sym, Trivial, C2,
+    C4, D4,
 };
 use std::fmt::Debug;
 use std::marker::PhantomData;
@@ -133,6 +140,14 @@ pub enum TableError {
 pub trait Generated: Group {
     /// The generators, in the order tables are given for them.
     fn generators() -> Vec<Self>;
+}
+
+impl<S: GroupSlot> Generated for Element<S> {
+    /// The generators the installed group was built from.
+    fn generators() -> Vec<Self> {
+        let elements = Self::elements();
+        Self::group().generators().map(|g| elements[g]).collect()
+    }
 }
 
 impl Generated for Trivial {
