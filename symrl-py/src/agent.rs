@@ -3,6 +3,7 @@
 use crate::actions::{
     ActiveTables, PyElement, RunTables, TableBox, TableDiscrete, MAX_BOX, MAX_DISCRETE,
 };
+use crate::args::U64;
 use crate::gym::{flat_observation, ErrorSlot, GymEnv, PyActionSpace, TableObs};
 use crate::symmetry::{ElementActions, PySymmetry, SymmetrySpec};
 use pyo3::exceptions::{PyOSError, PyRuntimeError, PyTypeError, PyValueError};
@@ -416,34 +417,6 @@ fn make_envs(py: Python<'_>, factory: &Py<PyAny>, n: usize) -> PyResult<Vec<Py<P
         .collect()
 }
 
-/// A non-negative int argument, named in the error when it is not one.
-///
-/// # Errors
-/// `TypeError` when `value` is not an int, `ValueError` when it is out of `0..2^64`.
-fn uint_arg(value: &Bound<'_, PyAny>, name: &str) -> PyResult<u64> {
-    let repr = || value.repr().map(|r| r.to_string()).unwrap_or_default();
-    if !value.is_instance_of::<pyo3::types::PyInt>() {
-        return Err(PyTypeError::new_err(format!(
-            "{name} must be an int, got {}",
-            repr()
-        )));
-    }
-    value.extract::<u64>().map_err(|_| {
-        PyValueError::new_err(format!(
-            "{name} must be an int from 0 to 2**64 - 1, got {}",
-            repr()
-        ))
-    })
-}
-
-/// An optional non-negative int argument (`None` stays `None`).
-fn opt_uint_arg(value: Option<&Bound<'_, PyAny>>, name: &str) -> PyResult<Option<u64>> {
-    value
-        .filter(|v| !v.is_none())
-        .map(|v| uint_arg(v, name))
-        .transpose()
-}
-
 /// A JSON value as a Python object.
 fn to_python(py: Python<'_>, value: &impl Serialize) -> PyResult<PyObject> {
     let text = serde_json::to_string(value).map_err(run_error)?;
@@ -584,14 +557,14 @@ impl PyAgent {
         env: &Bound<'_, PyAny>,
         symmetry: PySymmetry,
         agent: &str,
-        total_steps: Option<&Bound<'_, PyAny>>,
-        seed: Option<&Bound<'_, PyAny>>,
+        total_steps: Option<U64>,
+        seed: Option<U64>,
         hidden: Vec<i64>,
         ppo: Option<&Bound<'_, PyDict>>,
         log_dir: Option<PathBuf>,
     ) -> PyResult<Self> {
-        let total_steps = opt_uint_arg(total_steps, "total_steps")?;
-        let seed = opt_uint_arg(seed, "seed")?.unwrap_or(0);
+        let total_steps = total_steps.map(|t| t.0);
+        let seed = seed.map_or(0, |s| s.0);
         let hidden = hidden
             .iter()
             .map(|&h| usize::try_from(h).ok().filter(|&h| h > 0))
@@ -696,12 +669,8 @@ impl PyAgent {
     /// ``env_steps``, ``episodes``, ``mean_return`` of the episodes it finished,
     /// ``actor_loss``, ``critic_loss``, ``entropy``, ``approx_kl``, ``seconds``).
     #[pyo3(signature = (iterations = None))]
-    fn train(
-        &mut self,
-        py: Python<'_>,
-        iterations: Option<&Bound<'_, PyAny>>,
-    ) -> PyResult<Vec<PyObject>> {
-        let iterations = opt_uint_arg(iterations, "iterations")?;
+    fn train(&mut self, py: Python<'_>, iterations: Option<U64>) -> PyResult<Vec<PyObject>> {
+        let iterations = iterations.map(|i| i.0);
         let mut reports = Vec::new();
         let tables = self.tables.clone();
         while !self.run.is_done() && iterations.is_none_or(|n| (reports.len() as u64) < n) {
@@ -736,11 +705,11 @@ impl PyAgent {
     fn evaluate(
         &self,
         py: Python<'_>,
-        episodes: Option<&Bound<'_, PyAny>>,
-        seed: Option<&Bound<'_, PyAny>>,
+        episodes: Option<U64>,
+        seed: Option<U64>,
     ) -> PyResult<PyObject> {
-        let episodes = opt_uint_arg(episodes, "episodes")?.unwrap_or(20);
-        let seed = opt_uint_arg(seed, "seed")?.unwrap_or(1_000_000);
+        let episodes = episodes.map_or(20, |e| e.0);
+        let seed = seed.map_or(1_000_000, |s| s.0);
         if episodes == 0 || episodes > 1_000_000 {
             return Err(PyValueError::new_err(format!(
                 "episodes is {episodes}; evaluate runs 1 to 1000000 episodes"
@@ -767,9 +736,9 @@ impl PyAgent {
         py: Python<'_>,
         obs: &Bound<'_, PyAny>,
         greedy: bool,
-        seed: Option<&Bound<'_, PyAny>>,
+        seed: Option<U64>,
     ) -> PyResult<PyObject> {
-        let seed = opt_uint_arg(seed, "seed")?.unwrap_or(0);
+        let seed = seed.map_or(0, |s| s.0);
         self.with_tables(|run| run.act(py, obs, greedy, seed))
     }
 

@@ -12,6 +12,7 @@
 
 pub mod actions;
 pub mod agent;
+pub mod args;
 pub mod gym;
 pub mod symmetry;
 pub mod vector;

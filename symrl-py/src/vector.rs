@@ -7,6 +7,7 @@
 //! environment's derived symmetry: `transform_observation(obs, g)`, `transform_action(a, g)`
 //! over `elements`.
 
+use crate::args::{Usize, U64};
 use numpy::{AllowTypeChange, IntoPyArray, PyArrayLikeDyn, PyArrayMethods, PyUntypedArrayMethods};
 use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
@@ -317,7 +318,15 @@ where
             E::PARTS
                 .iter()
                 .zip(&self.shapes)
-                .map(|(name, shape)| part(&obs.get_item(name)?, shape, name))
+                .map(|(name, shape)| {
+                    let value = obs.get_item(name).map_err(|_| {
+                        PyTypeError::new_err(format!(
+                            "an observation is a dict of {}; this one has no {name:?}",
+                            E::PARTS.join(", ")
+                        ))
+                    })?;
+                    part(&value, shape, name)
+                })
                 .collect::<PyResult<_>>()?
         };
         let mut moved: Vec<Vec<f32>> = vec![Vec::new(); E::PARTS.len()];
@@ -364,8 +373,8 @@ macro_rules! vector_class {
             /// Resets every environment (environment ``i`` from ``seed + i`` when a seed is
             /// given, else from its own generator) and returns the observations.
             #[pyo3(signature = (seed = None))]
-            fn reset(&mut self, py: Python<'_>, seed: Option<u64>) -> PyResult<PyObject> {
-                self.batch.reset(py, seed)
+            fn reset(&mut self, py: Python<'_>, seed: Option<U64>) -> PyResult<PyObject> {
+                self.batch.reset(py, seed.map(|s| s.0))
             }
 
             /// Steps every environment with its action (one per environment); returns
@@ -381,13 +390,13 @@ macro_rules! vector_class {
 
             /// ``L_g obs`` for one observation and the index ``g`` of an element of
             /// ``elements``.
-            fn transform_observation(&self, py: Python<'_>, obs: &Bound<'_, PyAny>, g: usize) -> PyResult<PyObject> {
-                self.batch.transform_observation(py, obs, g)
+            fn transform_observation(&self, py: Python<'_>, obs: &Bound<'_, PyAny>, g: Usize) -> PyResult<PyObject> {
+                self.batch.transform_observation(py, obs, g.0)
             }
 
             /// ``K_g a`` for one action (an index, or a torque) and element ``g``.
-            fn transform_action(&self, action: f32, g: usize) -> PyResult<f32> {
-                self.batch.transform_action(action, g)
+            fn transform_action(&self, action: f32, g: Usize) -> PyResult<f32> {
+                self.batch.transform_action(action, g.0)
             }
 
             /// The names of the symmetry group's elements, identity first.
@@ -416,8 +425,9 @@ vector_class!(
     /// call; symmetric under ``Mirror``.
     CartPoleVec, "CartPoleVec", CartPole, {
         #[new]
-        #[pyo3(signature = (num_envs = 1, *, seed = 0, autoreset = true))]
-        fn new(num_envs: usize, seed: u64, autoreset: bool) -> PyResult<Self> {
+        #[pyo3(signature = (num_envs = Usize(1), *, seed = U64(0), autoreset = true))]
+        fn new(num_envs: Usize, seed: U64, autoreset: bool) -> PyResult<Self> {
+            let (Usize(num_envs), U64(seed)) = (num_envs, seed);
             Ok(Self { batch: Batch::new((0..num_envs).map(|_| CartPole::new()).collect(), seed, autoreset)? })
         }
     }
@@ -428,8 +438,9 @@ vector_class!(
     /// call; symmetric under ``Mirror``.
     PendulumVec, "PendulumVec", Pendulum, {
         #[new]
-        #[pyo3(signature = (num_envs = 1, *, seed = 0, autoreset = true))]
-        fn new(num_envs: usize, seed: u64, autoreset: bool) -> PyResult<Self> {
+        #[pyo3(signature = (num_envs = Usize(1), *, seed = U64(0), autoreset = true))]
+        fn new(num_envs: Usize, seed: U64, autoreset: bool) -> PyResult<Self> {
+            let (Usize(num_envs), U64(seed)) = (num_envs, seed);
             Ok(Self { batch: Batch::new((0..num_envs).map(|_| Pendulum::new()).collect(), seed, autoreset)? })
         }
     }
@@ -446,17 +457,19 @@ vector_class!(
     /// landed]``); ``action_masks()`` gives the allowed actions.
     UavCppVec, "UavCppVec", CppEnv, {
         #[new]
-        #[pyo3(signature = (num_envs = 1, *, seed = 0, autoreset = true, side = 16, maps = 4, map_seed = 0, map_files = None))]
+        #[pyo3(signature = (num_envs = Usize(1), *, seed = U64(0), autoreset = true, side = Usize(16), maps = Usize(4), map_seed = U64(0), map_files = None))]
         #[allow(clippy::too_many_arguments)]
         fn new(
-            num_envs: usize,
-            seed: u64,
+            num_envs: Usize,
+            seed: U64,
             autoreset: bool,
-            side: usize,
-            maps: usize,
-            map_seed: u64,
+            side: Usize,
+            maps: Usize,
+            map_seed: U64,
             map_files: Option<Vec<std::path::PathBuf>>,
         ) -> PyResult<Self> {
+            let (Usize(num_envs), U64(seed), Usize(side), Usize(maps), U64(map_seed)) =
+                (num_envs, seed, side, maps, map_seed);
             if map_files.is_none() && !(1..=MAX_SIDE).contains(&side) {
                 return Err(PyValueError::new_err(format!(
                     "side is {side}; UavCppVec generates maps of side 1 to {MAX_SIDE} \

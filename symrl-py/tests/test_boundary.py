@@ -36,10 +36,10 @@ def with_spaces(observation_space, action_space):
     [
         ({"hidden": [0]}, ValueError, r"hidden is \[0\]"),
         ({"hidden": [64, -1]}, ValueError, "at least one unit"),
-        ({"seed": -1}, ValueError, "seed must be an int from 0"),
-        ({"seed": 2**64}, ValueError, "seed must be an int from 0"),
-        ({"seed": "zero"}, TypeError, "seed must be an int"),
-        ({"total_steps": -5}, ValueError, "total_steps must be an int from 0"),
+        ({"seed": -1}, TypeError, "argument 'seed': expected an int from 0 to 2\\*\\*64 - 1, got -1"),
+        ({"seed": 2**64}, TypeError, "argument 'seed': expected an int from 0"),
+        ({"seed": "zero"}, TypeError, "argument 'seed': expected an int, got 'zero'"),
+        ({"total_steps": -5}, TypeError, "argument 'total_steps': expected an int from 0"),
         ({"ppo": {"gae_lambda": float("nan")}}, ValueError, "gae_lambda = nan"),
         ({"ppo": {"entropy_coef": "a lot"}}, ValueError, "entropy_coef"),
         ({"ppo": {"ensemble_subset": 5}}, ValueError, "ensemble_subset"),
@@ -69,12 +69,28 @@ def test_an_old_api_environment_is_refused_not_misread(cartpole_mirror):
 
 def test_arguments_of_agent_calls_name_themselves(cartpole_mirror):
     agent = symrl.Agent("CartPole-v1", cartpole_mirror, total_steps=1024)
-    with pytest.raises(ValueError, match="iterations must be an int from 0"):
+    with pytest.raises(TypeError, match="argument 'iterations': expected an int from 0"):
         agent.train(iterations=-1)
     with pytest.raises(ValueError, match="episodes is 0"):
         agent.evaluate(episodes=0)
-    with pytest.raises(ValueError, match="seed must be an int from 0"):
+    with pytest.raises(TypeError, match="argument 'seed': expected an int from 0"):
         agent.act(np.zeros(4, np.float32), seed=-3)
+
+
+@pytest.mark.parametrize(
+    ("make", "message"),
+    [
+        (lambda: symrl.CartPoleVec(-2), "argument 'num_envs': expected an int from 0"),
+        (lambda: symrl.CartPoleVec(2, seed=-1), "argument 'seed': expected an int from 0"),
+        (lambda: symrl.PendulumVec(2).reset(seed=-1), "argument 'seed': expected an int from 0"),
+        (lambda: symrl.CartPoleVec(2).transform_observation(np.zeros(4), -1), "argument 'g': expected an int from 0"),
+        (lambda: symrl.UavCppVec(2, maps=-1), "argument 'maps': expected an int from 0"),
+        (lambda: symrl.UavCppVec(2).transform_observation(np.zeros(3), 1), "a dict of map, features"),
+    ],
+)
+def test_the_vector_environments_name_bad_arguments(make, message):
+    with pytest.raises(TypeError, match=message):
+        make()
 
 
 def test_large_generated_maps_are_refused_before_generating_them():
