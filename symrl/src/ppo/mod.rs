@@ -13,9 +13,9 @@
 mod agent;
 pub mod checkpoint;
 mod config;
-mod data_parallel;
 pub mod divergence;
 mod evaluate;
+mod exchange;
 pub mod family;
 mod loss;
 mod normalize;

@@ -1,7 +1,7 @@
 //! The PPO training loop: vectorised rollouts, GAE, minibatch updates.
 
 use super::config::{ConfigError, PpoConfig};
-use super::data_parallel::{self, EnvShare};
+use super::exchange::Exchange;
 use super::family::PolicyFamily;
 use super::loss::{critic_loss, Targets};
 use super::normalize::{NormalizeError, ObservationNormalizer, RewardNormalizer};
@@ -264,10 +264,8 @@ pub struct Trainer<E: Env, G, N: Network, C: Network = N> {
     dev: Cpu,
     group: PhantomData<fn() -> G>,
     log: Option<TrainingLog>,
-    workers: Box<dyn Workers>,
-    share: EnvShare,
-    /// Bytes and seconds of this iteration's exchanges so far.
-    exchanged: (u64, f64),
+    /// Every exchange with the other workers (the identity in one process).
+    exchange: Exchange,
 }
 
 /// The RNG of one iteration's update (minibatch order, ensemble subsets), the same in
@@ -430,8 +428,9 @@ where
                 episodes: state.episodes.len(),
             });
         }
-        let share = EnvShare::new(workers.rank(), count, config.num_envs);
-        let records = &state.episodes[share.first()..share.first() + envs.len()];
+        let exchange = Exchange::new(workers, config.num_envs);
+        let first = exchange.share().first();
+        let records = &state.episodes[first..first + envs.len()];
         for (env, record) in envs.iter_mut().zip(records) {
             env.reset(&mut StdRng::seed_from_u64(record.seed));
             for a in &record.actions {
@@ -487,9 +486,7 @@ where
             dev: Cpu::default(),
             group: PhantomData,
             log: None,
-            workers,
-            share,
-            exchanged: (0, 0.0),
+            exchange,
         };
         if fresh {
             trainer.observe_step(&mut [])?;
@@ -509,7 +506,7 @@ where
     /// In a run over several workers only worker 0 logs: elsewhere the logger is dropped
     /// unopened.
     pub fn with_logger(mut self, logger: impl Logger + 'static) -> Result<Self, TrainError> {
-        if self.workers.rank() == 0 {
+        if self.exchange.rank() == 0 {
             self.log = Some(TrainingLog::open(Box::new(logger), self.progress)?);
         }
         Ok(self)
@@ -574,7 +571,7 @@ where
     /// an exchange fails or the workers' weights differ after the update.
     pub fn iterate(&mut self) -> Result<IterationReport, TrainError> {
         let mut rng = iteration_rng(self.seed, self.progress.iteration);
-        self.exchanged = (0, 0.0);
+        self.exchange.restart();
         let started = Instant::now();
         let (rollout, last_values, episodes, action_stds) = self.collect()?;
         let collect_seconds = started.elapsed().as_secs_f64();
@@ -583,12 +580,8 @@ where
         let (update, explained_variance) =
             self.update(&rollout, &last_values, gamma as f32, &mut rng)?;
         self.progress.iteration += 1;
-        if self.workers.count() > 1 {
-            let hash = data_parallel::weights_hash(&self.nets.actor, data_parallel::HASH_START);
-            let hash = data_parallel::weights_hash(&self.nets.critic, hash);
-            let iteration = self.progress.iteration;
-            self.exchange(|w| data_parallel::check_same_weights(hash, iteration, w))?;
-        }
+        self.exchange
+            .check_weights(&self.nets, self.progress.iteration)?;
         let report = IterationReport {
             progress: self.progress,
             episodes,
@@ -602,24 +595,13 @@ where
                 self.config.critic_lr.at(self.progress.env_steps),
             ),
             action_stds,
-            reduced_bytes: self.exchanged.0,
-            exchange_seconds: self.exchanged.1,
+            reduced_bytes: self.exchange.counters().0,
+            exchange_seconds: self.exchange.counters().1,
         };
         if let Some(log) = &mut self.log {
             log.iteration(&report)?;
         }
         Ok(report)
-    }
-
-    /// Runs `f` on the workers, timing it into this iteration's exchanges.
-    fn exchange<T>(
-        &mut self,
-        f: impl FnOnce(&mut dyn Workers) -> Result<T, WorkerError>,
-    ) -> Result<T, TrainError> {
-        let started = Instant::now();
-        let result = f(self.workers.as_mut());
-        self.exchanged.1 += started.elapsed().as_secs_f64();
-        Ok(result?)
     }
 
     /// Steps this worker's environments `rollout_steps / num_envs` times with the
@@ -639,7 +621,7 @@ where
         TrainError,
     > {
         let n = self.envs.len();
-        let first = self.share.first();
+        let first = self.exchange.share().first();
         let iteration = self.progress.iteration;
         let mut rngs: Vec<StdRng> = (0..n)
             .map(|e| environment_rng(self.seed, iteration, first + e))
@@ -720,7 +702,7 @@ where
         self.progress.episodes += finished.len() as u64;
         self.progress.solved += finished.iter().filter(|s| s.solved).count() as u64;
         std_sums.push(rollout.len() as f64);
-        self.exchange(|w| w.sum_f64(&mut std_sums))?;
+        self.exchange.sum_f64(&mut std_sums)?;
         let samples = std_sums.pop().unwrap_or_default().max(1.0);
         let stds = std_sums.iter().map(|s| (s / samples) as f32).collect();
         Ok((rollout, last_values, finished, stds))
@@ -738,23 +720,11 @@ where
             normalizer.images::<G, _>(finals.iter())?,
             normalizer.images::<G, _>(self.obs.iter())?,
         ];
-        let [all_finals, all_current] = if self.workers.count() > 1 {
-            let bytes = serde_json::to_vec(&mine).expect("numbers serialise");
-            let parts = self.exchange(|w| w.gather(&bytes))?;
-            let mut all = [Vec::new(), Vec::new()];
-            for (rank, part) in parts.iter().enumerate() {
-                let [f, c]: [Vec<f64>; 2] = serde_json::from_slice(part).map_err(|e| {
-                    WorkerError::Disagree(format!(
-                        "worker {rank} sent unreadable observation values: {e}"
-                    ))
-                })?;
-                all[0].extend(f);
-                all[1].extend(c);
-            }
-            all
-        } else {
-            mine
-        };
+        let (mut all_finals, mut all_current) = (Vec::new(), Vec::new());
+        for [f, c] in self.exchange.gather("observation values", mine)? {
+            all_finals.extend(f);
+            all_current.extend(c);
+        }
         let normalizer = self.observation_normalizer.as_mut().expect("checked above");
         normalizer.fold(&all_finals)?;
         normalizer.fold(&all_current)?;
@@ -769,34 +739,15 @@ where
     /// order of the environments, as one process does (each worker keeps the whole run's
     /// normaliser).
     fn scale_rewards(&mut self, local: &[(f64, bool)]) -> Result<Vec<f32>, TrainError> {
-        let all = if self.workers.count() > 1 {
-            let mine: Vec<u8> = local
-                .iter()
-                .flat_map(|&(r, done)| r.to_le_bytes().into_iter().chain([u8::from(done)]))
-                .collect();
-            let parts = self.exchange(|w| w.gather(&mine))?;
-            let all: Vec<(f64, bool)> = parts
-                .concat()
-                .chunks_exact(9)
-                .map(|c| {
-                    (
-                        f64::from_le_bytes(c[..8].try_into().expect("8 bytes")),
-                        c[8] == 1,
-                    )
-                })
-                .collect();
-            if all.len() != self.config.num_envs {
-                return Err(WorkerError::Disagree(format!(
-                    "the workers stepped {} environments of {}",
-                    all.len(),
-                    self.config.num_envs
-                ))
-                .into());
-            }
-            all
-        } else {
-            local.to_vec()
-        };
+        let all: Vec<(f64, bool)> = self.exchange.gather("rewards", local.to_vec())?.concat();
+        if all.len() != self.config.num_envs {
+            return Err(WorkerError::Disagree(format!(
+                "the workers stepped {} environments of {}",
+                all.len(),
+                self.config.num_envs
+            ))
+            .into());
+        }
         let normalizer = self
             .reward_normalizer
             .as_mut()
@@ -806,7 +757,7 @@ where
             .enumerate()
             .map(|(env, &(reward, done))| normalizer.scale(env, reward, done) as f32)
             .collect();
-        let first = self.share.first();
+        let first = self.exchange.share().first();
         Ok(scaled[first..first + local.len()].to_vec())
     }
 
@@ -814,36 +765,26 @@ where
     /// worker's running episodes in `self.episodes` (the whole run's state in each worker).
     fn share_episodes(
         &mut self,
-        mut finished: Vec<(usize, usize, EpisodeStats)>,
+        finished: Vec<(usize, usize, EpisodeStats)>,
     ) -> Result<Vec<EpisodeStats>, TrainError> {
-        if self.workers.count() > 1 {
-            let local = self.share.first()..self.share.first() + self.envs.len();
-            let mine = serde_json::to_vec(&(&finished, &self.episodes[local]))
-                .expect("episodes serialise");
-            let parts = self.exchange(|w| w.gather(&mine))?;
-            let mut episodes = Vec::with_capacity(self.episodes.len());
-            finished.clear();
-            for (rank, part) in parts.iter().enumerate() {
-                let (done, running): (Vec<(usize, usize, EpisodeStats)>, Vec<_>) =
-                    serde_json::from_slice(part).map_err(|e| {
-                        WorkerError::Disagree(format!(
-                            "worker {rank} sent unreadable episodes: {e}"
-                        ))
-                    })?;
-                finished.extend(done);
-                episodes.extend(running);
-            }
-            if episodes.len() != self.episodes.len() {
-                return Err(WorkerError::Disagree(format!(
-                    "the workers hold {} running episodes for {} environments",
-                    episodes.len(),
-                    self.episodes.len()
-                ))
-                .into());
-            }
-            self.episodes = episodes;
-            finished.sort_by_key(|&(step, env, _)| (step, env));
+        let first = self.exchange.share().first();
+        let mut episodes = std::mem::take(&mut self.episodes);
+        let running: Vec<_> = episodes.drain(first..first + self.envs.len()).collect();
+        let parts = self.exchange.gather("episodes", (finished, running))?;
+        let mut finished = Vec::new();
+        for (done, running) in parts {
+            finished.extend(done);
+            self.episodes.extend(running);
         }
+        if self.episodes.len() != self.config.num_envs {
+            return Err(WorkerError::Disagree(format!(
+                "the workers hold {} running episodes for {} environments",
+                self.episodes.len(),
+                self.config.num_envs
+            ))
+            .into());
+        }
+        finished.sort_by_key(|&(step, env, _)| (step, env));
         Ok(finished.into_iter().map(|(_, _, stats)| stats).collect())
     }
 
@@ -877,10 +818,11 @@ where
     ) -> Result<(UpdateStats, Option<f32>), TrainError> {
         let (mut advantages, returns) =
             rollout.advantages(last_values, gamma, self.config.gae_lambda);
-        let explained =
-            self.exchange(|w| data_parallel::explained_variance(&rollout.values, &returns, w))?;
+        let explained = self
+            .exchange
+            .explained_variance(&rollout.values, &returns)?;
         if self.config.normalize_advantages {
-            self.exchange(|w| data_parallel::normalize(&mut advantages, w))?;
+            self.exchange.normalize(&mut advantages)?;
         }
         let weights: Vec<f32> = rollout
             .masks
@@ -894,14 +836,14 @@ where
         let mut total = UpdateStats::default();
         let mut batches = 0;
         let batch_size = self.config.batch_size;
-        let samples = rollout.len() * self.workers.count();
+        let samples = rollout.len() * self.exchange.count();
         let mut order: Vec<usize> = (0..samples).collect();
         for _ in 0..self.config.epochs {
             order.shuffle(rng);
             for batch in order.chunks_exact(batch_size) {
                 let idx: Vec<usize> = batch
                     .iter()
-                    .filter_map(|&g| self.share.local_sample(g))
+                    .filter_map(|&g| self.exchange.share().local_sample(g))
                     .collect();
                 let pick = |v: &[f32]| idx.iter().map(|&i| v[i]).collect::<Vec<f32>>();
                 let actions: Vec<E::Action> =
@@ -934,7 +876,7 @@ where
             }
         }
         let mut sums = to_array(&total);
-        self.exchange(|w| w.sum_f32(&mut sums))?;
+        self.exchange.sum_f32(&mut sums)?;
         Ok((
             scale(from_array(sums), 1.0 / batches.max(1) as f32),
             explained,
@@ -1052,8 +994,7 @@ where
     /// The actor's optimiser step on `part`; returns the zeroed gradients for reuse.
     fn step_actor(&mut self, part: Part) -> Result<Gradients<f32, Cpu>, TrainError> {
         let mut step = OptimiserStep {
-            workers: self.workers.as_mut(),
-            exchanged: &mut self.exchanged,
+            exchange: &mut self.exchange,
             network: "actor",
             iteration: self.progress.iteration,
         };
@@ -1063,8 +1004,7 @@ where
     /// The critic's optimiser step on `part`; returns the zeroed gradients for reuse.
     fn step_critic(&mut self, part: Part) -> Result<Gradients<f32, Cpu>, TrainError> {
         let mut step = OptimiserStep {
-            workers: self.workers.as_mut(),
-            exchanged: &mut self.exchanged,
+            exchange: &mut self.exchange,
             network: "critic",
             iteration: self.progress.iteration,
         };
@@ -1085,8 +1025,7 @@ enum Part {
 
 /// One optimiser step of one network, its gradients summed over the workers first.
 struct OptimiserStep<'a> {
-    workers: &'a mut dyn Workers,
-    exchanged: &'a mut (u64, f64),
+    exchange: &'a mut Exchange,
     network: &'static str,
     iteration: u64,
 }
@@ -1115,11 +1054,7 @@ impl OptimiserStep<'_> {
             }
             Part::Empty(grads) => grads,
         };
-        if self.workers.count() > 1 {
-            let started = Instant::now();
-            self.exchanged.0 += data_parallel::sum_gradients(net, &mut grads, self.workers)?;
-            self.exchanged.1 += started.elapsed().as_secs_f64();
-        }
+        self.exchange.sum_gradients(net, &mut grads)?;
         opt.step(net, &mut grads)
             .map_err(|error| TrainError::Optimizer {
                 network,
