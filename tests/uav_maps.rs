@@ -160,7 +160,8 @@ fn bad_text_maps_are_errors_naming_line_and_column() {
             MapErrorKind::UnknownCell {
                 line: 2,
                 column: 2,
-                found: '?'
+                found: '?',
+                ..
             }
         ),
         "{err}"

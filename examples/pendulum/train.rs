@@ -113,8 +113,8 @@ impl Env for Mirrored {
         self.env.observe()
     }
 
-    fn action_mask(&self) -> symrl::action::Unmasked {
-        symrl::action::Unmasked
+    fn action_mask(&self) -> symrl::space::Unmasked {
+        symrl::space::Unmasked
     }
 
     fn stats(&self) -> symrl::env::EpisodeStats {

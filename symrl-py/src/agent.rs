@@ -14,7 +14,6 @@ use rand::SeedableRng;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
-use symrl::action::ActionSpace;
 use symrl::dfdx::prelude::Cpu;
 use symrl::env::{Env, EpisodeStats};
 use symrl::logging::{JsonLines, TensorBoard};
@@ -24,6 +23,7 @@ use symrl::ppo::{
     checkpoint, evaluate, ActionChoice, ActorCritic, AgentKind, IterationReport, NormalizedEnv,
     PpoConfig, Progress, Trainer,
 };
+use symrl::space::ActionSpace;
 use symrl::{GroupAction, SignedPermutation};
 
 /// Everything that defines a run, saved beside its checkpoints.

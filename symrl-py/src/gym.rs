@@ -7,11 +7,11 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use rand::RngCore;
 use std::sync::{Arc, Mutex, PoisonError};
-use symrl::action::{ActionSpace, Unmasked};
 use symrl::dfdx::prelude::{Cpu, TensorFromVec};
 use symrl::env::{Env, EpisodeStats, Transition};
 use symrl::group::Group;
 use symrl::model::{InputError, Observation};
+use symrl::space::{ActionSpace, Unmasked};
 use symrl::tensor::Tensor2;
 use symrl::{ActionMask, GroupAction, SignedPermutation};
 
@@ -113,12 +113,12 @@ impl PyActionSpace for TableDiscrete {
 
 impl PyActionSpace for TableBox {
     fn to_python(&self, py: Python<'_>) -> PyResult<PyObject> {
-        use symrl::action::BoxAction;
+        use symrl::space::BoxAction;
         Ok(self.to_vec().into_pyarray(py).into_any().unbind())
     }
 
     fn from_python(value: &Bound<'_, PyAny>) -> PyResult<Self> {
-        use symrl::action::BoxAction;
+        use symrl::space::BoxAction;
         let array: PyArrayLikeDyn<'_, f32, AllowTypeChange> = value.extract()?;
         let values: Vec<f32> = array.as_array().iter().copied().collect();
         TableBox::from_slice(&values).ok_or_else(|| {

@@ -4,11 +4,11 @@
 //! [`GroupAction`] is the one trait every symmetric type implements, usually through
 //! `#[derive(GroupAction)]`. For a discrete action type the permutation `K_g` of action
 //! indices is not written by hand: [`Permutation::of_actions`] reads it off the type's own
-//! `GroupAction` and [`DiscreteAction`] implementations.
+//! `GroupAction` and [`DiscreteAction`](crate::space::DiscreteAction) implementations.
 //!
 //! # Continuous actions
 //!
-//! A [`BoxAction`] is a vector of `dim()` floats with bounds. The group acts on it linearly,
+//! A [`BoxAction`](crate::space::BoxAction) is a vector of `dim()` floats with bounds. The group acts on it linearly,
 //! by a signed permutation `rho(g)` (a torque that changes sign, a left and a right joint
 //! that swap), and that too is read off the type's derived `GroupAction`:
 //! [`SignedPermutation::of_actions`] acts on the unit vectors and fails unless their
@@ -51,13 +51,6 @@
 
 use crate::group::Group;
 use std::fmt;
-
-/// The action spaces, also reachable here, where they lived before [`crate::space`] held
-/// them.
-#[doc(no_inline)]
-pub use crate::space::{
-    ActionMask, ActionSpace, BoxAction, Continuous, Discrete, DiscreteAction, Unmasked,
-};
 
 /// A (left) action of the group `G` on `Self`.
 ///
@@ -121,22 +114,6 @@ impl Permutation {
             }
         }
         Ok(Permutation { image })
-    }
-
-    /// `K_g` for a discrete action type: index `i` maps to the index of
-    /// `A::from_index(i).act(g)`.
-    ///
-    /// # Panics
-    /// When `A`'s `GroupAction` is not a bijection of its actions, which violates the action
-    /// laws (`crate::laws::check_discrete_action` reports it without panicking).
-    pub fn of_actions<G: Group, A: DiscreteAction + GroupAction<G>>(g: G) -> Self {
-        let image = A::all().map(|a| a.act(g).index()).collect();
-        Self::from_images(image).unwrap_or_else(|e| {
-            panic!(
-                "the GroupAction of {} under {g:?} is not a permutation: {e}",
-                std::any::type_name::<A>()
-            )
-        })
     }
 
     /// Number of permuted indices.
@@ -247,14 +224,15 @@ impl<G: Group, A: GroupAction<G>, B: GroupAction<G>> GroupAction<G> for (A, B) {
 }
 
 /// A signed permutation of `0..n`: `rho e_i = signs[i] e_{perm(i)}`, the linear action of a
-/// group element on a [`BoxAction`].
+/// group element on a [`BoxAction`](crate::space::BoxAction).
 #[derive(Clone, Debug, PartialEq)]
 pub struct SignedPermutation {
     perm: Permutation,
     signs: Vec<f32>,
 }
 
-/// Why a group element does not act on a [`BoxAction`] as a signed permutation.
+/// Why a group element does not act on a [`BoxAction`](crate::space::BoxAction) as a
+/// signed permutation.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
 pub enum NotSignedPermutation {
     /// The image of a unit vector is not a signed unit vector.
@@ -294,65 +272,6 @@ pub enum NotSignedPermutation {
 }
 
 impl SignedPermutation {
-    /// `rho(g)` for a continuous action type, read off its `GroupAction`: the image of
-    /// each unit vector `e_i` must be `+-e_j`, the `j` distinct, and the box must map onto
-    /// itself.
-    ///
-    /// # Errors
-    /// When one of these fails, naming the type, the element and the offending vector.
-    pub fn of_actions<G: Group, A: BoxAction + GroupAction<G>>(
-        g: G,
-    ) -> Result<Self, NotSignedPermutation> {
-        let action = std::any::type_name::<A>();
-        let element = format!("{g:?}");
-        let mut image = Vec::with_capacity(A::dim());
-        let mut signs = Vec::with_capacity(A::dim());
-        for index in 0..A::dim() {
-            let mut unit = vec![0.0; A::dim()];
-            unit[index] = 1.0;
-            let moved = A::from_slice(&unit)
-                .expect("dim() entries make an action")
-                .act(g)
-                .to_vec();
-            let nonzero: Vec<usize> = (0..moved.len()).filter(|&j| moved[j] != 0.0).collect();
-            match nonzero[..] {
-                [j] if moved[j].abs() == 1.0 && moved.len() == A::dim() => {
-                    image.push(j);
-                    signs.push(moved[j]);
-                }
-                _ => {
-                    return Err(NotSignedPermutation::NotUnit {
-                        action,
-                        element,
-                        index,
-                        image: moved,
-                    })
-                }
-            }
-        }
-        let perm = Permutation::from_images(image).map_err(|source| {
-            NotSignedPermutation::NotBijective {
-                action,
-                element: element.clone(),
-                source,
-            }
-        })?;
-        let rho = SignedPermutation { perm, signs };
-        let (low, high) = (A::low(), A::high());
-        let (a, b) = (rho.apply(&low), rho.apply(&high));
-        let lows: Vec<f32> = a.iter().zip(&b).map(|(x, y)| x.min(*y)).collect();
-        let highs: Vec<f32> = a.iter().zip(&b).map(|(x, y)| x.max(*y)).collect();
-        if lows != low || highs != high {
-            return Err(NotSignedPermutation::Bounds {
-                action,
-                element,
-                low,
-                high,
-            });
-        }
-        Ok(rho)
-    }
-
     /// Entry `i` moves to `perm.apply(i)` with the sign `signs[i]`.
     ///
     /// # Panics

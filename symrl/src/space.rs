@@ -8,7 +8,7 @@
 //! [`crate::action::Permutation::of_actions`] and
 //! [`crate::action::SignedPermutation::of_actions`] read the permutations off.
 
-use crate::action::GroupAction;
+use crate::action::{GroupAction, NotSignedPermutation, Permutation, SignedPermutation};
 use crate::group::Group;
 use serde::de::DeserializeOwned;
 use serde::Serialize;
@@ -220,6 +220,85 @@ pub trait BoxAction: Clone + fmt::Debug + Send + Sync + 'static {
             .zip(low.iter().zip(&high))
             .map(|(v, (l, h))| v.clamp(*l, *h))
             .collect()
+    }
+}
+
+impl Permutation {
+    /// `K_g` for a discrete action type: index `i` maps to the index of
+    /// `A::from_index(i).act(g)`.
+    ///
+    /// # Panics
+    /// When `A`'s `GroupAction` is not a bijection of its actions, which violates the action
+    /// laws (`crate::laws::check_discrete_action` reports it without panicking).
+    pub fn of_actions<G: Group, A: DiscreteAction + GroupAction<G>>(g: G) -> Self {
+        let image = A::all().map(|a| a.act(g).index()).collect();
+        Self::from_images(image).unwrap_or_else(|e| {
+            panic!(
+                "the GroupAction of {} under {g:?} is not a permutation: {e}",
+                std::any::type_name::<A>()
+            )
+        })
+    }
+}
+
+impl SignedPermutation {
+    /// `rho(g)` for a continuous action type, read off its `GroupAction`: the image of
+    /// each unit vector `e_i` must be `+-e_j`, the `j` distinct, and the box must map onto
+    /// itself.
+    ///
+    /// # Errors
+    /// When one of these fails, naming the type, the element and the offending vector.
+    pub fn of_actions<G: Group, A: BoxAction + GroupAction<G>>(
+        g: G,
+    ) -> Result<Self, NotSignedPermutation> {
+        let action = std::any::type_name::<A>();
+        let element = format!("{g:?}");
+        let mut image = Vec::with_capacity(A::dim());
+        let mut signs = Vec::with_capacity(A::dim());
+        for index in 0..A::dim() {
+            let mut unit = vec![0.0; A::dim()];
+            unit[index] = 1.0;
+            let moved = A::from_slice(&unit)
+                .expect("dim() entries make an action")
+                .act(g)
+                .to_vec();
+            let nonzero: Vec<usize> = (0..moved.len()).filter(|&j| moved[j] != 0.0).collect();
+            match nonzero[..] {
+                [j] if moved[j].abs() == 1.0 && moved.len() == A::dim() => {
+                    image.push(j);
+                    signs.push(moved[j]);
+                }
+                _ => {
+                    return Err(NotSignedPermutation::NotUnit {
+                        action,
+                        element,
+                        index,
+                        image: moved,
+                    })
+                }
+            }
+        }
+        let perm = Permutation::from_images(image).map_err(|source| {
+            NotSignedPermutation::NotBijective {
+                action,
+                element: element.clone(),
+                source,
+            }
+        })?;
+        let rho = SignedPermutation::new(perm, signs);
+        let (low, high) = (A::low(), A::high());
+        let (a, b) = (rho.apply(&low), rho.apply(&high));
+        let lows: Vec<f32> = a.iter().zip(&b).map(|(x, y)| x.min(*y)).collect();
+        let highs: Vec<f32> = a.iter().zip(&b).map(|(x, y)| x.max(*y)).collect();
+        if lows != low || highs != high {
+            return Err(NotSignedPermutation::Bounds {
+                action,
+                element,
+                low,
+                high,
+            });
+        }
+        Ok(rho)
     }
 }
 

@@ -7,7 +7,7 @@
 
 pub use symrl_nn::*;
 
-use crate::action::{ActionMask, DiscreteAction};
+use crate::space::{ActionMask, DiscreteAction};
 use dfdx::prelude::*;
 
 /// Action masks as a `[batch, A::count()]` tensor of flags (`true`: allowed), for

@@ -12,7 +12,8 @@
 
 use super::normalize::{ObservationNormalizer, RewardNormalizer};
 use super::policy::ActorCritic;
-use super::trainer::{EpisodeRecord, Progress, TrainerState};
+use super::report::Progress;
+use super::trainer::{EpisodeRecord, TrainerState};
 use crate::io::{create_dir_atomic, write_atomic};
 use crate::model::Network;
 use crate::optim::AdamState;
@@ -301,8 +302,8 @@ fn newest_complete(root: &Path, pointer: &Path) -> Result<Option<PathBuf>, Check
     Err(format_error(
         pointer,
         format!(
-            "is missing, and no checkpoint in {} is complete ({}); remove the run or train \
-             with --fresh",
+            "is missing, and no checkpoint in {} is complete ({}); remove the run's checkpoints \
+             or start the run afresh",
             root.display(),
             incomplete.join(", ")
         ),

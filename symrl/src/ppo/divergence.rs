@@ -6,7 +6,7 @@
 //! [`DivergenceError`] naming the first one out of bounds, so that a training loop can stop
 //! before it writes a checkpoint of the diverged networks.
 
-use super::trainer::UpdateStats;
+use super::report::UpdateStats;
 
 /// Bounds beyond which an update counts as diverged.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -36,8 +36,8 @@ impl Default for DivergenceLimits {
 #[error(
     "training diverged in iteration {iteration}: {statistic} is {value}{}; the run stopped \
      before checkpointing these weights, so its newest checkpoint, if any, predates the \
-     divergence; lower the learning rates (`ppo.actor_lr`, `ppo.critic_lr`) and train again \
-     with --fresh",
+     divergence; lower the learning rates (`ppo.actor_lr`, `ppo.critic_lr`) and start the \
+     run afresh",
     bound.map_or(String::new(), |b| format!(", beyond {b}"))
 )]
 pub struct DivergenceError {

@@ -17,7 +17,6 @@
 
 use super::config::PpoConfig;
 use super::loss::{actor_loss, clipped_objective, ActorStats, Targets};
-use super::policy::{greedy_action, sample_action};
 use crate::action::{GroupAction, NotSignedPermutation};
 use crate::ensemble::{read_entropies, read_log_probs, Ensemble, GaussianMixture, Readout};
 use crate::group::Group;
@@ -258,5 +257,56 @@ where
             config.entropy_coef,
         );
         (loss, reg, stats)
+    }
+}
+
+/// Draws an action index from log-probabilities (masked actions have probability 0).
+pub fn sample_action(log_probs: &[f32], rng: &mut impl Rng) -> usize {
+    let u: f32 = rng.gen();
+    let mut acc = 0.0;
+    let mut last_allowed = 0;
+    for (i, lp) in log_probs.iter().enumerate() {
+        let p = lp.exp();
+        if p > 0.0 {
+            last_allowed = i;
+        }
+        acc += p;
+        if u < acc {
+            return i;
+        }
+    }
+    last_allowed
+}
+
+/// The most probable action index (the first one on ties).
+pub fn greedy_action(log_probs: &[f32]) -> usize {
+    let mut best = 0;
+    for (i, &lp) in log_probs.iter().enumerate() {
+        if lp > log_probs[best] {
+            best = i;
+        }
+    }
+    best
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+
+    #[test]
+    fn sampling_follows_the_probabilities_and_never_picks_masked_actions() {
+        let lp = [0.7f32.ln(), crate::nn::MASKED_LOGIT, 0.3f32.ln()];
+        let mut rng = rand::rngs::StdRng::seed_from_u64(1);
+        let mut counts = [0usize; 3];
+        for _ in 0..10_000 {
+            counts[sample_action(&lp, &mut rng)] += 1;
+        }
+        assert_eq!(counts[1], 0);
+        assert!(
+            (counts[0] as f32 / 10_000.0 - 0.7).abs() < 0.02,
+            "{counts:?}"
+        );
+        assert_eq!(greedy_action(&lp), 0);
     }
 }

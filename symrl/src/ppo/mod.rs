@@ -21,6 +21,7 @@ mod loss;
 mod normalize;
 mod policy;
 pub mod records;
+mod report;
 mod rollout;
 mod schedule;
 mod symmetric_env;
@@ -29,15 +30,14 @@ mod trainer;
 pub use agent::{AgentKind, UnknownAgent};
 pub use config::{ConfigError, CriticLoss, PpoConfig, Range};
 pub use evaluate::{evaluate, evaluate_policy, ActionChoice};
-pub use family::PolicyFamily;
+pub use family::{greedy_action, sample_action, PolicyFamily};
 pub use loss::{actor_loss, clipped_objective, critic_loss, ActorStats, Targets};
 pub use normalize::{
     NormalizeError, NormalizedEnv, ObservationNormalizer, RewardNormalizer, RunningMeanStd,
 };
-pub use policy::{greedy_action, sample_action, ActorCritic, Inference, Policy};
+pub use policy::{ActorCritic, Inference, Policy};
+pub use report::{IterationReport, Progress, UpdateStats};
 pub use rollout::{gae, Rollout, StepEnd};
 pub use schedule::{DiscountSchedule, LrSchedule};
 pub use symmetric_env::SymmetricEnv;
-pub use trainer::{
-    EpisodeRecord, IterationReport, Progress, TrainError, Trainer, TrainerState, UpdateStats,
-};
+pub use trainer::{EpisodeRecord, TrainError, Trainer, TrainerState};

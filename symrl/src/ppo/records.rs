@@ -27,7 +27,7 @@
 //! `coverage_ratio`, tagged `eval/episodic_return`, `eval/episodic_length`,
 //! `eval/solved_ratio` and `eval/coverage_ratio`.
 
-use super::trainer::{IterationReport, Progress};
+use super::report::{IterationReport, Progress};
 use crate::env::EpisodeStats;
 use crate::logging::{unix_time, LogError, Logger, Record, Stream, Value};
 use std::time::Instant;

@@ -2,10 +2,11 @@
 //! the networks that learn it.
 
 use super::family::PolicyFamily;
-use crate::action::{ActionSpace, GroupAction};
+use crate::action::GroupAction;
 use crate::env::Env;
 use crate::group::Group;
 use crate::model::{Network, Observation};
+use crate::space::ActionSpace;
 
 /// An environment whose symmetry group `G` acts on its observations and actions, whose
 /// observations make the input of the actor `N` and the critic `C` (by default the same

@@ -2,6 +2,9 @@
 
 use serde::{Deserialize, Serialize};
 
+/// The longest supported side of a map, in cells.
+pub const MAX_MAP_SIDE: usize = 256;
+
 /// How the camera's view is shadowed by obstacles.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize, Default)]
 #[serde(rename_all = "snake_case")]
@@ -169,11 +172,10 @@ impl CppConfig {
                 Self::MAX_TIMEOUT_STEPS
             ));
         }
-        if self.min_size > super::map::MAX_MAP_SIDE {
+        if self.min_size > MAX_MAP_SIDE {
             return fail(format!(
                 "min_size {} exceeds the largest map side, {}",
-                self.min_size,
-                super::map::MAX_MAP_SIDE
+                self.min_size, MAX_MAP_SIDE
             ));
         }
         Ok(())

@@ -68,10 +68,7 @@ pub enum MapErrorKind {
         found: usize,
     },
     /// A character of the text format that names no cell kind.
-    #[error(
-        "line {line}, column {column}: {found:?} is not a cell kind (use one of {cells})",
-        cells = super::format::TEXT_CELLS
-    )]
+    #[error("line {line}, column {column}: {found:?} is not a cell kind (use one of {cells})")]
     UnknownCell {
         /// 1-based line in the file.
         line: usize,
@@ -79,6 +76,8 @@ pub enum MapErrorKind {
         column: usize,
         /// The character.
         found: char,
+        /// The characters that are cell kinds.
+        cells: &'static str,
     },
     /// The rules' camera half length is above [`CppConfig::MAX_CAMERA_HALF_LENGTH`](crate::envs::uav_cpp::CppConfig::MAX_CAMERA_HALF_LENGTH).
     #[error(

@@ -24,7 +24,7 @@ use crate::envs::uav_cpp::bitgrid::BitGrid;
 use crate::grid::{GridShape, Pos};
 
 /// The cell kinds of the text format, for error messages.
-pub(crate) const TEXT_CELLS: &str = "'.' 'L' 'N' 'o' '#' 'B' 'M' 'X'";
+const TEXT_CELLS: &str = "'.' 'L' 'N' 'o' '#' 'B' 'M' 'X'";
 
 /// The text characters indexed by `landing | nfz << 1 | obstacle << 2`.
 const CHARS: [char; 8] = ['.', 'L', 'N', 'M', 'o', 'B', '#', 'X'];
@@ -125,6 +125,7 @@ pub(crate) fn parse_text(text: &str) -> Result<RawLayers, MapErrorKind> {
                     line,
                     column: x + 1,
                     found: ch,
+                    cells: TEXT_CELLS,
                 })?;
             let p = Pos::new(x as i32, y as i32);
             layers.set(p, code & 1 != 0, code & 2 != 0, code & 4 != 0);

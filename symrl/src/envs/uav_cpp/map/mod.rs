@@ -7,13 +7,11 @@ pub mod format;
 pub use error::{MapError, MapErrorKind};
 
 use super::bitgrid::BitGrid;
+pub use super::config::MAX_MAP_SIDE;
 use super::config::{CppConfig, Occlusion};
 use super::layers::{landing_distances, unsolvable_cells, view_masks, ViewWindow};
 use crate::grid::{GridShape, Pos};
 use std::path::Path;
-
-/// The longest supported side of a map, in cells.
-pub const MAX_MAP_SIDE: usize = 256;
 
 /// What a map must satisfy to be used: uavSim's checks with its baseline values.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
