@@ -16,9 +16,7 @@ use symrl::prelude::*;
 
 #[test]
 fn the_recorded_gymnasium_episodes_replay_bit_for_bit() {
-    let Some(trace) = common::gymnasium_trace("cartpole_v1.jsonl") else {
-        return;
-    };
+    let trace = common::gymnasium_trace("cartpole_v1.jsonl");
     let report = gymnasium::replay(&mut CartPole::new(), &trace).unwrap();
     assert!(
         report.mismatches.is_empty(),
@@ -31,9 +29,7 @@ fn the_recorded_gymnasium_episodes_replay_bit_for_bit() {
 
 #[test]
 fn a_changed_trace_shows_mismatches_and_broken_traces_are_errors() {
-    let Some(trace) = common::gymnasium_trace("cartpole_v1.jsonl") else {
-        return;
-    };
+    let trace = common::gymnasium_trace("cartpole_v1.jsonl");
     let text = std::fs::read_to_string(&trace).unwrap();
     let first = text.lines().next().unwrap();
     // Flip the first recorded action: the replay must disagree from that step on.

@@ -456,24 +456,22 @@ fn config_values_out_of_range_are_refused_naming_field_and_range() {
 // ---- Gymnasium traces ----
 
 /// The first episode of a Gymnasium reference trace, edited by `edit`, written to a file.
-fn gymnasium_line(trace: &str, name: &str, edit: impl FnOnce(&mut Value)) -> Option<PathBuf> {
-    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/reference/gymnasium");
-    let text = std::fs::read_to_string(dir.join(trace)).ok()?;
-    let mut episode: Value = serde_json::from_str(text.lines().next()?).unwrap();
+fn gymnasium_line(trace: &str, name: &str, edit: impl FnOnce(&mut Value)) -> PathBuf {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/reference/gymnasium");
+    let text = std::fs::read_to_string(dir.join(trace)).unwrap();
+    let mut episode: Value = serde_json::from_str(text.lines().next().unwrap()).unwrap();
     edit(&mut episode);
     let path = scratch(name).join("trace.jsonl");
     std::fs::write(&path, episode.to_string()).unwrap();
-    Some(path)
+    path
 }
 
 #[test]
 fn a_gymnasium_episode_that_stops_early_is_a_mismatch() {
     use symrl::envs::gymnasium::replay;
-    let Some(path) = gymnasium_line("cartpole_v1.jsonl", "early", |e| {
+    let path = gymnasium_line("cartpole_v1.jsonl", "early", |e| {
         e["steps"].as_array_mut().unwrap().truncate(3);
-    }) else {
-        return;
-    };
+    });
     let report = replay(&mut symrl::envs::cartpole::CartPole::new(), &path).unwrap();
     assert_eq!(report.mismatches.len(), 1, "{report}");
     let m = report.mismatches[0].to_string();
@@ -483,9 +481,7 @@ fn a_gymnasium_episode_that_stops_early_is_a_mismatch() {
 #[test]
 fn a_trace_of_another_environment_is_named_as_such() {
     use symrl::envs::gymnasium::replay;
-    let Some(path) = gymnasium_line("pendulum_v1.jsonl", "other-env", |_| {}) else {
-        return;
-    };
+    let path = gymnasium_line("pendulum_v1.jsonl", "other-env", |_| {});
     let err = replay(&mut symrl::envs::cartpole::CartPole::new(), &path)
         .unwrap_err()
         .to_string();

@@ -19,9 +19,7 @@ use symrl::prelude::*;
 
 #[test]
 fn the_recorded_gymnasium_episodes_replay_bit_for_bit() {
-    let Some(trace) = common::gymnasium_trace("pendulum_v1.jsonl") else {
-        return;
-    };
+    let trace = common::gymnasium_trace("pendulum_v1.jsonl");
     let report = gymnasium::replay(&mut Pendulum::new(), &trace).unwrap();
     assert!(
         report.mismatches.is_empty(),
@@ -34,9 +32,7 @@ fn the_recorded_gymnasium_episodes_replay_bit_for_bit() {
 
 #[test]
 fn a_changed_torque_shows_mismatches_and_broken_traces_are_errors() {
-    let Some(trace) = common::gymnasium_trace("pendulum_v1.jsonl") else {
-        return;
-    };
+    let trace = common::gymnasium_trace("pendulum_v1.jsonl");
     let text = std::fs::read_to_string(&trace).unwrap();
     let first = text.lines().next().unwrap();
     // Change the first recorded torque: the replay must disagree from that step on.

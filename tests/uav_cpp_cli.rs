@@ -639,3 +639,28 @@ fn a_study_in_two_shards_reports_as_one_process_and_names_its_missing_run() {
         );
     }
 }
+
+/// The paper preset reads uavSim's maps as they ship with the project (`maps/uavsim`):
+/// under an address-space limit of 1.5 GB it loads the ten maps, builds the run and
+/// refuses it for its rollout's memory (2.4 GB of 50x50 frames) before training.
+#[test]
+fn the_paper_preset_starts_from_the_maps_that_ship_with_the_project() {
+    let Some(bin) = program() else { return };
+    let out = scratch("paper-preset");
+    let output = Command::new("prlimit")
+        .arg("--as=1500000000")
+        .arg(&bin)
+        .args(["train", "--preset", "paper", "--quiet", "--out"])
+        .arg(&*out)
+        .env_remove("SYMRL_UAVSIM_REFERENCE")
+        .stdin(Stdio::null())
+        .output()
+        .expect("prlimit starts");
+    refused(
+        &output,
+        &[
+            "40000 steps of 15002 floats, 50x50 frames",
+            "1.5 GB are available",
+        ],
+    );
+}

@@ -42,12 +42,8 @@ fn shipped_maps_asymmetry_is_reported_and_symmetric_model_is_exact() {
 
 #[test]
 fn reference_maps_asymmetry_matches_the_quoted_figures() {
-    let Some(reference) =
-        uav_support::reference_dir("reference_maps_asymmetry_matches_the_quoted_figures")
-    else {
-        return;
-    };
-    let maps = MapLayers::load_dir(reference.join("maps"), &MapRules::default()).unwrap();
+    let reference = uav_support::reference();
+    let maps = MapLayers::load_dir(reference.maps(), &MapRules::default()).unwrap();
     let figures = report(&maps);
     let of = |name: &str| figures.iter().find(|(n, _)| n == name).unwrap().1;
     assert!(

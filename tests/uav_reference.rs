@@ -7,7 +7,7 @@ use serde_json::Value;
 use std::path::{Path, PathBuf};
 use symrl::envs::replay::Report;
 use symrl::envs::uav_cpp::layers::{landing_distances, reference_view_masks, ViewWindow};
-use symrl::envs::uav_cpp::replay::{default_maps_dir, replay_file};
+use symrl::envs::uav_cpp::replay::replay_file;
 use symrl::envs::uav_cpp::{MapLayers, MapRules};
 use symrl::grid::Pos;
 
@@ -23,17 +23,13 @@ fn jsonl_files(dir: &Path) -> Vec<PathBuf> {
 
 #[test]
 fn every_trace_and_heuristic_run_replays_exactly() {
-    let Some(reference) =
-        uav_support::reference_dir("every_trace_and_heuristic_run_replays_exactly")
-    else {
-        return;
-    };
+    let reference = uav_support::reference();
     let mut files = jsonl_files(&reference.join("traces"));
     files.extend(jsonl_files(&reference.join("heuristic")));
     files.push(reference.join("edge_cases.jsonl"));
     let mut total = Report::default();
     for file in &files {
-        let summary = replay_file(file, &default_maps_dir(file)).unwrap_or_else(|e| panic!("{e}"));
+        let summary = replay_file(file, reference.maps()).unwrap_or_else(|e| panic!("{e}"));
         total.absorb(summary);
     }
     let shown: Vec<String> = total
@@ -77,11 +73,7 @@ fn as_grid(v: &Value) -> Vec<i64> {
 
 #[test]
 fn static_layers_view_masks_and_solvability_match() {
-    let Some(reference) =
-        uav_support::reference_dir("static_layers_view_masks_and_solvability_match")
-    else {
-        return;
-    };
+    let reference = uav_support::reference();
     let files = std::fs::read_dir(reference.join("static")).unwrap();
     let mut checked = 0;
     for file in files.map(|e| e.unwrap().path()) {
@@ -93,7 +85,7 @@ fn static_layers_view_masks_and_solvability_match() {
             max_budget: data["is_solvable_max_budget"].as_u64().unwrap() as u32,
             camera_half_length: data["camera_half_length"].as_u64().unwrap() as u32,
         };
-        let map = MapLayers::load(reference.join("maps").join(format!("{name}.png")), &rules)
+        let map = MapLayers::load(reference.maps().join(format!("{name}.png")), &rules)
             .unwrap_or_else(|e| panic!("{e}"));
         assert_eq!(
             map.shape().cols as u64,

@@ -3,7 +3,7 @@
 //! ```text
 //! cargo run --release --example cartpole                  # train, evaluate, print the result
 //! cargo run --release --example cartpole -- train --agent baseline --out runs/cartpole-baseline
-//! cargo run --release --example cartpole -- replay --trace ../shared/reference/gymnasium/cartpole_v1.jsonl
+//! cargo run --release --example cartpole -- replay --trace tests/reference/gymnasium/cartpole_v1.jsonl
 //! ```
 //!
 //! Without a subcommand it trains the `ensemble` agent (the ensemble over the mirror as

@@ -4,7 +4,7 @@
 //! ```text
 //! cargo run --release --example pendulum                  # train, evaluate, print the result
 //! cargo run --release --example pendulum -- train --agent baseline --out runs/pendulum-baseline
-//! cargo run --release --example pendulum -- replay --trace ../shared/reference/gymnasium/pendulum_v1.jsonl
+//! cargo run --release --example pendulum -- replay --trace tests/reference/gymnasium/pendulum_v1.jsonl
 //! ```
 //!
 //! Without a subcommand it trains the `ensemble` agent (the mixture of the two mirrored

@@ -8,7 +8,7 @@
 //! cargo run --release --example uav_cpp -- train --agent baseline --out runs/baseline
 //! cargo run --release --example uav_cpp -- eval --run runs/baseline
 //! cargo run --release --example uav_cpp -- render agent --run runs/baseline --out episode.png
-//! cargo run --release --example uav_cpp -- replay --trace ../shared/reference/uavsim/traces/manhattan32.jsonl
+//! cargo run --release --example uav_cpp -- replay --trace tests/reference/uavsim/traces/manhattan32.jsonl
 //! cargo run --release --example uav_cpp -- bench env
 //! mpirun -n 2 target/release/examples/uav_cpp bench workers   # built with --features mpi
 //! cargo run --release --example uav_cpp -- render heuristic --map maps/small12.txt --out episode.png

@@ -13,7 +13,7 @@ pub struct Args {
     #[arg(long, required = true, num_args = 1..)]
     trace: Vec<PathBuf>,
     /// Folder of the maps, looked up by name (default: `maps/` in or beside the trace's
-    /// folder).
+    /// folder, else uavSim's maps as they ship with the project, `maps/uavsim`).
     #[arg(long)]
     maps: Option<PathBuf>,
 }
@@ -23,7 +23,11 @@ pub struct Args {
 pub fn run(args: Args) -> Result<ExitCode, Box<dyn Error>> {
     let mut total = Report::default();
     for trace in &args.trace {
-        let maps = args.maps.clone().unwrap_or_else(|| default_maps_dir(trace));
+        let maps = args.maps.clone().unwrap_or_else(|| {
+            Some(default_maps_dir(trace))
+                .filter(|d| d.is_dir())
+                .unwrap_or_else(crate::run_config::reference_maps_dir)
+        });
         let summary = replay_file(trace, &maps)?;
         for m in &summary.mismatches {
             println!("{}: {m}", trace.display());

@@ -149,13 +149,13 @@ pub const PAPER_TRAINING_MAPS: [&str; 10] = [
     "tum50",
 ];
 
-/// The reference's map folder beside the checkout, unless `SYMRL_UAVSIM_REFERENCE` says
-/// otherwise.
+/// uavSim's maps, as they ship with the project (`maps/uavsim`, with their licence), unless
+/// `SYMRL_UAVSIM_REFERENCE` names another copy of uavSim's data (its `maps/`).
 pub fn reference_maps_dir() -> PathBuf {
-    std::env::var_os("SYMRL_UAVSIM_REFERENCE")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/reference/uavsim"))
-        .join("maps")
+    match std::env::var_os("SYMRL_UAVSIM_REFERENCE") {
+        Some(dir) => PathBuf::from(dir).join("maps"),
+        None => shipped_maps_dir().join("uavsim"),
+    }
 }
 
 impl Default for RunConfig {

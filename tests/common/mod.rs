@@ -8,26 +8,25 @@ pub mod thrust;
 #[allow(unused_imports)] // each test binary uses a different subset
 pub use symrl::testing::{config, dir, grid, grid_and_pos, pos_in, vec2};
 
-/// A Gymnasium reference trace: in `$SYMRL_GYMNASIUM_REFERENCE` or
-/// `../shared/reference/gymnasium` beside the checkout; `None`, saying that the test skips,
-/// when it is absent.
-pub fn gymnasium_trace(file: &str) -> Option<std::path::PathBuf> {
+/// A Gymnasium reference trace: the copy that ships with the project
+/// (`tests/reference/gymnasium`), or the one in `$SYMRL_GYMNASIUM_REFERENCE`.
+///
+/// # Panics
+/// When the trace is not there (the message names the file).
+pub fn gymnasium_trace(file: &str) -> std::path::PathBuf {
     let dir = std::env::var_os("SYMRL_GYMNASIUM_REFERENCE")
         .map(std::path::PathBuf::from)
         .unwrap_or_else(|| {
-            std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-                .join("../shared/reference/gymnasium")
+            std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/reference/gymnasium")
         });
     let path = dir.join(file);
-    if path.exists() {
-        Some(path)
-    } else {
-        eprintln!(
-            "skipping: {} is absent (set SYMRL_GYMNASIUM_REFERENCE to the folder of Gymnasium's traces)",
-            path.display()
-        );
-        None
-    }
+    assert!(
+        path.is_file(),
+        "no Gymnasium trace at {} (it ships with the project; $SYMRL_GYMNASIUM_REFERENCE may \
+         name another folder)",
+        path.display()
+    );
+    path
 }
 
 /// Runs `$body` with the type alias `$g` bound to every grid symmetry group in turn.
