@@ -191,59 +191,57 @@ impl PpoConfig {
                 rollout_steps: self.rollout_steps,
             });
         }
-        let out_of = |field, value, range| ConfigError::OutOfRange {
-            field,
-            value,
-            range,
-        };
-        if !(0.0..=1.0).contains(&self.gae_lambda) {
-            return Err(out_of("gae_lambda", self.gae_lambda, Range::Unit));
-        }
-        for (field, value) in [
+        let unit = [("gae_lambda", self.gae_lambda)];
+        let positive = [
             ("clip_epsilon", self.clip_epsilon),
             ("grad_clip", self.grad_clip),
-        ] {
-            if !positive_finite(value) {
-                return Err(out_of(field, value, Range::Positive));
-            }
+        ];
+        let non_negative = [
+            ("entropy_coef", self.entropy_coef),
+            ("actor_reg_weight", self.actor_reg_weight),
+            ("critic_reg_weight", self.critic_reg_weight),
+        ];
+        let huber = match self.critic_loss {
+            CriticLoss::Huber { delta } => Some(("critic_loss.huber.delta", delta)),
+            CriticLoss::Mse => None,
+        };
+        let floats = (unit.iter().map(|&(f, v)| (f, v, Range::Unit)))
+            .chain(positive.iter().map(|&(f, v)| (f, v, Range::Positive)))
+            .chain(huber.map(|(f, v)| (f, v, Range::Positive)))
+            .chain(
+                non_negative
+                    .iter()
+                    .map(|&(f, v)| (f, v, Range::NonNegative)),
+            )
+            .map(|(field, value, range)| (field, widen(value), range));
+        // A rate above 1 grows what it should shrink: the learning rate explodes, the
+        // discount leaves [0, 1).
+        let (a, c, d) = (&self.actor_lr, &self.critic_lr, &self.discount);
+        let schedules = [
+            ("actor_lr.base", a.base, Range::Positive),
+            ("actor_lr.decay_rate", a.decay_rate, Range::Rate),
+            ("actor_lr.decay_steps", a.decay_steps, Range::Positive),
+            ("critic_lr.base", c.base, Range::Positive),
+            ("critic_lr.decay_rate", c.decay_rate, Range::Rate),
+            ("critic_lr.decay_steps", c.decay_steps, Range::Positive),
+            ("discount.base", d.base, Range::OpenUnit),
+            ("discount.decay_rate", d.decay_rate, Range::Rate),
+            ("discount.decay_solved", d.decay_solved, Range::Positive),
+        ];
+        if let Some((field, value, range)) = floats
+            .chain(schedules)
+            .find(|&(_, value, range)| !range.contains(value))
+        {
+            return Err(ConfigError::OutOfRange {
+                field,
+                value,
+                range,
+            });
         }
         if self.ensemble_subset == Some(0) {
             return Err(ConfigError::Zero {
                 field: "ensemble_subset",
             });
-        }
-        for (field, lr) in [("actor_lr", &self.actor_lr), ("critic_lr", &self.critic_lr)] {
-            if !(lr.base > 0.0 && lr.decay_steps > 0.0 && lr.decay_rate > 0.0) {
-                return Err(ConfigError::LrSchedule { field });
-            }
-        }
-        let d = &self.discount;
-        if !(d.base > 0.0 && d.base < 1.0 && d.decay_rate > 0.0 && d.decay_solved > 0.0) {
-            return Err(ConfigError::DiscountSchedule);
-        }
-        // A rate above 1 grows what it should shrink: the learning rate explodes, the
-        // discount leaves [0, 1).
-        for (field, value) in [
-            ("actor_lr.decay_rate", self.actor_lr.decay_rate),
-            ("critic_lr.decay_rate", self.critic_lr.decay_rate),
-            ("discount.decay_rate", d.decay_rate),
-        ] {
-            if value > 1.0 {
-                return Err(ConfigError::RateAboveOne { field, value });
-            }
-        }
-        if let CriticLoss::Huber { delta } = self.critic_loss {
-            if !positive_finite(delta) {
-                return Err(out_of("critic_loss.huber.delta", delta, Range::Positive));
-            }
-        }
-        for (field, weight) in [
-            ("actor_reg_weight", self.actor_reg_weight),
-            ("critic_reg_weight", self.critic_reg_weight),
-        ] {
-            if !(weight.is_finite() && weight >= 0.0) {
-                return Err(out_of(field, weight, Range::NonNegative));
-            }
         }
         Ok(())
     }
@@ -261,21 +259,42 @@ impl PpoConfig {
     }
 }
 
-/// The range a number of a [`PpoConfig`] must lie in.
+/// The range a number of a [`PpoConfig`] must lie in (every range is finite: infinities
+/// and NaN lie outside all of them).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Range {
     /// `[0, 1]`.
     Unit,
-    /// `(0, inf)`, finite.
+    /// `(0, 1)`.
+    OpenUnit,
+    /// `(0, 1]`: a decay rate (above 1 it would grow what it should shrink).
+    Rate,
+    /// `(0, inf)`.
     Positive,
-    /// `[0, inf)`, finite.
+    /// `[0, inf)`.
     NonNegative,
+}
+
+impl Range {
+    /// Whether `x` lies in the range.
+    pub fn contains(self, x: f64) -> bool {
+        x.is_finite()
+            && match self {
+                Range::Unit => (0.0..=1.0).contains(&x),
+                Range::OpenUnit => x > 0.0 && x < 1.0,
+                Range::Rate => x > 0.0 && x <= 1.0,
+                Range::Positive => x > 0.0,
+                Range::NonNegative => x >= 0.0,
+            }
+    }
 }
 
 impl fmt::Display for Range {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         f.write_str(match self {
             Range::Unit => "[0, 1]",
+            Range::OpenUnit => "(0, 1)",
+            Range::Rate => "(0, 1]",
             Range::Positive => "(0, inf)",
             Range::NonNegative => "[0, inf)",
         })
@@ -307,33 +326,17 @@ pub enum ConfigError {
         /// `rollout_steps`.
         rollout_steps: usize,
     },
-    /// A number lies outside its range (NaN lies outside every range).
+    /// A number lies outside its range (NaN and the infinities lie outside every range).
     #[error("`{field}` ({value}) must lie in {range}")]
     OutOfRange {
         /// The field, such as `gae_lambda` or `actor_lr.decay_rate`.
         field: &'static str,
-        /// Its value.
-        value: f32,
+        /// Its value (an `f32` field's as its shortest decimal form reads in `f64`, so
+        /// that it prints as written).
+        value: f64,
         /// Where it must lie.
         range: Range,
     },
-    /// A decay rate above 1: it would grow what it should shrink.
-    #[error("`{field}` ({value}) must lie in (0, 1]")]
-    RateAboveOne {
-        /// The field, such as `actor_lr.decay_rate`.
-        field: &'static str,
-        /// Its value.
-        value: f64,
-    },
-    /// A learning-rate schedule has a part that is not positive.
-    #[error("`{field}` needs a positive base, decay_rate and decay_steps")]
-    LrSchedule {
-        /// `actor_lr` or `critic_lr`.
-        field: &'static str,
-    },
-    /// The discount schedule leaves `(0, 1)`.
-    #[error("`discount` needs 0 < base < 1 and positive decay_rate and decay_solved")]
-    DiscountSchedule,
     /// `ensemble_subset` asks for more members than the group has elements.
     #[error("`ensemble_subset` ({subset}) must lie in 1..={order}, the group's elements")]
     SubsetTooLarge {
@@ -344,9 +347,10 @@ pub enum ConfigError {
     },
 }
 
-/// `x > 0` and finite (NaN is not).
-fn positive_finite(x: f32) -> bool {
-    x.is_finite() && x > 0.0
+/// `x` as the `f64` its shortest decimal form reads as (`0.1f32` is `0.1`, not
+/// `0.10000000149011612`).
+fn widen(x: f32) -> f64 {
+    x.to_string().parse().unwrap_or(f64::from(x))
 }
 
 #[cfg(test)]
@@ -425,6 +429,59 @@ mod tests {
             "{err}"
         );
         subset.validate_for_group(128).unwrap();
+    }
+
+    #[test]
+    fn every_number_out_of_its_range_is_refused_naming_the_field_and_value() {
+        type Edit = fn(&mut PpoConfig);
+        let cases: [(Edit, &str); 9] = [
+            (
+                |c| c.entropy_coef = -1000.0,
+                "`entropy_coef` (-1000) must lie in [0, inf)",
+            ),
+            (
+                |c| c.entropy_coef = f32::NAN,
+                "`entropy_coef` (NaN) must lie in [0, inf)",
+            ),
+            (
+                |c| c.clip_epsilon = f32::INFINITY,
+                "`clip_epsilon` (inf) must lie in (0, inf)",
+            ),
+            (
+                |c| c.gae_lambda = 0.1 - 1.0,
+                "`gae_lambda` (-0.9) must lie in [0, 1]",
+            ),
+            (
+                |c| c.actor_lr.base = f64::INFINITY,
+                "`actor_lr.base` (inf) must lie in (0, inf)",
+            ),
+            (
+                |c| c.critic_lr.decay_steps = 0.0,
+                "`critic_lr.decay_steps` (0) must lie in (0, inf)",
+            ),
+            (
+                |c| c.discount.base = 1.0,
+                "`discount.base` (1) must lie in (0, 1)",
+            ),
+            (
+                |c| c.discount.decay_solved = f64::NAN,
+                "`discount.decay_solved` (NaN) must lie in (0, inf)",
+            ),
+            (
+                |c| c.critic_reg_weight = f32::NEG_INFINITY,
+                "`critic_reg_weight` (-inf) must lie in [0, inf)",
+            ),
+        ];
+        for (edit, message) in cases {
+            let mut config = PpoConfig::default();
+            edit(&mut config);
+            assert_eq!(config.validate().unwrap_err().to_string(), message);
+        }
+        let zero_entropy = PpoConfig {
+            entropy_coef: 0.0,
+            ..PpoConfig::default()
+        };
+        zero_entropy.validate().unwrap();
     }
 
     #[test]
