@@ -127,6 +127,15 @@ impl CppConfig {
     /// The longest supported episode (the position history precomputes one value per step).
     pub const MAX_TIMEOUT_STEPS: u32 = 1_000_000;
 
+    /// The largest battery capacity and charge per step: a charge adds `charge_amount + 1`
+    /// up to the capacity plus one, which must stay within 32 bits (and the heuristic's
+    /// signed distances within 31).
+    pub const MAX_BUDGET: u32 = 1_000_000_000;
+
+    /// The most target shapes per draw: every reset draws up to 101 sets of them until one
+    /// covers the asked share of the map, and a few dozen shapes cover any map already.
+    pub const MAX_SHAPES: u32 = 64;
+
     /// The battery capacity, `budget_range.1`.
     pub fn max_budget(&self) -> u32 {
         self.budget_range.1
@@ -138,6 +147,20 @@ impl CppConfig {
         let (lo, hi) = self.budget_range;
         if lo > hi || hi == 0 {
             return fail(format!("budget_range [{lo}, {hi}] is empty or zero"));
+        }
+        for (field, value) in [
+            (format!("budget_range [{lo}, {hi}]: the capacity {hi}"), hi),
+            (
+                format!("charge_amount {}", self.charge_amount),
+                self.charge_amount,
+            ),
+        ] {
+            if value > Self::MAX_BUDGET {
+                return fail(format!(
+                    "{field} exceeds {}, the largest battery supported",
+                    Self::MAX_BUDGET
+                ));
+            }
         }
         if self.camera_half_length > Self::MAX_CAMERA_HALF_LENGTH {
             return fail(format!(
@@ -155,6 +178,13 @@ impl CppConfig {
         let (s0, s1) = self.targets.shape_range;
         if s0 > s1 || s1 == 0 {
             return fail(format!("shape_range [{s0}, {s1}] is empty"));
+        }
+        if s1 > Self::MAX_SHAPES {
+            return fail(format!(
+                "shape_range [{s0}, {s1}] allows more than {} shapes (every reset draws up \
+                 to 101 sets of them, and a few dozen cover any map)",
+                Self::MAX_SHAPES
+            ));
         }
         if !(0.0..=1.0).contains(&self.position_history_decay) {
             return fail(format!(

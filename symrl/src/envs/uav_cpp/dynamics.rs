@@ -89,8 +89,13 @@ impl CppState {
             CppAction::TakeOff => std::mem::replace(&mut self.landed, false),
             CppAction::Charge => {
                 if self.landed {
-                    let cap = self.config.max_budget() + 1;
-                    self.budget = (self.budget + self.config.charge_amount + 1).min(cap);
+                    // Saturating: a configuration that was never validated cannot wrap.
+                    let cap = self.config.max_budget().saturating_add(1);
+                    self.budget = self
+                        .budget
+                        .saturating_add(self.config.charge_amount)
+                        .saturating_add(1)
+                        .min(cap);
                     self.charging_steps += 1;
                 }
                 self.landed

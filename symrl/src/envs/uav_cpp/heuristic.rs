@@ -110,7 +110,10 @@ impl GreedyHeuristic {
         }
         let scene = self.scene.clone();
         let frame = scene.frame();
-        let (p, budget) = (state.position(), state.budget() as i32);
+        let (p, budget) = (
+            state.position(),
+            i32::try_from(state.budget()).unwrap_or(i32::MAX),
+        );
         let index = |c: Pos| frame.index_of(c).expect("map cells are in the frame");
         let landing = scene.landing_distance();
         let dp = self.distances_from(p).to_vec();
