@@ -18,6 +18,7 @@ use serde::{Deserialize, Serialize};
 /// columns; concatenation with the scalar features; `hidden_layers` dense layers of
 /// `hidden_size` units with relu; a linear head. All convolutions use "same" padding.
 #[derive(Clone, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct MapNetConfig {
     /// Kernels of the embedding and of the first convolution (`conv_kernels`).
     pub kernels: usize,
@@ -81,6 +82,7 @@ impl Default for MapNetConfig {
 /// What a [`MapNet`] reads and writes: the channels of its maps, the number of scalar
 /// features, and the number of outputs (actions for an actor, 1 for a critic).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct MapNetIo {
     /// Channels of the input maps.
     pub map_channels: usize,

@@ -26,6 +26,28 @@ pub enum NetConfigError {
         /// The most blocks that fit.
         max_blocks: u32,
     },
+    /// The kernels are wider than anything they could read: from every cell, the rows and
+    /// columns beyond `2 * side - 1` reach only the zero padding.
+    #[error(
+        "`kernel_size` = {kernel_size} is wider than maps of {side}x{side} cells can use \
+         (beyond {max} a \"same\" convolution reads only zero padding); use at most {max}"
+    )]
+    KernelTooLarge {
+        /// The kernel side asked for.
+        kernel_size: usize,
+        /// The side of the maps.
+        side: usize,
+        /// The widest useful kernel, `2 * side - 1`.
+        max: usize,
+    },
+    /// More layers than a network of this kind can sensibly stack.
+    #[error("`{field}` = {value} exceeds {max}, the most layers supported", max = MapNetConfig::MAX_LAYERS)]
+    TooManyLayers {
+        /// `blocks` or `hidden_layers`.
+        field: &'static str,
+        /// The count asked for.
+        value: usize,
+    },
     /// The network would be absurdly large.
     #[error(
         "`kernels` = {kernels}, `blocks` = {blocks}, `kernel_size` = {kernel_size}, \
@@ -53,6 +75,8 @@ impl NetConfigError {
         match self {
             NetConfigError::Zero(field) => field,
             NetConfigError::TooDeep { .. } => "blocks",
+            NetConfigError::KernelTooLarge { .. } => "kernel_size",
+            NetConfigError::TooManyLayers { field, .. } => field,
             NetConfigError::TooLarge { .. } => "kernels",
         }
     }
@@ -62,12 +86,16 @@ impl MapNetConfig {
     /// The most parameters a network may have (the paper's has 5.6 million).
     pub const MAX_PARAMS: f64 = 2e8;
 
+    /// The most convolution blocks, and the most hidden dense layers, a network may have.
+    pub const MAX_LAYERS: usize = 100;
+
     /// Checks that the network can be built and reads maps of `map_side` cells a side (the
     /// side of the frame the maps are padded to).
     ///
     /// # Errors
-    /// The first problem: a size of 0, more pooled blocks than the maps can be halved, or
-    /// more than [`MAX_PARAMS`](Self::MAX_PARAMS) parameters.
+    /// The first problem: a size of 0, more than [`MAX_LAYERS`](Self::MAX_LAYERS) blocks or
+    /// hidden layers, more pooled blocks than the maps can be halved, kernels wider than
+    /// `2 * map_side - 1`, or more than [`MAX_PARAMS`](Self::MAX_PARAMS) parameters.
     pub fn validate(&self, map_side: usize) -> Result<(), NetConfigError> {
         for (name, value) in [("kernels", self.kernels), ("kernel_size", self.kernel_size)] {
             if value == 0 {
@@ -76,6 +104,14 @@ impl MapNetConfig {
         }
         if self.hidden_layers > 0 && self.hidden_size == 0 {
             return Err(NetConfigError::Zero("hidden_size"));
+        }
+        for (field, value) in [
+            ("blocks", self.blocks),
+            ("hidden_layers", self.hidden_layers),
+        ] {
+            if value > Self::MAX_LAYERS {
+                return Err(NetConfigError::TooManyLayers { field, value });
+            }
         }
         if self.block_pooling {
             let needed = 1u128.checked_shl(self.blocks as u32).unwrap_or(u128::MAX);
@@ -87,6 +123,14 @@ impl MapNetConfig {
                     max_blocks: map_side.max(1).ilog2(),
                 });
             }
+        }
+        let max = (2 * map_side).saturating_sub(1).max(1);
+        if self.kernel_size > max {
+            return Err(NetConfigError::KernelTooLarge {
+                kernel_size: self.kernel_size,
+                side: map_side,
+                max,
+            });
         }
         let params = self.estimated_params();
         if params.is_nan() || params > Self::MAX_PARAMS {
@@ -167,6 +211,48 @@ mod tests {
     }
 
     #[test]
+    fn kernels_wider_than_the_maps_can_use_and_endless_layers_are_refused() {
+        // One kernel of 1000x1000 on 16x16 maps has few enough parameters to pass the
+        // size check, and would take hours per update.
+        let wide = MapNetConfig {
+            kernels: 1,
+            kernel_size: 1000,
+            ..MapNetConfig::default()
+        };
+        let err = wide.validate(16).unwrap_err();
+        assert_eq!(
+            err,
+            NetConfigError::KernelTooLarge {
+                kernel_size: 1000,
+                side: 16,
+                max: 31
+            }
+        );
+        assert_eq!(err.field(), "kernel_size");
+        assert!(err.to_string().contains("use at most 31"), "{err}");
+        MapNetConfig {
+            kernel_size: 31,
+            ..wide
+        }
+        .validate(16)
+        .unwrap();
+        let deep = MapNetConfig {
+            hidden_size: 1,
+            hidden_layers: 100_000_000,
+            ..MapNetConfig::default()
+        };
+        let err = deep.validate(16).unwrap_err();
+        assert_eq!(err.field(), "hidden_layers");
+        assert!(err.to_string().contains("100000000 exceeds 100"), "{err}");
+        let flat = MapNetConfig {
+            block_pooling: false,
+            blocks: 1000,
+            ..MapNetConfig::default()
+        };
+        assert_eq!(flat.validate(16).unwrap_err().field(), "blocks");
+    }
+
+    #[test]
     fn zero_and_absurd_sizes_are_refused() {
         let zero = MapNetConfig {
             kernels: 0,
@@ -183,7 +269,7 @@ mod tests {
         ));
         let wide = MapNetConfig {
             block_pooling: false,
-            blocks: 1000,
+            blocks: 60,
             ..MapNetConfig::default()
         };
         assert!(matches!(

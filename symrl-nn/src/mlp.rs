@@ -40,6 +40,7 @@ impl Default for MlpConfig {
 
 /// What an [`Mlp`] reads and writes.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct MlpIo {
     /// Features per observation.
     pub inputs: usize,

@@ -25,6 +25,7 @@ pub enum StepError {
 /// The saved state of [`Adam`]: step count and both moments of every parameter tensor, in
 /// the model's visiting order.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct AdamState {
     /// Steps taken.
     pub t: i32,

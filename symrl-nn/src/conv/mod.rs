@@ -48,6 +48,7 @@ pub enum Padding {
 
 /// The stride and padding of a convolution.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct ConvSpec {
     /// Step between two output pixels, in input pixels, along both axes (at least 1).
     pub stride: usize,

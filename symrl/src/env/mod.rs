@@ -34,6 +34,7 @@ impl Transition {
 
 /// Summary of a finished (or running) episode, for logs and metrics.
 #[derive(Clone, Copy, Debug, PartialEq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct EpisodeStats {
     /// Steps taken so far.
     pub steps: u32,

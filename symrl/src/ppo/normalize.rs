@@ -14,6 +14,7 @@ use serde::{Deserialize, Serialize};
 /// A running mean and variance over batches of values (Chan et al.'s parallel update, as
 /// Gymnasium's `RunningMeanStd`, starting from a count of `1e-4`).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct RunningMeanStd {
     /// The mean.
     pub mean: f64,
@@ -47,6 +48,7 @@ impl RunningMeanStd {
 /// Divides rewards by the running standard deviation of each environment's discounted
 /// return. Part of the trainer's state, so that a resumed run scales as the original.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct RewardNormalizer {
     /// The discount of the running returns.
     pub gamma: f64,
@@ -109,6 +111,7 @@ pub enum NormalizeError {
 /// normalised values by signed permutations (negations, swaps): an exactly equivariant agent
 /// stays exactly equivariant, and no agent learns an asymmetry the data did not have.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct ObservationNormalizer {
     stats: Vec<RunningMeanStd>,
 }

@@ -30,6 +30,7 @@ use std::time::Instant;
 
 /// Counters of a training run.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Progress {
     /// Rollout-and-update iterations done.
     pub iteration: u64,
@@ -190,7 +191,7 @@ pub enum TrainError {
 /// applied vectors of continuous ones). Checkpoints store these so that a resumed run
 /// continues exactly.
 #[derive(Clone, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(bound(deserialize = "R: DeserializeOwned"))]
+#[serde(deny_unknown_fields, bound(deserialize = "R: DeserializeOwned"))]
 pub struct EpisodeRecord<R = u32> {
     /// The seed the episode was reset with.
     pub seed: u64,
@@ -201,7 +202,7 @@ pub struct EpisodeRecord<R = u32> {
 /// Everything besides the networks and the environments that a resumed run needs; `R`
 /// is the record of an action ([`ActionSpace::Record`]).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(bound(deserialize = "R: DeserializeOwned"))]
+#[serde(deny_unknown_fields, bound(deserialize = "R: DeserializeOwned"))]
 pub struct TrainerState<R = u32> {
     /// The counters.
     pub progress: Progress,
