@@ -34,6 +34,32 @@ pub enum RunDirError {
         /// The first entry it holds that no run writes.
         entry: PathBuf,
     },
+    /// The path is a symbolic link that leads back to itself, directly or through others.
+    #[error(
+        "{option}: {} is a loop of symbolic links (following it leads back to it); remove \
+         the link or choose another directory",
+        dir.display()
+    )]
+    LinkLoop {
+        /// The option that named it.
+        option: &'static str,
+        /// The path.
+        dir: PathBuf,
+    },
+    /// The path is a symbolic link to nothing.
+    #[error(
+        "{option}: {} is a symbolic link to {}, which does not exist",
+        dir.display(),
+        target.display()
+    )]
+    DanglingLink {
+        /// The option that named it.
+        option: &'static str,
+        /// The path.
+        dir: PathBuf,
+        /// Where the link points.
+        target: PathBuf,
+    },
     /// The path exists and is not a directory.
     #[error("{option}: {} is not a directory", dir.display())]
     NotADirectory {
@@ -139,6 +165,7 @@ impl RunDir {
     /// [`RunDirError::Foreign`] naming an entry the run does not write (nothing is
     /// changed then), [`RunDirError::Lock`] when another process holds it, I/O errors.
     pub fn open(path: &Path, layout: Layout) -> Result<Self, RunDirError> {
+        check_link(path, layout.option)?;
         if path.exists() && !path.is_dir() {
             return Err(RunDirError::NotADirectory {
                 option: layout.option,
@@ -192,6 +219,40 @@ impl RunDir {
         }
         Ok(())
     }
+}
+
+/// The most symbolic links followed in a row before a path counts as a loop (Linux's
+/// limit).
+const MAX_LINK_HOPS: usize = 40;
+
+/// Refuses a path that is a symbolic link leading nowhere: one that loops back to itself,
+/// or that points to nothing (an existing path, or one that does not exist yet, passes).
+fn check_link(path: &Path, option: &'static str) -> Result<(), RunDirError> {
+    let is_link = |p: &Path| fs::symlink_metadata(p).is_ok_and(|m| m.file_type().is_symlink());
+    let unreachable = match fs::metadata(path) {
+        Err(e) if is_link(path) => e,
+        _ => return Ok(()),
+    };
+    let mut current = path.to_path_buf();
+    for _ in 0..MAX_LINK_HOPS {
+        let target = fs::read_link(&current).map_err(io_error(&current))?;
+        current = current.parent().unwrap_or(Path::new("")).join(target);
+        match fs::symlink_metadata(&current) {
+            Ok(m) if m.file_type().is_symlink() => {}
+            Err(e) if e.kind() == io::ErrorKind::NotFound => {
+                return Err(RunDirError::DanglingLink {
+                    option,
+                    dir: path.to_path_buf(),
+                    target: current,
+                })
+            }
+            _ => return Err(io_error(path)(unreachable)),
+        }
+    }
+    Err(RunDirError::LinkLoop {
+        option,
+        dir: path.to_path_buf(),
+    })
 }
 
 /// The first entry of `dir` the run does not own, as an error.
@@ -327,6 +388,36 @@ mod tests {
         assert!(err.contains("notes.txt") && err.contains("--out"), "{err}");
         assert_eq!(fs::read(dir.join("notes.txt")).unwrap(), b"mine");
         assert!(!dir.join(DirLock::FILE_NAME).exists(), "not even locked");
+        fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[cfg(unix)]
+    #[test]
+    fn links_that_loop_or_lead_nowhere_are_named_as_such() {
+        use std::os::unix::fs::symlink;
+        let dir = scratch("links");
+        fs::create_dir_all(&dir).unwrap();
+        symlink("self", dir.join("self")).unwrap();
+        symlink("b", dir.join("a")).unwrap();
+        symlink("a", dir.join("b")).unwrap();
+        symlink("nowhere", dir.join("dangling")).unwrap();
+        for name in ["self", "a"] {
+            let err = RunDir::open(&dir.join(name), LAYOUT).unwrap_err();
+            assert!(matches!(err, RunDirError::LinkLoop { .. }), "{err}");
+            assert!(err.to_string().contains("loop of symbolic links"), "{err}");
+        }
+        let err = RunDir::open(&dir.join("dangling"), LAYOUT).unwrap_err();
+        assert_eq!(
+            err.to_string(),
+            format!(
+                "--out: {} is a symbolic link to {}, which does not exist",
+                dir.join("dangling").display(),
+                dir.join("nowhere").display()
+            )
+        );
+        fs::create_dir_all(dir.join("real")).unwrap();
+        symlink("real", dir.join("good")).unwrap();
+        drop(RunDir::open(&dir.join("good"), LAYOUT).unwrap());
         fs::remove_dir_all(&dir).unwrap();
     }
 
