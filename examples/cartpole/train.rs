@@ -12,6 +12,7 @@ use symrl_examples::classic_train::Task;
 
 /// Everything that defines a run, written to `config.json` and beside the checkpoint.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct RunConfig {
     /// The agent.
     pub agent: AgentKind,
@@ -28,7 +29,7 @@ impl Task for RunConfig {
     type Actor = Mlp;
     type Critic = Mlp;
 
-    const DEFAULT_OUT: &'static str = "runs/cartpole";
+    const PROGRAM: &'static str = "cartpole";
 
     /// The configuration of `args`: CleanRL's PPO for classic control
     /// ([`PpoConfig::classic_control`]), tanh MLPs of 64 and 64 units.

@@ -264,6 +264,7 @@ impl Args {
 
 /// The evaluation written to `eval.json`.
 #[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Evaluation {
     /// Evaluation episodes.
     pub episodes: usize,
@@ -290,16 +291,24 @@ pub struct Prepared {
     pub resume: Option<PathBuf>,
 }
 
-/// Prepares the run directory `out` for `config`: locks it (refusing a directory that
-/// holds files no run writes, or that another process holds), clears the run found there
-/// with `fresh`, refuses a run of another configuration, writes `config.json`.
+/// Prepares the run directory `out` of the program `program` for `config`: refuses
+/// another program's run, locks it (refusing a directory that holds files no run writes,
+/// or that another process holds), clears the run found there with `fresh`, refuses a run
+/// of another configuration, writes `config.json`.
 ///
 /// # Errors
-/// File-system errors, a foreign or busy directory, a run of another configuration.
-pub fn prepare<C>(out: &Path, config: &C, fresh: bool) -> Result<Prepared, Box<dyn Error>>
+/// File-system errors, another program's run, a foreign or busy directory, a run of
+/// another configuration.
+pub fn prepare<C>(
+    program: &str,
+    out: &Path,
+    config: &C,
+    fresh: bool,
+) -> Result<Prepared, Box<dyn Error>>
 where
     C: Serialize + DeserializeOwned + PartialEq,
 {
+    crate::programs::refuse_foreign_run(program, "--out", out)?;
     let dir = RunDir::open(out, LAYOUT)?;
     if fresh {
         dir.clear()?;

@@ -25,8 +25,9 @@ pub trait Task: Serialize + DeserializeOwned + PartialEq {
     /// The critic.
     type Critic: Network<Input = <Self::Actor as Network>::Input>;
 
-    /// The run directory unless `--out` says otherwise.
-    const DEFAULT_OUT: &'static str;
+    /// The program's name (`cartpole`): its run directory is `runs/<name>` unless `--out`
+    /// says otherwise, and another program's run directory is refused by it.
+    const PROGRAM: &'static str;
 
     /// The configuration of `args`.
     fn of(args: &Args) -> Self;
@@ -68,12 +69,12 @@ pub fn train<T: Task>(
     let out = args
         .out
         .clone()
-        .unwrap_or_else(|| PathBuf::from(T::DEFAULT_OUT));
+        .unwrap_or_else(|| PathBuf::from("runs").join(T::PROGRAM));
     let config = T::of(args);
     let envs = launch.envs(config.ppo().num_envs)?;
     // Held: the leader's lock on the run directory.
     let (_dir, resume) = launch.lead(
-        || classic_run::prepare(&out, &config, args.fresh),
+        || classic_run::prepare(T::PROGRAM, &out, &config, args.fresh),
         |run| run.resume.clone(),
     )?;
     let mut nets = config.nets();

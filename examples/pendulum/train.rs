@@ -17,6 +17,7 @@ pub type Nets = ActorCritic<GaussianHead<Mlp>, Mlp>;
 
 /// Everything that defines a run, written to `config.json` and beside the checkpoint.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct RunConfig {
     /// The agent.
     pub agent: AgentKind,
@@ -33,7 +34,7 @@ impl Task for RunConfig {
     type Actor = GaussianHead<Mlp>;
     type Critic = Mlp;
 
-    const DEFAULT_OUT: &'static str = "runs/pendulum";
+    const PROGRAM: &'static str = "pendulum";
 
     /// The configuration of `args`: CleanRL's `ppo_continuous_action`
     /// ([`PpoConfig::classic_control_gaussian`]), tanh MLPs of 64 and 64 units.

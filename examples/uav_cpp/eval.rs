@@ -270,6 +270,7 @@ pub fn write_tables(dir: &Path, rows: &[SetResult]) -> Result<(), Box<dyn Error>
 
 /// Loads the latest checkpoint of a run: its configuration and networks.
 pub fn load_run(run: &Path) -> Result<(RunConfig, ActorCritic<MapNet>), Box<dyn Error>> {
+    symrl_examples::programs::refuse_foreign_run("uav_cpp", "--run", run)?;
     let ckpt = checkpoint::latest(run)?
         .ok_or_else(|| format!("{} holds no checkpoint (train first)", run.display()))?;
     let config: RunConfig = checkpoint::read_sidecar(&ckpt)?;

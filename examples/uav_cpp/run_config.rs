@@ -116,6 +116,43 @@ fn merge(base: &mut serde_json::Value, given: serde_json::Value) {
     }
 }
 
+/// A TOML value as JSON, refusing what JSON cannot hold (NaN and the infinities) and
+/// naming the field by `path`; a date-time becomes its text.
+fn toml_to_json(value: toml::Value, path: &str) -> Result<serde_json::Value, String> {
+    use serde_json::Value;
+    let at = |key: &str| match path {
+        "" => key.to_owned(),
+        _ => format!("{path}.{key}"),
+    };
+    Ok(match value {
+        toml::Value::String(s) => Value::String(s),
+        toml::Value::Integer(i) => Value::from(i),
+        toml::Value::Float(x) => match serde_json::Number::from_f64(x) {
+            Some(n) => Value::Number(n),
+            None => {
+                return Err(format!(
+                    "`{path}` is {x}: every number of a run configuration must be finite"
+                ))
+            }
+        },
+        toml::Value::Boolean(b) => Value::Bool(b),
+        toml::Value::Datetime(d) => Value::String(d.to_string()),
+        toml::Value::Array(items) => Value::Array(
+            items
+                .into_iter()
+                .enumerate()
+                .map(|(i, v)| toml_to_json(v, &format!("{path}[{i}]")))
+                .collect::<Result<_, _>>()?,
+        ),
+        toml::Value::Table(table) => Value::Object(
+            table
+                .into_iter()
+                .map(|(k, v)| toml_to_json(v, &at(&k)).map(|v| (k, v)))
+                .collect::<Result<_, _>>()?,
+        ),
+    })
+}
+
 /// The presets of `train --preset`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
 pub enum Preset {
@@ -257,17 +294,24 @@ impl RunConfig {
     /// A configuration from the text of a file. The fields it gives replace the small
     /// preset's at any depth (`{"ppo": {"actor_lr": {"base": 1e-4}}}` changes one number);
     /// an enum value (`critic_loss`) is replaced whole when it names another variant.
-    /// Unknown fields are refused; errors name the field's path.
+    /// Unknown fields, keys given twice and TOML's `nan` and `inf` are refused, and so is
+    /// another program's configuration (`cartpole`'s `config.json`); errors name the
+    /// field's path.
     pub fn from_text(text: &str, format: FileFormat) -> Result<Self, String> {
         let given: serde_json::Value = match format {
-            FileFormat::Json => serde_json::from_str(text).map_err(|e| e.to_string())?,
+            FileFormat::Json => symrl::io::json::parse(text).map_err(|e| e.to_string())?,
             FileFormat::Toml => {
                 let table: toml::Table = toml::from_str(text).map_err(|e| e.to_string())?;
-                serde_json::to_value(table).map_err(|e| e.to_string())?
+                toml_to_json(toml::Value::Table(table), "")?
             }
         };
         if !given.is_object() {
             return Err("a run configuration is an object of fields (`{...}`)".into());
+        }
+        if let Some(other) = symrl_examples::programs::foreign("uav_cpp", &given) {
+            return Err(format!(
+                "this is the configuration of a {other} run, not of a uav_cpp run"
+            ));
         }
         let mut merged =
             serde_json::to_value(RunConfig::default()).expect("a configuration serialises");
@@ -280,7 +324,7 @@ impl RunConfig {
 
     /// Checks the parts against each other.
     pub fn validate(&self) -> Result<(), String> {
-        self.ppo.validate().map_err(|e| e.to_string())?;
+        self.ppo.validate().map_err(|e| format!("ppo: {e}"))?;
         if self.ppo.total_steps == 0 {
             return Err("`ppo.total_steps` must be at least 1".into());
         }

@@ -5,7 +5,6 @@ use crate::run_config::{with_group, GroupChoice, Preset, RunConfig};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::collections::VecDeque;
 use std::error::Error;
-use std::fs;
 use std::io::IsTerminal;
 use std::ops::Range;
 use std::path::{Path, PathBuf};
@@ -19,6 +18,8 @@ use symrl::ppo::divergence::{check_update, DivergenceLimits};
 use symrl::ppo::{checkpoint, ActorCritic, AgentKind, Trainer};
 use symrl::prelude::*;
 use symrl_examples::launch::Launch;
+use symrl_examples::memory::{self, gb};
+use symrl_examples::programs::refuse_foreign_run;
 
 /// Arguments of `train`.
 #[derive(clap::Args, Clone, Debug)]
@@ -142,6 +143,7 @@ pub fn train(args: &Args) -> Result<Trained, Box<dyn Error>> {
 
 /// What the leader found in the run directory, for every worker.
 #[derive(serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
 struct Found {
     /// The checkpoint to resume from.
     resume_from: Option<PathBuf>,
@@ -155,7 +157,7 @@ fn train_on(args: &Args, launch: &mut Launch) -> Result<Option<Trained>, Box<dyn
     let config = args.run_config()?;
     // Everything that can be checked is, before the run directory is touched.
     let set = config.train_set(&config.load_maps()?)?;
-    check_memory(&config, &set, available_memory())?;
+    check_memory(&config, &set, memory::available(), "ppo.rollout_steps")?;
     let envs = launch.envs(config.ppo.num_envs)?;
     let (run, found) = launch.lead(
         || prepare(args, &config),
@@ -171,6 +173,7 @@ fn train_on(args: &Args, launch: &mut Launch) -> Result<Option<Trained>, Box<dyn
 
 /// Locks and prepares the run directory of `args` for `config`: what it holds to resume.
 fn prepare(args: &Args, config: &RunConfig) -> Result<(RunDir, Found), Box<dyn Error>> {
+    refuse_foreign_run("uav_cpp", "--out", &args.out)?;
     let run = RunDir::open(&args.out, LAYOUT)?;
     if args.fresh {
         run.clear()?;
@@ -207,11 +210,13 @@ fn prepare(args: &Args, config: &RunConfig) -> Result<(RunDir, Found), Box<dyn E
 }
 
 /// Refuses a run whose rollout alone (the observations of `ppo.rollout_steps` steps)
-/// needs more than `available` bytes, with the estimate and what to lower.
-fn check_memory(
+/// needs more than `available` bytes, with the estimate and what to lower (`rollout`, the
+/// setting of the rollout's length: `ppo.rollout_steps`, `--rollout-steps`).
+pub fn check_memory(
     config: &RunConfig,
     set: &Arc<MapSet>,
     available: Option<u64>,
+    rollout: &str,
 ) -> Result<(), Box<dyn Error>> {
     use symrl::env::Env;
     let Some(available) = available else {
@@ -219,15 +224,14 @@ fn check_memory(
     };
     let obs = CppEnv::new(config.env.clone(), set.clone())?.observe();
     let floats = (obs.map.as_slice().len() + obs.scalars.len()) as u64;
-    let needed = config.ppo.rollout_steps as u64 * floats * 4;
+    let needed = (config.ppo.rollout_steps as u64).saturating_mul(floats * 4);
     if needed <= available {
         return Ok(());
     }
-    let gb = |bytes: u64| bytes as f64 / 1e9;
     Err(format!(
         "the rollout's observations alone need about {:.1} GB ({} steps of {floats} floats, \
-         {}x{} frames), and {:.1} GB are available; lower `ppo.rollout_steps` or train on \
-         smaller maps",
+         {}x{} frames), and {:.1} GB are available; lower `{rollout}` or train on smaller \
+         maps",
         gb(needed),
         config.ppo.rollout_steps,
         set.side(),
@@ -235,24 +239,6 @@ fn check_memory(
         gb(available)
     )
     .into())
-}
-
-/// The memory this process may still use, as far as Linux says: the least of the
-/// available memory, the address-space limit and the control group's limit (`None`
-/// elsewhere).
-fn available_memory() -> Option<u64> {
-    let read = |path: &str| fs::read_to_string(path).ok();
-    let meminfo = read("/proc/meminfo").and_then(|text| {
-        let line = text.lines().find(|l| l.starts_with("MemAvailable:"))?;
-        let kb: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
-        Some(kb * 1024)
-    });
-    let rlimit = read("/proc/self/limits").and_then(|text| {
-        let line = text.lines().find(|l| l.starts_with("Max address space"))?;
-        line.split_whitespace().nth(3)?.parse().ok()
-    });
-    let cgroup = read("/sys/fs/cgroup/memory.max").and_then(|t| t.trim().parse().ok());
-    [meminfo, rlimit, cgroup].into_iter().flatten().min()
 }
 
 /// What a UAV run writes into its directory: its curves as JSON lines and a TensorBoard

@@ -7,6 +7,7 @@ use std::fs;
 use std::io::{self, Read, Seek, Write};
 use std::path::{Path, PathBuf};
 
+pub mod json;
 pub mod run_dir;
 
 /// What follows a name in its temporaries' names (`.name.tmp-<pid>`).

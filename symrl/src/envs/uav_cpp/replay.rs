@@ -98,7 +98,7 @@ pub fn replay_text(text: &str, trace: &Path, maps_dir: &Path) -> Result<Report, 
             line: line_no,
             message,
         };
-        let value: Value = serde_json::from_str(line).map_err(|e| format_error(e.to_string()))?;
+        let value = crate::io::json::parse(line).map_err(|e| format_error(e.to_string()))?;
         let episode = Episode::parse(&value).map_err(format_error)?;
         let map = maps.get(&episode.map).map_err(|error| ReplayError::Map {
             file: trace.to_owned(),
