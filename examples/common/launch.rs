@@ -13,6 +13,60 @@ use std::error::Error;
 use std::ops::Range;
 use symrl::workers::{Single, Workers};
 
+/// What an MPI launcher (`mpirun`, `mpiexec`, `srun`) told this process through its
+/// environment.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct MpiLauncher {
+    /// The variable that says so, with its value (`OMPI_COMM_WORLD_SIZE=2`).
+    variable: String,
+    /// The number of processes, when the launcher says.
+    size: Option<usize>,
+    /// This process's rank, when the launcher says.
+    rank: Option<usize>,
+}
+
+impl MpiLauncher {
+    /// The variables of the process count (OpenMPI, then MPICH and Slurm's PMI).
+    const SIZES: [&'static str; 2] = ["OMPI_COMM_WORLD_SIZE", "PMI_SIZE"];
+    /// The variables of the rank (OpenMPI, MPICH's PMI, PMIx).
+    const RANKS: [&'static str; 3] = ["OMPI_COMM_WORLD_RANK", "PMI_RANK", "PMIX_RANK"];
+
+    /// The launcher `var` (the environment, by name) tells of, if any.
+    pub fn from_env(var: impl Fn(&str) -> Option<String>) -> Option<Self> {
+        let first = |names: &[&'static str]| {
+            names
+                .iter()
+                .find_map(|&name| var(name).map(|value| (name, value)))
+        };
+        let (size, rank) = (first(&Self::SIZES), first(&Self::RANKS));
+        let (name, value) = size.clone().or(rank.clone())?;
+        Some(MpiLauncher {
+            variable: format!("{name}={value}"),
+            size: size.and_then(|(_, v)| v.trim().parse().ok()),
+            rank: rank.and_then(|(_, v)| v.trim().parse().ok()),
+        })
+    }
+
+    /// Whether this process is one of several (a size above 1, or a rank above 0).
+    pub fn several(&self) -> bool {
+        self.size.is_some_and(|n| n > 1) || self.rank.is_some_and(|r| r > 0)
+    }
+
+    /// The refusal of a build without the `mpi` feature.
+    pub fn without_mpi(&self) -> String {
+        let processes = match self.size {
+            Some(n) => format!("as one of {n} processes"),
+            None => "as one of several processes".to_owned(),
+        };
+        format!(
+            "this program was built without the `mpi` feature, but an MPI launcher started \
+             it {processes} ({}); each would train the whole run alone: rebuild with \
+             `--features mpi`, or start one process without mpirun",
+            self.variable
+        )
+    }
+}
+
 /// This process's place in a run.
 pub struct Launch {
     workers: Option<Box<dyn Workers>>,
@@ -38,14 +92,18 @@ impl Launch {
     /// this program was built with the `mpi` feature and started so; the whole run otherwise.
     ///
     /// # Errors
-    /// When MPI cannot be initialised.
+    /// When MPI cannot be initialised; in a build without the `mpi` feature, when an MPI
+    /// launcher started this process as one of several (each would train the whole run
+    /// alone, into the same directory).
     pub fn this_process() -> Result<Self, Box<dyn Error>> {
+        let launched = MpiLauncher::from_env(|name| std::env::var(name).ok());
         #[cfg(feature = "mpi")]
-        if ["OMPI_COMM_WORLD_SIZE", "PMI_SIZE", "PMIX_RANK"]
-            .iter()
-            .any(|v| std::env::var_os(v).is_some())
-        {
+        if launched.is_some() {
             return Ok(Self::of(Box::new(symrl::workers::Mpi::init()?)));
+        }
+        #[cfg(not(feature = "mpi"))]
+        if let Some(launcher) = launched.filter(MpiLauncher::several) {
+            return Err(launcher.without_mpi().into());
         }
         Ok(Self::single())
     }
@@ -128,5 +186,35 @@ impl Launch {
         self.workers
             .take()
             .expect("the workers are handed over once")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn launcher(vars: &[(&str, &str)]) -> Option<MpiLauncher> {
+        MpiLauncher::from_env(|name| {
+            vars.iter()
+                .find(|(n, _)| *n == name)
+                .map(|(_, v)| v.to_string())
+        })
+    }
+
+    #[test]
+    fn the_launchers_variables_say_how_many_processes_there_are() {
+        assert_eq!(launcher(&[]), None);
+        let two = launcher(&[("OMPI_COMM_WORLD_SIZE", "2"), ("OMPI_COMM_WORLD_RANK", "0")]);
+        assert!(two.as_ref().is_some_and(MpiLauncher::several));
+        let one = launcher(&[("PMI_SIZE", "1"), ("PMI_RANK", "0")]).unwrap();
+        assert!(!one.several());
+        // PMIx names the rank alone; a rank above 0 is one of several.
+        assert!(launcher(&[("PMIX_RANK", "3")]).unwrap().several());
+        let message = two.unwrap().without_mpi();
+        assert!(
+            message.contains("without the `mpi` feature")
+                && message.contains("as one of 2 processes (OMPI_COMM_WORLD_SIZE=2)"),
+            "{message}"
+        );
     }
 }
