@@ -13,9 +13,26 @@ use symrl::envs::uav_cpp::{CppConfig, CppEnv, CppObservation, MapRules, MapSet};
 /// Arguments of `bench env`.
 #[derive(clap::Args)]
 pub struct Args {
-    /// Seconds to run each measurement.
-    #[arg(long, default_value_t = 2.0)]
+    /// Seconds to run each measurement (more than 0, at most an hour).
+    #[arg(long, default_value_t = 2.0, value_parser = seconds)]
     seconds: f64,
+}
+
+/// The longest measurement: four of them run one after the other.
+const MAX_SECONDS: f64 = 3600.0;
+
+/// Parses `--seconds`: a number of seconds in `(0, 3600]` (not NaN, not infinite, which
+/// would never end).
+fn seconds(text: &str) -> Result<f64, String> {
+    let seconds: f64 = text.parse().map_err(|e| format!("{e}"))?;
+    if seconds > 0.0 && seconds <= MAX_SECONDS {
+        Ok(seconds)
+    } else {
+        Err(format!(
+            "{seconds} is not a number of seconds in (0, {MAX_SECONDS}]; each of the four \
+             measurements runs that long"
+        ))
+    }
 }
 
 /// Steps per second on one map, with or without building the observation.

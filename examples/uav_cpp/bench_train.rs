@@ -11,8 +11,8 @@ use symrl::prelude::*;
 /// Arguments of `bench train`.
 #[derive(clap::Args, Clone, Debug)]
 pub struct Args {
-    /// Iterations timed per agent (after one untimed warm-up iteration).
-    #[arg(long, default_value_t = 3)]
+    /// Iterations timed per agent (after one untimed warm-up iteration; 1 to 1000).
+    #[arg(long, default_value_t = 3, value_parser = iterations())]
     pub iterations: u64,
     /// Agents to time.
     #[arg(
@@ -21,6 +21,11 @@ pub struct Args {
         default_value = "baseline,augment,ensemble,regularized,ens-reg"
     )]
     pub agents: Vec<AgentKind>,
+}
+
+/// `--iterations` of the benchmarks: 1 to 1000 (each takes seconds).
+pub fn iterations() -> clap::builder::RangedU64ValueParser<u64> {
+    clap::builder::RangedU64ValueParser::new().range(1..=1000)
 }
 
 /// Mean seconds per iteration of one agent on the default (small) run configuration.

@@ -4,12 +4,14 @@
 //! more workers over a network.
 
 use crate::run_config::{with_group, Preset, RunConfig};
+use crate::train::check_memory;
 use std::error::Error;
 use symrl::envs::uav_cpp::CppEnv;
 use symrl::nn::MapNet;
 use symrl::ppo::{AgentKind, IterationReport, Trainer};
 use symrl::prelude::*;
 use symrl_examples::launch::Launch;
+use symrl_examples::memory;
 
 /// Arguments of `bench workers`.
 #[derive(clap::Args, Clone, Debug)]
@@ -24,18 +26,32 @@ pub struct Args {
     /// environments), to time a paper-sized network on fewer minibatches.
     #[arg(long)]
     pub rollout_steps: Option<usize>,
-    /// Epochs per iteration in place of the preset's.
-    #[arg(long)]
+    /// Epochs per iteration in place of the preset's (1 to 100).
+    #[arg(long, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..=100))]
     pub epochs: Option<usize>,
-    /// Iterations timed (after one untimed warm-up iteration).
-    #[arg(long, default_value_t = 2)]
+    /// Iterations timed (after one untimed warm-up iteration; 1 to 1000).
+    #[arg(long, default_value_t = 2, value_parser = crate::bench_train::iterations())]
     pub iterations: u64,
-    /// The network bandwidth of the prediction, in Gbit/s.
-    #[arg(long, default_value_t = 10.0)]
+    /// The network bandwidth of the prediction, in Gbit/s (more than 0, at most 1e6).
+    #[arg(long, default_value_t = 10.0, value_parser = gbits)]
     pub gbits: f64,
-    /// The number of workers of the prediction.
-    #[arg(long, default_value_t = 16)]
+    /// The number of workers of the prediction (2 to 1e6).
+    #[arg(
+        long,
+        default_value_t = 16,
+        value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(2..=1_000_000)
+    )]
     pub predict_workers: usize,
+}
+
+/// Parses `--gbits`: a bandwidth in `(0, 1e6]` Gbit/s.
+fn gbits(text: &str) -> Result<f64, String> {
+    let gbits: f64 = text.parse().map_err(|e| format!("{e}"))?;
+    if gbits > 0.0 && gbits <= 1e6 {
+        Ok(gbits)
+    } else {
+        Err(format!("{gbits} is not a bandwidth in (0, 1e6] Gbit/s"))
+    }
 }
 
 /// Runs `bench workers`.
@@ -48,7 +64,13 @@ pub fn run(args: Args) -> Result<std::process::ExitCode, Box<dyn Error>> {
     ppo.rollout_steps = args.rollout_steps.unwrap_or(ppo.rollout_steps);
     ppo.epochs = args.epochs.unwrap_or(ppo.epochs);
     ppo.validate()?;
-    let all = config.envs(&config.train_set(&config.load_maps()?)?)?;
+    let set = config.train_set(&config.load_maps()?)?;
+    let timed = RunConfig {
+        ppo: ppo.clone(),
+        ..config.clone()
+    };
+    check_memory(&timed, &set, memory::available(), "--rollout-steps")?;
+    let all = config.envs(&set)?;
     let nets = config.nets(&all[0]);
     let range = launch.envs(ppo.num_envs)?;
     let envs: Vec<CppEnv> = all.into_iter().take(range.end).skip(range.start).collect();
@@ -77,7 +99,7 @@ fn time<G: GridSymmetry>(
     iterations: u64,
 ) -> Result<Vec<IterationReport>, Box<dyn Error>> {
     trainer.iterate()?;
-    Ok((0..iterations.max(1))
+    Ok((0..iterations)
         .map(|_| trainer.iterate())
         .collect::<Result<_, _>>()?)
 }
