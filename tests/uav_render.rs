@@ -152,7 +152,8 @@ fn a_state_shows_its_battery_and_a_legend_without_the_episode_parts() {
 fn every_frame_shows_its_step_and_battery_and_the_last_looks_like_the_picture() {
     let (start, episode) = small10(4);
     let animation = render_animation(&start, &episode.actions, &caption(), 8);
-    let frames = animation.frames();
+    let frames: Vec<Picture> = animation.frames().collect();
+    assert_eq!(animation.len(), frames.len());
     assert_eq!(frames.len(), episode.actions.len() + 1);
     let mut state = start.clone();
     let n = episode.actions.len();

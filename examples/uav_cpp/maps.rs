@@ -1,6 +1,6 @@
 //! `maps`: generate, check and preview maps.
 
-use crate::render::{cell_pixels, check_image_size};
+use crate::render::{cell_pixels, check_image_size, check_picture_memory};
 use std::collections::HashMap;
 use std::error::Error;
 use std::path::PathBuf;
@@ -44,7 +44,7 @@ pub struct PreviewArgs {
 }
 
 /// The format of `maps preview`'s pictures.
-#[derive(Clone, Copy, clap::ValueEnum)]
+#[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 enum PictureFormat {
     Png,
     Svg,
@@ -167,7 +167,11 @@ fn preview(args: PreviewArgs, rules: &MapRules) -> Result<(), Box<dyn Error>> {
         let path = args
             .out
             .join(format!("{}.{}", scene.name(), args.format.extension()));
-        render_map(scene, args.cell_pixels)
+        let picture = render_map(scene, args.cell_pixels);
+        if args.format == PictureFormat::Png {
+            check_picture_memory(&picture, args.cell_pixels)?;
+        }
+        picture
             .save(&path)
             .map_err(|e| format!("writing {}: {e}", path.display()))?;
         let (_, shape) = scene.region();

@@ -9,13 +9,14 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::sync::Arc;
 use symrl::envs::uav_cpp::render::{
-    render_animation, render_episode, Caption, DEFAULT_CELL_PIXELS, MAX_CELL_PIXELS,
+    render_animation, render_episode, Caption, Picture, DEFAULT_CELL_PIXELS, MAX_CELL_PIXELS,
 };
 use symrl::envs::uav_cpp::{
     CppAction, CppConfig, CppEnv, CppState, GreedyHeuristic, MapLayers, MapRules, MapSet, Scenario,
 };
 use symrl::ppo::{self, ActionChoice};
 use symrl::prelude::*;
+use symrl_examples::memory::{self, gb};
 
 /// What to render.
 #[derive(clap::Subcommand)]
@@ -105,15 +106,59 @@ fn save(
     cell_pixels: u32,
     out: &Path,
 ) -> Result<(), Box<dyn Error>> {
-    let written = if out
-        .extension()
-        .is_some_and(|e| e.eq_ignore_ascii_case("gif"))
-    {
-        render_animation(start, actions, caption, cell_pixels).save(out)
+    let is = |ext: &str| out.extension().is_some_and(|e| e.eq_ignore_ascii_case(ext));
+    let written = if is("gif") {
+        let animation = render_animation(start, actions, caption, cell_pixels);
+        let (width, height) = animation.size();
+        check_memory(
+            animation.encoding_bytes(),
+            &format!("the animation's {width}x{height} frames"),
+            cell_pixels,
+            memory::available(),
+        )?;
+        animation.save(out)
     } else {
-        render_episode(start, actions, caption, cell_pixels).save(out)
+        let picture = render_episode(start, actions, caption, cell_pixels);
+        if !is("svg") {
+            check_picture_memory(&picture, cell_pixels)?;
+        }
+        picture.save(out)
     };
     written.map_err(|e| format!("writing {}: {e}", out.display()).into())
+}
+
+/// Bytes per pixel of a PNG picture while it is written: its pixels and about as much
+/// again for the encoded file.
+const PNG_BYTES_PER_PIXEL: u64 = 6;
+
+/// Refuses to rasterise `picture` as PNG when its pixels cannot fit in memory.
+pub fn check_picture_memory(picture: &Picture, cell_pixels: u32) -> Result<(), String> {
+    let (width, height) = (picture.width(), picture.height());
+    check_memory(
+        u64::from(width) * u64::from(height) * PNG_BYTES_PER_PIXEL,
+        &format!("the {width}x{height} picture"),
+        cell_pixels,
+        memory::available(),
+    )
+}
+
+/// Refuses a render that holds `needed` bytes at once (`what` says of what) when only
+/// `available` are, naming `--cell-pixels`.
+fn check_memory(
+    needed: u64,
+    what: &str,
+    cell_pixels: u32,
+    available: Option<u64>,
+) -> Result<(), String> {
+    match available {
+        Some(available) if needed > available => Err(format!(
+            "--cell-pixels {cell_pixels}: writing {what} holds about {:.2} GB at once, and \
+             {:.2} GB are available; use a smaller --cell-pixels",
+            gb(needed),
+            gb(available)
+        )),
+        _ => Ok(()),
+    }
 }
 
 fn agent(args: AgentArgs) -> Result<ExitCode, Box<dyn Error>> {

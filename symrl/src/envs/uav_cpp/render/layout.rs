@@ -166,6 +166,11 @@ impl Track {
         self.frames.len()
     }
 
+    /// The state before the first action.
+    pub(super) fn start(&self) -> &CppState {
+        &self.start
+    }
+
     /// The state after the last action.
     pub(super) fn last_state(&self) -> &CppState {
         &self.last
@@ -403,6 +408,11 @@ impl Layout {
             width: width as u32,
             height: height as u32,
         }
+    }
+
+    /// Width and height of the pictures, in pixels.
+    pub(super) fn size(&self) -> (u32, u32) {
+        (self.width, self.height)
     }
 
     /// The picture of `track` after `step` actions, `state` being the state then, with

@@ -120,7 +120,8 @@ pub fn render_episode(
 
 /// The animation of an episode: `start` stepped through `actions`, one frame for the start
 /// and one after each action. Each frame is the picture of [`render_episode`] up to that
-/// step (coverage, path and battery so far), with the step and the battery in its header.
+/// step (coverage, path and battery so far), with the step and the battery in its header;
+/// the frames are drawn when the animation is written ([`Animation::frames`]).
 pub fn render_animation(
     start: &CppState,
     actions: &[CppAction],
@@ -138,15 +139,7 @@ pub fn render_animation(
         })
         .collect();
     let layout = Layout::new(&track, &headers, View::Animation, cell_pixels);
-    let mut state = start.clone();
-    let mut frames = Vec::with_capacity(track.len());
-    for (step, header) in headers.iter().enumerate() {
-        if step > 0 {
-            state.step(actions[step - 1]);
-        }
-        frames.push(layout.draw(header, &track, &state, step));
-    }
-    Animation::new(frames)
+    Animation::new(track, actions, headers, layout)
 }
 
 /// The preview of `scene`'s map: its cells (cropped to the map, without targets or drone),
