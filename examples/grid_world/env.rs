@@ -84,6 +84,31 @@ impl GridWorldState {
         })
     }
 
+    /// The fewest moves from the agent to the goal around the walls (breadth-first
+    /// search), `None` when the walls cut the goal off.
+    pub fn steps_to_goal(&self) -> Option<usize> {
+        let shape = self.walls.shape();
+        let mut distance = vec![None; shape.cells()];
+        let index = |p: Pos| shape.index_of(p).expect("a free cell is in the room");
+        distance[index(self.agent)] = Some(0);
+        let mut queue = std::collections::VecDeque::from([self.agent]);
+        while let Some(p) = queue.pop_front() {
+            let d = distance[index(p)].expect("queued cells have a distance");
+            if p == self.goal {
+                return Some(d);
+            }
+            for m in Move::all() {
+                let o = m.direction().expect("every move has a direction").offset();
+                let next = p.offset(o.dx, o.dy);
+                if self.free(next) && distance[index(next)].is_none() {
+                    distance[index(next)] = Some(d + 1);
+                    queue.push_back(next);
+                }
+            }
+        }
+        None
+    }
+
     /// Applies a move (a masked-out move leaves the agent in place).
     pub fn step(&mut self, action: Move, time_limit: u32) -> Transition {
         let d = action
@@ -151,6 +176,24 @@ impl GridWorld {
         self.state = state;
     }
 
+    /// Draws walls, a start and a goal (another free cell).
+    fn draw_room(&mut self, rng: &mut dyn RngCore) {
+        let shape = GridShape::square(self.size);
+        let mut walls = Grid::filled(shape, 1, false);
+        for _ in 0..self.walls {
+            let cell = shape.pos_of(rng.gen_range(0..shape.cells()));
+            *walls.get_mut(cell, 0).expect("inside") = true;
+        }
+        self.state.walls = walls;
+        self.state.agent = self.free_cell(rng);
+        self.state.goal = loop {
+            let goal = self.free_cell(rng);
+            if goal != self.state.agent {
+                break goal;
+            }
+        };
+    }
+
     /// Draws a free cell uniformly.
     fn free_cell(&self, rng: &mut dyn RngCore) -> Pos {
         loop {
@@ -169,21 +212,18 @@ impl Env for GridWorld {
     type Obs = GridWorldObs;
     type Action = Move;
 
+    /// Draws rooms (walls, start and goal) until the goal can be reached within the time
+    /// limit. Solvability is the same for a room and its turned and mirrored copies, so the
+    /// rooms drawn stay `D4`-symmetric in distribution; a room that was solvable as first
+    /// drawn is the room it always was.
     fn reset(&mut self, rng: &mut dyn RngCore) {
-        let shape = GridShape::square(self.size);
-        let mut walls = Grid::filled(shape, 1, false);
-        for _ in 0..self.walls {
-            let cell = shape.pos_of(rng.gen_range(0..shape.cells()));
-            *walls.get_mut(cell, 0).expect("inside") = true;
-        }
-        self.state.walls = walls;
-        self.state.agent = self.free_cell(rng);
-        self.state.goal = loop {
-            let goal = self.free_cell(rng);
-            if goal != self.state.agent {
-                break goal;
+        loop {
+            self.draw_room(rng);
+            let steps = self.state.steps_to_goal();
+            if steps.is_some_and(|n| n <= self.time_limit as usize) {
+                break;
             }
-        };
+        }
         self.state.steps = 0;
         self.state.reached = false;
         self.state.total_reward = 0.0;
