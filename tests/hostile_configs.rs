@@ -151,6 +151,19 @@ fn values_that_would_hang_or_wrap_are_refused_with_the_reason() {
         let err = refused(text, FileFormat::Json);
         assert!(err.contains(message), "{text}: {err}");
     }
+    // A reward that is not a number, as a configuration built in code could hold it.
+    let config = CppConfig {
+        rewards: symrl::envs::uav_cpp::RewardConfig {
+            cell_reward: f64::NAN,
+            ..Default::default()
+        },
+        ..CppConfig::default()
+    };
+    let err = config.validate().unwrap_err().to_string();
+    assert!(
+        err.contains("rewards.cell_reward NaN is not a finite number"),
+        "{err}"
+    );
     // At the bounds, the values are accepted.
     let edge = r#"{"env": {"budget_range": [50, 1000000000], "charge_amount": 1000000000,
         "targets": {"shape_range": [1, 64]}}}"#;

@@ -211,6 +211,18 @@ fn a_loop_of_symbolic_links_as_out_is_named_as_such() {
         &out,
         &["is a symbolic link to", "nowhere, which does not exist"],
     );
+    // Output directories other than a run's: once "File exists".
+    let small10 = Path::new(env!("CARGO_MANIFEST_DIR")).join("maps/small10.txt");
+    let out = run(
+        &uav,
+        &["maps", "preview", path(&small10), "--out", path(&looped)],
+    );
+    refused(&out, &["--out", "loop of symbolic links"]);
+    let out = run(
+        &cartpole,
+        &["study", "--root", path(&looped), "--seeds", "1"],
+    );
+    refused(&out, &["loop of symbolic links"]);
 }
 
 /// `bin args` with the environment variables `vars` set, as an MPI launcher sets them.

@@ -161,8 +161,7 @@ fn preview(args: PreviewArgs, rules: &MapRules) -> Result<(), Box<dyn Error>> {
         check_image_size(side, args.cell_pixels)?;
         scenes.push(Scene::new(&map, side, &CppConfig::default())?);
     }
-    std::fs::create_dir_all(&args.out)
-        .map_err(|e| format!("creating {}: {e}", args.out.display()))?;
+    symrl::io::run_dir::check_writable(&args.out, "--out")?;
     for scene in &scenes {
         let path = args
             .out

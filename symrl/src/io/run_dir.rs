@@ -163,7 +163,9 @@ impl RunDir {
     ///
     /// # Errors
     /// [`RunDirError::Foreign`] naming an entry the run does not write (nothing is
-    /// changed then), [`RunDirError::Lock`] when another process holds it, I/O errors.
+    /// changed then), [`RunDirError::LinkLoop`] or [`RunDirError::DanglingLink`] for a
+    /// symbolic link that leads nowhere, [`RunDirError::Lock`] when another process holds
+    /// it, I/O errors.
     pub fn open(path: &Path, layout: Layout) -> Result<Self, RunDirError> {
         check_link(path, layout.option)?;
         if path.exists() && !path.is_dir() {
@@ -344,8 +346,10 @@ pub fn adopt_temporary(
 /// an unwritable output directory before its work rather than after.
 ///
 /// # Errors
-/// [`RunDirError::Unwritable`] naming `option` and the directory.
+/// [`RunDirError::LinkLoop`] or [`RunDirError::DanglingLink`] for a symbolic link that
+/// leads nowhere, [`RunDirError::Unwritable`] naming `option` and the directory.
 pub fn check_writable(dir: &Path, option: &'static str) -> Result<(), RunDirError> {
+    check_link(dir, option)?;
     let probe = dir.join(format!(".write-test{TEMPORARY_MARK}{}", std::process::id()));
     fs::create_dir_all(dir)
         .and_then(|()| fs::write(&probe, b""))

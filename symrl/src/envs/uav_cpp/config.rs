@@ -186,6 +186,18 @@ impl CppConfig {
                 Self::MAX_SHAPES
             ));
         }
+        let r = &self.rewards;
+        for (field, value) in [
+            ("movement_penalty", r.movement_penalty),
+            ("boundary_penalty", r.boundary_penalty),
+            ("crash_penalty", r.crash_penalty),
+            ("cell_reward", r.cell_reward),
+            ("completion_reward", r.completion_reward),
+        ] {
+            if !value.is_finite() {
+                return fail(format!("rewards.{field} {value} is not a finite number"));
+            }
+        }
         if !(0.0..=1.0).contains(&self.position_history_decay) {
             return fail(format!(
                 "position_history_decay {} is not in [0, 1]",
