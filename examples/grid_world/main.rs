@@ -39,7 +39,8 @@ struct Args {
     /// Side of the square room, 2 to 32.
     #[arg(long, default_value_t = 5, value_parser = parse_size)]
     size: usize,
-    /// Wall cells per room (at most all but two of the room's cells).
+    /// Wall cells per room (at most all but two of the room's cells). Rooms are drawn
+    /// again until the goal can be reached in time, so every room can be solved.
     #[arg(long, default_value_t = 2)]
     walls: usize,
     /// Agents to train, by name.
