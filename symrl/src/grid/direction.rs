@@ -7,6 +7,7 @@ use serde::{Deserialize, Serialize};
 
 /// An integer offset `(dx, dy)` in image coordinates (south is `+dy`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Vec2 {
     /// Offset in `x` (columns, east positive).
     pub dx: i32,

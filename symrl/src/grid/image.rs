@@ -20,6 +20,7 @@ pub struct GridSizeError {
 /// Under a group element the grid turns and mirrors as an image, and a quarter turn swaps
 /// rows and columns; a value at `pos` moves to `pos.act_in(g, shape)`.
 #[derive(Clone, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Grid<T> {
     shape: GridShape,
     channels: usize,

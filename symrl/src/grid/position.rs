@@ -7,6 +7,7 @@ use std::fmt;
 
 /// The shape of a grid: number of rows (height) and columns (width).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct GridShape {
     /// Number of rows (the extent in `y`).
     pub rows: usize,
@@ -72,6 +73,7 @@ impl fmt::Display for GridShape {
 /// Positions outside the grid are representable (a move can target one); they transform
 /// with the same affine map as the cells.
 #[derive(Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Pos {
     /// Column.
     pub x: i32,
