@@ -300,7 +300,7 @@ pub struct Prepared {
 /// File-system errors, another program's run, a foreign or busy directory, a run of
 /// another configuration.
 pub fn prepare<C>(
-    program: &str,
+    program: &'static str,
     out: &Path,
     config: &C,
     fresh: bool,

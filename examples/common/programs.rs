@@ -8,7 +8,7 @@
 //! program).
 
 use serde_json::Value;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 /// The program that wrote the run configuration `config` (the text of a `config.json`, or
 /// of a checkpoint's `run.json`), when its fields say so.
@@ -30,25 +30,45 @@ pub fn foreign(me: &str, config: &Value) -> Option<&'static str> {
     writer(config).filter(|other| *other != me)
 }
 
-/// Refuses the run directory `dir` (named by the option `option`, such as `--out`) when its
-/// `config.json` says that another program than `me` wrote it. A directory without one, or
-/// with one that does not parse, is left to the checks that follow.
+/// A run directory that another program wrote.
+#[derive(Debug, thiserror::Error)]
+#[error(
+    "{option} {} holds a {writer} run (see its config.json), not a {program} run; choose \
+     another directory",
+    dir.display()
+)]
+pub struct ForeignRun {
+    /// The option that named the directory (`--out`, `--run`).
+    pub option: &'static str,
+    /// The directory.
+    pub dir: PathBuf,
+    /// The program that wrote the run found there.
+    pub writer: &'static str,
+    /// The program that was given it.
+    pub program: &'static str,
+}
+
+/// Refuses the run directory `dir` (named by the option `option`) when its `config.json`
+/// says that another program than `program` wrote it. A directory without one, or with one
+/// that does not parse, is left to the checks that follow.
 ///
 /// # Errors
-/// `<option> <dir> holds a <other> run (see its config.json), not a <me> run; ...`.
-pub fn refuse_foreign_run(me: &str, option: &str, dir: &Path) -> Result<(), String> {
-    let Ok(text) = std::fs::read_to_string(dir.join("config.json")) else {
-        return Ok(());
-    };
-    let Ok(config) = serde_json::from_str::<Value>(&text) else {
-        return Ok(());
-    };
-    match foreign(me, &config) {
-        Some(other) => Err(format!(
-            "{option} {} holds a {other} run (see its config.json), not a {me} run; \
-             choose another directory",
-            dir.display()
-        )),
+/// [`ForeignRun`], naming both programs.
+pub fn refuse_foreign_run(
+    program: &'static str,
+    option: &'static str,
+    dir: &Path,
+) -> Result<(), ForeignRun> {
+    let config = std::fs::read_to_string(dir.join("config.json"))
+        .ok()
+        .and_then(|text| serde_json::from_str::<Value>(&text).ok());
+    match config.as_ref().and_then(|c| foreign(program, c)) {
+        Some(writer) => Err(ForeignRun {
+            option,
+            dir: dir.to_path_buf(),
+            writer,
+            program,
+        }),
         None => Ok(()),
     }
 }

@@ -11,8 +11,8 @@ use std::fmt;
 /// Parses `text` as one JSON value, refusing an object that gives a key twice.
 ///
 /// # Errors
-/// serde_json's error (with its line and column): a syntax error, or `duplicate key
-/// `<path>`` naming the key by its path from the top (`ppo.epochs`, `maps[2].name`).
+/// serde_json's error (with its line and column): a syntax error, or "duplicate key"
+/// naming the key by its path from the top (`ppo.epochs`, `maps[2].name`).
 pub fn parse(text: &str) -> Result<Value, serde_json::Error> {
     let mut de = serde_json::Deserializer::from_str(text);
     let value = Strict {
