@@ -1,6 +1,6 @@
 //! `maps`: generate, check and preview maps.
 
-use crate::render::{cell_pixels, check_image_size};
+use crate::render::{cell_pixels, check_image_size, check_picture_memory};
 use std::collections::HashMap;
 use std::error::Error;
 use std::path::PathBuf;
@@ -44,7 +44,7 @@ pub struct PreviewArgs {
 }
 
 /// The format of `maps preview`'s pictures.
-#[derive(Clone, Copy, clap::ValueEnum)]
+#[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 enum PictureFormat {
     Png,
     Svg,
@@ -161,13 +161,16 @@ fn preview(args: PreviewArgs, rules: &MapRules) -> Result<(), Box<dyn Error>> {
         check_image_size(side, args.cell_pixels)?;
         scenes.push(Scene::new(&map, side, &CppConfig::default())?);
     }
-    std::fs::create_dir_all(&args.out)
-        .map_err(|e| format!("creating {}: {e}", args.out.display()))?;
+    symrl::io::run_dir::check_writable(&args.out, "--out")?;
     for scene in &scenes {
         let path = args
             .out
             .join(format!("{}.{}", scene.name(), args.format.extension()));
-        render_map(scene, args.cell_pixels)
+        let picture = render_map(scene, args.cell_pixels);
+        if args.format == PictureFormat::Png {
+            check_picture_memory(&picture, args.cell_pixels)?;
+        }
+        picture
             .save(&path)
             .map_err(|e| format!("writing {}: {e}", path.display()))?;
         let (_, shape) = scene.region();

@@ -7,6 +7,7 @@ use serde::{Deserialize, Serialize};
 
 /// Counters of a training run.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Progress {
     /// Rollout-and-update iterations done.
     pub iteration: u64,
