@@ -8,12 +8,15 @@
   ``regularized``, ``ens-reg``) on any Gymnasium environment with ``Box`` observations and
   ``Discrete`` or ``Box`` actions;
 - :func:`check_symmetry`: whether an environment's dynamics commute with a symmetry;
+- :mod:`symrl.mujoco`: names for a MuJoCo environment's state, observation and action
+  entries (``state_names``, ``observation_names``, ``action_names``) and the signs a
+  reflection gives them, to build tables with :func:`table_from_names`;
 - symrl's own environments, registered with Gymnasium as ``symrl/CartPole-v1``,
   ``symrl/Pendulum-v1`` and ``symrl/UavCpp-v0``, and stepped in batches from Rust by
   :class:`CartPoleVec`, :class:`PendulumVec`, :class:`UavCppVec`.
 """
 
-from symrl import envs
+from symrl import envs, mujoco
 from symrl._symrl import Agent, CartPoleVec, PendulumVec, Symmetry, UavCppVec, table_from_names
 from symrl.check import SymmetryViolation, check_symmetry
 
@@ -28,5 +31,6 @@ __all__ = [
     "UavCppVec",
     "check_symmetry",
     "envs",
+    "mujoco",
     "table_from_names",
 ]

@@ -24,13 +24,24 @@ class StateAccess:
 
 
 def _mujoco_access(unwrapped: Any) -> StateAccess:
+    import mujoco
+
     nq = unwrapped.model.nq
 
     def get(env: Any) -> np.ndarray:
         return np.concatenate([env.data.qpos, env.data.qvel]).astype(np.float64)
 
     def set_(env: Any, state: np.ndarray) -> None:
+        # What the last step left beside qpos and qvel would enter the forces computed
+        # here: the controls and the constraint solver's warm start. Zero (which every
+        # symmetry keeps) makes them a function of the state.
+        env.data.ctrl[:] = 0.0
+        env.data.qacc_warmstart[:] = 0.0
         env.set_state(state[:nq], state[nq:])
+        # set_state runs mj_forward, which leaves the previous step's body forces
+        # (cfrc_ext, cfrc_int, cacc); Gymnasium's step computes them for its observation
+        # (Ant's and Humanoid's contact forces), so do the same for the state set here.
+        mujoco.mj_rnePostConstraint(env.model, env.data)
 
     return StateAccess(get, set_, lambda env: np.asarray(env._get_obs(), dtype=np.float64))
 
