@@ -123,10 +123,12 @@ def check_symmetry(
     - the reward, the termination and the truncation are the same.
 
     States are set through the environment: ``set_state(qpos, qvel)`` for MuJoCo (the state
-    is ``qpos`` then ``qvel``), ``unwrapped.state`` for classic control (where the state is
-    the observation, so ``state_symmetry`` defaults to ``symmetry``); ``state`` gives other
-    access. ``states`` defaults to those reached from ``reset(seed=s)`` for each of
-    ``seeds`` and after ``warmup_steps`` further random steps. Probe actions default to every
+    is ``qpos`` then ``qvel``; the controls and the solver's warm start are zeroed first and
+    the body forces ``cfrc_ext`` computed after, as ``step`` computes them),
+    ``unwrapped.state`` for classic control (where the state is the observation, so
+    ``state_symmetry`` defaults to ``symmetry``); ``state`` gives other access. ``states``
+    defaults to those reached from ``reset(seed=s)`` for each of ``seeds`` and after
+    ``warmup_steps`` further random steps. Probe actions default to every
     discrete action, or a box's corners, centre, a point off every axis and points beyond
     the bounds. Values agree when they differ by at most ``tolerance * (1 + |value|)``
     (simulators commute only up to rounding).
