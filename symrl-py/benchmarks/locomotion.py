@@ -33,10 +33,10 @@ sys.path.insert(0, os.path.join(os.path.dirname(__file__), os.pardir, "examples"
 from ant_mirrors import ant_symmetry  # noqa: E402
 
 # PPO for locomotion: CleanRL's ppo_continuous_action learning rate (3e-4, here divided
-# by ten over the run) and observation normalisation; the discount of RL Baselines3 Zoo's
-# tuned settings (0.9999 for the swimmer, 0.99 for the ant); the rest is symrl's Gaussian
-# default (8 environments, 2048-step rollouts, 10 epochs of 256-sample batches, normalised
-# rewards).
+# by ten over the run), observation normalisation and discount (0.99) for the ant; for the
+# swimmer the discount of RL Baselines3 Zoo's tuned PPO (0.9999); the rest is symrl's
+# Gaussian default (8 environments, 2048-step rollouts, 10 epochs of 256-sample batches,
+# normalised rewards).
 DISCOUNT = {"Swimmer-v5": 0.9999, "Ant-v5": 0.99}
 AGENTS = ("baseline", "ensemble")
 
