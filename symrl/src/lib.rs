@@ -87,6 +87,7 @@ pub mod tables;
 pub mod tensor;
 #[cfg(feature = "testing")]
 pub mod testing;
+mod visit;
 pub mod workers;
 
 pub use action::{GroupAction, Permutation, SignedPermutation};

@@ -2,8 +2,9 @@
 //! state that can be saved and restored (dfdx's own Adam keeps its moments private, so a
 //! resumed run could not continue exactly).
 
+use crate::visit::{each_tensor, EachTensor};
 use dfdx::nn::tensor_collection::{
-    RecursiveWalker, TensorCollection, TensorOptions, TensorVisitor, ViewTensorMut, ViewTensorRef,
+    RecursiveWalker, TensorCollection, TensorOptions, TensorVisitor, ViewTensorMut,
 };
 use dfdx::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -147,28 +148,19 @@ pub(crate) fn for_each_gradient<M: TensorCollection<f32, Cpu>>(
         grads: &'a mut Gradients<f32, Cpu>,
         f: F,
     }
-    impl<F: FnMut(&mut [f32])> TensorVisitor<f32, Cpu> for Visit<'_, F> {
-        type Viewer = ViewTensorRef;
-        type Err = <Cpu as HasErr>::Err;
-        type E2 = f32;
-        type D2 = Cpu;
-
-        fn visit<S: Shape>(
+    impl<F: FnMut(&mut [f32])> EachTensor for Visit<'_, F> {
+        fn tensor<S: Shape>(
             &mut self,
-            opts: TensorOptions<S, f32, Cpu>,
+            trained: bool,
             t: &Tensor<S, f32, Cpu>,
-        ) -> Result<Option<Tensor<S, f32, Cpu>>, Self::Err> {
-            if opts.do_gradient_update {
+        ) -> Result<(), CpuError> {
+            if trained {
                 (self.f)(self.grads.get_or_alloc_mut(t)?);
             }
-            Ok(None)
+            Ok(())
         }
     }
-    M::iter_tensors(&mut RecursiveWalker {
-        m: model,
-        f: &mut Visit { grads, f },
-    })
-    .expect("the CPU device does not fail");
+    each_tensor(model, &mut Visit { grads, f });
 }
 
 /// Second pass: the Adam update with dfdx's kernel and our moments.

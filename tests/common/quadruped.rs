@@ -5,7 +5,7 @@
 
 use rand::{Rng, RngCore};
 use std::sync::OnceLock;
-use symrl::env::{Env, EpisodeStats, StatefulEnv, Transition};
+use symrl::env::{Env, EpisodeCounter, EpisodeStats, StatefulEnv, Transition};
 use symrl::group::{Element, GroupSlot};
 use symrl::prelude::*;
 use symrl::tables::{signed_from_gather, Closure, Representation};
@@ -107,8 +107,7 @@ impl GroupAction<K4> for Lift {
 #[derive(Clone, Debug)]
 pub struct Quadruped {
     state: QuadObs,
-    steps: u32,
-    total: f64,
+    episode: EpisodeCounter,
 }
 
 impl Quadruped {
@@ -116,8 +115,7 @@ impl Quadruped {
     pub fn new() -> Self {
         Quadruped {
             state: QuadObs { values: [0.0; 6] },
-            steps: 0,
-            total: 0.0,
+            episode: EpisodeCounter::default(),
         }
     }
 }
@@ -134,8 +132,7 @@ impl Env for Quadruped {
 
     fn reset(&mut self, rng: &mut dyn RngCore) {
         self.state.values = [0.0; 6].map(|_| rng.gen_range(-0.5..0.5));
-        self.steps = 0;
-        self.total = 0.0;
+        self.episode.restart();
     }
 
     fn step(&mut self, action: Lift) -> Transition {
@@ -150,12 +147,11 @@ impl Env for Quadruped {
         v[5] = 0.9 * v[5] + 0.1 * longitudinal;
         let height = (v[0] + v[1]) + (v[2] + v[3]);
         let reward = f64::from(0.1 * height - (v[4] * v[4] + v[5] * v[5]));
-        self.steps += 1;
-        self.total += reward;
+        self.episode.record(reward);
         Transition {
             reward,
             terminated: false,
-            truncated: self.steps >= STEPS,
+            truncated: self.episode.steps() >= STEPS,
         }
     }
 
@@ -168,12 +164,7 @@ impl Env for Quadruped {
     }
 
     fn stats(&self) -> EpisodeStats {
-        EpisodeStats {
-            steps: self.steps,
-            total_reward: self.total,
-            solved: false,
-            progress: 0.0,
-        }
+        self.episode.stats(false, 0.0)
     }
 }
 
@@ -186,7 +177,6 @@ impl StatefulEnv for Quadruped {
 
     fn set_state(&mut self, state: &QuadObs) {
         self.state = state.clone();
-        self.steps = 0;
-        self.total = 0.0;
+        self.episode.restart();
     }
 }

@@ -46,6 +46,47 @@ pub struct EpisodeStats {
     pub progress: f64,
 }
 
+/// The running count of an episode: its steps and the sum of its rewards, which an
+/// environment's [`Env::stats`] reports with what it alone knows (solved, progress).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct EpisodeCounter {
+    steps: u32,
+    total_reward: f64,
+}
+
+impl EpisodeCounter {
+    /// Counts one step and its reward.
+    pub fn record(&mut self, reward: f64) {
+        self.steps += 1;
+        self.total_reward += reward;
+    }
+
+    /// Starts a new episode.
+    pub fn restart(&mut self) {
+        *self = EpisodeCounter::default();
+    }
+
+    /// Steps so far.
+    pub fn steps(&self) -> u32 {
+        self.steps
+    }
+
+    /// The sum of the rewards so far.
+    pub fn total_reward(&self) -> f64 {
+        self.total_reward
+    }
+
+    /// The episode's statistics, with whether it was `solved` and its `progress`.
+    pub fn stats(&self, solved: bool, progress: f64) -> EpisodeStats {
+        EpisodeStats {
+            steps: self.steps,
+            total_reward: self.total_reward,
+            solved,
+            progress,
+        }
+    }
+}
+
 /// A reinforcement-learning environment with discrete, maskable actions or continuous ones.
 pub trait Env: Send {
     /// The observation type.

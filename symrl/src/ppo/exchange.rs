@@ -11,10 +11,9 @@
 use super::policy::ActorCritic;
 use crate::model::Network;
 use crate::optim::for_each_gradient;
+use crate::visit::{each_tensor, EachTensor};
 use crate::workers::{WorkerError, Workers};
-use dfdx::nn::tensor_collection::{
-    RecursiveWalker, TensorCollection, TensorOptions, TensorVisitor, ViewTensorRef,
-};
+use dfdx::nn::tensor_collection::TensorCollection;
 use dfdx::prelude::*;
 use serde::de::DeserializeOwned;
 use serde::Serialize;
@@ -250,31 +249,18 @@ const HASH_START: u64 = 0xcbf2_9ce4_8422_2325;
 /// `hash` (FNV-1a) continued over the bits of every tensor of `model`, trained or not.
 fn weights_hash<M: TensorCollection<f32, Cpu>>(model: &M, hash: u64) -> u64 {
     struct Hash(u64);
-    impl TensorVisitor<f32, Cpu> for Hash {
-        type Viewer = ViewTensorRef;
-        type Err = <Cpu as HasErr>::Err;
-        type E2 = f32;
-        type D2 = Cpu;
-
-        fn visit<S: Shape>(
-            &mut self,
-            _: TensorOptions<S, f32, Cpu>,
-            t: &Tensor<S, f32, Cpu>,
-        ) -> Result<Option<Tensor<S, f32, Cpu>>, Self::Err> {
+    impl EachTensor for Hash {
+        fn tensor<S: Shape>(&mut self, _: bool, t: &Tensor<S, f32, Cpu>) -> Result<(), CpuError> {
             for v in t.as_vec() {
                 for b in v.to_bits().to_le_bytes() {
                     self.0 = (self.0 ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3);
                 }
             }
-            Ok(None)
+            Ok(())
         }
     }
     let mut h = Hash(hash);
-    M::iter_tensors(&mut RecursiveWalker {
-        m: model,
-        f: &mut h,
-    })
-    .expect("the CPU device does not fail");
+    each_tensor(model, &mut h);
     h.0
 }
 

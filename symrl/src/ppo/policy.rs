@@ -8,10 +8,11 @@
 use super::agent::AgentKind;
 use super::family::PolicyFamily;
 use crate::action::GroupAction;
-use crate::ensemble::{Ensemble, Readout};
+use crate::ensemble::{Ensemble, MemberValues, Readout};
 use crate::group::Group;
 use crate::model::{InputError, Network, Observation};
 use crate::space::{ActionSpace, DiscreteAction};
+use crate::tensor::Tensor2;
 use dfdx::prelude::*;
 use rand::Rng;
 
@@ -72,6 +73,24 @@ impl<N: Network, C: Network<Input = N::Input>> ActorCritic<N, C> {
         }
     }
 
+    /// One forward pass of both networks over `ensemble`'s members of `obs`: the actor's
+    /// outputs and the members' values.
+    fn forward<G, O>(
+        &self,
+        dev: &Cpu,
+        ensemble: &Ensemble<G>,
+        obs: &[O],
+    ) -> Result<(Tensor2, MemberValues<NoneTape>), InputError>
+    where
+        G: Group,
+        O: Observation<Input = N::Input> + GroupAction<G>,
+    {
+        let input = O::batch_members(dev, obs, ensemble.elements())?;
+        let outputs = self.actor.run(input.clone(), NoneTape)?;
+        let values = ensemble.values(self.critic.run(input, NoneTape)?);
+        Ok((outputs, values))
+    }
+
     /// The policy of every observation and its value over `ensemble`'s members, read out
     /// as the ensemble, for any action space (the policy family `F`). With
     /// [`acting_ensemble`](Self::acting_ensemble) this is the behaviour policy: the full
@@ -93,9 +112,7 @@ impl<N: Network, C: Network<Input = N::Input>> ActorCritic<N, C> {
         O: Observation<Input = N::Input> + GroupAction<G>,
         F: PolicyFamily<G>,
     {
-        let input = O::batch_members(dev, obs, ensemble.elements())?;
-        let outputs = self.actor.run(input.clone(), NoneTape)?;
-        let values = ensemble.values(self.critic.run(input, NoneTape)?);
+        let (outputs, values) = self.forward(dev, ensemble, obs)?;
         Ok((
             F::policies(ensemble, outputs, masks, Readout::Ensemble),
             values.into_readout(Readout::Ensemble).as_vec(),
@@ -195,11 +212,8 @@ impl<N: Network, C: Network<Input = N::Input>> ActorCritic<N, C> {
         O: Observation<Input = N::Input> + GroupAction<G>,
         A: DiscreteAction + GroupAction<G>,
     {
-        let input = O::batch_members(dev, obs, ensemble.elements())?;
-        let logits = self.actor.run(input.clone(), NoneTape)?;
-        let values = self.critic.run(input, NoneTape)?;
+        let (logits, values) = self.forward(dev, ensemble, obs)?;
         let policies = ensemble.policies::<A, _>(logits, masks);
-        let values = ensemble.values(values);
         Ok(Inference {
             batch: obs.len(),
             members: ensemble.size(),

@@ -28,7 +28,7 @@ mod dynamics;
 
 pub use dynamics::{CartPoleState, Physics};
 
-use crate::env::{Env, EpisodeStats, StatefulEnv, Transition};
+use crate::env::{Env, EpisodeCounter, EpisodeStats, StatefulEnv, Transition};
 use crate::envs::gymnasium::{Outcome, RecordError};
 use crate::space::ActionMask;
 use crate::{DiscreteAction, GroupAction, Observation};
@@ -62,8 +62,7 @@ pub struct CartPole {
     physics: Physics,
     state: CartPoleState,
     time_limit: u32,
-    steps: u32,
-    total_reward: f64,
+    episode: EpisodeCounter,
     terminated: bool,
 }
 
@@ -85,8 +84,7 @@ impl CartPole {
             physics: Physics::default(),
             state: CartPoleState::new([0.0; 4]),
             time_limit,
-            steps: 0,
-            total_reward: 0.0,
+            episode: EpisodeCounter::default(),
             terminated: false,
         }
     }
@@ -111,13 +109,12 @@ impl Env for CartPole {
 
     fn step(&mut self, action: Push) -> Transition {
         self.state = self.physics.step(&self.state, action == Push::Right);
-        self.steps += 1;
+        self.episode.record(1.0);
         self.terminated = self.physics.fails(&self.state);
-        self.total_reward += 1.0;
         Transition {
             reward: 1.0,
             terminated: self.terminated,
-            truncated: self.steps >= self.time_limit,
+            truncated: self.episode.steps() >= self.time_limit,
         }
     }
 
@@ -133,12 +130,11 @@ impl Env for CartPole {
 
     /// Solved: the pole stayed up until the time limit.
     fn stats(&self) -> EpisodeStats {
-        EpisodeStats {
-            steps: self.steps,
-            total_reward: self.total_reward,
-            solved: !self.terminated && self.steps >= self.time_limit,
-            progress: f64::from(self.steps) / f64::from(self.time_limit),
-        }
+        let steps = self.episode.steps();
+        self.episode.stats(
+            !self.terminated && steps >= self.time_limit,
+            f64::from(steps) / f64::from(self.time_limit),
+        )
     }
 }
 
@@ -152,8 +148,7 @@ impl StatefulEnv for CartPole {
     /// Starts a new episode in `state`.
     fn set_state(&mut self, state: &CartPoleState) {
         self.state = *state;
-        self.steps = 0;
-        self.total_reward = 0.0;
+        self.episode.restart();
         self.terminated = false;
     }
 }

@@ -42,7 +42,7 @@ mod dynamics;
 
 pub use dynamics::{angle_normalize, PendulumState, Physics};
 
-use crate::env::{Env, EpisodeStats, StatefulEnv, Transition};
+use crate::env::{Env, EpisodeCounter, EpisodeStats, StatefulEnv, Transition};
 use crate::envs::gymnasium::{Outcome, RecordError};
 use crate::space::{BoxAction, Unmasked};
 use crate::{GroupAction, Observation};
@@ -113,8 +113,7 @@ pub struct Pendulum {
     physics: Physics,
     state: PendulumState,
     time_limit: u32,
-    steps: u32,
-    total_reward: f64,
+    episode: EpisodeCounter,
 }
 
 impl Default for Pendulum {
@@ -135,8 +134,7 @@ impl Pendulum {
             physics: Physics::default(),
             state: PendulumState::new([0.0; 2]),
             time_limit,
-            steps: 0,
-            total_reward: 0.0,
+            episode: EpisodeCounter::default(),
         }
     }
 
@@ -171,12 +169,11 @@ impl Env for Pendulum {
     fn step(&mut self, action: Torque) -> Transition {
         let (state, reward) = self.physics.step(&self.state, action.torque[0]);
         self.state = state;
-        self.steps += 1;
-        self.total_reward += reward;
+        self.episode.record(reward);
         Transition {
             reward,
             terminated: false,
-            truncated: self.steps >= self.time_limit,
+            truncated: self.episode.steps() >= self.time_limit,
         }
     }
 
@@ -195,12 +192,8 @@ impl Env for Pendulum {
 
     /// Never solved (the task has no goal state); progress is the share of the time limit.
     fn stats(&self) -> EpisodeStats {
-        EpisodeStats {
-            steps: self.steps,
-            total_reward: self.total_reward,
-            solved: false,
-            progress: f64::from(self.steps) / f64::from(self.time_limit),
-        }
+        let progress = f64::from(self.episode.steps()) / f64::from(self.time_limit);
+        self.episode.stats(false, progress)
     }
 }
 
@@ -214,8 +207,7 @@ impl StatefulEnv for Pendulum {
     /// Starts a new episode in `state`.
     fn set_state(&mut self, state: &PendulumState) {
         self.state = *state;
-        self.steps = 0;
-        self.total_reward = 0.0;
+        self.episode.restart();
     }
 }
 
