@@ -1,6 +1,6 @@
 //! The JSON lines writer: `metrics.jsonl` and `evaluations.jsonl` in the run directory.
 
-use super::{read_existing, reopen, LogError, Logger, Record, Stream, Value};
+use super::{read_existing, reopen, LogError, Logger, Record, Repair, Stream, Value};
 use std::fs::File;
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -22,6 +22,8 @@ pub const STEP_KEY: &str = "env_steps";
 pub struct JsonLines {
     iterations: Lines,
     evaluations: Lines,
+    /// What the last `open` found damaged.
+    repairs: Vec<Repair>,
 }
 
 /// One file of lines.
@@ -41,6 +43,7 @@ impl JsonLines {
         JsonLines {
             iterations: lines(METRICS_FILE),
             evaluations: lines(EVALUATIONS_FILE),
+            repairs: Vec::new(),
         }
     }
 
@@ -56,21 +59,66 @@ impl JsonLines {
 }
 
 impl Lines {
-    fn open(&mut self, resume_from: Option<u64>) -> Result<(), LogError> {
-        let mut kept = String::new();
-        if let Some(step) = resume_from {
-            let old = read_existing(&self.path)?;
-            // A line cut short by a kill has no newline and does not parse.
-            for line in String::from_utf8_lossy(&old).split_inclusive('\n') {
-                let parsed = serde_json::from_str::<serde_json::Value>(line).ok();
-                let line_step = parsed.as_ref().and_then(|v| v[STEP_KEY].as_u64());
-                if line.ends_with('\n') && line_step.is_some_and(|s| s <= step) {
-                    kept.push_str(line);
+    fn open(&mut self, resume_from: Option<u64>) -> Result<Vec<Repair>, LogError> {
+        let (kept, repairs) = match resume_from {
+            Some(step) => self.kept_until(step)?,
+            None => (Vec::new(), Vec::new()),
+        };
+        self.file = Some(reopen(&self.path, &kept, resume_from.is_some())?);
+        Ok(repairs)
+    }
+
+    /// The bytes of the file that a run resumed at `step` keeps: its lines up to `step`,
+    /// with any damaged line among them as it is (a line that is not a JSON object with an
+    /// `env_steps` count), and what was damaged. Lines after `step` and a last line cut
+    /// short (no newline: a kill in the middle of a write) are dropped as a matter of
+    /// course; a damaged line after the last kept one is dropped with them, and said.
+    fn kept_until(&self, step: u64) -> Result<(Vec<u8>, Vec<Repair>), LogError> {
+        let old = read_existing(&self.path)?;
+        let mut kept = Vec::new();
+        let mut repairs = Vec::new();
+        // Damaged lines since the last kept one: `(line number, bytes, why)`.
+        let mut damaged: Vec<(usize, &[u8], String)> = Vec::new();
+        let mut last_kept = None;
+        for (i, line) in old.split_inclusive(|&b| b == b'\n').enumerate() {
+            if !line.ends_with(b"\n") {
+                break;
+            }
+            match line_step(line) {
+                Ok(s) if s <= step => {
+                    for (number, bytes, why) in damaged.drain(..) {
+                        kept.extend_from_slice(bytes);
+                        let place = match last_kept {
+                            Some(before) => {
+                                format!("between the records of steps {before} and {s}")
+                            }
+                            None => format!("before the record of step {s}"),
+                        };
+                        repairs.push(self.repair(format!(
+                            "line {number} {why}; kept as it is, {place}: repair or remove it"
+                        )));
+                    }
+                    kept.extend_from_slice(line);
+                    last_kept = Some(s);
                 }
+                Ok(_) => {}
+                Err(why) => damaged.push((i + 1, line, why)),
             }
         }
-        self.file = Some(reopen(&self.path, kept.as_bytes(), resume_from.is_some())?);
-        Ok(())
+        for (number, _, why) in damaged {
+            repairs.push(self.repair(format!(
+                "line {number} {why}; dropped with the records after step {step}, which the \
+                 resumed run writes again"
+            )));
+        }
+        Ok((kept, repairs))
+    }
+
+    fn repair(&self, message: String) -> Repair {
+        Repair {
+            path: self.path.clone(),
+            message,
+        }
     }
 
     fn write(&mut self, record: &Record) -> Result<(), LogError> {
@@ -104,10 +152,25 @@ fn json(value: Value) -> String {
     text.expect("numbers serialise")
 }
 
+/// The step of a line of a log, or why it is not a record.
+fn line_step(line: &[u8]) -> Result<u64, String> {
+    let value: serde_json::Value =
+        serde_json::from_slice(line).map_err(|e| format!("is not JSON ({e})"))?;
+    value[STEP_KEY]
+        .as_u64()
+        .ok_or_else(|| format!("is not a record (no `{STEP_KEY}` count)"))
+}
+
 impl Logger for JsonLines {
     fn open(&mut self, resume_from: Option<u64>) -> Result<(), LogError> {
-        self.iterations.open(resume_from)?;
-        self.evaluations.open(resume_from)
+        self.repairs = self.iterations.open(resume_from)?;
+        let more = self.evaluations.open(resume_from)?;
+        self.repairs.extend(more);
+        Ok(())
+    }
+
+    fn take_repairs(&mut self) -> Vec<Repair> {
+        std::mem::take(&mut self.repairs)
     }
 
     fn log(&mut self, record: &Record) -> Result<(), LogError> {
@@ -206,6 +269,53 @@ mod tests {
         let mut log = JsonLines::new(&dir);
         log.open(None).unwrap();
         assert_eq!(steps(log.metrics_path()), Vec::<u64>::new());
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn a_damaged_line_is_kept_in_place_or_dropped_after_the_step_and_said() {
+        let dir = temp_dir("damaged");
+        let mut log = JsonLines::new(&dir);
+        log.open(None).unwrap();
+        for step in [10, 20, 30, 40] {
+            log.log(&record(Stream::Iteration, step)).unwrap();
+        }
+        let text = std::fs::read_to_string(log.metrics_path()).unwrap();
+        let mut lines: Vec<&str> = text.lines().collect();
+        lines.insert(1, "{\"iteration\":2,\"env_st\u{1}ps\":20");
+        lines.insert(3, "{\"no\":\"step\"}");
+        lines.push("garbage");
+        let damaged = format!("{}\n{{\"torn", lines.join("\n"));
+        std::fs::write(log.metrics_path(), &damaged).unwrap();
+
+        let mut log = JsonLines::new(&dir);
+        log.open(Some(30)).unwrap();
+        let kept = std::fs::read_to_string(log.metrics_path()).unwrap();
+        assert_eq!(kept.lines().collect::<Vec<_>>(), lines[..5], "{kept}");
+        let repairs: Vec<String> = log
+            .take_repairs()
+            .iter()
+            .map(|r| r.message.clone())
+            .collect();
+        assert_eq!(repairs.len(), 3, "{repairs:?}");
+        assert!(
+            repairs[0].starts_with("line 2 is not JSON")
+                && repairs[0].ends_with(
+                    "kept as it is, between the records of steps 10 and 20: repair or remove it"
+                ),
+            "{repairs:?}"
+        );
+        assert!(
+            repairs[1].starts_with("line 4 is not a record (no `env_steps` count)")
+                && repairs[1].contains("between the records of steps 20 and 30"),
+            "{repairs:?}"
+        );
+        assert!(
+            repairs[2].starts_with("line 7 is not JSON")
+                && repairs[2].contains("dropped with the records after step 30"),
+            "{repairs:?}"
+        );
+        assert!(log.take_repairs().is_empty(), "handed over once");
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }

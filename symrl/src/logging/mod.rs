@@ -17,6 +17,13 @@
 //! resumed run writes those steps again), together with a last record cut short by a kill
 //! in the middle of a write, rewriting each file atomically before it appends. So a run
 //! killed with `kill -9` and resumed leaves one curve, with no step twice and none missing.
+//!
+//! Damage in the middle of a file (a line that is not a record, a TensorBoard record whose
+//! checksum fails) loses nothing else: every intact record up to the step is kept, and the
+//! logger says what it found and did ([`Logger::take_repairs`]). A damaged JSON line among
+//! the kept ones stays as it is (its text may be repaired by hand, and the step keeps its
+//! place in both files); a damaged TensorBoard record is dropped (TensorBoard's reader
+//! stops at the first one), and reading resumes at the next intact record.
 
 mod jsonl;
 mod tensorboard;
@@ -29,6 +36,7 @@ pub use tensorboard::{TensorBoard, EVENT_FILE};
 /// [`EVENT_FILE`] (for [`Layout::with_files`](crate::io::run_dir::Layout::with_files)).
 pub const CURVE_FILES: &[&str] = &[METRICS_FILE, EVALUATIONS_FILE, EVENT_FILE];
 
+use std::fmt;
 use std::io;
 use std::path::{Path, PathBuf};
 use std::time::{SystemTime, UNIX_EPOCH};
@@ -187,6 +195,22 @@ impl LogError {
     }
 }
 
+/// Damage a logger found in one of its files when it opened them to resume a run, and what
+/// it did about it ([`Logger::take_repairs`]).
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Repair {
+    /// The file.
+    pub path: PathBuf,
+    /// What was damaged, where, and what became of it.
+    pub message: String,
+}
+
+impl fmt::Display for Repair {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{}: {}", self.path.display(), self.message)
+    }
+}
+
 /// Receives the records of a run.
 pub trait Logger: Send + Sync {
     /// Prepares the files before the first record: a new run (`resume_from: None`) starts
@@ -202,6 +226,13 @@ pub trait Logger: Send + Sync {
     /// # Errors
     /// When the logger was not opened, or its file cannot be written.
     fn log(&mut self, record: &Record) -> Result<(), LogError>;
+
+    /// What the last [`open`](Self::open) found damaged in the files (beyond the records
+    /// after the step and a last record cut short, which a resumed run drops as a matter of
+    /// course) and what it did, handed over once: for the program to say. None by default.
+    fn take_repairs(&mut self) -> Vec<Repair> {
+        Vec::new()
+    }
 }
 
 impl<L: Logger + ?Sized> Logger for Box<L> {
@@ -211,6 +242,10 @@ impl<L: Logger + ?Sized> Logger for Box<L> {
 
     fn log(&mut self, record: &Record) -> Result<(), LogError> {
         (**self).log(record)
+    }
+
+    fn take_repairs(&mut self) -> Vec<Repair> {
+        (**self).take_repairs()
     }
 }
 
@@ -222,6 +257,10 @@ impl<L: Logger> Logger for Vec<L> {
 
     fn log(&mut self, record: &Record) -> Result<(), LogError> {
         self.iter_mut().try_for_each(|l| l.log(record))
+    }
+
+    fn take_repairs(&mut self) -> Vec<Repair> {
+        self.iter_mut().flat_map(|l| l.take_repairs()).collect()
     }
 }
 
@@ -235,6 +274,12 @@ impl<A: Logger, B: Logger> Logger for (A, B) {
     fn log(&mut self, record: &Record) -> Result<(), LogError> {
         self.0.log(record)?;
         self.1.log(record)
+    }
+
+    fn take_repairs(&mut self) -> Vec<Repair> {
+        let mut repairs = self.0.take_repairs();
+        repairs.extend(self.1.take_repairs());
+        repairs
     }
 }
 

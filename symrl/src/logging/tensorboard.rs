@@ -1,9 +1,10 @@
 //! The TensorBoard writer: one event file per run directory.
 
-use super::tfrecord::{frame, records, scalar_event, summary_step, version_event};
-use super::{read_existing, reopen, unix_time, LogError, Logger, Record};
+use super::tfrecord::{frame, scalar_event, scan, summary_step, version_event};
+use super::{read_existing, reopen, unix_time, LogError, Logger, Record, Repair};
 use std::fs::File;
 use std::io::Write;
+use std::ops::Range;
 use std::path::{Path, PathBuf};
 
 /// The name of the event file in the run directory (TensorBoard reads every file whose
@@ -19,6 +20,8 @@ pub const EVENT_FILE: &str = "events.out.tfevents.symrl";
 pub struct TensorBoard {
     path: PathBuf,
     file: Option<File>,
+    /// What the last `open` found damaged.
+    repairs: Vec<Repair>,
 }
 
 impl TensorBoard {
@@ -27,6 +30,7 @@ impl TensorBoard {
         TensorBoard {
             path: dir.as_ref().join(EVENT_FILE),
             file: None,
+            repairs: Vec::new(),
         }
     }
 
@@ -36,20 +40,63 @@ impl TensorBoard {
     }
 }
 
+/// What a resumed run says of the `damaged` bytes among `records`: where they lie (between
+/// the steps of the records around them) and that they were dropped.
+fn damage_note(records: &[(Range<usize>, &[u8])], damaged: &Range<usize>, step: u64) -> String {
+    let before = records
+        .iter()
+        .rev()
+        .filter(|(r, _)| r.end <= damaged.start)
+        .find_map(|(_, e)| summary_step(e));
+    let after = records
+        .iter()
+        .filter(|(r, _)| r.start >= damaged.end)
+        .find_map(|(_, e)| summary_step(e));
+    let place = match (before, after) {
+        (Some(b), Some(a)) => format!("between the records of steps {b} and {a}"),
+        (Some(b), None) => format!("after the record of step {b}"),
+        (None, Some(a)) => format!("before the record of step {a}"),
+        (None, None) => "with no intact record around them".to_string(),
+    };
+    let fate = if after.is_some_and(|a| a <= step) {
+        "dropped; every intact record around them is kept"
+    } else {
+        "dropped with the records after the run's step, which it writes again"
+    };
+    format!(
+        "bytes {}..{} ({} bytes) hold no intact record, {place}: {fate}",
+        damaged.start,
+        damaged.end,
+        damaged.len()
+    )
+}
+
 impl Logger for TensorBoard {
     fn open(&mut self, resume_from: Option<u64>) -> Result<(), LogError> {
         let mut kept = Vec::new();
         frame(&version_event(unix_time()), &mut kept);
+        self.repairs.clear();
         if let Some(step) = resume_from {
             let old = read_existing(&self.path)?;
-            for (range, event) in records(&old) {
+            let found = scan(&old);
+            for (range, event) in &found.records {
                 if summary_step(event).is_some_and(|s| s <= step) {
-                    kept.extend_from_slice(&old[range]);
+                    kept.extend_from_slice(&old[range.clone()]);
                 }
+            }
+            for damaged in &found.damaged {
+                self.repairs.push(Repair {
+                    path: self.path.clone(),
+                    message: damage_note(&found.records, damaged, step),
+                });
             }
         }
         self.file = Some(reopen(&self.path, &kept, resume_from.is_some())?);
         Ok(())
+    }
+
+    fn take_repairs(&mut self) -> Vec<Repair> {
+        std::mem::take(&mut self.repairs)
     }
 
     fn log(&mut self, record: &Record) -> Result<(), LogError> {
@@ -73,6 +120,7 @@ impl Logger for TensorBoard {
 
 #[cfg(test)]
 mod tests {
+    use super::super::tfrecord::records;
     use super::super::{Stream, Value};
     use super::*;
 
@@ -175,6 +223,37 @@ mod tests {
         let bytes = std::fs::read(tb.path()).unwrap();
         assert_eq!(records(&bytes)[1].1, expected.as_slice());
         assert_eq!(read(tb.path()), [(10, expected.len())]);
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn a_damaged_record_in_the_middle_loses_no_other_and_is_said() {
+        let dir = temp_dir("damaged");
+        let mut tb = TensorBoard::new(&dir);
+        tb.open(None).unwrap();
+        for step in [10, 20, 30, 40, 50] {
+            tb.log(&record(step)).unwrap();
+        }
+        let mut bytes = std::fs::read(tb.path()).unwrap();
+        let second = records(&bytes)[2].0.clone();
+        bytes[(second.start + second.end) / 2] ^= 0x40;
+        std::fs::write(tb.path(), &bytes).unwrap();
+
+        let mut tb = TensorBoard::new(&dir);
+        tb.open(Some(40)).unwrap();
+        assert_eq!(steps(tb.path()), [10, 30, 40]);
+        let repairs = tb.take_repairs();
+        assert_eq!(repairs.len(), 1, "{repairs:?}");
+        let expected = format!(
+            "bytes {}..{} ({} bytes) hold no intact record, between the records of steps 10 \
+             and 30: dropped; every intact record around them is kept",
+            second.start,
+            second.end,
+            second.len()
+        );
+        assert_eq!(repairs[0].message, expected);
+        assert_eq!(repairs[0].path, tb.path());
+        assert!(tb.take_repairs().is_empty(), "handed over once");
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }

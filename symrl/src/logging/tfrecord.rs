@@ -20,6 +20,8 @@
 //! Summary.Value  { string tag = 1; float simple_value = 2; }
 //! ```
 
+use std::ops::Range;
+
 /// The masked CRC32C of `bytes`, as TFRecord stores it.
 pub fn masked_crc(bytes: &[u8]) -> u32 {
     let crc = crc32c::crc32c(bytes);
@@ -35,33 +37,85 @@ pub fn frame(data: &[u8], out: &mut Vec<u8>) {
     out.extend_from_slice(&masked_crc(data).to_le_bytes());
 }
 
-/// The records of `bytes` with their byte ranges (framing included), in order, up to the
-/// first one that is cut short or fails its checksum: the tail a kill in the middle of a
-/// write leaves.
-pub fn records(bytes: &[u8]) -> Vec<(std::ops::Range<usize>, &[u8])> {
-    let mut found = Vec::new();
+/// What [`scan`] finds in the bytes of an event file.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct Scan<'a> {
+    /// Every intact record with its byte range (framing included), in order.
+    pub records: Vec<(Range<usize>, &'a [u8])>,
+    /// The byte ranges between intact records that hold none: damaged records.
+    pub damaged: Vec<Range<usize>>,
+    /// The start of a last record cut short (the tail a kill in the middle of a write
+    /// leaves), if any.
+    pub torn: Option<Range<usize>>,
+}
+
+/// The intact records of `bytes` and what lies between them. A record whose header or
+/// data fails its checksum is damaged: reading resumes at the next offset where an intact
+/// record begins, so one damaged record loses nothing else. What follows the last intact
+/// record is torn when it is the start of a record cut short (fewer than a header's bytes,
+/// or a header whose length runs past the end), and damaged otherwise.
+pub fn scan(bytes: &[u8]) -> Scan<'_> {
+    let mut found = Scan::default();
     let mut at = 0;
-    while let Some(header) = bytes.get(at..at + 12) {
-        let (length, crc) = header.split_at(8);
-        if masked_crc(length).to_le_bytes() != crc {
-            break;
+    while at < bytes.len() {
+        if let Some(end) = record_at(bytes, at) {
+            found.records.push((at..end, &bytes[at + 12..end - 4]));
+            at = end;
+            continue;
         }
-        let length = u64::from_le_bytes(length.try_into().expect("8 bytes"));
-        let Some(end) = usize::try_from(length)
-            .ok()
-            .and_then(|n| (at + 12).checked_add(n))
-            .filter(|&end| end.checked_add(4).is_some_and(|e| e <= bytes.len()))
-        else {
-            break;
-        };
-        let data = &bytes[at + 12..end];
-        if masked_crc(data).to_le_bytes() != bytes[end..end + 4] {
-            break;
+        match (at + 1..bytes.len()).find(|&next| record_at(bytes, next).is_some()) {
+            Some(next) => {
+                found.damaged.push(at..next);
+                at = next;
+            }
+            None => {
+                if cut_short(&bytes[at..]) {
+                    found.torn = Some(at..bytes.len());
+                } else {
+                    found.damaged.push(at..bytes.len());
+                }
+                break;
+            }
         }
-        found.push((at..end + 4, data));
-        at = end + 4;
     }
     found
+}
+
+/// The intact records of `bytes` with their byte ranges (framing included), in order
+/// ([`scan`]'s records).
+pub fn records(bytes: &[u8]) -> Vec<(Range<usize>, &[u8])> {
+    scan(bytes).records
+}
+
+/// The end of the intact record that starts at `at`, if one does.
+fn record_at(bytes: &[u8], at: usize) -> Option<usize> {
+    let header = bytes.get(at..at.checked_add(12)?)?;
+    let (length, crc) = header.split_at(8);
+    if masked_crc(length).to_le_bytes() != crc {
+        return None;
+    }
+    let length = usize::try_from(u64::from_le_bytes(length.try_into().ok()?)).ok()?;
+    let data_end = (at + 12).checked_add(length)?;
+    let data = bytes.get(at + 12..data_end)?;
+    let crc = bytes.get(data_end..data_end.checked_add(4)?)?;
+    (masked_crc(data).to_le_bytes() == crc).then_some(data_end + 4)
+}
+
+/// Whether `tail` is the start of a record cut short: less than a header, or an intact
+/// header whose record runs past the end.
+fn cut_short(tail: &[u8]) -> bool {
+    let Some(header) = tail.get(..12) else {
+        return true;
+    };
+    let (length, crc) = header.split_at(8);
+    if masked_crc(length).to_le_bytes() != crc {
+        return false;
+    }
+    let length = u64::from_le_bytes(length.try_into().expect("8 bytes"));
+    usize::try_from(length)
+        .ok()
+        .and_then(|n| n.checked_add(16))
+        .is_none_or(|n| n > tail.len())
 }
 
 /// Field numbers and wire types of a protobuf key.
@@ -198,7 +252,7 @@ mod tests {
     }
 
     #[test]
-    fn records_stop_at_a_cut_or_corrupted_tail() {
+    fn a_record_cut_short_at_the_end_is_torn() {
         let mut bytes = Vec::new();
         for step in [1, 2, 3] {
             frame(&scalar_event(0.5, step, [("x", step as f32)]), &mut bytes);
@@ -215,8 +269,40 @@ mod tests {
         for cut in whole[2].0.start + 1..bytes.len() {
             assert_eq!(steps(&bytes[..cut]), [1, 2], "cut at {cut}");
         }
+        for cut in whole[2].0.start + 1..bytes.len() {
+            let found = scan(&bytes[..cut]);
+            assert_eq!(found.torn, Some(whole[2].0.start..cut), "cut at {cut}");
+            assert!(found.damaged.is_empty(), "cut at {cut}");
+        }
+    }
+
+    #[test]
+    fn a_damaged_record_loses_nothing_around_it() {
+        let mut bytes = Vec::new();
+        for step in 1..=5 {
+            frame(&scalar_event(0.5, step, [("x", step as f32)]), &mut bytes);
+        }
+        let whole = records(&bytes);
+        let steps = |b: &[u8]| -> Vec<u64> {
+            records(b)
+                .into_iter()
+                .filter_map(|(_, e)| summary_step(e))
+                .collect()
+        };
+        // Every byte of the third record, header and data alike.
+        for at in whole[2].0.clone() {
+            let mut flipped = bytes.clone();
+            flipped[at] ^= 0x10;
+            let found = scan(&flipped);
+            assert_eq!(steps(&flipped), [1, 2, 4, 5], "byte {at}");
+            assert_eq!(found.damaged, [whole[2].0.clone()], "byte {at}");
+            assert_eq!(found.torn, None);
+        }
+        // The last record damaged, not cut short.
         let mut flipped = bytes.clone();
-        flipped[whole[1].0.start + 14] ^= 1;
-        assert_eq!(steps(&flipped), [1]);
+        let last = whole[4].0.clone();
+        flipped[last.end - 1] ^= 1;
+        let found = scan(&flipped);
+        assert_eq!((found.damaged, found.torn), (vec![last], None));
     }
 }

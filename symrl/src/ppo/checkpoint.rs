@@ -323,22 +323,7 @@ pub fn read_sidecar<S: DeserializeOwned>(checkpoint: &Path) -> Result<S, Checkpo
 pub fn read_state<R: DeserializeOwned>(
     checkpoint: &Path,
 ) -> Result<TrainerState<R>, CheckpointError> {
-    let path = checkpoint.join(STATE);
-    let file: StateFile<R> = serde_json::from_slice(&read_verified(checkpoint, STATE)?)
-        .map_err(|e| format_error(&path, e))?;
-    let named = checkpoint
-        .file_name()
-        .and_then(|n| iteration_of(&n.to_string_lossy()));
-    if named != Some(file.progress.iteration) {
-        return Err(format_error(
-            &path,
-            format!(
-                "records iteration {}, which is inconsistent with the checkpoint {}",
-                file.progress.iteration,
-                checkpoint.display()
-            ),
-        ));
-    }
+    let file = read_state_file(checkpoint, |f: &StateFile<R>| &f.progress)?;
     let path = checkpoint.join(OPTIMIZER);
     let (mut actor, mut critic) = optimizer_from_bytes(&read_verified(checkpoint, OPTIMIZER)?)
         .map_err(|e| format_error(&path, e))?;
@@ -353,6 +338,49 @@ pub fn read_state<R: DeserializeOwned>(
         reward_normalizer: file.reward_normalizer,
         observation_normalizer: file.observation_normalizer,
     })
+}
+
+/// The progress (iterations, environment steps, episodes) a checkpoint was saved at, read
+/// without the rest of the trainer's state: what the logs of a run that ended at this
+/// checkpoint must agree with.
+///
+/// # Errors
+/// When `state.json` is missing, malformed or fails its checksum, or its iteration is not
+/// the one in the checkpoint's name.
+pub fn read_progress(checkpoint: &Path) -> Result<Progress, CheckpointError> {
+    /// The one field of `state.json` read here.
+    #[derive(Deserialize)]
+    struct ProgressOnly {
+        progress: Progress,
+    }
+    let file = read_state_file(checkpoint, |f: &ProgressOnly| &f.progress)?;
+    Ok(file.progress)
+}
+
+/// `state.json` of a checkpoint as `T` (all of [`StateFile`], or a part with its
+/// `progress`), checked against its checksum; `progress` picks the iteration, which must be
+/// the one in the checkpoint's name.
+fn read_state_file<T: DeserializeOwned>(
+    checkpoint: &Path,
+    progress: fn(&T) -> &Progress,
+) -> Result<T, CheckpointError> {
+    let path = checkpoint.join(STATE);
+    let file: T = serde_json::from_slice(&read_verified(checkpoint, STATE)?)
+        .map_err(|e| format_error(&path, e))?;
+    let iteration = progress(&file).iteration;
+    let named = checkpoint
+        .file_name()
+        .and_then(|n| iteration_of(&n.to_string_lossy()));
+    if named != Some(iteration) {
+        return Err(format_error(
+            &path,
+            format!(
+                "records iteration {iteration}, which is inconsistent with the checkpoint {}",
+                checkpoint.display()
+            ),
+        ));
+    }
+    Ok(file)
 }
 
 /// Loads the weights of a checkpoint into networks of the same architecture.

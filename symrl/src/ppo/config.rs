@@ -259,6 +259,15 @@ impl PpoConfig {
             _ => Ok(()),
         }
     }
+
+    /// The environment steps a run of this configuration trains: `total_steps` rounded up
+    /// to whole rollouts of `rollout_steps` (the trainer stops after the first rollout that
+    /// reaches `total_steps`). `None` when `rollout_steps` is 0 or the rounded number does
+    /// not fit in a `u64`.
+    pub fn trained_steps(&self) -> Option<u64> {
+        let rollout = u64::try_from(self.rollout_steps).ok()?;
+        self.total_steps.checked_next_multiple_of(rollout)
+    }
 }
 
 /// The range a number of a [`PpoConfig`] must lie in.
@@ -434,5 +443,20 @@ mod tests {
         let partial: PpoConfig = serde_json::from_str(r#"{"epochs": 3}"#).unwrap();
         assert_eq!(partial.epochs, 3);
         assert_eq!(partial.batch_size, PpoConfig::default().batch_size);
+    }
+
+    #[test]
+    fn the_trained_steps_are_the_budget_in_whole_rollouts() {
+        let with = |total_steps, rollout_steps| PpoConfig {
+            total_steps,
+            rollout_steps,
+            ..PpoConfig::default()
+        };
+        assert_eq!(with(128, 4096).trained_steps(), Some(4096));
+        assert_eq!(with(5000, 4096).trained_steps(), Some(8192));
+        assert_eq!(with(8192, 4096).trained_steps(), Some(8192));
+        assert_eq!(with(1500, 1024).trained_steps(), Some(2048));
+        assert_eq!(with(u64::MAX, 4096).trained_steps(), None);
+        assert_eq!(with(10, 0).trained_steps(), None);
     }
 }

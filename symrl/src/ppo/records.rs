@@ -29,7 +29,7 @@
 
 use super::trainer::{IterationReport, Progress};
 use crate::env::EpisodeStats;
-use crate::logging::{unix_time, LogError, Logger, Record, Stream, Value};
+use crate::logging::{unix_time, LogError, Logger, Record, Repair, Stream, Value};
 use std::time::Instant;
 
 /// The record of one iteration, `wall_seconds` after the process began the run, at
@@ -194,6 +194,8 @@ pub(super) struct TrainingLog {
     logger: Box<dyn Logger>,
     started: Instant,
     start_steps: u64,
+    /// What opening the logger found damaged in its files.
+    repairs: Vec<Repair>,
 }
 
 impl TrainingLog {
@@ -201,10 +203,16 @@ impl TrainingLog {
     pub(super) fn open(mut logger: Box<dyn Logger>, progress: Progress) -> Result<Self, LogError> {
         logger.open((progress.iteration > 0).then_some(progress.env_steps))?;
         Ok(TrainingLog {
+            repairs: logger.take_repairs(),
             logger,
             started: Instant::now(),
             start_steps: progress.env_steps,
         })
+    }
+
+    /// What opening the logger found damaged in its files, and what it did.
+    pub(super) fn repairs(&self) -> &[Repair] {
+        &self.repairs
     }
 
     /// Logs an iteration.

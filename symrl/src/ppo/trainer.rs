@@ -13,7 +13,7 @@ use crate::action::{GroupAction, NotSignedPermutation};
 use crate::ensemble::{Ensemble, Readout};
 use crate::env::{Env, EpisodeStats};
 use crate::group::Group;
-use crate::logging::{LogError, Logger};
+use crate::logging::{LogError, Logger, Repair};
 use crate::model::{self, InputError, Network, Observation};
 use crate::optim::{Adam, AdamState, StepError};
 use crate::regularize;
@@ -492,6 +492,14 @@ where
             self.log = Some(TrainingLog::open(Box::new(logger), self.progress)?);
         }
         Ok(self)
+    }
+
+    /// What the logger of [`with_logger`](Self::with_logger) found damaged in its files
+    /// when it opened them for a resumed run, and what it did about it (see
+    /// [`crate::logging`]): for the program to say. Empty without a logger, for a new run,
+    /// and for intact files.
+    pub fn log_repairs(&self) -> &[Repair] {
+        self.log.as_ref().map_or(&[], |log| log.repairs())
     }
 
     /// Logs an evaluation's episodes at the run's current step (nothing without a logger).
