@@ -255,7 +255,10 @@ fn a_study_reports_into_its_root_and_refuses_runs_of_another_arm_or_budget() {
     let dir = scratch("study");
     let root = dir.join("root");
     succeeded(&study(&bin, &root, "512", &dir));
-    assert!(root.join("table.md").is_file(), "the report goes to --root");
+    assert!(
+        root.join("results.md").is_file(),
+        "the report goes to --root"
+    );
     assert!(!dir.join("docs").exists(), "docs/results written unasked");
     // Another budget: refused, naming the run's file and the option.
     refused(
@@ -316,7 +319,7 @@ fn of_two_study_processes_the_last_to_finish_reports() {
     succeeded(&train(&bin, &held, 512, &["--agent", "baseline"]));
     let out = other.wait_with_output().unwrap();
     let text = succeeded(&out);
-    assert!(root.join("table.md").is_file(), "no report: {text}");
+    assert!(root.join("results.md").is_file(), "no report: {text}");
 }
 
 #[test]
@@ -369,7 +372,7 @@ fn a_study_in_three_shards_reports_as_one_process_and_names_its_missing_runs() {
         first.contains("shard 0/3: 4 of the study's 10 runs"),
         "{first}"
     );
-    assert!(!split.join("table.md").exists(), "a shard reported early");
+    assert!(!split.join("results.md").exists(), "a shard reported early");
     let trained = |agent: &str, seed: u64| {
         split
             .join(format!("{agent}/seed-{seed}/eval.json"))
@@ -385,21 +388,18 @@ fn a_study_in_three_shards_reports_as_one_process_and_names_its_missing_runs() {
                    augment seed 0, ensemble seed 0, ens-reg seed 0, baseline seed 1, \
                    ensemble seed 1, regularized seed 1.";
     assert!(partial.contains(missing), "{partial}");
-    let table = std::fs::read_to_string(split.join("table.md")).unwrap();
+    let table = std::fs::read_to_string(split.join("results.md")).unwrap();
     assert!(table.contains(missing), "{table}");
     // The other shards, as separate processes: the last reports.
     succeeded(&two_seed_study(&bin, &split, &["--shard", "1/3"]));
     let last = succeeded(&two_seed_study(&bin, &split, &["--shard", "2/3"]));
-    assert!(last.contains("report in"), "{last}");
+    assert!(last.contains("wrote"), "{last}");
     let names = assert_same_report(&whole, &split);
-    assert!(
-        names.contains(&"learning_curves.svg".to_string()),
-        "{names:?}"
-    );
+    assert!(names.contains(&"curve_return.svg".to_string()), "{names:?}");
     // The report job after the array writes the same report again.
     succeeded(&two_seed_study(&bin, &split, &["--report-only"]));
     assert_same_report(&whole, &split);
-    assert!(!std::fs::read_to_string(split.join("table.md"))
+    assert!(!std::fs::read_to_string(split.join("results.md"))
         .unwrap()
         .contains("Missing"));
 }

@@ -27,6 +27,7 @@ fn main() -> ExitCode {
         return_bounds: (0.0, 500.0),
         replay_env: CartPole::new,
         train: classic_train::train::<train::RunConfig>,
+        plan: classic_train::plan::<train::RunConfig>,
     }
     .main()
 }

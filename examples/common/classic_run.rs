@@ -23,7 +23,7 @@ use symrl::model::Network;
 use symrl::ppo::divergence::{check_update, DivergenceLimits};
 use symrl::ppo::{
     self, checkpoint, ActionChoice, ActorCritic, AgentKind, IterationReport, NormalizedEnv,
-    ObservationNormalizer, SymmetricEnv,
+    ObservationNormalizer, PpoConfig, SymmetricEnv,
 };
 use symrl::GroupAction;
 
@@ -71,20 +71,43 @@ pub struct Example<R> {
     /// Trains (or reports again) the run `args` describe, in one process or as one of
     /// the workers of [`Launch`] (`None` on the workers but the leader).
     pub train: TrainFn,
+    /// The configuration of the run `args` describe, for a study's checks.
+    pub plan: PlanFn,
 }
 
 /// How a program trains the run `args` describe (`None` on the workers but the leader).
 pub type TrainFn = fn(&Args, &mut Launch) -> Result<Option<Evaluation>, Box<dyn Error>>;
 
+/// The configuration of the run `args` describe.
+pub type PlanFn = fn(&Args) -> RunPlan;
+
+/// What a run is before it trains.
+pub struct RunPlan {
+    /// Its configuration, as its `config.json` and checkpoints hold it.
+    pub config: serde_json::Value,
+    /// PPO's hyperparameters in it.
+    pub ppo: PpoConfig,
+}
+
 impl<R: Replay> Example<R> {
     /// Parses the command line and runs it: without a subcommand the default run (train,
     /// evaluate, then `wall_s:`), `train`, `study` or `replay`.
     pub fn main(&self) -> ExitCode {
-        let matches = Cli::command()
+        // Bad arguments exit with status 1 like every other bad input (clap's default is
+        // 2), as `uav_cpp` does; `--help` and `--version` still exit 0.
+        let parsed = Cli::command()
             .name(self.name)
             .about(self.about)
-            .get_matches();
-        let cli = Cli::from_arg_matches(&matches).unwrap_or_else(|e| e.exit());
+            .try_get_matches()
+            .and_then(|matches| Cli::from_arg_matches(&matches));
+        let cli = match parsed {
+            Ok(cli) => cli,
+            Err(e) if e.use_stderr() => {
+                let _ = e.print();
+                return ExitCode::FAILURE;
+            }
+            Err(e) => e.exit(),
+        };
         let default_out = || PathBuf::from(format!("runs/{}", self.name));
         let result = match (cli.command, cli.out) {
             (None, out) => self.run(&Args::defaults(out.unwrap_or_else(default_out))),
@@ -96,22 +119,23 @@ impl<R: Replay> Example<R> {
                 }
             },
             (Some(_), Some(_)) => Err(format!(
-                "--out before a subcommand is the default run's; `{} study` takes --root and \
-                 --report, `{} replay` writes nothing",
+                "--out before a subcommand is the default run's; write it after the \
+                 subcommand (`{} study --out DIR`; `{} replay` writes nothing)",
                 self.name, self.name
             )
             .into()),
             (Some(Command::Study(args)), None) => classic_study::run_study(
                 &args,
-                self.name,
-                self.env,
-                self.threshold,
-                self.return_range,
-                self.return_bounds,
+                &classic_study::Setting {
+                    name: self.name,
+                    env: self.env,
+                    threshold: self.threshold,
+                    return_range: self.return_range,
+                    return_bounds: self.return_bounds,
+                    plan: self.plan,
+                },
                 |agent, seed, steps, out| {
-                    let mut args = Args::defaults(out.to_path_buf());
-                    (args.agent, args.seed, args.steps, args.quiet) =
-                        (agent, seed, Some(steps), true);
+                    let args = Args::of_study(agent, seed, steps, out);
                     (self.train)(&args, &mut Launch::single())?
                         .ok_or_else(|| "one process evaluates its run".into())
                 },
@@ -222,7 +246,8 @@ pub struct Args {
     /// Seed of the run.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
-    /// Environment steps to train for (default: the example's).
+    /// Environment steps to train for, rounded up to whole rollouts (default: the
+    /// example's).
     #[arg(long, value_parser = clap::value_parser!(u64).range(1..))]
     pub steps: Option<u64>,
     /// Directory for the configuration, metrics, checkpoints and results (nothing else:
@@ -247,6 +272,17 @@ pub struct Args {
 }
 
 impl Args {
+    /// The arguments of a study's run of `agent` and `seed` for `steps`, in `out`.
+    pub fn of_study(agent: AgentKind, seed: u64, steps: u64, out: &Path) -> Self {
+        Args {
+            agent,
+            seed,
+            steps: Some(steps),
+            quiet: true,
+            ..Args::defaults(out.to_path_buf())
+        }
+    }
+
     /// The arguments of the default run, writing to `out`.
     pub fn defaults(out: PathBuf) -> Self {
         Args {

@@ -1,4 +1,4 @@
-//! A study of the five agents over many seeds on a single-task environment (CartPole,
+//! A study of the agents (the five, or those of `--agents`) over many seeds on a single-task environment (CartPole,
 //! Pendulum), reported with the statistics of `rliable`: runs are trained one after the
 //! other and reused when finished, so an interrupted study resumes where it stopped.
 //!
@@ -15,13 +15,20 @@
 //! - performance profiles of the final return and learning curves (IQM over seeds at each
 //!   iteration, with its interval).
 //!
-//! The report holds nothing but what the runs' files say (no wall times), so a study split
-//! into the shards of a job array (`--shard I/N`, then `--report-only`: see
-//! [`crate::shard`]) reports byte for byte as one process would.
+//! The report (`results.md` and the figures, named as the UAV study's) holds nothing but
+//! what the runs' files say (no wall times), so a study split into the shards of a job
+//! array (`--shard I/N`, then `--report-only`: see [`crate::shard`]) reports byte for byte
+//! as one process would. A run counts only when its files are the study's run
+//! ([`crate::run_check`]): its configuration, from `config.json` or its checkpoint, is its
+//! place's, and its curve ends where its checkpoint does; anything else stops the report,
+//! naming the file.
 
-use crate::classic_run::Evaluation;
+use crate::budget::Budget;
+use crate::classic_run::{Evaluation, PlanFn};
 use crate::rliable_plots::{self, Axes};
+use crate::run_check::{self, Expected};
 use crate::shard::Sharding;
+use crate::study_dir::{self, MAX_SEEDS};
 use serde::Deserialize;
 use std::error::Error;
 use std::fmt::Write as _;
@@ -35,16 +42,26 @@ use symrl::stats::{self, Bootstrap, Interval, Scores};
 /// The `study` subcommand's arguments.
 #[derive(clap::Args, Clone, Debug)]
 pub struct StudyArgs {
-    /// Seeds per agent.
-    #[arg(long, default_value_t = 20, value_parser = clap::value_parser!(u64).range(1..))]
+    /// Seeds per agent (1 to 10000).
+    #[arg(long, default_value_t = 20, value_parser = clap::value_parser!(u64).range(1..=MAX_SEEDS))]
     pub seeds: u64,
-    /// Environment steps per run.
+    /// Environment steps per run, rounded up to whole rollouts (the report says the steps
+    /// the runs trained).
     #[arg(long, default_value_t = 100_000, value_parser = clap::value_parser!(u64).range(1..))]
     pub steps: u64,
-    /// Where the runs live (default `runs/<example>-study`).
-    #[arg(long)]
-    pub root: Option<PathBuf>,
-    /// Where the report (table.md and the figures) goes (default: `--root`). The figures
+    /// Agents to train, each once, in the order of the report: baseline, augment, ensemble,
+    /// regularized, ens-reg.
+    #[arg(
+        long,
+        value_delimiter = ',',
+        default_value = "baseline,augment,ensemble,regularized,ens-reg"
+    )]
+    pub agents: Vec<AgentKind>,
+    /// Directory of the study's runs (`<out>/<agent>/seed-<k>/`) and, unless `--report`
+    /// says otherwise, of its report (default `runs/<example>-study`).
+    #[arg(long, alias = "root")]
+    pub out: Option<PathBuf>,
+    /// Where the report (results.md and the figures) goes (default: `--out`). The figures
     /// of the documentation are `docs/results/<example>`: pass it to refresh them.
     #[arg(long)]
     pub report: Option<PathBuf>,
@@ -53,38 +70,75 @@ pub struct StudyArgs {
     pub sharding: Sharding,
 }
 
-/// Runs the five agents over `args.seeds` seeds with `train(agent, seed, steps, dir)`
+/// What a study of one environment is: its name, its returns and its runs.
+pub struct Setting {
+    /// The program's name, such as `cartpole` (for the default directory).
+    pub name: &'static str,
+    /// The environment's name in titles, such as `CartPole-v1`.
+    pub env: &'static str,
+    /// The training return that counts as solved.
+    pub threshold: f64,
+    /// The range of returns, for the figures.
+    pub return_range: (f64, f64),
+    /// The returns an episode can have: an evaluation outside them is refused.
+    pub return_bounds: (f64, f64),
+    /// The configuration of a run.
+    pub plan: PlanFn,
+}
+
+/// Runs the agents over `args.seeds` seeds with `train(agent, seed, steps, dir)`
 /// (finished runs are reused), reports them and prints the report.
 ///
 /// # Errors
-/// The first error of a run or of the report.
+/// A bad option, the first error of a run or of the report.
 pub fn run_study(
     args: &StudyArgs,
-    name: &str,
-    env: &'static str,
-    threshold: f64,
-    return_range: (f64, f64),
-    return_bounds: (f64, f64),
+    setting: &Setting,
     train: impl Fn(AgentKind, u64, u64, &Path) -> Result<Evaluation, Box<dyn Error>>,
 ) -> Result<std::process::ExitCode, Box<dyn Error>> {
+    if let Some(twice) = args
+        .agents
+        .iter()
+        .enumerate()
+        .find_map(|(i, a)| args.agents[..i].contains(a).then_some(a))
+    {
+        return Err(format!("--agents names {twice} twice: each agent is trained once").into());
+    }
     let root = args
-        .root
+        .out
         .clone()
-        .unwrap_or_else(|| PathBuf::from(format!("runs/{name}-study")));
+        .unwrap_or_else(|| PathBuf::from(format!("runs/{}-study", setting.name)));
+    let planned = (setting.plan)(&crate::classic_run::Args::of_study(
+        args.agents[0],
+        0,
+        args.steps,
+        &root,
+    ));
     let study = Study {
-        env,
-        agents: AgentKind::ALL.to_vec(),
+        env: setting.env,
+        agents: args.agents.clone(),
         seeds: args.seeds,
         steps: args.steps,
+        budget: Budget::of(&planned.ppo, "--steps")?,
         report: args.report.clone().unwrap_or_else(|| root.clone()),
         root,
-        threshold,
-        return_range,
-        return_bounds,
+        threshold: setting.threshold,
+        return_range: setting.return_range,
+        return_bounds: setting.return_bounds,
+        plan: setting.plan,
     };
+    let runs = study.runs();
+    let dirs: Vec<PathBuf> = runs.iter().map(|&(a, s)| study.run_dir(a, s)).collect();
+    study_dir::refuse_run_dir(&study.root, "--out", &[])?;
+    study_dir::refuse_run_dir(&study.report, "--report", &dirs)?;
     symrl::io::run_dir::check_writable(&study.report, "--report")?;
     let sharding = &args.sharding;
-    let runs = study.runs();
+    if !sharding.report_only {
+        study_dir::pin_options(&study.root, &study.options(), sharding.pinned())?;
+        if let Some(note) = study.budget.note("each run") {
+            println!("{note}");
+        }
+    }
     let mine: Vec<(AgentKind, u64)> = runs
         .iter()
         .copied()
@@ -114,20 +168,25 @@ pub fn run_study(
     }
     let report = &study.report;
     print!("{}", study.report(report)?);
-    println!("report in {}", report.display());
+    println!("wrote {}", report.join(REPORT_FILE).display());
     Ok(std::process::ExitCode::SUCCESS)
 }
+
+/// The report's Markdown file in `--report` (as the UAV study's).
+pub const REPORT_FILE: &str = "results.md";
 
 /// What a study trains and how it reports.
 pub struct Study {
     /// The environment's name in titles, such as `CartPole-v1`.
     pub env: &'static str,
-    /// The agents, in the paper's order.
+    /// The agents, in the order of the report.
     pub agents: Vec<AgentKind>,
     /// Seeds `0..seeds`.
     pub seeds: u64,
-    /// Environment steps of every run.
+    /// Environment steps asked for every run (`--steps`).
     pub steps: u64,
+    /// The steps every run trains.
+    pub budget: Budget,
     /// Where the runs live: `root/<agent>/seed-<k>/`.
     pub root: PathBuf,
     /// Where the report goes.
@@ -138,20 +197,8 @@ pub struct Study {
     pub return_range: (f64, f64),
     /// The returns an episode can have: an evaluation outside them is refused.
     pub return_bounds: (f64, f64),
-}
-
-/// What a run is, as its `config.json` says (the fields the study checks against its arm).
-#[derive(Deserialize)]
-struct RunIdentity {
-    agent: AgentKind,
-    seed: u64,
-    ppo: Budget,
-}
-
-/// The budget part of a run's PPO configuration.
-#[derive(Deserialize)]
-struct Budget {
-    total_steps: u64,
+    /// The configuration of a run.
+    pub plan: PlanFn,
 }
 
 /// One line of `metrics.jsonl`.
@@ -228,41 +275,38 @@ impl Study {
         Ok(missing)
     }
 
-    /// Refuses a run directory whose `config.json` is not `agent`'s run of `seed` for the
-    /// study's budget (a directory copied from elsewhere, a study re-run with other
-    /// `--steps`). A directory without `config.json` has not started.
+    /// Refuses a run directory that is not `agent`'s run of `seed` for the study's budget
+    /// (a directory copied from elsewhere, a study re-run with other `--steps`), as
+    /// `config.json` or its checkpoint say ([`run_check::check_run`]). A directory with
+    /// neither has not started.
     fn check_arm(&self, dir: &Path, agent: AgentKind, seed: u64) -> Result<(), Box<dyn Error>> {
-        let path = dir.join("config.json");
-        let bytes = match fs::read(&path) {
-            Ok(bytes) => bytes,
-            Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(()),
-            Err(e) => return Err(format!("reading {}: {e}", path.display()).into()),
-        };
-        let found: RunIdentity =
-            serde_json::from_slice(&bytes).map_err(|e| format!("{}: {e}", path.display()))?;
-        if found.agent != agent || found.seed != seed {
-            return Err(format!(
-                "{}: a run of {} seed {}, in the place of {agent} seed {seed}; move it back or \
-                 remove it",
-                path.display(),
-                found.agent,
-                found.seed
-            )
-            .into());
-        }
-        if found.ppo.total_steps != self.steps {
-            return Err(format!(
-                "{}: a run of {} steps, and this study asks for --steps {}; pass --steps {}, \
-                 choose another --root, or remove {}",
-                path.display(),
-                found.ppo.total_steps,
-                self.steps,
-                found.ppo.total_steps,
-                dir.display()
-            )
-            .into());
-        }
+        let config = self.config(agent, seed);
+        run_check::check_run(&Expected {
+            dir,
+            place: format!("{agent} seed {seed}"),
+            config: &config,
+            budget: true,
+            result: dir.join("eval.json"),
+        })?;
         Ok(())
+    }
+
+    /// The configuration of the run of `agent` and `seed`, as its `config.json` holds it.
+    fn config(&self, agent: AgentKind, seed: u64) -> serde_json::Value {
+        let args =
+            crate::classic_run::Args::of_study(agent, seed, self.steps, &self.run_dir(agent, seed));
+        (self.plan)(&args).config
+    }
+
+    /// The options that define the study's runs and their order, as its shards must share
+    /// them.
+    fn options(&self) -> Vec<(&'static str, String)> {
+        let agents: Vec<&str> = self.agents.iter().map(|a| a.name()).collect();
+        vec![
+            ("--steps", self.steps.to_string()),
+            ("--seeds", self.seeds.to_string()),
+            ("--agents", agents.join(",")),
+        ]
     }
 
     /// Writes the report of the finished runs (an agent without one is left out) into
@@ -293,11 +337,8 @@ impl Study {
                 runs.push((agent, list));
             }
         }
-        let budget = runs
-            .iter()
-            .flat_map(|(_, r)| r.iter().filter_map(|run| run.curve.last().map(|c| c.0)))
-            .max()
-            .unwrap_or(0);
+        // Every counted run's curve ends at this step (`run_check::read_curve`).
+        let budget = self.budget.trained;
         let final_scores =
             |pick: fn(&Run) -> f64| -> Result<Vec<(AgentKind, Scores)>, Box<dyn Error>> {
                 runs.iter()
@@ -413,7 +454,7 @@ impl Study {
             .map(|(a, list)| Ok((a.name().to_string(), learning_curve(list, &curve_boot)?)))
             .collect::<Result<Vec<rliable_plots::Banded>, Box<dyn Error>>>()?;
         rliable_plots::banded_curves(
-            &out.join("learning_curves.svg"),
+            &out.join("curve_return.svg"),
             &format!("{}: training return, IQM over seeds (95% CI)", self.env),
             &Axes {
                 x: "environment steps",
@@ -436,7 +477,13 @@ impl Study {
                 names.join(", ")
             )?;
         }
-        let table = out.join("table.md");
+        let md = format!(
+            "{} agents x {} seeds; each run trains {}.\n\n{md}",
+            self.agents.len(),
+            self.seeds,
+            self.budget
+        );
+        let table = out.join(REPORT_FILE);
         fs::write(&table, &md).map_err(|e| format!("writing {}: {e}", table.display()))?;
         Ok(md)
     }
@@ -519,19 +566,30 @@ impl Study {
         Ok(eval)
     }
 
+    /// A finished run: its evaluation and its curve ([`run_check::read_curve`]), every
+    /// mean return inside the environment's range.
     fn read_run(&self, dir: &Path) -> Result<Run, Box<dyn Error>> {
         let eval = self.read_eval(dir)?;
-        let path = dir.join("metrics.jsonl");
-        let text = fs::read_to_string(&path).map_err(|e| format!("{}: {e}", path.display()))?;
-        let curve = text
-            .lines()
+        let points: Vec<Metrics> = run_check::read_curve(dir)?;
+        let (lo, hi) = self.return_bounds;
+        if let Some((line, m)) = points
+            .iter()
             .enumerate()
-            .map(|(i, line)| {
-                let m: Metrics = serde_json::from_str(line)
-                    .map_err(|e| format!("{}:{}: {e}", path.display(), i + 1))?;
-                Ok((m.env_steps, m.mean_return))
-            })
-            .collect::<Result<Vec<_>, String>>()?;
+            .find(|(_, m)| m.mean_return.is_some_and(|r| !(lo..=hi).contains(&r)))
+        {
+            return Err(format!(
+                "{}:{}: `mean_return` is {:?}, outside {}'s returns [{lo}, {hi}]",
+                dir.join(symrl::logging::METRICS_FILE).display(),
+                line + 1,
+                m.mean_return.unwrap_or_default(),
+                self.env
+            )
+            .into());
+        }
+        let curve = points
+            .iter()
+            .map(|m| (m.env_steps, m.mean_return))
+            .collect();
         Ok(Run { eval, curve })
     }
 }

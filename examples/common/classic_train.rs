@@ -2,8 +2,10 @@
 //! its newest checkpoint, a progress bar, the trainer's logs, and the evaluation; in one
 //! process, or over the MPI processes of [`Launch`].
 
-use crate::classic_run::{self, Args, Evaluation, Log, EVAL_EPISODES};
+use crate::budget::Budget;
+use crate::classic_run::{self, Args, Evaluation, Log, RunPlan, EVAL_EPISODES};
 use crate::launch::Launch;
+use crate::run_check;
 use serde::de::DeserializeOwned;
 use serde::Serialize;
 use std::error::Error;
@@ -54,6 +56,15 @@ pub trait Task: Serialize + DeserializeOwned + PartialEq {
     ) -> Result<(f64, f64), Box<dyn Error>>;
 }
 
+/// The configuration `T` gives the run `args` describe ([`classic_run::PlanFn`]).
+pub fn plan<T: Task>(args: &Args) -> RunPlan {
+    let config = T::of(args);
+    RunPlan {
+        config: run_check::as_written(&config),
+        ppo: config.ppo().clone(),
+    }
+}
+
 /// Trains as `args` say (continuing a run of the same configuration found in `--out`),
 /// evaluates, and writes everything into `--out`; `None` on the workers other than the
 /// leader, which evaluates.
@@ -70,6 +81,7 @@ pub fn train<T: Task>(
         .clone()
         .unwrap_or_else(|| PathBuf::from(T::DEFAULT_OUT));
     let config = T::of(args);
+    let budget = Budget::of(config.ppo(), "--steps")?;
     let envs = launch.envs(config.ppo().num_envs)?;
     // Held: the leader's lock on the run directory.
     let (_dir, resume) = launch.lead(
@@ -95,7 +107,13 @@ pub fn train<T: Task>(
     let trained_from = trainer.progress().env_steps;
     let started = Instant::now();
     let mut trainer = trainer.with_logger(classic_run::logger(&out))?;
+    for repair in trainer.log_repairs() {
+        eprintln!("warning: {repair}");
+    }
     let quiet = args.quiet || !launch.is_leader();
+    if let (false, Some(note)) = (quiet, budget.note("the run")) {
+        println!("{note}");
+    }
     let mut log = Log::open(trained_from, config.ppo().total_steps, quiet);
     while !trainer.is_done() {
         let report = trainer.iterate()?;

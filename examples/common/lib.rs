@@ -4,9 +4,12 @@
 //! tasks (also used by `uav_cpp`), and a run's place among MPI
 //! processes (`launch`). It serves the examples only and is not published.
 
+pub mod budget;
 pub mod classic_run;
 pub mod classic_study;
 pub mod classic_train;
 pub mod launch;
 pub mod rliable_plots;
+pub mod run_check;
 pub mod shard;
+pub mod study_dir;

@@ -27,6 +27,11 @@ pub struct Sharding {
 }
 
 impl Sharding {
+    /// This process's shard as `(I/N, N)`, for [`crate::study_dir::pin_options`].
+    pub fn pinned(&self) -> Option<(String, usize)> {
+        self.shard.map(|s| (s.to_string(), s.count))
+    }
+
     /// Whether this process trains run `k` of the study's order.
     pub fn trains(&self, k: usize) -> bool {
         !self.report_only && self.shard.is_none_or(|s| s.holds(k))

@@ -30,6 +30,7 @@ fn main() -> ExitCode {
         return_bounds: (-16.2736044 * 200.0, 0.0),
         replay_env: Pendulum::new,
         train: classic_train::train::<train::RunConfig>,
+        plan: classic_train::plan::<train::RunConfig>,
     }
     .main()
 }

@@ -19,13 +19,10 @@ pub fn run(out: Option<std::path::PathBuf>) -> Result<ExitCode, Box<dyn Error>> 
     if let Some(out) = out {
         args.out = out;
     }
-    let trained = train::train(&args)?;
+    let trained = train::train(&args, true)?;
     println!(
         "trained {} for {} steps in {:.0} s ({:.0} steps/s); evaluating...",
-        trained.config.agent,
-        trained.config.ppo.total_steps,
-        trained.seconds,
-        trained.steps_per_second
+        trained.config.agent, trained.steps, trained.seconds, trained.steps_per_second
     );
     let config = &trained.config;
     let ood = eval::generated_maps(config, &[12, 14, 16, 16])?;

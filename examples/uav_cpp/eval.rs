@@ -47,7 +47,7 @@ pub struct Args {
 }
 
 /// `--episodes`: 1 to 100000.
-fn episodes() -> clap::builder::RangedU64ValueParser<usize> {
+pub fn episodes() -> clap::builder::RangedU64ValueParser<usize> {
     clap::builder::RangedU64ValueParser::new().range(1..=100_000)
 }
 

@@ -33,7 +33,10 @@ use symrl::envs::uav_cpp::MapLayers;
 use symrl::io::run_dir::RunDirError;
 use symrl::io::{DirLock, LockError};
 use symrl::ppo::{ActionChoice, AgentKind};
+use symrl_examples::budget::Budget;
+use symrl_examples::run_check::{self, Expected};
 use symrl_examples::shard::Sharding;
+use symrl_examples::study_dir::{self, MAX_SEEDS};
 
 /// One arm of a study: an agent configuration and the group its ensemble and regularizer
 /// use (the study's `--group`, or the preset's C4, unless named). Written `ens-reg` or
@@ -88,23 +91,24 @@ pub struct Args {
     /// A few minutes instead of hours: fewer steps, seeds and episodes.
     #[arg(long)]
     pub quick: bool,
-    /// Environment steps per arm and seed (default: the small preset's 330k; 20k with
-    /// --quick).
+    /// Environment steps per arm and seed, rounded up to whole rollouts (default: the
+    /// small preset's 330k; 20k with --quick).
     #[arg(long)]
     pub steps: Option<u64>,
-    /// Seeds per arm (default 3; 2 with --quick).
-    #[arg(long)]
+    /// Seeds per arm, 1 to 10000 (default 3; 2 with --quick).
+    #[arg(long, value_parser = clap::value_parser!(u64).range(1..=MAX_SEEDS))]
     pub seeds: Option<u64>,
-    /// Arms to train: agent configurations (baseline, augment, ensemble, regularized,
-    /// ens-reg), each optionally over another group than `--group`'s (`ens-reg:d4`).
+    /// Arms to train, each once: agent configurations (baseline, augment, ensemble,
+    /// regularized, ens-reg), each optionally over another group than `--group`'s
+    /// (`ens-reg:d4`).
     #[arg(
         long,
         value_delimiter = ',',
         default_value = "baseline,augment,ensemble,regularized,ens-reg"
     )]
     pub agents: Vec<Arm>,
-    /// Scenarios per map in the evaluations (default 20; 2 with --quick).
-    #[arg(long)]
+    /// Scenarios per map in the evaluations, 1 to 100000 (default 20; 2 with --quick).
+    #[arg(long, value_parser = eval::episodes())]
     pub episodes: Option<usize>,
     /// uavSim's maps, for the out-of-distribution set `map32` .. `map50` (5 scenarios per
     /// map at most; skipped, with a message, when absent).
@@ -130,6 +134,16 @@ pub struct Args {
     pub sharding: Sharding,
 }
 
+/// The sides of the generated out-of-distribution maps of a study's evaluation.
+const GENERATED_SIDES: [usize; 4] = [12, 14, 16, 16];
+
+/// The name of the set of uavSim's out-of-distribution maps.
+const REFERENCE_SET: &str = "out-of-distribution (uavSim)";
+
+/// Scenarios per map of uavSim's out-of-distribution maps at most (large maps cost more per
+/// episode).
+const REFERENCE_EPISODES: usize = 5;
+
 /// uavSim's out-of-distribution maps (the paper's Figure "Out-of-distribution maps").
 const REFERENCE_OOD: [&str; 10] = [
     "map32", "map34", "map36", "map38", "map40", "map42", "map44", "map46", "map48", "map50",
@@ -137,8 +151,10 @@ const REFERENCE_OOD: [&str; 10] = [
 
 /// The study's settings after defaults.
 pub struct Plan {
-    /// Steps per run.
+    /// Steps asked for per run (`--steps`).
     pub steps: u64,
+    /// The steps every run trains.
+    pub budget: Budget,
     /// Seeds per arm.
     pub seeds: u64,
     /// Arms, in the order of the tables.
@@ -152,105 +168,159 @@ pub struct Plan {
     /// The command line that reproduces the study's runs and tables (its settings after
     /// defaults, without the directories).
     pub command: String,
+    /// Whether the runs are also evaluated with sampled actions.
+    pub sampled: bool,
+    /// Where uavSim's maps are looked for, when not the default place.
+    pub reference_maps: Option<PathBuf>,
 }
 
 impl Plan {
     /// The plan of `args`, every count checked before any work.
     fn new(args: &Args) -> Result<Self, Box<dyn Error>> {
-        let mut plan = Plan {
-            steps: args.steps.unwrap_or(if args.quick {
-                20_000
-            } else {
-                run_config::SMALL_STEPS
-            }),
-            seeds: args.seeds.unwrap_or(if args.quick { 2 } else { 3 }),
-            agents: args
-                .agents
-                .iter()
-                .map(|&arm| Arm {
-                    group: arm.group.or(args.group),
-                    ..arm
-                })
-                .collect(),
-            episodes: args.episodes.unwrap_or(if args.quick { 2 } else { 20 }),
-            out: args.out.clone(),
-            report: args.report.clone().unwrap_or_else(|| args.out.clone()),
-            command: String::new(),
-        };
+        let steps = args.steps.unwrap_or(if args.quick {
+            20_000
+        } else {
+            run_config::SMALL_STEPS
+        });
+        let seeds = args.seeds.unwrap_or(if args.quick { 2 } else { 3 });
+        let episodes = args.episodes.unwrap_or(if args.quick { 2 } else { 20 });
         for (option, value) in [
-            ("--steps", plan.steps),
-            ("--seeds", plan.seeds),
-            ("--episodes", plan.episodes as u64),
+            ("--steps", steps),
+            ("--seeds", seeds),
+            ("--episodes", episodes as u64),
         ] {
             if value == 0 {
                 return Err(format!("{option} must be at least 1").into());
             }
         }
-        if plan.agents.is_empty() {
+        let agents: Vec<Arm> = args
+            .agents
+            .iter()
+            .map(|&arm| Arm {
+                group: arm.group.or(args.group),
+                ..arm
+            })
+            .collect();
+        // Each arm's configuration (of seed 0): the group it trains over, and the budget.
+        let configs = agents
+            .iter()
+            .map(|&arm| train_args(&args.out, steps, arm, 0).run_config())
+            .collect::<Result<Vec<_>, _>>()?;
+        let Some(first) = configs.first() else {
             return Err("--agents names no arm".into());
-        }
-        let arms: Vec<String> = plan.agents.iter().map(Arm::to_string).collect();
-        plan.command = format!(
-            "cargo run --release --example uav_cpp -- study --steps {} --seeds {} --episodes {} \
-             --agents {}",
-            plan.steps,
-            plan.seeds,
-            plan.episodes,
+        };
+        refuse_twice(&agents, &configs)?;
+        let budget = Budget::of(&first.ppo, "--steps")?;
+        let arms: Vec<String> = agents.iter().map(Arm::to_string).collect();
+        let mut command = format!(
+            "cargo run --release --example uav_cpp -- study --steps {steps} --seeds {seeds} \
+             --episodes {episodes} --agents {}",
             arms.join(",")
         );
         if args.sampled {
-            plan.command.push_str(" --sampled");
+            command.push_str(" --sampled");
         }
         if let Some(dir) = &args.reference_maps {
-            let _ = write!(plan.command, " --reference-maps {}", dir.display());
+            let _ = write!(command, " --reference-maps {}", dir.display());
         }
-        Ok(plan)
+        Ok(Plan {
+            steps,
+            budget,
+            seeds,
+            agents,
+            episodes,
+            out: args.out.clone(),
+            report: args.report.clone().unwrap_or_else(|| args.out.clone()),
+            command,
+            sampled: args.sampled,
+            reference_maps: args.reference_maps.clone(),
+        })
     }
 
-    /// Refuses a run directory whose `config.json` is not the run of `arm` and `seed`
-    /// (a directory copied from another arm's place), or, with `budget`, not trained for
-    /// the plan's steps.
+    /// Refuses a run directory that is not the run of `arm` and `seed` (a directory copied
+    /// from another arm's place), as its `config.json` or checkpoint say, or, with
+    /// `budget`, not trained for the plan's steps ([`run_check::check_run`]).
     fn check_arm(&self, (arm, seed): (Arm, u64), budget: bool) -> Result<(), Box<dyn Error>> {
-        let path = arm.run_dir(&self.out, seed).join("config.json");
-        if !path.exists() {
-            return Ok(());
-        }
-        let found = RunConfig::read(&path)?;
-        let expected = self.train_args(arm, seed).run_config()?;
-        if found.agent != expected.agent || found.group != expected.group || found.seed != seed {
-            return Err(format!(
-                "{}: a run of {} over {:?}, seed {}, in the place of {arm} seed {seed}; move \
-                 it back or remove it",
-                path.display(),
-                found.agent,
-                found.group,
-                found.seed
-            )
-            .into());
-        }
-        if budget && found.ppo.total_steps != self.steps {
-            return Err(format!(
-                "{}: a run of {} steps, and this study asks for --steps {}",
-                path.display(),
-                found.ppo.total_steps,
-                self.steps
-            )
-            .into());
-        }
+        let dir = arm.run_dir(&self.out, seed);
+        let config = run_check::as_written(&self.train_args(arm, seed).run_config()?);
+        run_check::check_run(&Expected {
+            dir: &dir,
+            place: format!("{arm} seed {seed}"),
+            config: &config,
+            budget,
+            result: dir.join("study").join(Evaluation::FILE),
+        })?;
         Ok(())
+    }
+
+    /// The options that define the study's runs and their order, as its shards must share
+    /// them (`--quick` and `--group` are in the steps, seeds, episodes and arms).
+    fn options(&self) -> Vec<(&'static str, String)> {
+        let arms: Vec<String> = self.agents.iter().map(Arm::to_string).collect();
+        let maps = self
+            .reference_maps
+            .as_ref()
+            .map_or("(the default place)".to_string(), |d| {
+                d.display().to_string()
+            });
+        vec![
+            ("--steps", self.steps.to_string()),
+            ("--seeds", self.seeds.to_string()),
+            ("--agents", arms.join(",")),
+            ("--episodes", self.episodes.to_string()),
+            ("--sampled", self.sampled.to_string()),
+            ("--reference-maps", maps),
+        ]
+    }
+
+    /// The study's runs in the order it trains them: seed by seed (so that an interrupted
+    /// study has as many seeds of every arm), in each seed the arms in order.
+    fn runs(&self) -> Vec<(Arm, u64)> {
+        (0..self.seeds)
+            .flat_map(|seed| self.agents.iter().map(move |&arm| (arm, seed)))
+            .collect()
     }
 
     /// `train`'s arguments for one run of the study.
     fn train_args(&self, arm: Arm, seed: u64) -> TrainArgs {
-        TrainArgs {
-            agent: Some(arm.agent),
-            seed: Some(seed),
-            steps: Some(self.steps),
-            group: arm.group,
-            out: arm.run_dir(&self.out, seed),
-            ..TrainArgs::defaults()
+        train_args(&self.out, self.steps, arm, seed)
+    }
+}
+
+/// `train`'s arguments for the run of `arm` and `seed` of `steps` in the study in `out`.
+fn train_args(out: &Path, steps: u64, arm: Arm, seed: u64) -> TrainArgs {
+    TrainArgs {
+        agent: Some(arm.agent),
+        seed: Some(seed),
+        steps: Some(steps),
+        group: arm.group,
+        out: arm.run_dir(out, seed),
+        ..TrainArgs::defaults()
+    }
+}
+
+/// Refuses an arm named twice in `agents` (whose run configurations are `configs`): the
+/// same agent over the same group, also when one names the group and the other takes it
+/// from `--group` or the preset.
+fn refuse_twice(agents: &[Arm], configs: &[RunConfig]) -> Result<(), Box<dyn Error>> {
+    for (i, (&arm, config)) in agents.iter().zip(configs).enumerate() {
+        let earlier = agents[..i]
+            .iter()
+            .zip(configs)
+            .find(|(a, c)| a.agent == arm.agent && c.group == config.group);
+        if let Some((&first, _)) = earlier {
+            let same = if first == arm {
+                String::new()
+            } else {
+                format!(" ({first} and {arm} train over the same group)")
+            };
+            return Err(format!(
+                "--agents names the arm {arm} twice{same}: each arm is trained once"
+            )
+            .into());
         }
     }
+    Ok(())
 }
 
 /// One trained and evaluated run, as the report reads it.
@@ -267,6 +337,8 @@ pub struct RunResult {
     pub nets: symrl::ppo::ActorCritic<symrl::nn::MapNet>,
     /// Its configuration.
     pub config: RunConfig,
+    /// Its training curve, checked against its checkpoint.
+    pub curve: Vec<study_report::Point>,
 }
 
 /// A run's evaluation by the study, kept in `<run>/study/evaluation.json`.
@@ -300,6 +372,100 @@ impl Evaluation {
         }
     }
 
+    /// Refuses an evaluation (in `file`) of `config`'s run that is not what the study's
+    /// evaluation writes: every set, greedy and sampled, once and in order (the training
+    /// maps, their three rotations, the generated maps, and uavSim's maps when they were
+    /// found), each with the plan's maps and scenarios, every ratio in [0, 1] with the
+    /// coverage not below the solved ratio, episode lengths within the time limit, RD only
+    /// where episodes were solved and never below -1, and a duration.
+    fn check(&self, plan: &Plan, config: &RunConfig, file: &Path) -> Result<(), Box<dyn Error>> {
+        let bad = |what: String| -> Box<dyn Error> { format!("{}: {what}", file.display()).into() };
+        if !(self.seconds.is_finite() && self.seconds >= 0.0) {
+            return Err(bad(format!(
+                "`seconds` is {}, not a duration",
+                self.seconds
+            )));
+        }
+        let ids = config.maps.len();
+        let mut sets: Vec<(String, usize, usize)> =
+            vec![("in-distribution".into(), ids, plan.episodes)];
+        for k in 1..4 {
+            sets.push((format!("rotated {}", 90 * k), ids, plan.episodes));
+        }
+        sets.push((
+            "out-of-distribution".into(),
+            GENERATED_SIDES.len(),
+            plan.episodes,
+        ));
+        let reference = (
+            REFERENCE_SET.to_string(),
+            REFERENCE_OOD.len(),
+            plan.episodes.min(REFERENCE_EPISODES),
+        );
+        let parts = std::iter::once(("greedy", &self.greedy))
+            .chain(self.sampled.as_ref().map(|s| ("sampled", s)));
+        for (part, rows) in parts {
+            let names: Vec<&str> = rows.iter().map(|r| r.set.as_str()).collect();
+            let mut expected = sets.clone();
+            if rows.len() == sets.len() + 1 {
+                expected.push(reference.clone());
+            }
+            let wanted: Vec<&str> = expected.iter().map(|e| e.0.as_str()).collect();
+            if names != wanted {
+                return Err(bad(format!(
+                    "`{part}` holds the sets [{}], and a study's evaluation holds [{}] (and \
+                     `{REFERENCE_SET}` last when uavSim's maps are found); remove the file to \
+                     evaluate the run again",
+                    names.join(", "),
+                    wanted.join(", ")
+                )));
+            }
+            for (k, (row, (name, maps, per_map))) in rows.iter().zip(&expected).enumerate() {
+                let at = |field: &str| format!("`{part}[{k}].{field}` ({name})");
+                if row.maps != *maps || row.episodes != maps * per_map {
+                    return Err(bad(format!(
+                        "{} holds {} maps and {} episodes, and the study's evaluation runs {per_map} \
+                         scenarios on each of {maps} maps",
+                        format_args!("`{part}[{k}]` ({name})"),
+                        row.maps,
+                        row.episodes
+                    )));
+                }
+                let timeout = f64::from(config.env.timeout_steps);
+                for (field, value, lo, hi) in [
+                    ("solved", row.solved, 0.0, 1.0),
+                    ("coverage", row.coverage, row.solved, 1.0),
+                    ("steps", row.steps, 0.0, timeout),
+                ] {
+                    if !(lo..=hi).contains(&value) {
+                        return Err(bad(format!(
+                            "{} is {value:?}, outside [{lo}, {hi}]",
+                            at(field)
+                        )));
+                    }
+                }
+                match row.rd {
+                    Some(rd) if !(rd.is_finite() && rd >= -1.0) => {
+                        return Err(bad(format!("{} is {rd:?}, outside [-1, inf)", at("rd"))));
+                    }
+                    Some(rd) if row.solved == 0.0 => {
+                        return Err(bad(format!(
+                            "{} is {rd}, and no episode was solved: RD averages solved episodes",
+                            at("rd")
+                        )));
+                    }
+                    _ => {}
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Whether it holds uavSim's out-of-distribution set.
+    fn has_reference(&self) -> bool {
+        self.greedy.iter().any(|r| r.set == REFERENCE_SET)
+    }
+
     /// Whether its greedy part answers `plan`: the same training steps and scenarios.
     fn matches(&self, plan: &Plan) -> bool {
         self.steps == plan.steps && self.episodes == plan.episodes
@@ -326,7 +492,7 @@ fn reference_ood(dir: PathBuf, config: &RunConfig) -> Result<Vec<MapLayers>, Str
 /// The study's evaluation sets: the training maps, their rotations, generated maps and,
 /// when found, uavSim's out-of-distribution maps.
 fn eval_sets(args: &Args, config: &RunConfig) -> Result<Vec<EvalSet>, Box<dyn Error>> {
-    let ood_generated = eval::generated_maps(config, &[12, 14, 16, 16])?;
+    let ood_generated = eval::generated_maps(config, &GENERATED_SIDES)?;
     let reference = reference_ood(
         args.reference_maps
             .clone()
@@ -336,10 +502,10 @@ fn eval_sets(args: &Args, config: &RunConfig) -> Result<Vec<EvalSet>, Box<dyn Er
     let mut sets = eval::standard_sets(config.load_maps()?, ood_generated, true);
     match reference {
         Ok(maps) => sets.push(EvalSet {
-            name: "out-of-distribution (uavSim)".into(),
+            name: REFERENCE_SET.into(),
             maps,
             quarter_turns: 0,
-            episodes: Some(5),
+            episodes: Some(REFERENCE_EPISODES),
         }),
         Err(why) => println!("skipping the reference's out-of-distribution maps: {why}"),
     }
@@ -381,10 +547,10 @@ fn settle(
     } else {
         println!(
             "[{label}] training {arm}, seed {seed} ({} steps) in {}",
-            plan.steps,
+            plan.budget.trained,
             dir.display()
         );
-        match train::train(&plan.train_args(arm, seed)) {
+        match train::train(&plan.train_args(arm, seed), false) {
             Ok(trained) => (trained.config, trained.nets),
             Err(e) if is_busy(e.as_ref()) => return Ok(()),
             Err(e) => return Err(e),
@@ -417,24 +583,28 @@ fn settle(
     Ok(())
 }
 
-/// Reads a settled run back for the report.
+/// Reads a settled run back for the report, every file checked: its configuration
+/// (`config.json` and its checkpoint's), its evaluation, and its curve.
 fn load(plan: &Plan, (arm, seed): (Arm, u64)) -> Result<RunResult, Box<dyn Error>> {
     plan.check_arm((arm, seed), true)?;
     let dir = arm.run_dir(&plan.out, seed);
     let study_dir = dir.join("study");
+    let file = study_dir.join(Evaluation::FILE);
     let evaluation = Evaluation::read(&study_dir)?
         .ok_or_else(|| format!("{} holds no evaluation", study_dir.display()))?;
     let (config, nets) = eval::load_run(&dir)?;
     if evaluation.steps != plan.steps || config.ppo.total_steps != plan.steps {
         return Err(format!(
             "{}: evaluated after {} steps of a run of {}, and this study asks for --steps {}",
-            study_dir.join(Evaluation::FILE).display(),
+            file.display(),
             evaluation.steps,
             config.ppo.total_steps,
             plan.steps
         )
         .into());
     }
+    evaluation.check(plan, &config, &file)?;
+    let curve = study_report::read_curve(&dir)?;
     Ok(RunResult {
         arm,
         seed,
@@ -442,7 +612,31 @@ fn load(plan: &Plan, (arm, seed): (Arm, u64)) -> Result<RunResult, Box<dyn Error
         evaluation,
         nets,
         config,
+        curve,
     })
+}
+
+/// Refuses runs evaluated some with uavSim's maps and some without (on machines that found
+/// them and machines that did not), which Table I would mix.
+fn refuse_mixed_sets(plan: &Plan, results: &[RunResult]) -> Result<(), Box<dyn Error>> {
+    let with = results.iter().find(|r| r.evaluation.has_reference());
+    let without = results.iter().find(|r| !r.evaluation.has_reference());
+    if let (Some(with), Some(without)) = (with, without) {
+        let file = |r: &RunResult| r.dir.join("study").join(Evaluation::FILE);
+        return Err(format!(
+            "{} holds no `{REFERENCE_SET}` set, and {} does: the runs were evaluated with and \
+             without uavSim's maps; remove the evaluations without it and run the study where \
+             the maps are found ({})",
+            file(without).display(),
+            file(with).display(),
+            plan.reference_maps
+                .clone()
+                .unwrap_or_else(run_config::reference_maps_dir)
+                .display()
+        )
+        .into());
+    }
+    Ok(())
 }
 
 /// Runs `study`: trains and evaluates the runs this process is given (all of them, or a
@@ -450,13 +644,17 @@ fn load(plan: &Plan, (arm, seed): (Arm, u64)) -> Result<RunResult, Box<dyn Error
 /// evaluated, or with `--report-only` of those that are.
 pub fn run(args: Args) -> Result<ExitCode, Box<dyn Error>> {
     let plan = Plan::new(&args)?;
+    let runs = plan.runs();
+    let dirs: Vec<PathBuf> = runs.iter().map(|&(a, s)| a.run_dir(&plan.out, s)).collect();
+    study_dir::refuse_run_dir(&plan.out, "--out", &[])?;
+    study_dir::refuse_run_dir(&plan.report, "--report", &dirs)?;
     symrl::io::run_dir::check_writable(&plan.report, "--report")?;
-    // Seed by seed, so that an interrupted study has as many seeds of every arm.
-    let runs: Vec<(Arm, u64)> = (0..plan.seeds)
-        .flat_map(|seed| plan.agents.iter().map(move |&arm| (arm, seed)))
-        .collect();
     let sharding = &args.sharding;
     if !sharding.report_only {
+        study_dir::pin_options(&plan.out, &plan.options(), sharding.pinned())?;
+        if let Some(note) = plan.budget.note("each run") {
+            println!("{note}");
+        }
         let first = plan.agents[0];
         let sets = eval_sets(&args, &plan.train_args(first, 0).run_config()?)?;
         if let Some(shard) = sharding.shard {
@@ -499,6 +697,7 @@ pub fn run(args: Args) -> Result<ExitCode, Box<dyn Error>> {
         )
         .into());
     }
+    refuse_mixed_sets(&plan, &results)?;
     // An arm without a finished run is left out of the tables (and named missing).
     let agents = plan
         .agents
@@ -512,6 +711,9 @@ pub fn run(args: Args) -> Result<ExitCode, Box<dyn Error>> {
     let report = study_report::write(&plan, &results, &missing)?;
     print!("{report}");
     println!("{}", study_report::compute(&results));
-    println!("wrote {}", plan.report.join("results.md").display());
+    println!(
+        "wrote {}",
+        plan.report.join(study_report::REPORT_FILE).display()
+    );
     Ok(ExitCode::SUCCESS)
 }

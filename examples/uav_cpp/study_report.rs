@@ -8,17 +8,20 @@ use crate::study::{Arm, Plan, RunResult};
 use crate::table2_figure::{self, ArmPolicies};
 use std::error::Error;
 use std::fmt::Write as _;
+use std::path::Path;
 use std::sync::Arc;
 use symrl::ensemble::{Ensemble, Readout};
 use symrl::envs::uav_cpp::render::{render_state, Caption};
 use symrl::envs::uav_cpp::{
     CppAction, CppObservation, CppState, GreedyHeuristic, MapSet, Scenario,
 };
+use symrl::logging::METRICS_FILE;
 use symrl::nn::MapNet;
 use symrl::ppo::ActorCritic;
 use symrl::prelude::*;
 use symrl::stats::{self, Bootstrap, Scores};
 use symrl_examples::rliable_plots::{self, Axes};
+use symrl_examples::run_check;
 
 /// One evaluation of a run (greedy or sampled actions): the rows of its Table I.
 struct Scored<'a> {
@@ -326,33 +329,80 @@ fn table_two(plan: &Plan, agents: &[Arm], runs: &[RunResult]) -> Result<String, 
 }
 
 /// What the report reads from one line of `metrics.jsonl`.
-struct Point {
-    env_steps: f64,
+#[derive(serde::Deserialize)]
+pub struct Point {
+    env_steps: u64,
     solved_ratio: f64,
     steps_to_solve: Option<f64>,
-    episodes: f64,
-    /// Seconds the iteration took (collecting and updating).
-    seconds: f64,
+    #[serde(rename = "rollout_episodes")]
+    episodes: u64,
+    /// Seconds the iteration spent collecting and updating.
+    collect_seconds: f64,
+    update_seconds: f64,
+    /// Seconds since the training process opened the log, when the line was written.
+    wall_seconds: f64,
 }
 
-/// The points of a run's metrics.
-fn metrics(run: &RunResult) -> Vec<Point> {
-    let text = std::fs::read_to_string(run.dir.join("metrics.jsonl")).unwrap_or_default();
-    text.lines()
-        .filter_map(|l| serde_json::from_str::<serde_json::Value>(l).ok())
-        .map(|v| Point {
-            env_steps: v["env_steps"].as_f64().unwrap_or(0.0),
-            solved_ratio: v["solved_ratio"].as_f64().unwrap_or(0.0),
-            steps_to_solve: v["steps_to_solve"].as_f64(),
-            episodes: v["rollout_episodes"].as_f64().unwrap_or(0.0),
-            seconds: v["collect_seconds"].as_f64().unwrap_or(0.0)
-                + v["update_seconds"].as_f64().unwrap_or(0.0),
-        })
-        .collect()
+impl Point {
+    /// Seconds the iteration took (collecting and updating).
+    fn seconds(&self) -> f64 {
+        self.collect_seconds + self.update_seconds
+    }
+}
+
+/// The curve of the run in `dir`, checked against its checkpoint
+/// ([`run_check::read_curve`]) and value by value: a solved ratio in [0, 1], a finite
+/// non-negative length to solve, and durations, an iteration's no longer than the time
+/// its process had trained when it wrote the line.
+pub fn read_curve(dir: &Path) -> Result<Vec<Point>, Box<dyn Error>> {
+    let points: Vec<Point> = run_check::read_curve(dir)?;
+    let file = dir.join(METRICS_FILE);
+    for (k, p) in points.iter().enumerate() {
+        // The clocks' values are rounded to f32 in the file: a little slack.
+        if p.seconds() > p.wall_seconds * (1.0 + 1e-4) + 1e-3 {
+            return Err(format!(
+                "{}:{}: `collect_seconds` + `update_seconds` ({}) exceed `wall_seconds` ({}), \
+                 the time its process had trained: the line was edited",
+                file.display(),
+                k + 1,
+                p.seconds(),
+                p.wall_seconds
+            )
+            .into());
+        }
+        let fields = [
+            ("solved_ratio", p.solved_ratio, 1.0),
+            (
+                "steps_to_solve",
+                p.steps_to_solve.unwrap_or(0.0),
+                f64::INFINITY,
+            ),
+            ("collect_seconds", p.collect_seconds, f64::INFINITY),
+            ("update_seconds", p.update_seconds, f64::INFINITY),
+            ("wall_seconds", p.wall_seconds, f64::INFINITY),
+        ];
+        if let Some((field, value, hi)) = fields
+            .into_iter()
+            .find(|&(_, v, hi)| !(v.is_finite() && (0.0..=hi).contains(&v)))
+        {
+            return Err(format!(
+                "{}:{}: `{field}` is {value:?}, outside [0, {hi}]",
+                file.display(),
+                k + 1
+            )
+            .into());
+        }
+    }
+    Ok(points)
 }
 
 /// Bins of the training curves over the step budget.
 const BINS: usize = 20;
+
+/// The steps of one bin: the trained budget over [`BINS`].
+fn bin_width(plan: &Plan) -> f64 {
+    plan.budget.trained as f64 / BINS as f64
+}
 
 /// One run's curve of a metric: per bin of the budget the mean over the bin's episodes
 /// (`pick` gives an iteration's mean and its weight), `None` where no episode counts.
@@ -361,11 +411,11 @@ fn binned(
     run: &RunResult,
     pick: fn(&Point) -> Option<(f64, f64)>,
 ) -> Vec<Option<f64>> {
-    let width = plan.steps as f64 / BINS as f64;
+    let width = bin_width(plan);
     let mut sums = vec![(0.0, 0.0); BINS];
-    for m in metrics(run) {
-        if let Some((value, weight)) = pick(&m) {
-            let bin = (((m.env_steps - 1.0).max(0.0) / width) as usize).min(BINS - 1);
+    for m in &run.curve {
+        if let Some((value, weight)) = pick(m) {
+            let bin = (((m.env_steps as f64 - 1.0).max(0.0) / width) as usize).min(BINS - 1);
             sums[bin].0 += value * weight;
             sums[bin].1 += weight;
         }
@@ -383,7 +433,7 @@ fn curves(
     pick: fn(&Point) -> Option<(f64, f64)>,
 ) -> Result<Vec<rliable_plots::Banded>, Box<dyn Error>> {
     let boot = Bootstrap::new(500, 0);
-    let width = plan.steps as f64 / BINS as f64;
+    let width = bin_width(plan);
     plan.agents
         .iter()
         .map(|&arm| {
@@ -412,19 +462,19 @@ fn curves(
 /// curve counts as flat when the interval includes zero.
 fn plateau_table(plan: &Plan, runs: &[RunResult]) -> Result<String, Box<dyn Error>> {
     let boot = Bootstrap::new(2000, 0);
-    let width = plan.steps as f64 / BINS as f64;
+    let width = bin_width(plan);
     let first = BINS - PLATEAU_BINS;
     let mut md = format!(
         "Slope of the training solved ratio from {:.0}k steps to the end, per 100k steps: IQM over seeds [95% CI].\n\n| arm | slope | flat? |\n|---|---|---|\n",
         first as f64 * width / 1e3
     );
     let slope = |r: &RunResult| {
-        let points: Vec<(f64, f64)> = binned(plan, r, |m| Some((m.solved_ratio, m.episodes)))
-            [first..]
-            .iter()
-            .enumerate()
-            .filter_map(|(k, v)| v.map(|v| ((first + k) as f64 * width / 1e5, v)))
-            .collect();
+        let points: Vec<(f64, f64)> =
+            binned(plan, r, |m| Some((m.solved_ratio, m.episodes as f64)))[first..]
+                .iter()
+                .enumerate()
+                .filter_map(|(k, v)| v.map(|v| ((first + k) as f64 * width / 1e5, v)))
+                .collect();
         let n = points.len() as f64;
         let (mx, my) = points
             .iter()
@@ -616,7 +666,7 @@ fn rliable_section(plan: &Plan, runs: &[Scored], suffix: &str) -> Result<String,
 /// on what the runs computed.
 pub fn compute(runs: &[RunResult]) -> String {
     let (train, eval) = runs.iter().fold((0.0, 0.0), |(train, eval), r| {
-        let t: f64 = metrics(r).iter().map(|m| m.seconds).sum();
+        let t: f64 = r.curve.iter().map(Point::seconds).sum();
         (train + t, eval + r.evaluation.seconds)
     });
     format!(
@@ -643,6 +693,9 @@ fn missing_note(missing: &[(Arm, u64)], total: usize) -> String {
         names.join(", ")
     )
 }
+
+/// The report's Markdown file in `--report` (as the classic studies').
+pub const REPORT_FILE: &str = "results.md";
 
 /// Writes every table and figure and `results.md` of the evaluated `runs` (`missing`: the
 /// study's runs that are not, named in the report); returns its Markdown.
@@ -680,26 +733,27 @@ pub fn write(
         &plan.report.join("curve_solved.svg"),
         "Task solved ratio during training",
         &axes("solved ratio", Some((0.0, 1.0))),
-        &curves(plan, runs, |m| Some((m.solved_ratio, m.episodes)))?,
+        &curves(plan, runs, |m| Some((m.solved_ratio, m.episodes as f64)))?,
     )?;
     rliable_plots::banded_curves(
         &plan.report.join("curve_steps.svg"),
         "Steps to solve during training",
         &axes("episode steps (solved)", None),
         &curves(plan, runs, |m| {
-            m.steps_to_solve.map(|s| (s, m.solved_ratio * m.episodes))
+            m.steps_to_solve
+                .map(|s| (s, m.solved_ratio * m.episodes as f64))
         })?,
     )?;
     let plateau = plateau_table(plan, runs)?;
     let missing_md = missing_note(missing, runs.len() + missing.len());
     let mut md = format!(
-        "# Study results\n\nCommand: `{}`\n\n{} arms x {} seeds x {} environment steps, {} scenarios per map.\n{missing_md}\n## Table I\n\nMedian over seeds ± the largest deviation from it. Solved ratio and RD (relative deviation of the episode length from the greedy heuristic, solved episodes only) on the training maps and on the same scenarios turned by 90°, 180° and 270° (pooled by episode); coverage ratio (CR) on maps no agent trained on.\n\n{t1}\n## Interquartile means and probabilities of improvement\n\nIQM over seeds with 95% stratified-bootstrap intervals (rliable; pooled by episode over the rotations).\n\n{rliable}\n![IQM](iqm.svg)\n\n![P(X > Y)](probability_of_improvement.svg)\n\n![profiles](performance_profiles.svg)\n{sampled_md}\n## Table II\n{t2}\n## Training curves\n\nIQM over seeds per {}-step bin with its 95% stratified-bootstrap interval; per rollout, as the agents trained (sampled actions).\n\n![solved](curve_solved.svg)\n\n![steps](curve_steps.svg)\n\n### Plateau\n\n{plateau}",
+        "# Study results\n\nCommand: `{}`\n\n{} arms x {} seeds; each run trains {}, {} scenarios per map.\n{missing_md}\n## Table I\n\nMedian over seeds ± the largest deviation from it. Solved ratio and RD (relative deviation of the episode length from the greedy heuristic, solved episodes only) on the training maps and on the same scenarios turned by 90°, 180° and 270° (pooled by episode); coverage ratio (CR) on maps no agent trained on.\n\n{t1}\n## Interquartile means and probabilities of improvement\n\nIQM over seeds with 95% stratified-bootstrap intervals (rliable; pooled by episode over the rotations).\n\n{rliable}\n![IQM](iqm.svg)\n\n![P(X > Y)](probability_of_improvement.svg)\n\n![profiles](performance_profiles.svg)\n{sampled_md}\n## Table II\n{t2}\n## Training curves\n\nIQM over seeds per {}-step bin with its 95% stratified-bootstrap interval; per rollout, as the agents trained (sampled actions).\n\n![solved](curve_solved.svg)\n\n![steps](curve_steps.svg)\n\n### Plateau\n\n{plateau}",
         plan.command,
         agents.len(),
         plan.seeds,
-        plan.steps,
+        plan.budget,
         plan.episodes,
-        plan.steps / BINS as u64,
+        plan.budget.trained / BINS as u64,
     );
     md.push_str("\n## Per run\n\n");
     for run in runs {
@@ -711,6 +765,6 @@ pub fn write(
             crate::eval::markdown(&run.evaluation.greedy)
         );
     }
-    symrl::io::write_atomic(&plan.report.join("results.md"), md.as_bytes())?;
+    symrl::io::write_atomic(&plan.report.join(REPORT_FILE), md.as_bytes())?;
     Ok(md)
 }

@@ -18,6 +18,7 @@ use symrl::nn::MapNet;
 use symrl::ppo::divergence::{check_update, DivergenceLimits};
 use symrl::ppo::{checkpoint, ActorCritic, AgentKind, Trainer};
 use symrl::prelude::*;
+use symrl_examples::budget::Budget;
 use symrl_examples::launch::Launch;
 
 /// Arguments of `train`.
@@ -43,7 +44,7 @@ pub struct Args {
     /// Seed of the run (default: the configuration file's, or 0).
     #[arg(long)]
     pub seed: Option<u64>,
-    /// Environment steps to train for.
+    /// Environment steps to train for, rounded up to whole rollouts.
     #[arg(long, value_parser = clap::value_parser!(u64).range(1..))]
     pub steps: Option<u64>,
     /// Directory for the configuration, metrics, checkpoints and results (nothing else: a
@@ -103,6 +104,8 @@ pub struct Trained {
     pub config: RunConfig,
     /// The trained networks.
     pub nets: ActorCritic<MapNet>,
+    /// The environment steps it trained, in all (its budget in whole rollouts).
+    pub steps: u64,
     /// Seconds of training in this process.
     pub seconds: f64,
     /// Environment steps per second in this process.
@@ -112,11 +115,11 @@ pub struct Trained {
 /// Runs `train`: in one process, or as one of the MPI processes `mpirun` started (built
 /// with the `mpi` feature), each stepping its share of the environments.
 pub fn run(args: Args) -> Result<std::process::ExitCode, Box<dyn Error>> {
-    if let Some(trained) = train_on(&args, &mut Launch::this_process()?)? {
+    if let Some(trained) = train_on(&args, &mut Launch::this_process()?, true)? {
         println!(
             "trained {} for {} steps in {:.0} s; results in {}",
             trained.config.agent,
-            trained.config.ppo.total_steps,
+            trained.steps,
             trained.seconds,
             args.out.display()
         );
@@ -136,8 +139,9 @@ fn same_run(a: &RunConfig, b: &RunConfig) -> bool {
 ///
 /// The run directory is locked for as long as this runs: a second `train` on the same
 /// `--out` is refused (the lock dies with its process, however it ends).
-pub fn train(args: &Args) -> Result<Trained, Box<dyn Error>> {
-    train_on(args, &mut Launch::single())?.ok_or_else(|| "one process trains the whole run".into())
+pub fn train(args: &Args, note_budget: bool) -> Result<Trained, Box<dyn Error>> {
+    train_on(args, &mut Launch::single(), note_budget)?
+        .ok_or_else(|| "one process trains the whole run".into())
 }
 
 /// What the leader found in the run directory, for every worker.
@@ -151,9 +155,19 @@ struct Found {
 
 /// [`train`] as one of the workers of `launch` (the leader, worker 0, locks and prepares
 /// the run directory, checkpoints and returns the trained run; the others return `None`).
-fn train_on(args: &Args, launch: &mut Launch) -> Result<Option<Trained>, Box<dyn Error>> {
+fn train_on(
+    args: &Args,
+    launch: &mut Launch,
+    note_budget: bool,
+) -> Result<Option<Trained>, Box<dyn Error>> {
     let config = args.run_config()?;
     // Everything that can be checked is, before the run directory is touched.
+    let source = if args.steps.is_some() {
+        "--steps"
+    } else {
+        "`ppo.total_steps`"
+    };
+    let budget = Budget::of(&config.ppo, source)?;
     let set = config.train_set(&config.load_maps()?)?;
     check_memory(&config, &set, available_memory())?;
     let envs = launch.envs(config.ppo.num_envs)?;
@@ -166,7 +180,12 @@ fn train_on(args: &Args, launch: &mut Launch) -> Result<Option<Trained>, Box<dyn
     )?;
     // Held: the leader's lock on the run directory.
     let _run = run.map(|(run, _)| run);
-    with_group!(config.group, G => train_with::<G>(config, &set, args, &found, launch, envs))
+    let noted = note_budget && !args.quiet && launch.is_leader();
+    if let (true, Some(note)) = (noted, budget.note("the run")) {
+        println!("{note}");
+    }
+    let total = budget.trained;
+    with_group!(config.group, G => train_with::<G>(config, total, &set, args, &found, launch, envs))
 }
 
 /// Locks and prepares the run directory of `args` for `config`: what it holds to resume.
@@ -308,10 +327,11 @@ fn progress_bar(total: u64, quiet: bool) -> ProgressBar {
     bar
 }
 
-/// Trains this worker's environments `envs` of the run, resuming from what the leader
-/// `found` in the run directory.
+/// Trains this worker's environments `envs` of the run (`total` steps: its budget in whole
+/// rollouts), resuming from what the leader `found` in the run directory.
 fn train_with<G: GridSymmetry>(
     config: RunConfig,
+    total: u64,
     set: &Arc<MapSet>,
     args: &Args,
     found: &Found,
@@ -339,8 +359,10 @@ fn train_with<G: GridSymmetry>(
     }
     // A resumed run's logs keep what they hold up to its checkpoint.
     .with_logger((JsonLines::new(out), TensorBoard::new(out)))?;
+    for repair in trainer.log_repairs() {
+        eprintln!("warning: {repair}");
+    }
     let quiet = args.quiet || !launch.is_leader();
-    let total = config.ppo.total_steps;
     let bar = progress_bar(total, quiet);
     let start_steps = trainer.progress().env_steps;
     bar.set_position(start_steps);
@@ -390,6 +412,7 @@ fn train_with<G: GridSymmetry>(
     Ok(Some(Trained {
         nets: trainer.nets().clone(),
         config,
+        steps: trainer.progress().env_steps,
         seconds,
         steps_per_second: steps as f64 / seconds.max(1e-9),
     }))

@@ -91,12 +91,13 @@ pub fn succeeded(out: &Output) -> String {
 }
 
 /// The files directly in `dir` (a study's report beside its runs' directories), by name:
-/// what two reports of the same runs must hold byte for byte.
+/// what two reports of the same runs must hold byte for byte. The study's options
+/// (`study.json`, which records the shards of a split study) are not part of its report.
 pub fn report_files(dir: &Path) -> std::collections::BTreeMap<String, Vec<u8>> {
     std::fs::read_dir(dir)
         .unwrap()
         .map(|e| e.unwrap().path())
-        .filter(|p| p.is_file())
+        .filter(|p| p.is_file() && !p.ends_with(symrl_examples::study_dir::OPTIONS_FILE))
         .map(|p| {
             let name = p.file_name().unwrap().to_string_lossy().into_owned();
             (name, std::fs::read(&p).unwrap())
