@@ -151,23 +151,8 @@ fn a_uav_budget_is_said_in_the_whole_rollouts_it_trains() {
 
     // A study's messages and report say the trained steps.
     let out = dir.join("study");
-    let none = dir.join("no-reference-maps");
-    let args = [
-        "study",
-        "--steps",
-        "5000",
-        "--seeds",
-        "1",
-        "--episodes",
-        "1",
-        "--agents",
-        "baseline",
-        "--reference-maps",
-        none.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-    ];
-    let text = succeeded(&run(&bin, &args));
+    let study = cli_support::uav_study(&bin, ("5000", "1", "baseline"), &out, &[]);
+    let text = succeeded(&study);
     let rounded =
         "8192 environment steps (--steps 5000 rounded up to whole rollouts of 4096 steps)";
     assert!(
@@ -195,69 +180,53 @@ fn counts_no_machine_works_through_and_agents_named_twice_are_refused_up_front()
     let dir = scratch("study-limits");
     let out = dir.join("study");
     let out = out.to_str().unwrap();
-    let cases: [(&Path, Vec<&str>, &[&str]); 8] = [
+    let both: &[&Path] = &[&classic, &uav];
+    let (classic, uav): (&[&Path], &[&Path]) = (&[&classic], &[&uav]);
+    let seeds = ["--seeds", "18446744073709551615", "--report-only"];
+    let huge = ["--steps", "18446744073709551615"];
+    let cases: [(&[&Path], &[&str], &[&str]); 6] = [
         (
-            &classic,
-            vec![
-                "study",
-                "--seeds",
-                "18446744073709551615",
-                "--report-only",
-                "--out",
-                out,
-            ],
+            both,
+            &seeds,
             &["--seeds", "18446744073709551615", "1..=10000"],
         ),
         (
-            &uav,
-            vec![
-                "study",
-                "--seeds",
-                "18446744073709551615",
-                "--report-only",
-                "--out",
-                out,
-            ],
-            &["--seeds", "18446744073709551615", "1..=10000"],
+            both,
+            &huge,
+            &["--steps 18446744073709551615", "does not fit in 64 bits"],
         ),
         (
-            &classic,
-            vec!["study", "--agents", "baseline,baseline", "--out", out],
+            classic,
+            &["--agents", "baseline,baseline"],
             &["--agents names baseline twice"],
         ),
         (
-            &uav,
-            vec!["study", "--agents", "baseline,baseline", "--out", out],
+            uav,
+            &["--agents", "baseline,baseline"],
             &["--agents names the arm baseline twice"],
         ),
         (
-            &uav,
-            vec!["study", "--agents", "ens-reg,ens-reg:c4", "--out", out],
+            uav,
+            &["--agents", "ens-reg,ens-reg:c4"],
             &["ens-reg and ens-reg:c4 train over the same group"],
         ),
         (
-            &uav,
-            vec!["study", "--episodes", "100001", "--out", out],
+            uav,
+            &["--episodes", "100001"],
             &["--episodes", "100001", "1..=100000"],
         ),
-        (
-            &uav,
-            vec!["study", "--steps", "18446744073709551615", "--out", out],
-            &["--steps 18446744073709551615", "does not fit in 64 bits"],
-        ),
-        (
-            &classic,
-            vec!["study", "--steps", "18446744073709551615", "--out", out],
-            &["--steps 18446744073709551615", "does not fit in 64 bits"],
-        ),
     ];
-    for (bin, args, fragments) in cases {
-        let started = Instant::now();
-        refused(&run(bin, &args), fragments);
-        assert!(
-            started.elapsed() < Duration::from_secs(10),
-            "{args:?} worked before refusing"
-        );
+    for (programs, options, fragments) in cases {
+        for bin in programs {
+            let args = [&["study"][..], options, &["--out", out]].concat();
+            let started = Instant::now();
+            refused(&run(bin, &args), fragments);
+            let elapsed = started.elapsed();
+            assert!(
+                elapsed < Duration::from_secs(10),
+                "{args:?} worked before refusing"
+            );
+        }
     }
     assert!(!dir.join("study").exists(), "a study was started");
 }
@@ -310,24 +279,8 @@ fn a_uav_shard_with_other_options_is_refused_and_no_run_directory_is_a_studys() 
     let Some(bin) = uav_cpp() else { return };
     let dir = scratch("uav-shard-options");
     let out = dir.join("study");
-    let none = dir.join("no-reference-maps");
     let study = |out: &Path, extra: &[&str]| {
-        let args = [
-            "study",
-            "--steps",
-            "4096",
-            "--seeds",
-            "1",
-            "--episodes",
-            "1",
-            "--agents",
-            "baseline,augment",
-            "--reference-maps",
-            none.to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-        ];
-        run(&bin, &[&args[..], extra].concat())
+        cli_support::uav_study(&bin, ("4096", "1", "baseline,augment"), out, extra)
     };
     succeeded(&study(&out, &["--shard", "0/2"]));
     assert_eq!(run_dirs(&out), ["runs/baseline-s0"]);
@@ -369,29 +322,18 @@ fn a_uav_shard_with_other_options_is_refused_and_no_run_directory_is_a_studys() 
             train.to_str().unwrap(),
         ],
     ));
-    let args = [
-        "study",
-        "--seeds",
-        "1",
-        "--steps",
-        "1024",
-        "--out",
-        train.to_str().unwrap(),
-    ];
-    refused(&run(&classic, &args), &["--out", "is a run directory"]);
     let elsewhere = dir.join("cartpole-study");
-    let args = [
-        "study",
-        "--seeds",
-        "1",
-        "--steps",
-        "1024",
-        "--out",
-        elsewhere.to_str().unwrap(),
-        "--report",
-        train.to_str().unwrap(),
-    ];
-    refused(&run(&classic, &args), &["--report", "is a run directory"]);
+    let (train_arg, elsewhere_arg) = (train.to_str().unwrap(), elsewhere.to_str().unwrap());
+    for (dirs, option) in [
+        (vec!["--out", train_arg], "--out"),
+        (
+            vec!["--out", elsewhere_arg, "--report", train_arg],
+            "--report",
+        ),
+    ] {
+        let args = [&["study", "--seeds", "1", "--steps", "1024"][..], &dirs].concat();
+        refused(&run(&classic, &args), &[option, "is a run directory"]);
+    }
     assert!(!elsewhere.exists(), "the study started");
     assert_eq!(
         run_dirs(&train),

@@ -159,27 +159,9 @@ fn a_classic_report_counts_only_runs_whose_files_are_the_studys() {
     }
 }
 
-/// A UAV study of two arms and two seeds, one iteration per run and one scenario per map,
-/// without uavSim's maps, in `out`.
+/// A UAV study of two arms and two seeds, one iteration per run, in `out`.
 fn uav_study(bin: &Path, out: &Path, extra: &[&str]) -> std::process::Output {
-    let none = out.with_file_name("no-reference-maps");
-    let mut args = vec![
-        "study",
-        "--steps",
-        "4096",
-        "--seeds",
-        "2",
-        "--episodes",
-        "1",
-        "--agents",
-        "baseline,augment",
-        "--reference-maps",
-        none.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-    ];
-    args.extend_from_slice(extra);
-    run(bin, &args)
+    cli_support::uav_study(bin, ("4096", "2", "baseline,augment"), out, extra)
 }
 
 /// Edits the study evaluation of one run.

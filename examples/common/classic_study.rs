@@ -1,6 +1,7 @@
-//! A study of the agents (the five, or those of `--agents`) over many seeds on a single-task environment (CartPole,
-//! Pendulum), reported with the statistics of `rliable`: runs are trained one after the
-//! other and reused when finished, so an interrupted study resumes where it stopped.
+//! A study of the agents (the five, or those of `--agents`) over many seeds on a
+//! single-task environment (CartPole, Pendulum), reported with the statistics of `rliable`:
+//! runs are trained one after the other and reused when finished, so an interrupted study
+//! resumes where it stopped.
 //!
 //! Each run writes `metrics.jsonl` (one line per iteration with `env_steps` and the mean
 //! `mean_return` of the episodes that ended in it) and `eval.json` (`mean_return` of the
@@ -96,6 +97,9 @@ pub fn run_study(
     setting: &Setting,
     train: impl Fn(AgentKind, u64, u64, &Path) -> Result<Evaluation, Box<dyn Error>>,
 ) -> Result<std::process::ExitCode, Box<dyn Error>> {
+    let Some(&first) = args.agents.first() else {
+        return Err("--agents names no agent".into());
+    };
     if let Some(twice) = args
         .agents
         .iter()
@@ -109,10 +113,7 @@ pub fn run_study(
         .clone()
         .unwrap_or_else(|| PathBuf::from(format!("runs/{}-study", setting.name)));
     let planned = (setting.plan)(&crate::classic_run::Args::of_study(
-        args.agents[0],
-        0,
-        args.steps,
-        &root,
+        first, 0, args.steps, &root,
     ));
     let study = Study {
         env: setting.env,

@@ -4,8 +4,9 @@
 //!
 //! The partition is fixed: the study's runs in the order it trains them (seed by seed, in
 //! each seed the agents or arms in their order) are numbered from 0, and run `k` belongs
-//! to shard `k mod N`. Every shard of a study must be given the same study arguments; the
-//! shards then share no run, so they need no lock between them.
+//! to shard `k mod N`. Every shard of a study must be given the same study arguments (a
+//! shard given others is refused: [`crate::study_dir::pin_options`]); the shards then share
+//! no run, so they need no lock between them.
 
 use std::fmt;
 use std::str::FromStr;

@@ -17,6 +17,11 @@
 //! whatever has finished, naming the runs that are missing. The report holds nothing that
 //! depends on which process wrote it or how long the runs took (the compute they took is
 //! printed, not written), so the shards report byte for byte as one process would.
+//!
+//! A run counts only when its files are the study's run: its configuration, in
+//! `config.json` and in its checkpoint ([`symrl_examples::run_check`]), its curve against
+//! its checkpoint, and its evaluation set by set and value by value; anything else stops
+//! the report, naming the file.
 
 use crate::eval::{self, EvalSet, SetResult};
 use crate::run_config::{self, GroupChoice, RunConfig};

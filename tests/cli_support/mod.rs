@@ -65,6 +65,33 @@ pub fn stderr(out: &Output) -> String {
     String::from_utf8_lossy(&out.stderr).into_owned()
 }
 
+/// Runs `uav_cpp study` (`bin`) of `seeds` seeds of the arms `agents`, for `steps` steps,
+/// one scenario per map and no uavSim maps, into `out`, with `extra` after.
+pub fn uav_study(
+    bin: &Path,
+    (steps, seeds, agents): (&str, &str, &str),
+    out: &Path,
+    extra: &[&str],
+) -> Output {
+    let none = out.with_file_name("no-reference-maps");
+    let args = [
+        "study",
+        "--steps",
+        steps,
+        "--seeds",
+        seeds,
+        "--episodes",
+        "1",
+        "--agents",
+        agents,
+        "--reference-maps",
+        none.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    run(bin, &[&args[..], extra].concat())
+}
+
 /// Asserts exit status 1, no panic, and every fragment in the error message; returns it.
 pub fn refused(out: &Output, fragments: &[&str]) -> String {
     let text = stderr(out);
