@@ -214,12 +214,12 @@ fn a_uav_report_counts_only_runs_whose_files_and_evaluations_are_the_studys() {
         (
             "solved",
             |e| e["greedy"][0]["solved"] = json!(7.0),
-            &["`greedy[0].solved` (in-distribution) is 7.0, outside [0, 1]"],
+            &["`greedy[0]` (in-distribution): `solved` is 7.0, outside [0, 1]"],
         ),
         (
             "coverage",
             |e| e["greedy"][4]["coverage"] = json!(-3.0),
-            &["`greedy[4].coverage` (out-of-distribution) is -3.0, outside"],
+            &["`greedy[4]` (out-of-distribution): `coverage` is -3.0, outside"],
         ),
         (
             "sets",
@@ -235,12 +235,12 @@ fn a_uav_report_counts_only_runs_whose_files_and_evaluations_are_the_studys() {
         (
             "episodes",
             |e| e["greedy"][1]["episodes"] = json!(30),
-            &["`greedy[1]` (rotated 90) holds 3 maps and 30 episodes"],
+            &["`greedy[1]` (rotated 90): holds 3 maps and 30 episodes"],
         ),
         (
             "rd",
             |e| e["greedy"][0]["rd"] = json!(-2.0),
-            &["`greedy[0].rd` (in-distribution) is -2.0, outside [-1, inf)"],
+            &["`greedy[0]` (in-distribution): `rd` is -2.0, outside [-1, inf)"],
         ),
     ];
     for (name, edit, fragments) in edits {

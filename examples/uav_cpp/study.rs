@@ -378,11 +378,10 @@ impl Evaluation {
     }
 
     /// Refuses an evaluation (in `file`) of `config`'s run that is not what the study's
-    /// evaluation writes: every set, greedy and sampled, once and in order (the training
-    /// maps, their three rotations, the generated maps, and uavSim's maps when they were
-    /// found), each with the plan's maps and scenarios, every ratio in [0, 1] with the
-    /// coverage not below the solved ratio, episode lengths within the time limit, RD only
-    /// where episodes were solved and never below -1, and a duration.
+    /// evaluation writes: every set, greedy and sampled alike, once and in order (the
+    /// training maps, their three rotations, the generated maps, and uavSim's maps when they
+    /// were found), each with the plan's maps and scenarios and values in their ranges
+    /// ([`check_row`]), and a duration.
     fn check(&self, plan: &Plan, config: &RunConfig, file: &Path) -> Result<(), Box<dyn Error>> {
         let bad = |what: String| -> Box<dyn Error> { format!("{}: {what}", file.display()).into() };
         if !(self.seconds.is_finite() && self.seconds >= 0.0) {
@@ -391,76 +390,25 @@ impl Evaluation {
                 self.seconds
             )));
         }
-        let ids = config.maps.len();
-        let mut sets: Vec<(String, usize, usize)> =
-            vec![("in-distribution".into(), ids, plan.episodes)];
-        for k in 1..4 {
-            sets.push((format!("rotated {}", 90 * k), ids, plan.episodes));
-        }
-        sets.push((
-            "out-of-distribution".into(),
-            GENERATED_SIDES.len(),
-            plan.episodes,
-        ));
-        let reference = (
-            REFERENCE_SET.to_string(),
-            REFERENCE_OOD.len(),
-            plan.episodes.min(REFERENCE_EPISODES),
-        );
+        let expected = expected_sets(plan, config, self.has_reference());
+        let wanted: Vec<&str> = expected.iter().map(|e| e.name.as_str()).collect();
         let parts = std::iter::once(("greedy", &self.greedy))
             .chain(self.sampled.as_ref().map(|s| ("sampled", s)));
         for (part, rows) in parts {
             let names: Vec<&str> = rows.iter().map(|r| r.set.as_str()).collect();
-            let mut expected = sets.clone();
-            if rows.len() == sets.len() + 1 {
-                expected.push(reference.clone());
-            }
-            let wanted: Vec<&str> = expected.iter().map(|e| e.0.as_str()).collect();
             if names != wanted {
                 return Err(bad(format!(
-                    "`{part}` holds the sets [{}], and a study's evaluation holds [{}] (and \
-                     `{REFERENCE_SET}` last when uavSim's maps are found); remove the file to \
-                     evaluate the run again",
+                    "`{part}` holds the sets [{}], and a study's evaluation holds [{}] (with \
+                     `{REFERENCE_SET}` last when uavSim's maps are found, greedy and sampled \
+                     alike); remove the file to evaluate the run again",
                     names.join(", "),
                     wanted.join(", ")
                 )));
             }
-            for (k, (row, (name, maps, per_map))) in rows.iter().zip(&expected).enumerate() {
-                let at = |field: &str| format!("`{part}[{k}].{field}` ({name})");
-                if row.maps != *maps || row.episodes != maps * per_map {
-                    return Err(bad(format!(
-                        "{} holds {} maps and {} episodes, and the study's evaluation runs {per_map} \
-                         scenarios on each of {maps} maps",
-                        format_args!("`{part}[{k}]` ({name})"),
-                        row.maps,
-                        row.episodes
-                    )));
-                }
+            for (k, (row, set)) in rows.iter().zip(&expected).enumerate() {
                 let timeout = f64::from(config.env.timeout_steps);
-                for (field, value, lo, hi) in [
-                    ("solved", row.solved, 0.0, 1.0),
-                    ("coverage", row.coverage, row.solved, 1.0),
-                    ("steps", row.steps, 0.0, timeout),
-                ] {
-                    if !(lo..=hi).contains(&value) {
-                        return Err(bad(format!(
-                            "{} is {value:?}, outside [{lo}, {hi}]",
-                            at(field)
-                        )));
-                    }
-                }
-                match row.rd {
-                    Some(rd) if !(rd.is_finite() && rd >= -1.0) => {
-                        return Err(bad(format!("{} is {rd:?}, outside [-1, inf)", at("rd"))));
-                    }
-                    Some(rd) if row.solved == 0.0 => {
-                        return Err(bad(format!(
-                            "{} is {rd}, and no episode was solved: RD averages solved episodes",
-                            at("rd")
-                        )));
-                    }
-                    _ => {}
-                }
+                check_row(row, set, timeout)
+                    .map_err(|what| bad(format!("`{part}[{k}]` ({}): {what}", set.name)))?;
             }
         }
         Ok(())
@@ -479,6 +427,70 @@ impl Evaluation {
     /// Whether it answers `plan` entirely, with sampled actions if `sampled`.
     fn serves(&self, plan: &Plan, sampled: bool) -> bool {
         self.matches(plan) && (!sampled || self.sampled.is_some())
+    }
+}
+
+/// A set of a study's evaluation as the study runs it.
+struct ExpectedSet {
+    name: String,
+    maps: usize,
+    /// Scenarios on each map.
+    per_map: usize,
+}
+
+/// The sets of the study's evaluation of `config`'s run, in order: the training maps,
+/// their three rotations, the generated maps and, `with_reference`, uavSim's.
+fn expected_sets(plan: &Plan, config: &RunConfig, with_reference: bool) -> Vec<ExpectedSet> {
+    let set = |name: &str, maps, per_map| ExpectedSet {
+        name: name.to_string(),
+        maps,
+        per_map,
+    };
+    let ids = config.maps.len();
+    let mut sets = vec![set("in-distribution", ids, plan.episodes)];
+    for k in 1..4 {
+        sets.push(set(&format!("rotated {}", 90 * k), ids, plan.episodes));
+    }
+    sets.push(set(
+        "out-of-distribution",
+        GENERATED_SIDES.len(),
+        plan.episodes,
+    ));
+    if with_reference {
+        let per_map = plan.episodes.min(REFERENCE_EPISODES);
+        sets.push(set(REFERENCE_SET, REFERENCE_OOD.len(), per_map));
+    }
+    sets
+}
+
+/// Refuses a row of an evaluation that is not `set`'s: other maps or scenarios, a ratio
+/// outside [0, 1] or a coverage below the solved ratio, episode lengths outside the time
+/// limit `timeout`, an RD below -1 or over no solved episode.
+fn check_row(row: &SetResult, set: &ExpectedSet, timeout: f64) -> Result<(), String> {
+    if row.maps != set.maps || row.episodes != set.maps * set.per_map {
+        return Err(format!(
+            "holds {} maps and {} episodes, and the study's evaluation runs {} scenarios on \
+             each of {} maps",
+            row.maps, row.episodes, set.per_map, set.maps
+        ));
+    }
+    for (field, value, lo, hi) in [
+        ("solved", row.solved, 0.0, 1.0),
+        ("coverage", row.coverage, row.solved.clamp(0.0, 1.0), 1.0),
+        ("steps", row.steps, 0.0, timeout),
+    ] {
+        if !(lo..=hi).contains(&value) {
+            return Err(format!("`{field}` is {value:?}, outside [{lo}, {hi}]"));
+        }
+    }
+    match row.rd {
+        Some(rd) if !(rd.is_finite() && rd >= -1.0) => {
+            Err(format!("`rd` is {rd:?}, outside [-1, inf)"))
+        }
+        Some(rd) if row.solved == 0.0 => Err(format!(
+            "`rd` is {rd}, and no episode was solved: RD averages solved episodes"
+        )),
+        _ => Ok(()),
     }
 }
 
