@@ -259,10 +259,6 @@ fn a_shard_with_other_options_than_its_study_is_refused_before_it_trains() {
             ["1024", "2", "baseline,augment", "1/2"],
             "--seeds is 2 in this shard and 1",
         ),
-        (
-            ["1024", "1", "baseline,augment", "1/3"],
-            "--shard 1/3: the study in",
-        ),
     ] {
         let [steps, seeds, agents, shard] = options;
         let text = refused(&study(steps, seeds, agents, shard), &[fragment]);

@@ -135,7 +135,7 @@ pub fn run_study(
     symrl::io::run_dir::check_writable(&study.report, "--report")?;
     let sharding = &args.sharding;
     if !sharding.report_only {
-        study_dir::pin_options(&study.root, &study.options(), sharding.pinned())?;
+        study_dir::pin_options(&study.root, &study.options(), sharding.shard.is_some())?;
         if let Some(note) = study.budget.note("each run") {
             println!("{note}");
         }

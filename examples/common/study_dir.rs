@@ -62,24 +62,6 @@ pub enum StudyDirError {
         /// Its options file.
         file: PathBuf,
     },
-    /// A shard's count of shards differs from the study's.
-    #[error(
-        "--shard {shard}: the study in {} is split into {count} shards ({}); every shard takes \
-         the same N (to change it, remove {} first)",
-        dir.display(),
-        file.display(),
-        file.display()
-    )]
-    OtherShardCount {
-        /// This shard, `I/N`.
-        shard: String,
-        /// The study's count.
-        count: usize,
-        /// The study's directory.
-        dir: PathBuf,
-        /// Its options file.
-        file: PathBuf,
-    },
     /// The options file does not parse.
     #[error("{}: {message}", file.display())]
     Malformed {
@@ -161,29 +143,28 @@ fn normal(path: &Path) -> PathBuf {
     out
 }
 
-/// What `study.json` holds.
+/// What `study.json` holds: the same whichever process of the study wrote it, so that a
+/// study's directory is the same after one process as after the shards of a job array.
 #[derive(Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct Pinned {
     /// The options that define the study's runs, as `[option, value]` in the order of its
     /// command line.
     options: Vec<(String, String)>,
-    /// The number of shards of its job array, once a shard started.
-    shards: Option<usize>,
 }
 
 /// Records, or for a shard checks, the options of the study in `dir` before this process
 /// trains: `options` are the settings that define the study's runs and their order (the
-/// option and its value after defaults), `shard` this process's `(I/N, N)` when it is a
-/// shard.
+/// option and its value after defaults). A shard records them when none are recorded yet
+/// and is refused when others are; a process of the whole study records its own.
 ///
 /// # Errors
-/// A shard whose options or number of shards differ from those recorded, naming the
-/// option; an unreadable or malformed `study.json`.
+/// A shard whose options differ from those recorded, naming the option; an unreadable or
+/// malformed `study.json`.
 pub fn pin_options(
     dir: &Path,
     options: &[(&'static str, String)],
-    shard: Option<(String, usize)>,
+    shard: bool,
 ) -> Result<(), StudyDirError> {
     let file = dir.join(OPTIONS_FILE);
     let io_error = |source| StudyDirError::Io {
@@ -199,41 +180,28 @@ pub fn pin_options(
             .iter()
             .map(|(o, v)| (o.to_string(), v.clone()))
             .collect(),
-        shards: shard.as_ref().map(|s| s.1),
-    };
-    let Some((shard, count)) = shard else {
-        return match read_pinned(&file)? {
-            Some(found) if found.options == mine.options => Ok(()),
-            _ => write(&file, &mine, true).map(|_| ()).map_err(io_error),
-        };
     };
     let found = match read_pinned(&file)? {
         Some(found) => found,
         None if write(&file, &mine, false).map_err(io_error)? => return Ok(()),
-        // Another shard recorded its options first.
+        // Another process recorded its options first.
         None => read_pinned(&file)?.ok_or_else(|| StudyDirError::Malformed {
             file: file.clone(),
             message: "vanished while it was read".into(),
         })?,
     };
-    if let Some((option, mine, theirs)) = first_difference(&mine.options, &found.options) {
-        return Err(StudyDirError::OtherOption {
+    if !shard && found != mine {
+        return write(&file, &mine, true).map(|_| ()).map_err(io_error);
+    }
+    match first_difference(&mine.options, &found.options) {
+        Some((option, mine, theirs)) => Err(StudyDirError::OtherOption {
             option,
             mine,
             theirs,
             dir: dir.to_path_buf(),
             file,
-        });
-    }
-    match found.shards {
-        Some(recorded) if recorded != count => Err(StudyDirError::OtherShardCount {
-            shard,
-            count: recorded,
-            dir: dir.to_path_buf(),
-            file,
         }),
-        Some(_) => Ok(()),
-        None => write(&file, &mine, true).map(|_| ()).map_err(io_error),
+        None => Ok(()),
     }
 }
 

@@ -668,7 +668,7 @@ pub fn run(args: Args) -> Result<ExitCode, Box<dyn Error>> {
     symrl::io::run_dir::check_writable(&plan.report, "--report")?;
     let sharding = &args.sharding;
     if !sharding.report_only {
-        study_dir::pin_options(&plan.out, &plan.options(), sharding.pinned())?;
+        study_dir::pin_options(&plan.out, &plan.options(), sharding.shard.is_some())?;
         if let Some(note) = plan.budget.note("each run") {
             println!("{note}");
         }
