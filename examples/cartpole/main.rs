@@ -12,13 +12,13 @@
 
 mod train;
 
-use symrl_examples::{classic_run, classic_train};
+use symrl_examples::{classic_cli, classic_train};
 
 use std::process::ExitCode;
 use symrl::envs::cartpole::CartPole;
 
 fn main() -> ExitCode {
-    classic_run::Example {
+    classic_cli::Example {
         name: "cartpole",
         about: "CartPole-v1 with symrl",
         env: "CartPole-v1",

@@ -1,10 +1,13 @@
 //! The code the example programs share, as a library of the workspace's root package
 //! (`symrl_examples`): the classic-control programs' command line, runs and studies
-//! (`cartpole`, `pendulum`), rliable's figures and the sharding of studies into job-array
-//! tasks (also used by `uav_cpp`), and a run's place among MPI
-//! processes (`launch`). It serves the examples only and is not published.
+//! (`cartpole`, `pendulum`), and what `uav_cpp` shares with them: rliable's figures, the
+//! sharding of studies into job-array tasks, a study's directories and options
+//! (`study_dir`), the checks of what a report reads from a run (`run_check`), budgets in
+//! whole rollouts (`budget`), and a run's place among MPI processes (`launch`). It serves
+//! the examples only and is not published.
 
 pub mod budget;
+pub mod classic_cli;
 pub mod classic_run;
 pub mod classic_study;
 pub mod classic_train;

@@ -14,13 +14,13 @@
 
 mod train;
 
-use symrl_examples::{classic_run, classic_train};
+use symrl_examples::{classic_cli, classic_train};
 
 use std::process::ExitCode;
 use symrl::envs::pendulum::Pendulum;
 
 fn main() -> ExitCode {
-    classic_run::Example {
+    classic_cli::Example {
         name: "pendulum",
         about: "Pendulum-v1 with symrl",
         env: "Pendulum-v1",

@@ -194,7 +194,8 @@ fn prepare(args: &Args, config: &RunConfig) -> Result<(RunDir, Found), Box<dyn E
     if args.fresh {
         run.clear()?;
     }
-    let resume_from = checkpoint::latest(&args.out)?;
+    let resume_from = checkpoint::latest(&args.out)
+        .map_err(|e| format!("{e}; `train --fresh` starts the run afresh"))?;
     if let Some(ckpt) = &resume_from {
         let found: RunConfig = checkpoint::read_sidecar(ckpt)?;
         if !same_run(config, &found) {
