@@ -8,11 +8,11 @@ use proptest::prelude::*;
 use rand::rngs::StdRng;
 use rand::SeedableRng;
 use symrl::env::{check_symmetry, Env};
-use symrl::envs::cartpole::{CartPole, CartPoleState, Push};
-use symrl::envs::gymnasium::{self, TraceError};
 use symrl::nn::{Mlp, MlpConfig, MlpIo};
 use symrl::ppo::{self, ActionChoice, ActorCritic, AgentKind, PpoConfig, Trainer};
 use symrl::prelude::*;
+use symrl_envs::cartpole::{CartPole, CartPoleState, Push};
+use symrl_envs::gymnasium::{self, TraceError};
 
 #[test]
 fn the_recorded_gymnasium_episodes_replay_bit_for_bit() {

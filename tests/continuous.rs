@@ -11,14 +11,14 @@ use dfdx::prelude::*;
 use proptest::prelude::*;
 use symrl::action::{NotSignedPermutation, SignedPermutation};
 use symrl::ensemble::{read_log_probs, Ensemble, GaussianMixture, GaussianTarget, Readout};
-use symrl::envs::cartpole::Push;
-use symrl::envs::pendulum::{PendulumObs, Torque};
 use symrl::nn::{GaussianHead, Mlp, MlpConfig, MlpIo, Nonlinearity};
 use symrl::ppo::{ActorCritic, AgentKind, CriticLoss, PolicyFamily, PpoConfig, Targets};
 use symrl::prelude::*;
 use symrl::regularize::{self, Divergence};
 use symrl::space::{Continuous, Discrete};
 use symrl::tensor::{Tensor0, Tensor2};
+use symrl_envs::cartpole::Push;
+use symrl_envs::pendulum::{PendulumObs, Torque};
 
 /// Three objects, two features each, plus the time.
 #[derive(Clone, Debug, PartialEq, GroupAction, Observation)]

@@ -26,7 +26,6 @@ use dfdx::prelude::*;
 use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};
 use symrl::env::Env;
-use symrl::envs::cartpole::{CartPole, Push};
 use symrl::nn::{Mlp, MlpConfig, MlpIo};
 use symrl::ppo::{
     ActorCritic, AgentKind, IterationReport, PpoConfig, TrainError, Trainer, TrainerState,
@@ -34,6 +33,7 @@ use symrl::ppo::{
 };
 use symrl::prelude::*;
 use symrl::workers::{Single, Threads, WorkerError, Workers};
+use symrl_envs::cartpole::{CartPole, Push};
 
 type CartTrainer = Trainer<CartPole, Mirror, Mlp>;
 

@@ -15,13 +15,13 @@ use rand::rngs::SmallRng;
 use rand::{Rng, SeedableRng};
 use std::sync::Arc;
 use symrl::env::Env;
-use symrl::envs::uav_cpp::generator::{generate, GeneratorConfig};
-use symrl::envs::uav_cpp::{
-    CppAction, CppConfig, CppEnv, CppObservation, MapRules, MapSet, Occlusion,
-};
 use symrl::nn::{GlobalPool, MapNet, MapNetConfig, MapNetIo};
 use symrl::ppo::{ActorCritic, AgentKind};
 use symrl::prelude::*;
+use symrl_envs::uav_cpp::generator::{generate, GeneratorConfig};
+use symrl_envs::uav_cpp::{
+    CppAction, CppConfig, CppEnv, CppObservation, MapRules, MapSet, Occlusion,
+};
 
 /// A made-up observation: a heat map and a wind reading.
 #[derive(Clone, Debug, PartialEq, GroupAction, Observation)]

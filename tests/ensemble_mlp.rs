@@ -10,10 +10,10 @@ use common::quadruped::{self, Lift, QuadObs, K4};
 use dfdx::prelude::*;
 use ensemble_support::{check_equivariance, infer};
 use proptest::prelude::*;
-use symrl::envs::cartpole::{CartPoleObs, Push};
 use symrl::nn::{Mlp, MlpConfig, MlpIo, Nonlinearity};
 use symrl::ppo::{ActorCritic, AgentKind};
 use symrl::prelude::*;
+use symrl_envs::cartpole::{CartPoleObs, Push};
 
 /// Three identical objects, two features each, in no particular order, plus the time.
 #[derive(Clone, Debug, PartialEq, GroupAction, Observation)]

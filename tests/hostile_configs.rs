@@ -14,7 +14,7 @@ use rand::SeedableRng;
 use run_config::{FileFormat, RunConfig};
 use std::path::Path;
 use std::sync::Arc;
-use symrl::envs::uav_cpp::{CppAction, CppConfig, CppState, MapLayers, MapRules, MapSet, Scenario};
+use symrl_envs::uav_cpp::{CppAction, CppConfig, CppState, MapLayers, MapRules, MapSet, Scenario};
 
 /// The error of reading `text` as a run configuration, parsing or validating.
 fn refused(text: &str, format: FileFormat) -> String {
@@ -153,7 +153,7 @@ fn values_that_would_hang_or_wrap_are_refused_with_the_reason() {
     }
     // A reward that is not a number, as a configuration built in code could hold it.
     let config = CppConfig {
-        rewards: symrl::envs::uav_cpp::RewardConfig {
+        rewards: symrl_envs::uav_cpp::RewardConfig {
             cell_reward: f64::NAN,
             ..Default::default()
         },

@@ -15,15 +15,15 @@ use run_config::{FileFormat, RunConfig};
 use serde_json::{json, Value};
 use sha2::{Digest, Sha256};
 use std::path::{Path, PathBuf};
-use symrl::envs::uav_cpp::generator::{generate, GeneratorConfig, GeneratorError};
-use symrl::envs::uav_cpp::replay::{replay_text, ReplayError};
-use symrl::envs::uav_cpp::{
-    CppConfig, FrameError, MapErrorKind, MapLayers, MapRules, MapSet, Scene,
-};
 use symrl::nn::{MapNet, MapNetConfig, MapNetIo};
 use symrl::optim::AdamState;
 use symrl::ppo::checkpoint::{self, CheckpointError};
 use symrl::ppo::{ActorCritic, AgentKind, Progress, TrainerState};
+use symrl_envs::uav_cpp::generator::{generate, GeneratorConfig, GeneratorError};
+use symrl_envs::uav_cpp::replay::{replay_text, ReplayError};
+use symrl_envs::uav_cpp::{
+    CppConfig, FrameError, MapErrorKind, MapLayers, MapRules, MapSet, Scene,
+};
 
 fn scratch(name: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("symrl-hostile-{name}-{}", std::process::id()));
@@ -468,11 +468,11 @@ fn gymnasium_line(trace: &str, name: &str, edit: impl FnOnce(&mut Value)) -> Pat
 
 #[test]
 fn a_gymnasium_episode_that_stops_early_is_a_mismatch() {
-    use symrl::envs::gymnasium::replay;
+    use symrl_envs::gymnasium::replay;
     let path = gymnasium_line("cartpole_v1.jsonl", "early", |e| {
         e["steps"].as_array_mut().unwrap().truncate(3);
     });
-    let report = replay(&mut symrl::envs::cartpole::CartPole::new(), &path).unwrap();
+    let report = replay(&mut symrl_envs::cartpole::CartPole::new(), &path).unwrap();
     assert_eq!(report.mismatches.len(), 1, "{report}");
     let m = report.mismatches[0].to_string();
     assert!(m.contains("episode end") && m.contains("early"), "{m}");
@@ -480,9 +480,9 @@ fn a_gymnasium_episode_that_stops_early_is_a_mismatch() {
 
 #[test]
 fn a_trace_of_another_environment_is_named_as_such() {
-    use symrl::envs::gymnasium::replay;
+    use symrl_envs::gymnasium::replay;
     let path = gymnasium_line("pendulum_v1.jsonl", "other-env", |_| {});
-    let err = replay(&mut symrl::envs::cartpole::CartPole::new(), &path)
+    let err = replay(&mut symrl_envs::cartpole::CartPole::new(), &path)
         .unwrap_err()
         .to_string();
     assert!(err.contains("this is a Pendulum-v1 trace"), "{err}");

@@ -7,11 +7,11 @@ mod common;
 
 use proptest::prelude::*;
 use symrl::env::Env;
-use symrl::envs::pendulum::{Pendulum, PendulumObs};
 use symrl::group::{Mirror, Sym};
 use symrl::model::Observation;
 use symrl::ppo::{NormalizeError, NormalizedEnv, ObservationNormalizer};
 use symrl::prelude::*;
+use symrl_envs::pendulum::{Pendulum, PendulumObs};
 
 /// An observation with normalised values of several kinds, permuted by `S_3`, and fields
 /// that are features but not normalised.

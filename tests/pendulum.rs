@@ -8,14 +8,14 @@ use proptest::prelude::*;
 use rand::rngs::StdRng;
 use rand::SeedableRng;
 use symrl::env::{check_symmetry_by, Env, StatefulEnv};
-use symrl::envs::gymnasium::{self, TraceError};
-use symrl::envs::pendulum::{angle_normalize, Pendulum, PendulumObs, PendulumState, Torque};
 use symrl::nn::{GaussianHead, Mlp, MlpConfig, MlpIo};
 use symrl::ppo::{
     self, checkpoint, ActionChoice, ActorCritic, AgentKind, NormalizedEnv, ObservationNormalizer,
     PpoConfig, Trainer,
 };
 use symrl::prelude::*;
+use symrl_envs::gymnasium::{self, TraceError};
+use symrl_envs::pendulum::{angle_normalize, Pendulum, PendulumObs, PendulumState, Torque};
 
 #[test]
 fn the_recorded_gymnasium_episodes_replay_bit_for_bit() {

@@ -13,13 +13,13 @@ use rand::SeedableRng;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use symrl::env::Env;
-use symrl::envs::cartpole::CartPole;
-use symrl::envs::pendulum::Pendulum;
 use symrl::logging::{tfrecord, JsonLines, TensorBoard, EVENT_FILE};
 use symrl::nn::{GaussianHead, Mlp, MlpConfig, MlpIo};
 use symrl::ppo::records::iteration_record;
 use symrl::ppo::{self, ActionChoice, ActorCritic, AgentKind, PpoConfig, Trainer};
 use symrl::prelude::*;
+use symrl_envs::cartpole::CartPole;
+use symrl_envs::pendulum::Pendulum;
 use tensorboard_support::{assert_curves, CLEANRL_AND_SYMRL_TAGS};
 
 mod tensorboard_support;

@@ -7,12 +7,12 @@ use rand::rngs::SmallRng;
 use rand::SeedableRng;
 use std::sync::Arc;
 use symrl::env::Env;
-use symrl::envs::uav_cpp::{
+use symrl::grid::Pos;
+use symrl::GroupAction;
+use symrl_envs::uav_cpp::{
     channel, CppAction, CppConfig, CppEnv, CppObservation, GreedyHeuristic, MapLayers, MapRules,
     MapSet, Scenario,
 };
-use symrl::grid::Pos;
-use symrl::GroupAction;
 
 fn small_maps() -> Vec<MapLayers> {
     let dir = uav_support::shipped_maps_dir();

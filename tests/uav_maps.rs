@@ -6,10 +6,10 @@ mod uav_support;
 
 use proptest::prelude::*;
 use std::path::PathBuf;
-use symrl::envs::uav_cpp::generator::{generate, GeneratorConfig};
-use symrl::envs::uav_cpp::replay::{replay_file, ReplayError};
-use symrl::envs::uav_cpp::{MapError, MapErrorKind, MapLayers, MapRules};
 use symrl::grid::Pos;
+use symrl_envs::uav_cpp::generator::{generate, GeneratorConfig};
+use symrl_envs::uav_cpp::replay::{replay_file, ReplayError};
+use symrl_envs::uav_cpp::{MapError, MapErrorKind, MapLayers, MapRules};
 
 const RULES: MapRules = MapRules {
     max_budget: 100,

@@ -4,9 +4,9 @@
 
 mod uav_support;
 
-use symrl::envs::uav_cpp::layers::{asymmetry, ViewWindow};
-use symrl::envs::uav_cpp::{MapLayers, MapRules, Occlusion};
 use symrl::group::D4;
+use symrl_envs::uav_cpp::layers::{asymmetry, ViewWindow};
+use symrl_envs::uav_cpp::{MapLayers, MapRules, Occlusion};
 
 /// Prints and returns the percentage of free cells whose view changes under a quarter turn.
 fn report(maps: &[MapLayers]) -> Vec<(String, f64)> {

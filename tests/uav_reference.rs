@@ -5,11 +5,11 @@ mod uav_support;
 
 use serde_json::Value;
 use std::path::{Path, PathBuf};
-use symrl::envs::replay::Report;
-use symrl::envs::uav_cpp::layers::{landing_distances, reference_view_masks, ViewWindow};
-use symrl::envs::uav_cpp::replay::replay_file;
-use symrl::envs::uav_cpp::{MapLayers, MapRules};
 use symrl::grid::Pos;
+use symrl_envs::replay::Report;
+use symrl_envs::uav_cpp::layers::{landing_distances, reference_view_masks, ViewWindow};
+use symrl_envs::uav_cpp::replay::replay_file;
+use symrl_envs::uav_cpp::{MapLayers, MapRules};
 
 fn jsonl_files(dir: &Path) -> Vec<PathBuf> {
     let mut files: Vec<PathBuf> = std::fs::read_dir(dir)
@@ -44,7 +44,7 @@ fn every_trace_and_heuristic_run_replays_exactly() {
     assert!(total.steps > 100_000, "{total}");
 }
 
-fn rows(layer: &symrl::envs::uav_cpp::BitGrid) -> Vec<String> {
+fn rows(layer: &symrl_envs::uav_cpp::BitGrid) -> Vec<String> {
     let shape = layer.shape();
     (0..shape.rows as i32)
         .map(|y| {

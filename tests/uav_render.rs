@@ -8,10 +8,10 @@ mod uav_support;
 use rand::rngs::SmallRng;
 use rand::SeedableRng;
 use std::sync::Arc;
-use symrl::envs::uav_cpp::render::{
+use symrl_envs::uav_cpp::render::{
     render_animation, render_episode, render_map, render_state, Caption, Image, Picture, Rgb,
 };
-use symrl::envs::uav_cpp::{
+use symrl_envs::uav_cpp::{
     CppConfig, CppState, GreedyHeuristic, HeuristicEpisode, MapLayers, MapRules, MapSet, Scenario,
     Scene,
 };

@@ -7,11 +7,11 @@ use proptest::prelude::*;
 use rand::rngs::SmallRng;
 use rand::{Rng, SeedableRng};
 use std::sync::Arc;
-use symrl::envs::uav_cpp::generator::{generate, GeneratorConfig};
-use symrl::envs::uav_cpp::{
+use symrl::prelude::*;
+use symrl_envs::uav_cpp::generator::{generate, GeneratorConfig};
+use symrl_envs::uav_cpp::{
     random_allowed, CppAction, CppConfig, CppState, MapRules, MapSet, Occlusion, Scenario,
 };
-use symrl::prelude::*;
 
 /// A random state: a generated map (padded or not), a random scenario, random valid steps.
 fn random_state(seed: u64) -> (CppState, SmallRng) {

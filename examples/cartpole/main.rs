@@ -15,7 +15,7 @@ mod train;
 use symrl_examples::{classic_cli, classic_train};
 
 use std::process::ExitCode;
-use symrl::envs::cartpole::CartPole;
+use symrl_envs::cartpole::CartPole;
 
 fn main() -> ExitCode {
     classic_cli::Example {

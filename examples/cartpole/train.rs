@@ -4,9 +4,9 @@
 use dfdx::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::error::Error;
-use symrl::envs::cartpole::CartPole;
 use symrl::nn::{Mlp, MlpConfig, MlpIo};
 use symrl::ppo::{ActorCritic, AgentKind, ObservationNormalizer, PpoConfig};
+use symrl_envs::cartpole::CartPole;
 use symrl_examples::classic_run::{self, Args};
 use symrl_examples::classic_train::Task;
 

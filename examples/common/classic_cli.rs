@@ -9,7 +9,7 @@ use clap::{CommandFactory, FromArgMatches, Subcommand};
 use std::error::Error;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
-use symrl::envs::gymnasium::{self, Replay};
+use symrl_envs::gymnasium::{self, Replay};
 
 /// The command line of a classic-control example.
 #[derive(clap::Parser)]

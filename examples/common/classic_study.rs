@@ -29,6 +29,7 @@ use crate::classic_run::{Evaluation, PlanFn};
 use crate::rliable_plots::{self, Axes};
 use crate::run_check::{self, Expected};
 use crate::shard::Sharding;
+use crate::stats::{self, Bootstrap, Interval, Scores};
 use crate::study_dir::{self, MAX_SEEDS};
 use serde::Deserialize;
 use std::error::Error;
@@ -38,7 +39,6 @@ use std::path::{Path, PathBuf};
 use symrl::io::run_dir::RunDirError;
 use symrl::io::LockError;
 use symrl::ppo::AgentKind;
-use symrl::stats::{self, Bootstrap, Interval, Scores};
 
 /// The `study` subcommand's arguments.
 #[derive(clap::Args, Clone, Debug)]

@@ -18,4 +18,5 @@ pub mod programs;
 pub mod rliable_plots;
 pub mod run_check;
 pub mod shard;
+pub mod stats;
 pub mod study_dir;

@@ -1,7 +1,7 @@
 //! SVG plots of `rliable`'s figures (Agarwal et al., NeurIPS 2021): interval estimates of
 //! aggregate scores, performance profiles with bands, and probabilities of improvement.
 //!
-//! Plain data in, one SVG file out; the numbers come from `symrl::stats`.
+//! Plain data in, one SVG file out; the numbers come from `symrl_examples::stats`.
 
 use plotters::coord::types::RangedCoordf64;
 use plotters::coord::Shift;

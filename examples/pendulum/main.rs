@@ -17,7 +17,7 @@ mod train;
 use symrl_examples::{classic_cli, classic_train};
 
 use std::process::ExitCode;
-use symrl::envs::pendulum::Pendulum;
+use symrl_envs::pendulum::Pendulum;
 
 fn main() -> ExitCode {
     classic_cli::Example {

@@ -5,10 +5,10 @@ use dfdx::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::error::Error;
 use symrl::env::{Env, StatefulEnv};
-use symrl::envs::pendulum::Pendulum;
 use symrl::nn::{GaussianHead, Mlp, MlpConfig, MlpIo};
 use symrl::ppo::{ActorCritic, AgentKind, ObservationNormalizer, PpoConfig};
 use symrl::prelude::*;
+use symrl_envs::pendulum::Pendulum;
 use symrl_examples::classic_run::{self, Args};
 use symrl_examples::classic_train::Task;
 

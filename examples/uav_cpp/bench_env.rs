@@ -7,8 +7,8 @@ use std::process::ExitCode;
 use std::sync::Arc;
 use std::time::Instant;
 use symrl::env::Env;
-use symrl::envs::uav_cpp::generator::{generate, GeneratorConfig};
-use symrl::envs::uav_cpp::{CppConfig, CppEnv, CppObservation, MapRules, MapSet};
+use symrl_envs::uav_cpp::generator::{generate, GeneratorConfig};
+use symrl_envs::uav_cpp::{CppConfig, CppEnv, CppObservation, MapRules, MapSet};
 
 /// Arguments of `bench env`.
 #[derive(clap::Args)]

@@ -3,10 +3,10 @@
 
 use crate::run_config::{with_group, RunConfig};
 use std::error::Error;
-use symrl::envs::uav_cpp::CppEnv;
 use symrl::nn::MapNet;
 use symrl::ppo::{AgentKind, Trainer};
 use symrl::prelude::*;
+use symrl_envs::uav_cpp::CppEnv;
 
 /// Arguments of `bench train`.
 #[derive(clap::Args, Clone, Debug)]

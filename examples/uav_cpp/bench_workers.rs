@@ -6,10 +6,10 @@
 use crate::run_config::{with_group, Preset, RunConfig};
 use crate::train::check_memory;
 use std::error::Error;
-use symrl::envs::uav_cpp::CppEnv;
 use symrl::nn::MapNet;
 use symrl::ppo::{AgentKind, IterationReport, Trainer};
 use symrl::prelude::*;
+use symrl_envs::uav_cpp::CppEnv;
 use symrl_examples::launch::Launch;
 use symrl_examples::memory;
 

@@ -11,11 +11,11 @@ use std::error::Error;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
-use symrl::envs::uav_cpp::generator::{generate, GeneratorConfig, GeneratorError};
-use symrl::envs::uav_cpp::{CppEnv, GreedyHeuristic, MapLayers, MapSet, Scenario};
 use symrl::nn::MapNet;
 use symrl::ppo::{self, checkpoint, ActionChoice, ActorCritic};
 use symrl::prelude::*;
+use symrl_envs::uav_cpp::generator::{generate, GeneratorConfig, GeneratorError};
+use symrl_envs::uav_cpp::{CppEnv, GreedyHeuristic, MapLayers, MapSet, Scenario};
 
 /// Arguments of `eval`.
 #[derive(clap::Args, Clone, Debug)]

@@ -5,10 +5,10 @@ use std::collections::HashMap;
 use std::error::Error;
 use std::path::PathBuf;
 use std::process::ExitCode;
-use symrl::envs::uav_cpp::generator::{generate, GeneratorConfig};
-use symrl::envs::uav_cpp::map::MAX_MAP_SIDE;
-use symrl::envs::uav_cpp::render::{render_map, DEFAULT_CELL_PIXELS};
-use symrl::envs::uav_cpp::{CppConfig, MapLayers, MapRules, Scene};
+use symrl_envs::uav_cpp::generator::{generate, GeneratorConfig};
+use symrl_envs::uav_cpp::map::MAX_MAP_SIDE;
+use symrl_envs::uav_cpp::render::{render_map, DEFAULT_CELL_PIXELS};
+use symrl_envs::uav_cpp::{CppConfig, MapLayers, MapRules, Scene};
 
 /// Map tools.
 #[derive(clap::Subcommand)]

@@ -8,14 +8,14 @@ use std::error::Error;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::sync::Arc;
-use symrl::envs::uav_cpp::render::{
-    render_animation, render_episode, Caption, Picture, DEFAULT_CELL_PIXELS, MAX_CELL_PIXELS,
-};
-use symrl::envs::uav_cpp::{
-    CppAction, CppConfig, CppEnv, CppState, GreedyHeuristic, MapLayers, MapRules, MapSet, Scenario,
-};
 use symrl::ppo::{self, ActionChoice};
 use symrl::prelude::*;
+use symrl_envs::uav_cpp::render::{
+    render_animation, render_episode, Caption, Picture, DEFAULT_CELL_PIXELS, MAX_CELL_PIXELS,
+};
+use symrl_envs::uav_cpp::{
+    CppAction, CppConfig, CppEnv, CppState, GreedyHeuristic, MapLayers, MapRules, MapSet, Scenario,
+};
 use symrl_examples::memory::{self, gb};
 
 /// What to render.

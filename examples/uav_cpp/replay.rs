@@ -3,8 +3,8 @@
 use std::error::Error;
 use std::path::PathBuf;
 use std::process::ExitCode;
-use symrl::envs::replay::Report;
-use symrl::envs::uav_cpp::replay::{default_maps_dir, replay_file};
+use symrl_envs::replay::Report;
+use symrl_envs::uav_cpp::replay::{default_maps_dir, replay_file};
 
 /// Arguments of `replay`.
 #[derive(clap::Args)]

@@ -5,10 +5,10 @@ use serde::{Deserialize, Serialize};
 use std::error::Error;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
-use symrl::envs::uav_cpp::{CppConfig, CppEnv, MapLayers, MapRules, MapSet, Occlusion};
 use symrl::nn::{MapNet, MapNetConfig, MapNetIo};
 use symrl::ppo::{ActorCritic, AgentKind, DiscountSchedule, PpoConfig};
 use symrl::prelude::*;
+use symrl_envs::uav_cpp::{CppConfig, CppEnv, MapLayers, MapRules, MapSet, Occlusion};
 
 /// The symmetry group the ensemble and the regularizers use.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
@@ -400,7 +400,7 @@ impl RunConfig {
             actor: MapNet::new(
                 &dev,
                 &self.net,
-                MapNetIo::of(&input, symrl::envs::uav_cpp::CppAction::count()),
+                MapNetIo::of(&input, symrl_envs::uav_cpp::CppAction::count()),
             ),
             critic: MapNet::new(&dev, &self.net, MapNetIo::of(&input, 1)),
             kind: self.agent,

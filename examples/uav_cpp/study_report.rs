@@ -11,17 +11,15 @@ use std::fmt::Write as _;
 use std::path::Path;
 use std::sync::Arc;
 use symrl::ensemble::{Ensemble, Readout};
-use symrl::envs::uav_cpp::render::{render_state, Caption};
-use symrl::envs::uav_cpp::{
-    CppAction, CppObservation, CppState, GreedyHeuristic, MapSet, Scenario,
-};
 use symrl::logging::METRICS_FILE;
 use symrl::nn::MapNet;
 use symrl::ppo::ActorCritic;
 use symrl::prelude::*;
-use symrl::stats::{self, Bootstrap, Scores};
+use symrl_envs::uav_cpp::render::{render_state, Caption};
+use symrl_envs::uav_cpp::{CppAction, CppObservation, CppState, GreedyHeuristic, MapSet, Scenario};
 use symrl_examples::rliable_plots::{self, Axes};
 use symrl_examples::run_check;
+use symrl_examples::stats::{self, Bootstrap, Scores};
 
 /// One evaluation of a run (greedy or sampled actions): the rows of its Table I.
 struct Scored<'a> {

@@ -5,7 +5,7 @@
 //! It is drawn with the environment's own [`Picture`], so that the PNG and the SVG are the
 //! same picture and the PNG needs no system font (plotters' bitmap backend would).
 
-use symrl::envs::uav_cpp::render::{Picture, Rgb};
+use symrl_envs::uav_cpp::render::{Picture, Rgb};
 use symrl_examples::rliable_plots::PALETTE;
 
 /// The moves, in the order of the probabilities, with the letters under their bars.

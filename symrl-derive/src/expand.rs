@@ -48,26 +48,28 @@ impl Needs {
 
     /// The bounds of the group parameter.
     fn bounds(self) -> TokenStream {
+        let core = crate::paths::core();
         let mut bounds = Vec::new();
         if self.grid {
-            bounds.push(quote!(::symrl::group::GridSymmetry));
+            bounds.push(quote!(#core::group::GridSymmetry));
         }
         if self.sign {
-            bounds.push(quote!(::symrl::group::Reflection));
+            bounds.push(quote!(#core::group::Reflection));
         }
         if self.entries {
-            bounds.push(quote!(::symrl::group::Permuting));
+            bounds.push(quote!(#core::group::Permuting));
         }
         if bounds.is_empty() {
-            bounds.push(quote!(::symrl::group::Group));
+            bounds.push(quote!(#core::group::Group));
         }
         quote!(#(#bounds)+*)
     }
 
     /// The statements every body starts with.
     fn prelude(self, g: &Ident) -> TokenStream {
+        let core = crate::paths::core();
         if self.grid {
-            quote!(let __d4 = ::symrl::group::GridSymmetry::to_d4(#g);)
+            quote!(let __d4 = #core::group::GridSymmetry::to_d4(#g);)
         } else {
             TokenStream::new()
         }
@@ -127,6 +129,7 @@ fn impls(
     groups: &Option<Vec<Path>>,
     body: TokenStream,
 ) -> TokenStream {
+    let core = crate::paths::core();
     let ident = input.ident;
     let g = group_param();
     let prelude = needs.prelude(&Ident::new("__g", Span::call_site()));
@@ -147,7 +150,7 @@ fn impls(
                 let act = act(quote!(#group));
                 quote! {
                     #[automatically_derived]
-                    impl #impl_generics ::symrl::GroupAction<#group> for #ident #ty_generics #where_clause {
+                    impl #impl_generics #core::GroupAction<#group> for #ident #ty_generics #where_clause {
                         #act
                     }
                 }
@@ -167,7 +170,7 @@ fn impls(
             let act = act(quote!(#g));
             quote! {
                 #[automatically_derived]
-                impl #impl_generics ::symrl::GroupAction<#g> for #ident #ty_generics #where_clause {
+                impl #impl_generics #core::GroupAction<#g> for #ident #ty_generics #where_clause {
                     #act
                 }
             }
@@ -175,12 +178,13 @@ fn impls(
     }
 }
 
-/// A listed group: the grid groups by their bare names, as `::symrl::group::C4`; any
+/// A listed group: the grid groups by their bare names, as `#core::group::C4`; any
 /// other path as written.
 fn group_path(path: &Path) -> TokenStream {
+    let core = crate::paths::core();
     match path.get_ident() {
         Some(ident) if dirs::group_elements(&ident.to_string()).is_some() => {
-            quote!(::symrl::group::#ident)
+            quote!(#core::group::#ident)
         }
         _ => path.to_token_stream(),
     }
@@ -194,6 +198,7 @@ fn field_bounds<'a>(
     needs: Needs,
     fields: impl Iterator<Item = &'a Field<'a>>,
 ) -> Vec<TokenStream> {
+    let core = crate::paths::core();
     let params: Vec<&Ident> = generics.type_params().map(|p| &p.ident).collect();
     let g = group_param();
     let fields: Vec<&Field> = fields.collect();
@@ -215,12 +220,12 @@ fn field_bounds<'a>(
             let ty = f.ty;
             let bound = match f.attr.role {
                 Role::Invariant | Role::Swap { .. } => quote!(::core::clone::Clone),
-                Role::Grid => quote!(::symrl::grid::GridLike),
-                Role::Point { .. } => quote!(::symrl::grid::GridPoint),
-                Role::Vector => quote!(::symrl::grid::GridVector),
-                Role::Nested => quote!(::symrl::GroupAction<#g>),
-                Role::Negate => quote!(::symrl::fields::Negate + ::core::clone::Clone),
-                Role::Permute => quote!(::symrl::fields::Entries),
+                Role::Grid => quote!(#core::grid::GridLike),
+                Role::Point { .. } => quote!(#core::grid::GridPoint),
+                Role::Vector => quote!(#core::grid::GridVector),
+                Role::Nested => quote!(#core::GroupAction<#g>),
+                Role::Negate => quote!(#core::fields::Negate + ::core::clone::Clone),
+                Role::Permute => quote!(#core::fields::Entries),
                 Role::With { .. } => return None,
             };
             Some(quote_spanned!(ty.span()=> #ty: #bound))
@@ -239,8 +244,9 @@ fn mentions_any(tokens: TokenStream, params: &[&Ident]) -> bool {
 
 /// `if g reflects { then } else { otherwise }`.
 fn if_reflects(then: TokenStream, otherwise: TokenStream) -> TokenStream {
+    let core = crate::paths::core();
     quote! {
-        if ::symrl::group::Reflection::reflects(__g) { #then } else { #otherwise }
+        if #core::group::Reflection::reflects(__g) { #then } else { #otherwise }
     }
 }
 
@@ -254,6 +260,7 @@ fn field_image(
 ) -> TokenStream {
     let g = group_param();
     let span = field.ty.span();
+    let core = crate::paths::core_at(span);
     let clone = quote_spanned!(span=> ::core::clone::Clone::clone(#place));
     if let Some(partner) = partner_place {
         return if_reflects(
@@ -263,22 +270,22 @@ fn field_image(
     }
     match &field.attr.role {
         Role::Invariant | Role::Swap { .. } => clone,
-        Role::Grid => quote_spanned!(span=> ::symrl::grid::GridLike::act_grid(#place, __d4)),
+        Role::Grid => quote_spanned!(span=> #core::grid::GridLike::act_grid(#place, __d4)),
         Role::Point { .. } => {
             let frame = frame_place.expect("validated: points have a frame");
-            quote_spanned!(span=> ::symrl::grid::GridPoint::act_in(#place, __d4, ::symrl::grid::GridLike::shape(#frame)))
+            quote_spanned!(span=> #core::grid::GridPoint::act_in(#place, __d4, #core::grid::GridLike::shape(#frame)))
         }
-        Role::Vector => quote_spanned!(span=> ::symrl::grid::GridVector::act_vector(#place, __d4)),
-        Role::Nested => quote_spanned!(span=> ::symrl::GroupAction::<#g>::act(#place, __g)),
+        Role::Vector => quote_spanned!(span=> #core::grid::GridVector::act_vector(#place, __d4)),
+        Role::Nested => quote_spanned!(span=> #core::GroupAction::<#g>::act(#place, __g)),
         Role::Negate => if_reflects(
-            quote_spanned!(span=> ::symrl::fields::Negate::negated(#place)),
+            quote_spanned!(span=> #core::fields::Negate::negated(#place)),
             clone,
         ),
         Role::Permute => quote_spanned! {span=>
             {
                 let __entries = #place;
-                let __len = ::symrl::fields::Entries::len(__entries);
-                ::symrl::fields::Entries::moved(__entries, |__i| ::symrl::group::Permuting::entry(__g, __i, __len))
+                let __len = #core::fields::Entries::len(__entries);
+                #core::fields::Entries::moved(__entries, |__i| #core::group::Permuting::entry(__g, __i, __len))
             }
         },
         Role::With { function, .. } => quote_spanned!(span=> #function(#place, __g)),
@@ -345,6 +352,7 @@ fn data_arm(variant: &Variant) -> TokenStream {
 /// The impls for a `#[permute(actions)]` enum: generic over every group that moves its
 /// variants as marked, or one per listed group.
 fn action_impls(input: &Input, permute: &Permute, variants: &[Variant]) -> TokenStream {
+    let core = crate::paths::core();
     let carried: Vec<(&Ident, &str)> = variants
         .iter()
         .filter_map(|v| v.dir.as_ref().map(|(name, _)| (v.ident, name.as_str())))
@@ -352,7 +360,7 @@ fn action_impls(input: &Input, permute: &Permute, variants: &[Variant]) -> Token
     let dir_variant = |name: &str| Ident::new(dirs::variant_of(name), Span::call_site());
     let from_dir = carried.iter().map(|(ident, name)| {
         let dir = dir_variant(name);
-        quote!(::symrl::grid::Dir::#dir => Self::#ident,)
+        quote!(#core::grid::Dir::#dir => Self::#ident,)
     });
     let entries: Vec<(&Ident, usize)> = variants
         .iter()
@@ -370,14 +378,14 @@ fn action_impls(input: &Input, permute: &Permute, variants: &[Variant]) -> Token
         if let Some((name, _)) = &v.dir {
             let dir = dir_variant(name);
             quote! {
-                Self::#ident => __variant_of(::symrl::grid::GridVector::act_vector(&::symrl::grid::Dir::#dir, __d4)),
+                Self::#ident => __variant_of(#core::grid::GridVector::act_vector(&#core::grid::Dir::#dir, __d4)),
             }
         } else if let Some(partner) = partner {
             let image = if_reflects(quote!(Self::#partner), quote!(Self::#ident));
             quote!(Self::#ident => #image,)
         } else if let Some((index, _)) = v.entry {
             quote! {
-                Self::#ident => __entry_variant(::symrl::group::Permuting::entry(__g, #index, #entry_count)),
+                Self::#ident => __entry_variant(#core::group::Permuting::entry(__g, #index, #entry_count)),
             }
         } else {
             quote!(Self::#ident => Self::#ident,)
@@ -386,7 +394,7 @@ fn action_impls(input: &Input, permute: &Permute, variants: &[Variant]) -> Token
     let dir_helper = (!carried.is_empty()).then(|| {
         quote! {
             #[allow(unreachable_patterns)]
-            let __variant_of = |__dir: ::symrl::grid::Dir| -> Self {
+            let __variant_of = |__dir: #core::grid::Dir| -> Self {
                 match __dir {
                     #(#from_dir)*
                     _ => ::core::unreachable!("the direction variants are closed under the group"),
@@ -425,6 +433,7 @@ fn action_impls(input: &Input, permute: &Permute, variants: &[Variant]) -> Token
 
 /// `impl Directional for ..`: the direction each variant carries.
 fn directional_impl(input: &Input, variants: &[Variant]) -> TokenStream {
+    let core = crate::paths::core();
     let ident = input.ident;
     let (impl_generics, ty_generics, where_clause) = input.generics.split_for_impl();
     let arms = variants.iter().map(|v| {
@@ -432,15 +441,15 @@ fn directional_impl(input: &Input, variants: &[Variant]) -> TokenStream {
         match &v.dir {
             Some((name, _)) => {
                 let dir = Ident::new(dirs::variant_of(name), Span::call_site());
-                quote!(Self::#variant => ::core::option::Option::Some(::symrl::grid::Dir::#dir),)
+                quote!(Self::#variant => ::core::option::Option::Some(#core::grid::Dir::#dir),)
             }
             None => quote!(Self::#variant => ::core::option::Option::None,),
         }
     });
     quote! {
         #[automatically_derived]
-        impl #impl_generics ::symrl::grid::Directional for #ident #ty_generics #where_clause {
-            fn direction(&self) -> ::core::option::Option<::symrl::grid::Dir> {
+        impl #impl_generics #core::grid::Directional for #ident #ty_generics #where_clause {
+            fn direction(&self) -> ::core::option::Option<#core::grid::Dir> {
                 match self {
                     #(#arms)*
                 }
@@ -451,6 +460,7 @@ fn directional_impl(input: &Input, variants: &[Variant]) -> TokenStream {
 
 /// Generates `impl DiscreteAction for ..`.
 pub fn discrete_action(input: &ActionEnum) -> TokenStream {
+    let core = crate::paths::core();
     let ident = input.ident;
     let (impl_generics, ty_generics, where_clause) = input.generics.split_for_impl();
     let count = input.variants.len();
@@ -460,7 +470,7 @@ pub fn discrete_action(input: &ActionEnum) -> TokenStream {
     let names = input.variants.iter().map(|v| &v.name);
     quote! {
         #[automatically_derived]
-        impl #impl_generics ::symrl::DiscreteAction for #ident #ty_generics #where_clause {
+        impl #impl_generics #core::DiscreteAction for #ident #ty_generics #where_clause {
             fn count() -> usize {
                 #count
             }
@@ -487,30 +497,39 @@ pub fn discrete_action(input: &ActionEnum) -> TokenStream {
 
 /// Generates `impl Observation for ..`.
 pub fn observation(model: &ObservationInput) -> TokenStream {
+    let root = crate::paths::symrl();
     let ident = model.ident;
     let (impl_generics, ty_generics, where_clause) = model.generics.split_for_impl();
     let writes = model.features().map(|f| {
         let member = &f.member;
-        quote_spanned!(f.ty.span()=> ::symrl::model::Features::write_features(&__obs.#member, __features);)
+        {
+            let root = crate::paths::symrl_at(f.ty.span());
+            quote_spanned!(f.ty.span()=> #root::model::Features::write_features(&__obs.#member, __features);)
+        }
     }).collect::<Vec<_>>();
     let (input, push) = match model.map() {
         Some(map) => {
             let member = &map.member;
-            let grid =
-                quote_spanned!(map.ty.span()=> ::symrl::model::AsMap::as_map(&__obs.#member));
+            let grid = {
+                let root = crate::paths::symrl_at(map.ty.span());
+                quote_spanned!(map.ty.span()=> #root::model::AsMap::as_map(&__obs.#member))
+            };
             (
-                quote!(::symrl::nn::MapBatch),
+                quote!(#root::nn::MapBatch),
                 quote!(__batch.push_map(#grid, |__features| { #(#writes)* })?;),
             )
         }
         None => (
-            quote!(::symrl::tensor::Tensor2),
+            quote!(#root::tensor::Tensor2),
             quote!(__batch.push(|__features| { #(#writes)* })?;),
         ),
     };
     let normalized = model.normalized().map(|f| {
         let member = &f.member;
-        quote_spanned!(f.ty.span()=> ::symrl::model::Normalize::map_values(&mut self.#member, __f);)
+        {
+            let root = crate::paths::symrl_at(f.ty.span());
+            quote_spanned!(f.ty.span()=> #root::model::Normalize::map_values(&mut self.#member, __f);)
+        }
     });
     let map_normalized = model.normalized().next().is_some().then(|| {
         quote! {
@@ -523,18 +542,20 @@ pub fn observation(model: &ObservationInput) -> TokenStream {
     let batch_members = match model.map() {
         Some(map) if model.map_turns => {
             let member = &map.member;
-            let grid =
-                quote_spanned!(map.ty.span()=> ::symrl::model::AsMap::as_map(&__obs.#member));
+            let grid = {
+                let root = crate::paths::symrl_at(map.ty.span());
+                quote_spanned!(map.ty.span()=> #root::model::AsMap::as_map(&__obs.#member))
+            };
             Some(quote! {
-                fn batch_members<'__a, __G: ::symrl::group::Group>(
-                    __dev: &::symrl::dfdx::prelude::Cpu,
+                fn batch_members<'__a, __G: #root::group::Group>(
+                    __dev: &#root::dfdx::prelude::Cpu,
                     __observations: impl ::core::iter::IntoIterator<Item = &'__a Self>,
                     __elements: &[__G],
-                ) -> ::core::result::Result<Self::Input, ::symrl::model::InputError>
+                ) -> ::core::result::Result<Self::Input, #root::model::InputError>
                 where
-                    Self: ::symrl::action::GroupAction<__G>,
+                    Self: #root::action::GroupAction<__G>,
                 {
-                    ::symrl::model::batch_grid_members(
+                    #root::model::batch_grid_members(
                         __dev,
                         __observations,
                         __elements,
@@ -551,7 +572,7 @@ pub fn observation(model: &ObservationInput) -> TokenStream {
     let features = model.map().is_none().then(|| {
         quote! {
             #[automatically_derived]
-            impl #impl_generics ::symrl::model::Features for #ident #ty_generics #where_clause {
+            impl #impl_generics #root::model::Features for #ident #ty_generics #where_clause {
                 fn write_features(&self, __features: &mut ::std::vec::Vec<f32>) {
                     let __obs = self;
                     #(#writes)*
@@ -560,18 +581,18 @@ pub fn observation(model: &ObservationInput) -> TokenStream {
         }
     });
     let builder = match model.map() {
-        Some(_) => quote!(::symrl::model::MapBatchBuilder),
-        None => quote!(::symrl::model::FeatureBatchBuilder),
+        Some(_) => quote!(#root::model::MapBatchBuilder),
+        None => quote!(#root::model::FeatureBatchBuilder),
     };
     quote! {
         #[automatically_derived]
-        impl #impl_generics ::symrl::model::Observation for #ident #ty_generics #where_clause {
+        impl #impl_generics #root::model::Observation for #ident #ty_generics #where_clause {
             type Input = #input;
 
             fn batch(
-                __dev: &::symrl::dfdx::prelude::Cpu,
+                __dev: &#root::dfdx::prelude::Cpu,
                 __observations: &[Self],
-            ) -> ::core::result::Result<Self::Input, ::symrl::model::InputError> {
+            ) -> ::core::result::Result<Self::Input, #root::model::InputError> {
                 let mut __batch = #builder::with_capacity(__observations.len());
                 for __obs in __observations {
                     #push

@@ -69,6 +69,7 @@ mod attr;
 mod ctxt;
 mod dirs;
 mod expand;
+mod paths;
 mod validate;
 
 use ctxt::Ctxt;

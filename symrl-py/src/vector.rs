@@ -16,15 +16,15 @@ use rand::rngs::StdRng;
 use rand::SeedableRng;
 use std::sync::Arc;
 use symrl::env::Env;
-use symrl::envs::cartpole::{CartPole, CartPoleObs, Push};
-use symrl::envs::pendulum::{Pendulum, PendulumObs, Torque};
-use symrl::envs::uav_cpp::generator::{generate, GeneratorConfig};
-use symrl::envs::uav_cpp::{
-    channel, CppAction, CppConfig, CppEnv, CppObservation, MapLayers, MapRules, MapSet,
-};
 use symrl::grid::{Grid, GridShape};
 use symrl::group::{Group, Mirror, D4};
 use symrl::{ActionMask, DiscreteAction, GroupAction};
+use symrl_envs::cartpole::{CartPole, CartPoleObs, Push};
+use symrl_envs::pendulum::{Pendulum, PendulumObs, Torque};
+use symrl_envs::uav_cpp::generator::{generate, GeneratorConfig};
+use symrl_envs::uav_cpp::{
+    channel, CppAction, CppConfig, CppEnv, CppObservation, MapLayers, MapRules, MapSet,
+};
 
 /// Elements' names, in the group's order.
 fn element_names<G: Group>() -> Vec<String> {

@@ -66,29 +66,23 @@ pub struct FrameworkDoctests;
 #[doc = include_str!("../../docs/continuous.md")]
 pub struct ContinuousDoctests;
 
-pub mod action;
 pub mod ensemble;
-pub mod env;
-pub mod envs;
-pub mod fields;
-pub mod grid;
-pub mod group;
 pub mod io;
-pub mod laws;
 pub mod logging;
 pub mod model;
 pub mod nn;
 pub mod optim;
 pub mod ppo;
 pub mod regularize;
-pub mod space;
-pub mod stats;
-pub mod tables;
 pub mod tensor;
-#[cfg(feature = "testing")]
-pub mod testing;
 mod visit;
 pub mod workers;
+
+// The tensor-free core, at the paths it always had here.
+#[cfg(feature = "testing")]
+pub use symrl_core::testing;
+pub use symrl_core::{action, env, fields, grid, group, laws, space, tables};
+pub use symrl_core::{continuous_action, group_slot};
 
 pub use action::{GroupAction, Permutation, SignedPermutation};
 /// dfdx, the tensor and autodiff library symrl builds on, at the version symrl uses.

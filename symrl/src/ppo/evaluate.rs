@@ -74,7 +74,7 @@ where
 /// use rand::rngs::StdRng;
 /// use rand::SeedableRng;
 /// use symrl::env::Env;
-/// use symrl::envs::cartpole::{CartPole, CartPoleObs, Push};
+/// use symrl_envs::cartpole::{CartPole, CartPoleObs, Push};
 /// use symrl::ppo::evaluate_policy;
 ///
 /// // Push towards the side the pole leans to.

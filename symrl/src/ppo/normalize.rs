@@ -273,7 +273,7 @@ pub struct NormalizedEnv<E> {
     normalizer: ObservationNormalizer,
 }
 
-impl<E: Env> NormalizedEnv<E> {
+impl<E: Env<Obs: Observation>> NormalizedEnv<E> {
     /// `env` seen through `normalizer`.
     ///
     /// # Errors
@@ -295,7 +295,7 @@ impl<E: Env> NormalizedEnv<E> {
     }
 }
 
-impl<E: Env> Env for NormalizedEnv<E> {
+impl<E: Env<Obs: Observation>> Env for NormalizedEnv<E> {
     type Obs = E::Obs;
     type Action = E::Action;
 
@@ -325,7 +325,7 @@ impl<E: Env> Env for NormalizedEnv<E> {
 }
 
 /// The state is the inner environment's: a scenario is set up as without the wrapper.
-impl<E: StatefulEnv> StatefulEnv for NormalizedEnv<E> {
+impl<E: StatefulEnv<Obs: Observation>> StatefulEnv for NormalizedEnv<E> {
     type State = E::State;
 
     fn state(&self) -> Self::State {

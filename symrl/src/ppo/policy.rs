@@ -235,7 +235,7 @@ type Dist<G, A> = <<A as ActionSpace>::Kind as PolicyFamily<G>>::Dist;
 ///
 /// ```
 /// use dfdx::prelude::*;
-/// use symrl::envs::pendulum::{PendulumObs, Torque};
+/// use symrl_envs::pendulum::{PendulumObs, Torque};
 /// use symrl::nn::{GaussianHead, Mlp, MlpConfig};
 /// use symrl::ppo::{ActorCritic, AgentKind};
 /// use symrl::prelude::*;

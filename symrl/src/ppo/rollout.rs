@@ -180,8 +180,14 @@ impl<O, A: ActionSpace> Rollout<O, A> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::envs::cartpole::Push;
     use crate::ActionMask;
+
+    /// Two actions, as a rollout stores them.
+    #[derive(Clone, Copy, Debug, PartialEq, Eq, crate::DiscreteAction)]
+    enum Push {
+        Left,
+        Right,
+    }
 
     #[test]
     fn gae_with_lambda_one_is_the_discounted_return_minus_value() {
