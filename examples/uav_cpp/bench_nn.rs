@@ -11,6 +11,12 @@
 //! - [`against_tensorflow`]: the figures that `../shared/bench/tf_same_nets.py` measures for
 //!   TensorFlow, on the same networks and batches, on two threads.
 //!
+//! Speeds are also given as fractions of this machine's f32 multiply-add peak on the threads
+//! at hand, as `symrl::nn::fma_peak_gflops` measures it: of the work of the direct
+//! convolution (the FLOPs that every library's figure can be compared by; over 1 where
+//! Winograd's tiles save multiplies) and of the work the kernels perform (how busy they keep
+//! the FMA units).
+//!
 //! Times are the best of repeated runs (see `best_times`). A layer's run sums its output and
 //! calls `backward`; the time of that sum and its backward pass alone is measured alongside
 //! and subtracted.
@@ -23,8 +29,8 @@ use std::hint::black_box;
 use std::time::{Duration, Instant};
 use symrl::model::tape;
 use symrl::nn::{
-    conv2d, kernel_path, threads, with_threads, Activation, ConvGeometry, ConvSpec, MapNet,
-    MapNetConfig, MapNetIo,
+    conv2d, fma_peak_gflops, kernel_path, threads, with_threads, Activation, ConvGeometry,
+    ConvSpec, MapNet, MapNetConfig, MapNetIo,
 };
 
 /// Arguments of `bench nn`.
@@ -208,6 +214,74 @@ fn network_run_of(
     }
 }
 
+/// The floating-point operations (two per multiply-add) of a pass: those of the direct
+/// convolution, and those that the kernels perform.
+#[derive(Clone, Copy, Debug, Default)]
+struct Flops {
+    direct: f64,
+    performed: f64,
+}
+
+impl Flops {
+    /// The work of a convolution layer `layer`: its forward pass, plus its kernel gradient
+    /// when `backward`, plus its input gradient when `input_grad` too.
+    fn of_conv(layer: ConvLayer, backward: bool, input_grad: bool) -> Self {
+        let g = ConvGeometry::new(layer.input, layer.kernel, ConvSpec::SAME);
+        let passes = 1.0 + f64::from(u8::from(backward)) * (1.0 + f64::from(u8::from(input_grad)));
+        Flops {
+            direct: 2.0 * passes * g.multiply_adds() as f64,
+            performed: 2.0 * passes * g.performed_multiply_adds() as f64,
+        }
+    }
+
+    /// The work of a network `config` with inputs and outputs `io` on a batch of `batch`
+    /// maps of `side x side`: its forward pass, and when `backward` the gradients of its
+    /// parameters (the maps get none: the embedding has no input gradient).
+    fn of_network(
+        config: &MapNetConfig,
+        io: MapNetIo,
+        (side, batch): (usize, usize),
+        backward: bool,
+    ) -> Self {
+        let layers = conv_layers(config, io, side, batch);
+        let mut total = Flops::default();
+        for (i, &layer) in layers.iter().enumerate() {
+            total = total.plus(Flops::of_conv(layer, backward, i > 0));
+        }
+        let features = layers.last().map_or(io.map_channels, |l| l.kernel[3]) + io.scalars;
+        let widths: Vec<usize> = std::iter::once(features)
+            .chain(std::iter::repeat_n(
+                config.hidden_size,
+                config.hidden_layers,
+            ))
+            .chain([io.outputs])
+            .collect();
+        let passes = if backward { 3.0 } else { 1.0 };
+        for pair in widths.windows(2) {
+            let dense = 2.0 * passes * (batch * pair[0] * pair[1]) as f64;
+            total = total.plus(Flops {
+                direct: dense,
+                performed: dense,
+            });
+        }
+        total
+    }
+
+    fn plus(self, other: Flops) -> Flops {
+        Flops {
+            direct: self.direct + other.direct,
+            performed: self.performed + other.performed,
+        }
+    }
+
+    /// The fractions of `peak` GFLOP/s that this work in `seconds` reaches: direct work,
+    /// performed work.
+    fn of_peak(self, seconds: f64, peak: f64) -> (f64, f64) {
+        let rate = |flops: f64| flops / seconds.max(f64::MIN_POSITIVE) / 1e9 / peak;
+        (rate(self.direct), rate(self.performed))
+    }
+}
+
 /// The geometric mean.
 fn geomean(values: &[f64]) -> f64 {
     (values.iter().map(|v| v.ln()).sum::<f64>() / values.len() as f64).exp()
@@ -241,9 +315,15 @@ type Totals = [(f64, f64, Vec<f64>); 2];
 fn conv_table(title: &str, layers: &[ConvLayer]) -> Totals {
     let dev = Cpu::seed_from_u64(0);
     let counts = [1, threads()];
+    let peaks = counts.map(|threads| with_threads(threads, fma_peak_gflops));
+    println!(
+        "FMA peak: {:.1} GFLOP/s on 1 thread, {:.1} on {}; conv figures: GFLOP/s of the direct \
+         convolution, and fractions of the peak of the direct / performed work",
+        peaks[0], peaks[1], counts[1]
+    );
     println!("{title}, forward + backward; GEMM = dfdx matmul [M,K]x[K,N] forward + backward");
     println!(
-        "{:>22} {:>22} {:>13} | {:>38} | {:>38}",
+        "{:>22} {:>22} {:>13} | {:>52} | {:>52}",
         "input",
         "kernel",
         "GEMM MxKxN",
@@ -254,15 +334,16 @@ fn conv_table(title: &str, layers: &[ConvLayer]) -> Totals {
     for &layer in layers {
         let g = ConvGeometry::new(layer.input, layer.kernel, ConvSpec::SAME);
         let mut cells = Vec::new();
-        for (threads, total) in counts.into_iter().zip(&mut totals) {
+        for ((threads, total), peak) in counts.into_iter().zip(&mut totals).zip(peaks) {
             let (conv, gemm) = conv_and_gemm_times(&dev, layer, threads);
-            let flops = 6.0 * (g.gemm_rows() * g.patch_len() * g.out_channels) as f64;
+            let flops = Flops::of_conv(layer, true, true);
+            let (direct, performed) = flops.of_peak(conv, peak);
             cells.push(format!(
-                "{:7.2} / {:7.2} ms {:4.2}x ({:5.1} GFLOP/s)",
+                "{:7.2} / {:7.2} ms {:4.2}x ({:5.1} GFLOP/s, {direct:4.2} / {performed:4.2})",
                 conv * 1e3,
                 gemm * 1e3,
                 gemm / conv,
-                flops / conv / 1e9
+                flops.direct / conv / 1e9
             ));
             total.0 += conv;
             total.1 += gemm;
@@ -324,7 +405,8 @@ const PAPER_BATCHES: [usize; 2] = [16, 128];
 /// the parameter counts, the forward-only time per sample of the default network (16x16
 /// maps) at batches 128 and 512, and the forward + backward and forward-only times per
 /// sample of the paper network (50x50 maps) at the batches of [`PAPER_BATCHES`] (all
-/// threads). [`batch_scaling`] gives the default network's forward + backward figures.
+/// threads) with their fractions of the FMA peak (direct / performed work).
+/// [`batch_scaling`] gives the default network's forward + backward figures.
 pub fn network_costs() {
     let dev = Cpu::seed_from_u64(1);
     let budget = Duration::from_millis(500);
@@ -382,15 +464,26 @@ pub fn network_costs() {
             per_sample(best[0], batch)
         );
     }
+    let peak = fma_peak_gflops();
     for batch in PAPER_BATCHES {
         let mut training = network_run(&dev, &paper, PAPER_SIDE, batch);
         let mut inference = inference_run(&dev, &paper, PAPER_SIDE, batch);
         let best = best_times(budget, &mut [&mut training, &mut inference]);
+        let fractions = |backward: bool, time: Duration| {
+            let flops = Flops::of_network(&paper, ACTOR, (PAPER_SIDE, batch), backward);
+            flops.of_peak(time.as_secs_f64(), peak)
+        };
+        let (train, infer) = (fractions(true, best[0]), fractions(false, best[1]));
         println!(
             "  paper actor, {PAPER_SIDE}x{PAPER_SIDE} maps, batch {batch} ({all} threads): forward \
-             + backward {:.2} ms per sample; forward alone {:.2} ms per sample",
+             + backward {:.2} ms per sample ({:.2} / {:.2} of the peak); forward alone {:.2} ms \
+             per sample ({:.2} / {:.2})",
             per_sample(best[0], batch),
-            per_sample(best[1], batch)
+            train.0,
+            train.1,
+            per_sample(best[1], batch),
+            infer.0,
+            infer.1
         );
     }
 }
@@ -455,8 +548,15 @@ const TF_THREADS: usize = 2;
 /// `default_fwd_bwd_ms_per_sample_b512:` (the default network on 16x16 maps). Forward +
 /// backward is the gradient of the sum of the outputs for every parameter (the maps are
 /// data, without a gradient; no optimizer step), as the script's.
+///
+/// Before them, `fma_peak_gflops: X`, this machine's f32 multiply-add peak on
+/// [`TF_THREADS`] threads; after them, each case's fractions of that peak (of the direct
+/// convolution's work and of the work performed), and `paper_fwd_bwd_peak_fraction_b128:
+/// Y`, the paper network's forward + backward at batch 128 as direct work over the peak.
 pub fn against_tensorflow() {
     let dev = Cpu::seed_from_u64(3);
+    let peak = with_threads(TF_THREADS, fma_peak_gflops);
+    println!("fma_peak_gflops: {peak:.1}");
     let (paper, default) = (MapNetConfig::paper(), MapNetConfig::default());
     let cases = [
         (
@@ -520,7 +620,22 @@ pub fn against_tensorflow() {
             best_times(Duration::from_secs(10), &mut runs)
         }));
     }
-    for ((name, .., batch, _), time) in cases.iter().zip(best) {
+    for ((name, .., batch, _), time) in cases.iter().zip(&best) {
         println!("{name}: {:.4}", time.as_secs_f64() * 1e3 / *batch as f64);
     }
+    println!("  fractions of the FMA peak ({peak:.1} GFLOP/s): direct work / performed work");
+    let mut paper_fraction = 0.0;
+    for ((name, config, side, batch, backward), time) in cases.iter().zip(&best) {
+        let flops = Flops::of_network(config, TF_ACTOR, (*side, *batch), *backward);
+        let (direct, performed) = flops.of_peak(time.as_secs_f64(), peak);
+        println!(
+            "  {:<36} {:6.1} GFLOP/s direct: {direct:.3} / {performed:.3}",
+            name.replace("_ms_per_sample", ""),
+            flops.direct / time.as_secs_f64() / 1e9
+        );
+        if *name == "paper_fwd_bwd_ms_per_sample_b128" {
+            paper_fraction = direct;
+        }
+    }
+    println!("paper_fwd_bwd_peak_fraction_b128: {paper_fraction:.3}");
 }

@@ -76,6 +76,7 @@ mod chain;
 mod checkpoint;
 mod collection;
 mod conv;
+mod cpu;
 mod gaussian;
 mod inputs;
 mod layers;
@@ -85,6 +86,7 @@ mod matmul;
 mod mlp;
 mod ops;
 mod param;
+mod peak;
 mod policy;
 mod pool;
 mod simd;
@@ -103,6 +105,7 @@ pub use map_net_check::NetConfigError;
 pub use mlp::{Mlp, MlpConfig, MlpIo, Nonlinearity};
 pub use ops::{conv2d, global_max_pool, global_mean_pool, max_pool_2x2};
 pub use param::{ParamDim, Shape1, Shape2, Shape4};
+pub use peak::fma_peak_gflops;
 pub use policy::{masked_log_softmax, MASKED_LOGIT};
 pub use pool::GlobalPool;
 
@@ -126,6 +129,14 @@ pub fn threads() -> usize {
 /// When `SYMRL_KERNEL` names no path, or one this CPU cannot run.
 pub fn kernel_path() -> &'static str {
     simd::KernelPath::selected().name()
+}
+
+/// The CPU as the kernels see it, in one line for a report: vendor, family and model (as
+/// CPUID gives them), the L1 data and L2 caches of a core (which size their blocks), and
+/// whether it has AVX-512 and runs it at full width (which decides where Winograd's tiles
+/// pay).
+pub fn cpu_description() -> String {
+    cpu::Cpu::get().describe()
 }
 
 /// Runs `f` with the kernels of this crate and dfdx's `matmul` on `threads` threads (a new

@@ -120,15 +120,31 @@ struct Windows {
 }
 
 impl Windows {
-    /// The rows of the product (row-major, image by image; `corners` the offsets of their
-    /// corners) that read data through each tap, or `None` when leaving out the others
-    /// would spare less than [`MIN_SAVING`] of the product's terms or the taps have fewer
-    /// than [`MIN_TAP_CHANNELS`] channels.
-    fn tap_rows(&self, corners: &[usize]) -> Option<TapRows> {
+    /// The windows of the patches of `g` in its padded input.
+    fn of_patches(g: &ConvGeometry) -> Self {
+        let padded = g.padded();
+        Windows {
+            batch: g.batch,
+            cells: [g.out_rows, g.out_cols],
+            origin: [0, 0],
+            stride: g.stride,
+            kernel: [g.kernel_rows, g.kernel_cols],
+            channels: g.in_channels,
+            data: [
+                g.pad_top..(g.pad_top + g.in_rows).min(padded.rows),
+                g.pad_left..(g.pad_left + g.in_cols).min(padded.cols),
+            ],
+        }
+    }
+
+    /// Along each axis, for each offset of the kernel, the window positions that read data
+    /// through it; or `None` when leaving out the others would spare less than
+    /// [`MIN_SAVING`] of the product's terms or the taps have fewer than
+    /// [`MIN_TAP_CHANNELS`] channels.
+    fn inside(&self) -> Option<[Vec<Vec<usize>>; 2]> {
         if self.channels < MIN_TAP_CHANNELS {
             return None;
         }
-        // Along each axis, the window positions that read data through each kernel offset.
         let inside = |axis: usize, offset: usize| -> Vec<usize> {
             (0..self.cells[axis])
                 .filter(|p| {
@@ -143,11 +159,18 @@ impl Windows {
             (0..kh).map(|o| inside(0, o)).collect(),
             (0..kw).map(|o| inside(1, o)).collect(),
         ];
-        let kept: usize = per_axis[0].iter().map(Vec::len).sum::<usize>()
-            * per_axis[1].iter().map(Vec::len).sum::<usize>();
-        if kept as f64 > (1.0 - MIN_SAVING) * (kh * kw * cells_y * cells_x) as f64 {
-            return None;
-        }
+        let kept = kept_windows(&per_axis);
+        (kept as f64 <= (1.0 - MIN_SAVING) * (kh * kw * cells_y * cells_x) as f64)
+            .then_some(per_axis)
+    }
+
+    /// The rows of the product (row-major, image by image; `corners` the offsets of their
+    /// corners) that read data through each tap, or `None` when the products are better
+    /// over all taps (see [`Self::inside`]).
+    fn tap_rows(&self, corners: &[usize]) -> Option<TapRows> {
+        let per_axis = self.inside()?;
+        let [cells_y, cells_x] = self.cells;
+        let [kh, kw] = self.kernel;
         let mut rows = Vec::with_capacity(kh * kw);
         for ys in &per_axis[0] {
             for xs in &per_axis[1] {
@@ -166,6 +189,38 @@ impl Windows {
             channels: self.channels,
             rows,
         })
+    }
+}
+
+/// The windows of an image, summed over the taps, that read data through each tap, for the
+/// positions `per_axis` of [`Windows::inside`].
+fn kept_windows(per_axis: &[Vec<Vec<usize>>; 2]) -> usize {
+    let along = |axis: &Vec<Vec<usize>>| axis.iter().map(Vec::len).sum::<usize>();
+    along(&per_axis[0]) * along(&per_axis[1])
+}
+
+impl ConvGeometry {
+    /// The multiply-adds of one pass of this convolution as the direct convolution counts
+    /// them (`gemm_rows * patch_len * out_channels`): its forward pass, and each of its
+    /// gradients (input and kernel), takes as many.
+    pub fn multiply_adds(&self) -> u64 {
+        (self.gemm_rows() * self.patch_len() * self.out_channels) as u64
+    }
+
+    /// The multiply-adds that this crate's kernels perform in the forward pass of this
+    /// convolution: fewer than [`Self::multiply_adds`] where it takes Winograd's tiles (16
+    /// per pair of channels for a tile of 2x2 outputs, against 36) or leaves out the taps
+    /// that read the padding of small maps. The gradients perform about as many.
+    pub fn performed_multiply_adds(&self) -> u64 {
+        let (c, n) = (self.in_channels as u64, self.out_channels as u64);
+        if winograd::applies(self) {
+            let tiles = (self.batch * self.in_rows.div_ceil(2) * self.in_cols.div_ceil(2)) as u64;
+            return 16 * tiles * c * n;
+        }
+        match Windows::of_patches(self).inside() {
+            Some(per_axis) => self.batch as u64 * kept_windows(&per_axis) as u64 * c * n,
+            None => self.multiply_adds(),
+        }
     }
 }
 
@@ -265,23 +320,11 @@ pub(crate) struct Tables {
 impl Tables {
     /// The tables of `g`.
     pub(crate) fn of(g: &ConvGeometry) -> Self {
-        let padded = g.padded();
-        let patches = Windows {
-            batch: g.batch,
-            cells: [g.out_rows, g.out_cols],
-            origin: [0, 0],
-            stride: g.stride,
-            kernel: [g.kernel_rows, g.kernel_cols],
-            channels: g.in_channels,
-            data: [
-                g.pad_top..(g.pad_top + g.in_rows).min(padded.rows),
-                g.pad_left..(g.pad_left + g.in_cols).min(padded.cols),
-            ],
-        };
+        let patches = Windows::of_patches(g);
         Tables {
             patches: Offsets::new(
                 g.patch_corners(),
-                padded.taps(g.kernel_rows, g.kernel_cols),
+                g.padded().taps(g.kernel_rows, g.kernel_cols),
                 &patches,
             ),
             windows: OnceLock::new(),
@@ -708,6 +751,25 @@ pub(super) mod tests {
         for g in [large, narrow] {
             assert!(Tables::of(&g).patches.tap_rows.is_none(), "{g:?}");
         }
+    }
+
+    /// The kernels' multiply-adds: the direct convolution's on large maps, those of the
+    /// rows that each tap's product runs over on small maps, 16 per pair of channels and
+    /// tile where the tiles apply.
+    #[test]
+    fn performed_multiply_adds_count_the_products_that_run() {
+        let large = ConvGeometry::new([2, 20, 20, 64], [3, 3, 64, 2], ConvSpec::SAME);
+        assert_eq!(large.multiply_adds(), 2 * 400 * 9 * 64 * 2);
+        assert_eq!(large.performed_multiply_adds(), large.multiply_adds());
+        let small = ConvGeometry::new([2, 3, 4, 64], [3, 3, 64, 70], ConvSpec::SAME);
+        let tables = Tables::of(&small);
+        let tap_rows = tables.patches.tap_rows.as_ref().expect("tap rows");
+        let kept: usize = tap_rows.rows.iter().map(|(rows, _)| rows.len()).sum();
+        assert_eq!(small.performed_multiply_adds(), (kept * 64 * 70) as u64);
+        assert!(small.performed_multiply_adds() < small.multiply_adds());
+        let tiled = ConvGeometry::new([3, 9, 8, 48], [3, 3, 48, 96], ConvSpec::SAME);
+        assert!(winograd::applies(&tiled));
+        assert_eq!(tiled.performed_multiply_adds(), 16 * 3 * 5 * 4 * 48 * 96);
     }
 
     #[test]
