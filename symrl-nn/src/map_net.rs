@@ -8,6 +8,7 @@ use super::layers::{Conv2d, Dense};
 use super::pool::{GlobalPool, Pooling};
 use super::{Float, MapShape};
 use dfdx::prelude::*;
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 /// The width and depth of a [`MapNet`]. The field comments name the reference's parameters.
@@ -341,10 +342,19 @@ where
         if let Err(e) = self.check_input(&input) {
             panic!("MapNet: {e}");
         }
-        // The trunk, from the maps to the pooled features, as one op.
-        let mut stages = vec![self.embed.stage()];
-        for block in self.blocks.iter() {
-            stages.extend([block.conv1.stage(), block.conv2.stage()]);
+        // The trunk, from the maps to the pooled features, as one op. The convolutions'
+        // stages copy their kernels (megabytes in the paper network) on the threads.
+        let convs: Vec<&Conv2d<E, Cpu>> = std::iter::once(&self.embed)
+            .chain(self.blocks.iter().flat_map(|b| [&b.conv1, &b.conv2]))
+            .collect();
+        let mut convs = convs
+            .into_par_iter()
+            .map(Conv2d::stage)
+            .collect::<Vec<_>>()
+            .into_iter();
+        let mut stages: Vec<Stage<E>> = convs.next().into_iter().collect();
+        while let (Some(conv1), Some(conv2)) = (convs.next(), convs.next()) {
+            stages.extend([conv1, conv2]);
             if self.config.block_pooling {
                 stages.push(Stage::Pool(Pooling::Max2x2));
             }

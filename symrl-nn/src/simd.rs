@@ -7,6 +7,8 @@
 //! `SYMRL_KERNEL` environment variable names); [`vectorized`] compiles a closure for AVX2 and
 //! FMA on the AVX2 and AVX-512 paths.
 
+use crate::Float;
+use rayon::prelude::*;
 use std::sync::OnceLock;
 
 /// Runs `$call` with the const `$C` the largest of 8, 4, 2 and 1 that divides `$channels`:
@@ -155,6 +157,23 @@ pub(crate) fn vectorized<R>(f: impl FnOnce() -> R) -> R {
         return unsafe { with_avx2_fma(f) };
     }
     f()
+}
+
+/// `dst += values`, element-wise, in runs on the threads (a large kernel's gradient is
+/// megabytes).
+pub(crate) fn add_in_parallel<E: Float>(dst: &mut [E], values: &[E]) {
+    const RUN: usize = 1 << 14;
+    let runs = dst.par_chunks_mut(RUN).zip(values.par_chunks(RUN));
+    runs.for_each(|(dst, values)| {
+        vectorized(
+            #[inline(always)]
+            || {
+                for (d, v) in dst.iter_mut().zip(values) {
+                    *d += *v;
+                }
+            },
+        );
+    });
 }
 
 /// The paths this CPU can run, from the narrowest; prints that the tests skip the others,

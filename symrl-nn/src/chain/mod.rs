@@ -136,6 +136,23 @@ impl<E: Float> Stage<E> {
         }
     }
 
+    /// Makes, with the threads of the current pool, what its forward passes on inputs of
+    /// sizes `dims` read and the first would otherwise make alone (see
+    /// [`ConvStage::prepare_forward`]); before the chunks of a segment share the threads.
+    fn prepare_forward(&self, dims: [usize; 4]) {
+        if let Stage::Conv(conv) = self {
+            conv.prepare_forward(&conv.geometry(dims));
+        }
+    }
+
+    /// [`Self::prepare_forward`] for its backward passes, which compute the input gradient
+    /// when `input_grad` (see [`ConvStage::prepare_backward`]).
+    fn prepare_backward(&self, dims: [usize; 4], input_grad: bool) {
+        if let Stage::Conv(conv) = self {
+            conv.prepare_backward(&conv.geometry(dims), input_grad);
+        }
+    }
+
     /// Writes the output for `input` (sizes `dims`; for a shared stage, `dims` are those of
     /// the members and `input` holds their observations' images) into `out`, with the
     /// products on `threads` threads.

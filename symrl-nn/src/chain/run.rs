@@ -5,6 +5,7 @@
 use super::plan::{segments, Plan, Segment, StageSize};
 use super::Stage;
 use crate::buffer::Buffer;
+use crate::simd::add_in_parallel;
 use crate::Float;
 use dfdx::prelude::*;
 use rayon::prelude::*;
@@ -127,6 +128,10 @@ impl<E: Float> Chain<E> {
                         .for_each(|(p, part)| p.push(Some(part))),
                     None => parts.iter_mut().for_each(|p| p.push(None)),
                 }
+            }
+            let full = self.chunk_dims(plan.images_of(0).len());
+            for i in segment.stages.clone() {
+                self.stages[i].prepare_forward(full[i]);
             }
             let threads = Plan::product_threads(plan.chunks());
             parts
@@ -269,6 +274,11 @@ impl<E: Float> SegmentBackward<'_, E> {
                 (chunks, grads)
             })
             .collect();
+        let full = self.chain.chunk_dims(plan.images_of(0).len());
+        for i in self.segment.stages.clone() {
+            let input_grad = i > self.segment.stages.start || grad_input.is_some();
+            self.chain.stages[i].prepare_backward(full[i], input_grad);
+        }
         let threads = Plan::product_threads(plan.groups());
         let partials: Vec<Buffer<E>> = groups
             .into_par_iter()
@@ -283,9 +293,7 @@ impl<E: Float> SegmentBackward<'_, E> {
         let mut partials = partials.into_iter();
         let mut sum = partials.next().unwrap_or_else(|| Buffer::zeros(params));
         for partial in partials {
-            for (s, p) in sum.iter_mut().zip(partial.iter()) {
-                *s += *p;
-            }
+            add_in_parallel(&mut sum, &partial);
         }
         sum
     }

@@ -320,23 +320,104 @@ fn corners(
 
 /// The kernel of the input gradient's correlation: `[kh, kw, c, n]` (Keras layout) flipped
 /// along rows and columns and with its channels swapped, `[kh, kw, n, c]`.
+///
+/// A backward pass makes it for each of its convolutions (their kernels change with every
+/// optimiser step), so it runs at the speed of a copy: bands of [`FLIP_TILE`] rows of each
+/// flipped tap on the threads, each band transposed a square of `FLIP_TILE x FLIP_TILE`
+/// values at a time through a local array (rows read and written whole).
 pub(super) fn flip<E: Float>(kernel: &[E], [kh, kw, c, n]: [usize; 4]) -> Buffer<E> {
     assert_eq!(kernel.len(), kh * kw * c * n, "a kernel of the given sizes");
     let mut flipped = Buffer::reused(kernel.len());
-    // The taps in parallel (a large kernel is megabytes).
-    let taps = flipped.par_chunks_exact_mut(c * n).rev().enumerate();
-    taps.for_each(|(tap, flipped)| {
+    if kernel.is_empty() {
+        return flipped;
+    }
+    let taps = kh * kw;
+    let bands = n.div_ceil(FLIP_TILE);
+    // Each band: rows `FLIP_TILE * band..` of the flipped tap `taps - 1 - tap`, which are
+    // columns of tap `tap` of the kernel.
+    let mut parts: Vec<(usize, usize, &mut [E])> = Vec::with_capacity(taps * bands);
+    for (flipped_tap, values) in flipped.chunks_exact_mut(c * n).enumerate() {
+        let tap = taps - 1 - flipped_tap;
+        for (band, rows) in values.chunks_mut(FLIP_TILE * c).enumerate() {
+            parts.push((tap, band, rows));
+        }
+    }
+    parts.into_par_iter().for_each(|(tap, band, rows)| {
         let block = &kernel[tap * c * n..(tap + 1) * c * n];
-        // The `c x n` block transposed in squares of 16, which stay in the cache.
-        for first_ci in (0..c).step_by(16) {
-            for first_ni in (0..n).step_by(16) {
-                for ci in first_ci..(first_ci + 16).min(c) {
-                    for ni in first_ni..(first_ni + 16).min(n) {
-                        flipped[ni * c + ci] = block[ci * n + ni];
+        transpose_band(block, [c, n], band * FLIP_TILE, rows);
+    });
+    flipped
+}
+
+/// The side of the squares that [`flip`] transposes at a time (16 f32 values: a cache line).
+const FLIP_TILE: usize = 16;
+
+/// Writes rows `first..first + rows.len() / c` of the transpose of the row-major `c x n`
+/// matrix `block` into `rows` (`n x c` row-major: the columns `first..` of `block`).
+fn transpose_band<E: Float>(block: &[E], [c, n]: [usize; 2], first: usize, rows: &mut [E]) {
+    let height = rows.len() / c;
+    let mut tile = [[E::zero(); FLIP_TILE]; FLIP_TILE];
+    for first_ci in (0..c).step_by(FLIP_TILE) {
+        let width = (c - first_ci).min(FLIP_TILE);
+        if width == FLIP_TILE && height == FLIP_TILE {
+            // Whole squares: sizes the compiler knows.
+            for (i, line) in tile.iter_mut().enumerate() {
+                let at = (first_ci + i) * n + first;
+                line.copy_from_slice(&block[at..at + FLIP_TILE]);
+            }
+            for (j, out) in rows.chunks_exact_mut(c).enumerate() {
+                let out: &mut [E; FLIP_TILE] = (&mut out[first_ci..first_ci + FLIP_TILE])
+                    .try_into()
+                    .expect("a whole square");
+                for (o, line) in out.iter_mut().zip(&tile) {
+                    *o = line[j];
+                }
+            }
+        } else {
+            for (i, line) in tile.iter_mut().take(width).enumerate() {
+                let at = (first_ci + i) * n + first;
+                line[..height].copy_from_slice(&block[at..at + height]);
+            }
+            for (j, out) in rows.chunks_exact_mut(c).enumerate() {
+                let out = &mut out[first_ci..first_ci + width];
+                for (o, line) in out.iter_mut().zip(&tile) {
+                    *o = line[j];
+                }
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The flipped kernel of every shape of squares and their edges: value `[y, x, o, i]` is
+    /// the kernel's `[kh - 1 - y, kw - 1 - x, i, o]`.
+    #[test]
+    fn flipped_kernels_turn_the_taps_and_swap_the_channels() {
+        for [kh, kw, c, n] in [
+            [3, 3, 16, 16],
+            [3, 3, 33, 50],
+            [1, 1, 6, 24],
+            [2, 3, 5, 17],
+            [3, 1, 48, 7],
+            [1, 2, 1, 1],
+        ] {
+            let kernel: Vec<f64> = (0..kh * kw * c * n).map(|v| v as f64).collect();
+            let flipped = flip(&kernel, [kh, kw, c, n]);
+            for y in 0..kh {
+                for x in 0..kw {
+                    for o in 0..n {
+                        for i in 0..c {
+                            let got = flipped[((y * kw + x) * n + o) * c + i];
+                            let tap = (kh - 1 - y) * kw + (kw - 1 - x);
+                            let want = kernel[(tap * c + i) * n + o];
+                            assert_eq!(got, want, "{kh}x{kw}, {c} -> {n}: [{y}, {x}, {o}, {i}]");
+                        }
                     }
                 }
             }
         }
-    });
-    flipped
+    }
 }

@@ -22,7 +22,7 @@ pub use geometry::ConvGeometry;
 
 use super::buffer::Buffer;
 use super::matmul::Packed;
-use super::simd::KernelPath;
+use super::simd::{add_in_parallel, KernelPath};
 use super::tape::{grad_slot, grad_values, to_buffer, to_vec, GradSlot};
 use super::Float;
 use dfdx::prelude::*;
@@ -260,6 +260,25 @@ impl<E: Float> ConvStage<E> {
         kernels::forward(g, data, self.activation, out, threads);
     }
 
+    /// Makes what the forward passes of geometry `g` read and the first of them would
+    /// otherwise make alone while the others wait for it: the transformed kernel, when the
+    /// convolution takes the tiles. With the threads of the current pool: to be called
+    /// before the chunks of a pass share them.
+    pub(crate) fn prepare_forward(&self, g: &ConvGeometry) {
+        if g.batch > 0 {
+            self.tiles(g, false);
+        }
+    }
+
+    /// [`Self::prepare_forward`] for the backward passes of geometry `g`: the flipped
+    /// kernel and its transform, when the input gradient is computed (`input_grad`).
+    pub(crate) fn prepare_backward(&self, g: &ConvGeometry, input_grad: bool) {
+        if input_grad && g.batch > 0 {
+            self.flipped();
+            self.tiles(g, true);
+        }
+    }
+
     /// Adds the gradients of `input` and of the parameters to `grads`, for the gradient
     /// `grad_out` of the output `out` (read when [`Self::reads_output`]), with the products
     /// on `threads` threads.
@@ -318,9 +337,7 @@ impl<E: Float> ConvStage<E> {
             .as_ref()
             .expect("a stacked convolution's gradients are folded into its maker's");
         for (slot, values) in slots.iter().zip([kernel, bias]) {
-            for (g, v) in grad_values::<E>(slot(grads)?).iter_mut().zip(values) {
-                *g += *v;
-            }
+            add_in_parallel(grad_values::<E>(slot(grads)?), values);
         }
         Ok(())
     }

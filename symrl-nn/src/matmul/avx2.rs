@@ -164,11 +164,12 @@ fn grouped_kernels(width: usize) -> &'static [Kernel] {
     &GROUPED
 }
 
-/// The AVX2 family: panels of 16 columns, runs of 512 terms (the 32 KiB of a panel's part
-/// of `b` in the L1 cache), `b` copied out from 256 terms (a panel's row is one cache line).
+/// The AVX2 family: panels of 16 columns, runs of terms whose part of a panel fills the L1
+/// data cache (512 terms, 32 KiB, on the Zen 2 EPYC on which it was measured), `b` copied
+/// out from 256 terms (a panel's row is one cache line).
 pub(super) const FAMILY: MicroKernels = MicroKernels {
     panel: 16,
-    run_terms: 512,
+    l1_share: (1, 1),
     pack_terms: 256,
     pack_rows: 0,
     kernels,

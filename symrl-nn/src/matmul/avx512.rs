@@ -200,14 +200,15 @@ pub(super) fn grouped_kernels(width: usize) -> &'static [Kernel] {
     GROUPED[width.div_ceil(4) - 1]
 }
 
-/// The AVX-512 family: panels of 64 columns, runs of 128 terms (the 32 KiB of a panel's
-/// part of `b` in the L1 cache); `b` copied out from 32 terms (a panel's row is four cache
+/// The AVX-512 family: panels of 64 columns, runs of terms whose part of a panel fills 2/3
+/// of the L1 data cache (128 terms, 32 KiB, in the 48 KiB of Sapphire Rapids and Zen 5, on
+/// which it was measured); `b` copied out from 32 terms (a panel's row is four cache
 /// lines, which a row of `b` apart share few cache sets) but only for products of 2048 rows
 /// or more (measured on the paper network's 3x3 convolutions: at 144 to 1152 rows reading
 /// `b` in place is 10 to 30% faster, at 4608 rows copying it 45%).
 pub(super) const FAMILY: MicroKernels = MicroKernels {
     panel: 64,
-    run_terms: 128,
+    l1_share: (2, 3),
     pack_terms: 32,
     pack_rows: 2048,
     kernels,

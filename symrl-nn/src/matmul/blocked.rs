@@ -21,6 +21,7 @@
 
 use super::{Gathered, MatRef};
 use crate::buffer::Buffer;
+use crate::cpu::Cpu;
 use std::ops::Range;
 
 /// One block of rows and columns of a product and where to find its operands.
@@ -76,8 +77,9 @@ pub(super) type Kernel = unsafe fn(&Block);
 pub(super) struct MicroKernels {
     /// Columns of a panel at most (a multiple of 16).
     pub panel: usize,
-    /// Terms of a run (see [`matmul`]).
-    pub run_terms: usize,
+    /// The share of the L1 data cache that a run's part of a panel of `b` fills (see
+    /// [`MicroKernels::run_terms`]), as a fraction.
+    pub l1_share: (usize, usize),
     /// The terms and rows from which [`matmul`] copies the panels of `b` out, when `b` has
     /// more columns than a panel (a panel's rows are read once per block of rows: a long
     /// panel read in place, a row of `b` apart, overflows the cache sets that its addresses
@@ -89,6 +91,21 @@ pub(super) struct MicroKernels {
     pub kernels: fn(width: usize) -> &'static [Kernel],
     /// The kernels that take four terms at a time, if the family has them.
     pub grouped: Option<Grouped>,
+}
+
+impl MicroKernels {
+    /// Terms of a run (see [`matmul`]): as many as make a panel's part of `b` fill the
+    /// family's share of this CPU's L1 data cache, a multiple of 16.
+    pub fn run_terms(&self) -> usize {
+        self.run_terms_for(Cpu::get().l1d)
+    }
+
+    /// [`Self::run_terms`] for an L1 data cache of `l1d` bytes.
+    fn run_terms_for(&self, l1d: usize) -> usize {
+        let (part, whole) = self.l1_share;
+        let bytes = l1d * part / whole;
+        (bytes / (self.panel * std::mem::size_of::<f32>()) / 16 * 16).max(16)
+    }
 }
 
 /// A family's kernels that take four terms at a time: for products of at most `width`
@@ -143,7 +160,7 @@ const TILE_ROWS: usize = 192;
 /// the row-major matrix of `a.rows.len()` rows and `b.cols` columns at `dst` (or, with
 /// `dst_rows`, its rows `dst_rows` are those of the product), by the kernels of `family`.
 ///
-/// The terms are summed in runs of nearly equal lengths, at most `family.run_terms`, each
+/// The terms are summed in runs of nearly equal lengths, at most `family.run_terms()`, each
 /// over all rows before the next (in long products: the kernel gradient's sums over every
 /// pixel of a batch), so that the part of a panel of `b` that a run reads stays in the L1
 /// cache across the blocks of rows.
@@ -185,7 +202,7 @@ pub(super) unsafe fn matmul(
                 b_group: 16,
             };
             // A group of terms holds as many values of `b` as a term of a 64-column panel.
-            let runs = Runs::new(k / 4, family.run_terms, 4);
+            let runs = Runs::new(k / 4, family.run_terms(), 4);
             // SAFETY: as this function's contract, for the packed values of `b`.
             unsafe { blocks(&[panel], runs, (dst, dst_rows), accumulate, a, n) };
             return;
@@ -236,7 +253,7 @@ pub(super) unsafe fn matmul(
     unsafe {
         blocks(
             &panels,
-            Runs::new(k, family.run_terms, 1),
+            Runs::new(k, family.run_terms(), 1),
             (dst, dst_rows),
             accumulate,
             a,
@@ -342,6 +359,18 @@ unsafe fn blocks(
 mod tests {
     use super::*;
     use crate::simd::KernelPath;
+
+    /// The runs of terms of the measured machines' caches: 128 terms of AVX-512 panels in
+    /// 48 KiB, 512 of AVX2 panels in 32 KiB; 80 of AVX-512 panels in 32 KiB (Zen 4).
+    #[test]
+    fn runs_of_terms_fill_their_share_of_the_l1_cache() {
+        let (avx512, avx2) = (&super::super::avx512::FAMILY, &super::super::avx2::FAMILY);
+        assert_eq!(avx512.run_terms_for(48 << 10), 128);
+        assert_eq!(avx512.run_terms_for(32 << 10), 80);
+        assert_eq!(avx2.run_terms_for(32 << 10), 512);
+        assert_eq!(avx2.run_terms_for(48 << 10), 768);
+        assert_eq!(avx512.run_terms_for(1 << 10), 16);
+    }
 
     #[test]
     fn terms_in_groups_are_runs_of_four_consecutive_offsets() {

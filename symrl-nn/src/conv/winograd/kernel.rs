@@ -6,6 +6,7 @@ use crate::buffer::Buffer;
 use crate::matmul::{MatRef, Packed};
 use crate::simd::vectorized;
 use crate::{from_f32, Float};
+use rayon::prelude::*;
 
 /// A 3x3 kernel transformed, `U[ξ] = (G g Gᵀ)[ξ]`: 16 `[in, out]` matrices, and where the
 /// products keep them packed.
@@ -34,26 +35,31 @@ impl<E: Float> Transformed<E> {
             2 => zip3(dst, [a, b, e], |_, a, b, e| (a - b + e) * half),
             _ => dst.copy_from_slice(e),
         };
-        let tap = |y: usize, x: usize| &kernel[(y * 3 + x) * len..][..len];
         // G g: row `i` of G over the kernel's rows, for each column `x`; then (G g) Gᵀ: row
-        // `j` of G over the columns of each row `i`. Not on the threads: this runs in a
-        // chunk's pass, where the other threads wait for it.
-        let mut rows = vec![E::zero(); 12 * len];
+        // `j` of G over the columns of each row `i`. In runs of the matrices' values on the
+        // threads (a large kernel is megabytes; a pass makes it once, before its chunks share
+        // the threads), each run's rows of G g staying in the L1 cache between the two.
         let mut values = Buffer::reused(16 * len);
-        vectorized(
-            #[inline(always)]
-            || {
-                for (ix, row) in rows.chunks_exact_mut(len).enumerate() {
-                    let (i, x) = (ix / 3, ix % 3);
-                    combine(i, row, [tap(0, x), tap(1, x), tap(2, x)]);
-                }
-                for (xi, u) in values.chunks_exact_mut(len).enumerate() {
-                    let (i, j) = (xi / 4, xi % 4);
-                    let row = |x: usize| &rows[(3 * i + x) * len..][..len];
-                    combine(j, u, [row(0), row(1), row(2)]);
-                }
-            },
-        );
+        let runs = runs_of(&mut values, len);
+        runs.into_par_iter().for_each(|(at, mut u)| {
+            let width = u[0].len();
+            let tap = |y: usize, x: usize| &kernel[(y * 3 + x) * len + at..][..width];
+            let mut rows = vec![E::zero(); 12 * width];
+            vectorized(
+                #[inline(always)]
+                || {
+                    for (ix, row) in rows.chunks_exact_mut(width).enumerate() {
+                        let (i, x) = (ix / 3, ix % 3);
+                        combine(i, row, [tap(0, x), tap(1, x), tap(2, x)]);
+                    }
+                    for (xi, u) in u.iter_mut().enumerate() {
+                        let (i, j) = (xi / 4, xi % 4);
+                        let row = |x: usize| &rows[(3 * i + x) * width..][..width];
+                        combine(j, u, [row(0), row(1), row(2)]);
+                    }
+                },
+            );
+        });
         Transformed {
             values,
             channels: [c, n],
@@ -73,6 +79,25 @@ impl<E: Float> Transformed<E> {
     }
 }
 
+/// Values of the matrices of a kernel and of its transform that [`Transformed::new`] and
+/// [`add_untransformed`] take at a time (their runs of all matrices stay in the L1 cache).
+const RUN: usize = 512;
+
+/// The matrices of `len` values one after the other in `values`, cut into runs of [`RUN`]
+/// values: for each run, its first value's index in a matrix and its part of each matrix.
+fn runs_of<E>(values: &mut [E], len: usize) -> Vec<(usize, Vec<&mut [E]>)> {
+    let mut matrices: Vec<_> = values
+        .chunks_exact_mut(len)
+        .map(|m| m.chunks_mut(RUN))
+        .collect();
+    (0..len.div_ceil(RUN))
+        .map(|run| {
+            let parts = matrices.iter_mut().filter_map(Iterator::next).collect();
+            (run * RUN, parts)
+        })
+        .collect()
+}
+
 /// Adds `Gᵀ dU G` of the 16 `[in, out]` matrices `du` to the `[3, 3, in, out]` kernel
 /// gradient `kernel_grad`: the adjoint of [`Transformed::new`].
 pub(super) fn add_untransformed<E: Float>(du: &[E], [c, n]: [usize; 2], kernel_grad: &mut [E]) {
@@ -86,16 +111,26 @@ pub(super) fn add_untransformed<E: Float>(du: &[E], [c, n]: [usize; 2], kernel_g
             _ => [zero, half, half, one],
         }
     };
-    let matrices: Vec<&[E]> = du.chunks_exact(c * n).collect();
-    for (tap, grad) in kernel_grad.chunks_exact_mut(c * n).enumerate().take(9) {
-        let (gy, gx) = (column(tap / 3), column(tap % 3));
-        for xi in 0..16 {
-            let weight = gy[xi / 4] * gx[xi % 4];
-            if weight != E::zero() {
-                for (g, &u) in grad.iter_mut().zip(matrices[xi]) {
-                    *g += weight * u;
+    let len = c * n;
+    // In runs of the matrices' values on the threads (a large kernel's sums are megabytes).
+    let runs = runs_of(&mut kernel_grad[..9 * len], len);
+    runs.into_par_iter().for_each(|(at, mut taps)| {
+        for (tap, grad) in taps.iter_mut().enumerate() {
+            let (gy, gx) = (column(tap / 3), column(tap % 3));
+            for xi in 0..16 {
+                let weight = gy[xi / 4] * gx[xi % 4];
+                if weight != E::zero() {
+                    let u = &du[xi * len + at..][..grad.len()];
+                    vectorized(
+                        #[inline(always)]
+                        || {
+                            for (g, &u) in grad.iter_mut().zip(u) {
+                                *g += weight * u;
+                            }
+                        },
+                    );
                 }
             }
         }
-    }
+    });
 }

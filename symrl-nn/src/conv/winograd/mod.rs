@@ -25,6 +25,7 @@ pub(super) use kernel::Transformed;
 
 use super::ConvGeometry;
 use crate::buffer::Buffer;
+use crate::cpu::Cpu;
 use crate::simd::KernelPath;
 use crate::Float;
 use kernel::add_untransformed;
@@ -41,17 +42,40 @@ const MIN_CHANNELS: usize = 48;
 
 /// The smallest map side for any batch: on 3x3 maps, 2x2 tiles compute 16 outputs for 9
 /// (and the direct convolution skips the taps that read padding); on maps of 4 to 7 cells
-/// a side, the tiles pay only with [`SMALL_MAP_TILES`].
+/// a side, the tiles pay only with enough of them ([`small_map_tiles`]).
 const MIN_SIDE: usize = 8;
 
 /// The fewest tiles with which a convolution on maps smaller than [`MIN_SIDE`] (but of at
-/// least 4 cells a side) takes the tiles: the 192-channel layers on 6x6 maps ran 17% slower
-/// in tiles at batch 16 (144 tiles), 19% faster at batch 128 (1152).
+/// least 4 cells a side) takes the tiles, unless [`FULL_WIDTH_SMALL_MAP_TILES`] applies:
+/// on the Zen 2 EPYC (AVX2) of `docs/benchmarks.md`, the 192-channel layers on 6x6 maps
+/// ran 17% slower in tiles at batch 16 (144 tiles), 19% faster at batch 128 (1152).
 const SMALL_MAP_TILES: usize = 1024;
 
+/// [`SMALL_MAP_TILES`] on CPUs with full-width 512-bit FMA units (see
+/// [`Cpu::full_width_512`]), for maps of even sides (which the tiles cover exactly): on the
+/// Zen 5 EPYC of `docs/benchmarks.md` (one thread, forward and both gradients), the 96- and
+/// 192-channel layers on 6x6 maps took 0.67 to 0.79 of the direct convolution's time in
+/// tiles at 72 tiles and more, a 96-channel layer on 4x4 maps 0.91 at 64 tiles and 1.06 at
+/// 32; on 5x5 and 7x7 maps (a third of the tiles' outputs outside) they paid at no batch
+/// up to 512 tiles.
+const FULL_WIDTH_SMALL_MAP_TILES: usize = 64;
+
+/// The fewest tiles with which a convolution on maps of `sides` (the smaller of 4 to 7
+/// cells) takes the tiles on `cpu`.
+fn small_map_tiles(sides: [usize; 2], cpu: &Cpu) -> usize {
+    if cpu.full_width_512() && sides.iter().all(|side| side.is_multiple_of(2)) {
+        FULL_WIDTH_SMALL_MAP_TILES
+    } else {
+        SMALL_MAP_TILES
+    }
+}
+
 /// The transformed values (inputs and outputs of the products) a block of tiles holds, at
-/// most, unless a block is one row of tiles.
-const BLOCK_VALUES: usize = 48 << 10;
+/// most, unless a block is one row of tiles: 3/8 of the L2 cache of a core (48K values in
+/// the 512 KiB of the Zen 2 EPYC, on which it was measured).
+fn block_values() -> usize {
+    Cpu::get().l2 * 3 / 8 / std::mem::size_of::<f32>()
+}
 
 /// The fewest tiles of a block, so that each product reads its transformed kernel for
 /// enough rows.
@@ -62,11 +86,17 @@ const MIN_BLOCK_TILES: usize = 32;
 const MIN_BLOCKS: usize = 4;
 
 /// The groups of blocks of a kernel gradient that sum their products apart (the threads
-/// share the groups).
+/// share the groups), at most.
 const KERNEL_GRAD_GROUPS: usize = 4;
 
+/// The fewest tiles of a group of a kernel gradient: each group sums its products into 16
+/// `[in, out]` matrices of its own, which cost as much as the products of few tiles (on the
+/// paper network's 6x6 maps at batch 16, four groups of 36 tiles made its kernel gradients
+/// twice as slow as one group).
+const MIN_GROUP_TILES: usize = 256;
+
 /// The fewest tiles of a block when the transformed kernel holds more than
-/// [`BLOCK_VALUES`] (read from memory rather than the cache, it must serve more rows), for
+/// [`block_values`] (read from memory rather than the cache, it must serve more rows), for
 /// the products of each tile by the kernel (the forward pass and the input gradient). More
 /// tiles than that spill the block's values out of the caches: on the paper network at
 /// batch 128 (layer by layer, 2 threads, the AMD EPYC of `docs/benchmarks.md`), its 96- and
@@ -79,8 +109,13 @@ const LARGE_KERNEL_TILES: usize = 96;
 const LARGE_KERNEL_GRAD_TILES: usize = 256;
 
 /// Whether the convolution of geometry `g` runs as F(2x2, 3x3): a 3x3 kernel, stride 1,
-/// "same" padding, and enough channels and cells for the transforms to pay.
+/// "same" padding, and enough channels and cells for the transforms to pay on this CPU.
 pub(super) fn applies(g: &ConvGeometry) -> bool {
+    applies_on(g, Cpu::get())
+}
+
+/// [`applies`] on `cpu`.
+fn applies_on(g: &ConvGeometry, cpu: &Cpu) -> bool {
     [
         g.kernel_rows,
         g.kernel_cols,
@@ -91,9 +126,10 @@ pub(super) fn applies(g: &ConvGeometry) -> bool {
         && (g.out_rows, g.out_cols) == (g.in_rows, g.in_cols)
         && g.in_channels.min(g.out_channels) >= MIN_CHANNELS
         && match g.in_rows.min(g.in_cols) {
-            side if side >= MIN_SIDE => true,
-            side if side >= 4 => {
-                g.batch * g.in_rows.div_ceil(2) * g.in_cols.div_ceil(2) >= SMALL_MAP_TILES
+            MIN_SIDE.. => true,
+            4.. => {
+                g.batch * g.in_rows.div_ceil(2) * g.in_cols.div_ceil(2)
+                    >= small_map_tiles([g.in_rows, g.in_cols], cpu)
             }
             _ => false,
         }
@@ -147,22 +183,33 @@ impl Maps {
         [self.rows.div_ceil(2), self.cols.div_ceil(2)]
     }
 
-    /// The rows of tiles of a block (the last block of the batch may have fewer): as many
-    /// as [`BLOCK_VALUES`] allow, and, when the transformed kernel holds more, enough for
-    /// it to be read for `large_kernel_tiles` tiles at a time, but at most a
-    /// [`MIN_BLOCKS`]th of the batch's.
-    fn rows_per_block(&self, large_kernel_tiles: usize) -> usize {
+    /// The rows of tiles of the batch.
+    fn tile_rows(&self) -> usize {
+        self.batch * self.tiles()[0]
+    }
+
+    /// The rows of tiles of a block as the caches have them (the last block of the batch
+    /// may have fewer): as many as [`block_values`] allow, and, when the transformed kernel
+    /// holds more, enough for it to be read for `large_kernel_tiles` tiles at a time.
+    fn cached_rows(&self, large_kernel_tiles: usize) -> usize {
         let [c, n] = self.channels;
-        let [tile_rows, tile_cols] = self.tiles();
-        let fewest = if 16 * c * n > BLOCK_VALUES {
+        let block_values = block_values();
+        let fewest = if 16 * c * n > block_values {
             large_kernel_tiles
         } else {
             MIN_BLOCK_TILES
         };
-        (BLOCK_VALUES / (16 * (c + n)))
+        (block_values / (16 * (c + n)))
             .max(fewest)
-            .div_ceil(tile_cols)
-            .min((self.batch * tile_rows).div_ceil(MIN_BLOCKS))
+            .div_ceil(self.tiles()[1])
+            .max(1)
+    }
+
+    /// The rows of tiles of a block of the products by the kernel: [`Self::cached_rows`],
+    /// but at most a [`MIN_BLOCKS`]th of the batch's.
+    fn rows_per_block(&self) -> usize {
+        self.cached_rows(LARGE_KERNEL_TILES)
+            .min(self.tile_rows().div_ceil(MIN_BLOCKS))
             .max(1)
     }
 }
@@ -190,7 +237,7 @@ pub(super) fn convolve<E: Float>(
     let cells = maps.batch * maps.rows * maps.cols;
     let (input, out) = (&input[..cells * c], &mut out[..cells * n]);
     let [tile_rows, tile_cols] = maps.tiles();
-    let per_block = maps.rows_per_block(LARGE_KERNEL_TILES);
+    let per_block = maps.rows_per_block();
     let mut rows_out: Vec<(usize, &mut [E])> = Vec::new();
     let mut rest = out;
     for image in 0..maps.batch {
@@ -228,8 +275,9 @@ pub(super) fn convolve<E: Float>(
 /// output, with the groups of blocks of tiles on up to `threads` threads: the adjoint of
 /// the forward pass's transforms, `Gᵀ (sum over tiles of V[ξ]ᵀ · (A dY Aᵀ)[ξ]) G`.
 ///
-/// The blocks go in [`KERNEL_GRAD_GROUPS`] groups that sum their products apart, the
-/// groups' sums added in order, on any number of threads.
+/// The blocks go in up to [`KERNEL_GRAD_GROUPS`] groups of at least [`MIN_GROUP_TILES`]
+/// tiles (one when there are fewer) that sum their products apart, the groups' sums added
+/// in order, on any number of threads.
 ///
 /// # Panics
 /// When the slices do not have the sizes of `maps`.
@@ -244,21 +292,19 @@ pub(super) fn add_kernel_grad<E: Float>(
     let [c, n] = maps.channels;
     let cells = maps.batch * maps.rows * maps.cols;
     let (input, grad_out) = (&input[..cells * c], &grad_out[..cells * n]);
-    let rows: Vec<usize> = (0..maps.batch * maps.tiles()[0]).collect();
-    let blocks: Vec<&[usize]> = rows
-        .chunks(maps.rows_per_block(LARGE_KERNEL_GRAD_TILES))
-        .collect();
-    let groups: Vec<&[&[usize]]> = blocks
-        .chunks(blocks.len().div_ceil(KERNEL_GRAD_GROUPS).max(1))
-        .collect();
+    let rows: Vec<usize> = (0..maps.tile_rows()).collect();
+    let tiles = rows.len() * maps.tiles()[1];
+    let groups = (tiles / MIN_GROUP_TILES).clamp(1, KERNEL_GRAD_GROUPS);
+    let groups: Vec<&[usize]> = rows.chunks(rows.len().div_ceil(groups).max(1)).collect();
+    let per_block = maps.cached_rows(LARGE_KERNEL_GRAD_TILES);
     let parallel = threads > 1 && groups.len() > 1;
     let product_threads = if parallel { 1 } else { threads };
-    let group_sum = |blocks: &[&[usize]]| {
-        let mut sums = Buffer::zeros(16 * c * n);
-        for rows in blocks {
+    let group_sum = |rows: &[usize]| {
+        let mut sums = Buffer::reused(16 * c * n);
+        for (block, rows) in rows.chunks(per_block).enumerate() {
             let tiles = rows.len() * maps.tiles()[1];
-            let block = Block::new(maps, tiles);
-            block.add_products((path, product_threads), input, grad_out, rows, &mut sums);
+            let products = (path, product_threads, block > 0);
+            Block::new(maps, tiles).add_products(products, input, grad_out, rows, &mut sums);
         }
         sums
     };
@@ -500,32 +546,47 @@ mod tests {
     }
 
     /// Only 3x3 kernels of stride 1 with "same" padding, with at least 48 channels in and
-    /// out, on maps of at least 8x8 (or of 4x4 to 7x7 in batches of at least 1024 tiles),
-    /// take the tiles.
+    /// out, on maps of at least 8x8 (or of 4x4 to 7x7 in batches of at least 1024 tiles; of
+    /// even sides, 64 tiles on a CPU with full-width 512-bit FMA units), take the tiles.
     #[test]
     fn only_same_3x3_convolutions_of_enough_channels_and_cells_apply() {
         let same = |input: [usize; 4], kernel| ConvGeometry::new(input, kernel, ConvSpec::SAME);
-        assert!(applies(&same([1, 8, 9, 48], [3, 3, 48, 48])));
-        assert!(!applies(&same([1, 8, 8, 47], [3, 3, 47, 64])));
-        assert!(!applies(&same([1, 8, 8, 64], [3, 3, 64, 47])));
+        let split = Cpu::unknown();
+        let full = Cpu {
+            vendor: crate::cpu::Vendor::Amd,
+            family: 0x1a,
+            model: 0x02,
+            avx512: true,
+            ..Cpu::unknown()
+        };
+        assert!(full.full_width_512() && !split.full_width_512());
+        for cpu in [&split, &full] {
+            let applies = |g: &ConvGeometry| applies_on(g, cpu);
+            assert!(applies(&same([1, 8, 9, 48], [3, 3, 48, 48])));
+            assert!(!applies(&same([1, 8, 8, 47], [3, 3, 47, 64])));
+            assert!(!applies(&same([1, 8, 8, 64], [3, 3, 64, 47])));
+            assert!(applies(&same([114, 6, 6, 64], [3, 3, 64, 64])));
+            assert!(!applies(&same([1000, 3, 3, 64], [3, 3, 64, 64])));
+            assert!(!applies(&same([1, 8, 8, 64], [1, 1, 64, 64])));
+            assert!(!applies(&same([1, 8, 8, 64], [5, 5, 64, 64])));
+            // 5x5 and 5x6 maps: 9 tiles an image, the last row (and column) half outside.
+            assert!(!applies(&same([113, 5, 5, 64], [3, 3, 64, 64])));
+            assert!(!applies(&same([113, 6, 5, 64], [3, 3, 64, 64])));
+            assert!(applies(&same([114, 5, 6, 64], [3, 3, 64, 64])));
+            let spec = |stride, padding| crate::ConvSpec { stride, padding };
+            let strided = spec(2, crate::Padding::Same);
+            let valid = spec(1, crate::Padding::Valid);
+            for other in [strided, valid] {
+                let g = ConvGeometry::new([1, 8, 8, 64], [3, 3, 64, 64], other);
+                assert!(!applies(&g));
+            }
+        }
         // 6x6 maps: 9 tiles an image.
-        assert!(!applies(&same([113, 6, 6, 64], [3, 3, 64, 64])));
-        assert!(applies(&same([114, 6, 6, 64], [3, 3, 64, 64])));
-        assert!(!applies(&same([1000, 3, 3, 64], [3, 3, 64, 64])));
-        assert!(!applies(&same([1, 8, 8, 64], [1, 1, 64, 64])));
-        assert!(!applies(&same([1, 8, 8, 64], [5, 5, 64, 64])));
-        let spec = |stride, padding| crate::ConvSpec { stride, padding };
-        let strided = spec(2, crate::Padding::Same);
-        assert!(!applies(&ConvGeometry::new(
-            [1, 8, 8, 64],
-            [3, 3, 64, 64],
-            strided
-        )));
-        let valid = spec(1, crate::Padding::Valid);
-        assert!(!applies(&ConvGeometry::new(
-            [1, 8, 8, 64],
-            [3, 3, 64, 64],
-            valid
-        )));
+        for (batch, on_split, on_full) in [(7, false, false), (8, false, true), (113, false, true)]
+        {
+            let g = same([batch, 6, 6, 64], [3, 3, 64, 64]);
+            assert_eq!(applies_on(&g, &split), on_split, "batch {batch}");
+            assert_eq!(applies_on(&g, &full), on_full, "batch {batch}");
+        }
     }
 }

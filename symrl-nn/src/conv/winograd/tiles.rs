@@ -124,10 +124,11 @@ impl<E: Float> Block<E> {
     }
 
     /// Adds the products `V[ξ]ᵀ · (A dY Aᵀ)[ξ]` of the rows of tiles `rows` (over the batch)
-    /// to the 16 `[in, out]` matrices `sums`, the products on `threads` threads.
+    /// to the 16 `[in, out]` matrices `sums` (writes them over `sums` unless `accumulate`),
+    /// the products on `threads` threads.
     pub(super) fn add_products(
         mut self,
-        (path, threads): (KernelPath, usize),
+        (path, threads, accumulate): (KernelPath, usize, bool),
         input: &[E],
         grad_out: &[E],
         rows: &[usize],
@@ -145,7 +146,7 @@ impl<E: Float> Block<E> {
             let a = Gathered::new(&self.inputs[xi * tiles * c..], &channels, &terms);
             let b = MatRef::row_major(&self.products[xi * tiles * n..][..tiles * n], tiles, n);
             let dst = MatMut::row_major(&mut sums[xi * c * n..][..c * n], c, n);
-            gathered_matmul(path, dst, true, a, b, threads);
+            gathered_matmul(path, dst, accumulate, a, b, threads);
         }
     }
 
