@@ -322,9 +322,8 @@ fn corners(
 /// along rows and columns and with its channels swapped, `[kh, kw, n, c]`.
 ///
 /// A backward pass makes it for each of its convolutions (their kernels change with every
-/// optimiser step), so it runs at the speed of a copy: bands of [`FLIP_TILE`] rows of each
-/// flipped tap on the threads, each band transposed a square of `FLIP_TILE x FLIP_TILE`
-/// values at a time through a local array (rows read and written whole).
+/// optimiser step), so it runs at the speed of a copy: bands of [`TILE`] rows of each
+/// flipped tap on the threads, each band a [`transpose`].
 pub(super) fn flip<E: Float>(kernel: &[E], [kh, kw, c, n]: [usize; 4]) -> Buffer<E> {
     assert_eq!(kernel.len(), kh * kw * c * n, "a kernel of the given sizes");
     let mut flipped = Buffer::reused(kernel.len());
@@ -332,56 +331,64 @@ pub(super) fn flip<E: Float>(kernel: &[E], [kh, kw, c, n]: [usize; 4]) -> Buffer
         return flipped;
     }
     let taps = kh * kw;
-    let bands = n.div_ceil(FLIP_TILE);
-    // Each band: rows `FLIP_TILE * band..` of the flipped tap `taps - 1 - tap`, which are
+    // Each band: rows `TILE * band..` of the flipped tap `taps - 1 - tap`, which are
     // columns of tap `tap` of the kernel.
-    let mut parts: Vec<(usize, usize, &mut [E])> = Vec::with_capacity(taps * bands);
+    let mut parts: Vec<(usize, usize, &mut [E])> = Vec::with_capacity(taps * n.div_ceil(TILE));
     for (flipped_tap, values) in flipped.chunks_exact_mut(c * n).enumerate() {
         let tap = taps - 1 - flipped_tap;
-        for (band, rows) in values.chunks_mut(FLIP_TILE * c).enumerate() {
+        for (band, rows) in values.chunks_mut(TILE * c).enumerate() {
             parts.push((tap, band, rows));
         }
     }
     parts.into_par_iter().for_each(|(tap, band, rows)| {
         let block = &kernel[tap * c * n..(tap + 1) * c * n];
-        transpose_band(block, [c, n], band * FLIP_TILE, rows);
+        let height = rows.len() / c;
+        let first = band * TILE;
+        transpose(|ci| &block[ci * n + first..][..height], [c, height], rows);
     });
     flipped
 }
 
-/// The side of the squares that [`flip`] transposes at a time (16 f32 values: a cache line).
-const FLIP_TILE: usize = 16;
+/// The side of the squares that [`transpose`] moves at a time (16 f32 values: a cache
+/// line).
+const TILE: usize = 16;
 
-/// Writes rows `first..first + rows.len() / c` of the transpose of the row-major `c x n`
-/// matrix `block` into `rows` (`n x c` row-major: the columns `first..` of `block`).
-fn transpose_band<E: Float>(block: &[E], [c, n]: [usize; 2], first: usize, rows: &mut [E]) {
-    let height = rows.len() / c;
-    let mut tile = [[E::zero(); FLIP_TILE]; FLIP_TILE];
-    for first_ci in (0..c).step_by(FLIP_TILE) {
-        let width = (c - first_ci).min(FLIP_TILE);
-        if width == FLIP_TILE && height == FLIP_TILE {
-            // Whole squares: sizes the compiler knows.
-            for (i, line) in tile.iter_mut().enumerate() {
-                let at = (first_ci + i) * n + first;
-                line.copy_from_slice(&block[at..at + FLIP_TILE]);
-            }
-            for (j, out) in rows.chunks_exact_mut(c).enumerate() {
-                let out: &mut [E; FLIP_TILE] = (&mut out[first_ci..first_ci + FLIP_TILE])
-                    .try_into()
-                    .expect("a whole square");
-                for (o, line) in out.iter_mut().zip(&tile) {
-                    *o = line[j];
+/// Writes the transpose of the `rows x cols` matrix whose row `i` is `row(i)` (`cols`
+/// values) into `dst` (`cols x rows`, row-major): a square of [`TILE`] x [`TILE`] values at
+/// a time through a local array, so that rows are read and written whole.
+pub(super) fn transpose<'a, E: Float>(
+    row: impl Fn(usize) -> &'a [E],
+    [rows, cols]: [usize; 2],
+    dst: &mut [E],
+) {
+    let mut tile = [[E::zero(); TILE]; TILE];
+    for first_col in (0..cols).step_by(TILE) {
+        let height = (cols - first_col).min(TILE);
+        let out = &mut dst[first_col * rows..(first_col + height) * rows];
+        for first_row in (0..rows).step_by(TILE) {
+            let width = (rows - first_row).min(TILE);
+            if width == TILE && height == TILE {
+                // Whole squares: sizes the compiler knows.
+                for (i, line) in tile.iter_mut().enumerate() {
+                    line.copy_from_slice(&row(first_row + i)[first_col..first_col + TILE]);
                 }
-            }
-        } else {
-            for (i, line) in tile.iter_mut().take(width).enumerate() {
-                let at = (first_ci + i) * n + first;
-                line[..height].copy_from_slice(&block[at..at + height]);
-            }
-            for (j, out) in rows.chunks_exact_mut(c).enumerate() {
-                let out = &mut out[first_ci..first_ci + width];
-                for (o, line) in out.iter_mut().zip(&tile) {
-                    *o = line[j];
+                for (j, out) in out.chunks_exact_mut(rows).enumerate() {
+                    let out: &mut [E; TILE] = (&mut out[first_row..first_row + TILE])
+                        .try_into()
+                        .expect("a whole square");
+                    for (o, line) in out.iter_mut().zip(&tile) {
+                        *o = line[j];
+                    }
+                }
+            } else {
+                for (i, line) in tile.iter_mut().take(width).enumerate() {
+                    line[..height].copy_from_slice(&row(first_row + i)[first_col..][..height]);
+                }
+                for (j, out) in out.chunks_exact_mut(rows).enumerate() {
+                    let out = &mut out[first_row..first_row + width];
+                    for (o, line) in out.iter_mut().zip(&tile) {
+                        *o = line[j];
+                    }
                 }
             }
         }
@@ -391,6 +398,25 @@ fn transpose_band<E: Float>(block: &[E], [c, n]: [usize; 2], first: usize, rows:
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The transpose of matrices of whole squares, edges and fewer values than a square.
+    #[test]
+    fn transposes_swap_rows_and_columns() {
+        for [rows, cols] in [[16, 16], [33, 50], [5, 3], [1, 17], [48, 1], [0, 4]] {
+            let values: Vec<f64> = (0..rows * cols).map(|v| v as f64).collect();
+            let mut got = vec![f64::NAN; rows * cols];
+            transpose(
+                |i| &values[i * cols..(i + 1) * cols],
+                [rows, cols],
+                &mut got,
+            );
+            for i in 0..rows {
+                for j in 0..cols {
+                    assert_eq!(got[j * rows + i], values[i * cols + j], "{rows}x{cols}");
+                }
+            }
+        }
+    }
 
     /// The flipped kernel of every shape of squares and their edges: value `[y, x, o, i]` is
     /// the kernel's `[kh - 1 - y, kw - 1 - x, i, o]`.

@@ -12,6 +12,7 @@
 //! Wide 3x3 layers of stride 1 with "same" padding take the tiles of Winograd's F(2x2,
 //! 3x3) for all three instead ([`winograd`]; where [`winograd::applies`]).
 
+use super::geometry::transpose;
 use super::winograd::{self, Maps, Output, Transformed};
 use super::{Activation, ConvGeometry};
 use crate::buffer::Buffer;
@@ -274,6 +275,66 @@ impl Offsets {
 }
 
 impl Offsets {
+    /// `dst = a · flipped`, or `dst += a · flipped` when `accumulate`, for the matrix `a` of
+    /// these offsets (the windows of an input gradient, with [`TapRows`]) in the dilated
+    /// gradient `data` and the flipped kernel of `kernel` (`[kh, kw, c, n]`, its channels
+    /// `[c, n]`), from the kernel itself: for each tap, the product by the flipped kernel's
+    /// rows of the tap is the transpose of the product of the kernel's tap (`c x n`, read in
+    /// place) by the transpose of the tap's rows of `a` (`n x rows`), so that only the
+    /// tap's rows are transposed, there and back, rather than the kernel.
+    ///
+    /// # Panics
+    /// Without [`TapRows`].
+    fn product_by_kernel<E: Float>(
+        &self,
+        path: KernelPath,
+        (dst, accumulate): (&mut [E], bool),
+        data: &[E],
+        (kernel, [c, n]): (&[E], [usize; 2]),
+        threads: usize,
+    ) {
+        let tap_rows = self.tap_rows.as_ref().expect("products tap by tap");
+        if !accumulate {
+            dst[..self.corners.len() * c].fill(E::zero());
+        }
+        let taps = tap_rows.rows.len();
+        let channel_rows: Vec<usize> = (0..c).map(|ci| ci * n).collect();
+        let channel_terms: Vec<usize> = (0..n).collect();
+        let most = tap_rows.rows.iter().map(|(rows, _)| rows.len()).max();
+        let most = most.unwrap_or(0);
+        let mut picked = Buffer::reused(most * n);
+        let (mut product, mut back) = (Buffer::reused(most * c), Buffer::reused(most * c));
+        for (tap, (rows, corners)) in tap_rows.rows.iter().enumerate() {
+            let m = rows.len();
+            if m == 0 {
+                continue;
+            }
+            // The tap's rows of `a` transposed: `n x m`.
+            let first = self.taps[tap * n];
+            let picked = &mut picked[..n * m];
+            transpose(|r| &data[corners[r] + first..][..n], [m, n], picked);
+            // The kernel's tap that the flipped kernel's rows of `tap` hold, `c x n`.
+            let block = &kernel[(taps - 1 - tap) * c * n..][..c * n];
+            let product = &mut product[..c * m];
+            gathered_matmul(
+                path,
+                MatMut::row_major(product, c, m),
+                false,
+                Gathered::new(block, &channel_rows, &channel_terms),
+                MatRef::row_major(picked, n, m),
+                threads,
+            );
+            // Back, added to the tap's rows of `dst`.
+            let back = &mut back[..m * c];
+            transpose(|ci| &product[ci * m..][..m], [c, m], back);
+            for (&row, values) in rows.iter().zip(back.chunks_exact(c)) {
+                for (d, &v) in dst[row * c..][..c].iter_mut().zip(values) {
+                    *d += v;
+                }
+            }
+        }
+    }
+
     /// `dst += aᵀ · b` for the matrix `a` of these offsets in `data`, by `path` on `threads`
     /// threads (`b` given with its values); tap by tap where there are [`TapRows`], each
     /// tap's rows of `dst` over the rows of `a` (and `b`) that read data through it.
@@ -425,14 +486,14 @@ fn repeated<E: Float>(row: &[E], len: usize) -> Buffer<E> {
 
 /// Adds the gradients of the input, kernel and bias of [`forward`] for the gradient
 /// `grad_out` of its output, with the products on `threads` threads; `flipped` is the
-/// kernel of the input gradient's correlation (see [`super::geometry::flip`]), `relu_out`
-/// the output when the activation is a relu. The kernel gradient takes the tiles wherever
-/// [`winograd::applies`], the input gradient when `data.tiles` holds the transformed
-/// flipped kernel.
+/// kernel of the input gradient's correlation (see [`super::geometry::flip`]) unless
+/// [`input_grad_by_kernel`] (then `None`), `relu_out` the output when the activation is a
+/// relu. The kernel gradient takes the tiles wherever [`winograd::applies`], the input
+/// gradient when `data.tiles` holds the transformed flipped kernel.
 pub(crate) fn backward<E: Float>(
     g: &ConvGeometry,
     data: ConvData<'_, E>,
-    flipped: &[E],
+    flipped: Option<&[E]>,
     relu_out: Option<&[E]>,
     grad_out: &[E],
     grads: ConvGrads<'_, E>,
@@ -516,9 +577,32 @@ pub(crate) fn backward<E: Float>(
     let windows = data.tables.windows(g);
     let c = g.in_channels;
     let grad_input = &mut grad_input[..g.batch * g.in_rows * g.in_cols * c];
-    let flipped = MatRef::row_major(flipped, windows.taps.len(), c).with_packed(data.packed[1]);
     let dst = (grad_input, !grads.fresh_input);
-    windows.product(data.path, dst, dilated, flipped, threads);
+    match flipped {
+        Some(flipped) => {
+            let flipped = MatRef::row_major(flipped, windows.taps.len(), c);
+            let flipped = flipped.with_packed(data.packed[1]);
+            windows.product(data.path, dst, dilated, flipped, threads);
+        }
+        None => {
+            let kernel = (data.kernel, [c, g.out_channels]);
+            windows.product_by_kernel(data.path, dst, dilated, kernel, threads);
+        }
+    }
+}
+
+/// Whether the input gradient of geometry `g` (with `tables`) is better made from the
+/// kernel itself than from the flipped kernel (see [`Offsets::product_by_kernel`]): on
+/// small maps, whose products run tap by tap, when the output gradient's rows that the taps
+/// read, transposed there and back, are fewer values than the kernel (the paper network's
+/// 3x3 maps at batch 16: 784 rows of 768 and 384 values against 2.65 million).
+pub(crate) fn input_grad_by_kernel(g: &ConvGeometry, tables: &Tables) -> bool {
+    let Some(tap_rows) = &tables.windows(g).tap_rows else {
+        return false;
+    };
+    let rows: usize = tap_rows.rows.iter().map(|(rows, _)| rows.len()).sum();
+    let (c, n) = (g.in_channels, g.out_channels);
+    rows * (c + n) < g.kernel_rows * g.kernel_cols * c * n
 }
 
 #[cfg(test)]
@@ -598,11 +682,13 @@ pub(super) mod tests {
     }
 
     /// Output and gradients `[out, input, kernel, bias]` through the kernels, in `E`, the
-    /// gradients added to halves (the input gradient written over NaNs when `fresh`).
+    /// gradients added to halves (the input gradient written over NaNs when `fresh`), the
+    /// input gradient from the kernel itself when `by_kernel` and
+    /// [`input_grad_by_kernel`] allows it, from the flipped kernel otherwise.
     fn run<E: Float>(
         g: &ConvGeometry,
         path: KernelPath,
-        relu: bool,
+        (relu, by_kernel): (bool, bool),
         (threads, fresh): (usize, bool),
     ) -> [Vec<f64>; 4] {
         let dims = [g.kernel_rows, g.kernel_cols, g.in_channels, g.out_channels];
@@ -649,7 +735,7 @@ pub(super) mod tests {
         backward(
             g,
             data,
-            &flipped,
+            (!by_kernel || !input_grad_by_kernel(g, &tables)).then_some(&flipped[..]),
             relu.then_some(&out[..]),
             &grad_out,
             grads,
@@ -684,11 +770,19 @@ pub(super) mod tests {
                 let [_, gi, gk, gb] = naive(g, &x, &k, &grad_out);
                 let out: Vec<f64> = out.iter().zip(&relu_mask).map(|(o, m)| o * m).collect();
                 let want = [out, gi, gk, gb].map(|v| v.iter().map(|x| x + 0.0).collect::<Vec<_>>());
-                for (threads, fresh) in [(1, false), (2, true)] {
+                // The input gradient from the kernel itself and from the flipped kernel, where
+                // both apply.
+                let by_kernel = input_grad_by_kernel(g, &Tables::of(g));
+                for ((threads, fresh), by_kernel) in [(1, false), (2, true)]
+                    .into_iter()
+                    .flat_map(|cut| [(cut, false), (cut, true)])
+                    .filter(|&(_, take)| by_kernel || !take)
+                {
                     let cut = (threads, fresh);
-                    let mut results = vec![(Portable, 1e-12, run::<f64>(g, Portable, relu, cut))];
+                    let how = (relu, by_kernel);
+                    let mut results = vec![(Portable, 1e-12, run::<f64>(g, Portable, how, cut))];
                     for &path in &paths {
-                        results.push((path, 1e-4, run::<f32>(g, path, relu, cut)));
+                        results.push((path, 1e-4, run::<f32>(g, path, how, cut)));
                     }
                     for (path, tolerance, got) in results {
                         for (what, (got, want)) in ["output", "input", "kernel", "bias"]
@@ -751,6 +845,12 @@ pub(super) mod tests {
         for g in [large, narrow] {
             assert!(Tables::of(&g).patches.tap_rows.is_none(), "{g:?}");
         }
+        // The input gradient from the kernel itself on small maps of few images (98 rows of
+        // 64 + 70 values against a kernel of 40320), from the flipped kernel on many.
+        assert!(input_grad_by_kernel(&g, &tables));
+        let many = ConvGeometry::new([8, 3, 4, 64], [3, 3, 64, 70], ConvSpec::SAME);
+        assert!(!input_grad_by_kernel(&many, &Tables::of(&many)));
+        assert!(!input_grad_by_kernel(&large, &Tables::of(&large)));
     }
 
     /// The kernels' multiply-adds: the direct convolution's on large maps, those of the
@@ -777,16 +877,16 @@ pub(super) mod tests {
         let paths = available_paths();
         for g in &geometries() {
             for &path in &paths {
-                let f32s = run::<f32>(g, path, true, (1, false));
+                let f32s = run::<f32>(g, path, (true, true), (1, false));
                 assert_eq!(
                     f32s,
-                    run::<f32>(g, path, true, (2, false)),
+                    run::<f32>(g, path, (true, true), (2, false)),
                     "{g:?}, {path:?}"
                 );
             }
             assert_eq!(
-                run::<f64>(g, Portable, true, (1, false)),
-                run::<f64>(g, Portable, true, (3, false)),
+                run::<f64>(g, Portable, (true, true), (1, false)),
+                run::<f64>(g, Portable, (true, true), (3, false)),
                 "{g:?}"
             );
         }

@@ -271,12 +271,26 @@ impl<E: Float> ConvStage<E> {
     }
 
     /// [`Self::prepare_forward`] for the backward passes of geometry `g`: the flipped
-    /// kernel and its transform, when the input gradient is computed (`input_grad`).
+    /// kernel (or its transform) when the input gradient is computed (`input_grad`) and
+    /// reads it.
     pub(crate) fn prepare_backward(&self, g: &ConvGeometry, input_grad: bool) {
         if input_grad && g.batch > 0 {
-            self.flipped();
-            self.tiles(g, true);
+            self.input_kernel(g);
         }
+    }
+
+    /// What the input gradient of geometry `g` reads: the transformed flipped kernel for
+    /// the tiles (made here, returned as `(None, Some)`), the flipped kernel for the direct
+    /// correlation (`(Some, None)`), or neither when it reads the kernel itself
+    /// ([`kernels::input_grad_by_kernel`]).
+    fn input_kernel(&self, g: &ConvGeometry) -> (Option<&[E]>, Option<&Transformed<E>>) {
+        if let Some(tiles) = self.tiles(g, true) {
+            return (None, Some(tiles));
+        }
+        if kernels::input_grad_by_kernel(g, &self.tables(g)) {
+            return (None, None);
+        }
+        (Some(self.flipped()), None)
     }
 
     /// Adds the gradients of `input` and of the parameters to `grads`, for the gradient
@@ -292,9 +306,12 @@ impl<E: Float> ConvStage<E> {
     ) {
         let relu_out = self.reads_output().then_some(out);
         let tables = self.tables(g);
-        let tiles = grads.input.is_some().then(|| self.tiles(g, true)).flatten();
+        let (flipped, tiles) = match grads.input {
+            Some(_) => self.input_kernel(g),
+            None => (None, None),
+        };
         let data = self.data(input, &tables, tiles);
-        kernels::backward(g, data, self.flipped(), relu_out, grad_out, grads, threads);
+        kernels::backward(g, data, flipped, relu_out, grad_out, grads, threads);
     }
 
     /// The kernel of the input gradient (see [`geometry::flip`]), made by the first pass
