@@ -328,14 +328,13 @@ impl<E: Float> ConvStage<E> {
         if !winograd::applies(g) {
             return None;
         }
-        let [kh, kw, c, n] = self.kernel_dims;
-        Some(self.transformed[usize::from(flipped)].get_or_init(|| {
-            if flipped {
-                Transformed::new(self.flipped(), [kh, kw, n, c])
-            } else {
-                Transformed::new(&self.kernel, self.kernel_dims)
-            }
-        }))
+        let forward = || Transformed::new(&self.kernel, self.kernel_dims);
+        if !flipped {
+            return Some(self.transformed[0].get_or_init(forward));
+        }
+        // From the forward pass's transform rather than from the flipped kernel.
+        let transformed = self.transformed[0].get_or_init(forward);
+        Some(self.transformed[1].get_or_init(|| transformed.flipped()))
     }
 
     /// Adds `params` (flat, as [`Self::param_len`] counts them) to the gradients of the

@@ -3,6 +3,7 @@
 
 use super::tiles::zip3;
 use crate::buffer::Buffer;
+use crate::conv::geometry::transpose;
 use crate::matmul::{MatRef, Packed};
 use crate::simd::vectorized;
 use crate::{from_f32, Float};
@@ -65,6 +66,42 @@ impl<E: Float> Transformed<E> {
             channels: [c, n],
             packed: Default::default(),
         }
+    }
+
+    /// The transform of the flipped kernel (see [`flip`](crate::conv::geometry::flip)), of
+    /// sizes `[3, 3, out, in]`, from this one: `G` reversed along its columns is `G` with its
+    /// first and last rows swapped, so that element `(i, j)` of the flipped kernel's
+    /// transform is element `(s(i), s(j))` of this one transposed, `s` swapping 0 and 3 (the
+    /// results those of transforming the flipped kernel, up to rounding). Sixteen transposes,
+    /// on the threads.
+    pub(in crate::conv) fn flipped(&self) -> Self {
+        let [c, n] = self.channels;
+        let len = c * n;
+        let swap = |i: usize| match i {
+            0 => 3,
+            3 => 0,
+            i => i,
+        };
+        let mut values = Buffer::reused(16 * len);
+        values
+            .par_chunks_exact_mut(len)
+            .enumerate()
+            .for_each(|(xi, u)| {
+                let source = 4 * swap(xi / 4) + swap(xi % 4);
+                let matrix = &self.values[source * len..][..len];
+                transpose(|ci| &matrix[ci * n..][..n], [c, n], u);
+            });
+        Transformed {
+            values,
+            channels: [n, c],
+            packed: Default::default(),
+        }
+    }
+
+    /// Its 16 matrices' values, one after the other.
+    #[cfg(test)]
+    pub(super) fn values(&self) -> &[E] {
+        &self.values
     }
 
     /// Its channels, in and out.

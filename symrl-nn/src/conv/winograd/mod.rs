@@ -518,6 +518,27 @@ mod tests {
         }
     }
 
+    /// The flipped kernel's transform made from the kernel's is the transform of the flipped
+    /// kernel, to rounding (f64 and f32), for every shape of channels.
+    #[test]
+    fn flipped_transforms_are_the_transforms_of_flipped_kernels() {
+        for [c, n] in [[16, 16], [17, 16], [24, 48], [5, 3]] {
+            let k = values(9 * c * n, 2);
+            let of_flipped = Transformed::new(&flip(&k, [3, 3, c, n]), [3, 3, n, c]);
+            let flipped = Transformed::new(&k, [3, 3, c, n]).flipped();
+            assert_eq!(flipped.channels(), [n, c]);
+            assert!(
+                relative_error(flipped.values(), of_flipped.values()) < 1e-14,
+                "{c} {n}"
+            );
+            let k32 = cast::<f32>(&k);
+            let of_flipped = Transformed::new(&flip(&k32, [3, 3, c, n]), [3, 3, n, c]);
+            let flipped = Transformed::new(&k32, [3, 3, c, n]).flipped();
+            let error = relative_error(&uncast(flipped.values()), &uncast(of_flipped.values()));
+            assert!(error < 1e-6, "{c} {n}: {error}");
+        }
+    }
+
     /// The kernel gradient from the tiles matches the reference loops' (added to values
     /// there before): to 1e-12 of the largest value in f64, 1e-5 in f32, on every kernel
     /// path; and is the same on 1 and 3 threads.
