@@ -29,8 +29,8 @@ use std::hint::black_box;
 use std::time::{Duration, Instant};
 use symrl::model::tape;
 use symrl::nn::{
-    conv2d, fma_peak_gflops, kernel_path, threads, with_threads, Activation, ConvGeometry,
-    ConvSpec, MapNet, MapNetConfig, MapNetIo,
+    conv2d, cpu_description, fma_peak_gflops, kernel_path, threads, with_threads, Activation,
+    ConvGeometry, ConvSpec, MapNet, MapNetConfig, MapNetIo,
 };
 
 /// Arguments of `bench nn`.
@@ -549,12 +549,14 @@ const TF_THREADS: usize = 2;
 /// backward is the gradient of the sum of the outputs for every parameter (the maps are
 /// data, without a gradient; no optimizer step), as the script's.
 ///
-/// Before them, `fma_peak_gflops: X`, this machine's f32 multiply-add peak on
+/// Before them, the CPU as the kernels see it (`symrl::nn::cpu_description`) and
+/// `fma_peak_gflops: X`, this machine's f32 multiply-add peak on
 /// [`TF_THREADS`] threads; after them, each case's fractions of that peak (of the direct
 /// convolution's work and of the work performed), and `paper_fwd_bwd_peak_fraction_b128:
 /// Y`, the paper network's forward + backward at batch 128 as direct work over the peak.
 pub fn against_tensorflow() {
     let dev = Cpu::seed_from_u64(3);
+    println!("cpu: {}", cpu_description());
     let peak = with_threads(TF_THREADS, fma_peak_gflops);
     println!("fma_peak_gflops: {peak:.1}");
     let (paper, default) = (MapNetConfig::paper(), MapNetConfig::default());

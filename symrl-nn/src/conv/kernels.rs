@@ -17,7 +17,8 @@ use super::winograd::{self, Maps, Output, Transformed};
 use super::{Activation, ConvGeometry};
 use crate::buffer::Buffer;
 use crate::matmul::{
-    gathered_matmul, gathered_matmul_rows, Gathered, MatMut, MatRef, Packed, RowsMut,
+    add_transposed_matmul, gathered_matmul, gathered_matmul_rows, Gathered, MatMut, MatRef, Packed,
+    RowsMut,
 };
 use crate::simd::{vectorized, KernelPath};
 use crate::Float;
@@ -335,7 +336,8 @@ impl Offsets {
         }
     }
 
-    /// `dst += aᵀ · b` for the matrix `a` of these offsets in `data`, by `path` on `threads`
+    /// `dst += aᵀ · b` for the matrix `a` of these offsets in `data` (see
+    /// [`add_transposed_matmul`]), by `path` on `threads`
     /// threads (`b` given with its values); tap by tap where there are [`TapRows`], each
     /// tap's rows of `dst` over the rows of `a` (and `b`) that read data through it.
     fn add_transposed_product<E: Float>(
@@ -347,7 +349,7 @@ impl Offsets {
         threads: usize,
     ) {
         let Some(tap_rows) = &self.tap_rows else {
-            gathered_matmul(path, dst, true, self.matrix(data).t(), b, threads);
+            add_transposed_matmul(path, dst, self.matrix(data), b, threads);
             return;
         };
         let (n, c) = (b.cols(), tap_rows.channels);
@@ -361,10 +363,10 @@ impl Offsets {
                 p.copy_from_slice(&b_values[row * n..(row + 1) * n]);
             }
             let terms = tap * c..(tap + 1) * c;
-            let a = Gathered::new(data, corners, &self.taps[terms.clone()]).t();
+            let a = Gathered::new(data, corners, &self.taps[terms.clone()]);
             let dst = MatMut::row_major(&mut dst[terms.start * n..terms.end * n], c, n);
             let b = MatRef::row_major(picked, rows.len(), n);
-            gathered_matmul(path, dst, true, a, b, threads);
+            add_transposed_matmul(path, dst, a, b, threads);
         }
     }
 }

@@ -217,3 +217,90 @@ pub(super) const FAMILY: MicroKernels = MicroKernels {
         kernels: grouped_kernels,
     }),
 };
+
+/// A block of `dstᵀ = bᵀ · a` for [`super::narrow`]: `R` columns of `b` (rows of `dstᵀ`) by
+/// `V` vectors of 16 columns of the gathered `a`, each vector a run of consecutive values
+/// of a row of `a` (its lanes beyond the run masked).
+pub(super) struct Transposed {
+    /// The values of `a`, the offsets of its rows (the terms), and their number.
+    pub a: *const f32,
+    pub rows: *const usize,
+    pub m: usize,
+    /// The offset from a row's start of each of the block's vectors, and its lanes.
+    pub vectors: *const usize,
+    pub masks: *const u16,
+    /// `b`'s value of the block's first column in row 0, and the step from a row to the
+    /// next.
+    pub b: *const f32,
+    pub b_row: usize,
+    /// The block's first value of `dstᵀ` (written, not added to), and the step from a row
+    /// to the next.
+    pub dst: *mut f32,
+    pub dst_row: usize,
+}
+
+/// A kernel for blocks of [`Transposed`] of one shape.
+///
+/// # Safety
+/// The CPU has AVX-512F; the block's rows, vectors (their unmasked lanes) and columns lie
+/// inside `a`, `b` and `dstᵀ` (`V` vectors of 16 values for each of `R` rows).
+pub(super) type TransposedKernel = unsafe fn(&Transposed);
+
+/// `dstᵀ` of a block of `R` columns of `b` by `V` vectors of `a`: for each term, the block's
+/// vectors of the term's row of `a` and `R` broadcast values of `b` (consecutive in its
+/// row), `R * V` FMAs into as many sums.
+///
+/// For products of few columns whose terms are many (a kernel gradient `patchesᵀ · grad`
+/// of a narrow layer), this fills the lanes with the patches' runs of channels where the
+/// one-term kernels would fill them with the few columns of `b`.
+///
+/// # Safety
+/// As [`TransposedKernel`]'s.
+#[target_feature(enable = "avx512f")]
+unsafe fn transposed<const R: usize, const V: usize>(block: &Transposed) {
+    // SAFETY: the caller keeps this function's contract (its `# Safety` above).
+    unsafe {
+        let offsets: [usize; V] = std::array::from_fn(|v| *block.vectors.add(v));
+        let masks: [__mmask16; V] = std::array::from_fn(|v| *block.masks.add(v));
+        let mut acc = [[_mm512_setzero_ps(); V]; R];
+        for t in 0..block.m {
+            let row = block.a.add(*block.rows.add(t));
+            let x: [__m512; V] =
+                std::array::from_fn(|v| _mm512_maskz_loadu_ps(masks[v], row.add(offsets[v])));
+            let b = block.b.add(t * block.b_row);
+            for (r, acc) in acc.iter_mut().enumerate() {
+                let g = _mm512_set1_ps(*b.add(r));
+                for (acc, &x) in acc.iter_mut().zip(&x) {
+                    *acc = _mm512_fmadd_ps(g, x, *acc);
+                }
+            }
+        }
+        for (r, acc) in acc.iter().enumerate() {
+            for (v, &sum) in acc.iter().enumerate() {
+                _mm512_storeu_ps(block.dst.add(r * block.dst_row + 16 * v), sum);
+            }
+        }
+    }
+}
+
+/// The kernels of `V` vectors, by rows (1 to 4).
+macro_rules! transposed {
+    ($v:literal) => {
+        [
+            transposed::<1, $v> as TransposedKernel,
+            transposed::<2, $v>,
+            transposed::<3, $v>,
+            transposed::<4, $v>,
+        ]
+    };
+}
+
+/// The [`Transposed`] kernels of 1 to 6 vectors by 1 to 4 rows (24 sums at most).
+pub(super) const TRANSPOSED: [[TransposedKernel; 4]; 6] = [
+    transposed!(1),
+    transposed!(2),
+    transposed!(3),
+    transposed!(4),
+    transposed!(5),
+    transposed!(6),
+];

@@ -11,6 +11,8 @@ mod avx2;
 mod avx512;
 #[cfg(target_arch = "x86_64")]
 mod blocked;
+#[cfg(target_arch = "x86_64")]
+mod narrow;
 
 use super::buffer::Buffer;
 use super::simd::KernelPath;
@@ -312,6 +314,42 @@ pub(crate) fn gathered_matmul_rows<E: Float>(
 ) {
     check_shapes((dst.rows.len(), dst.cols), a, b);
     product(path, (dst.data, Some(dst.rows)), accumulate, a, b, threads);
+}
+
+/// `dst += aᵀ · b` (the transpose of the gathered `a`: `dst` of `a.cols.len() x b.cols`
+/// values, `b` of `a.rows.len()` rows), as [`gathered_matmul`] of `a.t()`; for f32 on the
+/// AVX-512 path, when `b` has at most 32 columns and `a`'s columns come in runs of
+/// consecutive offsets that fill more of a vector's lanes than `b`'s columns do
+/// ([`narrow`]: the kernel gradients of narrow layers), as the transpose of `bᵀ · a`. Every element of `dst` is the same sum in the
+/// same order on any number of threads.
+///
+/// # Panics
+/// When the shapes do not match, or the CPU cannot run `path`.
+pub(crate) fn add_transposed_matmul<E: Float>(
+    path: KernelPath,
+    dst: MatMut<'_, E>,
+    a: Gathered<'_, E>,
+    b: MatRef<'_, E>,
+    threads: usize,
+) {
+    let a_t = a.t();
+    check_shapes((dst.rows, dst.cols), a_t, b);
+    #[cfg(target_arch = "x86_64")]
+    if path == KernelPath::Avx512 && b.cols <= narrow::MOST_COLUMNS && !a.rows.is_empty() {
+        assert!(
+            path.is_available(),
+            "the CPU cannot run the {path:?} kernels"
+        );
+        let vectors = narrow::Vectors::of(a.cols).filter(|v| v.pay_for(b.cols));
+        if let (Some(vectors), Some(a), Some(b)) = (vectors, a.as_f32(), b.as_f32()) {
+            let data = E::as_f32_mut(dst.data).expect("f32 like `a` and `b`");
+            // SAFETY: the CPU has AVX-512F (checked above); the shapes match (checked above)
+            // and `dst` is borrowed mutably, so no other thread accesses it.
+            unsafe { narrow::add_transposed(data, a, b, &vectors, threads) };
+            return;
+        }
+    }
+    gathered_matmul(path, dst, true, a_t, b, threads);
 }
 
 /// Checks that a destination of `rows x cols` values takes the product `a · b`.
@@ -637,6 +675,83 @@ mod tests {
                                 );
                             }
                             assert_eq!(one, run(3), "{path:?}, {m}x{k}x{n}");
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    /// `aᵀ · b` added to `dst` for gathered matrices whose columns come in runs (the patches
+    /// of narrow layers, the AVX-512 path's transposed kernels where `b` has at most 32
+    /// columns) and others, against the naive loop on every path, with the same values on
+    /// one and three threads; on the AVX-512 path, the kernels that ran round otherwise
+    /// than the product of `aᵀ` does somewhere.
+    #[test]
+    fn transposed_products_match_the_naive_loop() {
+        let paths = available_paths();
+        // Runs of 24 (3x3 over 8 channels), of 48, one run of 70, runs of 6 (not taken).
+        let runs = |count: usize, len: usize, gap: usize| -> Vec<usize> {
+            (0..count * len)
+                .map(|j| j / len * (len + gap) + j % len)
+                .collect()
+        };
+        for cols in [
+            runs(3, 24, 5),
+            runs(3, 48, 2),
+            runs(1, 70, 0),
+            runs(4, 6, 3),
+        ] {
+            let k = cols.len();
+            for m in [1, 7, 300] {
+                let rows: Vec<usize> = (0..m).map(|i| 3 * i).collect();
+                let len = rows[m - 1] + cols[k - 1] + 1;
+                let data = values(len, 10);
+                let a: Vec<f64> = rows
+                    .iter()
+                    .flat_map(|&r| cols.iter().map(|&c| data[r + c]).collect::<Vec<_>>())
+                    .collect();
+                let a_t: Vec<f64> = (0..k * m).map(|i| a[(i % m) * k + i / m]).collect();
+                for n in [1, 3, 4, 5, 8, 16, 24, 32, 33] {
+                    let b = values(m * n, 11);
+                    let want = naive(&a_t, &b, k, m, n);
+                    for &path in &paths {
+                        let run = |threads| {
+                            let data: Vec<f32> = data.iter().map(|&x| x as f32).collect();
+                            let b: Vec<f32> = b.iter().map(|&x| x as f32).collect();
+                            let mut dst = vec![1.0f32; k * n];
+                            add_transposed_matmul(
+                                path,
+                                MatMut::row_major(&mut dst, k, n),
+                                Gathered::new(&data, &rows, &cols),
+                                MatRef::row_major(&b, m, n),
+                                threads,
+                            );
+                            dst
+                        };
+                        let one = run(1);
+                        for (i, (&got, &want)) in one.iter().zip(&want).enumerate() {
+                            let (got, want) = (f64::from(got), want + 1.0);
+                            assert!(
+                                (got - want).abs() < 1e-4 * want.abs().max(1.0),
+                                "{path:?}, {k}x{m}x{n}: [{i}] {got} vs {want}"
+                            );
+                        }
+                        assert_eq!(one, run(3), "{path:?}, {k}x{m}x{n}");
+                        if path == KernelPath::Avx512 && n <= 32 && m == 300 {
+                            let data: Vec<f32> = data.iter().map(|&x| x as f32).collect();
+                            let b: Vec<f32> = b.iter().map(|&x| x as f32).collect();
+                            let mut plain = vec![1.0f32; k * n];
+                            gathered_matmul(
+                                path,
+                                MatMut::row_major(&mut plain, k, n),
+                                true,
+                                Gathered::new(&data, &rows, &cols).t(),
+                                MatRef::row_major(&b, m, n),
+                                1,
+                            );
+                            let taken = narrow::Vectors::of(&cols).is_some_and(|v| v.pay_for(n));
+                            assert_eq!(one != plain, taken, "{k}x{m}x{n}");
                         }
                     }
                 }
