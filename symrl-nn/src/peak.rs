@@ -128,10 +128,9 @@ mod x86 {
     /// The CPU has AVX-512F.
     #[target_feature(enable = "avx512f")]
     pub(super) unsafe fn avx512(iterations: usize) -> f32 {
-        let x = _mm512_set1_ps(black_box(0.999_999));
-        let y = _mm512_set1_ps(black_box(1e-7));
-        let sums: [__m512; SUMS] =
-            fma_loop!(iterations, _mm512_fmadd_ps, x, y, _mm512_set1_ps(1.0));
+        let one = _mm512_set1_ps(1.0);
+        let [x, y] = [0.999_999, 1e-7].map(|v| _mm512_set1_ps(black_box(v)));
+        let sums: [__m512; SUMS] = fma_loop!(iterations, _mm512_fmadd_ps, x, y, one);
         sums.iter().map(|&s| _mm512_reduce_add_ps(s)).sum()
     }
 
@@ -141,14 +140,13 @@ mod x86 {
     /// The CPU has AVX2 and FMA.
     #[target_feature(enable = "avx2,fma")]
     pub(super) unsafe fn avx2(iterations: usize) -> f32 {
-        let x = _mm256_set1_ps(black_box(0.999_999));
-        let y = _mm256_set1_ps(black_box(1e-7));
-        let sums: [__m256; SUMS] =
-            fma_loop!(iterations, _mm256_fmadd_ps, x, y, _mm256_set1_ps(1.0));
-        let mut lanes = [0.0f32; 8];
+        let one = _mm256_set1_ps(1.0);
+        let [x, y] = [0.999_999, 1e-7].map(|v| _mm256_set1_ps(black_box(v)));
+        let sums: [__m256; SUMS] = fma_loop!(iterations, _mm256_fmadd_ps, x, y, one);
         let total = sums
             .iter()
             .fold(_mm256_setzero_ps(), |t, &s| _mm256_add_ps(t, s));
+        let mut lanes = [0.0f32; 8];
         // SAFETY: `lanes` holds 8 values.
         unsafe { _mm256_storeu_ps(lanes.as_mut_ptr(), total) };
         lanes.iter().sum()

@@ -715,20 +715,28 @@ mod tests {
                 for n in [1, 3, 4, 5, 8, 16, 24, 32, 33] {
                     let b = values(m * n, 11);
                     let want = naive(&a_t, &b, k, m, n);
+                    let (data, b): (Vec<f32>, Vec<f32>) = (
+                        data.iter().map(|&x| x as f32).collect(),
+                        b.iter().map(|&x| x as f32).collect(),
+                    );
+                    // `1 + aᵀ · b` through the product of the transpose (`plain`) or the
+                    // function under test, on `threads` threads.
+                    let product = |path, plain: bool, threads| {
+                        let mut dst = vec![1.0f32; k * n];
+                        let (dst_view, a) = (
+                            MatMut::row_major(&mut dst, k, n),
+                            Gathered::new(&data, &rows, &cols),
+                        );
+                        let b = MatRef::row_major(&b, m, n);
+                        if plain {
+                            gathered_matmul(path, dst_view, true, a.t(), b, threads);
+                        } else {
+                            add_transposed_matmul(path, dst_view, a, b, threads);
+                        }
+                        dst
+                    };
                     for &path in &paths {
-                        let run = |threads| {
-                            let data: Vec<f32> = data.iter().map(|&x| x as f32).collect();
-                            let b: Vec<f32> = b.iter().map(|&x| x as f32).collect();
-                            let mut dst = vec![1.0f32; k * n];
-                            add_transposed_matmul(
-                                path,
-                                MatMut::row_major(&mut dst, k, n),
-                                Gathered::new(&data, &rows, &cols),
-                                MatRef::row_major(&b, m, n),
-                                threads,
-                            );
-                            dst
-                        };
+                        let run = |threads| product(path, false, threads);
                         let one = run(1);
                         for (i, (&got, &want)) in one.iter().zip(&want).enumerate() {
                             let (got, want) = (f64::from(got), want + 1.0);
@@ -739,19 +747,8 @@ mod tests {
                         }
                         assert_eq!(one, run(3), "{path:?}, {k}x{m}x{n}");
                         if path == KernelPath::Avx512 && n <= 32 && m == 300 {
-                            let data: Vec<f32> = data.iter().map(|&x| x as f32).collect();
-                            let b: Vec<f32> = b.iter().map(|&x| x as f32).collect();
-                            let mut plain = vec![1.0f32; k * n];
-                            gathered_matmul(
-                                path,
-                                MatMut::row_major(&mut plain, k, n),
-                                true,
-                                Gathered::new(&data, &rows, &cols).t(),
-                                MatRef::row_major(&b, m, n),
-                                1,
-                            );
                             let taken = narrow::Vectors::of(&cols).is_some_and(|v| v.pay_for(n));
-                            assert_eq!(one != plain, taken, "{k}x{m}x{n}");
+                            assert_eq!(one != product(path, true, 1), taken, "{k}x{m}x{n}");
                         }
                     }
                 }
