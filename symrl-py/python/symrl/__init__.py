@@ -1,18 +1,23 @@
 """symrl: reinforcement learning that exploits symmetry, for Gymnasium environments.
 
-- :class:`Symmetry`: a group (``Mirror``, ``C4``, ``D4``, ``Sym(n)``, ...) with tables on an
-  environment's observations and actions, checked when given;
+- :class:`Symmetry`: a group (``Mirror``, ``C4``, ``D4``, ``Sym(n)``, ..., or any finite
+  group generated from tables: ``Symmetry.generated``) with tables on an environment's
+  observations, actions and state, checked when given; :func:`table_from_names` builds a
+  mirror's table from the entries' names;
 - :class:`Agent`: symrl's five PPO agents (``baseline``, ``augment``, ``ensemble``,
   ``regularized``, ``ens-reg``) on any Gymnasium environment with ``Box`` observations and
   ``Discrete`` or ``Box`` actions;
 - :func:`check_symmetry`: whether an environment's dynamics commute with a symmetry;
+- :mod:`symrl.mujoco`: names for a MuJoCo environment's state, observation and action
+  entries (``state_names``, ``observation_names``, ``action_names``) and the signs a
+  reflection gives them, to build tables with :func:`table_from_names`;
 - symrl's own environments, registered with Gymnasium as ``symrl/CartPole-v1``,
   ``symrl/Pendulum-v1`` and ``symrl/UavCpp-v0``, and stepped in batches from Rust by
   :class:`CartPoleVec`, :class:`PendulumVec`, :class:`UavCppVec`.
 """
 
-from symrl import envs
-from symrl._symrl import Agent, CartPoleVec, PendulumVec, Symmetry, UavCppVec
+from symrl import envs, mujoco
+from symrl._symrl import Agent, CartPoleVec, PendulumVec, Symmetry, UavCppVec, table_from_names
 from symrl.check import SymmetryViolation, check_symmetry
 
 envs.register()
@@ -26,4 +31,6 @@ __all__ = [
     "UavCppVec",
     "check_symmetry",
     "envs",
+    "mujoco",
+    "table_from_names",
 ]

@@ -24,13 +24,24 @@ class StateAccess:
 
 
 def _mujoco_access(unwrapped: Any) -> StateAccess:
+    import mujoco
+
     nq = unwrapped.model.nq
 
     def get(env: Any) -> np.ndarray:
         return np.concatenate([env.data.qpos, env.data.qvel]).astype(np.float64)
 
     def set_(env: Any, state: np.ndarray) -> None:
+        # What the last step left beside qpos and qvel would enter the forces computed
+        # here: the controls and the constraint solver's warm start. Zero (which every
+        # symmetry keeps) makes them a function of the state.
+        env.data.ctrl[:] = 0.0
+        env.data.qacc_warmstart[:] = 0.0
         env.set_state(state[:nq], state[nq:])
+        # set_state runs mj_forward, which leaves the previous step's body forces
+        # (cfrc_ext, cfrc_int, cacc); Gymnasium's step computes them for its observation
+        # (Ant's and Humanoid's contact forces), so do the same for the state set here.
+        mujoco.mj_rnePostConstraint(env.model, env.data)
 
     return StateAccess(get, set_, lambda env: np.asarray(env._get_obs(), dtype=np.float64))
 
@@ -107,15 +118,17 @@ def check_symmetry(
     ``g`` and every probe action ``a``, stepping from the moved state ``L_g s`` with the
     moved action ``K_g a`` gives the moved outcome of stepping from ``s`` with ``a``:
 
-    - the next state is ``L_g s'`` (by ``state_symmetry``'s observation tables), and the
-      next observation ``L_g o'``;
+    - the next state is ``L_g s'`` (by ``state_symmetry``'s observation tables; by default
+      the symmetry's own state tables when it has them), and the next observation ``L_g o'``;
     - the reward, the termination and the truncation are the same.
 
     States are set through the environment: ``set_state(qpos, qvel)`` for MuJoCo (the state
-    is ``qpos`` then ``qvel``), ``unwrapped.state`` for classic control (where the state is
-    the observation, so ``state_symmetry`` defaults to ``symmetry``); ``state`` gives other
-    access. ``states`` defaults to those reached from ``reset(seed=s)`` for each of
-    ``seeds`` and after ``warmup_steps`` further random steps. Probe actions default to every
+    is ``qpos`` then ``qvel``; the controls and the solver's warm start are zeroed first and
+    the body forces ``cfrc_ext`` computed after, as ``step`` computes them),
+    ``unwrapped.state`` for classic control (where the state is the observation, so
+    ``state_symmetry`` defaults to ``symmetry``); ``state`` gives other access. ``states``
+    defaults to those reached from ``reset(seed=s)`` for each of ``seeds`` and after
+    ``warmup_steps`` further random steps. Probe actions default to every
     discrete action, or a box's corners, centre, a point off every axis and points beyond
     the bounds. Values agree when they differ by at most ``tolerance * (1 + |value|)``
     (simulators commute only up to rounding).
@@ -125,7 +138,7 @@ def check_symmetry(
     the element, the action, the state and the entry.
     """
     access = state or state_access(env)
-    state_symmetry = state_symmetry or symmetry
+    state_symmetry = state_symmetry or symmetry.state_symmetry or symmetry
     unwrapped = env.unwrapped
     probes = list(actions) if actions is not None else _probe_actions(env.action_space)
     if states is None:

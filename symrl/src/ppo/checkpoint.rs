@@ -12,7 +12,8 @@
 
 use super::normalize::{ObservationNormalizer, RewardNormalizer};
 use super::policy::ActorCritic;
-use super::trainer::{EpisodeRecord, Progress, TrainerState};
+use super::report::Progress;
+use super::trainer::{EpisodeRecord, TrainerState};
 use crate::io::{create_dir_atomic, write_atomic};
 use crate::model::Network;
 use crate::optim::AdamState;
@@ -87,6 +88,8 @@ struct StateFile<R> {
     reward_normalizer: Option<RewardNormalizer>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     observation_normalizer: Option<ObservationNormalizer>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    group: Option<String>,
 }
 
 const LATEST: &str = "LATEST";
@@ -147,6 +150,7 @@ where
             episodes: state.episodes.clone(),
             reward_normalizer: state.reward_normalizer.clone(),
             observation_normalizer: state.observation_normalizer.clone(),
+            group: state.group.clone(),
         };
         fs::write(tmp.join(STATE), json(&file)?)?;
         fs::write(tmp.join(RUN), json(sidecar)?)?;
@@ -298,8 +302,8 @@ fn newest_complete(root: &Path, pointer: &Path) -> Result<Option<PathBuf>, Check
     Err(format_error(
         pointer,
         format!(
-            "is missing, and no checkpoint in {} is complete ({}); remove the run or train \
-             with --fresh",
+            "is missing, and no checkpoint in {} is complete ({}); remove the run's checkpoints \
+             or start the run afresh",
             root.display(),
             incomplete.join(", ")
         ),
@@ -352,6 +356,7 @@ pub fn read_state<R: DeserializeOwned>(
         episodes: file.episodes,
         reward_normalizer: file.reward_normalizer,
         observation_normalizer: file.observation_normalizer,
+        group: file.group,
     })
 }
 
