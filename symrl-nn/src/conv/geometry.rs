@@ -320,23 +320,130 @@ fn corners(
 
 /// The kernel of the input gradient's correlation: `[kh, kw, c, n]` (Keras layout) flipped
 /// along rows and columns and with its channels swapped, `[kh, kw, n, c]`.
+///
+/// A backward pass makes it for each of its convolutions (their kernels change with every
+/// optimiser step), so it runs at the speed of a copy: bands of [`TILE`] rows of each
+/// flipped tap on the threads, each band a [`transpose`].
 pub(super) fn flip<E: Float>(kernel: &[E], [kh, kw, c, n]: [usize; 4]) -> Buffer<E> {
     assert_eq!(kernel.len(), kh * kw * c * n, "a kernel of the given sizes");
     let mut flipped = Buffer::reused(kernel.len());
-    // The taps in parallel (a large kernel is megabytes).
-    let taps = flipped.par_chunks_exact_mut(c * n).rev().enumerate();
-    taps.for_each(|(tap, flipped)| {
+    if kernel.is_empty() {
+        return flipped;
+    }
+    let taps = kh * kw;
+    // Each band: rows `TILE * band..` of the flipped tap `taps - 1 - tap`, which are
+    // columns of tap `tap` of the kernel.
+    let mut parts: Vec<(usize, usize, &mut [E])> = Vec::with_capacity(taps * n.div_ceil(TILE));
+    for (flipped_tap, values) in flipped.chunks_exact_mut(c * n).enumerate() {
+        let tap = taps - 1 - flipped_tap;
+        for (band, rows) in values.chunks_mut(TILE * c).enumerate() {
+            parts.push((tap, band, rows));
+        }
+    }
+    parts.into_par_iter().for_each(|(tap, band, rows)| {
         let block = &kernel[tap * c * n..(tap + 1) * c * n];
-        // The `c x n` block transposed in squares of 16, which stay in the cache.
-        for first_ci in (0..c).step_by(16) {
-            for first_ni in (0..n).step_by(16) {
-                for ci in first_ci..(first_ci + 16).min(c) {
-                    for ni in first_ni..(first_ni + 16).min(n) {
-                        flipped[ni * c + ci] = block[ci * n + ni];
+        let height = rows.len() / c;
+        let first = band * TILE;
+        transpose(|ci| &block[ci * n + first..][..height], [c, height], rows);
+    });
+    flipped
+}
+
+/// The side of the squares that [`transpose`] moves at a time (16 f32 values: a cache
+/// line).
+const TILE: usize = 16;
+
+/// Writes the transpose of the `rows x cols` matrix whose row `i` is `row(i)` (`cols`
+/// values) into `dst` (`cols x rows`, row-major): a square of [`TILE`] x [`TILE`] values at
+/// a time through a local array, so that rows are read and written whole.
+pub(super) fn transpose<'a, E: Float>(
+    row: impl Fn(usize) -> &'a [E],
+    [rows, cols]: [usize; 2],
+    dst: &mut [E],
+) {
+    let mut tile = [[E::zero(); TILE]; TILE];
+    for first_col in (0..cols).step_by(TILE) {
+        let height = (cols - first_col).min(TILE);
+        let out = &mut dst[first_col * rows..(first_col + height) * rows];
+        for first_row in (0..rows).step_by(TILE) {
+            let width = (rows - first_row).min(TILE);
+            if width == TILE && height == TILE {
+                // Whole squares: sizes the compiler knows.
+                for (i, line) in tile.iter_mut().enumerate() {
+                    line.copy_from_slice(&row(first_row + i)[first_col..first_col + TILE]);
+                }
+                for (j, out) in out.chunks_exact_mut(rows).enumerate() {
+                    let out: &mut [E; TILE] = (&mut out[first_row..first_row + TILE])
+                        .try_into()
+                        .expect("a whole square");
+                    for (o, line) in out.iter_mut().zip(&tile) {
+                        *o = line[j];
+                    }
+                }
+            } else {
+                for (i, line) in tile.iter_mut().take(width).enumerate() {
+                    line[..height].copy_from_slice(&row(first_row + i)[first_col..][..height]);
+                }
+                for (j, out) in out.chunks_exact_mut(rows).enumerate() {
+                    let out = &mut out[first_row..first_row + width];
+                    for (o, line) in out.iter_mut().zip(&tile) {
+                        *o = line[j];
                     }
                 }
             }
         }
-    });
-    flipped
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The transpose of matrices of whole squares, edges and fewer values than a square.
+    #[test]
+    fn transposes_swap_rows_and_columns() {
+        for [rows, cols] in [[16, 16], [33, 50], [5, 3], [1, 17], [48, 1], [0, 4]] {
+            let values: Vec<f64> = (0..rows * cols).map(|v| v as f64).collect();
+            let mut got = vec![f64::NAN; rows * cols];
+            transpose(
+                |i| &values[i * cols..(i + 1) * cols],
+                [rows, cols],
+                &mut got,
+            );
+            for i in 0..rows {
+                for j in 0..cols {
+                    assert_eq!(got[j * rows + i], values[i * cols + j], "{rows}x{cols}");
+                }
+            }
+        }
+    }
+
+    /// The flipped kernel of every shape of squares and their edges: value `[y, x, o, i]` is
+    /// the kernel's `[kh - 1 - y, kw - 1 - x, i, o]`.
+    #[test]
+    fn flipped_kernels_turn_the_taps_and_swap_the_channels() {
+        for [kh, kw, c, n] in [
+            [3, 3, 16, 16],
+            [3, 3, 33, 50],
+            [1, 1, 6, 24],
+            [2, 3, 5, 17],
+            [3, 1, 48, 7],
+            [1, 2, 1, 1],
+        ] {
+            let kernel: Vec<f64> = (0..kh * kw * c * n).map(|v| v as f64).collect();
+            let flipped = flip(&kernel, [kh, kw, c, n]);
+            for y in 0..kh {
+                for x in 0..kw {
+                    for o in 0..n {
+                        for i in 0..c {
+                            let got = flipped[((y * kw + x) * n + o) * c + i];
+                            let tap = (kh - 1 - y) * kw + (kw - 1 - x);
+                            let want = kernel[(tap * c + i) * n + o];
+                            assert_eq!(got, want, "{kh}x{kw}, {c} -> {n}: [{y}, {x}, {o}, {i}]");
+                        }
+                    }
+                }
+            }
+        }
+    }
 }

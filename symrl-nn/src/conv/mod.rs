@@ -22,7 +22,7 @@ pub use geometry::ConvGeometry;
 
 use super::buffer::Buffer;
 use super::matmul::Packed;
-use super::simd::KernelPath;
+use super::simd::{add_in_parallel, KernelPath};
 use super::tape::{grad_slot, grad_values, to_buffer, to_vec, GradSlot};
 use super::Float;
 use dfdx::prelude::*;
@@ -261,6 +261,39 @@ impl<E: Float> ConvStage<E> {
         kernels::forward(g, data, self.activation, out, threads);
     }
 
+    /// Makes what the forward passes of geometry `g` read and the first of them would
+    /// otherwise make alone while the others wait for it: the transformed kernel, when the
+    /// convolution takes the tiles. With the threads of the current pool: to be called
+    /// before the chunks of a pass share them.
+    pub(crate) fn prepare_forward(&self, g: &ConvGeometry) {
+        if g.batch > 0 {
+            self.tiles(g, false);
+        }
+    }
+
+    /// [`Self::prepare_forward`] for the backward passes of geometry `g`: the flipped
+    /// kernel (or its transform) when the input gradient is computed (`input_grad`) and
+    /// reads it.
+    pub(crate) fn prepare_backward(&self, g: &ConvGeometry, input_grad: bool) {
+        if input_grad && g.batch > 0 {
+            self.input_kernel(g);
+        }
+    }
+
+    /// What the input gradient of geometry `g` reads: the transformed flipped kernel for
+    /// the tiles (made here, returned as `(None, Some)`), the flipped kernel for the direct
+    /// correlation (`(Some, None)`), or neither when it reads the kernel itself
+    /// ([`kernels::input_grad_by_kernel`]).
+    fn input_kernel(&self, g: &ConvGeometry) -> (Option<&[E]>, Option<&Transformed<E>>) {
+        if let Some(tiles) = self.tiles(g, true) {
+            return (None, Some(tiles));
+        }
+        if kernels::input_grad_by_kernel(g, &self.tables(g)) {
+            return (None, None);
+        }
+        (Some(self.flipped()), None)
+    }
+
     /// Adds the gradients of `input` and of the parameters to `grads`, for the gradient
     /// `grad_out` of the output `out` (read when [`Self::reads_output`]), with the products
     /// on `threads` threads.
@@ -274,9 +307,12 @@ impl<E: Float> ConvStage<E> {
     ) {
         let relu_out = self.reads_output().then_some(out);
         let tables = self.tables(g);
-        let tiles = grads.input.is_some().then(|| self.tiles(g, true)).flatten();
+        let (flipped, tiles) = match grads.input {
+            Some(_) => self.input_kernel(g),
+            None => (None, None),
+        };
         let data = self.data(input, &tables, tiles);
-        kernels::backward(g, data, self.flipped(), relu_out, grad_out, grads, threads);
+        kernels::backward(g, data, flipped, relu_out, grad_out, grads, threads);
     }
 
     /// The kernel of the input gradient (see [`geometry::flip`]), made by the first pass
@@ -293,14 +329,13 @@ impl<E: Float> ConvStage<E> {
         if !winograd::applies(g) {
             return None;
         }
-        let [kh, kw, c, n] = self.kernel_dims;
-        Some(self.transformed[usize::from(flipped)].get_or_init(|| {
-            if flipped {
-                Transformed::new(self.flipped(), [kh, kw, n, c])
-            } else {
-                Transformed::new(&self.kernel, self.kernel_dims)
-            }
-        }))
+        let forward = || Transformed::new(&self.kernel, self.kernel_dims);
+        if !flipped {
+            return Some(self.transformed[0].get_or_init(forward));
+        }
+        // From the forward pass's transform rather than from the flipped kernel.
+        let transformed = self.transformed[0].get_or_init(forward);
+        Some(self.transformed[1].get_or_init(|| transformed.flipped()))
     }
 
     /// Adds `params` (flat, as [`Self::param_len`] counts them) to the gradients of the
@@ -319,9 +354,7 @@ impl<E: Float> ConvStage<E> {
             .as_ref()
             .expect("a stacked convolution's gradients are folded into its maker's");
         for (slot, values) in slots.iter().zip([kernel, bias]) {
-            for (g, v) in grad_values::<E>(slot(grads)?).iter_mut().zip(values) {
-                *g += *v;
-            }
+            add_in_parallel(grad_values::<E>(slot(grads)?), values);
         }
         Ok(())
     }
