@@ -67,6 +67,7 @@ pub struct FrameworkDoctests;
 pub struct ContinuousDoctests;
 
 pub mod action;
+pub mod discover;
 pub mod ensemble;
 pub mod env;
 pub mod envs;

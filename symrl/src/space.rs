@@ -260,23 +260,32 @@ macro_rules! continuous_action {
 /// [`check_symmetry_with`](crate::env::check_symmetry_with).
 #[doc(hidden)]
 pub fn box_probes<A: BoxAction>() -> Vec<A> {
+    box_probe_points(&A::low(), &A::high())
+        .into_iter()
+        .map(|v| A::from_slice(&v).expect("dim() entries"))
+        .collect()
+}
+
+/// The points of [`box_probes`] for the box `[low, high]` (finite bounds of one length):
+/// the corners, the centre, the two points half a width beyond the corners, four points
+/// inside off every symmetry axis and two beyond the bounds.
+pub fn box_probe_points(low: &[f32], high: &[f32]) -> Vec<Vec<f32>> {
     use rand::seq::SliceRandom;
     use rand::{Rng, SeedableRng};
-    let (low, high) = (A::low(), A::high());
-    let mix = |a: f32, b: f32| -> Vec<f32> {
-        low.iter().zip(&high).map(|(l, h)| a * l + b * h).collect()
-    };
+    let dim = low.len();
+    let mix =
+        |a: f32, b: f32| -> Vec<f32> { low.iter().zip(high).map(|(l, h)| a * l + b * h).collect() };
     // Components at `centre + scale * sign * magnitude * half_width`, the magnitudes a
     // shuffle of distinct levels in (0, 1) with a jitter smaller than their spacing.
     let mut rng = rand::rngs::StdRng::seed_from_u64(0x5e7_0b5);
-    let spacing = 0.9 / A::dim() as f32;
+    let spacing = 0.9 / dim as f32;
     let mut off_axis = |scale: f32| -> Vec<f32> {
-        let mut levels: Vec<f32> = (0..A::dim())
+        let mut levels: Vec<f32> = (0..dim)
             .map(|j| 0.1 + spacing * (j as f32 + 0.5) + spacing * rng.gen_range(-0.25..0.25))
             .collect();
         levels.shuffle(&mut rng);
         low.iter()
-            .zip(&high)
+            .zip(high)
             .zip(levels)
             .map(|((l, h), level)| {
                 let sign = if rng.gen::<bool>() { 1.0 } else { -1.0 };
@@ -287,8 +296,8 @@ pub fn box_probes<A: BoxAction>() -> Vec<A> {
     let inside: Vec<Vec<f32>> = (0..4).map(|_| off_axis(1.0)).collect();
     let beyond: Vec<Vec<f32>> = (0..2).map(|_| off_axis(1.6)).collect();
     [
-        low.clone(),
-        high.clone(),
+        low.to_vec(),
+        high.to_vec(),
         mix(0.5, 0.5),
         mix(1.5, -0.5),
         mix(-0.5, 1.5),
@@ -296,7 +305,6 @@ pub fn box_probes<A: BoxAction>() -> Vec<A> {
     .into_iter()
     .chain(inside)
     .chain(beyond)
-    .map(|v| A::from_slice(&v).expect("dim() entries"))
     .collect()
 }
 

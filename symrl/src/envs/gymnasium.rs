@@ -55,6 +55,21 @@ pub struct Outcome {
     pub transition: Option<(f64, bool, bool)>,
 }
 
+impl Outcome {
+    /// The outcome of a step as [`discover`](crate::discover::discover) reads it (no
+    /// reward and no flags after a reset).
+    pub fn into_step(self) -> crate::discover::Step {
+        let (reward, terminated, truncated) = self.transition.unwrap_or((0.0, false, false));
+        crate::discover::Step {
+            state: self.state,
+            observation: self.obs.into_iter().map(f64::from).collect(),
+            reward,
+            terminated,
+            truncated,
+        }
+    }
+}
+
 /// An environment that can replay a Gymnasium trace.
 pub trait Replay {
     /// The action as the trace writes it.

@@ -192,3 +192,49 @@ impl CartPole {
         }
     }
 }
+
+/// The state `[x, x_dot, theta, theta_dot]` and the pushes `0` (left) and `1` (right),
+/// for [`discover`](crate::discover::discover).
+impl crate::discover::Dynamics for CartPole {
+    type Error = RecordError;
+
+    fn state_len(&self) -> usize {
+        4
+    }
+
+    fn action_spec(&self) -> crate::discover::ActionSpec {
+        crate::discover::ActionSpec::Discrete(Push::count())
+    }
+
+    fn set_state(&mut self, state: &[f64]) -> Result<(), RecordError> {
+        crate::envs::gymnasium::Replay::start(self, state).map(|_| ())
+    }
+
+    fn observe(&mut self) -> Result<Vec<f64>, RecordError> {
+        Ok(Env::observe(self).values.map(f64::from).to_vec())
+    }
+
+    fn step(
+        &mut self,
+        action: &crate::discover::Action,
+    ) -> Result<crate::discover::Step, RecordError> {
+        let index = match action {
+            crate::discover::Action::Discrete(i) => *i,
+            crate::discover::Action::Box(v) => {
+                return Err(RecordError::ActionLength {
+                    env: "CartPole",
+                    expected: 0,
+                    got: v.len(),
+                })
+            }
+        };
+        let index = u32::try_from(index).unwrap_or(u32::MAX);
+        Ok(crate::envs::gymnasium::Replay::take(self, &index)?.into_step())
+    }
+
+    fn reset(&mut self, seed: u64) -> Result<Option<Vec<f64>>, RecordError> {
+        use rand::SeedableRng;
+        Env::reset(self, &mut rand::rngs::StdRng::seed_from_u64(seed));
+        Ok(Some(self.state.values().to_vec()))
+    }
+}

@@ -243,3 +243,46 @@ impl crate::envs::gymnasium::Replay for Pendulum {
         Ok(self.outcome(Some((t.reward, t.terminated, t.truncated))))
     }
 }
+
+/// The state `[theta, theta_dot]` and the torque in `[-2, 2]`, for
+/// [`discover`](crate::discover::discover).
+impl crate::discover::Dynamics for Pendulum {
+    type Error = RecordError;
+
+    fn state_len(&self) -> usize {
+        2
+    }
+
+    fn action_spec(&self) -> crate::discover::ActionSpec {
+        crate::discover::ActionSpec::Box {
+            low: Torque::low().into_iter().map(f64::from).collect(),
+            high: Torque::high().into_iter().map(f64::from).collect(),
+        }
+    }
+
+    fn set_state(&mut self, state: &[f64]) -> Result<(), RecordError> {
+        crate::envs::gymnasium::Replay::start(self, state).map(|_| ())
+    }
+
+    fn observe(&mut self) -> Result<Vec<f64>, RecordError> {
+        let o = Env::observe(self);
+        Ok([o.cos, o.sin, o.theta_dot].map(f64::from).to_vec())
+    }
+
+    fn step(
+        &mut self,
+        action: &crate::discover::Action,
+    ) -> Result<crate::discover::Step, RecordError> {
+        let torque: Vec<f32> = match action {
+            crate::discover::Action::Box(v) => v.iter().map(|&x| x as f32).collect(),
+            crate::discover::Action::Discrete(_) => Vec::new(),
+        };
+        Ok(crate::envs::gymnasium::Replay::take(self, &torque)?.into_step())
+    }
+
+    fn reset(&mut self, seed: u64) -> Result<Option<Vec<f64>>, RecordError> {
+        use rand::SeedableRng;
+        Env::reset(self, &mut rand::rngs::StdRng::seed_from_u64(seed));
+        Ok(Some(self.state.values().to_vec()))
+    }
+}

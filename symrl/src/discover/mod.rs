@@ -1,0 +1,664 @@
+//! Symmetries found, not only declared: the signed-permutation symmetries of an
+//! environment, searched for in its dynamics, and the near misses.
+//!
+//! [`check_symmetry`](crate::env::check_symmetry) confirms a table a user wrote;
+//! [`discover`] finds the tables. It drives any environment whose state can be set and read
+//! as a flat vector ([`Dynamics`]) and looks for pairs `(P, Q)`: `P` a signed permutation
+//! of the state entries, `Q` a permutation of the discrete actions or a signed permutation
+//! of the entries of a continuous action, such that from every state `s` and action `a`
+//!
+//! - the step from `(P s, Q a)` leads to `P s'`, where `s'` follows `(s, a)`;
+//! - with the same reward, termination and truncation;
+//! - and the observations move by a signed permutation `R` of their own, `h(P s) = R h(s)`.
+//!
+//! Values agree as in `check_symmetry`: `|x - y| <= tolerance * (1 + max(|x|, |y|))`.
+//!
+//! ```
+//! use symrl::discover::{discover, ActionTable, Settings};
+//! use symrl::envs::cartpole::CartPole;
+//!
+//! let found = discover(&mut CartPole::new(), &Settings::default())?;
+//! // One generator: the mirror negates the four state entries and swaps the pushes.
+//! assert_eq!(found.generators.len(), 1);
+//! let mirror = &found.generators[0].tables;
+//! assert_eq!(mirror.state.signs(), [-1.0; 4]);
+//! assert_eq!(mirror.action, ActionTable::Discrete(symrl::Permutation::from_images(vec![1, 0])?));
+//! assert!(found.near.is_empty() && found.complete);
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
+//!
+//! # How it searches
+//!
+//! Plain enumeration is hopeless (`2^n n!` state tables alone), so the search uses
+//! structure and confirms only what survives:
+//!
+//! 1. **An anchor.** The search looks for the symmetries that fix an *anchor* state
+//!    ([`Settings::anchor`], by default zero; for a MuJoCo robot its default pose at rest)
+//!    and the anchor actions (every discrete action, or the box's centre). It steps from the
+//!    anchor and from the anchor with each state entry, and each action entry, raised and
+//!    lowered by a perturbation. A symmetry maps these responses onto each other: the odd
+//!    and even parts of the response of entry `i` to entry `j`, in magnitude, are labels of
+//!    an edge `j -> i` that every symmetry keeps.
+//! 2. **Colour refinement.** The labels are sorted into classes (values within the tolerance
+//!    always share one) and the entries are refined as colour refinement does for graph
+//!    isomorphism: two entries stay alike only if their edges reach alike entries alike.
+//! 3. **Assignment.** Individualizing one entry at a time and refining again walks the
+//!    candidate permutations that the colours allow; for each, the signs follow from the
+//!    responses (solved as parities), up to whole components that flip together. The search
+//!    climbs a stabilizer chain: it looks for one symmetry per orbit of each base entry, so
+//!    that the ones found generate the group, however large.
+//! 4. **Confirmation.** Every surviving candidate is stepped: from each probe state (the
+//!    anchor, states along seeded rollouts from the environment's own starts, states drawn
+//!    around the anchor at several scales, and larger ones while some observation entry
+//!    never changes) with each probe action (every discrete action; a box's corners, centre,
+//!    points off every axis and beyond the bounds). The observation table is read off the
+//!    observations of the probes (entries that agree in every probe, such as entries that
+//!    are always zero, map to themselves in order). A candidate within `tolerance`
+//!    everywhere is a symmetry.
+//! 5. **Near misses.** The search runs once more with the labels compared within `near`
+//!    (relative): candidates whose largest distance lies above `tolerance` and below `near`
+//!    are reported as [`NearMiss`]es, with where their largest distance shows. They are
+//!    never among the generators.
+//!
+//! # What it covers
+//!
+//! - Signed permutations only: of the state, the observation and a continuous action
+//!   (a rotation by 45 degrees or a reflection that mixes entries is not found).
+//! - States that can be set: the environment's state is a vector that determines its
+//!   future; steps from a set state must not depend on what happened before.
+//! - Observations that are functions of the state.
+//! - Symmetries that fix the anchor and the anchor actions. A symmetry that moves the
+//!   anchor is not looked for: choose an anchor that every symmetry you expect fixes.
+//!
+//! # What it costs
+//!
+//! Measuring the anchor takes `2 n` steps per anchor action plus `2 m` for an `m`-entry box
+//! (`n` state entries). The probes take `K` observations and `K A` steps (`K` probe states,
+//! about 40 by default, `A` probe actions); each candidate that reaches confirmation costs as
+//! many again, less when it fails early. Refinement and assignment cost no steps and
+//! are fast beside them for hundreds of entries. [`Discovery::steps`] counts the steps.
+//!
+//! # Evidence, not proof
+//!
+//! A symmetry that [`discover`] reports commutes on the probed states and actions; that
+//! makes it likely, not certain, to commute everywhere. An asymmetry that shows only in
+//! states the probes never reach (beyond a joint limit, in a rare contact) is missed; an
+//! observation entry that is the same in every probe is mapped to itself whatever the
+//! truth. Confirm a found table on the states that matter to you with `check_symmetry`.
+
+mod confirm;
+mod driver;
+mod dynamics;
+mod probes;
+mod refine;
+mod report;
+mod responses;
+mod search;
+mod signs;
+
+pub use dynamics::{Action, ActionSpec, Dynamics, Step};
+pub use report::Names;
+
+use crate::{Permutation, SignedPermutation};
+use driver::Driver;
+use probes::{Anchor, Probes};
+use refine::Tolerance;
+use responses::Responses;
+use search::LeafTest;
+use std::collections::HashSet;
+use std::time::{Duration, Instant};
+
+/// How [`discover`] searches.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Settings {
+    /// Values agree when `|x - y| <= tolerance * (1 + max(|x|, |y|))`.
+    pub tolerance: f64,
+    /// Candidates whose largest distance lies above `tolerance` and below `near` are near
+    /// misses (no second search when `near <= tolerance`).
+    pub near: f64,
+    /// The seed of the rollouts, the drawn states and the drawn probe actions.
+    pub seed: u64,
+    /// The anchor state (zero when `None`).
+    pub anchor: Option<Vec<f64>>,
+    /// By how much each entry of the anchor state is raised and lowered.
+    pub perturbation: f64,
+    /// Rollouts from the environment's own starts.
+    pub rollouts: usize,
+    /// Random steps along each rollout.
+    pub rollout_steps: usize,
+    /// The standard deviations of the states drawn around the anchor.
+    pub noise_scales: Vec<f64>,
+    /// States drawn at each scale.
+    pub states_per_scale: usize,
+    /// Larger scales, drawn from one at a time while some observation entry is the same in
+    /// every probe.
+    pub excite_scales: Vec<f64>,
+    /// At most this many components of free signs are enumerated at one candidate
+    /// permutation (`2^max_free_signs` sign choices).
+    pub max_free_signs: u32,
+    /// At most this many candidates are confirmed.
+    pub max_confirmations: usize,
+    /// The search stops after this long (its result then says it is incomplete).
+    pub time_limit: Option<Duration>,
+}
+
+impl Default for Settings {
+    fn default() -> Self {
+        Settings {
+            tolerance: 1e-6,
+            near: 0.05,
+            seed: 0,
+            anchor: None,
+            perturbation: 0.1,
+            rollouts: 4,
+            rollout_steps: 5,
+            noise_scales: vec![0.1, 0.3, 1.0],
+            states_per_scale: 4,
+            excite_scales: vec![2.0, 4.0, 8.0],
+            max_free_signs: 8,
+            max_confirmations: 1000,
+            time_limit: None,
+        }
+    }
+}
+
+/// Why [`discover`] cannot search.
+#[derive(Debug, thiserror::Error)]
+pub enum DiscoverError<E> {
+    /// The environment failed.
+    #[error("{0}")]
+    Env(E),
+    /// A setting out of its range.
+    #[error("{name} is {value}; {expected}")]
+    Setting {
+        /// The setting.
+        name: &'static str,
+        /// Its value.
+        value: f64,
+        /// What it must be.
+        expected: &'static str,
+    },
+    /// An anchor of another length than the state.
+    #[error("the anchor has {got} entries, the state has {expected}")]
+    AnchorLength {
+        /// The state's length.
+        expected: usize,
+        /// The anchor's.
+        got: usize,
+    },
+    /// The environment's state has no entries.
+    #[error("the environment's state has no entries")]
+    EmptyState,
+    /// The environment has no actions (or a box of no entries).
+    #[error("the environment has no actions")]
+    NoActions,
+    /// A box whose bounds differ in length.
+    #[error("the action box has {low} lower and {high} upper bounds")]
+    Bounds {
+        /// The lower bounds' length.
+        low: usize,
+        /// The upper bounds'.
+        high: usize,
+    },
+    /// A state of another length than the environment's.
+    #[error("the environment returned a state of {got} entries; its state has {expected}")]
+    StateLength {
+        /// The state's length.
+        expected: usize,
+        /// The length returned.
+        got: usize,
+    },
+    /// An observation of another length than the first.
+    #[error(
+        "the environment returned an observation of {got} entries, earlier ones had {expected}"
+    )]
+    ObservationLength {
+        /// The first observation's length.
+        expected: usize,
+        /// This one's.
+        got: usize,
+    },
+    /// A value that is not finite, where the search needs one (the anchor, the probes).
+    #[error("{0}")]
+    NotFinite(String),
+}
+
+/// How a candidate moves the actions.
+#[derive(Clone, Debug, PartialEq)]
+pub enum ActionTable {
+    /// Discrete action `a` becomes `perm.apply(a)`.
+    Discrete(Permutation),
+    /// A continuous action moves as the signed permutation does.
+    Box(SignedPermutation),
+}
+
+impl ActionTable {
+    /// The image of `action`.
+    pub fn apply(&self, action: &Action) -> Action {
+        match (self, action) {
+            (ActionTable::Discrete(p), Action::Discrete(a)) => Action::Discrete(p.apply(*a)),
+            (ActionTable::Box(p), Action::Box(v)) => Action::Box(apply(p, v)),
+            _ => action.clone(),
+        }
+    }
+}
+
+/// The tables of one candidate: on the state, the observation and the actions.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Tables {
+    /// On the state: entry `i` moves to `state.perm().apply(i)` with sign
+    /// `state.signs()[i]`.
+    pub state: SignedPermutation,
+    /// On the observation, as read off the probes.
+    pub observation: SignedPermutation,
+    /// On the actions.
+    pub action: ActionTable,
+}
+
+/// A symmetry: a candidate that commutes within the tolerance on every probe.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Symmetry {
+    /// Its tables.
+    pub tables: Tables,
+    /// The largest distance seen, at most the tolerance.
+    pub max_error: f64,
+}
+
+/// What part of a step disagrees.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Part {
+    /// An entry of the next state.
+    State,
+    /// An entry of the observation (of a probe state, or after a step).
+    Observation,
+    /// The reward.
+    Reward,
+    /// The termination.
+    Terminated,
+    /// The truncation.
+    Truncated,
+}
+
+/// Where a candidate's images disagree with what they should be.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Discrepancy {
+    /// What disagrees.
+    pub part: Part,
+    /// Its entry (`0` for the reward and the flags).
+    pub entry: usize,
+    /// The probe state `s`.
+    pub state: Vec<f64>,
+    /// The probe action `a` (`None` for the observation of the state itself).
+    pub action: Option<Action>,
+    /// The value from the moved state and action, `(P s, Q a)`.
+    pub moved: f64,
+    /// The value it should be: the moved value of the step from `(s, a)`.
+    pub expected: f64,
+    /// Their distance.
+    pub error: f64,
+}
+
+/// A candidate that commutes only nearly: its largest distance lies above the tolerance
+/// and below `near`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct NearMiss {
+    /// Its tables.
+    pub tables: Tables,
+    /// The largest distance of a state, observation or reward entry.
+    pub max_error: f64,
+    /// Where it shows (`None` when every value agrees and only the flags differ).
+    pub worst: Option<Discrepancy>,
+    /// How many steps terminated or truncated on one side only.
+    pub flag_mismatches: usize,
+    /// The first of them.
+    pub first_flag_mismatch: Option<Discrepancy>,
+}
+
+/// What [`discover`] found.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Discovery {
+    /// Symmetries that generate the group found (empty: only the identity commutes).
+    pub generators: Vec<Symmetry>,
+    /// Near misses, never among the generators.
+    pub near: Vec<NearMiss>,
+    /// Whether the search finished (`false`: out of time or budget; the generators then
+    /// generate a subgroup of what a finished search would find).
+    pub complete: bool,
+    /// The number of probe states.
+    pub probe_states: usize,
+    /// The number of probe actions.
+    pub probe_actions: usize,
+    /// Observation entries that were the same in every probe (mapped to themselves).
+    pub unexcited: Vec<usize>,
+    /// The number of candidates confirmed with the dynamics.
+    pub confirmed: usize,
+    /// The steps taken.
+    pub steps: usize,
+    /// The time taken.
+    pub elapsed: Duration,
+    /// The settings' tolerance.
+    pub tolerance: f64,
+    /// The settings' `near`.
+    pub near_limit: f64,
+}
+
+/// `p v` for a vector of `f64`: entry `i` moves to `p.perm().apply(i)` with its sign.
+pub(crate) fn apply(p: &SignedPermutation, v: &[f64]) -> Vec<f64> {
+    let mut out = vec![0.0; v.len()];
+    for (i, x) in v.iter().enumerate() {
+        out[p.perm().apply(i)] = f64::from(p.signs()[i]) * x;
+    }
+    out
+}
+
+/// Searches the signed-permutation symmetries of `env` and its near misses.
+///
+/// # Errors
+/// A setting out of range, an anchor of the wrong length, an environment without state
+/// entries or actions, an error of the environment, or a value that is not finite from the
+/// anchor or a probe state.
+pub fn discover<D: Dynamics>(
+    env: &mut D,
+    settings: &Settings,
+) -> Result<Discovery, DiscoverError<D::Error>> {
+    validate(settings)?;
+    let started = Instant::now();
+    let mut driver = Driver::new(env)?;
+    let n = driver.state_len();
+    let anchor = settings.anchor.clone().unwrap_or_else(|| vec![0.0; n]);
+    if anchor.len() != n {
+        return Err(DiscoverError::AnchorLength {
+            expected: n,
+            got: anchor.len(),
+        });
+    }
+    let anchor = Anchor::measure(&mut driver, anchor, settings)?;
+    let probes = Probes::collect(&mut driver, &anchor.state, settings)?;
+    let responses = Responses::of(&anchor);
+    let (state_scale, reward_scale) = (anchor.state_scale(), anchor.reward_scale());
+    let tolerances = |relative: f64| {
+        let t = settings.tolerance;
+        (
+            Tolerance {
+                absolute: 2.0 * t * (1.0 + state_scale),
+                relative: 2.0 * t + relative,
+            },
+            Tolerance {
+                absolute: 2.0 * t * (1.0 + reward_scale),
+                relative: 2.0 * t + relative,
+            },
+        )
+    };
+    let (state, reward) = tolerances(0.0);
+    let mut tester = Tester {
+        driver,
+        responses: &responses,
+        probes: &probes,
+        settings,
+        state,
+        reward,
+        deadline: settings.time_limit.map(|t| started + t),
+        tested: HashSet::new(),
+        near: Vec::new(),
+        confirmed: 0,
+        cut: false,
+    };
+    let graph = responses.graph(state, reward);
+    let mut found = search::search(&graph, &mut tester, Vec::new())?;
+    if settings.near > settings.tolerance && found.complete {
+        let (state, reward) = tolerances(settings.near);
+        (tester.state, tester.reward) = (state, reward);
+        let lenient = responses.graph(state, reward);
+        found = search::search(&lenient, &mut tester, found.generators)?;
+    }
+    let complete = found.complete && !tester.cut;
+    Ok(Discovery {
+        generators: found.generators.into_iter().map(|g| g.found).collect(),
+        near: tester.near,
+        complete,
+        probe_states: probes.states.len(),
+        probe_actions: probes.actions.len(),
+        unexcited: probes.unexcited(),
+        confirmed: tester.confirmed,
+        steps: tester.driver.steps(),
+        elapsed: started.elapsed(),
+        tolerance: settings.tolerance,
+        near_limit: settings.near,
+    })
+}
+
+fn validate<E>(s: &Settings) -> Result<(), DiscoverError<E>> {
+    let check = |name: &'static str, value: f64, ok: bool, expected: &'static str| {
+        if ok {
+            Ok(())
+        } else {
+            Err(DiscoverError::Setting {
+                name,
+                value,
+                expected,
+            })
+        }
+    };
+    check(
+        "tolerance",
+        s.tolerance,
+        s.tolerance >= 0.0 && s.tolerance.is_finite(),
+        "it must be finite and at least 0",
+    )?;
+    check(
+        "near",
+        s.near,
+        s.near >= 0.0 && s.near.is_finite(),
+        "it must be finite and at least 0",
+    )?;
+    check(
+        "perturbation",
+        s.perturbation,
+        s.perturbation > 0.0 && s.perturbation.is_finite(),
+        "it must be finite and positive",
+    )?;
+    if let Some(bad) = s
+        .noise_scales
+        .iter()
+        .chain(&s.excite_scales)
+        .find(|x| !(x.is_finite() && **x > 0.0))
+    {
+        check(
+            "a noise scale",
+            *bad,
+            false,
+            "scales must be finite and positive",
+        )?;
+    }
+    if let Some(anchor) = &s.anchor {
+        if let Some(bad) = anchor.iter().find(|x| !x.is_finite()) {
+            check("an anchor entry", *bad, false, "the anchor must be finite")?;
+        }
+    }
+    check(
+        "max_free_signs",
+        f64::from(s.max_free_signs),
+        s.max_free_signs <= 20,
+        "it must be at most 20",
+    )
+}
+
+/// The leaf test of the search: solves a candidate's signs and confirms it.
+struct Tester<'a, 'e, D: Dynamics> {
+    driver: Driver<'e, D>,
+    responses: &'a Responses,
+    probes: &'a Probes,
+    settings: &'a Settings,
+    state: Tolerance,
+    reward: Tolerance,
+    deadline: Option<Instant>,
+    tested: HashSet<CandidateKey>,
+    near: Vec<NearMiss>,
+    confirmed: usize,
+    /// Whether a candidate permutation had more free signs than were tried.
+    cut: bool,
+}
+
+impl<D: Dynamics> Tester<'_, '_, D> {
+    /// Confirms one candidate; `Some` when it is a symmetry. Records it when it is a near
+    /// miss.
+    fn try_candidate(
+        &mut self,
+        state: SignedPermutation,
+        action: ActionTable,
+    ) -> Result<Option<Symmetry>, DiscoverError<D::Error>> {
+        let key = candidate_key(&state, &action);
+        if !self.tested.insert(key) {
+            return Ok(None);
+        }
+        self.confirmed += 1;
+        let (tolerance, near) = (self.settings.tolerance, self.settings.near);
+        let verdict = confirm::confirm(
+            &mut self.driver,
+            self.probes,
+            &state,
+            &action,
+            tolerance,
+            near,
+        )?;
+        let Some(observation) = verdict.observation else {
+            return Ok(None);
+        };
+        let tables = Tables {
+            state,
+            observation,
+            action,
+        };
+        if verdict.error <= tolerance && verdict.flag_mismatches == 0 {
+            return Ok(Some(Symmetry {
+                tables,
+                max_error: verdict.error,
+            }));
+        }
+        if verdict.error < near {
+            self.near.push(NearMiss {
+                tables,
+                max_error: verdict.error,
+                worst: verdict.worst,
+                flag_mismatches: verdict.flag_mismatches,
+                first_flag_mismatch: verdict.first_flag_mismatch,
+            });
+        }
+        Ok(None)
+    }
+}
+
+impl<D: Dynamics> LeafTest for Tester<'_, '_, D> {
+    type Found = Symmetry;
+    type Error = DiscoverError<D::Error>;
+
+    fn test(&mut self, map: &[usize], identity: bool) -> Result<Vec<Symmetry>, Self::Error> {
+        let n = self.responses.state_len();
+        let (state_map, action_map) = map.split_at(n);
+        let action_map: Vec<usize> = action_map.iter().map(|v| v - n).collect();
+        let Some(solution) = signs::solve(
+            self.responses,
+            state_map,
+            &action_map,
+            self.state,
+            self.reward,
+        ) else {
+            return Ok(Vec::new());
+        };
+        let free = solution.free() as u32;
+        if free > self.settings.max_free_signs {
+            self.cut = true;
+        }
+        let choices = 1u64 << free.min(self.settings.max_free_signs);
+        let mut found = Vec::new();
+        // At the identity, the sign flips that commute form a vector space over GF(2):
+        // keep a basis of the flips found, skip the choices it spans.
+        let mut span = Span::default();
+        let first = u64::from(identity);
+        for choice in first..choices {
+            if self.exhausted() {
+                break;
+            }
+            if identity && span.contains(choice) {
+                continue;
+            }
+            let (state_signs, action_signs) = solution.signs(choice);
+            let state = signed(state_map, &state_signs);
+            let action = if self.responses.discrete {
+                ActionTable::Discrete(
+                    Permutation::from_images(action_map.clone()).expect("a vertex bijection"),
+                )
+            } else {
+                ActionTable::Box(signed(&action_map, &action_signs))
+            };
+            if let Some(symmetry) = self.try_candidate(state, action)? {
+                found.push(symmetry);
+                if !identity {
+                    break;
+                }
+                span.insert(choice);
+            }
+        }
+        Ok(found)
+    }
+
+    fn exhausted(&self) -> bool {
+        self.confirmed >= self.settings.max_confirmations
+            || self.deadline.is_some_and(|d| Instant::now() >= d)
+    }
+}
+
+/// The signed permutation sending entry `i` to `map[i]` with sign `signs[i]`.
+fn signed(map: &[usize], signs: &[f64]) -> SignedPermutation {
+    let perm = Permutation::from_images(map.to_vec()).expect("a vertex bijection");
+    SignedPermutation::new(perm, signs.iter().map(|&s| s as f32).collect())
+}
+
+/// A candidate as a hashable key: the state's images and negations, the action's.
+type CandidateKey = (Vec<usize>, Vec<bool>, Vec<usize>, Vec<bool>);
+
+/// The key of a candidate.
+fn candidate_key(state: &SignedPermutation, action: &ActionTable) -> CandidateKey {
+    let parts = |p: &SignedPermutation| {
+        (
+            p.perm().images().to_vec(),
+            p.signs().iter().map(|&s| s < 0.0).collect(),
+        )
+    };
+    let (s, ss) = parts(state);
+    let (a, sa) = match action {
+        ActionTable::Discrete(p) => (p.images().to_vec(), Vec::new()),
+        ActionTable::Box(p) => parts(p),
+    };
+    (s, ss, a, sa)
+}
+
+/// The span of bit vectors over GF(2), by a basis in echelon form.
+#[derive(Default)]
+struct Span {
+    basis: Vec<u64>,
+}
+
+impl Span {
+    fn reduce(&self, mut v: u64) -> u64 {
+        for &b in &self.basis {
+            v = v.min(v ^ b);
+        }
+        v
+    }
+
+    fn contains(&self, v: u64) -> bool {
+        self.reduce(v) == 0
+    }
+
+    fn insert(&mut self, v: u64) {
+        let r = self.reduce(v);
+        if r != 0 {
+            self.basis.push(r);
+            self.basis.sort_unstable_by(|a, b| b.cmp(a));
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests;

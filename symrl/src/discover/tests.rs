@@ -1,0 +1,473 @@
+//! The search on symrl's CartPole and Pendulum and on synthetic systems whose symmetries
+//! are known: a ring of masses (dihedral times a sign flip), a particle in a square well
+//! (D4), and systems built to mislead it (a near miss, a decoy that only the confirmation
+//! can refuse, a broken mirror).
+
+use super::*;
+use crate::envs::cartpole::{CartPole, Physics};
+use crate::envs::pendulum::Pendulum;
+use std::collections::HashSet;
+
+/// The orbit of the signed pair of state entries `(+a, +b)` under the generators' state
+/// tables: for systems where a symmetry is fixed by the images of `a` and `b`, the order
+/// of the group found.
+fn pair_orbit(found: &Discovery, a: usize, b: usize) -> usize {
+    // A signed entry is (entry, negated).
+    type Signed = (usize, bool);
+    let image = |p: &SignedPermutation, (i, neg): Signed| -> Signed {
+        (p.perm().apply(i), neg ^ (p.signs()[i] < 0.0))
+    };
+    let start = ((a, false), (b, false));
+    let mut seen = HashSet::from([start]);
+    let mut frontier = vec![start];
+    while let Some((x, y)) = frontier.pop() {
+        for g in &found.generators {
+            let next = (image(&g.tables.state, x), image(&g.tables.state, y));
+            if seen.insert(next) {
+                frontier.push(next);
+            }
+        }
+    }
+    seen.len()
+}
+
+/// Masses on a ring, joined by springs, each pushed by its own force; an optional wall
+/// pushes mass 0 back beyond `|x| > 0.8`.
+#[derive(Clone)]
+struct Masses {
+    state: Vec<f64>,
+    masses: Vec<f64>,
+    springs: Vec<f64>,
+    wall: bool,
+}
+
+impl Masses {
+    fn ring(n: usize) -> Self {
+        Masses {
+            state: vec![0.0; 2 * n],
+            masses: vec![1.0; n],
+            springs: vec![2.0; n],
+            wall: false,
+        }
+    }
+
+    fn n(&self) -> usize {
+        self.masses.len()
+    }
+}
+
+impl Dynamics for Masses {
+    type Error = std::convert::Infallible;
+
+    fn state_len(&self) -> usize {
+        2 * self.n()
+    }
+
+    fn action_spec(&self) -> ActionSpec {
+        ActionSpec::Box {
+            low: vec![-1.0; self.n()],
+            high: vec![1.0; self.n()],
+        }
+    }
+
+    fn set_state(&mut self, state: &[f64]) -> Result<(), Self::Error> {
+        self.state = state.to_vec();
+        Ok(())
+    }
+
+    /// Positions, velocities and the total energy of the springs.
+    fn observe(&mut self) -> Result<Vec<f64>, Self::Error> {
+        let n = self.n();
+        let x = &self.state[..n];
+        let energy: f64 = (0..n)
+            .map(|i| self.springs[i] * (x[(i + 1) % n] - x[i]).powi(2))
+            .sum();
+        let mut obs = self.state.clone();
+        obs.push(energy);
+        Ok(obs)
+    }
+
+    fn step(&mut self, action: &Action) -> Result<Step, Self::Error> {
+        let n = self.n();
+        let u: Vec<f64> = match action {
+            Action::Box(u) => u.iter().map(|f| f.clamp(-1.0, 1.0)).collect(),
+            Action::Discrete(_) => vec![0.0; n],
+        };
+        let (x, v) = self.state.split_at(n);
+        let mut force: Vec<f64> = (0..n).map(|i| u[i] - 0.5 * x[i].powi(3)).collect();
+        for i in 0..n {
+            let j = (i + 1) % n;
+            let f = self.springs[i] * (x[j] - x[i]);
+            force[i] += f;
+            force[j] -= f;
+        }
+        if self.wall && x[0].abs() > 0.8 {
+            force[0] -= 100.0 * (x[0].abs() - 0.8) * x[0].signum();
+        }
+        let dt = 0.05;
+        let v2: Vec<f64> = (0..n)
+            .map(|i| v[i] + dt * force[i] / self.masses[i])
+            .collect();
+        let x2: Vec<f64> = (0..n).map(|i| x[i] + dt * v2[i]).collect();
+        let reward =
+            -x2.iter().map(|a| a * a).sum::<f64>() - 0.01 * u.iter().map(|a| a * a).sum::<f64>();
+        self.state = x2.into_iter().chain(v2).collect();
+        let observation = self.observe()?;
+        Ok(Step {
+            state: self.state.clone(),
+            observation,
+            reward,
+            terminated: self.state[..n].iter().any(|a| a.abs() > 3.0),
+            truncated: false,
+        })
+    }
+}
+
+/// Checks that every generator maps positions and velocities of one mass to those of one
+/// mass, with one sign, and the forces with them.
+fn moves_masses_whole(found: &Discovery, n: usize) {
+    for g in &found.generators {
+        let (s, t) = (&g.tables.state, &g.tables.action);
+        let ActionTable::Box(a) = t else {
+            panic!("box actions")
+        };
+        for i in 0..n {
+            let j = s.perm().apply(i);
+            assert!(j < n, "a position maps to a position");
+            assert_eq!(s.perm().apply(n + i), n + j, "its velocity follows");
+            assert_eq!(s.signs()[i], s.signs()[n + i]);
+            assert_eq!(a.perm().apply(i), j, "its force follows");
+            assert_eq!(a.signs()[i], s.signs()[i]);
+        }
+    }
+}
+
+#[test]
+fn a_ring_of_four_masses_has_the_symmetries_of_the_square_and_the_sign_flip() {
+    let mut env = Masses::ring(4);
+    let found = discover(&mut env, &Settings::default()).unwrap();
+    assert!(found.complete);
+    // D4 (16 images of a neighbouring pair of masses, with signs): 8 ring maps times the
+    // flip of every sign.
+    assert_eq!(pair_orbit(&found, 0, 1), 16);
+    moves_masses_whole(&found, 4);
+    assert!(found.near.is_empty(), "{:?}", found.near);
+    for g in &found.generators {
+        assert!(g.max_error <= 1e-6);
+        // The spring energy (the last observation entry) is invariant.
+        let o = &g.tables.observation;
+        assert_eq!((o.perm().apply(8), o.signs()[8]), (8, 1.0));
+    }
+    // Few candidates: one per orbit and level, not one per element.
+    assert!(found.confirmed <= 8, "{} confirmed", found.confirmed);
+}
+
+#[test]
+fn a_stiffer_spring_leaves_its_own_symmetries_exact_and_the_rest_near() {
+    let mut env = Masses::ring(3);
+    env.springs[0] *= 1.01;
+    let found = discover(&mut env, &Settings::default()).unwrap();
+    // What keeps the spring between masses 0 and 1: their exchange and the sign flip.
+    assert_eq!(pair_orbit(&found, 0, 1), 4);
+    moves_masses_whole(&found, 3);
+    assert!(!found.near.is_empty());
+    let exact: HashSet<Vec<usize>> = found
+        .generators
+        .iter()
+        .map(|g| g.tables.state.perm().images()[..3].to_vec())
+        .collect();
+    for m in &found.near {
+        assert!(m.max_error > 1e-6 && m.max_error < 0.05, "{}", m.max_error);
+        let images = &m.tables.state.perm().images()[..3];
+        // A near miss moves the stiff spring: it does not map {0, 1} onto itself.
+        let keeps = |i: usize| images[i] < 2;
+        assert!(!(keeps(0) && keeps(1)), "{images:?} keeps the stiff spring");
+        assert!(!exact.contains(images));
+        let worst = m.worst.as_ref().unwrap();
+        assert!(worst.error == m.max_error && worst.error > 1e-6);
+    }
+}
+
+#[test]
+fn a_decoy_that_the_anchor_cannot_see_is_refused_by_the_dynamics() {
+    // A wall for mass 0 beyond |x| > 0.8: near the anchor the two masses are alike, so the
+    // exchange reaches confirmation; the wall breaks it far from the anchor.
+    let mut env = Masses::ring(2);
+    env.wall = true;
+    let found = discover(&mut env, &Settings::default()).unwrap();
+    assert_eq!(pair_orbit(&found, 0, 1), 2, "only the sign flip");
+    let flip = &found.generators[0].tables.state;
+    assert_eq!(flip.perm().images(), [0, 1, 2, 3]);
+    assert_eq!(flip.signs(), [-1.0; 4]);
+    // The flip and the exchanges (with and without it) were confirmed; the exchanges failed
+    // by far more than `near`.
+    assert!(found.confirmed >= 3, "{} confirmed", found.confirmed);
+    assert!(found.near.is_empty(), "{:?}", found.near);
+    // Without the probes far from the anchor, the decoy passes: the confirmation is what
+    // refuses it.
+    let near_only = Settings {
+        noise_scales: vec![0.1],
+        excite_scales: Vec::new(),
+        rollouts: 0,
+        ..Settings::default()
+    };
+    let fooled = discover(&mut env, &near_only).unwrap();
+    assert_eq!(pair_orbit(&fooled, 0, 1), 4);
+}
+
+/// A particle in the well `x^4 + y^4 + x^2 y^2`, pushed by a force; it sees its position,
+/// velocity, distance from the centre and `x y`.
+struct Well {
+    state: [f64; 4],
+}
+
+impl Dynamics for Well {
+    type Error = std::convert::Infallible;
+
+    fn state_len(&self) -> usize {
+        4
+    }
+
+    fn action_spec(&self) -> ActionSpec {
+        ActionSpec::Box {
+            low: vec![-2.0; 2],
+            high: vec![2.0; 2],
+        }
+    }
+
+    fn set_state(&mut self, state: &[f64]) -> Result<(), Self::Error> {
+        self.state.copy_from_slice(state);
+        Ok(())
+    }
+
+    fn observe(&mut self) -> Result<Vec<f64>, Self::Error> {
+        let [x, y, vx, vy] = self.state;
+        Ok(vec![x, y, vx, vy, (x * x + y * y).sqrt(), x * y])
+    }
+
+    fn step(&mut self, action: &Action) -> Result<Step, Self::Error> {
+        let Action::Box(u) = action else {
+            unreachable!("box actions")
+        };
+        let [x, y, vx, vy] = self.state;
+        let fx = u[0] - 4.0 * x.powi(3) - 2.0 * x * y * y;
+        let fy = u[1] - 4.0 * y.powi(3) - 2.0 * y * x * x;
+        let (vx, vy) = (vx + 0.05 * fx, vy + 0.05 * fy);
+        self.state = [x + 0.05 * vx, y + 0.05 * vy, vx, vy];
+        Ok(Step {
+            state: self.state.to_vec(),
+            observation: self.observe()?,
+            reward: -(x * x + y * y),
+            terminated: false,
+            truncated: false,
+        })
+    }
+}
+
+#[test]
+fn a_particle_in_a_square_well_has_the_symmetries_of_the_square() {
+    let found = discover(&mut Well { state: [0.0; 4] }, &Settings::default()).unwrap();
+    assert!(found.complete);
+    // The 8 signed permutations of (x, y).
+    assert_eq!(pair_orbit(&found, 0, 1), 8);
+    for g in &found.generators {
+        let (s, o) = (&g.tables.state, &g.tables.observation);
+        // The distance is invariant; x y changes sign exactly when one coordinate does.
+        assert_eq!((o.perm().apply(4), o.signs()[4]), (4, 1.0));
+        let xy_sign = s.signs()[0] * s.signs()[1];
+        assert_eq!((o.perm().apply(5), o.signs()[5]), (5, xy_sign));
+    }
+}
+
+#[test]
+fn cartpole_has_its_mirror() {
+    let found = discover(&mut CartPole::new(), &Settings::default()).unwrap();
+    assert!(found.complete);
+    assert_eq!(found.generators.len(), 1);
+    let mirror = &found.generators[0].tables;
+    assert_eq!(mirror.state.perm().images(), [0, 1, 2, 3]);
+    assert_eq!(mirror.state.signs(), [-1.0; 4]);
+    assert_eq!(mirror.observation, mirror.state);
+    assert_eq!(
+        mirror.action,
+        ActionTable::Discrete(Permutation::from_images(vec![1, 0]).unwrap())
+    );
+    assert_eq!(
+        found.generators[0].max_error, 0.0,
+        "CartPole commutes exactly"
+    );
+    assert!(found.near.is_empty());
+    // The anchor's 2 * 4 perturbations and the probes each step both pushes.
+    assert!(found.steps >= 2 * (1 + 8) + 2 * found.probe_states);
+}
+
+#[test]
+fn pendulum_has_its_mirror() {
+    let found = discover(&mut Pendulum::new(), &Settings::default()).unwrap();
+    assert!(found.complete);
+    assert_eq!(found.generators.len(), 1);
+    let mirror = &found.generators[0].tables;
+    assert_eq!(mirror.state.signs(), [-1.0, -1.0]);
+    // cos theta stays, sin theta and the velocity change sign; so does the torque.
+    assert_eq!(mirror.observation.perm().images(), [0, 1, 2]);
+    assert_eq!(mirror.observation.signs(), [1.0, -1.0, -1.0]);
+    let ActionTable::Box(torque) = &mirror.action else {
+        panic!("a box")
+    };
+    assert_eq!(torque.signs(), [-1.0]);
+    assert!(found.generators[0].max_error < 1e-12);
+}
+
+/// CartPole whose push to the right is 1% stronger than the push to the left.
+struct Lopsided {
+    inner: CartPole,
+    left: Physics,
+    right: Physics,
+}
+
+impl Dynamics for Lopsided {
+    type Error = crate::envs::gymnasium::RecordError;
+
+    fn state_len(&self) -> usize {
+        4
+    }
+
+    fn action_spec(&self) -> ActionSpec {
+        self.inner.action_spec()
+    }
+
+    fn set_state(&mut self, state: &[f64]) -> Result<(), Self::Error> {
+        Dynamics::set_state(&mut self.inner, state)
+    }
+
+    fn observe(&mut self) -> Result<Vec<f64>, Self::Error> {
+        Dynamics::observe(&mut self.inner)
+    }
+
+    fn step(&mut self, action: &Action) -> Result<Step, Self::Error> {
+        let right = *action == Action::Discrete(1);
+        let physics = if right { &self.right } else { &self.left };
+        let state = crate::env::StatefulEnv::state(&self.inner);
+        let next = physics.step(&state, right);
+        Dynamics::set_state(&mut self.inner, &next.values())?;
+        Ok(Step {
+            state: next.values().to_vec(),
+            observation: Dynamics::observe(&mut self.inner)?,
+            reward: 1.0,
+            terminated: physics.fails(&next),
+            truncated: false,
+        })
+    }
+}
+
+#[test]
+fn a_mirror_broken_by_one_percent_is_a_near_miss_not_a_symmetry() {
+    let right = Physics {
+        force: 10.1,
+        ..Physics::default()
+    };
+    let mut env = Lopsided {
+        inner: CartPole::new(),
+        left: Physics::default(),
+        right,
+    };
+    let found = discover(&mut env, &Settings::default()).unwrap();
+    assert!(found.generators.is_empty(), "only the identity commutes");
+    assert_eq!(found.near.len(), 1, "{:?}", found.near);
+    let m = &found.near[0];
+    assert_eq!(m.tables.state.signs(), [-1.0; 4]);
+    assert_eq!(
+        m.tables.action,
+        ActionTable::Discrete(Permutation::from_images(vec![1, 0]).unwrap())
+    );
+    assert!(m.max_error > 1e-4 && m.max_error < 0.05, "{}", m.max_error);
+    let worst = m.worst.as_ref().unwrap();
+    // The velocities show it, the cart's (1) or the pole's (3), after a push: in the state
+    // and in the observation, which is the state in `f32`.
+    assert!([Part::State, Part::Observation].contains(&worst.part));
+    assert!([1, 3].contains(&worst.entry), "{worst:?}");
+    assert!(worst.action.is_some());
+    let report = found.report(&Names::default(), Some(1));
+    assert!(report.contains("only the identity commutes"), "{report}");
+    assert!(report.contains("near miss 1"), "{report}");
+    assert!(report.contains("not a proof"), "{report}");
+    // With `near` below its error, it is not reported at all.
+    let strict = Settings {
+        near: 1e-4,
+        ..Settings::default()
+    };
+    assert!(discover(&mut env, &strict).unwrap().near.is_empty());
+}
+
+/// An environment whose observation turns NaN when the cart is right of 0.5.
+struct Nan(CartPole);
+
+impl Dynamics for Nan {
+    type Error = crate::envs::gymnasium::RecordError;
+
+    fn state_len(&self) -> usize {
+        4
+    }
+
+    fn action_spec(&self) -> ActionSpec {
+        self.0.action_spec()
+    }
+
+    fn set_state(&mut self, state: &[f64]) -> Result<(), Self::Error> {
+        Dynamics::set_state(&mut self.0, state)
+    }
+
+    fn observe(&mut self) -> Result<Vec<f64>, Self::Error> {
+        let mut obs = Dynamics::observe(&mut self.0)?;
+        if obs[0] > 0.5 {
+            obs[2] = f64::NAN;
+        }
+        Ok(obs)
+    }
+
+    fn step(&mut self, action: &Action) -> Result<Step, Self::Error> {
+        let step = Dynamics::step(&mut self.0, action)?;
+        let observation = self.observe()?;
+        Ok(Step {
+            observation,
+            ..step
+        })
+    }
+}
+
+#[test]
+fn bad_input_is_refused_with_what_is_wrong() {
+    let err = discover(&mut Nan(CartPole::new()), &Settings::default()).unwrap_err();
+    let text = err.to_string();
+    assert!(matches!(err, DiscoverError::NotFinite(_)));
+    assert!(text.contains("NaN in entry 2"), "{text}");
+    let anchor = Settings {
+        anchor: Some(vec![0.0; 3]),
+        ..Settings::default()
+    };
+    let err = discover(&mut CartPole::new(), &anchor).unwrap_err();
+    assert_eq!(err.to_string(), "the anchor has 3 entries, the state has 4");
+    let bad = Settings {
+        near: f64::NAN,
+        ..Settings::default()
+    };
+    let err = discover(&mut CartPole::new(), &bad).unwrap_err();
+    assert!(err.to_string().starts_with("near is NaN"), "{err}");
+    // The environment's own error comes back unchanged.
+    let err = Dynamics::set_state(&mut CartPole::new(), &[0.0; 5]).unwrap_err();
+    assert!(err.to_string().contains("4 values, not 5"), "{err}");
+}
+
+#[test]
+fn a_time_limit_stops_the_search_and_says_so() {
+    let limit = Settings {
+        time_limit: Some(Duration::ZERO),
+        ..Settings::default()
+    };
+    let found = discover(&mut Masses::ring(4), &limit).unwrap();
+    assert!(!found.complete);
+    assert!(found.generators.is_empty());
+    assert!(found
+        .report(&Names::default(), None)
+        .contains("stopped early"));
+}
