@@ -6,6 +6,8 @@
   ``regularized``, ``ens-reg``) on any Gymnasium environment with ``Box`` observations and
   ``Discrete`` or ``Box`` actions;
 - :func:`check_symmetry`: whether an environment's dynamics commute with a symmetry;
+- :func:`discover_symmetries`: the signed-permutation symmetries of an environment, found
+  in its dynamics, and the near misses;
 - symrl's own environments, registered with Gymnasium as ``symrl/CartPole-v1``,
   ``symrl/Pendulum-v1`` and ``symrl/UavCpp-v0``, and stepped in batches from Rust by
   :class:`CartPoleVec`, :class:`PendulumVec`, :class:`UavCppVec`.
@@ -13,17 +15,23 @@
 
 from symrl import envs
 from symrl._symrl import Agent, CartPoleVec, PendulumVec, Symmetry, UavCppVec
+from symrl.access import StateAccess, state_access
 from symrl.check import SymmetryViolation, check_symmetry
+from symrl.discover import Discovery, discover_symmetries
 
 envs.register()
 
 __all__ = [
     "Agent",
     "CartPoleVec",
+    "Discovery",
     "PendulumVec",
+    "StateAccess",
     "Symmetry",
     "SymmetryViolation",
     "UavCppVec",
     "check_symmetry",
+    "discover_symmetries",
     "envs",
+    "state_access",
 ]

@@ -119,3 +119,31 @@ class UavCppVec(_Batch):
     def action_masks(self) -> np.ndarray: ...
     @property
     def side(self) -> int: ...
+
+class _Discovery:
+    """What the search found, before the Python side builds its groups."""
+
+    def generators(self) -> List[Dict[str, Any]]: ...
+    def near_misses(self) -> List[Dict[str, Any]]: ...
+    def summary(self) -> Dict[str, Any]: ...
+    def report(
+        self,
+        *,
+        state_names: Sequence[str],
+        state_parts: Sequence[Tuple[str, int, int]],
+        observation_names: Sequence[str],
+        action_names: Sequence[str],
+        order: Optional[int],
+    ) -> str: ...
+
+def discover_raw(
+    probe: Any,
+    state_len: int,
+    actions: Union[int, Tuple[Sequence[float], Sequence[float]]],
+    *,
+    anchors: Sequence[Sequence[float]],
+    tolerance: float,
+    near: float,
+    seed: int,
+    time_limit_s: Optional[float] = None,
+) -> _Discovery: ...

@@ -2,69 +2,18 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import Any, Callable, Iterable, Optional, Sequence
+from typing import Any, Iterable, Optional, Sequence
 
 import numpy as np
 
 from symrl._symrl import Symmetry
+from symrl.access import StateAccess, state_access
+
+__all__ = ["StateAccess", "SymmetryViolation", "check_symmetry", "state_access"]
 
 
 class SymmetryViolation(AssertionError):
     """The environment does not commute with the symmetry; the message says where."""
-
-
-@dataclass(frozen=True)
-class StateAccess:
-    """How to read and set an environment's state as one flat ``float64`` vector."""
-
-    get: Callable[[Any], np.ndarray]
-    set: Callable[[Any, np.ndarray], None]
-    observe: Callable[[Any], np.ndarray]
-
-
-def _mujoco_access(unwrapped: Any) -> StateAccess:
-    nq = unwrapped.model.nq
-
-    def get(env: Any) -> np.ndarray:
-        return np.concatenate([env.data.qpos, env.data.qvel]).astype(np.float64)
-
-    def set_(env: Any, state: np.ndarray) -> None:
-        env.set_state(state[:nq], state[nq:])
-
-    return StateAccess(get, set_, lambda env: np.asarray(env._get_obs(), dtype=np.float64))
-
-
-def _classic_access() -> StateAccess:
-    def get(env: Any) -> np.ndarray:
-        return np.array(env.state, dtype=np.float64).ravel()
-
-    def set_(env: Any, state: np.ndarray) -> None:
-        env.state = np.array(state, dtype=np.float64)
-        # CartPole counts the steps after termination (and gives them no reward); a state
-        # set from outside starts afresh.
-        if hasattr(env, "steps_beyond_terminated"):
-            env.steps_beyond_terminated = None
-
-    def observe(env: Any) -> np.ndarray:
-        get_obs = getattr(env, "_get_obs", None)
-        return np.asarray(get_obs() if get_obs else env.state, dtype=np.float64).ravel()
-
-    return StateAccess(get, set_, observe)
-
-
-def state_access(env: Any) -> StateAccess:
-    """The state of a MuJoCo environment (``qpos`` then ``qvel``, set with
-    ``set_state(qpos, qvel)``) or of a classic-control one (``unwrapped.state``)."""
-    unwrapped = env.unwrapped
-    if hasattr(unwrapped, "set_state") and hasattr(unwrapped, "data"):
-        return _mujoco_access(unwrapped)
-    if hasattr(unwrapped, "state"):
-        return _classic_access()
-    raise TypeError(
-        f"{type(unwrapped).__name__} has neither set_state(qpos, qvel) (MuJoCo) nor a "
-        "`state` attribute (classic control); give check_symmetry a `state_access`"
-    )
 
 
 def _probe_actions(space: Any) -> list:
@@ -111,10 +60,13 @@ def check_symmetry(
       next observation ``L_g o'``;
     - the reward, the termination and the truncation are the same.
 
-    States are set through the environment: ``set_state(qpos, qvel)`` for MuJoCo (the state
-    is ``qpos`` then ``qvel``), ``unwrapped.state`` for classic control (where the state is
-    the observation, so ``state_symmetry`` defaults to ``symmetry``); ``state`` gives other
-    access. ``states`` defaults to those reached from ``reset(seed=s)`` for each of
+    States are set through the environment, as :func:`symrl.state_access` describes:
+    ``set_state(qpos, qvel)`` for MuJoCo (the state is ``qpos`` then ``qvel``; the controls
+    and the solver's warm start are cleared first), ``unwrapped.state`` for classic control
+    (observed through ``_get_obs``, Acrobot's ``_get_ob``, or the state itself; a fresh
+    environment is reset once to make a state). ``state_symmetry`` defaults to
+    ``symmetry``, right where the state is the observation (CartPole, MountainCar); give it
+    for Pendulum, Acrobot and MuJoCo. ``state`` gives other access. ``states`` defaults to those reached from ``reset(seed=s)`` for each of
     ``seeds`` and after ``warmup_steps`` further random steps. Probe actions default to every
     discrete action, or a box's corners, centre, a point off every axis and points beyond
     the bounds. Values agree when they differ by at most ``tolerance * (1 + |value|)``

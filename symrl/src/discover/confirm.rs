@@ -25,6 +25,11 @@ pub(crate) struct Verdict {
     pub error: f64,
     /// Where the largest distance shows.
     pub worst: Option<Discrepancy>,
+    /// The largest difference of a next-state entry from its expected image, relative to
+    /// the largest change of that entry in a step: small for a table that moves what the
+    /// steps change, large for one whose error hides in a small step (a position negated
+    /// without its velocity).
+    pub change_error: f64,
     /// How many steps ended (terminated or truncated) on one side only.
     pub flag_mismatches: usize,
     /// The first of them.
@@ -39,6 +44,7 @@ impl Verdict {
         Verdict {
             error: f64::INFINITY,
             worst: None,
+            change_error: f64::INFINITY,
             flag_mismatches: 0,
             first_flag_mismatch: None,
             observation: None,
@@ -79,6 +85,9 @@ pub(crate) fn confirm<D: Dynamics>(
         at: None,
     };
     let mut flags = (0usize, None::<Discrepancy>);
+    // Per state entry: the largest difference from the expected image, the largest change.
+    let n = probes.states.first().map_or(0, Vec::len);
+    let (mut difference, mut change) = (vec![0.0f64; n], vec![0.0f64; n]);
     let mut base_rows: Vec<&[f64]> = Vec::new();
     let mut image_rows: Vec<Vec<f64>> = Vec::new();
     // Each observation row's state and action, for locating the observation's error.
@@ -112,6 +121,8 @@ pub(crate) fn confirm<D: Dynamics>(
             for (i, (&x, &y)) in step.state.iter().zip(&expected).enumerate() {
                 let e = distance(x, y);
                 worst.see(e, || at(Part::State, i, x, y, e));
+                difference[i] = difference[i].max((x - y).abs());
+                change[i] = change[i].max((y - moved[i]).abs());
             }
             let e = distance(step.reward, base.reward);
             worst.see(e, || at(Part::Reward, 0, step.reward, base.reward, e));
@@ -135,6 +146,7 @@ pub(crate) fn confirm<D: Dynamics>(
             return Ok(Verdict {
                 error: worst.error,
                 worst: worst.at,
+                change_error: f64::INFINITY,
                 flag_mismatches: flags.0,
                 first_flag_mismatch: flags.1,
                 observation: None,
@@ -163,9 +175,14 @@ pub(crate) fn confirm<D: Dynamics>(
     let signs: Vec<f32> = table.signs.iter().map(|&s| s as f32).collect();
     let observation =
         signed_from_gather(&table.indices, &signs).expect("a matching is a permutation");
+    let change_error = difference
+        .iter()
+        .zip(&change)
+        .fold(0.0f64, |m, (d, c)| m.max(d / (c + tolerance)));
     Ok(Verdict {
         error: worst.error,
         worst: worst.at,
+        change_error,
         flag_mismatches: flags.0,
         first_flag_mismatch: flags.1,
         observation: Some(observation),

@@ -50,7 +50,7 @@ impl fmt::Display for Action {
     }
 }
 
-/// A vector printed with four significant digits, `[0.1, -2.345e-5]`.
+/// A vector printed with up to four significant digits, `[0.1, -2.345e-5]`.
 pub(crate) struct Vector<'a>(pub &'a [f64]);
 
 impl fmt::Display for Vector<'_> {
@@ -66,7 +66,7 @@ impl fmt::Display for Vector<'_> {
     }
 }
 
-/// A number with four significant digits.
+/// A number with up to four significant digits (`0.1234`, `2.5e-7`).
 pub(crate) struct Number(pub f64);
 
 impl fmt::Display for Number {
@@ -84,7 +84,10 @@ impl fmt::Display for Number {
             };
             f.write_str(s)
         } else {
-            write!(f, "{x:.3e}")
+            let s = format!("{x:.3e}");
+            let (mantissa, exponent) = s.split_once('e').expect("scientific notation");
+            let mantissa = mantissa.trim_end_matches('0').trim_end_matches('.');
+            write!(f, "{mantissa}e{exponent}")
         }
     }
 }
@@ -148,5 +151,24 @@ pub trait Dynamics {
     fn reset(&mut self, seed: u64) -> Result<Option<Vec<f64>>, Self::Error> {
         let _ = seed;
         Ok(None)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn numbers_print_with_four_significant_digits_at_most() {
+        let shown: Vec<String> = [0.0, 1e-6, 4.56e-16, 0.002917, 1.0, -12.5, 123456.0, 0.1]
+            .iter()
+            .map(|&x| Number(x).to_string())
+            .collect();
+        assert_eq!(
+            shown,
+            ["0", "1e-6", "4.56e-16", "0.002917", "1", "-12.5", "1.235e5", "0.1"]
+        );
+        assert_eq!(Vector(&[0.5, -2.0]).to_string(), "[0.5, -2]");
+        assert_eq!(Action::Discrete(2).to_string(), "2");
     }
 }

@@ -32,11 +32,12 @@
 //! Plain enumeration is hopeless (`2^n n!` state tables alone), so the search uses
 //! structure and confirms only what survives:
 //!
-//! 1. **An anchor.** The search looks for the symmetries that fix an *anchor* state
-//!    ([`Settings::anchor`], by default zero; for a MuJoCo robot its default pose at rest)
+//! 1. **Anchors.** The search looks for the symmetries that fix an *anchor* state
+//!    ([`Settings::anchors`], by default zero; for a MuJoCo robot its default pose at rest)
 //!    and the anchor actions (every discrete action, or the box's centre). It steps from the
 //!    anchor and from the anchor with each state entry, and each action entry, raised and
-//!    lowered by a perturbation. A symmetry maps these responses onto each other: the odd
+//!    lowered by a perturbation. With several anchors it searches from each and keeps
+//!    every symmetry it finds. A symmetry maps these responses onto each other: the odd
 //!    and even parts of the response of entry `i` to entry `j`, in magnitude, are labels of
 //!    an edge `j -> i` that every symmetry keeps.
 //! 2. **Colour refinement.** The labels are sorted into classes (values within the tolerance
@@ -67,12 +68,14 @@
 //! - States that can be set: the environment's state is a vector that determines its
 //!   future; steps from a set state must not depend on what happened before.
 //! - Observations that are functions of the state.
-//! - Symmetries that fix the anchor and the anchor actions. A symmetry that moves the
-//!   anchor is not looked for: choose an anchor that every symmetry you expect fixes.
+//! - Symmetries that fix an anchor and the anchor actions (and their products). A
+//!   symmetry that moves every anchor is not looked for: choose anchors that the
+//!   symmetries you expect fix (a pose with the robot's joints at zero, a target on the
+//!   mirror's axis).
 //!
 //! # What it costs
 //!
-//! Measuring the anchor takes `2 n` steps per anchor action plus `2 m` for an `m`-entry box
+//! Measuring an anchor takes `2 n` steps per anchor action plus `2 m` for an `m`-entry box
 //! (`n` state entries). The probes take `K` observations and `K A` steps (`K` probe states,
 //! about 40 by default, `A` probe actions); each candidate that reaches confirmation costs as
 //! many again, less when it fails early. Refinement and assignment cost no steps and
@@ -104,8 +107,8 @@ use driver::Driver;
 use probes::{Anchor, Probes};
 use refine::Tolerance;
 use responses::Responses;
-use search::LeafTest;
-use std::collections::HashSet;
+use search::{Generator, LeafTest};
+use std::collections::HashMap;
 use std::time::{Duration, Instant};
 
 /// How [`discover`] searches.
@@ -118,8 +121,8 @@ pub struct Settings {
     pub near: f64,
     /// The seed of the rollouts, the drawn states and the drawn probe actions.
     pub seed: u64,
-    /// The anchor state (zero when `None`).
-    pub anchor: Option<Vec<f64>>,
+    /// The anchor states (zero when empty); the probe states are drawn around the first.
+    pub anchors: Vec<Vec<f64>>,
     /// By how much each entry of the anchor state is raised and lowered.
     pub perturbation: f64,
     /// Rollouts from the environment's own starts.
@@ -138,6 +141,9 @@ pub struct Settings {
     pub max_free_signs: u32,
     /// At most this many candidates are confirmed.
     pub max_confirmations: usize,
+    /// At most this many pairs of colourings are refined in one search (one per anchor,
+    /// and again for the near misses).
+    pub max_refinements: usize,
     /// The search stops after this long (its result then says it is incomplete).
     pub time_limit: Option<Duration>,
 }
@@ -148,7 +154,7 @@ impl Default for Settings {
             tolerance: 1e-6,
             near: 0.05,
             seed: 0,
-            anchor: None,
+            anchors: Vec::new(),
             perturbation: 0.1,
             rollouts: 4,
             rollout_steps: 5,
@@ -157,6 +163,7 @@ impl Default for Settings {
             excite_scales: vec![2.0, 4.0, 8.0],
             max_free_signs: 8,
             max_confirmations: 1000,
+            max_refinements: 100_000,
             time_limit: None,
         }
     }
@@ -306,7 +313,11 @@ pub struct NearMiss {
     pub tables: Tables,
     /// The largest distance of a state, observation or reward entry.
     pub max_error: f64,
-    /// Where it shows (`None` when every value agrees and only the flags differ).
+    /// The largest difference of a next-state entry, relative to the largest change of
+    /// that entry in a step (below `near` for every near miss).
+    pub change_error: f64,
+    /// Where the largest distance shows (`None` when every value agrees and only the flags
+    /// differ).
     pub worst: Option<Discrepancy>,
     /// How many steps terminated or truncated on one side only.
     pub flag_mismatches: usize,
@@ -365,57 +376,61 @@ pub fn discover<D: Dynamics>(
     let started = Instant::now();
     let mut driver = Driver::new(env)?;
     let n = driver.state_len();
-    let anchor = settings.anchor.clone().unwrap_or_else(|| vec![0.0; n]);
-    if anchor.len() != n {
+    let mut anchors = settings.anchors.clone();
+    if anchors.is_empty() {
+        anchors.push(vec![0.0; n]);
+    }
+    if let Some(bad) = anchors.iter().find(|a| a.len() != n) {
         return Err(DiscoverError::AnchorLength {
             expected: n,
-            got: anchor.len(),
+            got: bad.len(),
         });
     }
-    let anchor = Anchor::measure(&mut driver, anchor, settings)?;
-    let probes = Probes::collect(&mut driver, &anchor.state, settings)?;
-    let responses = Responses::of(&anchor);
-    let (state_scale, reward_scale) = (anchor.state_scale(), anchor.reward_scale());
-    let tolerances = |relative: f64| {
-        let t = settings.tolerance;
-        (
-            Tolerance {
-                absolute: 2.0 * t * (1.0 + state_scale),
-                relative: 2.0 * t + relative,
-            },
-            Tolerance {
-                absolute: 2.0 * t * (1.0 + reward_scale),
-                relative: 2.0 * t + relative,
-            },
-        )
-    };
-    let (state, reward) = tolerances(0.0);
+    let mut measured = Vec::with_capacity(anchors.len());
+    for anchor in anchors {
+        measured.push(Anchor::measure(&mut driver, anchor, settings)?);
+    }
+    let probes = Probes::collect(&mut driver, &measured[0].state, settings)?;
     let mut tester = Tester {
         driver,
-        responses: &responses,
+        responses: None,
         probes: &probes,
         settings,
-        state,
-        reward,
+        state: Tolerance {
+            absolute: 0.0,
+            relative: 0.0,
+        },
+        reward: Tolerance {
+            absolute: 0.0,
+            relative: 0.0,
+        },
         deadline: settings.time_limit.map(|t| started + t),
-        tested: HashSet::new(),
+        tested: HashMap::new(),
         near: Vec::new(),
         confirmed: 0,
         cut: false,
     };
-    let graph = responses.graph(state, reward);
-    let mut found = search::search(&graph, &mut tester, Vec::new())?;
-    if settings.near > settings.tolerance && found.complete {
-        let (state, reward) = tolerances(settings.near);
-        (tester.state, tester.reward) = (state, reward);
-        let lenient = responses.graph(state, reward);
-        found = search::search(&lenient, &mut tester, found.generators)?;
+    let mut generators: Vec<Symmetry> = Vec::new();
+    let mut complete = true;
+    for anchor in &measured {
+        let found = tester.search(anchor, 0.0, Vec::new())?;
+        complete &= found.complete;
+        let mut known = found.generators;
+        if settings.near > settings.tolerance && complete {
+            let near = tester.search(anchor, settings.near, known)?;
+            complete &= near.complete;
+            known = near.generators;
+        }
+        for g in known {
+            if !generators.iter().any(|h| h.tables == g.found.tables) {
+                generators.push(g.found);
+            }
+        }
     }
-    let complete = found.complete && !tester.cut;
     Ok(Discovery {
-        generators: found.generators.into_iter().map(|g| g.found).collect(),
+        generators,
         near: tester.near,
-        complete,
+        complete: complete && !tester.cut,
         probe_states: probes.states.len(),
         probe_actions: probes.actions.len(),
         unexcited: probes.unexcited(),
@@ -470,10 +485,8 @@ fn validate<E>(s: &Settings) -> Result<(), DiscoverError<E>> {
             "scales must be finite and positive",
         )?;
     }
-    if let Some(anchor) = &s.anchor {
-        if let Some(bad) = anchor.iter().find(|x| !x.is_finite()) {
-            check("an anchor entry", *bad, false, "the anchor must be finite")?;
-        }
+    if let Some(bad) = s.anchors.iter().flatten().find(|x| !x.is_finite()) {
+        check("an anchor entry", *bad, false, "anchors must be finite")?;
     }
     check(
         "max_free_signs",
@@ -486,13 +499,15 @@ fn validate<E>(s: &Settings) -> Result<(), DiscoverError<E>> {
 /// The leaf test of the search: solves a candidate's signs and confirms it.
 struct Tester<'a, 'e, D: Dynamics> {
     driver: Driver<'e, D>,
-    responses: &'a Responses,
+    /// The responses of the anchor searched from.
+    responses: Option<Responses>,
     probes: &'a Probes,
     settings: &'a Settings,
     state: Tolerance,
     reward: Tolerance,
     deadline: Option<Instant>,
-    tested: HashSet<CandidateKey>,
+    /// Every candidate confirmed, and whether it is a symmetry.
+    tested: HashMap<CandidateKey, Option<Symmetry>>,
     near: Vec<NearMiss>,
     confirmed: usize,
     /// Whether a candidate permutation had more free signs than were tried.
@@ -500,6 +515,31 @@ struct Tester<'a, 'e, D: Dynamics> {
 }
 
 impl<D: Dynamics> Tester<'_, '_, D> {
+    /// Searches from `anchor`, the labels compared within the tolerance plus `relative`
+    /// (`near` for the near misses), starting from the generators `known`.
+    ///
+    /// Values agree within twice the tolerance (the rounding of two steps) at the scale of
+    /// the anchor's state or reward, and for the near misses also within `relative` of the
+    /// smaller value.
+    fn search(
+        &mut self,
+        anchor: &Anchor,
+        relative: f64,
+        known: Vec<Generator<Symmetry>>,
+    ) -> Result<search::Generators<Symmetry>, DiscoverError<D::Error>> {
+        let t = self.settings.tolerance;
+        let tolerance = |scale: f64| Tolerance {
+            absolute: 2.0 * t * (1.0 + scale),
+            relative: 2.0 * t + relative,
+        };
+        self.state = tolerance(anchor.state_scale());
+        self.reward = tolerance(anchor.reward_scale());
+        let responses = Responses::of(anchor);
+        let graph = responses.graph(self.state, self.reward);
+        self.responses = Some(responses);
+        search::search(&graph, self, known, self.settings.max_refinements)
+    }
+
     /// Confirms one candidate; `Some` when it is a symmetry. Records it when it is a near
     /// miss.
     fn try_candidate(
@@ -508,8 +548,8 @@ impl<D: Dynamics> Tester<'_, '_, D> {
         action: ActionTable,
     ) -> Result<Option<Symmetry>, DiscoverError<D::Error>> {
         let key = candidate_key(&state, &action);
-        if !self.tested.insert(key) {
-            return Ok(None);
+        if let Some(known) = self.tested.get(&key) {
+            return Ok(known.clone());
         }
         self.confirmed += 1;
         let (tolerance, near) = (self.settings.tolerance, self.settings.near);
@@ -522,6 +562,7 @@ impl<D: Dynamics> Tester<'_, '_, D> {
             near,
         )?;
         let Some(observation) = verdict.observation else {
+            self.tested.insert(key, None);
             return Ok(None);
         };
         let tables = Tables {
@@ -530,15 +571,19 @@ impl<D: Dynamics> Tester<'_, '_, D> {
             action,
         };
         if verdict.error <= tolerance && verdict.flag_mismatches == 0 {
-            return Ok(Some(Symmetry {
+            let symmetry = Symmetry {
                 tables,
                 max_error: verdict.error,
-            }));
+            };
+            self.tested.insert(key, Some(symmetry.clone()));
+            return Ok(Some(symmetry));
         }
-        if verdict.error < near {
+        self.tested.insert(key, None);
+        if verdict.error < near && verdict.change_error < near {
             self.near.push(NearMiss {
                 tables,
                 max_error: verdict.error,
+                change_error: verdict.change_error,
                 worst: verdict.worst,
                 flag_mismatches: verdict.flag_mismatches,
                 first_flag_mismatch: verdict.first_flag_mismatch,
@@ -553,16 +598,13 @@ impl<D: Dynamics> LeafTest for Tester<'_, '_, D> {
     type Error = DiscoverError<D::Error>;
 
     fn test(&mut self, map: &[usize], identity: bool) -> Result<Vec<Symmetry>, Self::Error> {
-        let n = self.responses.state_len();
+        let responses = self.responses.as_ref().expect("set before each search");
+        let (n, discrete) = (responses.state_len(), responses.discrete);
         let (state_map, action_map) = map.split_at(n);
         let action_map: Vec<usize> = action_map.iter().map(|v| v - n).collect();
-        let Some(solution) = signs::solve(
-            self.responses,
-            state_map,
-            &action_map,
-            self.state,
-            self.reward,
-        ) else {
+        let Some(solution) =
+            signs::solve(responses, state_map, &action_map, self.state, self.reward)
+        else {
             return Ok(Vec::new());
         };
         let free = solution.free() as u32;
@@ -584,7 +626,7 @@ impl<D: Dynamics> LeafTest for Tester<'_, '_, D> {
             }
             let (state_signs, action_signs) = solution.signs(choice);
             let state = signed(state_map, &state_signs);
-            let action = if self.responses.discrete {
+            let action = if discrete {
                 ActionTable::Discrete(
                     Permutation::from_images(action_map.clone()).expect("a vertex bijection"),
                 )

@@ -150,9 +150,9 @@ impl Names {
                 "observation entry {}",
                 Names::of(&self.observation, d.entry, "entry")
             ),
-            Part::Reward => "reward".into(),
-            Part::Terminated => "termination".into(),
-            Part::Truncated => "truncation".into(),
+            Part::Reward => "the reward".into(),
+            Part::Terminated => "the termination".into(),
+            Part::Truncated => "the truncation".into(),
         };
         let action = match &d.action {
             Some(a) => format!(", action {a}"),
@@ -168,9 +168,10 @@ impl Names {
 
     fn near_miss(&self, k: usize, m: &NearMiss) -> String {
         let mut out = format!(
-            "  near miss {} (max error {}):\n",
+            "  near miss {} (max error {}; {} of a step's change):\n",
             k + 1,
-            Number(m.max_error)
+            Number(m.max_error),
+            Number(m.change_error)
         );
         out.push_str(&self.tables(&m.tables, "    "));
         if let Some(w) = &m.worst {

@@ -48,7 +48,7 @@ pub(crate) struct Generators<F> {
 }
 
 /// Searches the group of `graph` under `test`, starting from generators already known
-/// (whose orbits need no search).
+/// (whose orbits need no search), refining at most `budget` pairs of colourings.
 ///
 /// # Errors
 /// The first error of the test.
@@ -56,7 +56,13 @@ pub(crate) fn search<T: LeafTest>(
     graph: &Graph,
     test: &mut T,
     known: Vec<Generator<T::Found>>,
+    budget: usize,
 ) -> Result<Generators<T::Found>, T::Error> {
+    let mut walk = Walk {
+        graph,
+        test,
+        left: budget,
+    };
     let mut gens = known;
     let mut root = vec![graph.initial().to_vec()];
     graph.refine(&mut root);
@@ -70,13 +76,13 @@ pub(crate) fn search<T: LeafTest>(
         colours = next.pop().expect("one side");
     }
     let identity: Vec<usize> = (0..graph.len()).collect();
-    if test.exhausted() {
+    if walk.test.exhausted() {
         return Ok(Generators {
             generators: gens,
             complete: false,
         });
     }
-    for found in test.test(&identity, true)? {
+    for found in walk.test.test(&identity, true)? {
         gens.push(Generator {
             map: identity.clone(),
             found,
@@ -87,68 +93,91 @@ pub(crate) fn search<T: LeafTest>(
             if w == *v || Orbits::of(graph.len(), &gens).same(*v, w) {
                 continue;
             }
-            if test.exhausted() {
+            if walk.spent() {
                 return Ok(Generators {
                     generators: gens,
                     complete: false,
                 });
             }
-            let mut pair = vec![individualize(colours, *v), individualize(colours, w)];
-            if !graph.refine(&mut pair) {
-                continue;
-            }
-            let [source, target] = <[Vec<u32>; 2]>::try_from(pair).expect("two sides");
-            if let Some(g) = find(graph, test, source, target)? {
+            if let Some(g) = walk.pair(colours, *v, colours, w)? {
                 gens.push(g);
             }
         }
     }
     Ok(Generators {
         generators: gens,
-        complete: !test.exhausted(),
+        complete: !walk.spent(),
     })
 }
 
-/// The first confirmed map that takes the colouring `source` to `target` (refined, of
-/// equal histograms), walking the pairs of individualized vertices depth first.
-fn find<T: LeafTest>(
-    graph: &Graph,
-    test: &mut T,
-    source: Vec<u32>,
-    target: Vec<u32>,
-) -> Result<Option<Generator<T::Found>>, T::Error> {
-    let Some(open) = first_open_cell(&source) else {
-        let map: Vec<usize> = (0..graph.len())
-            .map(|v| {
-                (0..graph.len())
-                    .find(|&u| target[u] == source[v])
-                    .expect("equal histograms")
-            })
-            .collect();
-        if !graph.is_automorphism(&map) {
+/// The depth-first walk of pairs of colourings, with what is left of its budget.
+struct Walk<'g, 't, T: LeafTest> {
+    graph: &'g Graph,
+    test: &'t mut T,
+    left: usize,
+}
+
+impl<T: LeafTest> Walk<'_, '_, T> {
+    /// Whether the test or the budget is spent.
+    fn spent(&self) -> bool {
+        self.left == 0 || self.test.exhausted()
+    }
+
+    /// The first confirmed map from `source` with `x` individualized to `target` with `y`
+    /// individualized.
+    fn pair(
+        &mut self,
+        source: &[u32],
+        x: usize,
+        target: &[u32],
+        y: usize,
+    ) -> Result<Option<Generator<T::Found>>, T::Error> {
+        self.left = self.left.saturating_sub(1);
+        let mut pair = vec![individualize(source, x), individualize(target, y)];
+        if !self.graph.refine(&mut pair) {
             return Ok(None);
-        }
-        return Ok(test
-            .test(&map, false)?
-            .into_iter()
-            .next()
-            .map(|found| Generator { map, found }));
-    };
-    let x = cell(&source, open)[0];
-    for y in cell(&target, open) {
-        if test.exhausted() {
-            return Ok(None);
-        }
-        let mut pair = vec![individualize(&source, x), individualize(&target, y)];
-        if !graph.refine(&mut pair) {
-            continue;
         }
         let [s, t] = <[Vec<u32>; 2]>::try_from(pair).expect("two sides");
-        if let Some(g) = find(graph, test, s, t)? {
-            return Ok(Some(g));
-        }
+        self.find(s, t)
     }
-    Ok(None)
+
+    /// The first confirmed map that takes the colouring `source` to `target` (refined, of
+    /// equal histograms), walking the pairs of individualized vertices depth first.
+    fn find(
+        &mut self,
+        source: Vec<u32>,
+        target: Vec<u32>,
+    ) -> Result<Option<Generator<T::Found>>, T::Error> {
+        let n = self.graph.len();
+        let Some(open) = first_open_cell(&source) else {
+            let map: Vec<usize> = (0..n)
+                .map(|v| {
+                    (0..n)
+                        .find(|&u| target[u] == source[v])
+                        .expect("equal histograms")
+                })
+                .collect();
+            if !self.graph.is_automorphism(&map) {
+                return Ok(None);
+            }
+            return Ok(self
+                .test
+                .test(&map, false)?
+                .into_iter()
+                .next()
+                .map(|found| Generator { map, found }));
+        };
+        let x = cell(&source, open)[0];
+        for y in cell(&target, open) {
+            if self.spent() {
+                return Ok(None);
+            }
+            if let Some(g) = self.pair(&source, x, &target, y)? {
+                return Ok(Some(g));
+            }
+        }
+        Ok(None)
+    }
 }
 
 /// The orbits of the vertices under a set of maps (union-find).
@@ -261,7 +290,7 @@ mod tests {
             leaves: 0,
             budget: 1000,
         };
-        let found = search(&g, &mut test, Vec::new()).unwrap();
+        let found = search(&g, &mut test, Vec::new(), 1000).unwrap();
         assert!(found.complete);
         assert!(found.generators.iter().all(|g2| g.is_automorphism(&g2.map)));
         // D6 has 12 elements: a map of the hexagon is fixed by the images of 0 and 1.
@@ -280,7 +309,7 @@ mod tests {
             leaves: 0,
             budget: 1000,
         };
-        let found = search(&g, &mut test, Vec::new()).unwrap();
+        let found = search(&g, &mut test, Vec::new(), 1000).unwrap();
         assert!(found.complete);
         assert!(found.generators.iter().all(|g| rotation(&g.map)));
         assert_eq!(pair_orbit(&found.generators), 6);
@@ -290,7 +319,7 @@ mod tests {
             leaves: 0,
             budget: 1000,
         };
-        let found = search(&g, &mut none, Vec::new()).unwrap();
+        let found = search(&g, &mut none, Vec::new(), 1000).unwrap();
         assert!(found.complete && found.generators.is_empty());
     }
 
@@ -302,9 +331,22 @@ mod tests {
             leaves: 0,
             budget: 2,
         };
-        let found = search(&g, &mut test, Vec::new()).unwrap();
+        let found = search(&g, &mut test, Vec::new(), 1000).unwrap();
         assert!(!found.complete);
         assert_eq!(test.leaves, 2);
+    }
+
+    #[test]
+    fn a_search_out_of_refinements_says_it_is_incomplete() {
+        let g = cycle(6);
+        let mut test = Accept {
+            accept: |_: &[usize]| true,
+            leaves: 0,
+            budget: 1000,
+        };
+        let found = search(&g, &mut test, Vec::new(), 1).unwrap();
+        assert!(!found.complete);
+        assert!(found.generators.len() <= 1);
     }
 
     #[test]

@@ -442,7 +442,7 @@ fn bad_input_is_refused_with_what_is_wrong() {
     assert!(matches!(err, DiscoverError::NotFinite(_)));
     assert!(text.contains("NaN in entry 2"), "{text}");
     let anchor = Settings {
-        anchor: Some(vec![0.0; 3]),
+        anchors: vec![vec![0.0; 4], vec![0.0; 3]],
         ..Settings::default()
     };
     let err = discover(&mut CartPole::new(), &anchor).unwrap_err();
