@@ -56,18 +56,19 @@ def check_symmetry(
     ``g`` and every probe action ``a``, stepping from the moved state ``L_g s`` with the
     moved action ``K_g a`` gives the moved outcome of stepping from ``s`` with ``a``:
 
-    - the next state is ``L_g s'`` (by ``state_symmetry``'s observation tables), and the
-      next observation ``L_g o'``;
+    - the next state is ``L_g s'`` (by ``state_symmetry``'s observation tables; by default
+      the symmetry's own state tables when it has them), and the next observation ``L_g o'``;
     - the reward, the termination and the truncation are the same.
 
     States are set through the environment, as :func:`symrl.state_access` describes:
     ``set_state(qpos, qvel)`` for MuJoCo (the state is ``qpos`` then ``qvel``; the controls
     and the solver's warm start are cleared first), ``unwrapped.state`` for classic control
     (observed through ``_get_obs``, Acrobot's ``_get_ob``, or the state itself; a fresh
-    environment is reset once to make a state). ``state_symmetry`` defaults to
-    ``symmetry``, right where the state is the observation (CartPole, MountainCar); give it
-    for Pendulum, Acrobot and MuJoCo. ``state`` gives other access. ``states`` defaults to those reached from ``reset(seed=s)`` for each of
-    ``seeds`` and after ``warmup_steps`` further random steps. Probe actions default to every
+    environment is reset once to make a state). Without state tables of its own,
+    ``symmetry`` moves the state too: right where the state is the observation (CartPole,
+    MountainCar); give ``state_symmetry`` (or a symmetry with state tables) for Pendulum,
+    Acrobot and MuJoCo. ``state`` gives other access. ``states`` defaults to those reached
+    from ``reset(seed=s)`` for each of ``seeds`` and after ``warmup_steps`` further random steps. Probe actions default to every
     discrete action, or a box's corners, centre, a point off every axis and points beyond
     the bounds. Values agree when they differ by at most ``tolerance * (1 + |value|)``
     (simulators commute only up to rounding).
@@ -77,7 +78,7 @@ def check_symmetry(
     the element, the action, the state and the entry.
     """
     access = state or state_access(env)
-    state_symmetry = state_symmetry or symmetry
+    state_symmetry = state_symmetry or symmetry.state_symmetry or symmetry
     unwrapped = env.unwrapped
     probes = list(actions) if actions is not None else _probe_actions(env.action_space)
     if states is None:
