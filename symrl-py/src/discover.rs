@@ -224,7 +224,7 @@ impl PyDiscovery {
     }
 
     /// How the search went: `complete`, `probe_states`, `probe_actions`, `unexcited`,
-    /// `confirmed`, `steps`, `seconds`.
+    /// `confirmed`, `steps`, `seconds`, and the sizes `state_len` and `observation_len`.
     fn summary<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let f = &self.found;
         let d = PyDict::new(py);
@@ -235,30 +235,25 @@ impl PyDiscovery {
         d.set_item("confirmed", f.confirmed)?;
         d.set_item("steps", f.steps)?;
         d.set_item("seconds", f.elapsed.as_secs_f64())?;
+        d.set_item("state_len", f.state_len)?;
+        d.set_item("observation_len", f.observation_len)?;
         Ok(d)
     }
 
     /// The readable report, entries named by `state_names` (with `state_parts`, a list of
-    /// `(title, start, stop)`), `observation_names` and `action_names`; `order` is the
-    /// group's order.
-    #[pyo3(signature = (*, state_names, state_parts, observation_names, action_names, order))]
+    /// `(title, start, stop)`), `observation_names` and `action_names`.
+    #[pyo3(signature = (*, state_names, state_parts, observation_names, action_names))]
     fn report(
         &self,
         state_names: Vec<String>,
         state_parts: Vec<(String, usize, usize)>,
         observation_names: Vec<String>,
         action_names: Vec<String>,
-        order: Option<usize>,
     ) -> PyResult<String> {
-        let n = self
-            .found
-            .generators
-            .first()
-            .map(|g| g.tables.state.len())
-            .or_else(|| self.found.near.first().map(|m| m.tables.state.len()));
+        let n = self.found.state_len;
         if let Some(&(ref title, start, stop)) = state_parts
             .iter()
-            .find(|(_, start, stop)| start > stop || n.is_some_and(|n| *stop > n))
+            .find(|(_, start, stop)| start > stop || *stop > n)
         {
             return Err(PyValueError::new_err(format!(
                 "state part {title:?} covers entries {start}..{stop}, outside the state"
@@ -273,6 +268,6 @@ impl PyDiscovery {
             observation: observation_names,
             action: action_names,
         };
-        Ok(self.found.report(&names, order))
+        Ok(self.found.report(&names))
     }
 }

@@ -16,12 +16,8 @@
 """
 
 from symrl import envs
-<<<<<<< HEAD
-from symrl._symrl import Agent, CartPoleVec, PendulumVec, Symmetry, UavCppVec
-from symrl.access import StateAccess, state_access
-=======
 from symrl._symrl import Agent, CartPoleVec, PendulumVec, Symmetry, UavCppVec, table_from_names
->>>>>>> main
+from symrl.access import StateAccess, state_access
 from symrl.check import SymmetryViolation, check_symmetry
 from symrl.discover import Discovery, discover_symmetries
 
@@ -39,9 +35,6 @@ __all__ = [
     "check_symmetry",
     "discover_symmetries",
     "envs",
-<<<<<<< HEAD
     "state_access",
-=======
     "table_from_names",
->>>>>>> main
 ]

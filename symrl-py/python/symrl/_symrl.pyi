@@ -168,7 +168,6 @@ class _Discovery:
         state_parts: Sequence[Tuple[str, int, int]],
         observation_names: Sequence[str],
         action_names: Sequence[str],
-        order: Optional[int],
     ) -> str: ...
 
 def discover_raw(

@@ -102,6 +102,7 @@ mod signs;
 pub use dynamics::{Action, ActionSpec, Dynamics, Step};
 pub use report::Names;
 
+use crate::tables::{Closure, ClosureError, Representation};
 use crate::{Permutation, SignedPermutation};
 use driver::Driver;
 use probes::{Anchor, Probes};
@@ -351,6 +352,72 @@ pub struct Discovery {
     pub tolerance: f64,
     /// The settings' `near`.
     pub near_limit: f64,
+    /// The number of state entries.
+    pub state_len: usize,
+    /// The number of observation entries.
+    pub observation_len: usize,
+    /// The actions.
+    pub actions: ActionSpec,
+}
+
+impl Discovery {
+    /// The group the generators generate, closed with its tables on the observation, the
+    /// action and the state (in that order; with no generator, the trivial group).
+    ///
+    /// # Errors
+    /// When the closure refuses the tables (more elements than
+    /// [`MAX_ORDER`](crate::group::MAX_ORDER), or tables that break a relation of the
+    /// observation's).
+    pub fn group(&self) -> Result<Closure, ClosureError> {
+        let identity = || Tables {
+            state: SignedPermutation::identity(self.state_len),
+            observation: SignedPermutation::identity(self.observation_len),
+            action: match &self.actions {
+                ActionSpec::Discrete(k) => ActionTable::Discrete(Permutation::identity(*k)),
+                ActionSpec::Box { low, .. } => {
+                    ActionTable::Box(SignedPermutation::identity(low.len()))
+                }
+            },
+        };
+        let tables: Vec<Tables> = if self.generators.is_empty() {
+            vec![identity()]
+        } else {
+            self.generators.iter().map(|g| g.tables.clone()).collect()
+        };
+        let signed = |f: fn(&Tables) -> &SignedPermutation| tables.iter().map(f).cloned().collect();
+        let action = match &self.actions {
+            ActionSpec::Discrete(_) => Representation::permutations(
+                "action",
+                tables
+                    .iter()
+                    .map(|t| match &t.action {
+                        ActionTable::Discrete(p) => p.clone(),
+                        ActionTable::Box(p) => p.perm().clone(),
+                    })
+                    .collect(),
+            ),
+            ActionSpec::Box { .. } => Representation::signed(
+                "action",
+                tables
+                    .iter()
+                    .map(|t| match &t.action {
+                        ActionTable::Box(p) => p.clone(),
+                        ActionTable::Discrete(p) => {
+                            SignedPermutation::new(p.clone(), vec![1.0; p.len()])
+                        }
+                    })
+                    .collect(),
+            ),
+        };
+        Closure::new(
+            None,
+            vec![
+                Representation::signed("observation", signed(|t| &t.observation)),
+                action,
+                Representation::signed("state", signed(|t| &t.state)),
+            ],
+        )
+    }
 }
 
 /// `p v` for a vector of `f64`: entry `i` moves to `p.perm().apply(i)` with its sign.
@@ -439,6 +506,9 @@ pub fn discover<D: Dynamics>(
         elapsed: started.elapsed(),
         tolerance: settings.tolerance,
         near_limit: settings.near,
+        state_len: n,
+        observation_len: probes.observations[0].len(),
+        actions: tester.driver.spec().clone(),
     })
 }
 

@@ -7,28 +7,11 @@ use super::*;
 use crate::envs::cartpole::{CartPole, Physics};
 use crate::envs::pendulum::Pendulum;
 use std::collections::HashSet;
+use std::time::Duration;
 
-/// The orbit of the signed pair of state entries `(+a, +b)` under the generators' state
-/// tables: for systems where a symmetry is fixed by the images of `a` and `b`, the order
-/// of the group found.
-fn pair_orbit(found: &Discovery, a: usize, b: usize) -> usize {
-    // A signed entry is (entry, negated).
-    type Signed = (usize, bool);
-    let image = |p: &SignedPermutation, (i, neg): Signed| -> Signed {
-        (p.perm().apply(i), neg ^ (p.signs()[i] < 0.0))
-    };
-    let start = ((a, false), (b, false));
-    let mut seen = HashSet::from([start]);
-    let mut frontier = vec![start];
-    while let Some((x, y)) = frontier.pop() {
-        for g in &found.generators {
-            let next = (image(&g.tables.state, x), image(&g.tables.state, y));
-            if seen.insert(next) {
-                frontier.push(next);
-            }
-        }
-    }
-    seen.len()
+/// The order of the group the generators generate.
+fn order(found: &Discovery) -> usize {
+    found.group().expect("the generators close").group().order()
 }
 
 /// Masses on a ring, joined by springs, each pushed by its own force; an optional wall
@@ -147,9 +130,8 @@ fn a_ring_of_four_masses_has_the_symmetries_of_the_square_and_the_sign_flip() {
     let mut env = Masses::ring(4);
     let found = discover(&mut env, &Settings::default()).unwrap();
     assert!(found.complete);
-    // D4 (16 images of a neighbouring pair of masses, with signs): 8 ring maps times the
-    // flip of every sign.
-    assert_eq!(pair_orbit(&found, 0, 1), 16);
+    // D4 (the 8 maps of the ring) times the flip of every sign.
+    assert_eq!(order(&found), 16);
     moves_masses_whole(&found, 4);
     assert!(found.near.is_empty(), "{:?}", found.near);
     for g in &found.generators {
@@ -168,7 +150,7 @@ fn a_stiffer_spring_leaves_its_own_symmetries_exact_and_the_rest_near() {
     env.springs[0] *= 1.01;
     let found = discover(&mut env, &Settings::default()).unwrap();
     // What keeps the spring between masses 0 and 1: their exchange and the sign flip.
-    assert_eq!(pair_orbit(&found, 0, 1), 4);
+    assert_eq!(order(&found), 4);
     moves_masses_whole(&found, 3);
     assert!(!found.near.is_empty());
     let exact: HashSet<Vec<usize>> = found
@@ -195,7 +177,7 @@ fn a_decoy_that_the_anchor_cannot_see_is_refused_by_the_dynamics() {
     let mut env = Masses::ring(2);
     env.wall = true;
     let found = discover(&mut env, &Settings::default()).unwrap();
-    assert_eq!(pair_orbit(&found, 0, 1), 2, "only the sign flip");
+    assert_eq!(order(&found), 2, "only the sign flip");
     let flip = &found.generators[0].tables.state;
     assert_eq!(flip.perm().images(), [0, 1, 2, 3]);
     assert_eq!(flip.signs(), [-1.0; 4]);
@@ -212,7 +194,7 @@ fn a_decoy_that_the_anchor_cannot_see_is_refused_by_the_dynamics() {
         ..Settings::default()
     };
     let fooled = discover(&mut env, &near_only).unwrap();
-    assert_eq!(pair_orbit(&fooled, 0, 1), 4);
+    assert_eq!(order(&fooled), 4);
 }
 
 /// A particle in the well `x^4 + y^4 + x^2 y^2`, pushed by a force; it sees its position,
@@ -269,7 +251,7 @@ fn a_particle_in_a_square_well_has_the_symmetries_of_the_square() {
     let found = discover(&mut Well { state: [0.0; 4] }, &Settings::default()).unwrap();
     assert!(found.complete);
     // The 8 signed permutations of (x, y).
-    assert_eq!(pair_orbit(&found, 0, 1), 8);
+    assert_eq!(order(&found), 8);
     for g in &found.generators {
         let (s, o) = (&g.tables.state, &g.tables.observation);
         // The distance is invariant; x y changes sign exactly when one coordinate does.
@@ -387,7 +369,7 @@ fn a_mirror_broken_by_one_percent_is_a_near_miss_not_a_symmetry() {
     assert!([Part::State, Part::Observation].contains(&worst.part));
     assert!([1, 3].contains(&worst.entry), "{worst:?}");
     assert!(worst.action.is_some());
-    let report = found.report(&Names::default(), Some(1));
+    let report = found.report(&Names::default());
     assert!(report.contains("only the identity commutes"), "{report}");
     assert!(report.contains("near miss 1"), "{report}");
     assert!(report.contains("not a proof"), "{report}");
@@ -467,7 +449,5 @@ fn a_time_limit_stops_the_search_and_says_so() {
     let found = discover(&mut Masses::ring(4), &limit).unwrap();
     assert!(!found.complete);
     assert!(found.generators.is_empty());
-    assert!(found
-        .report(&Names::default(), None)
-        .contains("stopped early"));
+    assert!(found.report(&Names::default()).contains("stopped early"));
 }
