@@ -58,3 +58,54 @@ def test_an_environment_without_state_access_is_refused(cartpole_mirror):
 
     with pytest.raises(TypeError, match="neither set_state"):
         symrl.check_symmetry(Opaque(), cartpole_mirror)
+
+
+def acrobot_mirror():
+    # Acrobot-v1 observes cos q1, sin q1, cos q2, sin q2 and the two velocities; its state is
+    # (q1, q2, q1', q2'). The mirror negates the angles and velocities and swaps the torques
+    # -1 and +1 (actions 0 and 2).
+    sym = symrl.Symmetry("Mirror", observation=(list(range(6)), [1, -1, 1, -1, -1, -1]), action=[2, 1, 0])
+    return sym, sym.with_observation((list(range(4)), [-1] * 4))
+
+
+def test_acrobot_observed_through_its_get_ob_commutes_with_its_mirror():
+    sym, state = acrobot_mirror()
+    report = symrl.check_symmetry(gym.make("Acrobot-v1"), sym, state_symmetry=state)
+    # 4 seeds x 6 states x 2 elements x 3 actions.
+    assert report["checks"] == 144 and report["max_error"] < 1e-12
+    wrong = symrl.Symmetry("Mirror", observation=(list(range(6)), [1, -1, 1, 1, -1, -1]), action=[2, 1, 0])
+    with pytest.raises(symrl.SymmetryViolation, match="entry 3 "):
+        symrl.check_symmetry(gym.make("Acrobot-v1"), wrong, state_symmetry=state)
+
+
+@pytest.mark.parametrize("given_states", [False, True])
+def test_a_pendulum_never_reset_is_checked(given_states):
+    sym = symrl.Symmetry("Mirror", observation=([0, 1, 2], [1, -1, -1]), action=([0], [-1]))
+    state = sym.with_observation(([0, 1], [-1, -1]))
+    env = gym.make("Pendulum-v1")
+    assert getattr(env.unwrapped, "state", None) is None
+    states = [[0.3, -0.5], [2.5, 1.0]] if given_states else None
+    report = symrl.check_symmetry(env, sym, state_symmetry=state, states=states)
+    assert report["checks"] == (2 if given_states else 24) * 2 * 6
+
+
+def test_check_and_discovery_share_one_state_access():
+    assert symrl.check.StateAccess is symrl.access.StateAccess is symrl.StateAccess
+    access = symrl.state_access(gym.make("Pendulum-v1"))
+    assert access.names == ["theta", "theta_dot"] and access.anchors is not None
+
+
+def test_the_double_pendulum_breaks_its_mirror_at_the_slider_limit_by_its_sideways_gravity(double_pendulum_mirror):
+    # inverted_double_pendulum.xml sets gravity="1e-5 0 -9.81": a sideways pull that the
+    # mirror does not commute with. Beyond the slider's limit it shows in the observed
+    # constraint force (entry 8), far above rounding.
+    env = gym.make("InvertedDoublePendulum-v5")
+    state = double_pendulum_state_mirror(double_pendulum_mirror)
+    beyond_limit = [[-1.025, -0.2003, 0.0415, -4.2466, -3.418, 1.531]]
+    with pytest.raises(symrl.SymmetryViolation, match="next observation .* entry 8 "):
+        symrl.check_symmetry(env, double_pendulum_mirror, state_symmetry=state, states=beyond_limit, tolerance=1e-5)
+    env.unwrapped.model.opt.gravity[0] = 0.0
+    report = symrl.check_symmetry(env, double_pendulum_mirror, state_symmetry=state, states=beyond_limit, tolerance=1e-12)
+    assert report["max_error"] < 1e-12
+    report = symrl.check_symmetry(env, double_pendulum_mirror, state_symmetry=state, tolerance=1e-12)
+    assert report["max_error"] < 1e-12

@@ -59,6 +59,14 @@ class _Probe:
         return self.access.get(self.unwrapped)
 
 
+def _actuator_name(model: Any, i: int) -> str:
+    """A MuJoCo actuator's name, or else the name of the joint it drives."""
+    name = model.actuator(i).name
+    if not name and int(model.actuator_trntype[i]) == 0:  # mjTRN_JOINT
+        name = model.joint(int(model.actuator_trnid[i][0])).name
+    return name or f"actuator {i}"
+
+
 def _identity(n: int) -> Tuple[List[int], List[float]]:
     return list(range(n)), [1.0] * n
 
@@ -95,7 +103,7 @@ class Discovery:
         box = type(env.action_space).__name__ == "Box"
         self._action_names: List[str] = []
         if model is not None and hasattr(model, "nu") and box:
-            self._action_names = [model.actuator(i).name or f"actuator {i}" for i in range(model.nu)]
+            self._action_names = [_actuator_name(model, i) for i in range(model.nu)]
         self.generators: List[dict] = raw.generators()
         self.approximate: List[dict] = [self._named(m) for m in raw.near_misses()]
         self.summary: dict = raw.summary()

@@ -451,3 +451,24 @@ fn a_time_limit_stops_the_search_and_says_so() {
     assert!(found.generators.is_empty());
     assert!(found.report(&Names::default()).contains("stopped early"));
 }
+
+#[test]
+fn an_anchor_that_no_symmetry_fixes_hides_them_and_a_second_anchor_finds_them() {
+    let mut env = Masses::ring(2);
+    let off_axis = vec![0.3, 0.0, 0.0, 0.0];
+    let off = Settings {
+        anchors: vec![off_axis.clone()],
+        ..Settings::default()
+    };
+    let found = discover(&mut env, &off).unwrap();
+    assert_eq!(order(&found), 1);
+    assert!(found
+        .report(&Names::default())
+        .contains("only the identity"));
+    let both = Settings {
+        anchors: vec![off_axis, vec![0.0; 4]],
+        ..Settings::default()
+    };
+    // The exchange of the masses and the sign flip.
+    assert_eq!(order(&discover(&mut env, &both).unwrap()), 4);
+}
