@@ -57,9 +57,14 @@
 //!    are always zero, map to themselves in order). A candidate within `tolerance`
 //!    everywhere is a symmetry.
 //! 5. **Near misses.** The search runs once more with the labels compared within `near`
-//!    (relative): candidates whose largest distance lies above `tolerance` and below `near`
-//!    are reported as [`NearMiss`]es, with where their largest distance shows. They are
-//!    never among the generators.
+//!    of each other (relatively). A candidate whose largest distance lies above `tolerance`
+//!    and below `near`, and whose differences stay within `near` of each state entry's
+//!    largest change in a step (so that a table whose error hides in a small step, a
+//!    position negated without its velocity, is not one), is a [`NearMiss`], reported with
+//!    where its largest distance shows. Near misses are never among the generators. A
+//!    symmetry broken by a small change of a parameter (a spring 1% stiffer, a push 1%
+//!    stronger) is found so; one whose responses at the anchors differ by more than `near`
+//!    (a joint with a spring where its mirror image has none) is not.
 //!
 //! # What it covers
 //!
@@ -77,9 +82,14 @@
 //!
 //! Measuring an anchor takes `2 n` steps per anchor action plus `2 m` for an `m`-entry box
 //! (`n` state entries). The probes take `K` observations and `K A` steps (`K` probe states,
-//! about 40 by default, `A` probe actions); each candidate that reaches confirmation costs as
-//! many again, less when it fails early. Refinement and assignment cost no steps and
-//! are fast beside them for hundreds of entries. [`Discovery::steps`] counts the steps.
+//! about 40 by default, `A` probe actions: every discrete action, or 13 points of a box);
+//! each candidate that reaches confirmation costs as many again, fewer when it fails early.
+//! Refinement and assignment take no steps; for tens of state entries they take
+//! milliseconds. [`Discovery::steps`] counts the steps; symrl-py/README.md lists the steps
+//! and seconds of Gymnasium's environments, up to Humanoid-v5 (47 state and 348 observation
+//! entries: under a second). [`Settings::time_limit`], [`Settings::max_confirmations`] and
+//! [`Settings::max_refinements`] bound a search; one cut short says so
+//! ([`Discovery::complete`]).
 //!
 //! # Evidence, not proof
 //!
