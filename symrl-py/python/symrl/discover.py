@@ -117,9 +117,15 @@ class Discovery:
                 "action": [_identity(k) if box else list(range(k))],
                 "state": [_identity(self.summary["state_len"])],
             }
-        self.exact: Symmetry = Symmetry.generated(
-            observation=tables["observation"], action=tables["action"], state=tables["state"]
-        )
+        try:
+            self.exact: Symmetry = Symmetry.generated(
+                observation=tables["observation"], action=tables["action"], state=tables["state"]
+            )
+        except ValueError as e:
+            raise ValueError(
+                f"the symmetries found do not make one group on the observation, the action and "
+                f"the state ({e}); their tables: {self.generators}"
+            ) from e
         self.exact_state: Optional[Symmetry] = self.exact.state_symmetry
 
     def _name(self, part: str, entry: int) -> str:

@@ -251,6 +251,14 @@ pub enum ActionTable {
 }
 
 impl ActionTable {
+    /// Whether it moves no action (no entry).
+    pub fn is_identity(&self) -> bool {
+        match self {
+            ActionTable::Discrete(p) => (0..p.len()).all(|a| p.apply(a) == a),
+            ActionTable::Box(p) => is_identity(p),
+        }
+    }
+
     /// The image of `action`.
     pub fn apply(&self, action: &Action) -> Action {
         match (self, action) {
@@ -339,7 +347,9 @@ pub struct NearMiss {
 /// What [`discover`] found.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Discovery {
-    /// Symmetries that generate the group found (empty: only the identity commutes).
+    /// Symmetries that generate the group found (empty: only the identity commutes). Each
+    /// moves the observation or the action; of symmetries that do the same to both, one is
+    /// kept.
     pub generators: Vec<Symmetry>,
     /// Near misses, never among the generators.
     pub near: Vec<NearMiss>,
@@ -430,6 +440,11 @@ impl Discovery {
     }
 }
 
+/// Whether `p` moves no entry.
+fn is_identity(p: &SignedPermutation) -> bool {
+    (0..p.len()).all(|i| p.perm().apply(i) == i && p.signs()[i] > 0.0)
+}
+
 /// `p v` for a vector of `f64`: entry `i` moves to `p.perm().apply(i)` with its sign.
 pub(crate) fn apply(p: &SignedPermutation, v: &[f64]) -> Vec<f64> {
     let mut out = vec![0.0; v.len()];
@@ -499,7 +514,16 @@ pub fn discover<D: Dynamics>(
             known = near.generators;
         }
         for g in known {
-            if !generators.iter().any(|h| h.tables == g.found.tables) {
+            // A symmetry that moves neither the observation nor the action (the sign of a
+            // state entry that nothing observes or depends on) is invisible to an agent, and
+            // one that does what another does to both adds nothing an agent sees: the group
+            // is keyed by what it does to the observation.
+            let t = &g.found.tables;
+            let visible = !is_identity(&t.observation) || !t.action.is_identity();
+            let new = !generators
+                .iter()
+                .any(|h| h.tables.observation == t.observation && h.tables.action == t.action);
+            if visible && new {
                 generators.push(g.found);
             }
         }

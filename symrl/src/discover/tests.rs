@@ -472,3 +472,52 @@ fn an_anchor_that_no_symmetry_fixes_hides_them_and_a_second_anchor_finds_them() 
     // The exchange of the masses and the sign flip.
     assert_eq!(order(&discover(&mut env, &both).unwrap()), 4);
 }
+
+/// The ring of masses with a hidden entry: a state entry that decays on its own, that
+/// nothing observes and nothing depends on.
+struct Hidden(Masses);
+
+impl Dynamics for Hidden {
+    type Error = std::convert::Infallible;
+
+    fn state_len(&self) -> usize {
+        self.0.state_len() + 1
+    }
+
+    fn action_spec(&self) -> ActionSpec {
+        self.0.action_spec()
+    }
+
+    fn set_state(&mut self, state: &[f64]) -> Result<(), Self::Error> {
+        self.0.set_state(&state[1..])?;
+        self.0.state.insert(0, state[0]);
+        Ok(())
+    }
+
+    fn observe(&mut self) -> Result<Vec<f64>, Self::Error> {
+        let hidden = self.0.state.remove(0);
+        let obs = self.0.observe();
+        self.0.state.insert(0, hidden);
+        obs
+    }
+
+    fn step(&mut self, action: &Action) -> Result<Step, Self::Error> {
+        let hidden = self.0.state.remove(0);
+        let mut step = self.0.step(action)?;
+        self.0.state.insert(0, 0.9 * hidden);
+        step.state.insert(0, 0.9 * hidden);
+        Ok(step)
+    }
+}
+
+#[test]
+fn a_symmetry_that_only_flips_a_hidden_entry_is_not_a_generator() {
+    let found = discover(&mut Hidden(Masses::ring(2)), &Settings::default()).unwrap();
+    // The exchange and the flip of the masses; the hidden entry's flip, which commutes
+    // too, moves nothing an agent sees.
+    assert_eq!(order(&found), 4);
+    assert!(found
+        .generators
+        .iter()
+        .all(|g| !is_identity(&g.tables.observation) || !g.tables.action.is_identity()));
+}
