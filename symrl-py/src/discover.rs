@@ -1,6 +1,7 @@
 //! The search of [`symrl::discover`] on a Python environment: every state set, observation
 //! and step calls back into Python (`symrl.discover_symmetries` builds the callbacks).
 
+use crate::args::U64;
 use numpy::{AllowTypeChange, PyArrayLike1};
 use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
@@ -91,7 +92,7 @@ pub fn discover_raw(
     anchors: Vec<Vec<f64>>,
     tolerance: f64,
     near: f64,
-    seed: u64,
+    seed: U64,
     time_limit_s: Option<f64>,
 ) -> PyResult<PyDiscovery> {
     let spec = if let Ok(n) = actions.extract::<usize>() {
@@ -113,7 +114,7 @@ pub fn discover_raw(
     let settings = Settings {
         tolerance,
         near,
-        seed,
+        seed: seed.0,
         anchors,
         time_limit,
         ..Settings::default()

@@ -169,6 +169,8 @@ def test_bad_input_raises_a_python_exception_that_names_the_value():
         symrl.discover_symmetries(Spaces(observation_space=gym.spaces.Dict({"a": gym.spaces.Discrete(2)})))
     with pytest.raises(ValueError, match="observation .* has NaN in entry 2"):
         symrl.discover_symmetries(NanCartPole())
+    with pytest.raises(TypeError, match="argument 'seed': expected an int from 0"):
+        symrl.discover_symmetries(gym.make("CartPole-v1"), seed=-1)
     with pytest.raises(ValueError, match="near is -1"):
         symrl.discover_symmetries(gym.make("CartPole-v1"), near=-1)
     with pytest.raises(ValueError, match="the anchor has 3 entries, the state has 4"):

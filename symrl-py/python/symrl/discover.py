@@ -203,7 +203,7 @@ def discover_symmetries(
         anchors=anchor_list,
         tolerance=float(tolerance),
         near=float(near),
-        seed=int(seed),
+        seed=seed,
         time_limit_s=None if time_limit_s is None else float(time_limit_s),
     )
     return Discovery(raw, access, env)
