@@ -54,7 +54,7 @@ impl Dynamics for PyDynamics<'_> {
         self.probe.py().check_signals()?;
         let out = match action {
             Action::Discrete(a) => self.probe.call_method1("step", (*a,))?,
-            Action::Box(v) => self.probe.call_method1("step", (v.clone(),))?,
+            Action::Continuous(v) => self.probe.call_method1("step", (v.clone(),))?,
         };
         Ok(Step {
             state: vector(&out.get_item(0)?, "the state")?,
@@ -101,7 +101,7 @@ pub fn discover_raw(
         let (low, high): (Vec<f64>, Vec<f64>) = actions.extract().map_err(|_| {
             PyTypeError::new_err("actions: the number of discrete actions, or (low, high)")
         })?;
-        ActionSpec::Box { low, high }
+        ActionSpec::Continuous { low, high }
     };
     let time_limit = match time_limit_s {
         Some(t) if !(t.is_finite() && t >= 0.0) => {
@@ -140,7 +140,7 @@ fn tables_dict<'py>(py: Python<'py>, t: &Tables) -> PyResult<Bound<'py, PyDict>>
     d.set_item("observation", signed_to_gather(&t.observation))?;
     match &t.action {
         ActionTable::Discrete(p) => d.set_item("action", p.images().to_vec())?,
-        ActionTable::Box(p) => d.set_item("action", signed_to_gather(p))?,
+        ActionTable::Continuous(p) => d.set_item("action", signed_to_gather(p))?,
     }
     Ok(d)
 }
@@ -158,7 +158,7 @@ fn part_name(part: Part) -> &'static str {
 fn action_object(py: Python<'_>, a: &Action) -> PyResult<PyObject> {
     Ok(match a {
         Action::Discrete(i) => i.into_pyobject(py)?.into_any().unbind(),
-        Action::Box(v) => v.clone().into_pyobject(py)?.into_any().unbind(),
+        Action::Continuous(v) => v.clone().into_pyobject(py)?.into_any().unbind(),
     })
 }
 

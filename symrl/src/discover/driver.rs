@@ -36,7 +36,7 @@ impl<'a, D: Dynamics> Driver<'a, D> {
         if spec.is_empty() {
             return Err(DiscoverError::NoActions);
         }
-        if let ActionSpec::Box { low, high } = &spec {
+        if let ActionSpec::Continuous { low, high } = &spec {
             if low.len() != high.len() {
                 return Err(DiscoverError::Bounds {
                     low: low.len(),

@@ -9,7 +9,7 @@ pub enum ActionSpec {
     /// Actions `0..n`.
     Discrete(usize),
     /// Vectors in the box `[low, high]` (bounds may be infinite).
-    Box {
+    Continuous {
         /// The lower bounds.
         low: Vec<f64>,
         /// The upper bounds.
@@ -22,7 +22,7 @@ impl ActionSpec {
     pub fn len(&self) -> usize {
         match self {
             ActionSpec::Discrete(n) => *n,
-            ActionSpec::Box { low, .. } => low.len(),
+            ActionSpec::Continuous { low, .. } => low.len(),
         }
     }
 
@@ -38,14 +38,14 @@ pub enum Action {
     /// Discrete action `i`.
     Discrete(usize),
     /// A continuous action.
-    Box(Vec<f64>),
+    Continuous(Vec<f64>),
 }
 
 impl fmt::Display for Action {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
             Action::Discrete(i) => write!(f, "{i}"),
-            Action::Box(v) => write!(f, "{}", Vector(v)),
+            Action::Continuous(v) => write!(f, "{}", Vector(v)),
         }
     }
 }

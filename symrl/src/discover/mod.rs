@@ -247,7 +247,7 @@ pub enum ActionTable {
     /// Discrete action `a` becomes `perm.apply(a)`.
     Discrete(Permutation),
     /// A continuous action moves as the signed permutation does.
-    Box(SignedPermutation),
+    Continuous(SignedPermutation),
 }
 
 impl ActionTable {
@@ -255,7 +255,7 @@ impl ActionTable {
     pub fn is_identity(&self) -> bool {
         match self {
             ActionTable::Discrete(p) => (0..p.len()).all(|a| p.apply(a) == a),
-            ActionTable::Box(p) => is_identity(p),
+            ActionTable::Continuous(p) => is_identity(p),
         }
     }
 
@@ -263,7 +263,7 @@ impl ActionTable {
     pub fn apply(&self, action: &Action) -> Action {
         match (self, action) {
             (ActionTable::Discrete(p), Action::Discrete(a)) => Action::Discrete(p.apply(*a)),
-            (ActionTable::Box(p), Action::Box(v)) => Action::Box(apply(p, v)),
+            (ActionTable::Continuous(p), Action::Continuous(v)) => Action::Continuous(apply(p, v)),
             _ => action.clone(),
         }
     }
@@ -394,8 +394,8 @@ impl Discovery {
             observation: SignedPermutation::identity(self.observation_len),
             action: match &self.actions {
                 ActionSpec::Discrete(k) => ActionTable::Discrete(Permutation::identity(*k)),
-                ActionSpec::Box { low, .. } => {
-                    ActionTable::Box(SignedPermutation::identity(low.len()))
+                ActionSpec::Continuous { low, .. } => {
+                    ActionTable::Continuous(SignedPermutation::identity(low.len()))
                 }
             },
         };
@@ -412,16 +412,16 @@ impl Discovery {
                     .iter()
                     .map(|t| match &t.action {
                         ActionTable::Discrete(p) => p.clone(),
-                        ActionTable::Box(p) => p.perm().clone(),
+                        ActionTable::Continuous(p) => p.perm().clone(),
                     })
                     .collect(),
             ),
-            ActionSpec::Box { .. } => Representation::signed(
+            ActionSpec::Continuous { .. } => Representation::signed(
                 "action",
                 tables
                     .iter()
                     .map(|t| match &t.action {
-                        ActionTable::Box(p) => p.clone(),
+                        ActionTable::Continuous(p) => p.clone(),
                         ActionTable::Discrete(p) => {
                             SignedPermutation::new(p.clone(), vec![1.0; p.len()])
                         }
@@ -735,7 +735,7 @@ impl<D: Dynamics> LeafTest for Tester<'_, '_, D> {
                     Permutation::from_images(action_map.clone()).expect("a vertex bijection"),
                 )
             } else {
-                ActionTable::Box(signed(&action_map, &action_signs))
+                ActionTable::Continuous(signed(&action_map, &action_signs))
             };
             if let Some(symmetry) = self.try_candidate(state, action)? {
                 found.push(symmetry);
@@ -774,7 +774,7 @@ fn candidate_key(state: &SignedPermutation, action: &ActionTable) -> CandidateKe
     let (s, ss) = parts(state);
     let (a, sa) = match action {
         ActionTable::Discrete(p) => (p.images().to_vec(), Vec::new()),
-        ActionTable::Box(p) => parts(p),
+        ActionTable::Continuous(p) => parts(p),
     };
     (s, ss, a, sa)
 }

@@ -36,11 +36,11 @@ impl Anchor {
         let delta = settings.perturbation;
         let (actions, centre) = match driver.spec().clone() {
             ActionSpec::Discrete(n) => ((0..n).map(Action::Discrete).collect(), None),
-            ActionSpec::Box { low, high } => {
+            ActionSpec::Continuous { low, high } => {
                 let centre: Vec<f64> = finite_box(&low, &high)
                     .map(|(l, h)| (l + h) / 2.0)
                     .collect();
-                (vec![Action::Box(centre.clone())], Some(centre))
+                (vec![Action::Continuous(centre.clone())], Some(centre))
             }
         };
         let steps_from = |driver: &mut Driver<'_, D>, s: &[f64]| {
@@ -59,7 +59,9 @@ impl Anchor {
             state_responses.push([steps_from(driver, &up)?, steps_from(driver, &down)?]);
         }
         let mut action_responses = Vec::new();
-        if let (Some(centre), ActionSpec::Box { low, high }) = (centre, driver.spec().clone()) {
+        if let (Some(centre), ActionSpec::Continuous { low, high }) =
+            (centre, driver.spec().clone())
+        {
             let action_delta = action_perturbation(&low, &high);
             for k in 0..centre.len() {
                 let mut up = centre.clone();
@@ -67,8 +69,8 @@ impl Anchor {
                 let mut down = centre.clone();
                 down[k] -= action_delta;
                 action_responses.push([
-                    driver.step_from(&state, &Action::Box(up))?,
-                    driver.step_from(&state, &Action::Box(down))?,
+                    driver.step_from(&state, &Action::Continuous(up))?,
+                    driver.step_from(&state, &Action::Continuous(down))?,
                 ]);
             }
         }
@@ -243,7 +245,7 @@ fn normal(rng: &mut StdRng) -> f64 {
 fn random_action(spec: &ActionSpec, rng: &mut StdRng) -> Action {
     match spec {
         ActionSpec::Discrete(n) => Action::Discrete(rng.gen_range(0..*n)),
-        ActionSpec::Box { low, high } => Action::Box(
+        ActionSpec::Continuous { low, high } => Action::Continuous(
             low.iter()
                 .zip(high)
                 .map(|(&l, &h)| {
@@ -263,13 +265,13 @@ fn random_action(spec: &ActionSpec, rng: &mut StdRng) -> Action {
 fn probe_actions(spec: &ActionSpec, rng: &mut StdRng) -> Vec<Action> {
     match spec {
         ActionSpec::Discrete(n) => (0..*n).map(Action::Discrete).collect(),
-        ActionSpec::Box { low, high } => {
+        ActionSpec::Continuous { low, high } => {
             let (l, h): (Vec<f32>, Vec<f32>) = finite_box(low, high)
                 .map(|(l, h)| (l as f32, h as f32))
                 .unzip();
             let points = crate::space::box_probe_points(&l, &h)
                 .into_iter()
-                .map(|p| Action::Box(p.into_iter().map(f64::from).collect()));
+                .map(|p| Action::Continuous(p.into_iter().map(f64::from).collect()));
             let draws: Vec<Action> = (0..2).map(|_| random_action(spec, rng)).collect();
             points.chain(draws).collect()
         }

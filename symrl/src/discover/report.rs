@@ -133,7 +133,7 @@ impl Names {
                 let signed = SignedPermutation::new(perm.clone(), vec![1.0; perm.len()]);
                 describe(&signed, 0..perm.len(), &action_name)
             }
-            ActionTable::Box(table) => describe(table, 0..table.len(), &action_name),
+            ActionTable::Continuous(table) => describe(table, 0..table.len(), &action_name),
         };
         writeln!(out, "{indent}action: {action}").expect("a String");
         out
@@ -300,7 +300,7 @@ mod tests {
         let tables = Tables {
             state: signed_from_gather(&[0, 1, 2, 3], &[-1.0; 4]).unwrap(),
             observation: signed_from_gather(&[1, 0], &[1.0, 1.0]).unwrap(),
-            action: ActionTable::Box(signed_from_gather(&[0], &[-1.0]).unwrap()),
+            action: ActionTable::Continuous(signed_from_gather(&[0], &[-1.0]).unwrap()),
         };
         assert_eq!(
             names.tables(&tables, ""),

@@ -47,7 +47,7 @@ impl Dynamics for Masses {
     }
 
     fn action_spec(&self) -> ActionSpec {
-        ActionSpec::Box {
+        ActionSpec::Continuous {
             low: vec![-1.0; self.n()],
             high: vec![1.0; self.n()],
         }
@@ -73,7 +73,7 @@ impl Dynamics for Masses {
     fn step(&mut self, action: &Action) -> Result<Step, Self::Error> {
         let n = self.n();
         let u: Vec<f64> = match action {
-            Action::Box(u) => u.iter().map(|f| f.clamp(-1.0, 1.0)).collect(),
+            Action::Continuous(u) => u.iter().map(|f| f.clamp(-1.0, 1.0)).collect(),
             Action::Discrete(_) => vec![0.0; n],
         };
         let (x, v) = self.state.split_at(n);
@@ -111,7 +111,7 @@ impl Dynamics for Masses {
 fn moves_masses_whole(found: &Discovery, n: usize) {
     for g in &found.generators {
         let (s, t) = (&g.tables.state, &g.tables.action);
-        let ActionTable::Box(a) = t else {
+        let ActionTable::Continuous(a) = t else {
             panic!("box actions")
         };
         for i in 0..n {
@@ -211,7 +211,7 @@ impl Dynamics for Well {
     }
 
     fn action_spec(&self) -> ActionSpec {
-        ActionSpec::Box {
+        ActionSpec::Continuous {
             low: vec![-2.0; 2],
             high: vec![2.0; 2],
         }
@@ -228,7 +228,7 @@ impl Dynamics for Well {
     }
 
     fn step(&mut self, action: &Action) -> Result<Step, Self::Error> {
-        let Action::Box(u) = action else {
+        let Action::Continuous(u) = action else {
             unreachable!("box actions")
         };
         let [x, y, vx, vy] = self.state;
@@ -293,7 +293,7 @@ fn pendulum_has_its_mirror() {
     // cos theta stays, sin theta and the velocity change sign; so does the torque.
     assert_eq!(mirror.observation.perm().images(), [0, 1, 2]);
     assert_eq!(mirror.observation.signs(), [1.0, -1.0, -1.0]);
-    let ActionTable::Box(torque) = &mirror.action else {
+    let ActionTable::Continuous(torque) = &mirror.action else {
         panic!("a box")
     };
     assert_eq!(torque.signs(), [-1.0]);

@@ -220,7 +220,7 @@ impl crate::discover::Dynamics for CartPole {
     ) -> Result<crate::discover::Step, RecordError> {
         let index = match action {
             crate::discover::Action::Discrete(i) => *i,
-            crate::discover::Action::Box(v) => {
+            crate::discover::Action::Continuous(v) => {
                 return Err(RecordError::ActionLength {
                     env: "CartPole",
                     expected: 0,

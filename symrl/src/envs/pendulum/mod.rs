@@ -254,7 +254,7 @@ impl crate::discover::Dynamics for Pendulum {
     }
 
     fn action_spec(&self) -> crate::discover::ActionSpec {
-        crate::discover::ActionSpec::Box {
+        crate::discover::ActionSpec::Continuous {
             low: Torque::low().into_iter().map(f64::from).collect(),
             high: Torque::high().into_iter().map(f64::from).collect(),
         }
@@ -274,7 +274,7 @@ impl crate::discover::Dynamics for Pendulum {
         action: &crate::discover::Action,
     ) -> Result<crate::discover::Step, RecordError> {
         let torque: Vec<f32> = match action {
-            crate::discover::Action::Box(v) => v.iter().map(|&x| x as f32).collect(),
+            crate::discover::Action::Continuous(v) => v.iter().map(|&x| x as f32).collect(),
             crate::discover::Action::Discrete(_) => Vec::new(),
         };
         Ok(crate::envs::gymnasium::Replay::take(self, &torque)?.into_step())
