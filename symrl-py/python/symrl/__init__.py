@@ -10,12 +10,15 @@
 - :func:`check_symmetry`: whether an environment's dynamics commute with a symmetry;
 - :func:`discover_symmetries`: the signed-permutation symmetries of an environment, found
   in its dynamics, and the near misses;
+- :mod:`symrl.mujoco`: names for a MuJoCo environment's state, observation and action
+  entries (``state_names``, ``observation_names``, ``action_names``) and the signs a
+  reflection gives them, to build tables with :func:`table_from_names`;
 - symrl's own environments, registered with Gymnasium as ``symrl/CartPole-v1``,
   ``symrl/Pendulum-v1`` and ``symrl/UavCpp-v0``, and stepped in batches from Rust by
   :class:`CartPoleVec`, :class:`PendulumVec`, :class:`UavCppVec`.
 """
 
-from symrl import envs
+from symrl import envs, mujoco
 from symrl._symrl import Agent, CartPoleVec, PendulumVec, Symmetry, UavCppVec, table_from_names
 from symrl.access import StateAccess, state_access
 from symrl.check import SymmetryViolation, check_symmetry
@@ -35,6 +38,7 @@ __all__ = [
     "check_symmetry",
     "discover_symmetries",
     "envs",
+    "mujoco",
     "state_access",
     "table_from_names",
 ]

@@ -29,27 +29,8 @@ class StateAccess:
     parts: Optional[Sequence[Tuple[str, int, int]]] = None
 
 
-# MuJoCo's joint types (mjtJoint) and the names of their qpos and qvel entries.
+# MuJoCo's joint types (mjtJoint) that are not one entry of qpos: free and ball.
 _FREE, _BALL = 0, 1
-_QPOS_SUFFIXES = {_FREE: ["x", "y", "z", "qw", "qx", "qy", "qz"], _BALL: ["qw", "qx", "qy", "qz"]}
-_QVEL_SUFFIXES = {_FREE: ["vx", "vy", "vz", "wx", "wy", "wz"], _BALL: ["wx", "wy", "wz"]}
-
-
-def _mujoco_names(model: Any) -> Tuple[List[str], List[str]]:
-    """The names of the ``qpos`` and the ``qvel`` entries, by joint: a hinge or slide
-    joint's name for both, ``root.x`` ... ``root.qz`` and ``root.vx`` ... ``root.wz`` for a
-    free joint, the quaternion's and angular velocity's components for a ball joint."""
-    qpos = [f"qpos {i}" for i in range(model.nq)]
-    qvel = [f"qvel {i}" for i in range(model.nv)]
-    for j in range(model.njnt):
-        name = model.joint(j).name or f"joint {j}"
-        kind = int(model.jnt_type[j])
-        a, d = int(model.jnt_qposadr[j]), int(model.jnt_dofadr[j])
-        for k, suffix in enumerate(_QPOS_SUFFIXES.get(kind, [None])):
-            qpos[a + k] = f"{name}.{suffix}" if suffix else name
-        for k, suffix in enumerate(_QVEL_SUFFIXES.get(kind, [None])):
-            qvel[d + k] = f"{name}.{suffix}" if suffix else name
-    return qpos, qvel
 
 
 def _mujoco_anchors(unwrapped: Any) -> List[np.ndarray]:
@@ -70,6 +51,10 @@ def _mujoco_anchors(unwrapped: Any) -> List[np.ndarray]:
 
 
 def _mujoco_access(unwrapped: Any) -> StateAccess:
+    import mujoco
+
+    from symrl import mujoco as names
+
     model = unwrapped.model
     nq = model.nq
 
@@ -79,12 +64,17 @@ def _mujoco_access(unwrapped: Any) -> StateAccess:
     def set_(env: Any, state: np.ndarray) -> None:
         # The controls and the solver's warm start are not part of qpos/qvel, but the
         # observation after set_state (a constraint force, say) and the next step depend on
-        # them: clear them, so that a state set means the same whatever ran before.
+        # them: zero them (what every symmetry keeps), so that a state set means the same
+        # whatever ran before.
         env.data.ctrl[:] = 0.0
         env.data.qacc_warmstart[:] = 0.0
         env.set_state(state[:nq], state[nq:])
+        # set_state runs mj_forward, which leaves the previous step's body forces
+        # (cfrc_ext, cfrc_int, cacc); Gymnasium's step computes them for its observation
+        # (Ant's and Humanoid's contact forces), so do the same for the state set here.
+        mujoco.mj_rnePostConstraint(env.model, env.data)
 
-    qpos, qvel = _mujoco_names(model)
+    qpos, qvel = names.qpos_names(unwrapped), names.dof_names(unwrapped)
     return StateAccess(
         get,
         set_,
@@ -133,7 +123,9 @@ def _classic_access(unwrapped: Any) -> StateAccess:
 
 def state_access(env: Any) -> StateAccess:
     """The state of a MuJoCo environment (``qpos`` then ``qvel``, set with
-    ``set_state(qpos, qvel)``, the controls and the solver's warm start cleared) or of a
+    ``set_state(qpos, qvel)``, the controls and the solver's warm start zeroed before and the
+    body forces computed after, as ``step`` computes them; its entries named by
+    :mod:`symrl.mujoco`, without the ``qpos:``/``qvel:`` prefixes) or of a
     classic-control one (``unwrapped.state``; a fresh environment that has no state yet is
     reset once, with seed 0, to make one)."""
     unwrapped = env.unwrapped

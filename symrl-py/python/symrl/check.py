@@ -62,13 +62,15 @@ def check_symmetry(
 
     States are set through the environment, as :func:`symrl.state_access` describes:
     ``set_state(qpos, qvel)`` for MuJoCo (the state is ``qpos`` then ``qvel``; the controls
-    and the solver's warm start are cleared first), ``unwrapped.state`` for classic control
+    and the solver's warm start are zeroed first and the body forces ``cfrc_ext`` computed
+    after, as ``step`` computes them), ``unwrapped.state`` for classic control
     (observed through ``_get_obs``, Acrobot's ``_get_ob``, or the state itself; a fresh
     environment is reset once to make a state). Without state tables of its own,
     ``symmetry`` moves the state too: right where the state is the observation (CartPole,
     MountainCar); give ``state_symmetry`` (or a symmetry with state tables) for Pendulum,
     Acrobot and MuJoCo. ``state`` gives other access. ``states`` defaults to those reached
-    from ``reset(seed=s)`` for each of ``seeds`` and after ``warmup_steps`` further random steps. Probe actions default to every
+    from ``reset(seed=s)`` for each of ``seeds`` and after ``warmup_steps`` further random
+    steps. Probe actions default to every
     discrete action, or a box's corners, centre, a point off every axis and points beyond
     the bounds. Values agree when they differ by at most ``tolerance * (1 + |value|)``
     (simulators commute only up to rounding).

@@ -6,6 +6,7 @@ from typing import Any, Callable, List, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
+from symrl import mujoco as mujoco_names
 from symrl._symrl import Symmetry, _Discovery, discover_raw
 from symrl.access import StateAccess, state_access
 
@@ -59,14 +60,6 @@ class _Probe:
         return self.access.get(self.unwrapped)
 
 
-def _actuator_name(model: Any, i: int) -> str:
-    """A MuJoCo actuator's name, or else the name of the joint it drives."""
-    name = model.actuator(i).name
-    if not name and int(model.actuator_trntype[i]) == 0:  # mjTRN_JOINT
-        name = model.joint(int(model.actuator_trnid[i][0])).name
-    return name or f"actuator {i}"
-
-
 def _identity(n: int) -> Tuple[List[int], List[float]]:
     return list(range(n)), [1.0] * n
 
@@ -98,12 +91,15 @@ class Discovery:
         self._raw = raw
         self._state_names = list(access.names) if access.names else []
         self._state_parts = [tuple(p) for p in access.parts] if access.parts else []
-        unwrapped = env.unwrapped
-        model = getattr(unwrapped, "model", None)
         box = type(env.action_space).__name__ == "Box"
+        self._observation_names: List[str] = []
         self._action_names: List[str] = []
-        if model is not None and hasattr(model, "nu") and box:
-            self._action_names = [_actuator_name(model, i) for i in range(model.nu)]
+        if hasattr(env.unwrapped, "model") and hasattr(env.unwrapped, "data"):
+            self._action_names = mujoco_names.action_names(env)
+            try:
+                self._observation_names = mujoco_names.observation_names(env)
+            except (TypeError, ValueError):
+                pass  # an environment without Gymnasium's observation structure
         self.generators: List[dict] = raw.generators()
         self.approximate: List[dict] = [self._named(m) for m in raw.near_misses()]
         self.summary: dict = raw.summary()
@@ -129,8 +125,9 @@ class Discovery:
         self.exact_state: Optional[Symmetry] = self.exact.state_symmetry
 
     def _name(self, part: str, entry: int) -> str:
-        if part == "state" and entry < len(self._state_names):
-            return self._state_names[entry]
+        names = {"state": self._state_names, "observation": self._observation_names}.get(part, [])
+        if entry < len(names):
+            return names[entry]
         return f"{part} {entry}" if part in ("state", "observation") else part
 
     def _named(self, miss: dict) -> dict:
@@ -146,7 +143,7 @@ class Discovery:
         return self._raw.report(
             state_names=self._state_names,
             state_parts=self._state_parts,
-            observation_names=[],
+            observation_names=self._observation_names,
             action_names=self._action_names,
         )
 
