@@ -2,6 +2,8 @@
 mirror that is only a near miss, the report's names, and bad input."""
 
 import importlib.util
+import os
+import sys
 import time
 
 import gymnasium as gym
@@ -132,6 +134,38 @@ def test_the_report_names_mujoco_joints_and_describes_each_generator():
     swimmer = symrl.discover_symmetries(gym.make("Swimmer-v5"), tolerance=1e-5).report()
     assert "qpos and qvel: negates slider2, free_body_rot, motor1_rot, motor2_rot" in swimmer, swimmer
     assert symrl.check_symmetry(gym.make("Swimmer-v5"), symrl.discover_symmetries(gym.make("Swimmer-v5"), tolerance=1e-5).exact, tolerance=1e-5)
+
+
+def equal_where_excited(found, named):
+    """Whether the found and the named tables agree, on the actions and on every observation
+    entry the probes saw change (an entry constant in every probe is mapped to itself)."""
+    a, b = found.exact.observation_table(1), named.observation_table(1)
+    unexcited = set(found.summary["unexcited"])
+    same = all((a[0][i], a[1][i]) == (b[0][i], b[1][i]) for i in range(len(a[0])) if i not in unexcited)
+    return same and found.exact.action_table(1) == named.action_table(1)
+
+
+@requires_mujoco
+def test_the_robots_mirrors_are_found_as_their_names_give_them():
+    sys.path.insert(0, os.path.join(os.path.dirname(__file__), os.pardir, "examples"))
+    import ant_mirrors
+    import humanoid_mirror
+
+    ant = gym.make("Ant-v5")
+    found = symrl.discover_symmetries(ant, tolerance=1e-5)
+    # Of K4, only left_right keeps the forward reward.
+    assert found.exact.order == 2
+    assert equal_where_excited(found, ant_mirrors.ant_symmetry(ant, ("left_right",)))
+    # The stock Humanoid does not commute with its mirror; the model with its three
+    # asymmetries fixed does, and the search finds the mirror among 47 state entries.
+    assert symrl.discover_symmetries(gym.make("Humanoid-v5"), tolerance=1e-5).exact.order == 1
+    humanoid = gym.make("Humanoid-v5", xml_file=humanoid_mirror.symmetric_xml())
+    found = symrl.discover_symmetries(humanoid, tolerance=1e-5)
+    assert found.exact.order == 2
+    assert equal_where_excited(found, humanoid_mirror.humanoid_mirror(humanoid))
+    # The bodies' masses are the same in every state: mapped to themselves.
+    names = symrl.mujoco.observation_names(humanoid)
+    assert {names[i] for i in found.summary["unexcited"]} == {n for n in names if n.endswith(":m")}
 
 
 class Opaque(gym.Env):

@@ -261,17 +261,36 @@ fn observation_table(
 }
 
 /// A perfect matching of image entries to base entries among the candidates within
-/// `threshold`: first each entry takes its first free candidate, in order; then the
-/// entries left over search for augmenting paths.
+/// `threshold`: first each entry takes its first free candidate, then the entries left
+/// over search for augmenting paths.
+///
+/// Where the probes leave a choice (entries that are zero in the probes but one), an entry
+/// prefers itself (sign `+1` first), then a partner that takes it back with the same sign
+/// (an exchange, what a reflection does), then the others, each in order of index.
 fn matching(candidates: &[Vec<(usize, f64, f64)>], threshold: f64) -> Option<Gather> {
     let p = candidates.len();
+    let within_threshold = |i: usize, j: usize, s: f64| {
+        candidates[i]
+            .iter()
+            .any(|&(k, t, d)| k == j && t == s && d <= threshold)
+    };
     let within: Vec<Vec<(usize, f64)>> = candidates
         .iter()
-        .map(|c| {
-            c.iter()
+        .enumerate()
+        .map(|(i, c)| {
+            let mut c: Vec<(usize, f64)> = c
+                .iter()
                 .filter(|&&(_, _, d)| d <= threshold)
                 .map(|&(j, s, _)| (j, s))
-                .collect()
+                .collect();
+            let rank = |&(j, s): &(usize, f64)| match (j == i, s > 0.0) {
+                (true, true) => 0,
+                (true, false) => 1,
+                _ if within_threshold(j, i, s) => 2,
+                _ => 3,
+            };
+            c.sort_by_key(|candidate| (rank(candidate), candidate.0));
+            c
         })
         .collect();
     let mut owner: Vec<Option<usize>> = vec![None; p];
@@ -349,6 +368,29 @@ mod tests {
         let t = observation_table(&b, &o, 1e-9, 0.05).unwrap();
         assert_eq!(t.indices, [1, 0, 2, 3]);
         assert!(observation_table(&b, &o, 1e-9, 1e-3).is_none());
+    }
+
+    #[test]
+    fn where_the_probes_leave_a_choice_an_entry_prefers_itself_then_an_exchange() {
+        // Image entry 0 may read base 1 or 2, entry 2 base 0 or 3; 1 and 3 read each other.
+        // The first free partner in order would make the cycle 0 <- 1 <- 3 <- 2 <- 0 (a
+        // table of order 4 for what may be a reflection); the exchange 0 <-> 2, which the
+        // probes allow too, is preferred.
+        let c = vec![
+            vec![(1, 1.0, 0.0), (2, 1.0, 0.0)],
+            vec![(3, 1.0, 0.0)],
+            vec![(0, 1.0, 0.0), (3, 1.0, 0.0)],
+            vec![(1, 1.0, 0.0)],
+        ];
+        let t = matching(&c, 0.0).unwrap();
+        assert_eq!(t.indices, [2, 3, 0, 1]);
+        // An entry that can stay stays, with sign +1 before -1.
+        let stay = vec![
+            vec![(1, 1.0, 0.0), (0, -1.0, 0.0), (0, 1.0, 0.0)],
+            vec![(1, 1.0, 0.0)],
+        ];
+        let t = matching(&stay, 0.0).unwrap();
+        assert_eq!((t.indices, t.signs), (vec![0, 1], vec![1.0, 1.0]));
     }
 
     #[test]
