@@ -102,25 +102,24 @@
 mod confirm;
 mod driver;
 mod dynamics;
+mod outcome;
 mod probes;
 mod refine;
 mod report;
 mod responses;
 mod search;
 mod signs;
+mod tester;
 
 pub use dynamics::{Action, ActionSpec, Dynamics, Step};
+pub use outcome::{ActionTable, Discovery, Discrepancy, NearMiss, Part, Symmetry, Tables};
 pub use report::Names;
 
-use crate::tables::{Closure, ClosureError, Representation};
-use crate::{Permutation, SignedPermutation};
+use crate::SignedPermutation;
 use driver::Driver;
 use probes::{Anchor, Probes};
-use refine::Tolerance;
-use responses::Responses;
-use search::{Generator, LeafTest};
-use std::collections::HashMap;
 use std::time::{Duration, Instant};
+use tester::Tester;
 
 /// How [`discover`] searches.
 #[derive(Clone, Debug, PartialEq)]
@@ -240,206 +239,6 @@ pub enum DiscoverError<E> {
     #[error("{0}")]
     NotFinite(String),
 }
-
-/// How a candidate moves the actions.
-#[derive(Clone, Debug, PartialEq)]
-pub enum ActionTable {
-    /// Discrete action `a` becomes `perm.apply(a)`.
-    Discrete(Permutation),
-    /// A continuous action moves as the signed permutation does.
-    Continuous(SignedPermutation),
-}
-
-impl ActionTable {
-    /// Whether it moves no action (no entry).
-    pub fn is_identity(&self) -> bool {
-        match self {
-            ActionTable::Discrete(p) => (0..p.len()).all(|a| p.apply(a) == a),
-            ActionTable::Continuous(p) => is_identity(p),
-        }
-    }
-
-    /// The image of `action`.
-    pub fn apply(&self, action: &Action) -> Action {
-        match (self, action) {
-            (ActionTable::Discrete(p), Action::Discrete(a)) => Action::Discrete(p.apply(*a)),
-            (ActionTable::Continuous(p), Action::Continuous(v)) => Action::Continuous(apply(p, v)),
-            _ => action.clone(),
-        }
-    }
-}
-
-/// The tables of one candidate: on the state, the observation and the actions.
-#[derive(Clone, Debug, PartialEq)]
-pub struct Tables {
-    /// On the state: entry `i` moves to `state.perm().apply(i)` with sign
-    /// `state.signs()[i]`.
-    pub state: SignedPermutation,
-    /// On the observation, as read off the probes.
-    pub observation: SignedPermutation,
-    /// On the actions.
-    pub action: ActionTable,
-}
-
-/// A symmetry: a candidate that commutes within the tolerance on every probe.
-#[derive(Clone, Debug, PartialEq)]
-pub struct Symmetry {
-    /// Its tables.
-    pub tables: Tables,
-    /// The largest distance seen, at most the tolerance.
-    pub max_error: f64,
-}
-
-/// What part of a step disagrees.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Part {
-    /// An entry of the next state.
-    State,
-    /// An entry of the observation (of a probe state, or after a step).
-    Observation,
-    /// The reward.
-    Reward,
-    /// The termination.
-    Terminated,
-    /// The truncation.
-    Truncated,
-}
-
-/// Where a candidate's images disagree with what they should be.
-#[derive(Clone, Debug, PartialEq)]
-pub struct Discrepancy {
-    /// What disagrees.
-    pub part: Part,
-    /// Its entry (`0` for the reward and the flags).
-    pub entry: usize,
-    /// The probe state `s`.
-    pub state: Vec<f64>,
-    /// The probe action `a` (`None` for the observation of the state itself).
-    pub action: Option<Action>,
-    /// The value from the moved state and action, `(P s, Q a)`.
-    pub moved: f64,
-    /// The value it should be: the moved value of the step from `(s, a)`.
-    pub expected: f64,
-    /// Their distance.
-    pub error: f64,
-}
-
-/// A candidate that commutes only nearly: its largest distance lies above the tolerance
-/// and below `near`.
-#[derive(Clone, Debug, PartialEq)]
-pub struct NearMiss {
-    /// Its tables.
-    pub tables: Tables,
-    /// The largest distance of a state, observation or reward entry.
-    pub max_error: f64,
-    /// The largest difference of a next-state entry, relative to the largest change of
-    /// that entry in a step (below `near` for every near miss).
-    pub change_error: f64,
-    /// Where the largest distance shows (`None` when every value agrees and only the flags
-    /// differ).
-    pub worst: Option<Discrepancy>,
-    /// How many steps terminated or truncated on one side only.
-    pub flag_mismatches: usize,
-    /// The first of them.
-    pub first_flag_mismatch: Option<Discrepancy>,
-}
-
-/// What [`discover`] found.
-#[derive(Clone, Debug, PartialEq)]
-pub struct Discovery {
-    /// Symmetries that generate the group found (empty: only the identity commutes). Each
-    /// moves the observation or the action; of symmetries that do the same to both, one is
-    /// kept.
-    pub generators: Vec<Symmetry>,
-    /// Near misses, never among the generators.
-    pub near: Vec<NearMiss>,
-    /// Whether the search finished (`false`: out of time or budget; the generators then
-    /// generate a subgroup of what a finished search would find).
-    pub complete: bool,
-    /// The number of probe states.
-    pub probe_states: usize,
-    /// The number of probe actions.
-    pub probe_actions: usize,
-    /// Observation entries that were the same in every probe (mapped to themselves).
-    pub unexcited: Vec<usize>,
-    /// The number of candidates confirmed with the dynamics.
-    pub confirmed: usize,
-    /// The steps taken.
-    pub steps: usize,
-    /// The time taken.
-    pub elapsed: Duration,
-    /// The settings' tolerance.
-    pub tolerance: f64,
-    /// The settings' `near`.
-    pub near_limit: f64,
-    /// The number of state entries.
-    pub state_len: usize,
-    /// The number of observation entries.
-    pub observation_len: usize,
-    /// The actions.
-    pub actions: ActionSpec,
-}
-
-impl Discovery {
-    /// The group the generators generate, closed with its tables on the observation, the
-    /// action and the state (in that order; with no generator, the trivial group).
-    ///
-    /// # Errors
-    /// When the closure refuses the tables (more elements than
-    /// [`MAX_ORDER`](crate::group::MAX_ORDER), or tables that break a relation of the
-    /// observation's).
-    pub fn group(&self) -> Result<Closure, ClosureError> {
-        let identity = || Tables {
-            state: SignedPermutation::identity(self.state_len),
-            observation: SignedPermutation::identity(self.observation_len),
-            action: match &self.actions {
-                ActionSpec::Discrete(k) => ActionTable::Discrete(Permutation::identity(*k)),
-                ActionSpec::Continuous { low, .. } => {
-                    ActionTable::Continuous(SignedPermutation::identity(low.len()))
-                }
-            },
-        };
-        let tables: Vec<Tables> = if self.generators.is_empty() {
-            vec![identity()]
-        } else {
-            self.generators.iter().map(|g| g.tables.clone()).collect()
-        };
-        let signed = |f: fn(&Tables) -> &SignedPermutation| tables.iter().map(f).cloned().collect();
-        let action = match &self.actions {
-            ActionSpec::Discrete(_) => Representation::permutations(
-                "action",
-                tables
-                    .iter()
-                    .map(|t| match &t.action {
-                        ActionTable::Discrete(p) => p.clone(),
-                        ActionTable::Continuous(p) => p.perm().clone(),
-                    })
-                    .collect(),
-            ),
-            ActionSpec::Continuous { .. } => Representation::signed(
-                "action",
-                tables
-                    .iter()
-                    .map(|t| match &t.action {
-                        ActionTable::Continuous(p) => p.clone(),
-                        ActionTable::Discrete(p) => {
-                            SignedPermutation::new(p.clone(), vec![1.0; p.len()])
-                        }
-                    })
-                    .collect(),
-            ),
-        };
-        Closure::new(
-            None,
-            vec![
-                Representation::signed("observation", signed(|t| &t.observation)),
-                action,
-                Representation::signed("state", signed(|t| &t.state)),
-            ],
-        )
-    }
-}
-
 /// Whether `p` moves no entry.
 fn is_identity(p: &SignedPermutation) -> bool {
     (0..p.len()).all(|i| p.perm().apply(i) == i && p.signs()[i] > 0.0)
@@ -453,7 +252,6 @@ pub(crate) fn apply(p: &SignedPermutation, v: &[f64]) -> Vec<f64> {
     }
     out
 }
-
 /// Searches the signed-permutation symmetries of `env` and its near misses.
 ///
 /// # Errors
@@ -483,25 +281,8 @@ pub fn discover<D: Dynamics>(
         measured.push(Anchor::measure(&mut driver, anchor, settings)?);
     }
     let probes = Probes::collect(&mut driver, &measured[0].state, settings)?;
-    let mut tester = Tester {
-        driver,
-        responses: None,
-        probes: &probes,
-        settings,
-        state: Tolerance {
-            absolute: 0.0,
-            relative: 0.0,
-        },
-        reward: Tolerance {
-            absolute: 0.0,
-            relative: 0.0,
-        },
-        deadline: settings.time_limit.map(|t| started + t),
-        tested: HashMap::new(),
-        near: Vec::new(),
-        confirmed: 0,
-        cut: false,
-    };
+    let deadline = settings.time_limit.map(|t| started + t);
+    let mut tester = Tester::new(driver, &probes, settings, deadline);
     let mut generators: Vec<Symmetry> = Vec::new();
     let mut complete = true;
     for anchor in &measured {
@@ -514,18 +295,7 @@ pub fn discover<D: Dynamics>(
             known = near.generators;
         }
         for g in known {
-            // A symmetry that moves neither the observation nor the action (the sign of a
-            // state entry that nothing observes or depends on) is invisible to an agent, and
-            // one that does what another does to both adds nothing an agent sees: the group
-            // is keyed by what it does to the observation.
-            let t = &g.found.tables;
-            let visible = !is_identity(&t.observation) || !t.action.is_identity();
-            let new = !generators
-                .iter()
-                .any(|h| h.tables.observation == t.observation && h.tables.action == t.action);
-            if visible && new {
-                generators.push(g.found);
-            }
+            keep(&mut generators, g.found);
         }
     }
     Ok(Discovery {
@@ -544,6 +314,21 @@ pub fn discover<D: Dynamics>(
         observation_len: probes.observations[0].len(),
         actions: tester.driver.spec().clone(),
     })
+}
+
+/// Adds `found` to `generators` unless it moves neither the observation nor the action
+/// (the sign of a state entry that nothing observes or depends on: invisible to an agent),
+/// or does to both what a generator already does: the group is keyed by what it does to the
+/// observation.
+fn keep(generators: &mut Vec<Symmetry>, found: Symmetry) {
+    let t = &found.tables;
+    let visible = !is_identity(&t.observation) || !t.action.is_identity();
+    let new = !generators
+        .iter()
+        .any(|h| h.tables.observation == t.observation && h.tables.action == t.action);
+    if visible && new {
+        generators.push(found);
+    }
 }
 
 fn validate<E>(s: &Settings) -> Result<(), DiscoverError<E>> {
@@ -599,212 +384,5 @@ fn validate<E>(s: &Settings) -> Result<(), DiscoverError<E>> {
         "it must be at most 20",
     )
 }
-
-/// The leaf test of the search: solves a candidate's signs and confirms it.
-struct Tester<'a, 'e, D: Dynamics> {
-    driver: Driver<'e, D>,
-    /// The responses of the anchor searched from.
-    responses: Option<Responses>,
-    probes: &'a Probes,
-    settings: &'a Settings,
-    state: Tolerance,
-    reward: Tolerance,
-    deadline: Option<Instant>,
-    /// Every candidate confirmed, and whether it is a symmetry.
-    tested: HashMap<CandidateKey, Option<Symmetry>>,
-    near: Vec<NearMiss>,
-    confirmed: usize,
-    /// Whether a candidate permutation had more free signs than were tried.
-    cut: bool,
-}
-
-impl<D: Dynamics> Tester<'_, '_, D> {
-    /// Searches from `anchor`, the labels compared within the tolerance plus `relative`
-    /// (`near` for the near misses), starting from the generators `known`.
-    ///
-    /// Values agree within twice the tolerance (the rounding of two steps) at the scale of
-    /// the anchor's state or reward, and for the near misses also within `relative` of the
-    /// smaller value.
-    fn search(
-        &mut self,
-        anchor: &Anchor,
-        relative: f64,
-        known: Vec<Generator<Symmetry>>,
-    ) -> Result<search::Generators<Symmetry>, DiscoverError<D::Error>> {
-        let t = self.settings.tolerance;
-        let tolerance = |scale: f64| Tolerance {
-            absolute: 2.0 * t * (1.0 + scale),
-            relative: 2.0 * t + relative,
-        };
-        self.state = tolerance(anchor.state_scale());
-        self.reward = tolerance(anchor.reward_scale());
-        let responses = Responses::of(anchor);
-        let graph = responses.graph(self.state, self.reward);
-        self.responses = Some(responses);
-        search::search(&graph, self, known, self.settings.max_refinements)
-    }
-
-    /// Confirms one candidate; `Some` when it is a symmetry. Records it when it is a near
-    /// miss.
-    fn try_candidate(
-        &mut self,
-        state: SignedPermutation,
-        action: ActionTable,
-    ) -> Result<Option<Symmetry>, DiscoverError<D::Error>> {
-        let key = candidate_key(&state, &action);
-        if let Some(known) = self.tested.get(&key) {
-            return Ok(known.clone());
-        }
-        self.confirmed += 1;
-        let (tolerance, near) = (self.settings.tolerance, self.settings.near);
-        let verdict = confirm::confirm(
-            &mut self.driver,
-            self.probes,
-            &state,
-            &action,
-            tolerance,
-            near,
-        )?;
-        let Some(observation) = verdict.observation else {
-            self.tested.insert(key, None);
-            return Ok(None);
-        };
-        let tables = Tables {
-            state,
-            observation,
-            action,
-        };
-        if verdict.error <= tolerance && verdict.flag_mismatches == 0 {
-            let symmetry = Symmetry {
-                tables,
-                max_error: verdict.error,
-            };
-            self.tested.insert(key, Some(symmetry.clone()));
-            return Ok(Some(symmetry));
-        }
-        self.tested.insert(key, None);
-        if verdict.error < near && verdict.change_error < near {
-            self.near.push(NearMiss {
-                tables,
-                max_error: verdict.error,
-                change_error: verdict.change_error,
-                worst: verdict.worst,
-                flag_mismatches: verdict.flag_mismatches,
-                first_flag_mismatch: verdict.first_flag_mismatch,
-            });
-        }
-        Ok(None)
-    }
-}
-
-impl<D: Dynamics> LeafTest for Tester<'_, '_, D> {
-    type Found = Symmetry;
-    type Error = DiscoverError<D::Error>;
-
-    fn test(&mut self, map: &[usize], identity: bool) -> Result<Vec<Symmetry>, Self::Error> {
-        let responses = self.responses.as_ref().expect("set before each search");
-        let (n, discrete) = (responses.state_len(), responses.discrete);
-        let (state_map, action_map) = map.split_at(n);
-        let action_map: Vec<usize> = action_map.iter().map(|v| v - n).collect();
-        let Some(solution) =
-            signs::solve(responses, state_map, &action_map, self.state, self.reward)
-        else {
-            return Ok(Vec::new());
-        };
-        let free = solution.free() as u32;
-        if free > self.settings.max_free_signs {
-            self.cut = true;
-        }
-        let choices = 1u64 << free.min(self.settings.max_free_signs);
-        let mut found = Vec::new();
-        // At the identity, the sign flips that commute form a vector space over GF(2):
-        // keep a basis of the flips found, skip the choices it spans.
-        let mut span = Span::default();
-        let first = u64::from(identity);
-        for choice in first..choices {
-            if self.exhausted() {
-                break;
-            }
-            if identity && span.contains(choice) {
-                continue;
-            }
-            let (state_signs, action_signs) = solution.signs(choice);
-            let state = signed(state_map, &state_signs);
-            let action = if discrete {
-                ActionTable::Discrete(
-                    Permutation::from_images(action_map.clone()).expect("a vertex bijection"),
-                )
-            } else {
-                ActionTable::Continuous(signed(&action_map, &action_signs))
-            };
-            if let Some(symmetry) = self.try_candidate(state, action)? {
-                found.push(symmetry);
-                if !identity {
-                    break;
-                }
-                span.insert(choice);
-            }
-        }
-        Ok(found)
-    }
-
-    fn exhausted(&self) -> bool {
-        self.confirmed >= self.settings.max_confirmations
-            || self.deadline.is_some_and(|d| Instant::now() >= d)
-    }
-}
-
-/// The signed permutation sending entry `i` to `map[i]` with sign `signs[i]`.
-fn signed(map: &[usize], signs: &[f64]) -> SignedPermutation {
-    let perm = Permutation::from_images(map.to_vec()).expect("a vertex bijection");
-    SignedPermutation::new(perm, signs.iter().map(|&s| s as f32).collect())
-}
-
-/// A candidate as a hashable key: the state's images and negations, the action's.
-type CandidateKey = (Vec<usize>, Vec<bool>, Vec<usize>, Vec<bool>);
-
-/// The key of a candidate.
-fn candidate_key(state: &SignedPermutation, action: &ActionTable) -> CandidateKey {
-    let parts = |p: &SignedPermutation| {
-        (
-            p.perm().images().to_vec(),
-            p.signs().iter().map(|&s| s < 0.0).collect(),
-        )
-    };
-    let (s, ss) = parts(state);
-    let (a, sa) = match action {
-        ActionTable::Discrete(p) => (p.images().to_vec(), Vec::new()),
-        ActionTable::Continuous(p) => parts(p),
-    };
-    (s, ss, a, sa)
-}
-
-/// The span of bit vectors over GF(2), by a basis in echelon form.
-#[derive(Default)]
-struct Span {
-    basis: Vec<u64>,
-}
-
-impl Span {
-    fn reduce(&self, mut v: u64) -> u64 {
-        for &b in &self.basis {
-            v = v.min(v ^ b);
-        }
-        v
-    }
-
-    fn contains(&self, v: u64) -> bool {
-        self.reduce(v) == 0
-    }
-
-    fn insert(&mut self, v: u64) {
-        let r = self.reduce(v);
-        if r != 0 {
-            self.basis.push(r);
-            self.basis.sort_unstable_by(|a, b| b.cmp(a));
-        }
-    }
-}
-
 #[cfg(test)]
 mod tests;

@@ -6,6 +6,7 @@
 use super::*;
 use crate::envs::cartpole::{CartPole, Physics};
 use crate::envs::pendulum::Pendulum;
+use crate::Permutation;
 use std::collections::HashSet;
 use std::time::Duration;
 
