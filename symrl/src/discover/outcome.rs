@@ -109,7 +109,7 @@ pub struct NearMiss {
     pub first_flag_mismatch: Option<Discrepancy>,
 }
 
-/// What [`discover`] found.
+/// What [`discover`](super::discover()) found.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Discovery {
     /// Symmetries that generate the group found (empty: only the identity commutes). Each
