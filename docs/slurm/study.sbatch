@@ -9,8 +9,8 @@
 set -euo pipefail
 # The study, the same for every shard and the report (one of these lines):
 study=(target/release/examples/uav_cpp study --seeds 10 --out runs/uav-study)
-# study=(target/release/examples/cartpole study --seeds 20 --root runs/cartpole-study)
-# study=(target/release/examples/pendulum study --seeds 20 --root runs/pendulum-study)
+# study=(target/release/examples/cartpole study --seeds 20 --out runs/cartpole-study)
+# study=(target/release/examples/pendulum study --seeds 20 --out runs/pendulum-study)
 if [[ -n "${SLURM_ARRAY_TASK_ID:-}" ]]; then
     export RAYON_NUM_THREADS=${SLURM_CPUS_PER_TASK:-1}
     # N: the array's size, or $SHARDS when one task is submitted again alone.
