@@ -4,7 +4,8 @@
 //! (the grid's, the mirror, `S_n`, and groups built at run time from tables), their
 //! actions on values (`#[derive(GroupAction)]`), grid types, action spaces
 //! (`#[derive(DiscreteAction)]`, [`BoxAction`]), symmetries given as tables, the group and
-//! action laws, the environment traits and [`env::check_symmetry`]. A crate that only
+//! action laws, the environment traits, [`env::check_symmetry`], and the search for an
+//! environment's symmetries from its dynamics ([`discover`]). A crate that only
 //! declares and checks the symmetry of its types depends on this one; `symrl` re-exports
 //! all of it and adds the ensembles, the regularizers and PPO.
 //!
@@ -55,6 +56,7 @@
 extern crate self as symrl_core;
 
 pub mod action;
+pub mod discover;
 pub mod env;
 pub mod fields;
 pub mod grid;

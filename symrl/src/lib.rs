@@ -81,7 +81,7 @@ pub mod workers;
 // The tensor-free core, at the paths it always had here.
 #[cfg(feature = "testing")]
 pub use symrl_core::testing;
-pub use symrl_core::{action, env, fields, grid, group, laws, space, tables};
+pub use symrl_core::{action, discover, env, fields, grid, group, laws, space, tables};
 pub use symrl_core::{continuous_action, group_slot};
 
 pub use action::{GroupAction, Permutation, SignedPermutation};

@@ -236,3 +236,46 @@ impl crate::gymnasium::Replay for Pendulum {
         Ok(self.outcome(Some((t.reward, t.terminated, t.truncated))))
     }
 }
+
+/// The state `[theta, theta_dot]` and the torque in `[-2, 2]`, for
+/// [`discover`](symrl_core::discover::discover).
+impl symrl_core::discover::Dynamics for Pendulum {
+    type Error = RecordError;
+
+    fn state_len(&self) -> usize {
+        2
+    }
+
+    fn action_spec(&self) -> symrl_core::discover::ActionSpec {
+        symrl_core::discover::ActionSpec::Continuous {
+            low: Torque::low().into_iter().map(f64::from).collect(),
+            high: Torque::high().into_iter().map(f64::from).collect(),
+        }
+    }
+
+    fn set_state(&mut self, state: &[f64]) -> Result<(), RecordError> {
+        crate::gymnasium::Replay::start(self, state).map(|_| ())
+    }
+
+    fn observe(&mut self) -> Result<Vec<f64>, RecordError> {
+        let o = Env::observe(self);
+        Ok([o.cos, o.sin, o.theta_dot].map(f64::from).to_vec())
+    }
+
+    fn step(
+        &mut self,
+        action: &symrl_core::discover::Action,
+    ) -> Result<symrl_core::discover::Step, RecordError> {
+        let torque: Vec<f32> = match action {
+            symrl_core::discover::Action::Continuous(v) => v.iter().map(|&x| x as f32).collect(),
+            symrl_core::discover::Action::Discrete(_) => Vec::new(),
+        };
+        Ok(crate::gymnasium::Replay::take(self, &torque)?.into_step())
+    }
+
+    fn reset(&mut self, seed: u64) -> Result<Option<Vec<f64>>, RecordError> {
+        use rand::SeedableRng;
+        Env::reset(self, &mut rand::rngs::StdRng::seed_from_u64(seed));
+        Ok(Some(self.state.values().to_vec()))
+    }
+}
