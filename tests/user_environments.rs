@@ -19,11 +19,11 @@ use symrl::dfdx::nn::{LoadFromSafetensors, SaveToSafetensors};
 use symrl::dfdx::prelude::*;
 use symrl::env::{check_symmetry, check_symmetry_with, Env, EpisodeStats, StatefulEnv, Transition};
 use symrl::laws;
-use symrl::model::{mlp_io, Network, Observation};
+use symrl::model::{mlp_io, Observation};
 use symrl::nn::{GaussianHead, Mlp, MlpConfig};
 use symrl::ppo::{
-    self, checkpoint, evaluate_policy, ActionChoice, ActorCritic, AgentKind, PpoConfig,
-    SymmetricEnv, Trainer,
+    self, checkpoint, evaluate_policy, ActionChoice, ActorCritic, AgentKind, NetsOf, PpoConfig,
+    Task, Trainer, TrainerOf,
 };
 use symrl::prelude::*;
 use symrl::space::{ActionSpace, Unmasked};
@@ -770,20 +770,20 @@ fn scratch(name: &str) -> PathBuf {
 /// Trains `nets` for two iterations, checkpoints, trains on, and checks that a run resumed
 /// from the checkpoint into networks of another seed continues exactly; returns the
 /// trainer.
-fn train_and_resume<E, G, N, C>(
+fn train_and_resume<T>(
     name: &str,
-    nets: impl Fn(u64) -> ActorCritic<N, C>,
-    envs: impl Fn() -> Vec<E>,
+    nets: impl Fn(u64) -> NetsOf<T>,
+    envs: impl Fn() -> Vec<T::Env>,
     iterations: usize,
-) -> Trainer<E, G, N, C>
+) -> TrainerOf<T>
 where
-    E: SymmetricEnv<G, N, C>,
-    G: Group,
-    N: Network + SaveToSafetensors<f32, Cpu> + LoadFromSafetensors<f32, Cpu>,
-    C: Network<Input = N::Input> + SaveToSafetensors<f32, Cpu> + LoadFromSafetensors<f32, Cpu>,
+    T: Task<
+        Actor: SaveToSafetensors<f32, Cpu> + LoadFromSafetensors<f32, Cpu>,
+        Critic: SaveToSafetensors<f32, Cpu> + LoadFromSafetensors<f32, Cpu>,
+    >,
 {
     let config = tiny_config(128 * (iterations as u64 + 1));
-    let mut trainer = Trainer::<E, G, N, C>::new(config.clone(), nets(1), envs(), 1).unwrap();
+    let mut trainer = TrainerOf::<T>::new(config.clone(), nets(1), envs(), 1).unwrap();
     for _ in 0..iterations {
         trainer.iterate().unwrap();
     }
@@ -793,7 +793,7 @@ where
     checkpoint::load_nets(&ckpt, &mut loaded).unwrap();
     let state = checkpoint::read_state(&ckpt).unwrap();
     assert_eq!(state, trainer.state());
-    let mut resumed = Trainer::<E, G, N, C>::restore(config, loaded, envs(), state).unwrap();
+    let mut resumed = TrainerOf::<T>::restore(config, loaded, envs(), state).unwrap();
     let (a, b) = (trainer.iterate().unwrap(), resumed.iterate().unwrap());
     assert_eq!(a.update, b.update);
     assert_eq!(trainer.state(), resumed.state());
@@ -833,7 +833,8 @@ fn the_reacher_trains_with_the_d4_ensemble_and_reads_back_as_a_continuous_policy
         }
     };
     let envs = || vec![Reacher::new(ReacherBug::None); 4];
-    let trainer = train_and_resume::<_, D4, _, _>("reacher", nets, envs, 3);
+    let trainer =
+        train_and_resume::<(Reacher, D4, GaussianHead<Mlp>, Mlp)>("reacher", nets, envs, 3);
     let agent = trainer.nets();
     let env = Reacher::new(ReacherBug::None);
     // The agent through the same evaluation as the heuristic: its mean action, clipped as
@@ -908,7 +909,7 @@ fn the_bins_train_with_the_s3_ensemble_beside_a_heuristic() {
         }
     };
     let trainer =
-        train_and_resume::<_, Sym<3>, _, _>("bins", nets, || vec![Bins::new(false); 4], 2);
+        train_and_resume::<(Bins, Sym<3>, Mlp, Mlp)>("bins", nets, || vec![Bins::new(false); 4], 2);
     let agent = trainer.nets();
     let env = Bins::new(false);
     let greedy = |o: &BinsObs, m: &ActionMask<Put>| {
@@ -950,7 +951,8 @@ fn the_ring_trains_with_the_ensemble_of_a_user_group() {
             kind: AgentKind::Ensemble,
         }
     };
-    let trainer = train_and_resume::<_, C3, _, _>("ring", nets, || vec![Ring::new(); 4], 2);
+    let trainer =
+        train_and_resume::<(Ring, C3, Mlp, Mlp)>("ring", nets, || vec![Ring::new(); 4], 2);
     let agent = trainer.nets();
     let env = Ring::new();
     let greedy = |o: &RingObs, m: &ActionMask<Switch>| {
@@ -1011,8 +1013,12 @@ fn the_quadruped_trains_with_the_ensemble_of_a_generated_group_and_resumes_only_
             kind: AgentKind::EnsReg,
         }
     };
-    let trainer =
-        train_and_resume::<_, K4, _, _>("quadruped", nets, || vec![Quadruped::new(); 4], 2);
+    let trainer = train_and_resume::<(Quadruped, K4, Mlp, Mlp)>(
+        "quadruped",
+        nets,
+        || vec![Quadruped::new(); 4],
+        2,
+    );
     let agent = trainer.nets();
     let o = QuadObs {
         values: [0.3, -0.1, 0.05, 0.2, -0.4, 0.6],

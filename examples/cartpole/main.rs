@@ -26,8 +26,8 @@ fn main() -> ExitCode {
         return_range: (0.0, 500.0),
         return_bounds: (0.0, 500.0),
         replay_env: CartPole::new,
-        train: classic_train::train::<train::RunConfig>,
-        plan: classic_train::plan::<train::RunConfig>,
+        train: classic_train::train::<train::CartPoleTask>,
+        plan: classic_train::plan::<train::CartPoleTask>,
     }
     .main()
 }

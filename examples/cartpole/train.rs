@@ -2,78 +2,48 @@
 //! greedy evaluation on 20 episodes and on their mirror images.
 
 use dfdx::prelude::*;
-use serde::{Deserialize, Serialize};
-use std::error::Error;
-use symrl::nn::{Mlp, MlpConfig, MlpIo};
-use symrl::ppo::{ActorCritic, AgentKind, ObservationNormalizer, PpoConfig};
+use symrl::group::Mirror;
+use symrl::nn::{Mlp, MlpIo};
+use symrl::ppo::{ActorCritic, PpoConfig};
 use symrl_envs::cartpole::CartPole;
-use symrl_examples::classic_run::{self, Args};
-use symrl_examples::classic_train::Task;
+use symrl_examples::classic_train::{RunConfig, Task};
 
-/// Everything that defines a run, written to `config.json` and beside the checkpoint.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct RunConfig {
-    /// The agent.
-    pub agent: AgentKind,
-    /// The seed.
-    pub seed: u64,
-    /// The networks (actor and critic alike).
-    pub net: MlpConfig,
-    /// PPO's hyperparameters.
-    pub ppo: PpoConfig,
-}
+/// The CartPole program's runs: tanh MLPs reading the four state entries, CleanRL's PPO
+/// for classic control.
+pub struct CartPoleTask;
 
-impl Task for RunConfig {
+impl symrl::ppo::Task for CartPoleTask {
     type Env = CartPole;
+    type Group = Mirror;
     type Actor = Mlp;
     type Critic = Mlp;
+}
 
+impl Task for CartPoleTask {
     const PROGRAM: &'static str = "cartpole";
+    const DEFAULT_STEPS: u64 = 150_000;
+    type Plain = CartPole;
 
-    /// The configuration of `args`: CleanRL's PPO for classic control
-    /// ([`PpoConfig::classic_control`]), tanh MLPs of 64 and 64 units.
-    fn of(args: &Args) -> Self {
-        RunConfig {
-            agent: args.agent,
-            seed: args.seed,
-            net: MlpConfig::default(),
-            ppo: PpoConfig {
-                normalize_observations: args.normalize_observations,
-                ..PpoConfig::classic_control(args.steps.unwrap_or(DEFAULT_STEPS).max(1))
-            },
-        }
+    /// CleanRL's PPO for classic control ([`PpoConfig::classic_control`]).
+    fn ppo(total_steps: u64) -> PpoConfig {
+        PpoConfig::classic_control(total_steps)
     }
 
-    fn ppo(&self) -> &PpoConfig {
-        &self.ppo
-    }
-
-    fn seed(&self) -> u64 {
-        self.seed
-    }
-
-    fn nets(&self) -> ActorCritic<Mlp> {
-        let dev = Cpu::seed_from_u64(self.seed);
+    fn nets(config: &RunConfig) -> ActorCritic<Mlp> {
+        let dev = Cpu::seed_from_u64(config.seed);
         let io = |outputs| MlpIo { inputs: 4, outputs };
         ActorCritic {
-            actor: Mlp::new(&dev, &self.net, io(2)),
-            critic: Mlp::new(&dev, &self.net, io(1)),
-            kind: self.agent,
+            actor: Mlp::new(&dev, &config.net, io(2)),
+            critic: Mlp::new(&dev, &config.net, io(1)),
+            kind: config.agent,
         }
     }
 
-    fn env(&self, _: usize) -> CartPole {
+    fn env(_: &RunConfig, _: usize) -> CartPole {
         CartPole::new()
     }
 
-    fn evaluate(
-        nets: &ActorCritic<Mlp>,
-        normalizer: Option<&ObservationNormalizer>,
-    ) -> Result<(f64, f64), Box<dyn Error>> {
-        classic_run::mirrored_returns(nets, CartPole::new, normalizer)
+    fn plain() -> CartPole {
+        CartPole::new()
     }
 }
-
-/// Environment steps of a run unless `--steps` says otherwise.
-pub const DEFAULT_STEPS: u64 = 150_000;

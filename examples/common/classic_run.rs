@@ -11,17 +11,10 @@ use std::error::Error;
 use std::fs;
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
-use symrl::env::StatefulEnv;
-use symrl::group::{Group, Mirror};
 use symrl::io::run_dir::{Layout, RunDir};
 use symrl::logging::{JsonLines, Logger, TensorBoard, CURVE_FILES};
-use symrl::model::Network;
 use symrl::ppo::divergence::{check_update, DivergenceLimits};
-use symrl::ppo::{
-    self, checkpoint, ActionChoice, ActorCritic, AgentKind, IterationReport, NormalizedEnv,
-    ObservationNormalizer, PpoConfig, SymmetricEnv,
-};
-use symrl::GroupAction;
+use symrl::ppo::{checkpoint, AgentKind, IterationReport, PpoConfig};
 
 /// The configuration of the run `args` describe.
 pub type PlanFn = fn(&Args) -> RunPlan;
@@ -32,68 +25,6 @@ pub struct RunPlan {
     pub config: serde_json::Value,
     /// PPO's hyperparameters in it.
     pub ppo: PpoConfig,
-}
-
-/// The mean return of `nets`' policy (greedy, or the mean action) on the evaluation
-/// episodes from fixed start states, and on the same start states mirrored; the
-/// observations normalised by `normalizer` (the run's statistics) when it trained so.
-///
-/// # Errors
-/// When the observations do not fit the networks or the normaliser.
-pub fn mirrored_returns<E, N, C>(
-    nets: &ActorCritic<N, C>,
-    new_env: impl Fn() -> E,
-    normalizer: Option<&ObservationNormalizer>,
-) -> Result<(f64, f64), Box<dyn Error>>
-where
-    E: StatefulEnv + SymmetricEnv<Mirror, N, C>,
-    E::State: GroupAction<Mirror>,
-    N: Network,
-    C: Network<Input = N::Input>,
-{
-    match normalizer {
-        None => returns_from_fixed_starts(nets, new_env),
-        Some(n) => {
-            NormalizedEnv::new(new_env(), n.clone())?;
-            let normalized = || NormalizedEnv::new(new_env(), n.clone()).expect("checked above");
-            returns_from_fixed_starts(nets, normalized)
-        }
-    }
-}
-
-/// [`mirrored_returns`] on the environments `new_env` makes.
-fn returns_from_fixed_starts<E, N, C>(
-    nets: &ActorCritic<N, C>,
-    new_env: impl Fn() -> E,
-) -> Result<(f64, f64), Box<dyn Error>>
-where
-    E: StatefulEnv + SymmetricEnv<Mirror, N, C>,
-    E::State: GroupAction<Mirror>,
-    N: Network,
-    C: Network<Input = N::Input>,
-{
-    use rand::SeedableRng;
-    let starts: Vec<E::State> = (0..EVAL_EPISODES)
-        .map(|i| {
-            let mut env = new_env();
-            env.reset(&mut rand::rngs::StdRng::seed_from_u64(1_000_000 + i as u64));
-            env.state()
-        })
-        .collect();
-    let mut returns = [0.0; 2];
-    for (k, mirror) in Mirror::elements().iter().enumerate() {
-        let mut envs: Vec<E> = (0..EVAL_EPISODES).map(|_| new_env()).collect();
-        let stats = ppo::evaluate::<_, Mirror, _>(
-            nets,
-            &mut envs,
-            |i, env| env.set_state(&starts[i].act(*mirror)),
-            ActionChoice::Greedy,
-            0,
-            |_, _, _| {},
-        )?;
-        returns[k] = stats.iter().map(|s| s.total_reward).sum::<f64>() / stats.len() as f64;
-    }
-    Ok((returns[0], returns[1]))
 }
 
 /// Episodes of the evaluation (and as many mirrored ones).

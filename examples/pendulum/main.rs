@@ -29,8 +29,8 @@ fn main() -> ExitCode {
         // A step costs at most pi^2 + 0.1 * 8^2 + 0.001 * 2^2, for 200 steps.
         return_bounds: (-16.2736044 * 200.0, 0.0),
         replay_env: Pendulum::new,
-        train: classic_train::train::<train::RunConfig>,
-        plan: classic_train::plan::<train::RunConfig>,
+        train: classic_train::train::<train::PendulumTask>,
+        plan: classic_train::plan::<train::PendulumTask>,
     }
     .main()
 }

@@ -2,88 +2,60 @@
 //! deterministic evaluation (the mean action) on 20 episodes and on their mirror images.
 
 use dfdx::prelude::*;
-use serde::{Deserialize, Serialize};
-use std::error::Error;
 use symrl::env::{Env, StatefulEnv};
-use symrl::nn::{GaussianHead, Mlp, MlpConfig, MlpIo};
-use symrl::ppo::{ActorCritic, AgentKind, ObservationNormalizer, PpoConfig};
+use symrl::nn::{GaussianHead, Mlp, MlpIo};
+use symrl::ppo::{ActorCritic, PpoConfig};
 use symrl::prelude::*;
 use symrl_envs::pendulum::Pendulum;
-use symrl_examples::classic_run::{self, Args};
-use symrl_examples::classic_train::Task;
+use symrl_examples::classic_train::{RunConfig, Task};
 
 /// The networks: a Gaussian actor with state-independent log-stds, an MLP critic.
 pub type Nets = ActorCritic<GaussianHead<Mlp>, Mlp>;
 
-/// Everything that defines a run, written to `config.json` and beside the checkpoint.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct RunConfig {
-    /// The agent.
-    pub agent: AgentKind,
-    /// The seed.
-    pub seed: u64,
-    /// The networks (actor and critic alike).
-    pub net: MlpConfig,
-    /// PPO's hyperparameters.
-    pub ppo: PpoConfig,
-}
+/// The Pendulum program's runs: a Gaussian actor with state-independent log-stds and an
+/// MLP critic, CleanRL's `ppo_continuous_action`.
+pub struct PendulumTask;
 
-impl Task for RunConfig {
+impl symrl::ppo::Task for PendulumTask {
     type Env = Mirrored;
+    type Group = Mirror;
     type Actor = GaussianHead<Mlp>;
     type Critic = Mlp;
+}
 
+impl Task for PendulumTask {
     const PROGRAM: &'static str = "pendulum";
+    const DEFAULT_STEPS: u64 = 300_000;
+    type Plain = Pendulum;
 
-    /// The configuration of `args`: CleanRL's `ppo_continuous_action`
-    /// ([`PpoConfig::classic_control_gaussian`]), tanh MLPs of 64 and 64 units.
-    fn of(args: &Args) -> Self {
-        RunConfig {
-            agent: args.agent,
-            seed: args.seed,
-            net: MlpConfig::default(),
-            ppo: PpoConfig {
-                normalize_observations: args.normalize_observations,
-                ..PpoConfig::classic_control_gaussian(args.steps.unwrap_or(DEFAULT_STEPS).max(1))
-            },
-        }
-    }
-
-    fn ppo(&self) -> &PpoConfig {
-        &self.ppo
-    }
-
-    fn seed(&self) -> u64 {
-        self.seed
+    /// CleanRL's `ppo_continuous_action` ([`PpoConfig::classic_control_gaussian`]).
+    fn ppo(total_steps: u64) -> PpoConfig {
+        PpoConfig::classic_control_gaussian(total_steps)
     }
 
     /// A Gaussian actor with state-independent log-stds, an MLP critic.
-    fn nets(&self) -> Nets {
-        let dev = Cpu::seed_from_u64(self.seed);
+    fn nets(config: &RunConfig) -> Nets {
+        let dev = Cpu::seed_from_u64(config.seed);
         let io = |outputs| MlpIo { inputs: 3, outputs };
         ActorCritic {
-            actor: GaussianHead::new(&dev, Mlp::new(&dev, &self.net, io(1)), 1),
-            critic: Mlp::new(&dev, &self.net, io(1)),
-            kind: self.agent,
+            actor: GaussianHead::new(&dev, Mlp::new(&dev, &config.net, io(1)), 1),
+            critic: Mlp::new(&dev, &config.net, io(1)),
+            kind: config.agent,
         }
     }
 
     /// The `augment` agent starts every other environment from mirrored states;
     /// Pendulum's start distribution is itself mirror-symmetric, so this changes which
     /// states are drawn, not their distribution (augmenting Pendulum needs no more).
-    fn env(&self, index: usize) -> Mirrored {
+    fn env(config: &RunConfig, index: usize) -> Mirrored {
         Mirrored {
             env: Pendulum::new(),
-            mirror: self.agent.augments_maps() && index % 2 == 1,
+            mirror: config.agent.augments_maps() && index % 2 == 1,
         }
     }
 
-    fn evaluate(
-        nets: &Nets,
-        normalizer: Option<&ObservationNormalizer>,
-    ) -> Result<(f64, f64), Box<dyn Error>> {
-        classic_run::mirrored_returns(nets, Pendulum::new, normalizer)
+    fn plain() -> Pendulum {
+        Pendulum::new()
     }
 }
 
@@ -122,6 +94,3 @@ impl Env for Mirrored {
         self.env.stats()
     }
 }
-
-/// Environment steps of a run unless `--steps` says otherwise.
-pub const DEFAULT_STEPS: u64 = 300_000;

@@ -10,7 +10,8 @@
 //! - [`CppEnv`]: the environment ([`symrl_core::env::Env`]); [`CppState`] and [`Scenario`].
 //! - [`CppObservation`], [`CppAction`]: the symmetric observation and action types.
 //! - [`heuristic`]: the greedy planner that defines the RD metric.
-//! - [`render`]: pictures of states and episodes (PNG, SVG) and animations (GIF).
+//! - `render` (feature `render`): pictures of states and episodes (PNG, SVG) and
+//!   animations (GIF).
 
 mod action;
 pub mod bitgrid;
@@ -22,6 +23,7 @@ pub mod heuristic;
 pub mod layers;
 pub mod map;
 mod observation;
+#[cfg(feature = "render")]
 pub mod render;
 pub mod replay;
 mod scene;

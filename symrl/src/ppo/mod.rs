@@ -25,6 +25,7 @@ mod report;
 mod rollout;
 mod schedule;
 mod symmetric_env;
+mod task;
 mod trainer;
 
 pub use agent::{AgentKind, UnknownAgent};
@@ -40,4 +41,5 @@ pub use report::{IterationReport, Progress, UpdateStats};
 pub use rollout::{gae, Rollout, StepEnd};
 pub use schedule::{DiscountSchedule, LrSchedule};
 pub use symmetric_env::SymmetricEnv;
+pub use task::{NetsOf, Task, TrainerOf};
 pub use trainer::{EpisodeRecord, TrainError, Trainer, TrainerState};
