@@ -12,7 +12,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-fn cartpole() -> Option<PathBuf> {
+fn cartpole() -> PathBuf {
     cli_support::program("cartpole")
 }
 
@@ -62,9 +62,7 @@ fn untimed_metrics(run: &Path) -> Vec<serde_json::Value> {
 #[test]
 fn fresh_refuses_a_directory_holding_a_users_files_and_keeps_them() {
     for name in ["cartpole", "pendulum"] {
-        let Some(bin) = cli_support::program(name) else {
-            return;
-        };
+        let bin = cli_support::program(name);
         let dir = scratch(&format!("fresh-{name}"));
         std::fs::write(dir.join("thesis.tex"), "mine").unwrap();
         let out = dir.display().to_string();
@@ -86,7 +84,7 @@ fn fresh_refuses_a_directory_holding_a_users_files_and_keeps_them() {
 
 #[test]
 fn fresh_in_the_current_directory_is_refused() {
-    let Some(bin) = cartpole() else { return };
+    let bin = cartpole();
     let dir = scratch("fresh-dot");
     std::fs::write(dir.join("Cargo.toml"), "[package]").unwrap();
     let out = Command::new(&bin)
@@ -103,7 +101,7 @@ fn fresh_in_the_current_directory_is_refused() {
 
 #[test]
 fn fresh_removes_only_what_the_run_wrote() {
-    let Some(bin) = cartpole() else { return };
+    let bin = cartpole();
     let dir = scratch("fresh-own");
     let out = dir.join("run");
     succeeded(&train(&bin, &out, 512, &[]));
@@ -114,7 +112,7 @@ fn fresh_removes_only_what_the_run_wrote() {
 
 #[test]
 fn a_second_writer_is_refused_while_the_first_runs() {
-    let Some(bin) = cartpole() else { return };
+    let bin = cartpole();
     let dir = scratch("second-writer");
     let out = dir.join("run");
     let mut first = Command::new(&bin)
@@ -142,7 +140,7 @@ fn a_second_writer_is_refused_while_the_first_runs() {
 
 #[test]
 fn a_finished_run_keeps_its_checkpoint_and_figures() {
-    let Some(bin) = cartpole() else { return };
+    let bin = cartpole();
     let dir = scratch("finished");
     let out = dir.join("run");
     succeeded(&train(&bin, &out, 2048, &[]));
@@ -160,7 +158,7 @@ fn a_finished_run_keeps_its_checkpoint_and_figures() {
 
 #[test]
 fn a_run_killed_between_checkpoints_resumes_exactly() {
-    let Some(bin) = cartpole() else { return };
+    let bin = cartpole();
     let dir = scratch("resume");
     let whole = dir.join("whole");
     succeeded(&train(&bin, &whole, 4096, &[]));
@@ -185,7 +183,7 @@ fn a_run_killed_between_checkpoints_resumes_exactly() {
 
 #[test]
 fn an_interrupted_checkpoint_replacement_is_repaired() {
-    let Some(bin) = cartpole() else { return };
+    let bin = cartpole();
     let dir = scratch("repair");
     let out = dir.join("run");
     succeeded(&train(&bin, &out, 2048, &[]));
@@ -207,7 +205,7 @@ fn an_interrupted_checkpoint_replacement_is_repaired() {
 
 #[test]
 fn zero_steps_and_the_out_option_before_the_subcommand() {
-    let Some(bin) = cartpole() else { return };
+    let bin = cartpole();
     let dir = scratch("options");
     for args in [
         &["train", "--steps", "0"][..],
@@ -251,7 +249,7 @@ fn study(bin: &Path, root: &Path, steps: &str, cwd: &Path) -> std::process::Outp
 
 #[test]
 fn a_study_reports_into_its_root_and_refuses_runs_of_another_arm_or_budget() {
-    let Some(bin) = cartpole() else { return };
+    let bin = cartpole();
     let dir = scratch("study");
     let root = dir.join("root");
     succeeded(&study(&bin, &root, "512", &dir));
@@ -292,7 +290,7 @@ fn a_study_reports_into_its_root_and_refuses_runs_of_another_arm_or_budget() {
 
 #[test]
 fn of_two_study_processes_the_last_to_finish_reports() {
-    let Some(bin) = cartpole() else { return };
+    let bin = cartpole();
     let dir = scratch("study-two");
     let root = dir.join("root");
     // Another process holds the first run: this study skips it and trains the others.
@@ -324,7 +322,7 @@ fn of_two_study_processes_the_last_to_finish_reports() {
 
 #[test]
 fn a_full_disk_and_an_unwritable_report_name_their_file_and_option() {
-    let Some(bin) = cartpole() else { return };
+    let bin = cartpole();
     let dir = scratch("full");
     let out = dir.join("run");
     std::fs::create_dir_all(&out).unwrap();
@@ -357,7 +355,7 @@ fn two_seed_study(bin: &Path, root: &Path, extra: &[&str]) -> std::process::Outp
 
 #[test]
 fn a_study_in_three_shards_reports_as_one_process_and_names_its_missing_runs() {
-    let Some(bin) = cartpole() else { return };
+    let bin = cartpole();
     let dir = scratch("shards");
     let (whole, split) = (dir.join("whole"), dir.join("split"));
     succeeded(&two_seed_study(&bin, &whole, &[]));
@@ -406,7 +404,7 @@ fn a_study_in_three_shards_reports_as_one_process_and_names_its_missing_runs() {
 
 #[test]
 fn a_shard_that_is_not_one_of_n_is_refused_naming_the_option() {
-    let Some(bin) = cartpole() else { return };
+    let bin = cartpole();
     let dir = scratch("bad-shard");
     let root = dir.join("root");
     for (shard, why) in [

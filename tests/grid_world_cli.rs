@@ -7,9 +7,7 @@ use cli_support::{run, stderr};
 
 #[test]
 fn room_sizes_and_wall_counts_are_bounded() {
-    let Some(bin) = cli_support::program("grid_world") else {
-        return;
-    };
+    let bin = cli_support::program("grid_world");
     for (args, fragments) in [
         (&["--size", "0"][..], &["--size", "2..=32"][..]),
         (&["--size", "1"], &["--size", "2..=32"]),

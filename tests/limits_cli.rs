@@ -5,8 +5,8 @@
 //! loop of symbolic links as `--out` are named as such. Each refusal is exit status 1 and a
 //! message, never a panic or an abort.
 //!
-//! The programs are the example binaries that `cargo test` builds beside the test binaries;
-//! a test run that does not build them says that it skips (see `cli_support`).
+//! The programs are the example binaries that `cargo test` builds beside the test binaries
+//! (see `cli_support`).
 
 mod cli_support;
 
@@ -24,9 +24,7 @@ fn path(p: &Path) -> &str {
 
 #[test]
 fn benchmark_options_that_would_never_end_are_refused() {
-    let Some(bin) = program("uav_cpp") else {
-        return;
-    };
+    let bin = program("uav_cpp");
     for seconds in ["nan", "inf", "-inf", "0", "1e9"] {
         let out = run(&bin, &["bench", "env", &format!("--seconds={seconds}")]);
         refused(&out, &["--seconds", "(0, 3600]"]);
@@ -55,9 +53,7 @@ fn benchmark_options_that_would_never_end_are_refused() {
 
 #[test]
 fn a_rollout_that_cannot_fit_in_memory_is_refused_before_it_is_allocated() {
-    let Some(bin) = program("uav_cpp") else {
-        return;
-    };
+    let bin = program("uav_cpp");
     // Once an abort after 23 s of allocating: 1.6e9 steps of 1538 floats are 9.8 TB.
     let out = run(&bin, &["bench", "workers", "--rollout-steps", "1600000000"]);
     refused(
@@ -72,9 +68,7 @@ fn a_rollout_that_cannot_fit_in_memory_is_refused_before_it_is_allocated() {
 
 #[test]
 fn configurations_that_would_hang_are_refused_before_the_run_directory_is_made() {
-    let Some(bin) = program("uav_cpp") else {
-        return;
-    };
+    let bin = program("uav_cpp");
     let dir = scratch("limits-config");
     let run_dir = dir.join("run");
     for (i, (config, fragments)) in [
@@ -126,11 +120,7 @@ fn configurations_that_would_hang_are_refused_before_the_run_directory_is_made()
 
 #[test]
 fn another_programs_run_directory_or_configuration_is_named_as_such() {
-    let (Some(uav), Some(cartpole), Some(pendulum)) =
-        (program("uav_cpp"), program("cartpole"), program("pendulum"))
-    else {
-        return;
-    };
+    let (uav, cartpole, pendulum) = (program("uav_cpp"), program("cartpole"), program("pendulum"));
     let dir = scratch("limits-programs");
     let cartpole_run = dir.join("cartpole");
     succeeded(&run(
@@ -192,9 +182,7 @@ fn another_programs_run_directory_or_configuration_is_named_as_such() {
 #[test]
 fn a_loop_of_symbolic_links_as_out_is_named_as_such() {
     use std::os::unix::fs::symlink;
-    let (Some(uav), Some(cartpole)) = (program("uav_cpp"), program("cartpole")) else {
-        return;
-    };
+    let (uav, cartpole) = (program("uav_cpp"), program("cartpole"));
     let dir = scratch("limits-links");
     let (looped, dangling) = (dir.join("loop"), dir.join("dangling"));
     symlink("loop", &looped).unwrap();
@@ -239,9 +227,7 @@ fn launched(bin: &Path, args: &[&str], vars: &[(&str, &str)]) -> Output {
 #[cfg(not(feature = "mpi"))]
 #[test]
 fn a_build_without_mpi_started_by_an_mpi_launcher_says_so() {
-    let (Some(uav), Some(cartpole)) = (program("uav_cpp"), program("cartpole")) else {
-        return;
-    };
+    let (uav, cartpole) = (program("uav_cpp"), program("cartpole"));
     let dir = scratch("limits-mpi");
     let out = dir.join("run");
     let openmpi = [("OMPI_COMM_WORLD_SIZE", "2"), ("OMPI_COMM_WORLD_RANK", "1")];
@@ -296,9 +282,7 @@ fn limited(kib: u64, bin: &Path, args: &[&str]) -> Output {
 #[cfg(target_os = "linux")]
 #[test]
 fn gifs_are_encoded_frame_by_frame_and_refused_when_a_frame_cannot_fit() {
-    let Some(bin) = program("uav_cpp") else {
-        return;
-    };
+    let bin = program("uav_cpp");
     let dir = scratch("limits-gif");
     let maps = Path::new(env!("CARGO_MANIFEST_DIR")).join("maps");
     // 48 frames of 0.6 million pixels: 83 MB when every frame was rasterised before

@@ -4,7 +4,7 @@
 //!
 //! Built only with the feature (`cargo build --features mpi --examples && cargo test
 //! --features mpi --test mpi_cli`; `.ci/run` installs OpenMPI and runs it). Without
-//! `mpirun` on the `PATH` the tests say that they skip. The agent is `baseline`, whose
+//! `mpirun` on the `PATH` the tests fail, saying so. The agent is `baseline`, whose
 //! figures agree with one process to 1e-4 relative over a few iterations
 //! (tests/data_parallel.rs says why the ensembles' agree less closely). Over tens of
 //! iterations the rounding differences grow, so the long run is compared with an
@@ -26,17 +26,20 @@ const TOLERANCE: f64 = 1e-4;
 /// that of the terms, about 1e-7, whatever their value.
 const ABSOLUTE: f64 = 1e-6;
 
-/// `mpirun`, if installed.
-fn mpirun() -> Option<PathBuf> {
-    let found = std::env::var_os("PATH").and_then(|paths| {
-        std::env::split_paths(&paths)
-            .map(|p| p.join("mpirun"))
-            .find(|p| p.is_file())
-    });
-    if found.is_none() {
-        eprintln!("skipped: mpirun is not on the PATH (apt-get install openmpi-bin)");
-    }
-    found
+/// `mpirun` from the `PATH`.
+///
+/// # Panics
+///
+/// When there is none: the `mpi` feature builds against an MPI library, whose launcher
+/// these tests need.
+fn mpirun() -> PathBuf {
+    std::env::var_os("PATH")
+        .and_then(|paths| {
+            std::env::split_paths(&paths)
+                .map(|p| p.join("mpirun"))
+                .find(|p| p.is_file())
+        })
+        .expect("mpirun is not on the PATH (apt-get install openmpi-bin)")
 }
 
 /// `bin args` as `mpirun -n 2` starts it, with `tag` in every process's environment.
@@ -124,9 +127,7 @@ fn assert_same_metrics(one: &[Value], two: &[Value], tolerance: f64) {
 
 #[test]
 fn two_processes_train_cartpole_as_one_process_with_all_environments() {
-    let (Some(mpirun), Some(bin)) = (mpirun(), program("cartpole")) else {
-        return;
-    };
+    let (mpirun, bin) = (mpirun(), program("cartpole"));
     let dir = scratch("mpi-cartpole");
     let (one, two) = (dir.join("one"), dir.join("two"));
     succeeded(&cli_support::run(&bin, &strs(&classic_args(&one, 6144))));
@@ -164,9 +165,7 @@ fn two_processes_train_cartpole_as_one_process_with_all_environments() {
 
 #[test]
 fn two_processes_train_pendulum_with_normalised_rewards_as_one_process() {
-    let (Some(mpirun), Some(bin)) = (mpirun(), program("pendulum")) else {
-        return;
-    };
+    let (mpirun, bin) = (mpirun(), program("pendulum"));
     let dir = scratch("mpi-pendulum");
     let (one, two) = (dir.join("one"), dir.join("two"));
     succeeded(&cli_support::run(&bin, &strs(&classic_args(&one, 4096))));
@@ -182,9 +181,7 @@ fn two_processes_train_pendulum_with_normalised_rewards_as_one_process() {
 
 #[test]
 fn two_processes_train_the_uav_agent_as_one_process() {
-    let (Some(mpirun), Some(bin)) = (mpirun(), program("uav_cpp")) else {
-        return;
-    };
+    let (mpirun, bin) = (mpirun(), program("uav_cpp"));
     let dir = scratch("mpi-uav");
     let args = |out: &Path| {
         [
@@ -238,9 +235,7 @@ fn latest_checkpoint(run: &Path) -> Option<u64> {
 
 #[test]
 fn a_killed_worker_stops_the_run_and_a_resume_continues_from_the_checkpoint() {
-    let (Some(mpirun), Some(bin)) = (mpirun(), program("cartpole")) else {
-        return;
-    };
+    let (mpirun, bin) = (mpirun(), program("cartpole"));
     let dir = scratch("mpi-kill");
     let (straight, killed) = (dir.join("straight"), dir.join("killed"));
     let steps = 60 * 1024;

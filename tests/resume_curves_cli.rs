@@ -21,9 +21,7 @@ fn event_steps(run_dir: &Path) -> Vec<u64> {
 
 #[test]
 fn a_run_resumed_over_damaged_curves_keeps_every_intact_record_and_says_what_it_found() {
-    let Some(bin) = cli_support::program("cartpole") else {
-        return;
-    };
+    let bin = cli_support::program("cartpole");
     let dir = scratch("resume-damaged");
     let out = dir.join("run");
     let out_arg = out.to_str().unwrap();

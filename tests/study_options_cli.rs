@@ -18,11 +18,11 @@ use serde_json::{json, Value};
 use std::path::Path;
 use std::time::{Duration, Instant};
 
-fn cartpole() -> Option<std::path::PathBuf> {
+fn cartpole() -> std::path::PathBuf {
     cli_support::program("cartpole")
 }
 
-fn uav_cpp() -> Option<std::path::PathBuf> {
+fn uav_cpp() -> std::path::PathBuf {
     cli_support::program("uav_cpp")
 }
 
@@ -56,7 +56,7 @@ fn last_step(run_dir: &Path) -> u64 {
 
 #[test]
 fn a_classic_budget_is_said_in_the_whole_rollouts_it_trains() {
-    let Some(bin) = cartpole() else { return };
+    let bin = cartpole();
     let dir = scratch("classic-budget");
     let out = dir.join("run");
     let out_arg = out.to_str().unwrap();
@@ -116,7 +116,7 @@ fn a_classic_budget_is_said_in_the_whole_rollouts_it_trains() {
 
 #[test]
 fn a_uav_budget_is_said_in_the_whole_rollouts_it_trains() {
-    let Some(bin) = uav_cpp() else { return };
+    let bin = uav_cpp();
     let dir = scratch("uav-budget");
     let config = json!({
         "ppo": {"num_envs": 2, "rollout_steps": 64, "batch_size": 32, "epochs": 1,
@@ -174,9 +174,7 @@ fn a_uav_budget_is_said_in_the_whole_rollouts_it_trains() {
 
 #[test]
 fn counts_no_machine_works_through_and_agents_named_twice_are_refused_up_front() {
-    let (Some(classic), Some(uav)) = (cartpole(), uav_cpp()) else {
-        return;
-    };
+    let (classic, uav) = (cartpole(), uav_cpp());
     let dir = scratch("study-limits");
     let out = dir.join("study");
     let out = out.to_str().unwrap();
@@ -233,7 +231,7 @@ fn counts_no_machine_works_through_and_agents_named_twice_are_refused_up_front()
 
 #[test]
 fn a_shard_with_other_options_than_its_study_is_refused_before_it_trains() {
-    let Some(bin) = cartpole() else { return };
+    let bin = cartpole();
     let dir = scratch("shard-options");
     let root = dir.join("study");
     // The study: one seed of two agents, one iteration per run, split into two shards.
@@ -272,7 +270,7 @@ fn a_shard_with_other_options_than_its_study_is_refused_before_it_trains() {
 
 #[test]
 fn a_uav_shard_with_other_options_is_refused_and_no_run_directory_is_a_studys() {
-    let Some(bin) = uav_cpp() else { return };
+    let bin = uav_cpp();
     let dir = scratch("uav-shard-options");
     let out = dir.join("study");
     let study = |out: &Path, extra: &[&str]| {
@@ -305,7 +303,7 @@ fn a_uav_shard_with_other_options_is_refused_and_no_run_directory_is_a_studys() 
     assert!(!run_dir.join("results.md").exists() && !run_dir.join("runs").exists());
     assert_eq!(run_dirs(&out), ["runs/baseline-s0"]);
 
-    let Some(classic) = cartpole() else { return };
+    let classic = cartpole();
     let train = dir.join("cartpole-run");
     succeeded(&run(
         &classic,
@@ -340,9 +338,7 @@ fn a_uav_shard_with_other_options_is_refused_and_no_run_directory_is_a_studys() 
 
 #[test]
 fn the_studies_share_one_grammar_and_one_set_of_report_names() {
-    let (Some(classic), Some(uav)) = (cartpole(), uav_cpp()) else {
-        return;
-    };
+    let (classic, uav) = (cartpole(), uav_cpp());
     let dir = scratch("study-grammar");
     let (out, root) = (dir.join("out"), dir.join("root"));
     let study = |flag: &str, dir: &Path| {

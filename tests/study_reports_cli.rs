@@ -65,9 +65,7 @@ fn cartpole_study(bin: &Path, root: &Path, extra: &[&str]) -> std::process::Outp
 
 #[test]
 fn a_classic_report_counts_only_runs_whose_files_are_the_studys() {
-    let Some(bin) = cli_support::program("cartpole") else {
-        return;
-    };
+    let bin = cli_support::program("cartpole");
     let dir = scratch("classic-checks");
     let whole = dir.join("whole");
     succeeded(&cartpole_study(&bin, &whole, &[]));
@@ -175,9 +173,7 @@ fn edit_evaluation(run_dir: &Path, edit: impl FnOnce(&mut Value)) {
 
 #[test]
 fn a_uav_report_counts_only_runs_whose_files_and_evaluations_are_the_studys() {
-    let Some(bin) = cli_support::program("uav_cpp") else {
-        return;
-    };
+    let bin = cli_support::program("uav_cpp");
     let dir = scratch("uav-checks");
     let whole = dir.join("whole");
     succeeded(&uav_study(&bin, &whole, &[]));

@@ -4,9 +4,9 @@
 //! every tag, step and value equals `metrics.jsonl`'s, with steps strictly increasing
 //! (after the kill: one curve, no step twice, none missing).
 //!
-//! The programs are the example binaries that `cargo test` builds beside the test binaries;
-//! without them, or without Python and the `tensorboard` package, the tests say that they
-//! skip (`.ci/run` provides all three).
+//! The programs are the example binaries that `cargo test` builds beside the test binaries
+//! (see `cli_support`); without Python and the `tensorboard` package, the reader's half of
+//! each test says that it skips (`.ci/run` provides both).
 
 mod cli_support;
 mod tensorboard_support;
@@ -35,9 +35,7 @@ fn iterations(run_dir: &Path) -> Vec<u64> {
 
 #[test]
 fn a_cartpole_run_leaves_every_curve_for_tensorboard() {
-    let Some(bin) = cli_support::program("cartpole") else {
-        return;
-    };
+    let bin = cli_support::program("cartpole");
     let dir = scratch("tb-cartpole");
     let out = dir.join("run");
     let out_arg = out.to_str().unwrap();
@@ -86,9 +84,7 @@ fn tear_the_last_records(run_dir: &Path) {
 
 #[test]
 fn a_uav_run_killed_and_resumed_shows_one_continuous_curve() {
-    let Some(bin) = cli_support::program("uav_cpp") else {
-        return;
-    };
+    let bin = cli_support::program("uav_cpp");
     let dir = scratch("tb-uav-kill");
     let config = tiny_uav_config(&dir);
     let run_dir = dir.join("run");

@@ -5,9 +5,8 @@
 //! training or evaluating again, and that reports as one process when split into shards.
 //!
 //! The program is the example binary that `cargo test` builds beside the test binaries
-//! (`target/<profile>/examples/uav_cpp`). A test run that does not build the examples
-//! (`cargo test --test uav_cpp_cli`) finds it missing, or stale, and these tests say that
-//! they skip; `cargo test --workspace` always builds it first.
+//! (`target/<profile>/examples/uav_cpp`); `cargo test --workspace` always builds it first
+//! (see `cli_support`).
 
 use serde_json::{json, Value};
 use std::path::{Path, PathBuf};
@@ -18,8 +17,8 @@ mod cli_support;
 
 use cli_support::{assert_same_report, refused, run, scratch, succeeded};
 
-/// The `uav_cpp` example binary, if built.
-fn program() -> Option<PathBuf> {
+/// The `uav_cpp` example binary.
+fn program() -> PathBuf {
     cli_support::program("uav_cpp")
 }
 
@@ -91,7 +90,7 @@ fn latest(run_dir: &Path) -> String {
 
 #[test]
 fn networks_too_deep_or_without_kernels_are_config_errors() {
-    let Some(bin) = program() else { return };
+    let bin = program();
     let dir = scratch("net");
     for (net, fragments) in [
         (
@@ -119,7 +118,7 @@ fn networks_too_deep_or_without_kernels_are_config_errors() {
 
 #[test]
 fn out_of_range_options_name_the_option_and_range() {
-    let Some(bin) = program() else { return };
+    let bin = program();
     let dir = scratch("options");
     let png = dir.join("m.png");
     let png = png.to_str().unwrap();
@@ -164,7 +163,7 @@ fn trace_line(position: [i64; 2], steps: Value) -> String {
 
 #[test]
 fn bad_traces_are_errors_naming_file_line_and_field() {
-    let Some(bin) = program() else { return };
+    let bin = program();
     let dir = scratch("replay");
     let maps = Path::new(env!("CARGO_MANIFEST_DIR")).join("maps");
     let replay = |name: &str, text: String| {
@@ -206,7 +205,7 @@ fn bad_traces_are_errors_naming_file_line_and_field() {
 
 #[test]
 fn damaged_checkpoints_are_refused_by_eval_and_train() {
-    let Some(bin) = program() else { return };
+    let bin = program();
     let dir = scratch("damaged");
     let run_dir = tiny_run(&bin, &dir);
     let run_arg = run_dir.to_str().unwrap();
@@ -234,7 +233,7 @@ fn damaged_checkpoints_are_refused_by_eval_and_train() {
 
 #[test]
 fn an_edited_state_is_inconsistent_with_its_checkpoint() {
-    let Some(bin) = program() else { return };
+    let bin = program();
     let dir = scratch("edited");
     let run_dir = tiny_run(&bin, &dir);
     let state = run_dir
@@ -267,7 +266,7 @@ fn an_edited_state_is_inconsistent_with_its_checkpoint() {
 
 #[test]
 fn without_latest_a_run_continues_from_its_newest_complete_checkpoint() {
-    let Some(bin) = program() else { return };
+    let bin = program();
     let dir = scratch("latest");
     let run_dir = tiny_run(&bin, &dir);
     let config = dir.join("tiny.json");
@@ -323,7 +322,7 @@ fn without_latest_a_run_continues_from_its_newest_complete_checkpoint() {
 
 #[test]
 fn a_diverging_run_stops_and_keeps_its_last_good_checkpoint() {
-    let Some(bin) = program() else { return };
+    let bin = program();
     let dir = scratch("diverge");
     // Learning rates of 10 throw the policy away in the first update.
     let lr10 = json!({"base": 10.0});
@@ -383,7 +382,7 @@ fn a_diverging_run_stops_and_keeps_its_last_good_checkpoint() {
 
 #[test]
 fn a_second_train_on_the_same_directory_is_refused_until_the_first_ends() {
-    let Some(bin) = program() else { return };
+    let bin = program();
     let dir = scratch("lock");
     let run_dir = dir.join("run");
     let run_arg = run_dir.to_str().unwrap();
@@ -425,7 +424,7 @@ fn a_second_train_on_the_same_directory_is_refused_until_the_first_ends() {
 
 #[test]
 fn a_nested_partial_config_changes_only_its_fields() {
-    let Some(bin) = program() else { return };
+    let bin = program();
     let dir = scratch("nested");
     let config = write_json(
         &dir.join("nested.json"),
@@ -458,7 +457,7 @@ fn a_nested_partial_config_changes_only_its_fields() {
 
 #[test]
 fn a_study_reuses_its_finished_runs_and_reports_some_arms_apart() {
-    let Some(bin) = program() else { return };
+    let bin = program();
     let dir = scratch("study");
     let out = dir.join("study");
     let none = dir.join("no-reference-maps");
@@ -526,7 +525,7 @@ fn a_study_reuses_its_finished_runs_and_reports_some_arms_apart() {
 
 #[test]
 fn fresh_never_removes_a_users_files() {
-    let Some(bin) = program() else { return };
+    let bin = program();
     let dir = scratch("fresh-user");
     std::fs::write(dir.join("notes.txt"), "mine").unwrap();
     let config = write_json(&dir.join("tiny.json"), &tiny_config(json!({})));
@@ -544,7 +543,7 @@ fn fresh_never_removes_a_users_files() {
 
 #[test]
 fn counts_of_zero_and_misplaced_options_are_refused_before_any_work() {
-    let Some(bin) = program() else { return };
+    let bin = program();
     let dir = scratch("zero-counts");
     let out = dir.join("study").display().to_string();
     for (args, option) in [
@@ -575,7 +574,7 @@ fn counts_of_zero_and_misplaced_options_are_refused_before_any_work() {
 
 #[test]
 fn a_rollout_too_large_for_the_memory_is_refused_up_front() {
-    let Some(bin) = program() else { return };
+    let bin = program();
     let dir = scratch("memory");
     let map = dir.join("city128.png").display().to_string();
     let side = [
@@ -600,7 +599,7 @@ fn a_rollout_too_large_for_the_memory_is_refused_up_front() {
 
 #[test]
 fn a_study_in_two_shards_reports_as_one_process_and_names_its_missing_run() {
-    let Some(bin) = program() else { return };
+    let bin = program();
     let dir = scratch("shards");
     let none = dir.join("no-reference-maps");
     // Two arms of one seed, one iteration per run.
@@ -645,7 +644,7 @@ fn a_study_in_two_shards_reports_as_one_process_and_names_its_missing_run() {
 /// refuses it for its rollout's memory (2.4 GB of 50x50 frames) before training.
 #[test]
 fn the_paper_preset_starts_from_the_maps_that_ship_with_the_project() {
-    let Some(bin) = program() else { return };
+    let bin = program();
     let out = scratch("paper-preset");
     let output = Command::new("prlimit")
         .arg("--as=1500000000")

@@ -3,26 +3,16 @@
 //! GIF outputs with the same layout (a legend beside the map, a title above it).
 //!
 //! The program is the example binary that `cargo test` builds beside the test binaries
-//! (`target/<profile>/examples/uav_cpp`); a test run that does not build the examples finds
-//! it missing and these tests say that they skip.
+//! (`target/<profile>/examples/uav_cpp`; see `cli_support`).
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 
-/// The example binary beside this test binary, if built.
-fn program() -> Option<PathBuf> {
-    let exe = std::env::current_exe().ok()?;
-    let bin = exe
-        .parent()?
-        .parent()?
-        .join("examples")
-        .join(format!("uav_cpp{}", std::env::consts::EXE_SUFFIX));
-    if bin.is_file() {
-        Some(bin)
-    } else {
-        eprintln!("skipped: {} is not built", bin.display());
-        None
-    }
+mod cli_support;
+
+/// The example binary beside this test binary.
+fn program() -> PathBuf {
+    cli_support::program("uav_cpp")
 }
 
 /// Runs the program, asserts success and returns its standard output.
@@ -142,7 +132,7 @@ fn legend_pixels(path: &str, colour: [u8; 3]) -> (usize, u32) {
 
 #[test]
 fn render_heuristic_writes_explained_svg_png_and_gif() {
-    let Some(bin) = program() else { return };
+    let bin = program();
     let dir = Scratch::new("heuristic");
     let map = small10();
     let render = |out: &str| {
@@ -202,7 +192,7 @@ fn render_heuristic_writes_explained_svg_png_and_gif() {
 
 #[test]
 fn render_agent_writes_an_explained_svg_of_a_rotated_scenario() {
-    let Some(bin) = program() else { return };
+    let bin = program();
     let dir = Scratch::new("agent");
     let config = dir.file("tiny.json");
     std::fs::write(
@@ -232,7 +222,7 @@ fn render_agent_writes_an_explained_svg_of_a_rotated_scenario() {
 
 #[test]
 fn maps_preview_writes_an_explained_picture_per_map() {
-    let Some(bin) = program() else { return };
+    let bin = program();
     let dir = Scratch::new("preview");
     let out = dir.file("previews");
     let (map, city) = (small10(), shipped("city32.png"));

@@ -2,31 +2,36 @@
 //! directories, and checks of a refusal or a success.
 //!
 //! The programs are the example binaries that `cargo test` builds beside the test binaries
-//! (`target/<profile>/examples/<name>`). A test run that does not build the examples
-//! (`cargo test --test <name>`) finds them missing, and these tests say that they skip;
-//! `cargo test --workspace` always builds them first.
+//! (`target/<profile>/examples/<name>`). `cargo test --workspace` always builds them first;
+//! a test run that does not (`cargo test --test <name>` alone) fails, saying which program
+//! is missing and how to build it.
 #![allow(dead_code)] // each test binary uses a different subset
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
 
-/// The example binary `name` beside this test binary (`target/<profile>/deps/..`), if
-/// built.
-pub fn program(name: &str) -> Option<PathBuf> {
-    let exe = std::env::current_exe().ok()?;
-    let profile_dir = exe.parent()?.parent()?;
+/// The example binary `name` beside this test binary (`target/<profile>/deps/..`).
+///
+/// # Panics
+///
+/// When it is not built: a test that cannot run its program fails, it never passes
+/// unseen.
+pub fn program(name: &str) -> PathBuf {
+    let exe = std::env::current_exe().expect("the test binary's path");
+    let profile_dir = exe
+        .parent()
+        .and_then(Path::parent)
+        .expect("the test binary lies in target/<profile>/deps");
     let bin = profile_dir
         .join("examples")
         .join(format!("{name}{}", std::env::consts::EXE_SUFFIX));
-    if bin.is_file() {
-        Some(bin)
-    } else {
-        eprintln!(
-            "skipped: {} is not built (`cargo test --workspace` builds it)",
-            bin.display()
-        );
-        None
-    }
+    assert!(
+        bin.is_file(),
+        "{} is not built: run the tests with `cargo test --workspace`, which builds the \
+         examples first, or `cargo build --examples` before `cargo test --test <name>`",
+        bin.display()
+    );
+    bin
 }
 
 /// A fresh scratch directory for one test, removed when dropped.
