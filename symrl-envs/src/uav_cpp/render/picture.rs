@@ -50,6 +50,26 @@ enum Shape {
     },
 }
 
+impl Shape {
+    /// The shape moved `x` pixels right and `y` down.
+    fn moved(mut self, x: i64, y: i64) -> Shape {
+        let (dx, dy) = (x as f64, y as f64);
+        let shift = |p: &mut (f64, f64)| *p = (p.0 + dx, p.1 + dy);
+        match &mut self {
+            Shape::Rect { x: sx, y: sy, .. } | Shape::Text { x: sx, y: sy, .. } => {
+                *sx += x;
+                *sy += y;
+            }
+            Shape::Line { from, to, .. } => {
+                shift(from);
+                shift(to);
+            }
+            Shape::Disc { centre, .. } | Shape::Ring { centre, .. } => shift(centre),
+        }
+        self
+    }
+}
+
 /// A picture: a background and shapes drawn in order, written as PNG or SVG.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Picture {
@@ -141,7 +161,6 @@ impl Picture {
 
     /// Draws `other` with its top left corner at `(x, y)`, its background included.
     pub fn place(&mut self, other: &Picture, x: i64, y: i64) {
-        let (dx, dy) = (x as f64, y as f64);
         self.rect(
             x,
             y,
@@ -150,65 +169,7 @@ impl Picture {
             other.background,
         );
         self.shapes
-            .extend(other.shapes.iter().map(|s| match s.clone() {
-                Shape::Rect {
-                    x: sx,
-                    y: sy,
-                    w,
-                    h,
-                    colour,
-                } => Shape::Rect {
-                    x: sx + x,
-                    y: sy + y,
-                    w,
-                    h,
-                    colour,
-                },
-                Shape::Line {
-                    from,
-                    to,
-                    thickness,
-                    colour,
-                } => Shape::Line {
-                    from: (from.0 + dx, from.1 + dy),
-                    to: (to.0 + dx, to.1 + dy),
-                    thickness,
-                    colour,
-                },
-                Shape::Disc {
-                    centre,
-                    radius,
-                    colour,
-                } => Shape::Disc {
-                    centre: (centre.0 + dx, centre.1 + dy),
-                    radius,
-                    colour,
-                },
-                Shape::Ring {
-                    centre,
-                    radius,
-                    width,
-                    colour,
-                } => Shape::Ring {
-                    centre: (centre.0 + dx, centre.1 + dy),
-                    radius,
-                    width,
-                    colour,
-                },
-                Shape::Text {
-                    x: sx,
-                    y: sy,
-                    text,
-                    scale,
-                    colour,
-                } => Shape::Text {
-                    x: sx + x,
-                    y: sy + y,
-                    text,
-                    scale,
-                    colour,
-                },
-            }));
+            .extend(other.shapes.iter().map(|s| s.clone().moved(x, y)));
     }
 
     /// The picture as pixels.
