@@ -6,17 +6,18 @@ use crate::actions::{
 use crate::args::U64;
 use crate::gym::{flat_observation, ErrorSlot, GymEnv, PyActionSpace, TableObs};
 use crate::symmetry::{ElementActions, PySymmetry, SymmetrySpec};
-use pyo3::exceptions::{PyOSError, PyRuntimeError, PyTypeError, PyValueError};
+use pyo3::exceptions::{PyOSError, PyRuntimeError, PyRuntimeWarning, PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use rand::rngs::StdRng;
 use rand::SeedableRng;
 use serde::{Deserialize, Serialize};
+use std::ffi::CString;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use symrl::dfdx::prelude::Cpu;
 use symrl::env::{Env, EpisodeStats};
-use symrl::logging::{JsonLines, TensorBoard};
+use symrl::logging::{JsonLines, Repair, TensorBoard};
 use symrl::nn::{Mlp, MlpConfig, MlpIo};
 use symrl::ppo::family::PolicyFamily;
 use symrl::ppo::{
@@ -263,6 +264,7 @@ where
             trainer = trainer
                 .with_logger((JsonLines::new(dir), TensorBoard::new(dir)))
                 .map_err(|e| PyOSError::new_err(e.to_string()))?;
+            warn_repairs(trainer.log_repairs())?;
         }
         Ok(Typed {
             trainer,
@@ -271,6 +273,20 @@ where
             errors,
         })
     }
+}
+
+/// Says, as a Python `RuntimeWarning` each, what the logger found damaged in the log files
+/// of a resumed run and what it did about it (`Trainer::log_repairs`). An error when
+/// warnings are errors (`-W error`).
+fn warn_repairs(repairs: &[Repair]) -> PyResult<()> {
+    Python::with_gil(|py| {
+        let category = py.get_type::<PyRuntimeWarning>();
+        repairs.iter().try_for_each(|repair| {
+            // A path or message with a NUL byte cannot be a C string: the NUL is dropped.
+            let text = CString::new(repair.to_string().replace('\0', "")).unwrap_or_default();
+            PyErr::warn(py, &category, &text, 1)
+        })
+    })
 }
 
 /// `result`, unless the Python environment raised meanwhile: then its exception.

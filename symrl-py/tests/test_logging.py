@@ -45,6 +45,39 @@ def test_a_resumed_run_continues_one_curve_in_both_logs(tmp_path, cartpole_mirro
         assert [e.step for e in board.Scalars(tag)] == steps, tag
 
 
+def test_a_damaged_log_is_repaired_on_resume_with_a_warning_that_says_what_was_dropped(
+    tmp_path, cartpole_mirror
+):
+    run_dir, log_dir = tmp_path / "run", tmp_path / "logs"
+    first = symrl.Agent(
+        "CartPole-v1", cartpole_mirror, total_steps=4 * 256, seed=2, ppo=TINY_PPO, log_dir=log_dir
+    )
+    first.train(iterations=2)
+    first.save(run_dir)
+    with open(log_dir / "metrics.jsonl", "a") as f:
+        f.write("garbage\n")
+    with pytest.warns(RuntimeWarning, match=r"metrics\.jsonl: line 3 .*dropped") as caught:
+        resumed = symrl.Agent.load(run_dir, "CartPole-v1", log_dir=log_dir)
+    assert len([w for w in caught if "metrics.jsonl" in str(w.message)]) == 1, [
+        str(w.message) for w in caught
+    ]
+    resumed.train()
+    assert logged_steps(log_dir) == [256 * i for i in range(1, 5)]
+
+
+def test_an_intact_log_resumes_without_a_warning(tmp_path, cartpole_mirror, recwarn):
+    run_dir, log_dir = tmp_path / "run", tmp_path / "logs"
+    first = symrl.Agent(
+        "CartPole-v1", cartpole_mirror, total_steps=4 * 256, seed=2, ppo=TINY_PPO, log_dir=log_dir
+    )
+    first.train(iterations=2)
+    first.save(run_dir)
+    symrl.Agent.load(run_dir, "CartPole-v1", log_dir=log_dir).train()
+    assert not [w for w in recwarn if issubclass(w.category, RuntimeWarning)], [
+        str(w.message) for w in recwarn
+    ]
+
+
 def test_without_log_dir_an_agent_writes_no_logs(tmp_path, cartpole_mirror, monkeypatch):
     monkeypatch.chdir(tmp_path)
     agent = symrl.Agent("CartPole-v1", cartpole_mirror, total_steps=256, ppo=TINY_PPO)
