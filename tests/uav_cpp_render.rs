@@ -6,7 +6,6 @@
 //! (`target/<profile>/examples/uav_cpp`; see `cli_support`).
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Stdio};
 
 mod cli_support;
 
@@ -17,39 +16,12 @@ fn program() -> PathBuf {
 
 /// Runs the program, asserts success and returns its standard output.
 fn succeeded(bin: &Path, args: &[&str]) -> String {
-    let out = Command::new(bin)
-        .args(args)
-        .stdin(Stdio::null())
-        .output()
-        .expect("the program starts");
-    assert!(
-        out.status.success(),
-        "{args:?} failed: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    String::from_utf8_lossy(&out.stdout).into_owned()
+    cli_support::succeeded(&cli_support::run(bin, args))
 }
 
-/// A fresh scratch directory, removed when dropped.
-struct Scratch(PathBuf);
-
-impl Scratch {
-    fn new(name: &str) -> Self {
-        let dir = std::env::temp_dir().join(format!("symrl-render-{name}-{}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&dir);
-        std::fs::create_dir_all(&dir).unwrap();
-        Scratch(dir)
-    }
-
-    fn file(&self, name: &str) -> String {
-        self.0.join(name).to_str().unwrap().to_owned()
-    }
-}
-
-impl Drop for Scratch {
-    fn drop(&mut self) {
-        let _ = std::fs::remove_dir_all(&self.0);
-    }
+/// The path of `name` in the scratch directory `dir`, as an argument.
+fn path_in(dir: &Path, name: &str) -> String {
+    dir.join(name).to_str().unwrap().to_owned()
 }
 
 /// The path of the shipped map `file`.
@@ -133,7 +105,7 @@ fn legend_pixels(path: &str, colour: [u8; 3]) -> (usize, u32) {
 #[test]
 fn render_heuristic_writes_explained_svg_png_and_gif() {
     let bin = program();
-    let dir = Scratch::new("heuristic");
+    let dir = cli_support::scratch("render-heuristic");
     let map = small10();
     let render = |out: &str| {
         succeeded(
@@ -150,7 +122,7 @@ fn render_heuristic_writes_explained_svg_png_and_gif() {
             ],
         )
     };
-    let svg = dir.file("h.svg");
+    let svg = path_in(&dir, "h.svg");
     let said = render(&svg);
     let texts = svg_texts(&svg);
     assert_explained(&texts, "map small10, seed 3, greedy heuristic, rotation 0°");
@@ -169,7 +141,7 @@ fn render_heuristic_writes_explained_svg_png_and_gif() {
         "{said} / {texts:?}"
     );
 
-    let png = dir.file("h.png");
+    let png = path_in(&dir, "h.png");
     render(&png);
     let (beside, top) = legend_pixels(&png, [230, 120, 120]);
     assert!(beside >= 100, "no no-fly zone swatch beside the map");
@@ -179,7 +151,7 @@ fn render_heuristic_writes_explained_svg_png_and_gif() {
     );
     assert!(top > 20, "no title above the map");
 
-    let gif = dir.file("h.gif");
+    let gif = path_in(&dir, "h.gif");
     render(&gif);
     let bytes = std::fs::read(&gif).unwrap();
     assert_eq!(&bytes[..6], b"GIF89a");
@@ -193,8 +165,8 @@ fn render_heuristic_writes_explained_svg_png_and_gif() {
 #[test]
 fn render_agent_writes_an_explained_svg_of_a_rotated_scenario() {
     let bin = program();
-    let dir = Scratch::new("agent");
-    let config = dir.file("tiny.json");
+    let dir = cli_support::scratch("render-agent");
+    let config = path_in(&dir, "tiny.json");
     std::fs::write(
         &config,
         r#"{"ppo": {"num_envs": 2, "rollout_steps": 64, "batch_size": 32, "epochs": 1,
@@ -202,12 +174,12 @@ fn render_agent_writes_an_explained_svg_of_a_rotated_scenario() {
             "net": {"kernels": 2, "blocks": 1, "hidden_size": 8, "hidden_layers": 1}}"#,
     )
     .unwrap();
-    let run = dir.file("run");
+    let run = path_in(&dir, "run");
     succeeded(
         &bin,
         &["train", "--config", &config, "--out", &run, "--quiet"],
     );
-    let svg = dir.file("ep.svg");
+    let svg = path_in(&dir, "ep.svg");
     succeeded(
         &bin,
         &[
@@ -223,8 +195,8 @@ fn render_agent_writes_an_explained_svg_of_a_rotated_scenario() {
 #[test]
 fn maps_preview_writes_an_explained_picture_per_map() {
     let bin = program();
-    let dir = Scratch::new("preview");
-    let out = dir.file("previews");
+    let dir = cli_support::scratch("render-preview");
+    let out = path_in(&dir, "previews");
     let (map, city) = (small10(), shipped("city32.png"));
     let preview = |extra: &[&str]| {
         let mut args = vec!["maps", "preview", &map, &city, "--out", &out];
@@ -262,10 +234,7 @@ fn maps_preview_writes_an_explained_picture_per_map() {
     assert!(std::path::Path::new(&format!("{out}/city32.png")).is_file());
 
     // Two files of one map name would overwrite each other's preview: refused.
-    let twice = Command::new(&bin)
-        .args(["maps", "preview", &map, &map, "--out", &out])
-        .output()
-        .unwrap();
+    let twice = cli_support::run(&bin, &["maps", "preview", &map, &map, "--out", &out]);
     assert!(!twice.status.success());
     let err = String::from_utf8_lossy(&twice.stderr);
     assert!(err.contains("both map small10"), "{err}");
