@@ -663,3 +663,55 @@ fn the_paper_preset_starts_from_the_maps_that_ship_with_the_project() {
         ],
     );
 }
+
+/// `bench nn --profile` runs one case of the TensorFlow comparison alone and prints its
+/// machine-readable line; an unknown case, or a time that is not positive, is refused by
+/// name, the message listing the cases.
+#[test]
+fn bench_nn_profile_runs_one_case_alone_and_refuses_unknown_ones() {
+    let bin = program();
+    let args = [
+        "bench",
+        "nn",
+        "--profile",
+        "default_fwd_bwd_b128",
+        "--seconds",
+        "0.2",
+    ];
+    let out = succeeded(&run(&bin, &args));
+    let line = out
+        .lines()
+        .find_map(|l| l.strip_prefix("default_fwd_bwd_ms_per_sample_b128: "))
+        .unwrap_or_else(|| panic!("no time per sample in: {out}"));
+    let ms: f64 = line.parse().expect("the time is a number");
+    assert!(ms > 0.0 && ms.is_finite(), "{ms}");
+    assert!(
+        !out.contains("paper_") && !out.contains("fma_peak_gflops"),
+        "only the case asked for runs: {out}"
+    );
+    let unknown = run(&bin, &["bench", "nn", "--profile", "paper_fwd_b16"]);
+    refused(
+        &unknown,
+        &[
+            "--profile paper_fwd_b16",
+            "paper_fwd_b128",
+            "default_fwd_bwd_b512",
+        ],
+    );
+    let never = [
+        "bench",
+        "nn",
+        "--profile",
+        "paper_fwd_b128",
+        "--seconds",
+        "0",
+    ];
+    refused(&run(&bin, &never), &["--seconds 0", "positive"]);
+    // `--seconds` belongs to `--profile`: given without it, it is refused, not ignored.
+    refused(
+        &run(&bin, &["bench", "nn", "--seconds", "2"]),
+        &["--profile"],
+    );
+    let with_tf = ["bench", "nn", "--tf-only", "--seconds", "2"];
+    refused(&run(&bin, &with_tf), &["--tf-only", "--seconds"]);
+}

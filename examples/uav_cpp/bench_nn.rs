@@ -10,6 +10,7 @@
 //!   batch 32 to 1024, on one thread and on all of them.
 //! - [`against_tensorflow`]: the figures that `../shared/bench/tf_same_nets.py` measures for
 //!   TensorFlow, on the same networks and batches, on two threads.
+//! - [`profile`]: one of those cases alone, for a profiler to sample.
 //!
 //! Speeds are also given as fractions of this machine's f32 multiply-add peak on the threads
 //! at hand, as `symrl::nn::fma_peak_gflops` measures it: of the work of the direct
@@ -39,6 +40,14 @@ pub struct Args {
     /// Print only the figures compared with TensorFlow (`against_tensorflow`'s lines).
     #[arg(long)]
     pub tf_only: bool,
+    /// Run only this case of the TensorFlow comparison (`paper_fwd_bwd_b16`,
+    /// `paper_fwd_bwd_b128`, `paper_fwd_b128`, `default_fwd_bwd_b128` or
+    /// `default_fwd_bwd_b512`), alone and again and again, for a profiler to sample it.
+    #[arg(long, value_name = "CASE", conflicts_with = "tf_only")]
+    pub profile: Option<String>,
+    /// How long `--profile` runs its case, in seconds [default: 8].
+    #[arg(long, requires = "profile", conflicts_with = "tf_only")]
+    pub seconds: Option<f64>,
 }
 
 /// Map side of the CPU-sized runs (16x16 maps, as the CPU-scale UAV environment).
@@ -559,44 +568,7 @@ pub fn against_tensorflow() {
     println!("cpu: {}", cpu_description());
     let peak = with_threads(TF_THREADS, fma_peak_gflops);
     println!("fma_peak_gflops: {peak:.1}");
-    let (paper, default) = (MapNetConfig::paper(), MapNetConfig::default());
-    let cases = [
-        (
-            "paper_fwd_bwd_ms_per_sample_b16",
-            &paper,
-            PAPER_SIDE,
-            16,
-            true,
-        ),
-        (
-            "paper_fwd_bwd_ms_per_sample_b128",
-            &paper,
-            PAPER_SIDE,
-            128,
-            true,
-        ),
-        (
-            "paper_fwd_ms_per_sample_b128",
-            &paper,
-            PAPER_SIDE,
-            128,
-            false,
-        ),
-        (
-            "default_fwd_bwd_ms_per_sample_b128",
-            &default,
-            DEFAULT_SIDE,
-            128,
-            true,
-        ),
-        (
-            "default_fwd_bwd_ms_per_sample_b512",
-            &default,
-            DEFAULT_SIDE,
-            512,
-            true,
-        ),
-    ];
+    let cases = tf_cases();
     println!(
         "the networks of tf_same_nets.py, {TF_THREADS} threads, {} kernels (best times):",
         kernel_path()
@@ -606,38 +578,131 @@ pub fn against_tensorflow() {
     let mut best = Vec::new();
     for group in [&cases[..3], &cases[3..]] {
         best.extend(with_threads(TF_THREADS, || {
-            let mut runs: Vec<Box<dyn FnMut()>> = group
-                .iter()
-                .map(|&(_, config, side, batch, backward)| -> Box<dyn FnMut()> {
-                    let shape = (side, batch);
-                    if backward {
-                        Box::new(network_run_of(&dev, config, TF_ACTOR, shape))
-                    } else {
-                        Box::new(inference_run_of(&dev, config, TF_ACTOR, shape))
-                    }
-                })
-                .collect();
+            let mut runs: Vec<Box<dyn FnMut()>> = group.iter().map(|case| case.run(&dev)).collect();
             let mut runs: Vec<&mut dyn FnMut()> =
                 runs.iter_mut().map(|r| r as &mut dyn FnMut()).collect();
             best_times(Duration::from_secs(10), &mut runs)
         }));
     }
-    for ((name, .., batch, _), time) in cases.iter().zip(&best) {
-        println!("{name}: {:.4}", time.as_secs_f64() * 1e3 / *batch as f64);
+    for (case, time) in cases.iter().zip(&best) {
+        println!("{}: {:.4}", case.line(), case.ms_per_sample(*time));
     }
     println!("  fractions of the FMA peak ({peak:.1} GFLOP/s): direct work / performed work");
     let mut paper_fraction = 0.0;
-    for ((name, config, side, batch, backward), time) in cases.iter().zip(&best) {
-        let flops = Flops::of_network(config, TF_ACTOR, (*side, *batch), *backward);
+    for (case, time) in cases.iter().zip(&best) {
+        let flops = Flops::of_network(
+            &case.config,
+            TF_ACTOR,
+            (case.side, case.batch),
+            case.backward,
+        );
         let (direct, performed) = flops.of_peak(time.as_secs_f64(), peak);
         println!(
             "  {:<36} {:6.1} GFLOP/s direct: {direct:.3} / {performed:.3}",
-            name.replace("_ms_per_sample", ""),
+            case.name,
             flops.direct / time.as_secs_f64() / 1e9
         );
-        if *name == "paper_fwd_bwd_ms_per_sample_b128" {
+        if case.name == "paper_fwd_bwd_b128" {
             paper_fraction = direct;
         }
     }
     println!("paper_fwd_bwd_peak_fraction_b128: {paper_fraction:.3}");
+}
+
+/// A case of the TensorFlow comparison: a network, its map side and batch, and whether the
+/// backward pass is timed with the forward one.
+struct TfCase {
+    name: &'static str,
+    config: MapNetConfig,
+    side: usize,
+    batch: usize,
+    backward: bool,
+}
+
+impl TfCase {
+    /// The name of the machine-readable line of the case's time per sample.
+    fn line(&self) -> String {
+        let (network, pass) = self.name.split_once('_').expect("names are network_pass");
+        let (pass, batch) = pass.rsplit_once('_').expect("names end in the batch");
+        format!("{network}_{pass}_ms_per_sample_{batch}")
+    }
+
+    /// One run of the case on the networks of `tf_same_nets.py`.
+    fn run(&self, dev: &Cpu) -> Box<dyn FnMut()> {
+        let shape = (self.side, self.batch);
+        if self.backward {
+            Box::new(network_run_of(dev, &self.config, TF_ACTOR, shape))
+        } else {
+            Box::new(inference_run_of(dev, &self.config, TF_ACTOR, shape))
+        }
+    }
+
+    /// The time per sample, in milliseconds, of a run that took `time`.
+    fn ms_per_sample(&self, time: Duration) -> f64 {
+        time.as_secs_f64() * 1e3 / self.batch as f64
+    }
+}
+
+/// The cases of [`against_tensorflow`], in its order: the paper network's, then the default
+/// network's.
+fn tf_cases() -> [TfCase; 5] {
+    let (paper, default) = (MapNetConfig::paper(), MapNetConfig::default());
+    let case = |name, config: &MapNetConfig, side, batch, backward| TfCase {
+        name,
+        config: config.clone(),
+        side,
+        batch,
+        backward,
+    };
+    [
+        case("paper_fwd_bwd_b16", &paper, PAPER_SIDE, 16, true),
+        case("paper_fwd_bwd_b128", &paper, PAPER_SIDE, 128, true),
+        case("paper_fwd_b128", &paper, PAPER_SIDE, 128, false),
+        case("default_fwd_bwd_b128", &default, DEFAULT_SIDE, 128, true),
+        case("default_fwd_bwd_b512", &default, DEFAULT_SIDE, 512, true),
+    ]
+}
+
+/// How long [`profile`] runs its case when `--seconds` is not given.
+pub const PROFILE_SECONDS: f64 = 8.0;
+
+/// Runs the case `name` of [`against_tensorflow`] alone, again and again for `seconds`, on
+/// [`TF_THREADS`] threads (for a profiler such as `perf record` to sample it), then prints
+/// its runs and best time per sample as `NAME_ms_per_sample_bN: T`.
+///
+/// # Errors
+/// When `name` is no case's (the message lists them), or `seconds` is not positive.
+pub fn profile(name: &str, seconds: f64) -> Result<(), String> {
+    let cases = tf_cases();
+    let Some(case) = cases.iter().find(|c| c.name == name) else {
+        let names: Vec<&str> = cases.iter().map(|c| c.name).collect();
+        return Err(format!(
+            "--profile {name}: no such case (the cases: {})",
+            names.join(", ")
+        ));
+    };
+    if !(seconds > 0.0 && seconds.is_finite()) {
+        return Err(format!(
+            "--seconds {seconds}: must be a positive number of seconds"
+        ));
+    }
+    let dev = Cpu::seed_from_u64(3);
+    let (runs, best) = with_threads(TF_THREADS, || {
+        let mut run = case.run(&dev);
+        let (start, mut runs, mut best) = (Instant::now(), 0, Duration::MAX);
+        while runs == 0 || start.elapsed().as_secs_f64() < seconds {
+            let t = Instant::now();
+            run();
+            best = best.min(t.elapsed());
+            runs += 1;
+        }
+        (runs, best)
+    });
+    println!(
+        "{} on {TF_THREADS} threads, {} kernels: {runs} runs",
+        case.name,
+        kernel_path()
+    );
+    println!("{}: {:.4}", case.line(), case.ms_per_sample(best));
+    Ok(())
 }

@@ -115,8 +115,13 @@ fn main() -> ExitCode {
 }
 
 /// `bench nn`: the convolution and network figures, then the ensemble's update cost (or,
-/// with `--tf-only`, the figures compared with TensorFlow alone).
+/// with `--tf-only`, the figures compared with TensorFlow alone; with `--profile`, one of
+/// them run alone).
 fn bench_nn(args: bench_nn::Args) -> Result<ExitCode, Box<dyn std::error::Error>> {
+    if let Some(case) = &args.profile {
+        bench_nn::profile(case, args.seconds.unwrap_or(bench_nn::PROFILE_SECONDS))?;
+        return Ok(ExitCode::SUCCESS);
+    }
     bench_nn::against_tensorflow();
     if args.tf_only {
         return Ok(ExitCode::SUCCESS);
