@@ -66,14 +66,27 @@ const ACTOR: MapNetIo = MapNetIo {
     outputs: 7,
 };
 
+/// The most rounds of [`best_times`]: enough for a best time, even of the fastest runs.
+const MAX_ROUNDS: usize = 200;
+
 /// The best time of each of `runs`, run in turns until `budget` is spent (each at least
-/// twice, after a warm-up). On a shared machine the best time is the one least disturbed by
-/// other work, and taking turns exposes every run to the same disturbances.
+/// twice, after a warm-up, and at most [`MAX_ROUNDS`] times). On a shared machine the best
+/// time is the one least disturbed by other work, and taking turns exposes every run to the
+/// same disturbances.
 fn best_times(budget: Duration, runs: &mut [&mut dyn FnMut()]) -> Vec<Duration> {
+    best_times_within(budget, MAX_ROUNDS, runs)
+}
+
+/// [`best_times`] with at most `max_rounds` rounds.
+fn best_times_within(
+    budget: Duration,
+    max_rounds: usize,
+    runs: &mut [&mut dyn FnMut()],
+) -> Vec<Duration> {
     runs.iter_mut().for_each(|run| run());
     let mut best = vec![Duration::MAX; runs.len()];
     let (start, mut rounds) = (Instant::now(), 0);
-    while rounds < 2 || (start.elapsed() < budget && rounds < 200) {
+    while rounds < 2 || (start.elapsed() < budget && rounds < max_rounds) {
         for (run, best) in runs.iter_mut().zip(&mut best) {
             let t = Instant::now();
             run();
@@ -668,7 +681,7 @@ pub const PROFILE_SECONDS: f64 = 8.0;
 
 /// Runs the case `name` of [`against_tensorflow`] alone, again and again for `seconds`, on
 /// [`TF_THREADS`] threads (for a profiler such as `perf record` to sample it), then prints
-/// its runs and best time per sample as `NAME_ms_per_sample_bN: T`.
+/// its best time per sample as `NAME_ms_per_sample_bN: T`.
 ///
 /// # Errors
 /// When `name` is no case's (the message lists them), or `seconds` is not positive.
@@ -687,19 +700,13 @@ pub fn profile(name: &str, seconds: f64) -> Result<(), String> {
         ));
     }
     let dev = Cpu::seed_from_u64(3);
-    let (runs, best) = with_threads(TF_THREADS, || {
+    let best = with_threads(TF_THREADS, || {
         let mut run = case.run(&dev);
-        let (start, mut runs, mut best) = (Instant::now(), 0, Duration::MAX);
-        while runs == 0 || start.elapsed().as_secs_f64() < seconds {
-            let t = Instant::now();
-            run();
-            best = best.min(t.elapsed());
-            runs += 1;
-        }
-        (runs, best)
+        let budget = Duration::from_secs_f64(seconds);
+        best_times_within(budget, usize::MAX, &mut [&mut *run])[0]
     });
     println!(
-        "{} on {TF_THREADS} threads, {} kernels: {runs} runs",
+        "{} on {TF_THREADS} threads, {} kernels, {seconds} s (best time):",
         case.name,
         kernel_path()
     );
