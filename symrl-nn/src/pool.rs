@@ -3,7 +3,8 @@
 //! `super::ops`).
 //!
 //! Max pooling picks one input value per output value; its backward pass routes each output
-//! gradient to that value, picked again from the input by the same comparisons. On ties the
+//! gradient to that value, picked again from the input by the same comparisons (or, after a
+//! relu, by the picks its forward pass kept: [`max_2x2_of_relu`]). On ties the
 //! first maximum in row-major order wins (a valid subgradient; TensorFlow splits the gradient
 //! among ties instead, which only differs on exactly equal inputs).
 
@@ -218,26 +219,33 @@ fn max_2x2_backward<E: Float, const FRESH: bool>(
     grad_out: &[E],
     grad_input: &mut [E],
 ) {
-    by_width!(dims[3], C => max_2x2_backward_in::<E, FRESH, C>(dims, input, grad_out, grad_input));
+    by_width!(dims[3], C => {
+        let input = input.as_chunks::<C>().0;
+        route_2x2::<E, FRESH, C>(dims, grad_out, grad_input, |window, _, u| {
+            let [a, b, d, e] = window.map(|corner| input[corner / C + u]);
+            std::array::from_fn(|i| first_max([a[i], b[i], d[i], e[i]]).1)
+        })
+    });
 }
 
-/// [`max_2x2_backward`] for channels a multiple of `C`, `C` at a time: on the small
+/// Routes `grad_out` to the cells of each 2x2 window that `pick(window, at, u)` names
+/// (for the `C` channels of unit `u` of the window at output offset `at`, each the cell's
+/// index 0 to 3 as a float, any other value for none): adds to `grad_input`, or writes it
+/// when `FRESH`. `C` channels at a time, for channels a multiple of `C`: on the small
 /// networks' 8 and 16 channels, a loop over a cell's channels cost more than its work.
 #[inline(always)]
-fn max_2x2_backward_in<E: Float, const FRESH: bool, const C: usize>(
+fn route_2x2<E: Float, const FRESH: bool, const C: usize>(
     dims: [usize; 4],
-    input: &[E],
     grad_out: &[E],
     grad_input: &mut [E],
+    pick: impl Fn([usize; 4], usize, usize) -> [E; C],
 ) {
     let units = dims[3] / C;
-    let (input, grad_out) = (input.as_chunks::<C>().0, grad_out.as_chunks::<C>().0);
+    let grad_out = grad_out.as_chunks::<C>().0;
     let grad_input = grad_input.as_chunks_mut::<C>().0;
     for (window, at) in windows(dims) {
         for u in 0..units {
-            let [a, b, d, e] = window.map(|corner| input[corner / C + u]);
-            // Which cell of the window holds each channel's maximum, as a float.
-            let which: [E; C] = std::array::from_fn(|i| first_max([a[i], b[i], d[i], e[i]]).1);
+            let which = pick(window, at, u);
             let grad = grad_out[at / C + u];
             let mut cell = E::zero();
             for corner in window {
@@ -250,6 +258,81 @@ fn max_2x2_backward_in<E: Float, const FRESH: bool, const C: usize>(
             }
         }
     }
+}
+
+/// The pick of a window whose maximum is not positive in [`max_2x2_of_relu`]: no cell.
+const NO_PICK: f64 = 4.0;
+
+/// The 2x2 max pooling of `input` (sizes `dims`), the output of a relu, into `out`, with
+/// the picks of its backward pass ([`unpool_2x2_of_relu`]) in `picks` (as many values as
+/// `out`): the cell of each window that holds the maximum (0 to 3 in row-major order, the
+/// first on ties) when it is positive, no cell when it is zero (the relu's gradient there
+/// is zero, whichever cell it came from).
+pub(crate) fn max_2x2_of_relu<E: Float>(
+    dims: [usize; 4],
+    input: &[E],
+    out: &mut [E],
+    picks: &mut [E],
+) {
+    let (in_len, out_len) = image_lens(Pooling::Max2x2, dims);
+    let c = dims[3];
+    if out_len == 0 {
+        return;
+    }
+    vectorized(
+        #[inline(always)]
+        || {
+            let none = E::from_f64(NO_PICK).expect("a small integer is a float");
+            let images = out
+                .chunks_exact_mut(out_len)
+                .zip(picks.chunks_exact_mut(out_len));
+            for (image, (out, picks)) in images.enumerate() {
+                let input = &input[image * in_len..][..in_len];
+                for (window, at) in windows(dims) {
+                    // Slices of exactly `c` values, so that the loops need no bounds checks.
+                    let [a, b, d, e] = window.map(|corner| &input[corner..][..c]);
+                    let (out, picks) = (&mut out[at..][..c], &mut picks[at..][..c]);
+                    for i in 0..c {
+                        out[i] = first_max([a[i], b[i], d[i], e[i]]).0;
+                    }
+                    for i in 0..c {
+                        let which = first_max([a[i], b[i], d[i], e[i]]).1;
+                        picks[i] = if out[i] > E::zero() { which } else { none };
+                    }
+                }
+            }
+        },
+    );
+}
+
+/// The gradient of the relu's output `input` of [`max_2x2_of_relu`] (sizes `dims`) taken
+/// through the relu too (the gradient of its input), written to `grad_input` (every value
+/// when `fresh`, which [`Pooling::writes_input_grad`] must allow; added to otherwise), for
+/// the gradient `grad_out` of the output and the pooling's `picks`.
+pub(crate) fn unpool_2x2_of_relu<E: Float>(
+    dims: [usize; 4],
+    (picks, grad_out): (&[E], &[E]),
+    grad_input: &mut [E],
+    fresh: bool,
+) {
+    debug_assert!(!fresh || Pooling::Max2x2.writes_input_grad(dims));
+    let (in_len, out_len) = image_lens(Pooling::Max2x2, dims);
+    per_image(
+        (grad_input, in_len),
+        [(picks, out_len), (grad_out, out_len)],
+        #[inline(always)]
+        |grad_input, [picks, grad_out]| {
+            by_width!(dims[3], C => {
+                let picks = picks.as_chunks::<C>().0;
+                let pick = |_, at: usize, u| picks[at / C + u];
+                if fresh {
+                    route_2x2::<E, true, C>(dims, grad_out, grad_input, pick);
+                } else {
+                    route_2x2::<E, false, C>(dims, grad_out, grad_input, pick);
+                }
+            });
+        },
+    );
 }
 
 /// Calls `pick(ch, i)` for each of the `c` channels of one image (`input`), with `i` the

@@ -12,12 +12,14 @@
 //! parallel on the threads of the current rayon pool ([`run`]). Stages with large kernels
 //! go through the whole batch at once, their products sharing the threads. A stage's
 //! backward pass reads the input saved in the forward pass (and, for a relu, its output: the
-//! next stage's input).
+//! next stage's input). A relu convolution followed by 2x2 max pooling runs as one stage
+//! ([`conv_pool`]), which keeps the pooling's picks instead of the convolution's output.
 //!
 //! The results do not depend on the threads: every value is computed by the same arithmetic
 //! in the same order, the parameter gradients included (each group of chunks of a plan sums
 //! its own, and the groups' sums are added in order).
 
+mod conv_pool;
 mod plan;
 mod run;
 mod shared;
@@ -28,9 +30,10 @@ use super::inputs::MapMembers;
 use super::pool::Pooling;
 use super::tape::{put_grad, take_grad, to_buffer};
 use super::{Float, MapShape};
+use conv_pool::ConvPool;
 use dfdx::prelude::*;
 pub(crate) use run::Passes;
-use run::{len, per_image, Chain, Values};
+use run::{len, per_image, Chain};
 use shared::Shared;
 
 /// One stage of a chain.
@@ -42,6 +45,27 @@ pub(crate) enum Stage<E: Float> {
     Shared(Box<Shared<E>>),
     /// A pooling.
     Pool(Pooling),
+    /// A relu convolution and the 2x2 max pooling of its output ([`fused`]).
+    ConvPool(Box<ConvPool<E>>),
+}
+
+/// `stages` with each convolution that ends in a relu and is followed by a 2x2 max pooling
+/// made one stage with it ([`ConvPool`]): the same results, with a quarter of the
+/// convolution's output kept for the backward pass instead of all of it.
+fn fused<E: Float>(stages: Vec<Stage<E>>) -> Vec<Stage<E>> {
+    let mut fused = Vec::with_capacity(stages.len());
+    for stage in stages {
+        match (fused.pop(), stage) {
+            (Some(Stage::Conv(conv)), Stage::Pool(Pooling::Max2x2)) if conv.reads_output() => {
+                fused.push(Stage::ConvPool(Box::new(ConvPool::new(*conv))));
+            }
+            (last, stage) => {
+                fused.extend(last);
+                fused.push(stage);
+            }
+        }
+    }
+    fused
 }
 
 /// `stages` run on the members' batch of an ensemble batch that holds each observation's
@@ -79,7 +103,7 @@ impl<E: Float> Stage<E> {
     fn members(&self) -> usize {
         match self {
             Stage::Shared(shared) => shared.members(),
-            Stage::Conv(_) | Stage::Pool(_) => 1,
+            Stage::Conv(_) | Stage::Pool(_) | Stage::ConvPool(_) => 1,
         }
     }
 
@@ -96,6 +120,7 @@ impl<E: Float> Stage<E> {
             }
             Stage::Shared(shared) => shared.output_dims(input),
             Stage::Pool(pool) => pool.output_dims(input),
+            Stage::ConvPool(conv_pool) => conv_pool.output_dims(input),
         }
     }
 
@@ -105,6 +130,16 @@ impl<E: Float> Stage<E> {
             Stage::Conv(conv) => conv.geometry(input).values_per_image(),
             Stage::Shared(shared) => shared.values_per_image(input),
             Stage::Pool(pool) => per_image(input) + per_image(pool.output_dims(input)),
+            Stage::ConvPool(conv_pool) => conv_pool.values_per_image(input),
+        }
+    }
+
+    /// The values per image of an input of sizes `input` that the forward pass keeps for
+    /// the backward pass besides the stages' outputs (the picks of a [`ConvPool`]).
+    fn saved_per_image(&self, input: [usize; 4]) -> usize {
+        match self {
+            Stage::ConvPool(conv_pool) => conv_pool.saved_per_image(input),
+            Stage::Conv(_) | Stage::Shared(_) | Stage::Pool(_) => 0,
         }
     }
 
@@ -114,6 +149,7 @@ impl<E: Float> Stage<E> {
             Stage::Conv(conv) => conv.param_len(),
             Stage::Shared(shared) => shared.param_len(),
             Stage::Pool(_) => 0,
+            Stage::ConvPool(conv_pool) => conv_pool.conv().param_len(),
         }
     }
 
@@ -122,7 +158,7 @@ impl<E: Float> Stage<E> {
     /// and [`ConvGrads::fresh_input`](super::conv::ConvGrads::fresh_input).
     fn writes_input_grad(&self, input: [usize; 4]) -> bool {
         match self {
-            Stage::Conv(_) | Stage::Shared(..) => true,
+            Stage::Conv(_) | Stage::Shared(..) | Stage::ConvPool(_) => true,
             Stage::Pool(pool) => pool.writes_input_grad(input),
         }
     }
@@ -132,7 +168,7 @@ impl<E: Float> Stage<E> {
         match self {
             Stage::Conv(conv) => conv.reads_output(),
             Stage::Shared(shared) => shared.reads_output(),
-            Stage::Pool(_) => false,
+            Stage::Pool(_) | Stage::ConvPool(_) => false,
         }
     }
 
@@ -140,7 +176,7 @@ impl<E: Float> Stage<E> {
     /// sizes `dims` read and the first would otherwise make alone (see
     /// [`ConvStage::prepare_forward`]); before the chunks of a segment share the threads.
     fn prepare_forward(&self, dims: [usize; 4]) {
-        if let Stage::Conv(conv) = self {
+        if let Some(conv) = self.conv() {
             conv.prepare_forward(&conv.geometry(dims));
         }
     }
@@ -148,40 +184,65 @@ impl<E: Float> Stage<E> {
     /// [`Self::prepare_forward`] for its backward passes, which compute the input gradient
     /// when `input_grad` (see [`ConvStage::prepare_backward`]).
     fn prepare_backward(&self, dims: [usize; 4], input_grad: bool) {
-        if let Stage::Conv(conv) = self {
+        if let Some(conv) = self.conv() {
             conv.prepare_backward(&conv.geometry(dims), input_grad);
         }
     }
 
+    /// The convolution of a convolution's stage, or of a [`ConvPool`].
+    fn conv(&self) -> Option<&ConvStage<E>> {
+        match self {
+            Stage::Conv(conv) => Some(conv),
+            Stage::ConvPool(conv_pool) => Some(conv_pool.conv()),
+            Stage::Shared(_) | Stage::Pool(_) => None,
+        }
+    }
+
     /// Writes the output for `input` (sizes `dims`; for a shared stage, `dims` are those of
-    /// the members and `input` holds their observations' images) into `out`, with the
-    /// products on `threads` threads.
-    fn forward(&self, dims: [usize; 4], input: &[E], out: &mut [E], threads: usize) {
+    /// the members and `input` holds their observations' images) into `out`, and the values
+    /// it keeps for the backward pass ([`Self::saved_per_image`]) into `saved` when given,
+    /// with the products on `threads` threads.
+    fn forward(
+        &self,
+        dims: [usize; 4],
+        input: &[E],
+        (out, saved): (&mut [E], Option<&mut [E]>),
+        threads: usize,
+    ) {
         match self {
             Stage::Conv(conv) => conv.forward(&conv.geometry(dims), input, out, threads),
             Stage::Shared(shared) => shared.forward(dims, input, out, threads),
             Stage::Pool(pool) => pool.forward(dims, input, out),
+            Stage::ConvPool(conv_pool) => conv_pool.forward(dims, input, (out, saved), threads),
         }
     }
 
     /// Adds the gradients of the input `values.0` (sizes `dims`, to `input.0` when given:
     /// written when `input.1` says it is fresh) and of the parameters (flat, as
     /// [`Self::param_len`] counts them; a pooling has none) to `params`, for the gradient
-    /// `grad_out` of the output `values.1` (read when [`Self::reads_output`]), with the
-    /// products on `threads` threads.
+    /// `grad_out` of the output `values.1` (read when [`Self::reads_output`]) and the
+    /// values `values.2` that the forward pass kept, with the products on `threads`
+    /// threads.
     fn backward(
         &self,
         dims: [usize; 4],
-        values: (&[E], &[E]),
+        values: (&[E], &[E], &[E]),
         grad_out: &[E],
         (input, fresh_input): (Option<&mut [E]>, bool),
         params: &mut [E],
         threads: usize,
     ) {
+        let (values, saved) = ((values.0, values.1), values.2);
         match self {
             Stage::Conv(conv) => {
                 let grads = conv.grads((input, fresh_input), params);
-                conv.backward(&conv.geometry(dims), values, grad_out, grads, threads);
+                let relu_out = conv.reads_output().then_some(values.1);
+                let g = conv.geometry(dims);
+                conv.backward(&g, (values.0, relu_out), grad_out, grads, threads);
+            }
+            Stage::ConvPool(conv_pool) => {
+                let grads = conv_pool.conv().grads((input, fresh_input), params);
+                conv_pool.backward(dims, (values.0, saved), grad_out, grads, threads);
             }
             Stage::Shared(shared) => {
                 assert!(
@@ -204,6 +265,7 @@ impl<E: Float> Stage<E> {
         match self {
             Stage::Conv(conv) => conv.add_param_grads(grads, params),
             Stage::Shared(shared) => shared.add_param_grads(grads, params),
+            Stage::ConvPool(conv_pool) => conv_pool.conv().add_param_grads(grads, params),
             Stage::Pool(_) => Ok(()),
         }
     }
@@ -250,11 +312,11 @@ where
         members == 1 || input_grad == InputGrad::Skipped,
         "the maps of a batch held once per observation are data: no gradient"
     );
-    let chain = Chain::new(stages, [b * members, h, w, c]);
+    let chain = Chain::new(fused(stages), [b * members, h, w, c]);
     let input = to_buffer(&x);
     let output = chain.dims[chain.dims.len() - 1];
     let mut out = vec![E::zero(); len(output)];
-    let mut slots = chain.output_slots(T::OWNS_TAPE);
+    let mut slots = chain.slots(T::OWNS_TAPE);
     E::forward(&chain, &input, &mut slots, &mut out);
     let last = &chain.stages[chain.stages.len() - 1];
     let kept = (T::OWNS_TAPE && last.reads_output()).then(|| Buffer::copy_of(&out));
@@ -267,16 +329,7 @@ where
                 InputGrad::Computed => Some(take_grad::<E>(grads.get_or_alloc_mut(&x)?)),
                 InputGrad::Skipped => None,
             };
-            let mut inputs: Vec<&[E]> = vec![&input];
-            inputs.extend(
-                slots
-                    .iter()
-                    .map(|slot| slot.as_deref().expect("kept for the tape")),
-            );
-            let values = Values {
-                inputs,
-                output: kept.as_deref().unwrap_or(&[]),
-            };
+            let values = slots.values(&input, kept.as_deref().unwrap_or(&[]));
             E::backward(
                 &chain,
                 &values,

@@ -123,6 +123,26 @@ impl Plan {
             .collect()
     }
 
+    /// For each chunk, its part of each of `slots` (`None` for a slot without a buffer),
+    /// each given with its values per image.
+    pub(super) fn parts<'a, E>(
+        &self,
+        slots: Vec<(Option<&'a mut [E]>, usize)>,
+    ) -> Vec<Vec<Option<&'a mut [E]>>> {
+        let mut parts: Vec<Vec<Option<&mut [E]>>> =
+            (0..self.chunks()).map(|_| Vec::new()).collect();
+        for (slot, per_image) in slots {
+            match slot {
+                Some(data) => parts
+                    .iter_mut()
+                    .zip(self.cut(data, per_image))
+                    .for_each(|(p, part)| p.push(Some(part))),
+                None => parts.iter_mut().for_each(|p| p.push(None)),
+            }
+        }
+        parts
+    }
+
     /// The part of `data` (`per_image` values per image) of chunk `chunk`.
     pub(super) fn part<'a, E>(&self, data: &'a [E], per_image: usize, chunk: usize) -> &'a [E] {
         let images = self.images_of(chunk);

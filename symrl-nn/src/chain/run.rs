@@ -29,11 +29,45 @@ pub struct Chain<E: Float> {
     segments: Vec<Segment>,
 }
 
-/// The values a backward pass reads: the input of each stage, and the output of the last
-/// when it reads it (empty otherwise).
+/// The values a backward pass reads: the input of each stage, the output of the last when
+/// it reads it (empty otherwise), and what each stage kept besides (empty for none).
 pub struct Values<'a, E> {
     pub(super) inputs: Vec<&'a [E]>,
     pub(super) output: &'a [E],
+    pub(super) saved: Vec<&'a [E]>,
+}
+
+/// Where a forward pass writes what it keeps: the outputs of the stages but the last (see
+/// [`Chain::slots`]), and the values each stage keeps for the backward pass besides.
+pub struct Slots<E: Float> {
+    outputs: Vec<Option<Buffer<E>>>,
+    saved: Vec<Option<Buffer<E>>>,
+}
+
+impl<E: Float> Slots<E> {
+    /// What a backward pass reads of a forward pass on `input` that kept these slots, with
+    /// the last stage's `output` when it reads it (empty otherwise).
+    ///
+    /// # Panics
+    /// When the slots were not kept for a backward pass.
+    pub(super) fn values<'a>(&'a self, input: &'a [E], output: &'a [E]) -> Values<'a, E> {
+        let mut inputs: Vec<&[E]> = vec![input];
+        inputs.extend(
+            self.outputs
+                .iter()
+                .map(|slot| slot.as_deref().expect("kept for the tape")),
+        );
+        let saved = self
+            .saved
+            .iter()
+            .map(|s| s.as_deref().unwrap_or(&[]))
+            .collect();
+        Values {
+            inputs,
+            output,
+            saved,
+        }
+    }
 }
 
 impl<'a, E> Values<'a, E> {
@@ -77,15 +111,25 @@ impl<E: Float> Chain<E> {
 
     /// Slots for the outputs of all stages but the last: a buffer for each when they are
     /// `kept` for a backward pass, otherwise for those that end a segment (the inputs of the
-    /// next).
-    pub(super) fn output_slots(&self, kept: bool) -> Vec<Option<Buffer<E>>> {
+    /// next); and, when `kept`, for what each stage keeps besides.
+    pub(super) fn slots(&self, kept: bool) -> Slots<E> {
         let last = self.stages.len() - 1;
-        (0..last)
+        let outputs = (0..last)
             .map(|i| {
                 let ends = self.segments.iter().any(|s| s.stages.end == i + 1);
                 (kept || ends).then(|| Buffer::reused(len(self.dims[i + 1])))
             })
-            .collect()
+            .collect();
+        let saved = self
+            .stages
+            .iter()
+            .zip(&self.dims)
+            .map(|(stage, &dims)| {
+                let values = dims[0] * stage.saved_per_image(dims);
+                (kept && values > 0).then(|| Buffer::reused(values))
+            })
+            .collect();
+        Slots { outputs, saved }
     }
 
     /// The sizes of the inputs and outputs of the stages of a chunk of `images` images.
@@ -96,14 +140,16 @@ impl<E: Float> Chain<E> {
             .collect()
     }
 
-    /// Runs the chain on `input`: the output of stage `i` goes to `slots[i]` (of
-    /// [`Self::output_slots`]) when it has a buffer, that of the last stage to `out`.
-    pub(super) fn forward(&self, input: &[E], slots: &mut [Option<Buffer<E>>], out: &mut [E]) {
+    /// Runs the chain on `input`: the output of stage `i` goes to its slot of `slots` (of
+    /// [`Self::slots`]) when it has a buffer, that of the last stage to `out`, and what
+    /// stage `i` keeps besides to its slot when it has one.
+    pub(super) fn forward(&self, input: &[E], slots: &mut Slots<E>, out: &mut [E]) {
         let last = self.stages.len() - 1;
         let mut out = Some(out);
+        let mut saved_slots = slots.saved.iter_mut();
         for segment in &self.segments {
             let (first, plan) = (segment.stages.start, segment.plan);
-            let (before, after) = slots.split_at_mut(first);
+            let (before, after) = slots.outputs.split_at_mut(first);
             let input = match first {
                 0 => input,
                 _ => before[first - 1]
@@ -111,24 +157,25 @@ impl<E: Float> Chain<E> {
                     .expect("a segment's input is kept"),
             };
             // For each chunk, the part of each stage's output slot (`None`: no slot).
-            let mut parts: Vec<Vec<Option<&mut [E]>>> =
-                (0..plan.chunks()).map(|_| Vec::new()).collect();
             let mut targets = after.iter_mut().map(|slot| slot.as_deref_mut());
-            for i in segment.stages.clone() {
+            let outputs = segment.stages.clone().map(|i| {
                 let target = if i == last {
                     out.take()
                 } else {
                     targets.next().expect("a slot per stage")
                 };
-                let width = per_image(self.dims[i + 1]);
-                match target {
-                    Some(data) => parts
-                        .iter_mut()
-                        .zip(plan.cut(data, width))
-                        .for_each(|(p, part)| p.push(Some(part))),
-                    None => parts.iter_mut().for_each(|p| p.push(None)),
-                }
-            }
+                (target, per_image(self.dims[i + 1]))
+            });
+            let parts = plan.parts(outputs.collect());
+            // For each chunk, the part of each stage's slot for what it keeps besides.
+            let saved = segment.stages.clone().map(|i| {
+                let slot = saved_slots.next().expect("a slot per stage");
+                (
+                    slot.as_deref_mut(),
+                    self.stages[i].saved_per_image(self.dims[i]),
+                )
+            });
+            let saved = plan.parts(saved.collect());
             let full = self.chunk_dims(plan.images_of(0).len());
             for i in segment.stages.clone() {
                 self.stages[i].prepare_forward(full[i]);
@@ -136,8 +183,9 @@ impl<E: Float> Chain<E> {
             let threads = Plan::product_threads(plan.chunks());
             parts
                 .into_par_iter()
+                .zip(saved)
                 .enumerate()
-                .for_each(|(chunk, parts)| {
+                .for_each(|(chunk, (parts, saved))| {
                     let images = plan.images_of(chunk).len();
                     let dims = self.chunk_dims(images);
                     // The values between stages that no slot keeps live as long as their chunk.
@@ -157,10 +205,11 @@ impl<E: Float> Chain<E> {
                         0 => self.input_part(input, plan, chunk),
                         _ => plan.part(input, per_image(dims[first]), chunk),
                     };
-                    for (j, i) in segment.stages.clone().enumerate() {
+                    let stages = segment.stages.clone().enumerate().zip(saved);
+                    for ((j, i), saved) in stages {
                         let (done, rest) = outputs.split_at_mut(j);
                         let input = done.last().map_or(chunk_input, |previous| &**previous);
-                        self.stages[i].forward(dims[i], input, rest[0], threads);
+                        self.stages[i].forward(dims[i], input, (rest[0], saved), threads);
                     }
                 });
         }
@@ -330,6 +379,11 @@ impl<E: Float> SegmentBackward<'_, E> {
                 Some(grad) => &grad[..],
                 None => plan.part(self.grad_out, per_image(dims[i + 1]), chunk),
             };
+            let saved = self.values.saved.get(i).copied().unwrap_or(&[]);
+            let saved = match saved.is_empty() {
+                true => saved,
+                false => plan.part(saved, stage.saved_per_image(dims[i]), chunk),
+            };
             let stage_params = &mut params[offsets[j]..][..stage.param_len()];
             let (mut stage_grad, fresh_input) = if i > segment.stages.start {
                 let (buffer, fresh) = chain.input_grad(i, images);
@@ -340,7 +394,7 @@ impl<E: Float> SegmentBackward<'_, E> {
             let input_grad = stage_grad.as_deref_mut().or_else(|| grad_input.take());
             stage.backward(
                 dims[i],
-                (input, output),
+                (input, output, saved),
                 grad_out,
                 (input_grad, fresh_input),
                 stage_params,
@@ -360,12 +414,8 @@ pub type AddParams<'a, E> = &'a mut dyn FnMut(usize, &[E]) -> Result<(), CpuErro
 /// than in every crate whose generic code runs a chain (a test binary, an example).
 pub trait Passes: Sized {
     /// [`Chain::forward`].
-    fn forward(
-        chain: &Chain<Self>,
-        input: &[Self],
-        slots: &mut [Option<Buffer<Self>>],
-        out: &mut [Self],
-    ) where
+    fn forward(chain: &Chain<Self>, input: &[Self], slots: &mut Slots<Self>, out: &mut [Self])
+    where
         Self: Float;
 
     /// [`Chain::backward`].
@@ -384,7 +434,7 @@ pub trait Passes: Sized {
 macro_rules! passes {
     ($($e:ty),*) => {$(
         impl Passes for $e {
-            fn forward(chain: &Chain<$e>, input: &[$e], slots: &mut [Option<Buffer<$e>>], out: &mut [$e]) {
+            fn forward(chain: &Chain<$e>, input: &[$e], slots: &mut Slots<$e>, out: &mut [$e]) {
                 chain.forward(input, slots, out);
             }
 
@@ -407,7 +457,7 @@ passes!(f32, f64);
 mod tests {
     use super::super::plan::{Plan, Segment};
     use super::*;
-    use crate::chain::share;
+    use crate::chain::{fused, share};
     use crate::conv::ConvStage;
     use crate::inputs::MapMembers;
     use crate::pool::GlobalPool;
@@ -441,37 +491,32 @@ mod tests {
     fn run(batch: usize, segments: Option<Vec<Segment>>) -> Vec<Vec<f64>> {
         let dev = Cpu::default();
         let input = values(batch * 7 * 6 * 3, 1);
-        run_on(stages(&dev), batch, &input, segments, true)
+        run_on(stages(&dev), [batch, 7, 6, 3], &input, segments, true)
     }
 
     /// Output, input gradient (when `input_grad`; empty otherwise) and parameter gradients
-    /// (by stage) of the chain of `stages` on the 7x6x3 images `input` read as a batch of
-    /// `batch`, cut into `segments` (`None`: the chain's own).
+    /// (by stage) of the chain of `stages` on the images `input` read as a batch of sizes
+    /// `dims`, cut into `segments` (`None`: the chain's own).
     fn run_on(
         stages: Vec<Stage<f64>>,
-        batch: usize,
+        dims: [usize; 4],
         input: &[f64],
         segments: Option<Vec<Segment>>,
         input_grad: bool,
     ) -> Vec<Vec<f64>> {
-        let mut chain = Chain::new(stages, [batch, 7, 6, 3]);
+        let mut chain = Chain::new(stages, dims);
         if let Some(segments) = segments {
             chain = chain.with_segments(segments);
         }
         let mut out = vec![0.0; len(chain.dims[chain.dims.len() - 1])];
         // Without keeping the values for a backward pass: the same output.
-        let mut slots = chain.output_slots(false);
+        let mut slots = chain.slots(false);
         chain.forward(input, &mut slots, &mut out);
         let inference = out.clone();
-        let mut slots = chain.output_slots(true);
+        let mut slots = chain.slots(true);
         chain.forward(input, &mut slots, &mut out);
         assert_eq!(inference, out);
-        let mut inputs: Vec<&[f64]> = vec![input];
-        inputs.extend(slots.iter().map(|slot| slot.as_deref().expect("kept")));
-        let values_ = Values {
-            inputs,
-            output: &[],
-        };
+        let values_ = slots.values(input, &[]);
         let mut grad_x = vec![0.0; if input_grad { input.len() } else { 0 }];
         let mut params = vec![Vec::new(); chain.stages.len()];
         let grad_out = values(out.len(), 2);
@@ -487,6 +532,41 @@ mod tests {
             )
             .expect("no tape errors");
         [vec![out, grad_x], params].concat()
+    }
+
+    /// A relu convolution and the 2x2 max pooling after it made one stage ([`fused`]) give
+    /// the results of the two stages apart to the bit (output, input gradient, parameter
+    /// gradients), on maps of odd and even sides, in one chunk and in several.
+    #[test]
+    fn a_convolution_fused_with_its_pooling_gives_the_results_of_the_two() {
+        let dev = Cpu::default();
+        let fused_stages = fused(stages(&dev));
+        assert_eq!(fused_stages.len(), 4);
+        assert!(matches!(fused_stages[1], Stage::ConvPool(_)));
+        let batch = 5;
+        let cuts = |stages: usize| {
+            [
+                None,
+                Some(vec![Segment {
+                    stages: 0..stages,
+                    plan: Plan::of_chunks(batch, 2, 2),
+                }]),
+            ]
+        };
+        for rows in [7, 8] {
+            let dims = [batch, rows, 6, 3];
+            let input = values(len(dims), 1);
+            for (apart, together) in cuts(5).into_iter().zip(cuts(4)) {
+                let what = format!("{rows} rows, {together:?}");
+                let want = run_on(stages(&dev), dims, &input, apart, true);
+                let got = run_on(fused(stages(&dev)), dims, &input, together, true);
+                let params = |mut got: Vec<Vec<f64>>| {
+                    let params = got.split_off(2).concat();
+                    [got, vec![params]].concat()
+                };
+                assert_eq!(params(got), params(want), "{what}");
+            }
+        }
     }
 
     /// The chain gives the results of one chunk of the whole batch when cut into chunks of
@@ -552,7 +632,8 @@ mod tests {
                 let params = got.split_off(2).concat();
                 [got, vec![params]].concat()
             };
-            let want = flat(run_on(stages(&dev), batch, &every, None, false));
+            let dims = [batch, 7, 6, 3];
+            let want = flat(run_on(stages(&dev), dims, &every, None, false));
             let shared = share(stages(&dev), members.clone(), [7, 6]);
             let Stage::Shared(first) = &shared[0] else {
                 panic!("the first stage is shared");
@@ -571,7 +652,7 @@ mod tests {
             for cut in cuts {
                 let what = format!("{stacks} {cut:?}");
                 let shared = share(stages(&dev), members.clone(), [7, 6]);
-                let got = flat(run_on(shared, batch, &base, cut, false));
+                let got = flat(run_on(shared, dims, &base, cut, false));
                 for (got, want) in got.iter().zip(&want) {
                     assert_eq!(got.len(), want.len(), "{what}");
                     for (g, w) in got.iter().zip(want) {

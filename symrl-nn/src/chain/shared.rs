@@ -176,7 +176,8 @@ impl<E: Float> Shared<E> {
             }
         };
         let grads = self.embed.grads((None, false), embed_params);
-        self.embed.backward(&g, (input, &[]), &grad, grads, threads);
+        self.embed
+            .backward(&g, (input, None), &grad, grads, threads);
     }
 
     /// Adds the parameter gradients `params` (flat, as [`Self::param_len`] counts them) to
@@ -215,7 +216,7 @@ impl<E: Float> Stacked<E> {
         let conv = self.stacked.conv();
         let mut stacked_params = Buffer::zeros(conv.param_len());
         let grads = conv.grads((Some(grad_input), true), &mut stacked_params);
-        conv.backward(&g, (embedded, &[]), &grad, grads, threads);
+        conv.backward(&g, (embedded, None), &grad, grads, threads);
         self.stacked.fold(&stacked_params, params);
     }
 }

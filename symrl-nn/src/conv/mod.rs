@@ -295,17 +295,18 @@ impl<E: Float> ConvStage<E> {
     }
 
     /// Adds the gradients of `input` and of the parameters to `grads`, for the gradient
-    /// `grad_out` of the output `out` (read when [`Self::reads_output`]), with the products
-    /// on `threads` threads.
+    /// `grad_out` of the output, with the products on `threads` threads. `relu_out` is the
+    /// output of a relu ([`Self::reads_output`]), whose zeros mask `grad_out`; `None` for a
+    /// linear convolution, or for a `grad_out` that is already the gradient of the relu's
+    /// input (masked by its maker).
     pub(crate) fn backward(
         &self,
         g: &ConvGeometry,
-        (input, out): (&[E], &[E]),
+        (input, relu_out): (&[E], Option<&[E]>),
         grad_out: &[E],
         grads: ConvGrads<'_, E>,
         threads: usize,
     ) {
-        let relu_out = self.reads_output().then_some(out);
         let tables = self.tables(g);
         let (flipped, tiles) = match grads.input {
             Some(_) => self.input_kernel(g),
