@@ -5,7 +5,9 @@
 //! size comes from the operating system a page at a time, each page zeroed on its first
 //! touch (a page fault every 4 KiB), and the allocator hands it back once the step frees it:
 //! at large batches that costs more than the arithmetic. A [`Buffer`] takes its memory from a
-//! pool of earlier buffers of about its size and returns it there when dropped.
+//! pool of earlier buffers of about its size and returns it there when dropped. The pool is
+//! cut into shards, one for each thread of the rayon pool at hand (and one for the others),
+//! so that threads taking and giving buffers at the same time seldom wait on one another.
 
 use super::Float;
 use std::ops::{Deref, DerefMut};
@@ -15,34 +17,55 @@ use std::sync::Mutex;
 /// well by itself (and zeroing them costs little).
 const MIN_POOLED_BYTES: usize = 4 << 10;
 
-/// The most free buffers a pool keeps; beyond, the smallest is released.
+/// The most free buffers a shard of a pool keeps; beyond, the smallest is released.
 const MAX_FREE: usize = 64;
+
+/// The shards of a pool: the threads of a rayon pool share the first `SHARDS - 1` by their
+/// index, all other threads the last.
+const SHARDS: usize = 8;
 
 /// Free buffers of one element type, for reuse.
 #[derive(Debug)]
 pub struct Pool<E> {
-    free: Mutex<Vec<Vec<E>>>,
+    shards: [Mutex<Vec<Vec<E>>>; SHARDS],
 }
 
 impl<E: Float> Pool<E> {
     /// An empty pool.
     pub(crate) const fn new() -> Self {
         Pool {
-            free: Mutex::new(Vec::new()),
+            shards: [const { Mutex::new(Vec::new()) }; SHARDS],
         }
+    }
+
+    /// The free buffers of shard `shard`.
+    fn free(&self, shard: usize) -> std::sync::MutexGuard<'_, Vec<Vec<E>>> {
+        self.shards[shard].lock().unwrap_or_else(|e| e.into_inner())
+    }
+
+    /// The shard of the calling thread.
+    fn own_shard() -> usize {
+        rayon::current_thread_index().map_or(SHARDS - 1, |i| i % (SHARDS - 1))
     }
 
     /// A vector of `len` values: the free one of the smallest capacity that holds them (and
     /// at most twice as many, so that a large buffer is not spent on a small need) with its
-    /// old contents, or a new one of zeros.
+    /// old contents, from the calling thread's shard or else from the first other shard
+    /// that has one; or a new one of zeros.
     fn take(&self, len: usize) -> Vec<E> {
         let pooled = len * std::mem::size_of::<E>() >= MIN_POOLED_BYTES;
-        let reused = pooled.then(|| {
-            let mut free = self.free.lock().unwrap_or_else(|e| e.into_inner());
+        let own = Self::own_shard();
+        let from = |shard: usize| {
+            let mut free = self.free(shard);
             let best = (0..free.len())
                 .filter(|&i| (len..=2 * len).contains(&free[i].capacity()))
                 .min_by_key(|&i| free[i].capacity())?;
             Some(free.swap_remove(best))
+        };
+        let reused = pooled.then(|| {
+            std::iter::once(own)
+                .chain((0..SHARDS).filter(|&s| s != own))
+                .find_map(from)
         });
         match reused.flatten() {
             Some(mut data) => {
@@ -53,12 +76,13 @@ impl<E: Float> Pool<E> {
         }
     }
 
-    /// Keeps `data` for reuse (or releases it, when small or when the pool is full).
+    /// Keeps `data` for reuse in the calling thread's shard (or releases it, when small or
+    /// when the shard is full).
     fn give(&self, data: Vec<E>) {
         if data.capacity() * std::mem::size_of::<E>() < MIN_POOLED_BYTES {
             return;
         }
-        let mut free = self.free.lock().unwrap_or_else(|e| e.into_inner());
+        let mut free = self.free(Self::own_shard());
         free.push(data);
         if free.len() > MAX_FREE {
             let smallest = (0..free.len())
@@ -152,16 +176,35 @@ mod tests {
         let small_need = pool.take(LEN);
         assert_ne!(small_need.as_ptr(), address);
         pool.give(vec![1.0; 4]);
-        assert_eq!(pool.free.lock().unwrap().len(), 1);
+        assert_eq!(pool.free(Pool::<f64>::own_shard()).len(), 1);
     }
 
     #[test]
-    fn a_full_pool_releases_its_smallest_buffer() {
+    fn a_buffer_given_on_one_thread_is_reused_on_another() {
+        let pool = Pool::<f64>::new();
+        let threads = rayon::ThreadPoolBuilder::new()
+            .num_threads(2)
+            .build()
+            .expect("a thread pool");
+        let address = threads.install(|| {
+            let data = pool.take(LEN);
+            let address = data.as_ptr() as usize;
+            pool.give(data);
+            address
+        });
+        // Kept in the shard of the worker that gave it, not in this thread's.
+        assert!(pool.free(Pool::<f64>::own_shard()).is_empty());
+        let again = pool.take(LEN);
+        assert_eq!(again.as_ptr() as usize, address);
+    }
+
+    #[test]
+    fn a_full_shard_releases_its_smallest_buffer() {
         let pool = Pool::<f64>::new();
         for i in 0..=MAX_FREE {
             pool.give(vec![0.0; LEN + i]);
         }
-        let free = pool.free.lock().unwrap();
+        let free = pool.free(Pool::<f64>::own_shard());
         assert_eq!(free.len(), MAX_FREE);
         assert!(free.iter().all(|v| v.capacity() > LEN));
     }

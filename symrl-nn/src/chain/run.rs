@@ -536,7 +536,8 @@ mod tests {
 
     /// A relu convolution and the 2x2 max pooling after it made one stage ([`fused`]) give
     /// the results of the two stages apart to the bit (output, input gradient, parameter
-    /// gradients), on maps of odd and even sides, in one chunk and in several.
+    /// gradients), on maps of odd and even sides, in the chain's own chunks, in one and in
+    /// chunks of two images.
     #[test]
     fn a_convolution_fused_with_its_pooling_gives_the_results_of_the_two() {
         let dev = Cpu::default();
@@ -547,6 +548,10 @@ mod tests {
         let cuts = |stages: usize| {
             [
                 None,
+                Some(vec![Segment {
+                    stages: 0..stages,
+                    plan: Plan::whole(batch),
+                }]),
                 Some(vec![Segment {
                     stages: 0..stages,
                     plan: Plan::of_chunks(batch, 2, 2),
