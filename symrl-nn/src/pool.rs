@@ -58,7 +58,7 @@ impl Pooling {
             [(input, in_len)],
             #[inline(always)]
             |out, [input]| match self {
-                Pooling::Max2x2 => max_2x2(dims, input, out),
+                Pooling::Max2x2 => max_2x2(dims, input, out, None),
                 Pooling::Global(GlobalPool::Max) => {
                     global_max_picks(c, input, |ch, i| out[ch] = input[i]);
                 }
@@ -168,18 +168,22 @@ fn add_scaled<E: Float>(dst: &mut [E], src: &[E], scale: E) {
     }
 }
 
-/// The input offsets of the four cells (in row-major order) of each output pixel of the 2x2
-/// max pooling of one image of maps of sizes `dims`, with the output offset of the pixel.
+/// Calls `f(window, at)` for each output pixel of the 2x2 max pooling of one image of maps
+/// of sizes `dims`, in order: `window` the input offsets of its four cells (in row-major
+/// order), `at` its output offset. Nested loops over rows and columns, so that no offset
+/// costs a division (on the small networks' 4 and 8 channels, one per window cost more
+/// than the window's work).
 #[inline(always)]
-fn windows(dims: [usize; 4]) -> impl Iterator<Item = ([usize; 4], usize)> {
+fn each_window(dims: [usize; 4], mut f: impl FnMut([usize; 4], usize)) {
     let [_, h, w, c] = dims;
     let (oh, ow) = (h / 2, w / 2);
-    (0..oh * ow).map(move |pixel| {
-        let (y, x) = (pixel / ow, pixel % ow);
-        let top_left = (2 * y * w + 2 * x) * c;
-        let below = top_left + w * c;
-        ([top_left, top_left + c, below, below + c], pixel * c)
-    })
+    for y in 0..oh {
+        for x in 0..ow {
+            let top_left = (2 * y * w + 2 * x) * c;
+            let below = top_left + w * c;
+            f([top_left, top_left + c, below, below + c], (y * ow + x) * c);
+        }
+    }
 }
 
 /// The largest of four values and which of them it is, as a float (0 to 3): the first of
@@ -196,18 +200,33 @@ fn first_max<E: Float>(v: [E; 4]) -> (E, E) {
     (max, which)
 }
 
-/// The 2x2 max pooling of one image of maps of sizes `dims`.
+/// The 2x2 max pooling of one image of maps of sizes `dims` into `out`, and when `picks` is
+/// given the picks of [`max_2x2_of_relu`] into it. `C` channels at a time, as in
+/// [`route_2x2`] (a loop over a cell's 4 or 8 channels would not vectorise).
 #[inline(always)]
-fn max_2x2<E: Float>(dims: [usize; 4], input: &[E], out: &mut [E]) {
+fn max_2x2<E: Float>(dims: [usize; 4], input: &[E], out: &mut [E], picks: Option<&mut [E]>) {
     let c = dims[3];
-    for (window, at) in windows(dims) {
-        // Slices of exactly `c` values, so that the loop needs no bounds checks.
-        let [a, b, d, e] = window.map(|corner| &input[corner..][..c]);
-        let out = &mut out[at..][..c];
-        for i in 0..c {
-            out[i] = first_max([a[i], b[i], d[i], e[i]]).0;
-        }
-    }
+    let none = E::from_f64(NO_PICK).expect("a small integer is a float");
+    by_width!(c, C => {
+        let input = input.as_chunks::<C>().0;
+        let out = out.as_chunks_mut::<C>().0;
+        let mut picks = picks.map(|picks| picks.as_chunks_mut::<C>().0);
+        each_window(dims, |window, at| {
+            for u in 0..c / C {
+                let [a, b, d, e] = window.map(|corner| input[corner / C + u]);
+                let (mut max, mut pick) = ([E::zero(); C], [E::zero(); C]);
+                for i in 0..C {
+                    let (m, which) = first_max([a[i], b[i], d[i], e[i]]);
+                    max[i] = m;
+                    pick[i] = if m > E::zero() { which } else { none };
+                }
+                out[at / C + u] = max;
+                if let Some(picks) = picks.as_deref_mut() {
+                    picks[at / C + u] = pick;
+                }
+            }
+        });
+    });
 }
 
 /// Adds the gradient of the input of [`max_2x2`] to `grad_input`, or writes it when
@@ -243,7 +262,7 @@ fn route_2x2<E: Float, const FRESH: bool, const C: usize>(
     let units = dims[3] / C;
     let grad_out = grad_out.as_chunks::<C>().0;
     let grad_input = grad_input.as_chunks_mut::<C>().0;
-    for (window, at) in windows(dims) {
+    each_window(dims, |window, at| {
         for u in 0..units {
             let which = pick(window, at, u);
             let grad = grad_out[at / C + u];
@@ -257,7 +276,7 @@ fn route_2x2<E: Float, const FRESH: bool, const C: usize>(
                 cell += E::one();
             }
         }
-    }
+    });
 }
 
 /// The pick of a window whose maximum is not positive in [`max_2x2_of_relu`]: no cell.
@@ -275,31 +294,17 @@ pub(crate) fn max_2x2_of_relu<E: Float>(
     picks: &mut [E],
 ) {
     let (in_len, out_len) = image_lens(Pooling::Max2x2, dims);
-    let c = dims[3];
     if out_len == 0 {
         return;
     }
     vectorized(
         #[inline(always)]
         || {
-            let none = E::from_f64(NO_PICK).expect("a small integer is a float");
             let images = out
                 .chunks_exact_mut(out_len)
                 .zip(picks.chunks_exact_mut(out_len));
             for (image, (out, picks)) in images.enumerate() {
-                let input = &input[image * in_len..][..in_len];
-                for (window, at) in windows(dims) {
-                    // Slices of exactly `c` values, so that the loops need no bounds checks.
-                    let [a, b, d, e] = window.map(|corner| &input[corner..][..c]);
-                    let (out, picks) = (&mut out[at..][..c], &mut picks[at..][..c]);
-                    for i in 0..c {
-                        out[i] = first_max([a[i], b[i], d[i], e[i]]).0;
-                    }
-                    for i in 0..c {
-                        let which = first_max([a[i], b[i], d[i], e[i]]).1;
-                        picks[i] = if out[i] > E::zero() { which } else { none };
-                    }
-                }
+                max_2x2(dims, &input[image * in_len..][..in_len], out, Some(picks));
             }
         },
     );
