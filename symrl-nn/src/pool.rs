@@ -211,21 +211,25 @@ fn max_2x2<E: Float>(dims: [usize; 4], input: &[E], out: &mut [E], picks: Option
         let input = input.as_chunks::<C>().0;
         let out = out.as_chunks_mut::<C>().0;
         let mut picks = picks.map(|picks| picks.as_chunks_mut::<C>().0);
-        each_window(dims, |window, at| {
-            for u in 0..c / C {
-                let [a, b, d, e] = window.map(|corner| input[corner / C + u]);
-                let (mut max, mut pick) = ([E::zero(); C], [E::zero(); C]);
-                for i in 0..C {
-                    let (m, which) = first_max([a[i], b[i], d[i], e[i]]);
-                    max[i] = m;
-                    pick[i] = if m > E::zero() { which } else { none };
+        each_window(
+            dims,
+            #[inline(always)]
+            |window, at| {
+                for u in 0..c / C {
+                    let [a, b, d, e] = window.map(|corner| input[corner / C + u]);
+                    let (mut max, mut pick) = ([E::zero(); C], [E::zero(); C]);
+                    for i in 0..C {
+                        let (m, which) = first_max([a[i], b[i], d[i], e[i]]);
+                        max[i] = m;
+                        pick[i] = if m > E::zero() { which } else { none };
+                    }
+                    out[at / C + u] = max;
+                    if let Some(picks) = picks.as_deref_mut() {
+                        picks[at / C + u] = pick;
+                    }
                 }
-                out[at / C + u] = max;
-                if let Some(picks) = picks.as_deref_mut() {
-                    picks[at / C + u] = pick;
-                }
-            }
-        });
+            },
+        );
     });
 }
 
@@ -240,10 +244,16 @@ fn max_2x2_backward<E: Float, const FRESH: bool>(
 ) {
     by_width!(dims[3], C => {
         let input = input.as_chunks::<C>().0;
-        route_2x2::<E, FRESH, C>(dims, grad_out, grad_input, |window, _, u| {
-            let [a, b, d, e] = window.map(|corner| input[corner / C + u]);
-            std::array::from_fn(|i| first_max([a[i], b[i], d[i], e[i]]).1)
-        })
+        route_2x2::<E, FRESH, C>(
+            dims,
+            grad_out,
+            grad_input,
+            #[inline(always)]
+            |window, _, u| {
+                let [a, b, d, e] = window.map(|corner| input[corner / C + u]);
+                std::array::from_fn(|i| first_max([a[i], b[i], d[i], e[i]]).1)
+            },
+        )
     });
 }
 
@@ -262,21 +272,25 @@ fn route_2x2<E: Float, const FRESH: bool, const C: usize>(
     let units = dims[3] / C;
     let grad_out = grad_out.as_chunks::<C>().0;
     let grad_input = grad_input.as_chunks_mut::<C>().0;
-    each_window(dims, |window, at| {
-        for u in 0..units {
-            let which = pick(window, at, u);
-            let grad = grad_out[at / C + u];
-            let mut cell = E::zero();
-            for corner in window {
-                let cell_grad = &mut grad_input[corner / C + u];
-                for ((d, &w), &g) in cell_grad.iter_mut().zip(&which).zip(&grad) {
-                    let value = if w == cell { g } else { E::zero() };
-                    *d = if FRESH { value } else { *d + value };
+    each_window(
+        dims,
+        #[inline(always)]
+        |window, at| {
+            for u in 0..units {
+                let which = pick(window, at, u);
+                let grad = grad_out[at / C + u];
+                let mut cell = E::zero();
+                for corner in window {
+                    let cell_grad = &mut grad_input[corner / C + u];
+                    for ((d, &w), &g) in cell_grad.iter_mut().zip(&which).zip(&grad) {
+                        let value = if w == cell { g } else { E::zero() };
+                        *d = if FRESH { value } else { *d + value };
+                    }
+                    cell += E::one();
                 }
-                cell += E::one();
             }
-        }
-    });
+        },
+    );
 }
 
 /// The pick of a window whose maximum is not positive in [`max_2x2_of_relu`]: no cell.
