@@ -448,6 +448,26 @@ fn global_mean_pool_matches_the_reference_and_finite_differences() {
     );
 }
 
+/// Over 8 channels (the vectorised path): every channel's tie goes to its first maximum,
+/// and a channel whose maximum is in the last cell gets it there.
+#[test]
+fn global_max_pool_routes_the_gradient_of_a_tie_to_the_first_maximum() {
+    let dev = Cpu::default();
+    let cell = |cell: usize, ch: usize| match ch {
+        7 => [0.0, 1.0, 2.0, 5.0][cell],
+        _ => [1.0, 3.0, 3.0, 2.0][cell],
+    };
+    let values: Vec<f64> = (0..4)
+        .flat_map(|c| (0..8).map(move |ch| cell(c, ch)))
+        .collect();
+    let x = map(&dev, &values, (1, 2, 2, 8));
+    let grads = global_max_pool(x.leaky_trace()).sum().backward();
+    let want: Vec<f64> = (0..4)
+        .flat_map(|c| (0..8).map(move |ch| f64::from(c == if ch == 7 { 3 } else { 1 })))
+        .collect();
+    assert_eq!(grads.get(&x).as_vec(), want);
+}
+
 #[test]
 fn max_pool_routes_the_gradient_of_a_tie_to_the_first_maximum() {
     let dev = Cpu::default();

@@ -356,14 +356,25 @@ pub(crate) fn unpool_2x2_of_relu<E: Float>(
 
 /// Calls `pick(ch, i)` for each of the `c` channels of one image (`input`), with `i` the
 /// index in `input` of the channel's largest value (the first in row-major order on ties).
+/// `C` channels at a time over the cells, so that the comparisons vectorise (a loop over one
+/// channel's cells reads values `c` apart, one at a time).
+#[inline(always)]
 fn global_max_picks<E: Float>(c: usize, input: &[E], mut pick: impl FnMut(usize, usize)) {
-    for ch in 0..c {
-        let (mut best, mut value) = (ch, input[ch]);
-        for at in (ch + c..input.len()).step_by(c) {
-            if input[at] > value {
-                (best, value) = (at, input[at]);
+    by_width!(c, C => {
+        for first in (0..c).step_by(C) {
+            let mut value: [E; C] = std::array::from_fn(|i| input[first + i]);
+            let mut best = [0usize; C];
+            for (cell, cells) in input.chunks_exact(c).enumerate().skip(1) {
+                let values = &cells[first..][..C];
+                for i in 0..C {
+                    let larger = values[i] > value[i];
+                    value[i] = if larger { values[i] } else { value[i] };
+                    best[i] = if larger { cell } else { best[i] };
+                }
+            }
+            for (i, cell) in best.into_iter().enumerate() {
+                pick(first + i, cell * c + first + i);
             }
         }
-        pick(ch, best);
-    }
+    });
 }

@@ -30,7 +30,7 @@ pub(crate) use kernels::ConvGrads;
 use kernels::{ConvData, Tables};
 use serde::{Deserialize, Serialize};
 pub(crate) use stacked::{Motion, StackedConv};
-use std::sync::{Arc, Mutex, OnceLock};
+use std::sync::{Arc, OnceLock, RwLock};
 use winograd::Transformed;
 
 /// How a convolution treats the border of its input.
@@ -107,8 +107,9 @@ pub(crate) struct ConvStage<E: Float> {
     /// The kernel and the flipped kernel transformed for [`winograd`], made by the first
     /// pass that needs them.
     transformed: [OnceLock<Transformed<E>>; 2],
-    /// The offset tables of each size of chunk seen (by images), made as needed.
-    tables: Mutex<Vec<(usize, Arc<Tables>)>>,
+    /// The offset tables of each size of chunk seen (by images), made as needed (read by
+    /// every chunk of every pass, written once per size).
+    tables: RwLock<Vec<(usize, Arc<Tables>)>>,
     bias: Vec<E>,
     /// Where the gradients of the kernel and of the bias go; `None` for a convolution made
     /// from another's parameters ([`StackedConv`]), whose gradients its maker folds
@@ -167,7 +168,7 @@ impl<E: Float> ConvStage<E> {
             flipped: OnceLock::new(),
             packed: Default::default(),
             transformed: Default::default(),
-            tables: Mutex::new(Vec::new()),
+            tables: RwLock::new(Vec::new()),
             bias,
             grads,
         }
@@ -225,9 +226,18 @@ impl<E: Float> ConvStage<E> {
 
     /// The offset tables of geometry `g` (a batch of this stage's input).
     fn tables(&self, g: &ConvGeometry) -> Arc<Tables> {
-        let mut tables = self.tables.lock().unwrap_or_else(|e| e.into_inner());
-        if let Some((_, t)) = tables.iter().find(|(images, _)| *images == g.batch) {
-            return t.clone();
+        let find = |tables: &[(usize, Arc<Tables>)]| {
+            let found = tables.iter().find(|(images, _)| *images == g.batch);
+            found.map(|(_, t)| t.clone())
+        };
+        let seen = self.tables.read().unwrap_or_else(|e| e.into_inner());
+        if let Some(t) = find(&seen) {
+            return t;
+        }
+        drop(seen);
+        let mut tables = self.tables.write().unwrap_or_else(|e| e.into_inner());
+        if let Some(t) = find(&tables) {
+            return t;
         }
         let made = Arc::new(Tables::of(g));
         tables.push((g.batch, made.clone()));
