@@ -217,43 +217,41 @@ impl<E: Float> Stage<E> {
         }
     }
 
-    /// Adds the gradients of the input `values.0` (sizes `dims`, to `input.0` when given:
+    /// Adds the gradients of the input `values` (sizes `dims`, to `input.0` when given:
     /// written when `input.1` says it is fresh) and of the parameters (flat, as
     /// [`Self::param_len`] counts them; a pooling has none) to `params`, for the gradient
-    /// `grad_out` of the output `values.1` (read when [`Self::reads_output`]) and the
-    /// values `values.2` that the forward pass kept, with the products on `threads`
-    /// threads.
+    /// `grad_out` of the `output` (read when [`Self::reads_output`]) and the values `saved`
+    /// that the forward pass kept, with the products on `threads` threads.
     fn backward(
         &self,
         dims: [usize; 4],
-        values: (&[E], &[E], &[E]),
+        (values, output, saved): (&[E], &[E], &[E]),
         grad_out: &[E],
         (input, fresh_input): (Option<&mut [E]>, bool),
         params: &mut [E],
         threads: usize,
     ) {
-        let (values, saved) = ((values.0, values.1), values.2);
         match self {
             Stage::Conv(conv) => {
                 let grads = conv.grads((input, fresh_input), params);
-                let relu_out = conv.reads_output().then_some(values.1);
+                let relu_out = conv.reads_output().then_some(output);
                 let g = conv.geometry(dims);
-                conv.backward(&g, (values.0, relu_out), grad_out, grads, threads);
+                conv.backward(&g, (values, relu_out), grad_out, grads, threads);
             }
             Stage::ConvPool(conv_pool) => {
                 let grads = conv_pool.conv().grads((input, fresh_input), params);
-                conv_pool.backward(dims, (values.0, saved), grad_out, grads, threads);
+                conv_pool.backward(dims, (values, saved), grad_out, grads, threads);
             }
             Stage::Shared(shared) => {
                 assert!(
                     input.is_none(),
                     "the maps of a batch held once per observation are data: no gradient"
                 );
-                shared.backward(dims, values, grad_out, params, threads);
+                shared.backward(dims, (values, output), grad_out, params, threads);
             }
             Stage::Pool(pool) => {
                 if let Some(grad_input) = input {
-                    pool.backward(dims, (values.0, grad_out), grad_input, fresh_input);
+                    pool.backward(dims, (values, grad_out), grad_input, fresh_input);
                 }
             }
         }

@@ -379,11 +379,7 @@ impl<E: Float> SegmentBackward<'_, E> {
                 Some(grad) => &grad[..],
                 None => plan.part(self.grad_out, per_image(dims[i + 1]), chunk),
             };
-            let saved = self.values.saved.get(i).copied().unwrap_or(&[]);
-            let saved = match saved.is_empty() {
-                true => saved,
-                false => plan.part(saved, stage.saved_per_image(dims[i]), chunk),
-            };
+            let saved = plan.part(self.values.saved[i], stage.saved_per_image(dims[i]), chunk);
             let stage_params = &mut params[offsets[j]..][..stage.param_len()];
             let (mut stage_grad, fresh_input) = if i > segment.stages.start {
                 let (buffer, fresh) = chain.input_grad(i, images);
