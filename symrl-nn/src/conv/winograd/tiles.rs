@@ -136,9 +136,12 @@ impl<E: Float> Block<E> {
     ) {
         let [c, n] = self.maps.channels;
         let tiles = rows.len() * self.maps.tiles()[1];
-        self.transform_inputs(input, rows, |block, at, t| {
-            block.transform_grad(grad_out, at, t, tiles);
-        });
+        self.transform_inputs(
+            input,
+            rows,
+            #[inline(always)]
+            |block, at, t| block.transform_grad(grad_out, at, t, tiles),
+        );
         // `V[ξ]ᵀ`: the channels of a tile are its rows, the tiles its terms.
         let (channels, terms): (Vec<usize>, Vec<usize>) =
             ((0..c).collect(), (0..tiles).map(|t| t * c).collect());
