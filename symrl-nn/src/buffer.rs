@@ -10,6 +10,7 @@
 //! so that threads taking and giving buffers at the same time seldom wait on one another.
 
 use super::Float;
+use rayon::prelude::*;
 use std::ops::{Deref, DerefMut};
 use std::sync::Mutex;
 
@@ -23,6 +24,9 @@ const MAX_FREE: usize = 64;
 /// The shards of a pool: the threads of a rayon pool share the first `SHARDS - 1` by their
 /// index, all other threads the last.
 const SHARDS: usize = 8;
+
+/// Values from which [`Buffer::zeros`] shares the zeroing with the other threads.
+const PARALLEL_ZEROS: usize = 1 << 18;
 
 /// Free buffers of one element type, for reuse.
 #[derive(Debug)]
@@ -109,10 +113,18 @@ impl<E: Float> Buffer<E> {
         }
     }
 
-    /// `len` zeros.
+    /// `len` zeros (written by the threads of the current rayon pool for a large buffer: a
+    /// large kernel's gradient sums are megabytes, which one thread alone zeroes while the
+    /// others wait).
     pub(crate) fn zeros(len: usize) -> Self {
         let mut buffer = Self::reused(len);
-        buffer.fill(E::zero());
+        if len >= PARALLEL_ZEROS {
+            buffer
+                .par_chunks_mut(PARALLEL_ZEROS / 2)
+                .for_each(|run| run.fill(E::zero()));
+        } else {
+            buffer.fill(E::zero());
+        }
         buffer
     }
 
@@ -211,7 +223,18 @@ mod tests {
 
     #[test]
     fn zeros_are_zeros_after_any_earlier_use() {
-        drop(Buffer::<f32>::copy_of(&vec![5.0; 2 * LEN]));
-        assert!(Buffer::<f32>::zeros(2 * LEN).iter().all(|&v| v == 0.0));
+        // Small buffers, and large ones zeroed by the threads (one value past whole runs).
+        let threads = rayon::ThreadPoolBuilder::new()
+            .num_threads(2)
+            .build()
+            .expect("a thread pool");
+        for len in [2 * LEN, 3 * PARALLEL_ZEROS / 2 + 1] {
+            threads.install(|| {
+                drop(Buffer::<f32>::copy_of(&vec![5.0; len]));
+                let zeros = Buffer::<f32>::zeros(len);
+                assert_eq!(zeros.len(), len);
+                assert!(zeros.iter().all(|&v| v == 0.0), "{len} values");
+            });
+        }
     }
 }
