@@ -4,8 +4,8 @@
 //! blended selects); the CPUs this runs on have AVX2 and FMA (8 at a time), many AVX-512
 //! (16 at a time). [`KernelPath`] names the instructions the f32 products' micro-kernels use,
 //! chosen at run time ([`KernelPath::selected`]: the widest the CPU has, or the one the
-//! `SYMRL_KERNEL` environment variable names); [`vectorized`] compiles a closure for
-//! the path's instructions (AVX2 and FMA, and AVX-512F on the AVX-512 path).
+//! `SYMRL_KERNEL` environment variable names); [`vectorized`] compiles a closure for AVX2 and
+//! FMA on the AVX2 and AVX-512 paths.
 
 use crate::Float;
 use rayon::prelude::*;
@@ -135,44 +135,26 @@ pub(crate) fn has_avx2_fma() -> bool {
     is_x86_feature_detected!("avx2") && is_x86_feature_detected!("fma")
 }
 
-/// Runs `f`, compiled for the vector instructions of the selected path (on x86-64: AVX2 and
-/// FMA on the AVX2 path, AVX-512F besides on the AVX-512 one; elsewhere, and on the
-/// portable path, as is).
+/// Runs `f`, compiled with AVX2 and FMA when the selected path has them (on x86-64;
+/// elsewhere, and on the portable path, as is).
 ///
-/// `f` is compiled into a function with those features enabled, where it is inlined, so
-/// that its loops vectorise for them (16 floats at a time with AVX-512); it should be the
-/// loops themselves, not a call to a function compiled elsewhere. The results are the same
-/// on every path: the loops' operations are the same, element by element, whatever the
-/// width (no floating-point operation is fused or reordered).
+/// `f` is compiled into a function with those features enabled, where it is inlined (it
+/// has a single call site), so that its loops vectorise for them; it should be the
+/// loops themselves, not a call to a function compiled elsewhere.
 #[inline(always)]
 pub(crate) fn vectorized<R>(f: impl FnOnce() -> R) -> R {
     #[cfg(target_arch = "x86_64")]
-    match KernelPath::selected() {
-        KernelPath::Portable => {}
-        KernelPath::Avx2 => {
-            /// `f()`, compiled with AVX2 and FMA.
-            ///
-            /// # Safety
-            /// The CPU must have AVX2 and FMA.
-            #[target_feature(enable = "avx2,fma")]
-            unsafe fn with_avx2_fma<R>(f: impl FnOnce() -> R) -> R {
-                f()
-            }
-            // SAFETY: the path is only selected where the CPU has the features.
-            return unsafe { with_avx2_fma(f) };
+    if KernelPath::selected() != KernelPath::Portable {
+        /// `f()`, compiled with AVX2 and FMA.
+        ///
+        /// # Safety
+        /// The CPU must have AVX2 and FMA.
+        #[target_feature(enable = "avx2,fma")]
+        unsafe fn with_avx2_fma<R>(f: impl FnOnce() -> R) -> R {
+            f()
         }
-        KernelPath::Avx512 => {
-            /// `f()`, compiled with AVX-512F, AVX2 and FMA.
-            ///
-            /// # Safety
-            /// The CPU must have AVX-512F, AVX2 and FMA.
-            #[target_feature(enable = "avx512f,avx2,fma")]
-            unsafe fn with_avx512<R>(f: impl FnOnce() -> R) -> R {
-                f()
-            }
-            // SAFETY: the path is only selected where the CPU has the features.
-            return unsafe { with_avx512(f) };
-        }
+        // SAFETY: the CPU has the features (every path but the portable one needs them).
+        return unsafe { with_avx2_fma(f) };
     }
     f()
 }
