@@ -2,7 +2,7 @@
 //! `a` of many rows (the patches of a batch, the product's terms) and a `b` of few columns
 //! (a layer's output channels), computed as the transpose of `bᵀ · a`, whose rows are
 //! `b`'s columns and whose columns are `a`'s, a vector of consecutive columns of `a` at a
-//! time ([`avx512::TRANSPOSED`]).
+//! time ([`TRANSPOSED`]).
 //!
 //! The product of `aᵀ` by the blocked kernels broadcasts a value of `a` per term and row of
 //! `aᵀ` and fills each vector with columns of `b`: for 8 columns, half an AVX-512 vector
